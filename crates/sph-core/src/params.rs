@@ -1,0 +1,313 @@
+//! Every coefficient of the solver, with units, defaults and validation.
+//!
+//! Units are SI in two dimensions: lengths in metres, masses in kilograms,
+//! densities in kg/m² (a 2D density: mass per unit area).
+
+use glam::Vec2;
+use serde::{Deserialize, Serialize};
+
+use crate::kernels::KernelNorm;
+
+/// Which discretisation of the pressure force, eq. (4), the solver uses.
+///
+/// Both forms are printed with a factor 1/2 (the paper's `(p_j - p_i)/2`,
+/// Mueller's `(p_i + p_j)/2`). With it, the SPH sum estimates only half of
+/// the pressure gradient (Σ V_j p_i ∇W vanishes, Σ V_j p_j ∇W is the whole
+/// gradient), so water settles at twice the hydrostatic pressure. The solver
+/// drops the 1/2 so that `rutsubo`'s k is the true stiffness: the printed forms
+/// are these with k doubled.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum PressureForm {
+    /// Mueller et al.'s `-Σ m (p_i + p_j) / ρ_j ∇W`. Antisymmetric between
+    /// pairs, so it conserves momentum: the default, because piles of bodies
+    /// must not drift sideways on their own.
+    #[default]
+    Symmetric,
+    /// The paper's eq. (4), `Σ m (p_j - p_i) / ρ_j ∇W(r_ij)` (as in MPS).
+    /// Insensitive to a constant pressure offset, but not antisymmetric,
+    /// so it does not conserve momentum. Kept for comparison with the paper.
+    Difference,
+}
+
+/// The tank: an axis-aligned box from (0, 0) to (width, height), y up.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Tank {
+    /// Inner width of the tank [m].
+    pub width: f32,
+    /// Inner height of the tank [m].
+    pub height: f32,
+}
+
+/// Velocity damping of deep particles (paper section 2.5.2).
+///
+/// Depth is measured from the top of the contiguous column of occupied grid
+/// cells above a particle, so a body still falling through the air above the
+/// water does not count as water above it. The damping ramps linearly from
+/// nothing at `start_depth` to full at `full_depth`; at full depth the speed
+/// halves every `half_life` seconds.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DepthDamping {
+    /// Switch the damping on or off.
+    pub enabled: bool,
+    /// Depth below the surface where damping begins [m].
+    pub start_depth: f32,
+    /// Depth where damping reaches full strength [m].
+    pub full_depth: f32,
+    /// Time in which full damping halves a particle's speed [s].
+    pub half_life: f32,
+}
+
+impl Default for DepthDamping {
+    fn default() -> Self {
+        Self {
+            enabled: true,
+            start_depth: 0.4,
+            full_depth: 0.8,
+            half_life: 0.1,
+        }
+    }
+}
+
+/// How each frame is cut into substeps.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TimeStepping {
+    /// Courant number: a substep lets sound travel at most this fraction of
+    /// the support radius. Dimensionless.
+    pub cfl: f32,
+    /// Upper bound on substeps per frame; when the stability limit asks for
+    /// more, the substeps get longer instead, so a frame always advances its
+    /// full time and the show never slows down.
+    pub max_substeps: u32,
+}
+
+impl Default for TimeStepping {
+    fn default() -> Self {
+        Self {
+            cfl: 0.5,
+            max_substeps: 30,
+        }
+    }
+}
+
+/// All parameters of the SPH solver.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Params {
+    /// The simulation domain.
+    pub tank: Tank,
+    /// Distance between neighbouring particles when spawned [m]. One camera
+    /// cell becomes one particle at this spacing.
+    pub particle_spacing: f32,
+    /// Radius of influence r_e of every kernel [m].
+    pub support_radius: f32,
+    /// Rest density ρ_0, the paper's "threshold density" [kg/m²].
+    pub rest_density: f32,
+    /// Pressure stiffness k of eq. (3) [m²/s²]. It sets the speed of sound
+    /// ([`Params::sound_speed`]), which limits the time step, and how much
+    /// the water compresses under its own weight (about g·depth/k on average).
+    pub pressure_stiffness: f32,
+    /// Clamp negative pressures to zero (no tensile pull at free surfaces).
+    pub clamp_negative_pressure: bool,
+    /// Discretisation of eq. (4).
+    pub pressure_form: PressureForm,
+    /// Dynamic viscosity μ of eq. (5) [kg/s in 2D].
+    pub viscosity: f32,
+    /// Body force per unit mass, eq. (1) [m/s²].
+    pub gravity: Vec2,
+    /// Kernel normalisation constants: 2D (correct densities) or the paper's 3D.
+    pub kernel_norm: KernelNorm,
+    /// Factor applied to the tangential velocity of a particle that hit a
+    /// wall (section 2.5.1). 1 is frictionless, 0 sticks.
+    pub wall_friction: f32,
+    /// Count the walls as fluid at rest density in the density and pressure
+    /// sums, so particles near a wall are not short of neighbours (see
+    /// `walls.rs`). Off reproduces the paper's bare clamping.
+    pub wall_compensation: bool,
+    /// Deep-water damping (section 2.5.2).
+    pub depth_damping: DepthDamping,
+    /// Substepping.
+    pub time_stepping: TimeStepping,
+    /// Divergence guard: speeds above this are clamped and counted [m/s].
+    pub max_speed: f32,
+}
+
+impl Default for Params {
+    fn default() -> Self {
+        Self {
+            tank: Tank {
+                width: 3.84,
+                height: 2.56,
+            },
+            particle_spacing: 0.01,
+            support_radius: 0.02,
+            rest_density: 1000.0,
+            pressure_stiffness: 50.0,
+            clamp_negative_pressure: true,
+            pressure_form: PressureForm::Symmetric,
+            viscosity: 2.0,
+            gravity: Vec2::new(0.0, -1.5),
+            kernel_norm: KernelNorm::TwoD,
+            wall_friction: 0.5,
+            wall_compensation: true,
+            depth_damping: DepthDamping::default(),
+            time_stepping: TimeStepping::default(),
+            max_speed: 20.0,
+        }
+    }
+}
+
+/// A parameter with a value it cannot take.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+#[error("parameter `{key}` = {value}: {reason}")]
+pub struct ParamError {
+    /// Dotted key as in the config file, e.g. `sph.support_radius`.
+    pub key: &'static str,
+    /// The offending value, as written.
+    pub value: String,
+    /// What the value must be.
+    pub reason: &'static str,
+}
+
+fn check(key: &'static str, value: f32, ok: bool, reason: &'static str) -> Result<(), ParamError> {
+    if value.is_finite() && ok {
+        Ok(())
+    } else {
+        Err(ParamError {
+            key,
+            value: value.to_string(),
+            reason,
+        })
+    }
+}
+
+impl Params {
+    /// Checks every value; the first bad one is named in the error.
+    pub fn validate(&self) -> Result<(), ParamError> {
+        let p = self;
+        check(
+            "tank.width",
+            p.tank.width,
+            p.tank.width > 0.0,
+            "must be a positive length in metres",
+        )?;
+        check(
+            "tank.height",
+            p.tank.height,
+            p.tank.height > 0.0,
+            "must be a positive length in metres",
+        )?;
+        check(
+            "particle_spacing",
+            p.particle_spacing,
+            p.particle_spacing > 0.0,
+            "must be positive [m]",
+        )?;
+        check(
+            "support_radius",
+            p.support_radius,
+            p.support_radius >= p.particle_spacing && p.support_radius <= 4.0 * p.particle_spacing,
+            "must lie between 1 and 4 particle spacings [m]",
+        )?;
+        let cells =
+            (p.tank.width / p.support_radius) as f64 * (p.tank.height / p.support_radius) as f64;
+        check(
+            "tank.width",
+            p.tank.width,
+            cells <= 64.0e6,
+            "tank too large for the support radius (more than 64 million grid cells)",
+        )?;
+        check(
+            "rest_density",
+            p.rest_density,
+            p.rest_density > 0.0,
+            "must be positive [kg/m²]",
+        )?;
+        check(
+            "pressure_stiffness",
+            p.pressure_stiffness,
+            p.pressure_stiffness > 0.0,
+            "must be positive [m²/s²]",
+        )?;
+        check(
+            "viscosity",
+            p.viscosity,
+            p.viscosity >= 0.0,
+            "must be zero or positive [kg/s]",
+        )?;
+        check("gravity.x", p.gravity.x, true, "must be finite [m/s²]")?;
+        check("gravity.y", p.gravity.y, true, "must be finite [m/s²]")?;
+        check(
+            "wall_friction",
+            p.wall_friction,
+            (0.0..=1.0).contains(&p.wall_friction),
+            "must lie in 0..=1",
+        )?;
+        let d = &p.depth_damping;
+        check(
+            "depth_damping.start_depth",
+            d.start_depth,
+            d.start_depth >= 0.0,
+            "must be zero or positive [m]",
+        )?;
+        check(
+            "depth_damping.full_depth",
+            d.full_depth,
+            d.full_depth > d.start_depth,
+            "must be greater than depth_damping.start_depth [m]",
+        )?;
+        check(
+            "depth_damping.half_life",
+            d.half_life,
+            d.half_life > 0.0,
+            "must be positive [s]",
+        )?;
+        let t = &p.time_stepping;
+        check(
+            "time_stepping.cfl",
+            t.cfl,
+            t.cfl > 0.0 && t.cfl <= 1.0,
+            "must lie in (0, 1]",
+        )?;
+        check(
+            "time_stepping.max_substeps",
+            t.max_substeps as f32,
+            (1..=1000).contains(&t.max_substeps),
+            "must lie in 1..=1000",
+        )?;
+        check(
+            "max_speed",
+            p.max_speed,
+            p.max_speed > 0.0,
+            "must be positive [m/s]",
+        )?;
+        Ok(())
+    }
+
+    /// Speed of sound c = sqrt(k) of the linear equation of state [m/s].
+    pub fn sound_speed(&self) -> f32 {
+        self.pressure_stiffness.sqrt()
+    }
+}
+
+impl Params {
+    /// Particle mass [kg] such that a square lattice at `particle_spacing`
+    /// has exactly the rest density, so a freshly spawned body neither
+    /// explodes nor collapses.
+    pub fn particle_mass(&self) -> f32 {
+        let k = crate::kernels::Kernels::new(self.support_radius, self.kernel_norm);
+        let s = self.particle_spacing;
+        let n = (self.support_radius / s).ceil() as i32;
+        let mut sum = 0.0f64;
+        for a in -n..=n {
+            for b in -n..=n {
+                let r = s * ((a * a + b * b) as f32).sqrt();
+                sum += k.poly6(r) as f64;
+            }
+        }
+        (self.rest_density as f64 / sum) as f32
+    }
+}

@@ -1,0 +1,298 @@
+//! Physics invariants of the solver: momentum, particle count, containment,
+//! hydrostatics, energy, determinism, and parameter validation.
+
+use sph_core::{Params, Particles, PressureForm, Solver, Vec2, scenario};
+
+const FRAME: f32 = 1.0 / 60.0;
+
+/// A square blob of water moving in open space: no gravity, no wall reached,
+/// no depth damping, so nothing but internal forces acts.
+fn free_blob(form: PressureForm) -> (Params, Particles) {
+    let mut params = Params::default();
+    params.gravity = Vec2::ZERO;
+    params.depth_damping.enabled = false;
+    params.pressure_form = form;
+    params.clamp_negative_pressure = false;
+    params.tank = sph_core::Tank {
+        width: 2.0,
+        height: 2.0,
+    };
+    let s = params.particle_spacing;
+    // Slightly compressed so pressures are uneven, with a shear flow.
+    let mut particles = Particles::default();
+    let it = scenario::lattice(Vec2::new(0.8, 0.8), 30, 900, 0.9 * s).map(|mut p| {
+        p.vel = Vec2::new(0.2 * (p.pos.y - 0.93), 0.05 * (p.pos.x - 0.93));
+        p
+    });
+    particles.spawn_body(it, sph_core::Material::Water, params.rest_density);
+    (params, particles)
+}
+
+fn momentum_drift(form: PressureForm, steps: usize) -> f64 {
+    let (params, mut particles) = free_blob(form);
+    let mass = params.particle_mass();
+    let mut solver = Solver::new();
+    let p0 = particles.momentum(mass);
+    let scale: f64 = particles.vel.iter().map(|v| v.length() as f64).sum::<f64>() * mass as f64;
+    let dt = 2e-4;
+    for _ in 0..steps {
+        solver.substep(&mut particles, &params, mass, dt, &mut ());
+    }
+    let p1 = particles.momentum(mass);
+    ((p1[0] - p0[0]).powi(2) + (p1[1] - p0[1]).powi(2)).sqrt() / scale
+}
+
+#[test]
+fn symmetric_form_conserves_momentum() {
+    let drift = momentum_drift(PressureForm::Symmetric, 1000);
+    // Pairwise forces cancel exactly in exact arithmetic; f32 rounding of the
+    // two halves of each pair leaves a drift of order 1e-6.
+    assert!(drift < 1e-4, "relative momentum drift {drift:e}");
+}
+
+#[test]
+fn difference_form_does_not_conserve_momentum() {
+    // The paper's form is not antisymmetric: the test documents why the
+    // symmetric form is the default.
+    let sym = momentum_drift(PressureForm::Symmetric, 200);
+    let diff = momentum_drift(PressureForm::Difference, 200);
+    assert!(
+        diff > 1e-3 && diff > 100.0 * sym,
+        "difference form drift {diff:e} vs symmetric {sym:e}"
+    );
+}
+
+#[test]
+fn dam_break_keeps_every_particle_inside_the_tank() {
+    let mut params = Params::default();
+    params.tank = sph_core::Tank {
+        width: 1.2,
+        height: 0.8,
+    };
+    let mut particles = scenario::dam_break(&params, 0.3, 0.5);
+    let n = particles.len();
+    let mut solver = Solver::new();
+    for frame in 0..600 {
+        solver.step_frame(&mut particles, &params, FRAME);
+        assert_eq!(
+            particles.len(),
+            n,
+            "particle count changed at frame {frame}"
+        );
+        for (i, p) in particles.pos.iter().enumerate() {
+            assert!(
+                p.is_finite()
+                    && (0.0..=params.tank.width).contains(&p.x)
+                    && (0.0..=params.tank.height).contains(&p.y),
+                "particle {i} at {p:?} left the tank at frame {frame}"
+            );
+        }
+    }
+    assert_eq!(
+        particles.pending_removals(),
+        0,
+        "no particle should have diverged"
+    );
+    assert_eq!(solver.counters.diverged, 0);
+    // The column has collapsed: water reached the far half of the tank.
+    let far = particles.pos.iter().filter(|p| p.x > 0.6).count();
+    assert!(
+        far > n / 10,
+        "only {far} of {n} particles flowed into the right half"
+    );
+}
+
+fn settle(params: &Params, particles: &mut Particles, seconds: f32) -> Solver {
+    let mut solver = Solver::new();
+    for _ in 0..(seconds / FRAME) as usize {
+        solver.step_frame(particles, params, FRAME);
+    }
+    solver
+}
+
+#[test]
+fn settled_tank_is_hydrostatic() {
+    let mut params = Params::default();
+    params.tank = sph_core::Tank {
+        width: 0.6,
+        height: 0.6,
+    };
+    let mut particles = scenario::settled_tank(&params, 0.4);
+    settle(&params, &mut particles, 4.0);
+    let n = particles.len() as f64;
+    let mean = particles.density.iter().map(|&d| d as f64).sum::<f64>() / n;
+    let err = mean / params.rest_density as f64 - 1.0;
+    // Weak compressibility: g·depth/k ≈ 1.5·0.4/50 = 1.2% at the bottom.
+    assert!(
+        err.abs() < 0.03,
+        "mean density {mean:.1} is {:.2}% off rest",
+        err * 100.0
+    );
+
+    // Pressure against depth: least-squares slope over the interior (away
+    // from the free surface layer, where pressure is clamped to zero).
+    let surface = particles.pos.iter().map(|p| p.y).fold(0.0f32, f32::max);
+    let (mut sx, mut sy, mut sxx, mut sxy, mut m) = (0.0, 0.0, 0.0, 0.0, 0.0);
+    for (p, &pr) in particles.pos.iter().zip(&particles.pressure) {
+        let depth = (surface - p.y) as f64;
+        if depth > 0.05 && p.x > 0.05 && p.x < 0.55 {
+            sx += depth;
+            sy += pr as f64;
+            sxx += depth * depth;
+            sxy += depth * pr as f64;
+            m += 1.0;
+        }
+    }
+    let slope = (m * sxy - sx * sy) / (m * sxx - sx * sx);
+    let expected = params.rest_density as f64 * -params.gravity.y as f64;
+    // With h = 2 spacings (~12 neighbours) the SPH gradient sum falls short of
+    // the exact gradient by ~10% on a lattice and more in a disordered
+    // packing, so equilibrium pressure rises up to ~40% faster than ρ0·g.
+    assert!(
+        slope > 0.9 * expected && slope < 1.45 * expected,
+        "pressure rises {slope:.0} Pa/m with depth, hydrostatic is {expected:.0}"
+    );
+}
+
+#[test]
+fn settled_tank_does_not_gain_energy() {
+    let mut params = Params::default();
+    params.tank = sph_core::Tank {
+        width: 0.5,
+        height: 0.5,
+    };
+    let mut particles = scenario::settled_tank(&params, 0.3);
+    let mut solver = settle(&params, &mut particles, 3.0);
+    let mass = params.particle_mass();
+    let mut window = |frames: usize| {
+        let mut sum = 0.0;
+        let mut max: f64 = 0.0;
+        for _ in 0..frames {
+            solver.step_frame(&mut particles, &params, FRAME);
+            let ke = particles.kinetic_energy(mass);
+            sum += ke;
+            max = max.max(ke);
+        }
+        (sum / frames as f64, max)
+    };
+    let (early, early_max) = window(60);
+    window(60);
+    let (late, late_max) = window(60);
+    // Scale: the potential energy of the column above its centre, N m g h/2.
+    let scale = particles.len() as f64 * mass as f64 * 1.5 * 0.15;
+    // What is left is slow sloshing that viscosity and depth damping take
+    // out: it must shrink (10% allows for the phase of a slosh), and stay a
+    // small fraction of the energy released while settling.
+    assert!(
+        late <= 1.1 * early,
+        "mean kinetic energy rose from {early:e} to {late:e}"
+    );
+    assert!(
+        early_max.max(late_max) < 5e-3 * scale,
+        "kinetic energy {late_max:e} vs scale {scale:e}"
+    );
+}
+
+fn run_with_threads(threads: usize) -> Particles {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap();
+    pool.install(|| {
+        let mut params = Params::default();
+        let mut particles = scenario::dam_break_with(&mut params, 3000);
+        let mut solver = Solver::new();
+        for _ in 0..30 {
+            solver.step_frame(&mut particles, &params, FRAME);
+        }
+        particles
+    })
+}
+
+#[test]
+fn one_and_two_threads_give_identical_bits() {
+    let a = run_with_threads(1);
+    let b = run_with_threads(2);
+    let c = run_with_threads(3);
+    for (name, other) in [("2 threads", &b), ("3 threads", &c)] {
+        for i in 0..a.len() {
+            assert_eq!(
+                a.pos[i].to_array().map(f32::to_bits),
+                other.pos[i].to_array().map(f32::to_bits),
+                "pos {i}, {name}"
+            );
+            assert_eq!(
+                a.vel[i].to_array().map(f32::to_bits),
+                other.vel[i].to_array().map(f32::to_bits),
+                "vel {i}, {name}"
+            );
+            assert_eq!(
+                a.density[i].to_bits(),
+                other.density[i].to_bits(),
+                "density {i}, {name}"
+            );
+        }
+    }
+}
+
+#[test]
+fn bad_parameters_are_errors_naming_the_key() {
+    let cases: [(&str, fn(&mut Params)); 6] = [
+        ("support_radius", |p| p.support_radius = -1.0),
+        ("rest_density", |p| p.rest_density = 0.0),
+        ("pressure_stiffness", |p| p.pressure_stiffness = f32::NAN),
+        ("wall_friction", |p| p.wall_friction = 1.5),
+        ("tank.width", |p| p.tank.width = 0.0),
+        ("depth_damping.full_depth", |p| {
+            p.depth_damping.full_depth = 0.0
+        }),
+    ];
+    for (key, spoil) in cases {
+        let mut p = Params::default();
+        spoil(&mut p);
+        let err = p.validate().expect_err(key);
+        assert_eq!(err.key, key, "{err}");
+        assert!(err.to_string().contains(key), "{err}");
+    }
+    assert!(Params::default().validate().is_ok());
+}
+
+#[test]
+fn a_non_finite_particle_is_parked_and_queued_not_spread() {
+    let params = Params::default();
+    let mut particles = scenario::dam_break(&params, 0.2, 0.2);
+    particles.vel[7] = Vec2::new(f32::NAN, 0.0);
+    let mut solver = Solver::new();
+    solver.step_frame(&mut particles, &params, FRAME);
+    assert!(particles.is_marked(7));
+    assert_eq!(solver.counters.diverged, 1);
+    assert!(
+        particles
+            .pos
+            .iter()
+            .chain(&particles.vel)
+            .all(|v| v.is_finite()),
+        "NaN spread"
+    );
+    let n = particles.len();
+    let remap = particles.apply_removals().expect("one removal").to_vec();
+    assert_eq!(particles.len(), n - 1);
+    assert_eq!(remap[7], sph_core::REMOVED);
+    assert_eq!(remap[8], 7);
+}
+
+#[test]
+fn absurd_speeds_are_clamped_by_the_guard() {
+    let params = Params::default();
+    let mut particles = scenario::dam_break(&params, 0.2, 0.2);
+    particles.vel[3] = Vec2::new(1e6, 0.0);
+    let mut solver = Solver::new();
+    solver.step_frame(&mut particles, &params, FRAME);
+    assert!(solver.counters.speed_clamped >= 1);
+    assert!(
+        particles
+            .vel
+            .iter()
+            .all(|v| v.length() <= params.max_speed * 1.0001)
+    );
+}
