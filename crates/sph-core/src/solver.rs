@@ -135,8 +135,8 @@ impl Solver {
             dt = dt.min(0.125 * h * h / nu);
         }
         if omega > 0.0 {
-            // Semi-implicit Euler is stable for ω dt < 2; keep a margin.
-            dt = dt.min(0.5 / omega);
+            // Semi-implicit Euler is stable for ω dt < 2; keep a margin of 2.
+            dt = dt.min(1.0 / omega);
         }
         let wanted = (frame_dt / dt).ceil().max(1.0);
         let cap = params.time_stepping.max_substeps as f32;

@@ -1,0 +1,311 @@
+//! Springs: eq. (9) exactly, oscillation period, momentum, jelly against
+//! water, bodies staying apart, link bookkeeping across removals, tearing.
+
+use sph_core::{Material, NewParticle, Params, Particles, Solver, Tank, Vec2, scenario};
+use springs::{SpringParams, Springs, Stiffness};
+
+fn body(
+    particles: &mut Particles,
+    origin: Vec2,
+    cols: usize,
+    n: usize,
+    s: f32,
+    material: Material,
+) -> std::ops::Range<usize> {
+    particles
+        .spawn_body(scenario::lattice(origin, cols, n, s), material, 1000.0)
+        .1
+}
+
+#[test]
+fn one_spring_force_is_equation_nine() {
+    let mut p = Particles::default();
+    let pts = [Vec2::new(0.0, 0.0), Vec2::new(0.01, 0.0)];
+    p.spawn_body(
+        pts.map(|pos| NewParticle {
+            pos,
+            vel: Vec2::ZERO,
+            color: [1.0; 3],
+        }),
+        Material::Jelly,
+        1000.0,
+    );
+    let mut springs = Springs::new(SpringParams {
+        stiffness: Stiffness::SpringConstant(300.0),
+        ..Default::default()
+    });
+    springs.link_body(&p, 0..2, 0.01);
+    assert_eq!(springs.links().len(), 1);
+    p.pos[1] = Vec2::new(0.013, 0.004);
+    let mut f = Vec::new();
+    springs.forces(&p, 0.1, &mut f);
+    let r = p.pos[0] - p.pos[1];
+    let expected = -300.0 * (r.length() - 0.01) * r / r.length();
+    assert_eq!(f[0], expected, "f_0");
+    assert_eq!(f[1], -expected, "f_1");
+}
+
+#[test]
+fn two_particles_oscillate_with_the_predicted_period() {
+    let mass = 0.1;
+    let hz = 5.0;
+    let mut p = Particles::default();
+    let pts = [Vec2::ZERO, Vec2::new(0.01, 0.0)];
+    p.spawn_body(
+        pts.map(|pos| NewParticle {
+            pos,
+            vel: Vec2::ZERO,
+            color: [1.0; 3],
+        }),
+        Material::Jelly,
+        1000.0,
+    );
+    let mut springs = Springs::new(SpringParams {
+        stiffness: Stiffness::FrequencyHz(hz),
+        ..Default::default()
+    });
+    springs.link_body(&p, 0..2, 0.01);
+    p.pos[1].x = 0.012;
+    let dt = 1e-4;
+    let mut f = Vec::new();
+    let mut crossings = Vec::new();
+    let mut prev = p.pos[1].x - p.pos[0].x - 0.01;
+    for step in 0..20_000 {
+        springs.forces(&p, mass, &mut f);
+        for i in 0..2 {
+            p.vel[i] += f[i] / mass * dt;
+            p.pos[i] += p.vel[i] * dt;
+        }
+        let ext = p.pos[1].x - p.pos[0].x - 0.01;
+        if prev > 0.0 && ext <= 0.0 {
+            crossings.push(step as f32 * dt);
+        }
+        prev = ext;
+    }
+    let periods: Vec<f32> = crossings.windows(2).map(|w| w[1] - w[0]).collect();
+    let mean = periods.iter().sum::<f32>() / periods.len() as f32;
+    // k = (m/2)(2πf)² gives ω = sqrt(2k/m) = 2πf. Semi-implicit Euler at
+    // ω·dt = 0.003 shifts the period by ~1e-6; zero crossings are resolved
+    // to one step, 1e-4 s of 0.2 s: 0.1% tolerance.
+    assert!(
+        (mean - 1.0 / hz).abs() < 1e-3 / hz + dt,
+        "period {mean} s, expected {} s",
+        1.0 / hz
+    );
+    assert!(periods.len() >= 8);
+}
+
+#[test]
+fn spring_forces_sum_to_zero() {
+    let mut p = Particles::default();
+    let r = body(&mut p, Vec2::new(0.1, 0.1), 20, 400, 0.01, Material::Jelly);
+    let mut springs = Springs::new(SpringParams::default());
+    springs.link_body(&p, r, 0.01);
+    // Jiggle deterministically.
+    for (i, x) in p.pos.iter_mut().enumerate() {
+        let t = i as f32 * 0.7;
+        *x += Vec2::new(t.sin(), (1.3 * t).cos()) * 0.002;
+    }
+    let mut f = Vec::new();
+    springs.forces(&p, 0.1, &mut f);
+    let total = f.iter().fold(Vec2::ZERO, |a, b| a + *b);
+    let scale: f32 = f.iter().map(|v| v.length()).sum();
+    // Each link's two forces are computed from the same offset: only the
+    // summation order differs, f32 rounding ~1e-6 relative.
+    assert!(
+        total.length() < 1e-5 * scale,
+        "net spring force {total:?} against {scale}"
+    );
+}
+
+/// Drops a square of `material` on the floor and returns (width before, width after, mean strain).
+fn drop_square(material: Material) -> (f32, f32, f32) {
+    let mut params = Params::default();
+    params.tank = Tank {
+        width: 1.6,
+        height: 0.8,
+    };
+    let s = params.particle_spacing;
+    let mut p = Particles::default();
+    let r = body(&mut p, Vec2::new(0.65, 0.12), 30, 900, s, material);
+    let mut springs = Springs::new(SpringParams::default());
+    if material == Material::Jelly {
+        springs.link_body(&p, r, s);
+    }
+    let width = |p: &Particles| {
+        let (lo, hi) = p.pos.iter().fold((f32::MAX, f32::MIN), |(lo, hi), q| {
+            (lo.min(q.x), hi.max(q.x))
+        });
+        hi - lo
+    };
+    let w0 = width(&p);
+    let mut solver = Solver::new();
+    for _ in 0..180 {
+        solver.step_frame_with(&mut p, &params, 1.0 / 60.0, &mut springs);
+        springs.tear(&p);
+        assert!(
+            p.vel.iter().all(|v| v.is_finite() && v.length() < 5.0),
+            "{material:?} exploded"
+        );
+    }
+    (w0, width(&p), springs.mean_strain(&p))
+}
+
+#[test]
+fn jelly_keeps_its_shape_where_water_spreads() {
+    let (w0, jelly, strain) = drop_square(Material::Jelly);
+    let (_, water, _) = drop_square(Material::Water);
+    // The jelly sags under its own weight but holds together.
+    assert!(
+        (jelly / w0 - 1.0).abs() < 0.2,
+        "jelly width {jelly} from {w0}"
+    );
+    assert!(strain < 0.1, "mean link strain {strain}");
+    // Water runs out into a layer several times wider.
+    assert!(water > 2.0 * w0, "water width {water} from {w0}");
+}
+
+fn hull(points: &mut Vec<Vec2>) -> Vec<Vec2> {
+    points.sort_by(|a, b| a.x.total_cmp(&b.x).then(a.y.total_cmp(&b.y)));
+    let cross = |o: Vec2, a: Vec2, b: Vec2| (a - o).perp_dot(b - o);
+    let mut lower: Vec<Vec2> = Vec::new();
+    for &p in points.iter() {
+        while lower.len() >= 2 && cross(lower[lower.len() - 2], lower[lower.len() - 1], p) <= 0.0 {
+            lower.pop();
+        }
+        lower.push(p);
+    }
+    let mut upper: Vec<Vec2> = Vec::new();
+    for &p in points.iter().rev() {
+        while upper.len() >= 2 && cross(upper[upper.len() - 2], upper[upper.len() - 1], p) <= 0.0 {
+            upper.pop();
+        }
+        upper.push(p);
+    }
+    lower.pop();
+    upper.pop();
+    lower.extend(upper);
+    lower
+}
+
+/// Depth of `p` inside the convex polygon `h` (negative outside).
+fn inside_depth(h: &[Vec2], p: Vec2) -> f32 {
+    (0..h.len())
+        .map(|i| {
+            let (a, b) = (h[i], h[(i + 1) % h.len()]);
+            (b - a).perp_dot(p - a) / (b - a).length()
+        })
+        .fold(f32::MAX, f32::min)
+}
+
+#[test]
+fn two_jellies_dropped_on_each_other_stay_apart() {
+    let mut params = Params::default();
+    params.tank = Tank {
+        width: 1.0,
+        height: 1.0,
+    };
+    let s = params.particle_spacing;
+    let mut p = Particles::default();
+    let mut springs = Springs::new(SpringParams::default());
+    let a = body(&mut p, Vec2::new(0.35, 0.05), 25, 625, s, Material::Jelly);
+    springs.link_body(&p, a.clone(), s);
+    let b = body(&mut p, Vec2::new(0.4, 0.45), 25, 625, s, Material::Jelly);
+    springs.link_body(&p, b.clone(), s);
+    let mut solver = Solver::new();
+    for _ in 0..150 {
+        solver.step_frame_with(&mut p, &params, 1.0 / 60.0, &mut springs);
+        springs.tear(&p);
+    }
+    assert!(p.vel.iter().all(|v| v.length() < 3.0), "a body exploded");
+    let mut lower: Vec<Vec2> = p.pos[a.clone()].to_vec();
+    let lower_hull = hull(&mut lower);
+    // SPH keeps particles about a spacing apart; a particle more than half a
+    // spacing inside the other body's hull would mean they interpenetrate.
+    let worst = p.pos[b]
+        .iter()
+        .map(|&q| inside_depth(&lower_hull, q))
+        .fold(f32::MIN, f32::max);
+    assert!(
+        worst < 0.5 * s,
+        "upper body reaches {worst} m into the lower one"
+    );
+    let top_of_lower = p.pos[a].iter().map(|q| q.y).fold(0.0, f32::max);
+    assert!(
+        top_of_lower > 0.15,
+        "lower jelly flattened to {top_of_lower} m"
+    );
+}
+
+#[test]
+fn links_survive_random_removals() {
+    let mut p = Particles::default();
+    let mut springs = Springs::new(SpringParams::default());
+    for k in 0..3 {
+        let r = body(
+            &mut p,
+            Vec2::new(0.1 + 0.3 * k as f32, 0.1),
+            15,
+            300,
+            0.01,
+            Material::Jelly,
+        );
+        springs.link_body(&p, r, 0.01);
+    }
+    let mut seed = 12345u64;
+    for _round in 0..20 {
+        for _ in 0..25 {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            let i = (seed >> 33) as usize % p.len();
+            p.mark_removed(i);
+        }
+        let remap = p.apply_removals().unwrap().to_vec();
+        springs.remap(&remap);
+        for l in springs.links() {
+            assert!(
+                (l.a as usize) < p.len() && (l.b as usize) < p.len(),
+                "link {l:?} out of range ({})",
+                p.len()
+            );
+            assert_eq!(
+                p.body[l.a as usize], p.body[l.b as usize],
+                "link {l:?} crosses bodies"
+            );
+            let d = (p.pos[l.a as usize] - p.pos[l.b as usize]).length();
+            assert!(
+                (d - l.rest).abs() < 1e-6,
+                "link {l:?} joins particles {d} apart: not the original pair"
+            );
+        }
+        let mut f = Vec::new();
+        springs.forces(&p, 0.1, &mut f);
+        assert_eq!(f.len(), p.len());
+    }
+}
+
+#[test]
+fn overstretched_links_tear_and_are_counted() {
+    let mut p = Particles::default();
+    let r = body(&mut p, Vec2::new(0.1, 0.1), 10, 100, 0.01, Material::Jelly);
+    let mut springs = Springs::new(SpringParams {
+        tear_strain: 0.5,
+        ..Default::default()
+    });
+    springs.link_body(&p, r, 0.01);
+    let before = springs.links().len();
+    // 8-neighbourhood of a 10x10 lattice: 2·9·10 axial + 2·9·9 diagonal links.
+    assert_eq!(before, 180 + 162);
+    // Pull the right column away by 1.2 spacings: its horizontal and diagonal
+    // links exceed 50% strain, its vertical links do not.
+    for i in 0..100 {
+        if i % 10 == 9 {
+            p.pos[i].x += 0.012;
+        }
+    }
+    let torn = springs.tear(&p);
+    assert_eq!(torn, 10 + 2 * 9, "torn links");
+    assert_eq!(springs.torn, 28);
+    assert_eq!(springs.links().len(), before - 28);
+}
