@@ -1,1 +1,100 @@
-//! placeholder
+//! Everything between light and particles (paper section 2.3): frame
+//! sources (a camera behind the `camera` feature, image sequences and GIFs,
+//! a built-in demo of people walking in front of a white wall), background
+//! models, and the pixelizer that turns a frame into a silhouette of cells.
+//!
+//! Capture knows nothing of SPH: it hands out grid coordinates and colours.
+
+pub mod decode;
+pub mod demo;
+pub mod pixelize;
+pub mod sequence;
+
+#[cfg(feature = "camera")]
+pub mod camera;
+
+pub use demo::DemoSource;
+pub use pixelize::{Background, ObjectCell, PixelizeParams, Segmenter, Silhouette};
+pub use sequence::ImageSequence;
+
+use std::path::PathBuf;
+
+/// One RGB8 frame, rows top to bottom.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Frame {
+    /// Width in pixels.
+    pub width: u32,
+    /// Height in pixels.
+    pub height: u32,
+    /// `width * height * 3` bytes, R, G, B.
+    pub rgb: Vec<u8>,
+}
+
+impl Frame {
+    /// A frame filled with one colour.
+    pub fn filled(width: u32, height: u32, color: [u8; 3]) -> Self {
+        let rgb = color
+            .iter()
+            .copied()
+            .cycle()
+            .take((width * height * 3) as usize)
+            .collect();
+        Self { width, height, rgb }
+    }
+
+    /// Checks that the buffer matches the size; a frame that does not is
+    /// garbage and must not reach the pixelizer.
+    pub fn validate(&self) -> Result<(), CaptureError> {
+        if self.width == 0 || self.height == 0 {
+            return Err(CaptureError::BadFrame(format!(
+                "zero-sized frame {}x{}",
+                self.width, self.height
+            )));
+        }
+        let want = self.width as usize * self.height as usize * 3;
+        if self.rgb.len() != want {
+            return Err(CaptureError::BadFrame(format!(
+                "{}x{} frame has {} bytes, expected {want}",
+                self.width,
+                self.height,
+                self.rgb.len()
+            )));
+        }
+        Ok(())
+    }
+
+    /// The pixel at (x, y).
+    pub fn pixel(&self, x: u32, y: u32) -> [u8; 3] {
+        let i = ((y * self.width + x) * 3) as usize;
+        [self.rgb[i], self.rgb[i + 1], self.rgb[i + 2]]
+    }
+}
+
+/// What can go wrong in capture.
+#[derive(Debug, thiserror::Error)]
+pub enum CaptureError {
+    /// A path that does not exist or cannot be read.
+    #[error("{path}: {reason}")]
+    Path {
+        /// The path.
+        path: PathBuf,
+        /// What is wrong with it.
+        reason: String,
+    },
+    /// A frame that cannot be decoded or has the wrong size.
+    #[error("bad frame: {0}")]
+    BadFrame(String),
+    /// The camera could not be opened or stopped delivering.
+    #[error("camera: {0}")]
+    Camera(String),
+}
+
+/// Anything that produces frames. Sources never block the caller: they hand
+/// out the newest frame they have.
+pub trait FrameSource: Send {
+    /// Human-readable name for logs and the overlay.
+    fn name(&self) -> String;
+    /// The frame to show at show time `time` [s], or `None` when no new frame
+    /// is available (keep the last one).
+    fn frame_at(&mut self, time: f64) -> Result<Option<Frame>, CaptureError>;
+}

@@ -1,0 +1,311 @@
+//! From a frame to a silhouette: average into cells, segment against a white
+//! wall (the paper's rule) or a calibrated background, remove noise.
+//!
+//! Aspect: the frame is centre-cropped to the grid's aspect ratio (cells are
+//! square in the picture), so nothing is stretched; the cropped-off margins
+//! are ignored.
+
+use crate::{CaptureError, Frame};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+/// How object cells are told from the wall.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum BackgroundMode {
+    /// The paper: a cell is an object when R, G and B are all below the threshold.
+    #[default]
+    WhiteWall,
+    /// Against a captured empty scene: a cell is an object when its colour
+    /// differs from the background by more than `background_tolerance`.
+    Calibrated,
+}
+
+/// Pixelizer and segmenter settings.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PixelizeParams {
+    /// Cells across (the paper: 64).
+    pub cols: u32,
+    /// Cells down (the paper: 96).
+    pub rows: u32,
+    /// White-wall threshold on each channel, 0..1.
+    pub threshold: f32,
+    /// Segmentation rule.
+    pub background: BackgroundMode,
+    /// Calibrated mode: largest per-channel difference still counted as wall, 0..1.
+    pub background_tolerance: f32,
+    /// Calibrated mode: while nobody is present, the background follows the
+    /// scene at this rate per frame (0 = never), for slow light changes.
+    pub background_adapt_rate: f32,
+    /// An object cell with fewer object cells among its 8 neighbours is noise.
+    pub min_neighbours: u32,
+    /// Flip left and right, so the screen acts as a mirror.
+    pub mirror: bool,
+    /// Someone is present when at least this many object cells remain.
+    pub presence_min_cells: u32,
+}
+
+impl Default for PixelizeParams {
+    fn default() -> Self {
+        Self {
+            cols: 64,
+            rows: 96,
+            threshold: 0.9,
+            background: BackgroundMode::WhiteWall,
+            background_tolerance: 0.12,
+            background_adapt_rate: 0.02,
+            min_neighbours: 2,
+            mirror: true,
+            presence_min_cells: 60,
+        }
+    }
+}
+
+impl PixelizeParams {
+    /// Checks every value; errors name the key and the allowed range.
+    pub fn validate(&self) -> Result<(), String> {
+        if !(1..=1024).contains(&self.cols) {
+            return Err(format!(
+                "capture.cols = {}: must lie in 1..=1024",
+                self.cols
+            ));
+        }
+        if !(1..=1024).contains(&self.rows) {
+            return Err(format!(
+                "capture.rows = {}: must lie in 1..=1024",
+                self.rows
+            ));
+        }
+        for (key, v) in [
+            ("capture.threshold", self.threshold),
+            ("capture.background_tolerance", self.background_tolerance),
+            ("capture.background_adapt_rate", self.background_adapt_rate),
+        ] {
+            if !(v.is_finite() && (0.0..=1.0).contains(&v)) {
+                return Err(format!("{key} = {v}: must lie in 0..=1"));
+            }
+        }
+        if self.min_neighbours > 8 {
+            return Err(format!(
+                "capture.min_neighbours = {}: must lie in 0..=8",
+                self.min_neighbours
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// One object cell: grid position (row 0 at the top) and colour 0..1.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ObjectCell {
+    /// Column, 0 at the left of the (mirrored, if so) picture.
+    pub col: u32,
+    /// Row, 0 at the top.
+    pub row: u32,
+    /// Mean RGB of the cell, 0..1.
+    pub color: [f32; 3],
+}
+
+/// The result of one frame.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Silhouette {
+    /// Grid width in cells.
+    pub cols: u32,
+    /// Grid height in cells.
+    pub rows: u32,
+    /// The object cells, row by row.
+    pub cells: Vec<ObjectCell>,
+    /// Enough object cells to say someone is there.
+    pub present: bool,
+    /// Cells whose object/wall state differs from the previous frame.
+    pub changed_cells: u32,
+}
+
+/// Per-cell colours of a background.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Background {
+    cols: u32,
+    rows: u32,
+    cells: Vec<[f32; 3]>,
+}
+
+/// Averages `frame` into `cols` x `rows` cells after a centre crop to the
+/// grid's aspect. Returns the cell colours row by row, 0..1.
+pub fn pixelize(
+    frame: &Frame,
+    cols: u32,
+    rows: u32,
+    mirror: bool,
+    out: &mut Vec<[f32; 3]>,
+) -> Result<(), CaptureError> {
+    frame.validate()?;
+    if cols == 0 || rows == 0 {
+        return Err(CaptureError::BadFrame(format!(
+            "grid {cols}x{rows} has no cells"
+        )));
+    }
+    let (fw, fh) = (frame.width as u64, frame.height as u64);
+    // Crop: the largest centred region with the grid's aspect.
+    let (cw, ch) = if fw * rows as u64 > fh * cols as u64 {
+        (fh * cols as u64 / rows as u64, fh)
+    } else {
+        (fw, fw * rows as u64 / cols as u64)
+    };
+    let (cw, ch) = (cw.max(1), ch.max(1));
+    let (x0, y0) = ((fw - cw) / 2, (fh - ch) / 2);
+    out.clear();
+    out.resize((cols * rows) as usize, [0.0; 3]);
+    let stride = frame.width as usize * 3;
+    out.par_chunks_mut(cols as usize)
+        .enumerate()
+        .for_each(|(r, line)| {
+            let ya = y0 + r as u64 * ch / rows as u64;
+            let yb = (y0 + (r as u64 + 1) * ch / rows as u64).max(ya + 1).min(fh);
+            for (c, cell) in line.iter_mut().enumerate() {
+                let xa = x0 + c as u64 * cw / cols as u64;
+                let xb = (x0 + (c as u64 + 1) * cw / cols as u64).max(xa + 1).min(fw);
+                let mut sum = [0u32; 3];
+                for y in ya..yb {
+                    let row = &frame.rgb[y as usize * stride..];
+                    for x in xa..xb {
+                        let p = &row[x as usize * 3..x as usize * 3 + 3];
+                        sum[0] += p[0] as u32;
+                        sum[1] += p[1] as u32;
+                        sum[2] += p[2] as u32;
+                    }
+                }
+                let n = ((yb - ya) * (xb - xa)) as f32 * 255.0;
+                *cell = [sum[0] as f32 / n, sum[1] as f32 / n, sum[2] as f32 / n];
+            }
+            if mirror {
+                line.reverse();
+            }
+        });
+    Ok(())
+}
+
+/// Stateful segmentation: background model, noise removal, presence and change.
+#[derive(Debug, Default)]
+pub struct Segmenter {
+    /// Settings.
+    pub params: PixelizeParams,
+    background: Option<Background>,
+    cells: Vec<[f32; 3]>,
+    mask: Vec<bool>,
+    clean: Vec<bool>,
+    previous: Vec<bool>,
+    recalibrate: bool,
+}
+
+impl Segmenter {
+    /// A segmenter with these settings.
+    pub fn new(params: PixelizeParams) -> Self {
+        Self {
+            params,
+            ..Self::default()
+        }
+    }
+
+    /// Takes the next frame as the empty background (calibrated mode).
+    pub fn request_calibration(&mut self) {
+        self.recalibrate = true;
+    }
+
+    /// Whether a background has been captured.
+    pub fn has_background(&self) -> bool {
+        self.background.is_some()
+    }
+
+    /// Pixelizes and segments `frame` into `out` (reusing its buffer).
+    pub fn process(&mut self, frame: &Frame, out: &mut Silhouette) -> Result<(), CaptureError> {
+        let p = self.params;
+        pixelize(frame, p.cols, p.rows, p.mirror, &mut self.cells)?;
+        let n = self.cells.len();
+        let grid_changed = self
+            .background
+            .as_ref()
+            .is_some_and(|b| b.cols != p.cols || b.rows != p.rows);
+        if p.background == BackgroundMode::Calibrated
+            && (self.recalibrate || self.background.is_none() || grid_changed)
+        {
+            self.background = Some(Background {
+                cols: p.cols,
+                rows: p.rows,
+                cells: self.cells.clone(),
+            });
+            self.recalibrate = false;
+        }
+        self.mask.clear();
+        match (&self.background, p.background) {
+            (Some(bg), BackgroundMode::Calibrated) => {
+                self.mask
+                    .extend(self.cells.iter().zip(&bg.cells).map(|(c, b)| {
+                        (0..3).map(|k| (c[k] - b[k]).abs()).fold(0.0, f32::max)
+                            > p.background_tolerance
+                    }))
+            }
+            _ => self.mask.extend(
+                self.cells
+                    .iter()
+                    .map(|c| c.iter().all(|&v| v < p.threshold)),
+            ),
+        }
+        // Noise: drop object cells with too few object neighbours.
+        self.clean.clear();
+        self.clean.resize(n, false);
+        let (cols, rows) = (p.cols as i64, p.rows as i64);
+        for r in 0..rows {
+            for c in 0..cols {
+                let i = (r * cols + c) as usize;
+                if !self.mask[i] {
+                    continue;
+                }
+                let mut nb = 0;
+                for dr in -1..=1 {
+                    for dc in -1..=1 {
+                        let (rr, cc) = (r + dr, c + dc);
+                        if (dr, dc) != (0, 0) && (0..rows).contains(&rr) && (0..cols).contains(&cc)
+                        {
+                            nb += self.mask[(rr * cols + cc) as usize] as u32;
+                        }
+                    }
+                }
+                self.clean[i] = nb >= p.min_neighbours;
+            }
+        }
+        out.cols = p.cols;
+        out.rows = p.rows;
+        out.cells.clear();
+        for (i, (&obj, &color)) in self.clean.iter().zip(&self.cells).enumerate() {
+            if obj {
+                out.cells.push(ObjectCell {
+                    col: i as u32 % p.cols,
+                    row: i as u32 / p.cols,
+                    color,
+                });
+            }
+        }
+        out.present = out.cells.len() as u32 >= p.presence_min_cells.max(1);
+        out.changed_cells = if self.previous.len() == n {
+            self.previous
+                .iter()
+                .zip(&self.clean)
+                .filter(|(a, b)| a != b)
+                .count() as u32
+        } else {
+            out.cells.len() as u32
+        };
+        self.previous.clone_from(&self.clean);
+        // Follow slow light changes while the scene is empty.
+        if let (Some(bg), false) = (&mut self.background, out.present) {
+            let a = p.background_adapt_rate;
+            for (b, c) in bg.cells.iter_mut().zip(&self.cells) {
+                for k in 0..3 {
+                    b[k] += a * (c[k] - b[k]);
+                }
+            }
+        }
+        Ok(())
+    }
+}
