@@ -42,7 +42,7 @@ const PEOPLE: [Person; 2] = [
         trousers: [0.30, 0.25, 0.20],
         hair: [0.08, 0.06, 0.05],
         cycle: 16.0,
-        offset: 7.0,
+        offset: 14.0,
         from: -1.0,
         stand: 0.62,
         height: 0.74,

@@ -205,8 +205,8 @@ fn the_demo_is_deterministic_and_shows_people() {
     assert_ne!(demo.render(4.25), demo.render(4.5), "people move");
     let mut seg = Segmenter::new(PixelizeParams::default());
     let mut out = Silhouette::default();
-    // t = 5 s: the first visitor stands and waves.
-    seg.process(&demo.render(5.0), &mut out).unwrap();
+    // t = 2 s: the first visitor walks in; the second is still outside.
+    seg.process(&demo.render(2.0), &mut out).unwrap();
     assert!(out.present);
     let rows: Vec<u32> = out.cells.iter().map(|c| c.row).collect();
     let (top, bottom) = (*rows.iter().min().unwrap(), *rows.iter().max().unwrap());
@@ -234,7 +234,7 @@ fn the_demo_is_deterministic_and_shows_people() {
             .any(|c| c.color[0] > 0.7 && c.color[1] < 0.3),
         "red shirt"
     );
-    // Someone is away at some time: the scene is empty at t = 12.5 + ... for one cycle part.
+    // Both visitors are away for a while in every 16-s cycle.
     let empty = (0..64).map(|k| k as f64 * 0.25).any(|t| {
         seg.process(&demo.render(t), &mut out).unwrap();
         !out.present
