@@ -1,0 +1,83 @@
+//! Adapter and device selection; software adapters (lavapipe, llvmpipe) work.
+
+/// Errors of the renderer.
+#[derive(Debug, thiserror::Error)]
+pub enum RenderError {
+    /// wgpu found no adapter at all.
+    #[error(
+        "no graphics adapter found (wgpu: {0}); install Mesa's Vulkan drivers (mesa-vulkan-drivers) for a software one"
+    )]
+    NoAdapter(String),
+    /// The device could not be created.
+    #[error("cannot open the graphics device: {0}")]
+    Device(String),
+    /// The window surface could not be created.
+    #[error("cannot create the window surface: {0}")]
+    Surface(String),
+    /// Reading the offscreen image back failed.
+    #[error("reading the image back failed: {0}")]
+    Readback(String),
+}
+
+/// One adapter, its device and queue.
+#[derive(Debug)]
+pub struct Gpu {
+    /// The wgpu instance.
+    pub instance: wgpu::Instance,
+    /// The chosen adapter.
+    pub adapter: wgpu::Adapter,
+    /// Its device.
+    pub device: wgpu::Device,
+    /// Its queue.
+    pub queue: wgpu::Queue,
+}
+
+impl Gpu {
+    /// Opens the best adapter, compatible with `surface` when one is given.
+    /// `instance` must be the one the surface was created from.
+    pub fn new(
+        instance: wgpu::Instance,
+        surface: Option<&wgpu::Surface<'_>>,
+    ) -> Result<Self, RenderError> {
+        let adapter = pollster::block_on(instance.request_adapter(&wgpu::RequestAdapterOptions {
+            power_preference: wgpu::PowerPreference::HighPerformance,
+            force_fallback_adapter: false,
+            compatible_surface: surface,
+            ..Default::default()
+        }))
+        .map_err(|e| RenderError::NoAdapter(e.to_string()))?;
+        let info = adapter.get_info();
+        log::info!(
+            "graphics adapter: {} ({:?}, {:?})",
+            info.name,
+            info.device_type,
+            info.backend
+        );
+        let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
+            label: Some("rutsubo"),
+            required_limits: wgpu::Limits::downlevel_defaults().using_resolution(adapter.limits()),
+            ..Default::default()
+        }))
+        .map_err(|e| RenderError::Device(e.to_string()))?;
+        Ok(Self {
+            instance,
+            adapter,
+            device,
+            queue,
+        })
+    }
+
+    /// An instance for offscreen use, backends from `WGPU_BACKEND` or all.
+    pub fn headless() -> Result<Self, RenderError> {
+        Self::new(
+            wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env()),
+            None,
+        )
+    }
+
+    /// "name (type, backend)" of the adapter, for logs and reports.
+    pub fn adapter_name(&self) -> String {
+        let i = self.adapter.get_info();
+        format!("{} ({:?}, {:?})", i.name, i.device_type, i.backend)
+    }
+}

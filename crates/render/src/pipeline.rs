@@ -1,0 +1,267 @@
+//! The hexagon pipeline: one mesh, one growable instance buffer rewritten in
+//! place each frame, one draw call.
+
+use bytemuck::{Pod, Zeroable};
+use wgpu::util::DeviceExt;
+
+/// One particle to draw.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct ParticleInstance {
+    /// Centre in tank coordinates [m], y up.
+    pub pos: [f32; 2],
+    /// Circumradius of the hexagon [m].
+    pub radius: f32,
+    /// sRGB-encoded colour, RGBA8.
+    pub color: [u8; 4],
+}
+
+/// How the tank is framed.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ViewStyle {
+    /// Inside of the tank, RGBA 0..1.
+    pub background: [f32; 4],
+    /// Outside the tank (letterbox bars), RGBA 0..1.
+    pub margin: [f32; 4],
+    /// Tank outline colour, RGBA 0..1.
+    pub outline: [f32; 4],
+    /// Outline width [m]; 0 draws none.
+    pub outline_width: f32,
+}
+
+impl Default for ViewStyle {
+    fn default() -> Self {
+        Self {
+            background: [0.02, 0.02, 0.05, 1.0],
+            margin: [0.0, 0.0, 0.0, 1.0],
+            outline: [0.35, 0.35, 0.4, 1.0],
+            outline_width: 0.01,
+        }
+    }
+}
+
+#[repr(C)]
+#[derive(Clone, Copy, Pod, Zeroable)]
+struct ViewUniform {
+    scale: [f32; 2],
+    offset: [f32; 2],
+    background: [f32; 4],
+    outline: [f32; 4],
+    tank: [f32; 2],
+    outline_width: f32,
+    _pad: f32,
+}
+
+/// Flat-topped unit hexagon as six triangles around the centre.
+fn hexagon() -> Vec<[f32; 2]> {
+    let corner = |k: usize| {
+        let a = std::f32::consts::PI / 3.0 * k as f32;
+        [a.cos(), a.sin()]
+    };
+    (0..6)
+        .flat_map(|k| [[0.0, 0.0], corner(k), corner(k + 1)])
+        .collect()
+}
+
+/// The pipeline and its buffers.
+#[derive(Debug)]
+pub struct ParticlePipeline {
+    hex: wgpu::RenderPipeline,
+    rect: wgpu::RenderPipeline,
+    mesh: wgpu::Buffer,
+    instances: wgpu::Buffer,
+    capacity: usize,
+    uniform: wgpu::Buffer,
+    bind_group: wgpu::BindGroup,
+    /// Format of the targets this pipeline draws into.
+    pub format: wgpu::TextureFormat,
+}
+
+const INITIAL_CAPACITY: usize = 4096;
+
+impl ParticlePipeline {
+    /// Builds the pipeline for targets of `format`.
+    pub fn new(device: &wgpu::Device, format: wgpu::TextureFormat) -> Self {
+        let shader = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+            label: Some("particles.wgsl"),
+            source: wgpu::ShaderSource::Wgsl(
+                include_str!("../../../assets/shaders/particles.wgsl").into(),
+            ),
+        });
+        let layout_entry = wgpu::BindGroupLayoutEntry {
+            binding: 0,
+            visibility: wgpu::ShaderStages::VERTEX,
+            ty: wgpu::BindingType::Buffer {
+                ty: wgpu::BufferBindingType::Uniform,
+                has_dynamic_offset: false,
+                min_binding_size: None,
+            },
+            count: None,
+        };
+        let bgl = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("view"),
+            entries: &[layout_entry],
+        });
+        let layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some("particles"),
+            bind_group_layouts: &[Some(&bgl)],
+            immediate_size: 0,
+        });
+        let uniform = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("view"),
+            size: std::mem::size_of::<ViewUniform>() as u64,
+            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("view"),
+            layout: &bgl,
+            entries: &[wgpu::BindGroupEntry {
+                binding: 0,
+                resource: uniform.as_entire_binding(),
+            }],
+        });
+        let targets = [Some(wgpu::ColorTargetState {
+            format,
+            blend: None,
+            write_mask: wgpu::ColorWrites::ALL,
+        })];
+        let make = |label, entry, buffers: &[Option<wgpu::VertexBufferLayout<'_>>]| {
+            device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+                label: Some(label),
+                layout: Some(&layout),
+                vertex: wgpu::VertexState {
+                    module: &shader,
+                    entry_point: Some(entry),
+                    compilation_options: Default::default(),
+                    buffers,
+                },
+                primitive: wgpu::PrimitiveState::default(),
+                depth_stencil: None,
+                multisample: wgpu::MultisampleState::default(),
+                fragment: Some(wgpu::FragmentState {
+                    module: &shader,
+                    entry_point: Some("fs_main"),
+                    compilation_options: Default::default(),
+                    targets: &targets,
+                }),
+                multiview_mask: None,
+                cache: None,
+            })
+        };
+        let hex_layouts = [
+            Some(wgpu::VertexBufferLayout {
+                array_stride: 8,
+                step_mode: wgpu::VertexStepMode::Vertex,
+                attributes: &wgpu::vertex_attr_array![0 => Float32x2],
+            }),
+            Some(wgpu::VertexBufferLayout {
+                array_stride: std::mem::size_of::<ParticleInstance>() as u64,
+                step_mode: wgpu::VertexStepMode::Instance,
+                attributes: &wgpu::vertex_attr_array![1 => Float32x2, 2 => Float32, 3 => Unorm8x4],
+            }),
+        ];
+        let hex = make("hexagons", "vs_hex", &hex_layouts);
+        let rect = make("tank", "vs_rect", &[]);
+        let mesh = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some("hexagon"),
+            contents: bytemuck::cast_slice(&hexagon()),
+            usage: wgpu::BufferUsages::VERTEX,
+        });
+        let instances = Self::instance_buffer(device, INITIAL_CAPACITY);
+        Self {
+            hex,
+            rect,
+            mesh,
+            instances,
+            capacity: INITIAL_CAPACITY,
+            uniform,
+            bind_group,
+            format,
+        }
+    }
+
+    fn instance_buffer(device: &wgpu::Device, capacity: usize) -> wgpu::Buffer {
+        device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("particle instances"),
+            size: (capacity * std::mem::size_of::<ParticleInstance>()) as u64,
+            usage: wgpu::BufferUsages::VERTEX | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        })
+    }
+
+    /// Instances the buffer holds before it must grow.
+    pub fn capacity(&self) -> usize {
+        self.capacity
+    }
+
+    /// Records the tank and `particles` into `target` (of `size` pixels),
+    /// letterboxed to keep the tank's aspect.
+    #[allow(clippy::too_many_arguments)]
+    pub fn draw(
+        &mut self,
+        device: &wgpu::Device,
+        queue: &wgpu::Queue,
+        encoder: &mut wgpu::CommandEncoder,
+        target: &wgpu::TextureView,
+        size: (u32, u32),
+        tank: [f32; 2],
+        style: &ViewStyle,
+        particles: &[ParticleInstance],
+    ) {
+        if particles.len() > self.capacity {
+            // Grow geometrically so a growing tank reallocates rarely.
+            self.capacity = particles.len().next_power_of_two();
+            self.instances = Self::instance_buffer(device, self.capacity);
+        }
+        if !particles.is_empty() {
+            queue.write_buffer(&self.instances, 0, bytemuck::cast_slice(particles));
+        }
+        queue.write_buffer(
+            &self.uniform,
+            0,
+            bytemuck::bytes_of(&view_uniform(size, tank, style)),
+        );
+        let [r, g, b, a] = style.margin.map(f64::from);
+        let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+            label: Some("tank"),
+            color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+                view: target,
+                depth_slice: None,
+                resolve_target: None,
+                ops: wgpu::Operations {
+                    load: wgpu::LoadOp::Clear(wgpu::Color { r, g, b, a }),
+                    store: wgpu::StoreOp::Store,
+                },
+            })],
+            ..Default::default()
+        });
+        pass.set_bind_group(0, &self.bind_group, &[]);
+        pass.set_pipeline(&self.rect);
+        let first = if style.outline_width > 0.0 { 0 } else { 1 };
+        pass.draw(0..6, first..2);
+        if !particles.is_empty() {
+            pass.set_pipeline(&self.hex);
+            pass.set_vertex_buffer(0, self.mesh.slice(..));
+            pass.set_vertex_buffer(1, self.instances.slice(..));
+            pass.draw(0..18, 0..particles.len() as u32);
+        }
+    }
+}
+
+/// Letterbox: the largest scale that fits the tank in the target, centred.
+fn view_uniform(size: (u32, u32), tank: [f32; 2], style: &ViewStyle) -> ViewUniform {
+    let (w, h) = (size.0.max(1) as f32, size.1.max(1) as f32);
+    let s = (w / tank[0]).min(h / tank[1]);
+    let (ox, oy) = ((w - tank[0] * s) * 0.5, (h - tank[1] * s) * 0.5);
+    ViewUniform {
+        scale: [2.0 * s / w, 2.0 * s / h],
+        offset: [2.0 * ox / w - 1.0, 2.0 * oy / h - 1.0],
+        background: style.background,
+        outline: style.outline,
+        tank,
+        outline_width: style.outline_width,
+        _pad: 0.0,
+    }
+}

@@ -1,0 +1,122 @@
+//! A window surface: configure, resize, and recover from lost or outdated
+//! surfaces without panicking.
+
+use crate::{Gpu, ParticleInstance, ParticlePipeline, RenderError, ViewStyle};
+use std::sync::Arc;
+use winit::window::Window;
+
+/// A window and its configured surface.
+#[derive(Debug)]
+pub struct WindowTarget {
+    /// The window.
+    pub window: Arc<Window>,
+    surface: wgpu::Surface<'static>,
+    config: wgpu::SurfaceConfiguration,
+}
+
+impl WindowTarget {
+    /// Creates the surface, opens a compatible adapter and configures it.
+    pub fn new(window: Arc<Window>, vsync: bool) -> Result<(Self, Gpu), RenderError> {
+        let desc =
+            wgpu::InstanceDescriptor::new_with_display_handle_from_env(Box::new(window.clone()));
+        let instance = wgpu::Instance::new(desc);
+        let surface = instance
+            .create_surface(window.clone())
+            .map_err(|e| RenderError::Surface(e.to_string()))?;
+        let gpu = Gpu::new(instance, Some(&surface))?;
+        let caps = surface.get_capabilities(&gpu.adapter);
+        // Colours are camera sRGB values: prefer a non-sRGB format so they
+        // reach the screen unchanged, as in the offscreen image.
+        let format = caps
+            .formats
+            .iter()
+            .copied()
+            .find(|f| !f.is_srgb())
+            .unwrap_or(caps.formats[0]);
+        let size = window.inner_size();
+        let mut config = surface
+            .get_default_config(&gpu.adapter, size.width.max(1), size.height.max(1))
+            .ok_or_else(|| {
+                RenderError::Surface("the adapter cannot present to this window".into())
+            })?;
+        config.format = format;
+        config.present_mode = if vsync {
+            wgpu::PresentMode::AutoVsync
+        } else {
+            wgpu::PresentMode::AutoNoVsync
+        };
+        config.desired_maximum_frame_latency = 2;
+        surface.configure(&gpu.device, &config);
+        Ok((
+            Self {
+                window,
+                surface,
+                config,
+            },
+            gpu,
+        ))
+    }
+
+    /// Surface format, for the pipeline.
+    pub fn format(&self) -> wgpu::TextureFormat {
+        self.config.format
+    }
+
+    /// Follows a window resize; a zero size is kept until the window returns.
+    pub fn resize(&mut self, gpu: &Gpu, width: u32, height: u32) {
+        if width == 0 || height == 0 {
+            return;
+        }
+        self.config.width = width;
+        self.config.height = height;
+        self.surface.configure(&gpu.device, &self.config);
+    }
+
+    /// Draws a frame and presents it. Returns false when the frame was
+    /// skipped (minimised, occluded, timed out, surface lost and reconfigured).
+    pub fn present(
+        &mut self,
+        gpu: &Gpu,
+        pipeline: &mut ParticlePipeline,
+        tank: [f32; 2],
+        style: &ViewStyle,
+        particles: &[ParticleInstance],
+    ) -> bool {
+        let size = self.window.inner_size();
+        if size.width == 0 || size.height == 0 {
+            return false;
+        }
+        let frame = match self.surface.get_current_texture() {
+            wgpu::CurrentSurfaceTexture::Success(f) => f,
+            wgpu::CurrentSurfaceTexture::Suboptimal(f) => {
+                self.surface.configure(&gpu.device, &self.config);
+                f
+            }
+            wgpu::CurrentSurfaceTexture::Outdated | wgpu::CurrentSurfaceTexture::Lost => {
+                log::info!("surface lost or outdated: reconfiguring");
+                self.resize(gpu, size.width, size.height);
+                return false;
+            }
+            other => {
+                log::debug!("skipping a frame: {other:?}");
+                return false;
+            }
+        };
+        let view = frame.texture.create_view(&Default::default());
+        let mut encoder = gpu.device.create_command_encoder(&Default::default());
+        pipeline.draw(
+            &gpu.device,
+            &gpu.queue,
+            &mut encoder,
+            &view,
+            (self.config.width, self.config.height),
+            tank,
+            style,
+            particles,
+        );
+        gpu.queue.submit([encoder.finish()]);
+        self.window.pre_present_notify();
+        gpu.queue.present(frame);
+        true
+    }
+}

@@ -1,0 +1,203 @@
+//! Offscreen rendering on whatever adapter wgpu offers (lavapipe in CI):
+//! pixels at centres, background far away, hexagon area, a golden image,
+//! a growing instance buffer and resized targets.
+
+use render::{Gpu, Offscreen, ParticleInstance, REQUIRE_GPU_ENV, ViewStyle};
+use std::path::Path;
+
+/// The GPU, or `None` (test skipped) when there is none and CI did not ask for one.
+fn gpu() -> Option<Gpu> {
+    match Gpu::headless() {
+        Ok(g) => {
+            eprintln!("adapter: {}", g.adapter_name());
+            Some(g)
+        }
+        Err(e) if std::env::var_os(REQUIRE_GPU_ENV).is_some() => {
+            panic!("{REQUIRE_GPU_ENV} is set but: {e}")
+        }
+        Err(e) => {
+            eprintln!("skipping: {e}");
+            None
+        }
+    }
+}
+
+const STYLE: ViewStyle = ViewStyle {
+    background: [0.0, 0.0, 0.0, 1.0],
+    margin: [0.0, 0.0, 1.0, 1.0],
+    outline: [1.0; 4],
+    outline_width: 0.0,
+};
+
+fn px(img: &image::RgbaImage, x: u32, y: u32) -> [u8; 4] {
+    img.get_pixel(x, y).0
+}
+
+#[test]
+fn known_particles_land_where_and_as_big_as_they_should() {
+    let Some(gpu) = gpu() else { return };
+    let mut pipe = Offscreen::pipeline(&gpu);
+    let target = Offscreen::new(&gpu, 400, 300);
+    // Tank 4 x 3 m on 400 x 300 px: 100 px per metre, y up.
+    let parts = [
+        ParticleInstance {
+            pos: [1.0, 1.0],
+            radius: 0.3,
+            color: [255, 0, 0, 255],
+        },
+        ParticleInstance {
+            pos: [3.0, 2.0],
+            radius: 0.2,
+            color: [10, 200, 30, 255],
+        },
+    ];
+    let img = target
+        .render(&gpu, &mut pipe, [4.0, 3.0], &STYLE, &parts)
+        .unwrap();
+    assert_eq!(
+        px(&img, 100, 300 - 100),
+        [255, 0, 0, 255],
+        "centre of the red particle"
+    );
+    assert_eq!(
+        px(&img, 300, 300 - 200),
+        [10, 200, 30, 255],
+        "centre of the green particle"
+    );
+    assert_eq!(
+        px(&img, 200, 20),
+        [0, 0, 0, 255],
+        "background far from any particle"
+    );
+    let red = img.pixels().filter(|p| p.0 == [255, 0, 0, 255]).count() as f32;
+    let hex = 1.5 * 3f32.sqrt() * 30.0 * 30.0;
+    // Rasterisation at 30 px radius: edge pixels make ~2% difference.
+    assert!(
+        (red / hex - 1.0).abs() < 0.04,
+        "red area {red} px, hexagon {hex} px"
+    );
+}
+
+#[test]
+fn the_tank_is_letterboxed() {
+    let Some(gpu) = gpu() else { return };
+    let mut pipe = Offscreen::pipeline(&gpu);
+    // A square tank in a wide target: margins left and right.
+    let img = Offscreen::new(&gpu, 300, 100)
+        .render(&gpu, &mut pipe, [1.0, 1.0], &STYLE, &[])
+        .unwrap();
+    assert_eq!(px(&img, 10, 50), [0, 0, 255, 255], "left margin");
+    assert_eq!(px(&img, 150, 50), [0, 0, 0, 255], "tank");
+    assert_eq!(px(&img, 290, 50), [0, 0, 255, 255], "right margin");
+}
+
+fn scene() -> Vec<ParticleInstance> {
+    (0..200)
+        .map(|i| {
+            let t = i as f32;
+            ParticleInstance {
+                pos: [
+                    0.2 + (t * 0.37).fract() * 3.6,
+                    0.2 + (t * 0.61).fract() * 2.6,
+                ],
+                radius: 0.04 + 0.06 * (t * 0.13).fract(),
+                color: [
+                    (i * 37 % 256) as u8,
+                    (i * 91 % 256) as u8,
+                    (i * 53 % 256) as u8,
+                    255,
+                ],
+            }
+        })
+        .collect()
+}
+
+#[test]
+fn golden_image() {
+    let Some(gpu) = gpu() else { return };
+    let mut pipe = Offscreen::pipeline(&gpu);
+    let style = ViewStyle::default();
+    let img = Offscreen::new(&gpu, 320, 240)
+        .render(&gpu, &mut pipe, [4.0, 3.0], &style, &scene())
+        .unwrap();
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/golden");
+    let reference = dir.join("scene.png");
+    if std::env::var_os("RUTSUBO_UPDATE_GOLDEN").is_some() {
+        img.save(&reference).unwrap();
+    }
+    let want = image::open(&reference)
+        .expect("tests/golden/scene.png (RUTSUBO_UPDATE_GOLDEN=1 writes it)")
+        .to_rgba8();
+    let mut diff = image::RgbaImage::new(img.width(), img.height());
+    let mut total = 0u64;
+    for (x, y, p) in img.enumerate_pixels() {
+        let q = want.get_pixel(x, y);
+        let d = (0..3)
+            .map(|k| (p.0[k] as i32 - q.0[k] as i32).unsigned_abs())
+            .max()
+            .unwrap();
+        total += d as u64;
+        diff.put_pixel(x, y, image::Rgba([d.min(255) as u8, 0, 0, 255]));
+    }
+    let mean = total as f64 / (img.width() * img.height()) as f64;
+    // Adapters may differ on which edge pixels a triangle covers; a mean
+    // error of 1 level allows ~1% of pixels to flip while catching any real change.
+    if mean > 1.0 {
+        img.save(dir.join("scene.actual.png")).unwrap();
+        diff.save(dir.join("scene.diff.png")).unwrap();
+        panic!(
+            "mean error {mean:.3} against {}; see scene.actual.png and scene.diff.png",
+            reference.display()
+        );
+    }
+}
+
+#[test]
+fn a_growing_buffer_and_resized_targets_render_correctly() {
+    let Some(gpu) = gpu() else { return };
+    let mut pipe = Offscreen::pipeline(&gpu);
+    let one = [ParticleInstance {
+        pos: [0.5, 0.5],
+        radius: 0.1,
+        color: [255, 255, 0, 255],
+    }];
+    let small = Offscreen::new(&gpu, 64, 64);
+    let img = small
+        .render(&gpu, &mut pipe, [1.0, 1.0], &STYLE, &one)
+        .unwrap();
+    assert_eq!(px(&img, 32, 32), [255, 255, 0, 255]);
+    // 200,000 particles on a 500 x 400 lattice; the last one is magenta.
+    let mut many: Vec<ParticleInstance> = (0..200_000)
+        .map(|i| ParticleInstance {
+            pos: [
+                0.001 + (i % 500) as f32 * 0.002,
+                0.001 + (i / 500) as f32 * 0.002,
+            ],
+            radius: 0.0012,
+            color: [0, 128, 255, 255],
+        })
+        .collect();
+    many.last_mut().unwrap().color = [255, 0, 255, 255];
+    let big = Offscreen::new(&gpu, 500, 400);
+    let img = big
+        .render(&gpu, &mut pipe, [1.0, 0.8], &STYLE, &many)
+        .unwrap();
+    assert!(pipe.capacity() >= 200_000);
+    assert_eq!(
+        px(&img, 250, 200),
+        [0, 128, 255, 255],
+        "middle of the lattice"
+    );
+    assert_eq!(
+        px(&img, 499, 0),
+        [255, 0, 255, 255],
+        "the 200,000th particle"
+    );
+    // Back to a small odd-sized target (row padding 4·33 → 256 bytes).
+    let odd = Offscreen::new(&gpu, 33, 17);
+    let img = odd
+        .render(&gpu, &mut pipe, [1.0, 1.0], &STYLE, &one)
+        .unwrap();
+    assert_eq!(img.dimensions(), (33, 17));
+    assert_eq!(px(&img, 16, 8), [255, 255, 0, 255]);
+}
