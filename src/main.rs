@@ -1,1 +1,183 @@
-fn main() {}
+//! Rutsubo's command line: the exhibition (default), headless rendering,
+//! `simulate`, and `--print-config`.
+
+use clap::{Parser, Subcommand};
+use rutsubo::{Config, Mode, Show};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+#[derive(Parser, Debug)]
+#[command(
+    version,
+    about = "Visitors become water and jelly: real-time SPH media art"
+)]
+struct Cli {
+    /// Frame source: `camera`, `camera:N`, `demo`, or a folder / GIF of frames.
+    #[arg(long, default_value = "camera")]
+    source: String,
+    /// Material of new bodies (overrides show.mode).
+    #[arg(long, value_enum)]
+    mode: Option<Mode>,
+    /// Pixelization grid, e.g. 64x96 (overrides capture.cols / capture.rows).
+    #[arg(long)]
+    grid: Option<String>,
+    /// Tank size in metres, e.g. 3.84x2.56 (overrides sph.tank).
+    #[arg(long)]
+    tank: Option<String>,
+    /// TOML config file.
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Override one config key: --set sph.viscosity=3.0 (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    sets: Vec<String>,
+    /// Fullscreen on monitor --monitor.
+    #[arg(long)]
+    fullscreen: bool,
+    /// Monitor index for --fullscreen.
+    #[arg(long, default_value_t = 0)]
+    monitor: usize,
+    /// Do not wait for vertical sync.
+    #[arg(long)]
+    no_vsync: bool,
+    /// Render without a window to PNG files.
+    #[arg(long, requires = "out")]
+    headless: bool,
+    /// Frames to run with --headless.
+    #[arg(long, default_value_t = 600)]
+    frames: u32,
+    /// Write every Nth frame with --headless.
+    #[arg(long, default_value_t = 1)]
+    every: u32,
+    /// Output folder for --headless.
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Image size for --headless, e.g. 960x640.
+    #[arg(long, default_value = "960x640")]
+    size: String,
+    /// Frame rate of image sequences.
+    #[arg(long, default_value_t = 30.0)]
+    sequence_fps: f64,
+    /// Print the effective config as TOML and exit.
+    #[arg(long)]
+    print_config: bool,
+    #[command(subcommand)]
+    command: Option<Command>,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Run an SPH scenario without rendering and dump CSVs.
+    Simulate {
+        /// dam-break, settled-tank or block (overrides scenario.kind).
+        #[arg(long)]
+        scenario: Option<String>,
+        /// Particle count (sizes the scenario and the tank).
+        #[arg(long)]
+        particles: Option<usize>,
+        /// Simulated seconds.
+        #[arg(long, default_value_t = 1.0)]
+        seconds: f32,
+        /// Seconds between dumps (0: only the last state).
+        #[arg(long, default_value_t = 0.0)]
+        dump_every: f32,
+        /// Output folder.
+        #[arg(long)]
+        out: PathBuf,
+    },
+}
+
+fn pair<T: std::str::FromStr>(flag: &str, s: &str) -> Result<(T, T), String> {
+    let (a, b) = s
+        .split_once('x')
+        .ok_or_else(|| format!("{flag} {s}: expected AxB"))?;
+    match (a.trim().parse(), b.trim().parse()) {
+        (Ok(a), Ok(b)) => Ok((a, b)),
+        _ => Err(format!("{flag} {s}: expected two numbers AxB")),
+    }
+}
+
+fn run(cli: Cli) -> Result<(), String> {
+    let mut sets = cli.sets.clone();
+    if let Some(mode) = cli.mode {
+        sets.push(format!(
+            "show.mode=\"{}\"",
+            format!("{mode:?}").to_lowercase()
+        ));
+    }
+    if let Some(g) = &cli.grid {
+        let (c, r): (u32, u32) = pair("--grid", g)?;
+        sets.extend([format!("capture.cols={c}"), format!("capture.rows={r}")]);
+    }
+    if let Some(t) = &cli.tank {
+        let (w, h): (f32, f32) = pair("--tank", t)?;
+        sets.extend([
+            format!("sph.tank.width={w:?}"),
+            format!("sph.tank.height={h:?}"),
+        ]);
+    }
+    if let Some(Command::Simulate {
+        scenario: Some(s), ..
+    }) = &cli.command
+    {
+        sets.push(format!("scenario.kind=\"{s}\""));
+    }
+    if let Some(Command::Simulate {
+        particles: Some(n), ..
+    }) = &cli.command
+    {
+        sets.push(format!("scenario.particles={n}"));
+    }
+    let config = Config::load(cli.config.as_deref(), &sets).map_err(|e| e.to_string())?;
+    if cli.print_config {
+        print!("{}", config.to_toml());
+        return Ok(());
+    }
+    if let Some(Command::Simulate {
+        seconds,
+        dump_every,
+        out,
+        ..
+    }) = &cli.command
+    {
+        println!(
+            "{}",
+            rutsubo::simulate::run(&config, *seconds, *dump_every, out)?
+        );
+        return Ok(());
+    }
+    let (source, live) = rutsubo::open_source(&cli.source, cli.sequence_fps)?;
+    let fallback: Option<Box<dyn capture::FrameSource>> =
+        live.then(|| Box::new(capture::DemoSource::default()) as _);
+    let show = Show::new(config, source, fallback);
+    eprintln!("rutsubo: source: {}", show.source_name());
+    if cli.headless {
+        let out = cli.out.expect("clap requires --out with --headless");
+        let size = pair("--size", &cli.size)?;
+        let mut show = show;
+        let written = rutsubo::headless::run(&mut show, cli.frames, cli.every, &out, size)?;
+        println!(
+            "wrote {} frames to {} ({} particles at the end)",
+            written.len(),
+            out.display(),
+            show.particles.len()
+        );
+        return Ok(());
+    }
+    let options = rutsubo::window::WindowOptions {
+        fullscreen: cli.fullscreen,
+        monitor: cli.monitor,
+        vsync: !cli.no_vsync,
+    };
+    rutsubo::window::run(show, options)
+}
+
+fn main() -> ExitCode {
+    env_logger::Builder::from_env(env_logger::Env::default().default_filter_or("warn")).init();
+    match run(Cli::parse()) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("rutsubo: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}

@@ -1,0 +1,114 @@
+//! The effective configuration: every parameter of every crate, loaded from
+//! TOML, overridden by `--set section.key=value`, and validated before
+//! anything starts. Errors name the key and what it may be.
+
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+use crate::frame::ShowParams;
+
+/// Everything the app can be told.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Config {
+    /// SPH solver.
+    pub sph: sph_core::Params,
+    /// Jelly springs.
+    pub springs: springs::SpringParams,
+    /// Pixelizer and segmentation.
+    pub capture: capture::PixelizeParams,
+    /// Colours of the picture.
+    pub view: render::ViewStyle,
+    /// The show: modes, spawning, reset, cap.
+    pub show: ShowParams,
+    /// `rutsubo simulate` scenarios.
+    pub scenario: sph_core::Scenario,
+}
+
+/// A configuration problem, with where it came from.
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct ConfigError(pub String);
+
+impl Config {
+    /// Reads `path` (when given), applies `sets`, validates.
+    pub fn load(path: Option<&Path>, sets: &[String]) -> Result<Self, ConfigError> {
+        let mut value = match path {
+            Some(p) => {
+                let text = std::fs::read_to_string(p)
+                    .map_err(|e| ConfigError(format!("{}: {e}", p.display())))?;
+                let table: toml::Table = toml::from_str(&text)
+                    .map_err(|e| ConfigError(format!("{}: {e}", p.display())))?;
+                let config: Config = table
+                    .clone()
+                    .try_into()
+                    .map_err(|e| ConfigError(format!("{}: {e}", p.display())))?;
+                toml::Table::try_from(config).map_err(|e| ConfigError(e.to_string()))?
+            }
+            None => {
+                toml::Table::try_from(Config::default()).map_err(|e| ConfigError(e.to_string()))?
+            }
+        };
+        for set in sets {
+            apply_set(&mut value, set)?;
+        }
+        let config: Config = value
+            .try_into()
+            .map_err(|e| ConfigError(format!("--set: {e}")))?;
+        config.validate()?;
+        Ok(config)
+    }
+
+    /// Checks every section.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        self.sph.validate().map_err(|e| {
+            ConfigError(format!("sph.{e}").replace("sph.parameter `", "parameter `sph."))
+        })?;
+        self.springs
+            .validate()
+            .map_err(|e| ConfigError(e.to_string()))?;
+        self.capture.validate().map_err(ConfigError)?;
+        self.show.validate().map_err(ConfigError)?;
+        Ok(())
+    }
+
+    /// The configuration as TOML.
+    pub fn to_toml(&self) -> String {
+        toml::to_string_pretty(self).unwrap_or_else(|e| format!("# cannot print config: {e}"))
+    }
+}
+
+/// Applies one `a.b.c=value` to the table. The value is read as TOML (a
+/// number, a boolean, an array, a quoted string) or else as a bare string.
+fn apply_set(table: &mut toml::Table, set: &str) -> Result<(), ConfigError> {
+    let (key, raw) = set
+        .split_once('=')
+        .ok_or_else(|| ConfigError(format!("--set {set:?}: expected key=value")))?;
+    let key = key.trim();
+    let value: toml::Value = toml::from_str::<toml::Table>(&format!("v = {raw}"))
+        .ok()
+        .and_then(|mut t| t.remove("v"))
+        .unwrap_or_else(|| toml::Value::String(raw.trim().to_string()));
+    let parts: Vec<&str> = key.split('.').collect();
+    let mut node = table;
+    for (i, part) in parts.iter().enumerate() {
+        let last = i + 1 == parts.len();
+        if last {
+            let old = node
+                .get(*part)
+                .ok_or_else(|| ConfigError(format!("--set {key}: unknown key `{part}`")))?;
+            // Integers are accepted where floats are expected.
+            let value = match (old, &value) {
+                (toml::Value::Float(_), toml::Value::Integer(i)) => toml::Value::Float(*i as f64),
+                _ => value.clone(),
+            };
+            node.insert(part.to_string(), value);
+        } else {
+            node = node
+                .get_mut(*part)
+                .and_then(|v| v.as_table_mut())
+                .ok_or_else(|| ConfigError(format!("--set {key}: unknown section `{part}`")))?;
+        }
+    }
+    Ok(())
+}

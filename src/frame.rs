@@ -1,0 +1,498 @@
+//! The frame-step loop: take the latest silhouette, spawn or clear (the one
+//! point of the frame where particles are added or removed), step the
+//! simulation for the frame's time, build the instances to draw.
+//!
+//! Time comes in as an argument, so tests drive the loop with a fake clock.
+
+use capture::{CaptureError, Frame, FrameSource, Segmenter, Silhouette};
+use render::ParticleInstance;
+use serde::{Deserialize, Serialize};
+use sph_core::{Material, NewParticle, Particles, Solver, Vec2};
+use springs::Springs;
+use std::time::Instant;
+
+use crate::config::Config;
+
+/// What spawned bodies are made of.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum Mode {
+    /// Every body is water (the paper's demo 1).
+    Water,
+    /// Every body is jelly (demo 2).
+    #[default]
+    Jelly,
+    /// Bodies alternate between water and jelly.
+    Mixed,
+}
+
+/// When bodies are spawned.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum SpawnPolicy {
+    /// Every `spawn_interval` seconds while someone is present.
+    #[default]
+    Interval,
+    /// When someone arrives (the scene goes from empty to present).
+    Arrival,
+    /// Only on the spawn key.
+    Key,
+}
+
+/// Parameters of the show.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ShowParams {
+    /// Material of new bodies.
+    pub mode: Mode,
+    /// When to spawn.
+    pub spawn: SpawnPolicy,
+    /// Seconds between spawns with the interval policy.
+    pub spawn_interval: f32,
+    /// Top of a spawned body below the tank's top [m].
+    pub spawn_margin: f32,
+    /// Clear the tank when the frame rate stays below this [fps] (the paper: 10).
+    pub reset_fps: f32,
+    /// ... for this long [s].
+    pub reset_after: f32,
+    /// Most particles in the tank: a spawn that would exceed it clears first.
+    pub particle_cap: usize,
+    /// Simulated time per frame [s].
+    pub frame_dt: f32,
+    /// Capture frames no newer than this are kept; after this long without a
+    /// good frame the show falls back to the demo source [s].
+    pub source_timeout: f32,
+    /// Drawn hexagon radius in particle spacings.
+    pub particle_radius: f32,
+}
+
+impl Default for ShowParams {
+    fn default() -> Self {
+        Self {
+            mode: Mode::Jelly,
+            spawn: SpawnPolicy::Interval,
+            spawn_interval: 4.0,
+            spawn_margin: 0.05,
+            reset_fps: 10.0,
+            reset_after: 2.0,
+            particle_cap: 40_000,
+            frame_dt: 1.0 / 60.0,
+            source_timeout: 5.0,
+            particle_radius: 0.62,
+        }
+    }
+}
+
+impl ShowParams {
+    /// Checks every value.
+    pub fn validate(&self) -> Result<(), String> {
+        let pos = |k: &str, v: f32| {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(format!("show.{k} = {v}: must be positive"))
+            }
+        };
+        pos("spawn_interval", self.spawn_interval)?;
+        pos("frame_dt", self.frame_dt)?;
+        pos("reset_after", self.reset_after)?;
+        pos("source_timeout", self.source_timeout)?;
+        pos("particle_radius", self.particle_radius)?;
+        if !(self.reset_fps.is_finite() && self.reset_fps >= 0.0) {
+            return Err(format!(
+                "show.reset_fps = {}: must be zero (off) or positive",
+                self.reset_fps
+            ));
+        }
+        if self.frame_dt > 0.1 {
+            return Err(format!(
+                "show.frame_dt = {}: must lie in (0, 0.1] seconds",
+                self.frame_dt
+            ));
+        }
+        if !(1..=2_000_000).contains(&self.particle_cap) {
+            return Err(format!(
+                "show.particle_cap = {}: must lie in 1..=2000000",
+                self.particle_cap
+            ));
+        }
+        if !(self.spawn_margin.is_finite() && self.spawn_margin >= 0.0) {
+            return Err(format!(
+                "show.spawn_margin = {}: must be zero or positive",
+                self.spawn_margin
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// What happened in one frame, for logs, the overlay and tests.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct FrameStats {
+    /// Particles after the frame.
+    pub particles: usize,
+    /// A body was spawned.
+    pub spawned: bool,
+    /// The tank was cleared (key, cap or low frame rate).
+    pub cleared: Option<&'static str>,
+    /// Substeps taken.
+    pub substeps: u32,
+    /// Smoothed frames per second of the real loop.
+    pub fps: f32,
+    /// Time spent in capture, simulation and instance building [ms].
+    pub capture_ms: f32,
+    /// Simulation [ms].
+    pub sim_ms: f32,
+    /// Instance building [ms].
+    pub build_ms: f32,
+}
+
+/// The show's state.
+pub struct Show {
+    /// Effective configuration.
+    pub config: Config,
+    /// The tank.
+    pub particles: Particles,
+    /// Jelly links.
+    pub springs: Springs,
+    /// Solver scratch and counters.
+    pub solver: Solver,
+    source: Box<dyn FrameSource>,
+    fallback: Option<Box<dyn FrameSource>>,
+    segmenter: Segmenter,
+    silhouette: Silhouette,
+    /// Instances for the renderer, rebuilt each frame.
+    pub instances: Vec<ParticleInstance>,
+    /// Show time [s] (simulated).
+    pub time: f64,
+    last_spawn: f64,
+    was_present: bool,
+    spawn_requested: bool,
+    clear_requested: bool,
+    bodies_spawned: u64,
+    /// Bodies spawned since start.
+    pub spawns: u64,
+    /// Clears since start.
+    pub clears: u64,
+    /// Paused: nothing moves.
+    pub paused: bool,
+    last_wall: Option<f64>,
+    fps: f32,
+    slow_since: Option<f64>,
+    last_good_frame: f64,
+    last_error: Option<String>,
+    stats: FrameStats,
+}
+
+impl std::fmt::Debug for Show {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Show")
+            .field("particles", &self.particles.len())
+            .field("time", &self.time)
+            .finish()
+    }
+}
+
+impl Show {
+    /// A show on `source`, with the demo as fallback when the source fails.
+    pub fn new(
+        config: Config,
+        source: Box<dyn FrameSource>,
+        fallback: Option<Box<dyn FrameSource>>,
+    ) -> Self {
+        let cap = config.show.particle_cap;
+        Self {
+            particles: Particles::with_capacity(cap + 8192),
+            springs: Springs::new(config.springs),
+            solver: Solver::new(),
+            segmenter: Segmenter::new(config.capture),
+            silhouette: Silhouette::default(),
+            instances: Vec::with_capacity(cap + 8192),
+            config,
+            source,
+            fallback,
+            time: 0.0,
+            last_spawn: f64::NEG_INFINITY,
+            was_present: false,
+            spawn_requested: false,
+            clear_requested: false,
+            bodies_spawned: 0,
+            spawns: 0,
+            clears: 0,
+            paused: false,
+            last_wall: None,
+            fps: 60.0,
+            slow_since: None,
+            last_good_frame: 0.0,
+            last_error: None,
+            stats: FrameStats::default(),
+        }
+    }
+
+    /// Name of the frame source in use.
+    pub fn source_name(&self) -> String {
+        self.source.name()
+    }
+
+    /// Asks for a spawn at the next frame.
+    pub fn request_spawn(&mut self) {
+        self.spawn_requested = true;
+    }
+
+    /// Asks for a clear at the next frame.
+    pub fn request_clear(&mut self) {
+        self.clear_requested = true;
+    }
+
+    /// Takes the next frame as the empty background.
+    pub fn recalibrate(&mut self) {
+        self.segmenter.request_calibration();
+    }
+
+    /// Flips the mirror setting.
+    pub fn toggle_mirror(&mut self) {
+        self.segmenter.params.mirror = !self.segmenter.params.mirror;
+    }
+
+    /// Stats of the last frame.
+    pub fn stats(&self) -> &FrameStats {
+        &self.stats
+    }
+
+    /// One frame at wall-clock time `wall` [s] (any monotonic clock; tests
+    /// pass a fake one).
+    pub fn frame(&mut self, wall: f64) -> &FrameStats {
+        let t0 = Instant::now();
+        self.measure_fps(wall);
+        self.poll_capture();
+        let t1 = Instant::now();
+
+        // The one structural point of the frame.
+        let mut cleared = None;
+        if self.clear_requested {
+            cleared = Some("key");
+        } else if self
+            .slow_since
+            .is_some_and(|s| wall - s >= self.config.show.reset_after as f64)
+        {
+            cleared = Some("low frame rate");
+            self.slow_since = None;
+        }
+        if let Some(why) = cleared {
+            self.clear(why);
+        }
+        self.clear_requested = false;
+        let spawned = self.maybe_spawn();
+        if let Some(remap) = self.particles.apply_removals() {
+            self.springs.remap(remap);
+        }
+
+        let mut substeps = 0;
+        if !self.paused {
+            let dt = self.config.show.frame_dt;
+            let report = self.solver.step_frame_with(
+                &mut self.particles,
+                &self.config.sph,
+                dt,
+                &mut self.springs,
+            );
+            substeps = report.substeps;
+            self.springs.tear(&self.particles);
+            // Particles the divergence guard gave up on go now, links with them.
+            if let Some(remap) = self.particles.apply_removals() {
+                self.springs.remap(remap);
+            }
+            self.time += dt as f64;
+        }
+        let t2 = Instant::now();
+        self.build_instances();
+        let t3 = Instant::now();
+        let ms = |a: Instant, b: Instant| (b - a).as_secs_f32() * 1e3;
+        self.stats = FrameStats {
+            particles: self.particles.len(),
+            spawned,
+            cleared,
+            substeps,
+            fps: self.fps,
+            capture_ms: ms(t0, t1),
+            sim_ms: ms(t1, t2),
+            build_ms: ms(t2, t3),
+        };
+        &self.stats
+    }
+
+    fn measure_fps(&mut self, wall: f64) {
+        if let Some(last) = self.last_wall {
+            let dt = (wall - last).max(1e-6);
+            // Smooth over about half a second at 60 fps.
+            self.fps += (1.0 / dt as f32 - self.fps) * 0.05;
+            let reset = self.config.show.reset_fps;
+            if reset > 0.0 && self.fps < reset && !self.particles.is_empty() {
+                self.slow_since.get_or_insert(wall);
+            } else {
+                self.slow_since = None;
+            }
+        }
+        self.last_wall = Some(wall);
+    }
+
+    fn poll_capture(&mut self) {
+        let result = self.source.frame_at(self.time).and_then(|f| match f {
+            Some(frame) => self.use_frame(&frame).map(|_| true),
+            None => Ok(false),
+        });
+        match result {
+            Ok(true) => {
+                self.last_good_frame = self.time;
+                if self.last_error.take().is_some() {
+                    log::info!("{}: frames are back", self.source.name());
+                }
+            }
+            Ok(false) => {}
+            Err(e) => {
+                let msg = e.to_string();
+                // Log a problem once, not every frame.
+                if self.last_error.as_deref() != Some(&msg) {
+                    log::warn!(
+                        "{}: {msg}; keeping the last good silhouette",
+                        self.source.name()
+                    );
+                    self.last_error = Some(msg);
+                }
+            }
+        }
+        let stale = self.time - self.last_good_frame > self.config.show.source_timeout as f64;
+        if stale && self.fallback.is_some() {
+            let fallback = self.fallback.take().expect("checked");
+            log::warn!(
+                "{}: no good frame for {:.0} s; switching to {}",
+                self.source.name(),
+                self.config.show.source_timeout,
+                fallback.name()
+            );
+            self.source = fallback;
+            self.last_good_frame = self.time;
+        }
+    }
+
+    fn use_frame(&mut self, frame: &Frame) -> Result<(), CaptureError> {
+        let mut next = std::mem::take(&mut self.silhouette);
+        let r = self.segmenter.process(frame, &mut next);
+        if r.is_ok() {
+            self.silhouette = next;
+        } else {
+            // Keep the last good silhouette.
+            std::mem::swap(&mut self.silhouette, &mut next);
+            self.silhouette = next;
+        }
+        r
+    }
+
+    fn clear(&mut self, why: &'static str) {
+        log::info!("clearing {} particles ({why})", self.particles.len());
+        self.particles.mark_all_removed();
+        self.clears += 1;
+    }
+
+    fn maybe_spawn(&mut self) -> bool {
+        let show = self.config.show;
+        let present = self.silhouette.present;
+        let due = match show.spawn {
+            SpawnPolicy::Interval => {
+                present && self.time - self.last_spawn >= show.spawn_interval as f64
+            }
+            SpawnPolicy::Arrival => present && !self.was_present,
+            SpawnPolicy::Key => false,
+        };
+        self.was_present = present;
+        if !(due || self.spawn_requested) || self.silhouette.cells.is_empty() {
+            self.spawn_requested = false;
+            return false;
+        }
+        self.spawn_requested = false;
+        let alive = self.particles.len() - self.particles.pending_removals();
+        if alive + self.silhouette.cells.len() > show.particle_cap {
+            self.clear("particle cap");
+            if let Some(remap) = self.particles.apply_removals() {
+                self.springs.remap(remap);
+            }
+        }
+        self.spawn_body();
+        self.last_spawn = self.time;
+        true
+    }
+
+    /// Maps the silhouette into the upper part of the tank, one particle per
+    /// object cell, horizontally where the visitor stands.
+    fn spawn_body(&mut self) {
+        let sph = &self.config.sph;
+        let s = sph.particle_spacing;
+        let sil = &self.silhouette;
+        let (tw, th) = (sph.tank.width, sph.tank.height);
+        let body_w = sil.cols as f32 * s;
+        let mean_col = sil.cells.iter().map(|c| c.col as f32).sum::<f32>() / sil.cells.len() as f32;
+        let min_row = sil.cells.iter().map(|c| c.row).min().unwrap_or(0) as f32;
+        // The visitor's place in the frame picks the place in the tank.
+        let centre = (mean_col + 0.5) / sil.cols as f32 * tw;
+        let left = (centre - (mean_col + 0.5) * s).clamp(0.5 * s, (tw - body_w).max(0.5 * s));
+        let top = th - self.config.show.spawn_margin - 0.5 * s;
+        let material = match self.config.show.mode {
+            Mode::Water => Material::Water,
+            Mode::Jelly => Material::Jelly,
+            Mode::Mixed if self.bodies_spawned % 2 == 0 => Material::Jelly,
+            Mode::Mixed => Material::Water,
+        };
+        let cells = sil.cells.iter().map(|c| NewParticle {
+            pos: Vec2::new(
+                (left + (c.col as f32 + 0.5) * s).clamp(0.0, tw),
+                (top - (c.row as f32 - min_row) * s).clamp(0.0, th),
+            ),
+            vel: Vec2::ZERO,
+            color: c.color,
+        });
+        let (_, range) = self.particles.spawn_body(cells, material, sph.rest_density);
+        if material == Material::Jelly {
+            self.springs.link_body(&self.particles, range, s);
+        }
+        self.bodies_spawned += 1;
+        self.spawns += 1;
+    }
+
+    fn build_instances(&mut self) {
+        let radius = self.config.show.particle_radius * self.config.sph.particle_spacing;
+        self.instances.clear();
+        self.instances
+            .extend(
+                self.particles
+                    .pos
+                    .iter()
+                    .zip(&self.particles.color)
+                    .map(|(p, c)| ParticleInstance {
+                        pos: p.to_array(),
+                        radius,
+                        color: [quantize(c[0]), quantize(c[1]), quantize(c[2]), 255],
+                    }),
+            );
+    }
+
+    /// One line for the overlay and the log.
+    pub fn overlay(&self) -> String {
+        let s = &self.stats;
+        format!(
+            "{:.0} fps | {} particles | {:?} | {} | capture {:.1} ms sim {:.1} ms ({} substeps) build {:.1} ms",
+            s.fps,
+            s.particles,
+            self.config.show.mode,
+            self.source.name(),
+            s.capture_ms,
+            s.sim_ms,
+            s.substeps,
+            s.build_ms
+        )
+    }
+}
+
+/// 0..1 to a byte; NaN becomes 0.
+fn quantize(v: f32) -> u8 {
+    (v.clamp(0.0, 1.0) * 255.0).round() as u8
+}

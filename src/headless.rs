@@ -1,0 +1,44 @@
+//! Headless runs: the real loop, rendered offscreen, frames written as PNG.
+
+use crate::Show;
+use render::{Gpu, Offscreen};
+use std::path::Path;
+
+/// Runs `frames` frames at a fake 60 fps clock and writes every `every`-th
+/// frame to `out` as `frame_NNNNN.png`. Returns the paths written.
+pub fn run(
+    show: &mut Show,
+    frames: u32,
+    every: u32,
+    out: &Path,
+    size: (u32, u32),
+) -> Result<Vec<std::path::PathBuf>, String> {
+    std::fs::create_dir_all(out).map_err(|e| format!("{}: {e}", out.display()))?;
+    let gpu = Gpu::headless().map_err(|e| e.to_string())?;
+    log::info!("headless rendering on {}", gpu.adapter_name());
+    let mut pipeline = Offscreen::pipeline(&gpu);
+    let target = Offscreen::new(&gpu, size.0, size.1);
+    let mut written = Vec::new();
+    let tank = [show.config.sph.tank.width, show.config.sph.tank.height];
+    for f in 0..frames {
+        // A fake clock at the display rate: the show's reset rule measures
+        // the loop, not this machine's speed.
+        show.frame(f as f64 / 60.0);
+        if (f + 1) % every.max(1) == 0 || f + 1 == frames {
+            let img = target
+                .render(
+                    &gpu,
+                    &mut pipeline,
+                    tank,
+                    &show.config.view,
+                    &show.instances,
+                )
+                .map_err(|e| e.to_string())?;
+            let path = out.join(format!("frame_{:05}.png", f + 1));
+            img.save(&path)
+                .map_err(|e| format!("{}: {e}", path.display()))?;
+            written.push(path);
+        }
+    }
+    Ok(written)
+}

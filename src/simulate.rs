@@ -1,0 +1,60 @@
+//! `rutsubo simulate`: a scenario without rendering, dumped as CSV.
+
+use crate::Config;
+use std::io::Write;
+use std::path::Path;
+use std::time::Instant;
+
+/// Runs the configured scenario for `seconds`, dumping every `dump_every`
+/// seconds (0 = only at the end) to `out/dump_NNNN.csv`. Returns the summary.
+pub fn run(config: &Config, seconds: f32, dump_every: f32, out: &Path) -> Result<String, String> {
+    std::fs::create_dir_all(out).map_err(|e| format!("{}: {e}", out.display()))?;
+    let mut params = config.sph;
+    let mut particles = config.scenario.build(&mut params);
+    params.validate().map_err(|e| e.to_string())?;
+    let mut solver = sph_core::Solver::new();
+    let dt = config.show.frame_dt;
+    let frames = (seconds / dt).round().max(1.0) as u64;
+    let every = if dump_every > 0.0 {
+        ((dump_every / dt).round() as u64).max(1)
+    } else {
+        frames
+    };
+    let mut dumps = 0;
+    let start = Instant::now();
+    for f in 1..=frames {
+        solver.step_frame(&mut particles, &params, dt);
+        particles.apply_removals();
+        if f % every == 0 || f == frames {
+            dump(&particles, &out.join(format!("dump_{dumps:04}.csv")))?;
+            dumps += 1;
+        }
+    }
+    let wall = start.elapsed().as_secs_f64();
+    let c = &solver.counters;
+    eprintln!("{c}");
+    Ok(format!(
+        "summary: particles={} frames={frames} substeps={} wall_s={wall:.3} frames_per_s={:.2} particle_substeps_per_s={:.0}",
+        particles.len(),
+        c.substeps,
+        frames as f64 / wall,
+        c.particle_substeps as f64 / wall
+    ))
+}
+
+fn dump(p: &sph_core::Particles, path: &Path) -> Result<(), String> {
+    let err = |e: std::io::Error| format!("{}: {e}", path.display());
+    let mut w = std::io::BufWriter::new(std::fs::File::create(path).map_err(err)?);
+    writeln!(w, "x,y,vx,vy,density,pressure").map_err(err)?;
+    for i in 0..p.len() {
+        let (x, v) = (p.pos[i], p.vel[i]);
+        // Shortest round-trip formatting: byte-identical for identical bits.
+        writeln!(
+            w,
+            "{},{},{},{},{},{}",
+            x.x, x.y, v.x, v.y, p.density[i], p.pressure[i]
+        )
+        .map_err(err)?;
+    }
+    w.flush().map_err(err)
+}
