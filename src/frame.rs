@@ -324,8 +324,9 @@ impl Show {
     fn measure_fps(&mut self, wall: f64) {
         if let Some(last) = self.last_wall {
             let dt = (wall - last).max(1e-6);
-            // Smooth over about half a second at 60 fps.
-            self.fps += (1.0 / dt as f32 - self.fps) * 0.05;
+            // Smooth over about half a second of wall time, whatever the rate.
+            let alpha = 1.0 - (-dt / 0.5).exp() as f32;
+            self.fps += (1.0 / dt as f32 - self.fps) * alpha;
             let reset = self.config.show.reset_fps;
             if reset > 0.0 && self.fps < reset && !self.particles.is_empty() {
                 self.slow_since.get_or_insert(wall);

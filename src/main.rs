@@ -25,10 +25,10 @@ struct Cli {
     #[arg(long)]
     tank: Option<String>,
     /// TOML config file.
-    #[arg(long)]
+    #[arg(long, global = true)]
     config: Option<PathBuf>,
     /// Override one config key: --set sph.viscosity=3.0 (repeatable).
-    #[arg(long = "set", value_name = "KEY=VALUE")]
+    #[arg(long = "set", value_name = "KEY=VALUE", global = true)]
     sets: Vec<String>,
     /// Fullscreen on monitor --monitor.
     #[arg(long)]

@@ -1,0 +1,156 @@
+//! End-to-end: the real loop on the demo source, config round trips and
+//! errors, the fps-based reset and the particle cap on a fake clock, and the
+//! simulate command's determinism across thread counts.
+
+use rutsubo::{Config, Show};
+
+fn demo_show(config: Config) -> Show {
+    Show::new(config, Box::new(capture::DemoSource::default()), None)
+}
+
+#[test]
+fn headless_demo_piles_coloured_particles_at_the_bottom() {
+    let gpu_required = std::env::var_os(render::REQUIRE_GPU_ENV).is_some();
+    let mut config = Config::default();
+    config.show.spawn_interval = 1.5;
+    let mut show = demo_show(config);
+    let out = std::env::temp_dir().join(format!("rutsubo-e2e-{}", std::process::id()));
+    let written = match rutsubo::headless::run(&mut show, 420, 140, &out, (384, 256)) {
+        Ok(w) => w,
+        Err(e) if !gpu_required && e.contains("adapter") => return eprintln!("skipping: {e}"),
+        Err(e) => panic!("{e}"),
+    };
+    assert_eq!(written.len(), 3);
+    assert!(show.spawns >= 2, "{} spawns", show.spawns);
+    let n = show.particles.len();
+    assert!(n > 1000, "{n} particles");
+    let (w, h) = (show.config.sph.tank.width, show.config.sph.tank.height);
+    assert!(show.particles.pos.iter().all(|p| p.is_finite() && p.x >= 0.0 && p.x <= w && p.y >= 0.0 && p.y <= h));
+    let img = image::open(written.last().unwrap()).unwrap().to_rgb8();
+    let bg = show.config.view.background.map(|c| (c * 255.0).round() as u8);
+    let coloured = |y0: u32, y1: u32| {
+        (y0..y1)
+            .flat_map(|y| (0..img.width()).map(move |x| (x, y)))
+            .filter(|&(x, y)| {
+                let p = img.get_pixel(x, y).0;
+                (0..3).any(|k| (p[k] as i32 - bg[k] as i32).abs() > 40)
+            })
+            .count()
+    };
+    // Tank 3.84 x 2.56 m fills 384 x 256 px; the bottom tenth holds the pile.
+    let bottom = coloured(230, 256);
+    let middle = coloured(100, 126);
+    assert!(bottom > 2000, "only {bottom} coloured pixels in the bottom band");
+    assert!(bottom > 3 * middle, "bottom {bottom} vs middle {middle}: nothing piled up");
+    // Visitors' clothes keep their colours: a red shirt is there.
+    assert!(img.pixels().any(|p| p.0[0] > 180 && p.0[1] < 70 && p.0[2] < 80), "no red shirt pixels");
+    let _ = std::fs::remove_dir_all(out);
+}
+
+#[test]
+fn every_default_round_trips_through_toml() {
+    let c = Config::default();
+    let text = c.to_toml();
+    let back: Config = toml::from_str(&text).unwrap();
+    assert_eq!(back, c);
+    let file = std::env::temp_dir().join(format!("rutsubo-cfg-{}.toml", std::process::id()));
+    std::fs::write(&file, &text).unwrap();
+    assert_eq!(Config::load(Some(&file), &[]).unwrap(), c);
+    std::fs::remove_file(file).unwrap();
+}
+
+#[test]
+fn set_overrides_and_bad_keys_and_values_are_named() {
+    let c = Config::load(None, &["sph.viscosity=3".into(), "show.mode=\"water\"".into()]).unwrap();
+    assert_eq!(c.sph.viscosity, 3.0);
+    assert_eq!(c.show.mode, rutsubo::Mode::Water);
+    let e = Config::load(None, &["sph.viscosty=3".into()]).unwrap_err().to_string();
+    assert!(e.contains("viscosty") && e.contains("unknown"), "{e}");
+    let e = Config::load(None, &["sph.support_radius=-1".into()]).unwrap_err().to_string();
+    assert!(e.contains("sph.support_radius") && e.contains("between"), "{e}");
+    let e = Config::load(None, &["capture.threshold=2".into()]).unwrap_err().to_string();
+    assert!(e.contains("capture.threshold") && e.contains("0..=1"), "{e}");
+    let file = std::env::temp_dir().join(format!("rutsubo-bad-{}.toml", std::process::id()));
+    std::fs::write(&file, "[show]\nparticle_cap = 0\n").unwrap();
+    let e = Config::load(Some(&file), &[]).unwrap_err().to_string();
+    assert!(e.contains("show.particle_cap") && e.contains("1..=2000000"), "{e}");
+    std::fs::write(&file, "[shw]\nmode = \"water\"\n").unwrap();
+    let e = Config::load(Some(&file), &[]).unwrap_err().to_string();
+    assert!(e.contains("shw") && e.contains(&file.display().to_string()), "{e}");
+    std::fs::remove_file(file).unwrap();
+}
+
+#[test]
+fn a_slow_loop_clears_the_tank_after_the_grace_time() {
+    let mut config = Config::default();
+    config.show.spawn_interval = 1000.0;
+    let mut show = demo_show(config);
+    let mut wall = 0.0;
+    // 3 s of show at 60 fps so a visitor arrives and a body spawns.
+    for _ in 0..180 {
+        show.frame(wall);
+        wall += 1.0 / 60.0;
+    }
+    assert!(!show.particles.is_empty(), "a body should have spawned");
+    assert_eq!(show.clears, 0);
+    // Now the loop runs at 5 fps (fake clock): below 10 fps for 2 s clears.
+    let mut cleared_at = None;
+    for k in 0..40 {
+        wall += 0.2;
+        let stats = show.frame(wall).clone();
+        if stats.cleared == Some("low frame rate") {
+            cleared_at = Some(k);
+            break;
+        }
+    }
+    let k = cleared_at.expect("the reset should trigger");
+    // The smoothed rate needs ~1 s to fall under 10 fps, then 2 s of grace.
+    assert!((8..=20).contains(&k), "cleared after {k} slow frames");
+    assert_eq!(show.particles.len(), 0);
+    assert_eq!(show.springs.links().len(), 0, "links of cleared particles remain");
+}
+
+#[test]
+fn the_particle_cap_clears_before_a_spawn_would_exceed_it() {
+    let mut config = Config::default();
+    config.show.spawn_interval = 0.5;
+    config.show.particle_cap = 2500;
+    let mut show = demo_show(config);
+    let mut max = 0;
+    for f in 0..600 {
+        show.frame(f as f64 / 60.0);
+        max = max.max(show.particles.len());
+        assert!(show.particles.len() <= 2500, "{} particles over the cap", show.particles.len());
+        for l in show.springs.links() {
+            assert!((l.b as usize) < show.particles.len());
+        }
+    }
+    assert!(show.clears >= 1, "the cap never triggered (max {max})");
+    assert!(show.spawns >= 3);
+}
+
+#[test]
+fn simulate_writes_identical_csvs_for_any_thread_count() {
+    let exe = env!("CARGO_BIN_EXE_rutsubo");
+    let run = |threads: &str, dir: &str| {
+        let out = std::env::temp_dir().join(format!("rutsubo-sim-{dir}-{}", std::process::id()));
+        let o = std::process::Command::new(exe)
+            .env("RAYON_NUM_THREADS", threads)
+            .args(["simulate", "--scenario", "dam-break", "--particles", "2000", "--seconds", "0.5", "--dump-every", "0.25"])
+            .args(["--set", "sph.viscosity=2.5", "--out"])
+            .arg(&out)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let summary = String::from_utf8_lossy(&o.stdout).to_string();
+        assert!(summary.starts_with("summary: particles=2000 frames=30 substeps="), "{summary}");
+        let files: Vec<Vec<u8>> = (0..2).map(|k| std::fs::read(out.join(format!("dump_{k:04}.csv"))).unwrap()).collect();
+        let _ = std::fs::remove_dir_all(&out);
+        files
+    };
+    let one = run("1", "one");
+    let two = run("2", "two");
+    assert!(one[0].starts_with(b"x,y,vx,vy,density,pressure\n"));
+    assert_eq!(one[0].iter().filter(|&&b| b == b'\n').count(), 2001);
+    assert_eq!(one, two, "CSV dumps differ between 1 and 2 threads");
+}
