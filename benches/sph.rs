@@ -13,8 +13,14 @@ fn quick() -> bool {
 
 fn dam_break_frame(c: &mut Criterion) {
     let mut group = c.benchmark_group("dam_break_frame");
-    group.sample_size(10).measurement_time(Duration::from_secs(if quick() { 2 } else { 6 }));
-    let sizes: &[usize] = if quick() { &[6144, 25_000] } else { &[6144, 25_000, 100_000, 400_000] };
+    group
+        .sample_size(10)
+        .measurement_time(Duration::from_secs(if quick() { 2 } else { 6 }));
+    let sizes: &[usize] = if quick() {
+        &[6144, 25_000]
+    } else {
+        &[6144, 25_000, 100_000, 400_000]
+    };
     for &n in sizes {
         let mut params = Params::default();
         let mut particles = scenario::dam_break_with(&mut params, n);
@@ -41,7 +47,9 @@ fn dam_break_frame(c: &mut Criterion) {
 
 fn jelly_against_water(c: &mut Criterion) {
     let mut group = c.benchmark_group("jelly_vs_water_25k");
-    group.sample_size(10).measurement_time(Duration::from_secs(if quick() { 2 } else { 6 }));
+    group
+        .sample_size(10)
+        .measurement_time(Duration::from_secs(if quick() { 2 } else { 6 }));
     for material in [Material::Water, Material::Jelly] {
         let mut params = Params::default();
         let mut particles = scenario::settled_tank_with(&mut params, 25_000);

@@ -25,9 +25,17 @@ fn headless_demo_piles_coloured_particles_at_the_bottom() {
     let n = show.particles.len();
     assert!(n > 1000, "{n} particles");
     let (w, h) = (show.config.sph.tank.width, show.config.sph.tank.height);
-    assert!(show.particles.pos.iter().all(|p| p.is_finite() && p.x >= 0.0 && p.x <= w && p.y >= 0.0 && p.y <= h));
+    assert!(show.particles.pos.iter().all(|p| p.is_finite()
+        && p.x >= 0.0
+        && p.x <= w
+        && p.y >= 0.0
+        && p.y <= h));
     let img = image::open(written.last().unwrap()).unwrap().to_rgb8();
-    let bg = show.config.view.background.map(|c| (c * 255.0).round() as u8);
+    let bg = show
+        .config
+        .view
+        .background
+        .map(|c| (c * 255.0).round() as u8);
     let coloured = |y0: u32, y1: u32| {
         (y0..y1)
             .flat_map(|y| (0..img.width()).map(move |x| (x, y)))
@@ -40,10 +48,20 @@ fn headless_demo_piles_coloured_particles_at_the_bottom() {
     // Tank 3.84 x 2.56 m fills 384 x 256 px; the bottom tenth holds the pile.
     let bottom = coloured(230, 256);
     let middle = coloured(100, 126);
-    assert!(bottom > 2000, "only {bottom} coloured pixels in the bottom band");
-    assert!(bottom > 3 * middle, "bottom {bottom} vs middle {middle}: nothing piled up");
+    assert!(
+        bottom > 2000,
+        "only {bottom} coloured pixels in the bottom band"
+    );
+    assert!(
+        bottom > 3 * middle,
+        "bottom {bottom} vs middle {middle}: nothing piled up"
+    );
     // Visitors' clothes keep their colours: a red shirt is there.
-    assert!(img.pixels().any(|p| p.0[0] > 180 && p.0[1] < 70 && p.0[2] < 80), "no red shirt pixels");
+    assert!(
+        img.pixels()
+            .any(|p| p.0[0] > 180 && p.0[1] < 70 && p.0[2] < 80),
+        "no red shirt pixels"
+    );
     let _ = std::fs::remove_dir_all(out);
 }
 
@@ -61,22 +79,44 @@ fn every_default_round_trips_through_toml() {
 
 #[test]
 fn set_overrides_and_bad_keys_and_values_are_named() {
-    let c = Config::load(None, &["sph.viscosity=3".into(), "show.mode=\"water\"".into()]).unwrap();
+    let c = Config::load(
+        None,
+        &["sph.viscosity=3".into(), "show.mode=\"water\"".into()],
+    )
+    .unwrap();
     assert_eq!(c.sph.viscosity, 3.0);
     assert_eq!(c.show.mode, rutsubo::Mode::Water);
-    let e = Config::load(None, &["sph.viscosty=3".into()]).unwrap_err().to_string();
+    let e = Config::load(None, &["sph.viscosty=3".into()])
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("viscosty") && e.contains("unknown"), "{e}");
-    let e = Config::load(None, &["sph.support_radius=-1".into()]).unwrap_err().to_string();
-    assert!(e.contains("sph.support_radius") && e.contains("between"), "{e}");
-    let e = Config::load(None, &["capture.threshold=2".into()]).unwrap_err().to_string();
-    assert!(e.contains("capture.threshold") && e.contains("0..=1"), "{e}");
+    let e = Config::load(None, &["sph.support_radius=-1".into()])
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("sph.support_radius") && e.contains("between"),
+        "{e}"
+    );
+    let e = Config::load(None, &["capture.threshold=2".into()])
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("capture.threshold") && e.contains("0..=1"),
+        "{e}"
+    );
     let file = std::env::temp_dir().join(format!("rutsubo-bad-{}.toml", std::process::id()));
     std::fs::write(&file, "[show]\nparticle_cap = 0\n").unwrap();
     let e = Config::load(Some(&file), &[]).unwrap_err().to_string();
-    assert!(e.contains("show.particle_cap") && e.contains("1..=2000000"), "{e}");
+    assert!(
+        e.contains("show.particle_cap") && e.contains("1..=2000000"),
+        "{e}"
+    );
     std::fs::write(&file, "[shw]\nmode = \"water\"\n").unwrap();
     let e = Config::load(Some(&file), &[]).unwrap_err().to_string();
-    assert!(e.contains("shw") && e.contains(&file.display().to_string()), "{e}");
+    assert!(
+        e.contains("shw") && e.contains(&file.display().to_string()),
+        "{e}"
+    );
     std::fs::remove_file(file).unwrap();
 }
 
@@ -107,7 +147,11 @@ fn a_slow_loop_clears_the_tank_after_the_grace_time() {
     // The smoothed rate needs ~1 s to fall under 10 fps, then 2 s of grace.
     assert!((8..=20).contains(&k), "cleared after {k} slow frames");
     assert_eq!(show.particles.len(), 0);
-    assert_eq!(show.springs.links().len(), 0, "links of cleared particles remain");
+    assert_eq!(
+        show.springs.links().len(),
+        0,
+        "links of cleared particles remain"
+    );
 }
 
 #[test]
@@ -120,7 +164,11 @@ fn the_particle_cap_clears_before_a_spawn_would_exceed_it() {
     for f in 0..600 {
         show.frame(f as f64 / 60.0);
         max = max.max(show.particles.len());
-        assert!(show.particles.len() <= 2500, "{} particles over the cap", show.particles.len());
+        assert!(
+            show.particles.len() <= 2500,
+            "{} particles over the cap",
+            show.particles.len()
+        );
         for l in show.springs.links() {
             assert!((l.b as usize) < show.particles.len());
         }
@@ -136,15 +184,30 @@ fn simulate_writes_identical_csvs_for_any_thread_count() {
         let out = std::env::temp_dir().join(format!("rutsubo-sim-{dir}-{}", std::process::id()));
         let o = std::process::Command::new(exe)
             .env("RAYON_NUM_THREADS", threads)
-            .args(["simulate", "--scenario", "dam-break", "--particles", "2000", "--seconds", "0.5", "--dump-every", "0.25"])
+            .args([
+                "simulate",
+                "--scenario",
+                "dam-break",
+                "--particles",
+                "2000",
+                "--seconds",
+                "0.5",
+                "--dump-every",
+                "0.25",
+            ])
             .args(["--set", "sph.viscosity=2.5", "--out"])
             .arg(&out)
             .output()
             .unwrap();
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
         let summary = String::from_utf8_lossy(&o.stdout).to_string();
-        assert!(summary.starts_with("summary: particles=2000 frames=30 substeps="), "{summary}");
-        let files: Vec<Vec<u8>> = (0..2).map(|k| std::fs::read(out.join(format!("dump_{k:04}.csv"))).unwrap()).collect();
+        assert!(
+            summary.starts_with("summary: particles=2000 frames=30 substeps="),
+            "{summary}"
+        );
+        let files: Vec<Vec<u8>> = (0..2)
+            .map(|k| std::fs::read(out.join(format!("dump_{k:04}.csv"))).unwrap())
+            .collect();
         let _ = std::fs::remove_dir_all(&out);
         files
     };
