@@ -9,11 +9,13 @@
 mod gpu;
 mod offscreen;
 mod pipeline;
+mod text;
 mod window;
 
 pub use gpu::{Gpu, RenderError};
 pub use offscreen::Offscreen;
 pub use pipeline::{ParticleInstance, ParticlePipeline, ViewStyle};
+pub use text::{TextOverlay, TextRect, layout as layout_text};
 pub use window::WindowTarget;
 
 /// Environment variable that turns a missing adapter from a skipped test into

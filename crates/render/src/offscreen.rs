@@ -1,6 +1,6 @@
 //! An offscreen target with readback to an RGBA image (row padding handled).
 
-use crate::{Gpu, ParticleInstance, ParticlePipeline, RenderError, ViewStyle};
+use crate::{Gpu, ParticleInstance, ParticlePipeline, RenderError, TextOverlay, ViewStyle};
 
 /// Offscreen colour target of a fixed size.
 #[derive(Debug)]
@@ -60,11 +60,29 @@ impl Offscreen {
         ParticlePipeline::new(&gpu.device, OFFSCREEN_FORMAT)
     }
 
+    /// An overlay for this target's format.
+    pub fn overlay(gpu: &Gpu) -> TextOverlay {
+        TextOverlay::new(&gpu.device, OFFSCREEN_FORMAT)
+    }
+
     /// Draws and reads the image back.
     pub fn render(
         &self,
         gpu: &Gpu,
         pipeline: &mut ParticlePipeline,
+        tank: [f32; 2],
+        style: &ViewStyle,
+        particles: &[ParticleInstance],
+    ) -> Result<image::RgbaImage, RenderError> {
+        self.render_with_overlay(gpu, pipeline, None, tank, style, particles)
+    }
+
+    /// Draws, adds the overlay on top, and reads the image back.
+    pub fn render_with_overlay(
+        &self,
+        gpu: &Gpu,
+        pipeline: &mut ParticlePipeline,
+        overlay: Option<&mut TextOverlay>,
         tank: [f32; 2],
         style: &ViewStyle,
         particles: &[ParticleInstance],
@@ -80,6 +98,9 @@ impl Offscreen {
             style,
             particles,
         );
+        if let Some(overlay) = overlay {
+            overlay.draw(&gpu.device, &gpu.queue, &mut encoder, &self.view, self.size);
+        }
         let (w, h) = self.size;
         encoder.copy_texture_to_buffer(
             self.texture.as_image_copy(),

@@ -1,7 +1,7 @@
 //! A window surface: configure, resize, and recover from lost or outdated
 //! surfaces without panicking.
 
-use crate::{Gpu, ParticleInstance, ParticlePipeline, RenderError, ViewStyle};
+use crate::{Gpu, ParticleInstance, ParticlePipeline, RenderError, TextOverlay, ViewStyle};
 use std::sync::Arc;
 use winit::window::Window;
 
@@ -72,12 +72,15 @@ impl WindowTarget {
         self.surface.configure(&gpu.device, &self.config);
     }
 
-    /// Draws a frame and presents it. Returns false when the frame was
-    /// skipped (minimised, occluded, timed out, surface lost and reconfigured).
+    /// Draws a frame, the overlay on top when given, and presents it.
+    /// Returns false when the frame was skipped (minimised, occluded, timed
+    /// out, surface lost and reconfigured).
+    #[allow(clippy::too_many_arguments)]
     pub fn present(
         &mut self,
         gpu: &Gpu,
         pipeline: &mut ParticlePipeline,
+        overlay: Option<&mut TextOverlay>,
         tank: [f32; 2],
         style: &ViewStyle,
         particles: &[ParticleInstance],
@@ -114,6 +117,10 @@ impl WindowTarget {
             style,
             particles,
         );
+        if let Some(overlay) = overlay {
+            let size = (self.config.width, self.config.height);
+            overlay.draw(&gpu.device, &gpu.queue, &mut encoder, &view, size);
+        }
         gpu.queue.submit([encoder.finish()]);
         self.window.pre_present_notify();
         gpu.queue.present(frame);

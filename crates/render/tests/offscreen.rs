@@ -2,7 +2,7 @@
 //! pixels at centres, background far away, hexagon area, a golden image,
 //! a growing instance buffer and resized targets.
 
-use render::{Gpu, Offscreen, ParticleInstance, REQUIRE_GPU_ENV, ViewStyle};
+use render::{Gpu, Offscreen, ParticleInstance, REQUIRE_GPU_ENV, ViewStyle, layout_text};
 use std::path::Path;
 
 /// The GPU, or `None` (test skipped) when there is none and CI did not ask for one.
@@ -200,4 +200,44 @@ fn a_growing_buffer_and_resized_targets_render_correctly() {
         .unwrap();
     assert_eq!(img.dimensions(), (33, 17));
     assert_eq!(px(&img, 16, 8), [255, 255, 0, 255]);
+}
+
+#[test]
+fn the_overlay_draws_readable_text_on_a_translucent_box() {
+    let Some(gpu) = gpu() else { return };
+    let mut pipe = Offscreen::pipeline(&gpu);
+    let mut overlay = Offscreen::overlay(&gpu);
+    let target = Offscreen::new(&gpu, 200, 100);
+    let scale = 4;
+    overlay.set_text(&["L"], scale);
+    // A 1 x 1 tank in a 200 x 100 target: the left 50 px are blue margin.
+    let img = target
+        .render_with_overlay(&gpu, &mut pipe, Some(&mut overlay), [1.0, 1.0], &STYLE, &[])
+        .unwrap();
+    let rects = layout_text(&["L"], scale);
+    // The box is translucent; the glyph runs are opaque.
+    let text: Vec<_> = rects.iter().filter(|r| r.color[3] == 255).collect();
+    assert!(!text.is_empty());
+    // Opaque text lands exactly (alpha 1 blends to the source colour).
+    let lit = |x: f32, y: f32| px(&img, x as u32, y as u32)[..3] == [235, 235, 235];
+    for r in &text {
+        let [x, y, w, h] = r.rect;
+        assert!(lit(x + w / 2.0, y + h / 2.0), "text rect {:?}", r.rect);
+    }
+    // Every lit pixel belongs to a glyph run: their areas add up.
+    let area: f32 = text.iter().map(|r| r.rect[2] * r.rect[3]).sum();
+    let count = img.pixels().filter(|p| p.0[..3] == [235, 235, 235]).count();
+    assert_eq!(count as f32, area);
+    // "L", not its mirror image: the stem (font columns 1-2) is lit in the
+    // middle of the glyph and column 5 is not.
+    let (left, top, s) = (16.0, 16.0, scale as f32);
+    assert!(lit(left + 1.5 * s, top + 3.5 * s));
+    assert!(!lit(left + 5.5 * s, top + 3.5 * s));
+    // Inside the box but off the glyph, the blue margin shows through at
+    // (255 - 170) / 255 of its strength, within a level of rounding.
+    let [r, g, b, _] = px(&img, 7, 7);
+    assert_eq!((r, g), (0, 0));
+    assert!((b as i32 - 85).abs() <= 1, "blended blue {b}");
+    // Outside the box the picture is untouched.
+    assert_eq!(px(&img, 30, 90), [0, 0, 255, 255]);
 }
