@@ -4,13 +4,14 @@
 //!
 //! Time comes in as an argument, so tests drive the loop with a fake clock.
 
-use capture::{CaptureError, Frame, FrameSource, Segmenter, Silhouette};
+use capture::{FrameSource, Silhouette};
 use render::ParticleInstance;
 use serde::{Deserialize, Serialize};
 use sph_core::{Material, NewParticle, Particles, Solver, Vec2};
 use springs::Springs;
 use std::time::Instant;
 
+use crate::capture_link::{CaptureCommand, CaptureLink, CaptureMode};
 use crate::config::Config;
 
 /// What spawned bodies are made of.
@@ -139,7 +140,8 @@ pub struct FrameStats {
     pub substeps: u32,
     /// Smoothed frames per second of the real loop.
     pub fps: f32,
-    /// Time spent in capture, simulation and instance building [ms].
+    /// Time capture spent on its newest frame [ms] (on its own thread when
+    /// capture runs on one).
     pub capture_ms: f32,
     /// Simulation [ms].
     pub sim_ms: f32,
@@ -157,9 +159,7 @@ pub struct Show {
     pub springs: Springs,
     /// Solver scratch and counters.
     pub solver: Solver,
-    source: Box<dyn FrameSource>,
-    fallback: Option<Box<dyn FrameSource>>,
-    segmenter: Segmenter,
+    capture: CaptureLink,
     silhouette: Silhouette,
     /// Instances for the renderer, rebuilt each frame.
     pub instances: Vec<ParticleInstance>,
@@ -179,8 +179,6 @@ pub struct Show {
     last_wall: Option<f64>,
     fps: f32,
     slow_since: Option<f64>,
-    last_good_frame: f64,
-    last_error: Option<String>,
     stats: FrameStats,
 }
 
@@ -194,23 +192,24 @@ impl std::fmt::Debug for Show {
 }
 
 impl Show {
-    /// A show on `source`, with the demo as fallback when the source fails.
+    /// A show on `source`, with `fallback` (the demo) when the source fails;
+    /// capture runs as `mode` says.
     pub fn new(
         config: Config,
         source: Box<dyn FrameSource>,
         fallback: Option<Box<dyn FrameSource>>,
+        mode: CaptureMode,
     ) -> Self {
         let cap = config.show.particle_cap;
+        let timeout = config.show.source_timeout;
         Self {
+            capture: CaptureLink::new(mode, source, fallback, config.capture, timeout),
             particles: Particles::with_capacity(cap + 8192),
             springs: Springs::new(config.springs),
             solver: Solver::new(),
-            segmenter: Segmenter::new(config.capture),
             silhouette: Silhouette::default(),
             instances: Vec::with_capacity(cap + 8192),
             config,
-            source,
-            fallback,
             time: 0.0,
             last_spawn: f64::NEG_INFINITY,
             was_present: false,
@@ -223,15 +222,13 @@ impl Show {
             last_wall: None,
             fps: 60.0,
             slow_since: None,
-            last_good_frame: 0.0,
-            last_error: None,
             stats: FrameStats::default(),
         }
     }
 
     /// Name of the frame source in use.
-    pub fn source_name(&self) -> String {
-        self.source.name()
+    pub fn source_name(&self) -> &str {
+        self.capture.source_name()
     }
 
     /// Asks for a spawn at the next frame.
@@ -246,12 +243,14 @@ impl Show {
 
     /// Takes the next frame as the empty background.
     pub fn recalibrate(&mut self) {
-        self.segmenter.request_calibration();
+        self.capture.command(CaptureCommand::Recalibrate);
     }
 
     /// Flips the mirror setting.
     pub fn toggle_mirror(&mut self) {
-        self.segmenter.params.mirror = !self.segmenter.params.mirror;
+        self.config.capture.mirror = !self.config.capture.mirror;
+        self.capture
+            .command(CaptureCommand::SetMirror(self.config.capture.mirror));
     }
 
     /// Stats of the last frame.
@@ -262,7 +261,6 @@ impl Show {
     /// One frame at wall-clock time `wall` [s] (any monotonic clock; tests
     /// pass a fake one).
     pub fn frame(&mut self, wall: f64) -> &FrameStats {
-        let t0 = Instant::now();
         self.measure_fps(wall);
         self.poll_capture();
         let t1 = Instant::now();
@@ -314,7 +312,7 @@ impl Show {
             cleared,
             substeps,
             fps: self.fps,
-            capture_ms: ms(t0, t1),
+            capture_ms: self.capture.busy_ms(),
             sim_ms: ms(t1, t2),
             build_ms: ms(t2, t3),
         };
@@ -338,55 +336,9 @@ impl Show {
     }
 
     fn poll_capture(&mut self) {
-        let result = self.source.frame_at(self.time).and_then(|f| match f {
-            Some(frame) => self.use_frame(&frame).map(|_| true),
-            None => Ok(false),
-        });
-        match result {
-            Ok(true) => {
-                self.last_good_frame = self.time;
-                if self.last_error.take().is_some() {
-                    log::info!("{}: frames are back", self.source.name());
-                }
-            }
-            Ok(false) => {}
-            Err(e) => {
-                let msg = e.to_string();
-                // Log a problem once, not every frame.
-                if self.last_error.as_deref() != Some(&msg) {
-                    log::warn!(
-                        "{}: {msg}; keeping the last good silhouette",
-                        self.source.name()
-                    );
-                    self.last_error = Some(msg);
-                }
-            }
+        if let Some(silhouette) = self.capture.poll(self.time) {
+            self.silhouette = silhouette;
         }
-        let stale = self.time - self.last_good_frame > self.config.show.source_timeout as f64;
-        if stale && self.fallback.is_some() {
-            let fallback = self.fallback.take().expect("checked");
-            log::warn!(
-                "{}: no good frame for {:.0} s; switching to {}",
-                self.source.name(),
-                self.config.show.source_timeout,
-                fallback.name()
-            );
-            self.source = fallback;
-            self.last_good_frame = self.time;
-        }
-    }
-
-    fn use_frame(&mut self, frame: &Frame) -> Result<(), CaptureError> {
-        let mut next = std::mem::take(&mut self.silhouette);
-        let r = self.segmenter.process(frame, &mut next);
-        if r.is_ok() {
-            self.silhouette = next;
-        } else {
-            // Keep the last good silhouette.
-            std::mem::swap(&mut self.silhouette, &mut next);
-            self.silhouette = next;
-        }
-        r
     }
 
     fn clear(&mut self, why: &'static str) {
@@ -476,20 +428,28 @@ impl Show {
             );
     }
 
-    /// One line for the overlay and the log.
-    pub fn overlay(&self) -> String {
+    /// The overlay's lines: rate, count, mode, source; per-stage timings.
+    pub fn overlay_lines(&self) -> [String; 2] {
         let s = &self.stats;
-        format!(
-            "{:.0} fps | {} particles | {:?} | {} | capture {:.1} ms sim {:.1} ms ({} substeps) build {:.1} ms",
-            s.fps,
-            s.particles,
-            self.config.show.mode,
-            self.source.name(),
-            s.capture_ms,
-            s.sim_ms,
-            s.substeps,
-            s.build_ms
-        )
+        let paused = if self.paused { " | paused" } else { "" };
+        [
+            format!(
+                "{:.0} fps | {} particles | {} | source: {}{paused}",
+                s.fps,
+                s.particles,
+                format!("{:?}", self.config.show.mode).to_lowercase(),
+                self.source_name(),
+            ),
+            format!(
+                "capture {:.1} ms | sim {:.1} ms ({} substeps) | build {:.1} ms",
+                s.capture_ms, s.sim_ms, s.substeps, s.build_ms
+            ),
+        ]
+    }
+
+    /// The overlay as one line, for the log.
+    pub fn overlay(&self) -> String {
+        self.overlay_lines().join(" | ")
     }
 }
 

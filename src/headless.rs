@@ -21,6 +21,10 @@ pub fn run(
     let mut written = Vec::new();
     let tank = [show.config.sph.tank.width, show.config.sph.tank.height];
     for f in 0..frames {
+        if crate::quit_requested() {
+            log::info!("quit requested after {f} frames");
+            break;
+        }
         // A fake clock at the display rate: the show's reset rule measures
         // the loop, not this machine's speed.
         show.frame(f as f64 / 60.0);

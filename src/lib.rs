@@ -1,6 +1,7 @@
 //! Rutsubo, the app: configuration, the frame-step loop, the headless and
 //! windowed runners, and the `simulate` command. `main.rs` is only the CLI.
 
+pub mod capture_link;
 pub mod config;
 pub mod frame;
 pub mod headless;
@@ -8,7 +9,21 @@ pub mod simulate;
 pub mod window;
 
 pub use config::Config;
+pub use capture_link::CaptureMode;
 pub use frame::{Mode, Show, ShowParams, SpawnPolicy};
+
+static QUIT: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+/// Asks every running loop (window, headless, soak) to finish cleanly; what
+/// Ctrl-C does.
+pub fn request_quit() {
+    QUIT.store(true, std::sync::atomic::Ordering::Relaxed);
+}
+
+/// Whether [`request_quit`] was called.
+pub fn quit_requested() -> bool {
+    QUIT.load(std::sync::atomic::Ordering::Relaxed)
+}
 
 /// The frame source named on the command line: `demo`, `camera[:N]`, or a
 /// folder / GIF of frames. Falls back to the demo when a camera cannot be had,

@@ -2,7 +2,7 @@
 //! `simulate`, and `--print-config`.
 
 use clap::{Parser, Subcommand};
-use rutsubo::{Config, Mode, Show};
+use rutsubo::{CaptureMode, Config, Mode, Show};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -42,9 +42,10 @@ struct Cli {
     /// Render without a window to PNG files.
     #[arg(long, requires = "out")]
     headless: bool,
-    /// Frames to run with --headless.
-    #[arg(long, default_value_t = 600)]
-    frames: u32,
+    /// Frames to run: with --headless (default 600), or in the window, which
+    /// then closes by itself.
+    #[arg(long)]
+    frames: Option<u32>,
     /// Write every Nth frame with --headless.
     #[arg(long, default_value_t = 1)]
     every: u32,
@@ -57,6 +58,9 @@ struct Cli {
     /// Frame rate of image sequences.
     #[arg(long, default_value_t = 30.0)]
     sequence_fps: f64,
+    /// Run the window drill (resizes, minimise, surface loss) and report.
+    #[arg(long, hide = true)]
+    drill: bool,
     /// Print the effective config as TOML and exit.
     #[arg(long)]
     print_config: bool,
@@ -148,13 +152,14 @@ fn run(cli: Cli) -> Result<(), String> {
     let (source, live) = rutsubo::open_source(&cli.source, cli.sequence_fps)?;
     let fallback: Option<Box<dyn capture::FrameSource>> =
         live.then(|| Box::new(capture::DemoSource::default()) as _);
-    let show = Show::new(config, source, fallback);
-    eprintln!("rutsubo: source: {}", show.source_name());
     if cli.headless {
         let out = cli.out.expect("clap requires --out with --headless");
         let size = pair("--size", &cli.size)?;
-        let mut show = show;
-        let written = rutsubo::headless::run(&mut show, cli.frames, cli.every, &out, size)?;
+        // Inline capture: a headless run is the same, frame for frame, every time.
+        let mut show = Show::new(config, source, fallback, CaptureMode::Inline);
+        eprintln!("rutsubo: source: {}", show.source_name());
+        let frames = cli.frames.unwrap_or(600);
+        let written = rutsubo::headless::run(&mut show, frames, cli.every, &out, size)?;
         println!(
             "wrote {} frames to {} ({} particles at the end)",
             written.len(),
@@ -167,12 +172,22 @@ fn run(cli: Cli) -> Result<(), String> {
         fullscreen: cli.fullscreen,
         monitor: cli.monitor,
         vsync: !cli.no_vsync,
+        frames: cli.frames.map(u64::from),
+        drill: cli.drill,
     };
-    rutsubo::window::run(show, options)
+    let show = Show::new(config, source, fallback, CaptureMode::Thread);
+    eprintln!("rutsubo: source: {}", show.source_name());
+    let report = rutsubo::window::run(show, options)?;
+    println!("{report}");
+    Ok(())
 }
 
 fn main() -> ExitCode {
     env_logger::Builder::from_env(env_logger::Env::default().default_filter_or("warn")).init();
+    // Ctrl-C (and SIGTERM) ask the loops to finish their frame and exit with 0.
+    if let Err(e) = ctrlc::set_handler(rutsubo::request_quit) {
+        log::warn!("cannot install the Ctrl-C handler: {e}");
+    }
     match run(Cli::parse()) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {

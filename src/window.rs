@@ -2,7 +2,7 @@
 //! render path that survives minimising, zero sizes and lost surfaces.
 
 use crate::{Mode, Show};
-use render::{Gpu, ParticlePipeline, WindowTarget};
+use render::{Gpu, ParticlePipeline, TextOverlay, WindowTarget};
 use std::sync::Arc;
 use std::time::Instant;
 use winit::application::ApplicationHandler;
@@ -20,20 +20,68 @@ pub struct WindowOptions {
     pub monitor: usize,
     /// Wait for vertical sync.
     pub vsync: bool,
+    /// Quit after this many frames (tests, timed runs).
+    pub frames: Option<u64>,
+    /// Run the window drill: shrink to 1 x 1, minimise, restore, zero-size
+    /// and lost-surface recovery, grow again (see [`drill_step`]).
+    pub drill: bool,
+}
+
+/// What a window run did, printed when it ends.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct WindowReport {
+    /// Frames stepped.
+    pub frames: u64,
+    /// Frames presented (fewer when minimised or the surface was lost).
+    pub presented: u64,
+    /// Particles at the end.
+    pub particles: usize,
+    /// Bodies spawned.
+    pub spawns: u64,
+    /// Number of the last frame that reached the screen.
+    pub last_presented: u64,
+    /// Graphics errors wgpu reported (logged, not fatal).
+    pub gpu_errors: u64,
+}
+
+impl std::fmt::Display for WindowReport {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "window: frames={} presented={} last_presented={} particles={} spawns={} gpu_errors={}",
+            self.frames,
+            self.presented,
+            self.last_presented,
+            self.particles,
+            self.spawns,
+            self.gpu_errors
+        )
+    }
+}
+
+/// The window's GPU side.
+struct Target {
+    window: WindowTarget,
+    gpu: Gpu,
+    particles: ParticlePipeline,
+    overlay: TextOverlay,
 }
 
 struct App {
     show: Show,
     options: WindowOptions,
-    target: Option<(WindowTarget, Gpu, ParticlePipeline)>,
+    target: Option<Target>,
     start: Instant,
     overlay: bool,
-    last_title: Instant,
+    last_overlay: Option<Instant>,
+    render_ms: f32,
+    report: WindowReport,
     error: Option<String>,
 }
 
-/// Runs the show in a window until quit. An error when no display exists.
-pub fn run(show: Show, options: WindowOptions) -> Result<(), String> {
+/// Runs the show in a window until quit (a key, closing the window, Ctrl-C,
+/// or `options.frames`). An error when no display exists.
+pub fn run(show: Show, options: WindowOptions) -> Result<WindowReport, String> {
     let event_loop = EventLoop::new().map_err(|e| {
         format!("cannot open a window ({e}); with no display, use --headless --frames N --out DIR")
     })?;
@@ -44,11 +92,16 @@ pub fn run(show: Show, options: WindowOptions) -> Result<(), String> {
         target: None,
         start: Instant::now(),
         overlay: true,
-        last_title: Instant::now(),
+        last_overlay: None,
+        render_ms: 0.0,
+        report: WindowReport::default(),
         error: None,
     };
     event_loop.run_app(&mut app).map_err(|e| e.to_string())?;
-    app.error.map_or(Ok(()), Err)
+    app.report.particles = app.show.particles.len();
+    app.report.spawns = app.show.spawns;
+    app.report.gpu_errors = app.target.as_ref().map_or(0, |t| t.gpu.errors());
+    app.error.map_or(Ok(app.report), Err)
 }
 
 impl App {
@@ -69,21 +122,96 @@ impl App {
             Key::Character("b") => show.recalibrate(),
             Key::Character("m") => show.toggle_mirror(),
             Key::Character("p") => show.paused = !show.paused,
-            Key::Character("o") => self.overlay = !self.overlay,
+            Key::Character("o") => {
+                self.overlay = !self.overlay;
+                self.last_overlay = None;
+            }
             Key::Character("f") => {
-                if let Some((t, _, _)) = &self.target {
-                    let full = if t.window.fullscreen().is_some() {
+                if let Some(t) = &self.target {
+                    let window = &t.window.window;
+                    let full = if window.fullscreen().is_some() {
                         None
                     } else {
                         self.fullscreen(event_loop)
                     };
-                    t.window.set_fullscreen(full);
+                    window.set_fullscreen(full);
                 }
             }
             _ => {}
         }
     }
 }
+
+impl App {
+    /// One frame: step the show, draw it with the overlay, present.
+    fn redraw(&mut self, event_loop: &ActiveEventLoop) {
+        let now = self.start.elapsed().as_secs_f64();
+        self.show.frame(now);
+        self.report.frames += 1;
+        let Some(t) = &mut self.target else { return };
+        // The overlay's text changes twice a second, so it can be read.
+        if self.last_overlay.is_none_or(|l| l.elapsed().as_secs_f32() > 0.5) {
+            self.last_overlay = Some(Instant::now());
+            let [first, second] = self.show.overlay_lines();
+            let third = format!("{second} | render {:.1} ms", self.render_ms);
+            let scale = (t.window.window.inner_size().height / 540).clamp(1, 4);
+            if self.overlay {
+                t.overlay.set_text(&[&first, &third, KEYS], scale);
+            } else {
+                t.overlay.set_text(&[], scale);
+            }
+            log::debug!("{first} | {third}");
+        }
+        let tank = [
+            self.show.config.sph.tank.width,
+            self.show.config.sph.tank.height,
+        ];
+        let t0 = Instant::now();
+        let shown = t.window.present(
+            &t.gpu,
+            &mut t.particles,
+            Some(&mut t.overlay),
+            tank,
+            &self.show.config.view,
+            &self.show.instances,
+        );
+        self.render_ms = t0.elapsed().as_secs_f32() * 1e3;
+        if shown {
+            self.report.presented += 1;
+            self.report.last_presented = self.report.frames;
+        }
+        if self.options.drill {
+            drill_step(t, self.report.frames);
+        }
+        if self.options.frames.is_some_and(|n| self.report.frames >= n) {
+            event_loop.exit();
+        }
+    }
+}
+
+/// The window drill, one step per frame number: what an exhibition window
+/// lives through (a technician shrinking or minimising it, a display that
+/// goes away), each followed by frames that must reach the screen again.
+fn drill_step(t: &mut Target, frame: u64) {
+    let window = &t.window.window;
+    let size = |w, h| {
+        let _ = window.request_inner_size(winit::dpi::PhysicalSize::new(w, h));
+    };
+    match frame {
+        20 => size(1, 1),
+        40 => window.set_minimized(true),
+        60 => window.set_minimized(false),
+        // What a zero-sized window reports, then a surface that was lost.
+        80 => t.window.resize(&t.gpu, 0, 0),
+        90 => t.window.reconfigure(&t.gpu),
+        100 => size(640, 360),
+        120 => size(1280, 720),
+        _ => {}
+    }
+}
+
+/// The keys, on the overlay's last line.
+const KEYS: &str = "Space spawn | C clear | 1 water 2 jelly 3 mixed | B background | M mirror | P pause | O overlay | F fullscreen | Q quit";
 
 impl ApplicationHandler for App {
     fn resumed(&mut self, event_loop: &ActiveEventLoop) {
@@ -103,14 +231,20 @@ impl ApplicationHandler for App {
                 WindowTarget::new(Arc::new(w), self.options.vsync).map_err(|e| e.to_string())
             });
         match made {
-            Ok((target, gpu)) => {
+            Ok((window, gpu)) => {
                 log::info!(
                     "rendering on {}; source: {}",
                     gpu.adapter_name(),
                     self.show.source_name()
                 );
-                let pipeline = ParticlePipeline::new(&gpu.device, target.format());
-                self.target = Some((target, gpu, pipeline));
+                let particles = ParticlePipeline::new(&gpu.device, window.format());
+                let overlay = TextOverlay::new(&gpu.device, window.format());
+                self.target = Some(Target {
+                    window,
+                    gpu,
+                    particles,
+                    overlay,
+                });
             }
             Err(e) => {
                 self.error = Some(format!("cannot open the window: {e}"));
@@ -123,8 +257,8 @@ impl ApplicationHandler for App {
         match event {
             WindowEvent::CloseRequested => event_loop.exit(),
             WindowEvent::Resized(size) => {
-                if let Some((t, gpu, _)) = &mut self.target {
-                    t.resize(gpu, size.width, size.height);
+                if let Some(t) = &mut self.target {
+                    t.window.resize(&t.gpu, size.width, size.height);
                 }
             }
             WindowEvent::KeyboardInput {
@@ -136,40 +270,16 @@ impl ApplicationHandler for App {
                     },
                 ..
             } => self.key(event_loop, &logical_key),
-            WindowEvent::RedrawRequested => {
-                let now = self.start.elapsed().as_secs_f64();
-                self.show.frame(now);
-                let tank = [
-                    self.show.config.sph.tank.width,
-                    self.show.config.sph.tank.height,
-                ];
-                if let Some((t, gpu, pipeline)) = &mut self.target {
-                    t.present(
-                        gpu,
-                        pipeline,
-                        tank,
-                        &self.show.config.view,
-                        &self.show.instances,
-                    );
-                    if self.last_title.elapsed().as_secs_f32() > 0.5 {
-                        self.last_title = Instant::now();
-                        let title = if self.overlay {
-                            format!("Rutsubo | {}", self.show.overlay())
-                        } else {
-                            "Rutsubo".into()
-                        };
-                        t.window.set_title(&title);
-                        log::debug!("{}", self.show.overlay());
-                    }
-                }
-            }
+            WindowEvent::RedrawRequested => self.redraw(event_loop),
             _ => {}
         }
     }
 
-    fn about_to_wait(&mut self, _event_loop: &ActiveEventLoop) {
-        if let Some((t, _, _)) = &self.target {
-            t.window.request_redraw();
+    fn about_to_wait(&mut self, event_loop: &ActiveEventLoop) {
+        if crate::quit_requested() {
+            event_loop.exit();
+        } else if let Some(t) = &self.target {
+            t.window.window.request_redraw();
         }
     }
 }

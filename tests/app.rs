@@ -2,10 +2,15 @@
 //! errors, the fps-based reset and the particle cap on a fake clock, and the
 //! simulate command's determinism across thread counts.
 
-use rutsubo::{Config, Show};
+use rutsubo::{CaptureMode, Config, Show};
 
 fn demo_show(config: Config) -> Show {
-    Show::new(config, Box::new(capture::DemoSource::default()), None)
+    Show::new(
+        config,
+        Box::new(capture::DemoSource::default()),
+        None,
+        CaptureMode::Inline,
+    )
 }
 
 #[test]

@@ -1,5 +1,8 @@
 //! Adapter and device selection; software adapters (lavapipe, llvmpipe) work.
 
+use std::sync::Arc;
+use std::sync::atomic::{AtomicU64, Ordering};
+
 /// Errors of the renderer.
 #[derive(Debug, thiserror::Error)]
 pub enum RenderError {
@@ -30,6 +33,7 @@ pub struct Gpu {
     pub device: wgpu::Device,
     /// Its queue.
     pub queue: wgpu::Queue,
+    errors: Arc<AtomicU64>,
 }
 
 impl Gpu {
@@ -59,11 +63,22 @@ impl Gpu {
             ..Default::default()
         }))
         .map_err(|e| RenderError::Device(e.to_string()))?;
+        let errors = Arc::new(AtomicU64::new(0));
+        let count = errors.clone();
+        // wgpu's default turns any validation error into a panic; a show that
+        // runs for days logs it and goes on with the next frame instead.
+        device.on_uncaptured_error(Arc::new(move |e: wgpu::Error| {
+            let n = count.fetch_add(1, Ordering::Relaxed);
+            if n < 10 || n.is_power_of_two() {
+                log::error!("graphics error #{}: {e}", n + 1);
+            }
+        }));
         Ok(Self {
             instance,
             adapter,
             device,
             queue,
+            errors,
         })
     }
 
@@ -73,6 +88,12 @@ impl Gpu {
             wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env()),
             None,
         )
+    }
+
+    /// Graphics errors reported by wgpu since the device was opened (logged,
+    /// not fatal).
+    pub fn errors(&self) -> u64 {
+        self.errors.load(Ordering::Relaxed)
     }
 
     /// "name (type, backend)" of the adapter, for logs and reports.

@@ -72,6 +72,13 @@ impl WindowTarget {
         self.surface.configure(&gpu.device, &self.config);
     }
 
+    /// Configures the surface again at the window's present size: what a
+    /// lost or outdated surface needs.
+    pub fn reconfigure(&mut self, gpu: &Gpu) {
+        let size = self.window.inner_size();
+        self.resize(gpu, size.width, size.height);
+    }
+
     /// Draws a frame, the overlay on top when given, and presents it.
     /// Returns false when the frame was skipped (minimised, occluded, timed
     /// out, surface lost and reconfigured).
@@ -89,15 +96,22 @@ impl WindowTarget {
         if size.width == 0 || size.height == 0 {
             return false;
         }
+        // A resize whose event has not come yet: follow the window now.
+        if (size.width, size.height) != (self.config.width, self.config.height) {
+            self.resize(gpu, size.width, size.height);
+        }
+        let mut suboptimal = false;
         let frame = match self.surface.get_current_texture() {
             wgpu::CurrentSurfaceTexture::Success(f) => f,
+            // Still presentable; the surface may only be configured again
+            // once this texture is given back.
             wgpu::CurrentSurfaceTexture::Suboptimal(f) => {
-                self.surface.configure(&gpu.device, &self.config);
+                suboptimal = true;
                 f
             }
             wgpu::CurrentSurfaceTexture::Outdated | wgpu::CurrentSurfaceTexture::Lost => {
                 log::info!("surface lost or outdated: reconfiguring");
-                self.resize(gpu, size.width, size.height);
+                self.reconfigure(gpu);
                 return false;
             }
             other => {
@@ -124,6 +138,9 @@ impl WindowTarget {
         gpu.queue.submit([encoder.finish()]);
         self.window.pre_present_notify();
         gpu.queue.present(frame);
+        if suboptimal {
+            self.reconfigure(gpu);
+        }
         true
     }
 }

@@ -240,4 +240,5 @@ fn the_overlay_draws_readable_text_on_a_translucent_box() {
     assert!((b as i32 - 85).abs() <= 1, "blended blue {b}");
     // Outside the box the picture is untouched.
     assert_eq!(px(&img, 30, 90), [0, 0, 255, 255]);
+    assert_eq!(gpu.errors(), 0, "wgpu reported errors");
 }

@@ -1,0 +1,72 @@
+//! The real window under a real X server (Xvfb, installed by CI): the show
+//! opens, presents frames, survives the window drill (1 x 1, minimised,
+//! zero size, lost surface, grown again) and quits with code 0.
+
+use std::process::Command;
+
+/// Runs the binary under `xvfb-run`, or `None` (skipped) where Xvfb is not
+/// installed and CI did not ask for a display.
+fn under_xvfb(args: &[&str]) -> Option<std::process::Output> {
+    let found = Command::new("xvfb-run").arg("--help").output().is_ok();
+    if !found {
+        assert!(
+            std::env::var_os(render::REQUIRE_GPU_ENV).is_none(),
+            "{} is set but xvfb-run is not installed",
+            render::REQUIRE_GPU_ENV
+        );
+        eprintln!("skipping: xvfb-run is not installed");
+        return None;
+    }
+    let out = Command::new("xvfb-run")
+        .args(["-a", "-s", "-screen 0 1280x720x24"])
+        .arg(env!("CARGO_BIN_EXE_rutsubo"))
+        .args(args)
+        .output()
+        .expect("xvfb-run runs");
+    Some(out)
+}
+
+/// The `window: key=value ...` report line as numbers.
+fn report(out: &std::process::Output) -> std::collections::HashMap<String, u64> {
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let line = stdout
+        .lines()
+        .find(|l| l.starts_with("window:"))
+        .unwrap_or_else(|| {
+            panic!(
+                "no report; stdout {stdout}\nstderr {}",
+                String::from_utf8_lossy(&out.stderr)
+            )
+        });
+    line["window:".len()..]
+        .split_whitespace()
+        .filter_map(|kv| kv.split_once('='))
+        .map(|(k, v)| (k.to_string(), v.parse().expect("a number")))
+        .collect()
+}
+
+#[test]
+fn the_window_survives_the_drill_and_quits_cleanly() {
+    let Some(out) = under_xvfb(&["--source", "demo", "--frames", "200", "--drill"]) else {
+        return;
+    };
+    assert!(
+        out.status.success(),
+        "exit {:?}: {}",
+        out.status,
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let r = report(&out);
+    assert_eq!(r["frames"], 200);
+    // Frames go on being stepped while nothing can be shown; after the last
+    // drill step (frame 120) every frame must reach the screen again.
+    assert_eq!(r["last_presented"], 200, "{r:?}");
+    assert!(r["presented"] >= 80, "{r:?}");
+    assert_eq!(r["gpu_errors"], 0, "{r:?}");
+    // The show ran: the demo's first visitor arrives within 200 frames.
+    assert!(r["spawns"] >= 1 && r["particles"] > 0, "{r:?}");
+    assert!(
+        String::from_utf8_lossy(&out.stderr).contains("source: built-in demo"),
+        "the source is named"
+    );
+}
