@@ -253,6 +253,11 @@ impl Show {
             .command(CaptureCommand::SetMirror(self.config.capture.mirror));
     }
 
+    /// The newest good silhouette (what the next spawn is made of).
+    pub fn silhouette(&self) -> &Silhouette {
+        &self.silhouette
+    }
+
     /// Stats of the last frame.
     pub fn stats(&self) -> &FrameStats {
         &self.stats

@@ -207,9 +207,15 @@ impl Segmenter {
         }
     }
 
-    /// Takes the next frame as the empty background (calibrated mode).
+    /// Takes the next frame as the empty background; a segmenter on the
+    /// white-wall rule switches to the calibrated background for good (a wall
+    /// that is not white enough is what a technician presses the key for).
     pub fn request_calibration(&mut self) {
         self.recalibrate = true;
+        if self.params.background != BackgroundMode::Calibrated {
+            log::info!("background: switching from the white-wall rule to a calibrated background");
+            self.params.background = BackgroundMode::Calibrated;
+        }
     }
 
     /// Whether a background has been captured.

@@ -195,6 +195,24 @@ fn calibration_on_a_patterned_wall_finds_the_person_only() {
 }
 
 #[test]
+fn the_background_key_turns_the_white_wall_rule_into_a_calibration() {
+    // A grey wall: the white-wall rule takes all of it for a person.
+    let wall = Frame::filled(640, 960, [120, 120, 120]);
+    let mut s = Segmenter::new(params(64, 96));
+    let mut out = Silhouette::default();
+    s.process(&wall, &mut out).unwrap();
+    assert_eq!(out.cells.len(), 64 * 96);
+    s.request_calibration();
+    assert_eq!(s.params.background, BackgroundMode::Calibrated);
+    s.process(&wall, &mut out).unwrap();
+    assert!(out.cells.is_empty(), "the wall is now the background");
+    let mut scene = wall.clone();
+    paint(&mut scene, 200, 300, 260, 600, [200, 60, 60]);
+    s.process(&scene, &mut out).unwrap();
+    assert_eq!(out.cells.len(), 6 * 30);
+}
+
+#[test]
 fn the_demo_is_deterministic_and_shows_people() {
     let demo = DemoSource::default();
     assert_eq!(

@@ -1,0 +1,295 @@
+//! Fault drills: the capture link and the frame loop driven by a scripted
+//! frame source that stops, errors, changes size, sends zero-sized frames
+//! and garbage, blocks for seconds, or panics. The show must go on with the
+//! last good silhouette (or the demo after the timeout), log each problem
+//! once, and come back when good frames do.
+
+use capture::{CaptureError, Frame, FrameSource, PixelizeParams, Silhouette};
+use rutsubo::capture_link::{CaptureLink, CaptureMode};
+use rutsubo::{Config, Show};
+use std::sync::Mutex;
+use std::time::{Duration, Instant};
+
+/// Every log line of this test binary, to count how often a problem is told.
+static LINES: Mutex<Vec<String>> = Mutex::new(Vec::new());
+
+struct Collect;
+
+impl log::Log for Collect {
+    fn enabled(&self, m: &log::Metadata) -> bool {
+        m.level() <= log::Level::Info
+    }
+    fn log(&self, r: &log::Record) {
+        LINES
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .push(r.args().to_string());
+    }
+    fn flush(&self) {}
+}
+
+fn init_log() {
+    let _ = log::set_logger(&Collect);
+    log::set_max_level(log::LevelFilter::Info);
+}
+
+/// Log lines that contain both `who` and `what`.
+fn told(who: &str, what: &str) -> usize {
+    LINES
+        .lock()
+        .unwrap()
+        .iter()
+        .filter(|l| l.contains(who) && l.contains(what))
+        .count()
+}
+
+/// What the scripted source does at a moment of show time.
+#[derive(Clone, Copy, Debug)]
+enum Act {
+    /// A white 320 x 480 frame with a dark person-sized block.
+    Good,
+    /// A good scene at another resolution (the camera switched modes).
+    OtherSize,
+    /// Nothing new.
+    Silent,
+    /// An error from the driver.
+    Error,
+    /// A frame with width 0.
+    ZeroSized,
+    /// A frame whose buffer does not match its size.
+    Garbage,
+    /// Blocks the caller for this long [s], then a good frame.
+    Block(f64),
+    /// A bug in the source.
+    Panic,
+}
+
+/// Plays `script`: (start time [s], act) pairs, each until the next one.
+struct Scripted {
+    name: String,
+    script: Vec<(f64, Act)>,
+}
+
+fn scene(w: u32, h: u32) -> Frame {
+    let mut f = Frame::filled(w, h, [255, 255, 255]);
+    for y in h / 4..h * 3 / 4 {
+        for x in w * 3 / 8..w * 5 / 8 {
+            let i = ((y * w + x) * 3) as usize;
+            f.rgb[i..i + 3].copy_from_slice(&[200, 30, 30]);
+        }
+    }
+    f
+}
+
+impl FrameSource for Scripted {
+    fn name(&self) -> String {
+        self.name.clone()
+    }
+    fn frame_at(&mut self, time: f64) -> Result<Option<Frame>, CaptureError> {
+        let act = self
+            .script
+            .iter()
+            .rev()
+            .find(|(t, _)| time >= *t)
+            .map_or(Act::Silent, |(_, a)| *a);
+        match act {
+            Act::Good => Ok(Some(scene(320, 480))),
+            Act::OtherSize => Ok(Some(scene(640, 360))),
+            Act::Silent => Ok(None),
+            Act::Error => Err(CaptureError::Camera("device unplugged".into())),
+            Act::ZeroSized => Ok(Some(Frame {
+                width: 0,
+                height: 480,
+                rgb: Vec::new(),
+            })),
+            Act::Garbage => Ok(Some(Frame {
+                width: 320,
+                height: 480,
+                rgb: vec![7; 1234],
+            })),
+            Act::Block(s) => {
+                std::thread::sleep(Duration::from_secs_f64(s));
+                Ok(Some(scene(320, 480)))
+            }
+            Act::Panic => panic!("scripted source bug"),
+        }
+    }
+}
+
+fn scripted(name: &str, script: &[(f64, Act)]) -> Box<dyn FrameSource> {
+    Box::new(Scripted {
+        name: name.into(),
+        script: script.to_vec(),
+    })
+}
+
+fn params() -> PixelizeParams {
+    PixelizeParams {
+        mirror: false,
+        ..Default::default()
+    }
+}
+
+/// Polls at 60 fps from `from` to `to` [s]; returns the silhouettes that came.
+fn run(link: &mut CaptureLink, from: f64, to: f64) -> Vec<Silhouette> {
+    let frames = (from * 60.0).round() as u32..(to * 60.0).round() as u32;
+    frames.filter_map(|f| link.poll(f as f64 / 60.0)).collect()
+}
+
+#[test]
+fn bad_frames_keep_the_last_silhouette_are_told_once_and_recover() {
+    init_log();
+    let who = "drill-bad-frames";
+    let mut link = CaptureLink::new(
+        CaptureMode::Inline,
+        scripted(
+            who,
+            &[
+                (0.0, Act::Good),
+                (1.0, Act::Error),
+                (2.0, Act::ZeroSized),
+                (3.0, Act::Garbage),
+                (4.0, Act::OtherSize),
+                (5.0, Act::Good),
+            ],
+        ),
+        None,
+        params(),
+        60.0,
+    );
+    let good = run(&mut link, 0.0, 1.0);
+    assert_eq!(good.len(), 60);
+    let person = good[0].cells.len();
+    assert!(good[0].present && person > 100, "{person} cells");
+    // Error, zero-sized and garbage frames: nothing new for three seconds.
+    assert!(run(&mut link, 1.0, 4.0).is_empty());
+    assert_eq!(told(who, "device unplugged"), 1, "errors are told once");
+    assert_eq!(told(who, "zero-sized"), 1);
+    assert_eq!(told(who, "bytes, expected"), 1);
+    // Another resolution is a good frame: cropped to the grid, same person.
+    let other = run(&mut link, 4.0, 5.0);
+    assert_eq!(other.len(), 60);
+    assert!(other[0].present);
+    assert_eq!(told(who, "frames are back"), 1);
+    assert_eq!(run(&mut link, 5.0, 6.0)[0].cells.len(), person);
+}
+
+#[test]
+fn a_silent_source_falls_back_to_the_demo_and_comes_back() {
+    init_log();
+    let who = "drill-silent";
+    let mut link = CaptureLink::new(
+        CaptureMode::Inline,
+        scripted(who, &[(0.0, Act::Good), (1.0, Act::Silent), (10.0, Act::Good)]),
+        Some(Box::new(capture::DemoSource::default())),
+        params(),
+        5.0,
+    );
+    assert_eq!(run(&mut link, 0.0, 1.0).len(), 60);
+    // Silent: nothing for the timeout (5 s after the last good frame) ...
+    assert!(run(&mut link, 1.0, 5.9).is_empty());
+    assert_eq!(link.source_name(), who);
+    // ... then the demo.
+    let demo = run(&mut link, 6.1, 9.9);
+    assert!(!demo.is_empty(), "the demo delivers");
+    assert_eq!(link.source_name(), "built-in demo");
+    assert_eq!(told(who, "switching") + told(who, "running on built-in demo"), 1);
+    // Good frames again: back on the scripted source at once.
+    let back = run(&mut link, 10.0, 10.5);
+    assert_eq!(back.len(), 30);
+    assert_eq!(link.source_name(), who);
+    assert_eq!(told(who, "frames are back"), 1);
+}
+
+#[test]
+fn a_blocking_source_does_not_stall_the_frame_loop() {
+    init_log();
+    let mut config = Config::default();
+    config.show.spawn_interval = 0.5;
+    let source = scripted(
+        "drill-blocking",
+        &[(0.0, Act::Good), (0.5, Act::Block(3.0)), (0.6, Act::Good)],
+    );
+    let mut show = Show::new(config, source, None, CaptureMode::Thread);
+    let start = Instant::now();
+    let mut slowest = Duration::ZERO;
+    let mut frames = 0;
+    // Four seconds of wall time: the source blocks for three of them.
+    while start.elapsed() < Duration::from_secs(4) {
+        let t0 = Instant::now();
+        show.frame(start.elapsed().as_secs_f64());
+        slowest = slowest.max(t0.elapsed());
+        frames += 1;
+    }
+    // A stalled loop would wait 3 s in one frame; a frame of this show takes
+    // milliseconds, so 1 s leaves room for any machine's noise.
+    assert!(slowest < Duration::from_secs(1), "a frame took {slowest:?}");
+    assert!(frames > 40, "only {frames} frames in 4 s");
+    assert!(show.spawns >= 1, "the body from before the block spawned");
+}
+
+#[test]
+fn a_panicking_source_costs_frames_not_the_show() {
+    init_log();
+    let who = "drill-panic";
+    for mode in [CaptureMode::Inline, CaptureMode::Thread] {
+        let mut link = CaptureLink::new(
+            mode,
+            scripted(who, &[(0.0, Act::Good), (1.0, Act::Panic), (2.0, Act::Good)]),
+            None,
+            params(),
+            60.0,
+        );
+        let mut got = 0;
+        let mut t = 0.0;
+        while t < 3.0 {
+            got += link.poll(t).is_some() as usize;
+            t += 1.0 / 60.0;
+            if mode == CaptureMode::Thread {
+                // Let the thread keep up, frame for frame.
+                std::thread::sleep(Duration::from_millis(2));
+            }
+        }
+        // Good frames before and after the panics came through.
+        assert!(got >= 60, "{mode:?}: {got} silhouettes");
+    }
+    // A panic every frame for a second, in each of the two runs: told once each.
+    assert_eq!(told(who, "panicked"), 2);
+}
+
+#[test]
+fn a_diverging_simulation_is_contained() {
+    let mut config = Config::default();
+    config.show.spawn_interval = 0.5;
+    let source = scripted("drill-diverge", &[(0.0, Act::Good)]);
+    let mut show = Show::new(config, source, None, CaptureMode::Inline);
+    for f in 0..60 {
+        show.frame(f as f64 / 60.0);
+    }
+    assert!(show.particles.len() > 100);
+    // An absurd parameter set at runtime, past validation: stiffness a
+    // million times the default and a viscosity that overshoots every step.
+    show.config.sph.pressure_stiffness *= 1e6;
+    show.config.sph.viscosity *= 1e4;
+    let (w, h) = (show.config.sph.tank.width, show.config.sph.tank.height);
+    // The real clock from here on, so the low-frame-rate reset can act.
+    let start = Instant::now();
+    let wall = || 1.0 + start.elapsed().as_secs_f64();
+    let mut frames = 0;
+    while start.elapsed() < Duration::from_secs(6) && frames < 400 {
+        show.frame(wall());
+        frames += 1;
+        let p = &show.particles;
+        assert!(
+            p.pos.iter().all(|x| x.is_finite() && x.x >= 0.0 && x.x <= w && x.y >= 0.0 && x.y <= h),
+            "frame {frames}: a particle left the tank or became non-finite"
+        );
+        assert!(p.vel.iter().all(|v| v.is_finite()));
+    }
+    let c = &show.solver.counters;
+    eprintln!("{frames} frames, {} clears, {c}", show.clears);
+    assert!(
+        c.speed_clamped + c.diverged > 0,
+        "the guard never acted: {c}"
+    );
+}
