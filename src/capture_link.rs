@@ -67,11 +67,19 @@ impl Pump {
         // A source that panics (a driver, a decoder) costs a frame, not the show.
         let result = std::panic::catch_unwind(AssertUnwindSafe(|| {
             self.source.frame_at(time).and_then(|frame| match frame {
-                Some(frame) => self.segmenter.process(&frame, &mut silhouette).map(|_| true),
+                Some(frame) => self
+                    .segmenter
+                    .process(&frame, &mut silhouette)
+                    .map(|_| true),
                 None => Ok(false),
             })
         }))
-        .unwrap_or_else(|panic| Err(CaptureError::Camera(format!("the source panicked: {}", panic_message(&panic)))));
+        .unwrap_or_else(|panic| {
+            Err(CaptureError::Camera(format!(
+                "the source panicked: {}",
+                panic_message(&panic)
+            )))
+        });
         if !matches!(result, Ok(false)) {
             self.busy_ms = t0.elapsed().as_secs_f32() * 1e3;
         }
@@ -156,7 +164,10 @@ impl Worker {
                         if m.stop {
                             return;
                         }
-                        (m.request.take().expect("checked"), std::mem::take(&mut m.commands))
+                        (
+                            m.request.take().expect("checked"),
+                            std::mem::take(&mut m.commands),
+                        )
                     };
                     for c in commands {
                         pump.apply(c);
@@ -319,7 +330,10 @@ impl CaptureLink {
         if silhouette.is_some() {
             self.last_good = time;
             if self.on_fallback {
-                log::warn!("{}: frames are back; leaving the fallback", self.primary.name());
+                log::warn!(
+                    "{}: frames are back; leaving the fallback",
+                    self.primary.name()
+                );
                 self.on_fallback = false;
             }
             return silhouette;

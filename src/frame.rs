@@ -418,19 +418,7 @@ impl Show {
 
     fn build_instances(&mut self) {
         let radius = self.config.show.particle_radius * self.config.sph.particle_spacing;
-        self.instances.clear();
-        self.instances
-            .extend(
-                self.particles
-                    .pos
-                    .iter()
-                    .zip(&self.particles.color)
-                    .map(|(p, c)| ParticleInstance {
-                        pos: p.to_array(),
-                        radius,
-                        color: [quantize(c[0]), quantize(c[1]), quantize(c[2]), 255],
-                    }),
-            );
+        build_instances(&self.particles, radius, &mut self.instances);
     }
 
     /// The overlay's lines: rate, count, mode, source; per-stage timings.
@@ -456,6 +444,23 @@ impl Show {
     pub fn overlay(&self) -> String {
         self.overlay_lines().join(" | ")
     }
+}
+
+/// The renderer's instances for `particles`, hexagons of circumradius
+/// `radius` [m], into `out` (cleared first, its allocation kept).
+pub fn build_instances(particles: &Particles, radius: f32, out: &mut Vec<ParticleInstance>) {
+    out.clear();
+    out.extend(
+        particles
+            .pos
+            .iter()
+            .zip(&particles.color)
+            .map(|(p, c)| ParticleInstance {
+                pos: p.to_array(),
+                radius,
+                color: [quantize(c[0]), quantize(c[1]), quantize(c[2]), 255],
+            }),
+    );
 }
 
 /// 0..1 to a byte; NaN becomes 0.

@@ -8,8 +8,8 @@ pub mod headless;
 pub mod simulate;
 pub mod window;
 
-pub use config::Config;
 pub use capture_link::CaptureMode;
+pub use config::Config;
 pub use frame::{Mode, Show, ShowParams, SpawnPolicy};
 
 static QUIT: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);

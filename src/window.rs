@@ -150,7 +150,10 @@ impl App {
         self.report.frames += 1;
         let Some(t) = &mut self.target else { return };
         // The overlay's text changes twice a second, so it can be read.
-        if self.last_overlay.is_none_or(|l| l.elapsed().as_secs_f32() > 0.5) {
+        if self
+            .last_overlay
+            .is_none_or(|l| l.elapsed().as_secs_f32() > 0.5)
+        {
             self.last_overlay = Some(Instant::now());
             let [first, second] = self.show.overlay_lines();
             let third = format!("{second} | render {:.1} ms", self.render_ms);

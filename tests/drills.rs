@@ -180,7 +180,10 @@ fn a_silent_source_falls_back_to_the_demo_and_comes_back() {
     let who = "drill-silent";
     let mut link = CaptureLink::new(
         CaptureMode::Inline,
-        scripted(who, &[(0.0, Act::Good), (1.0, Act::Silent), (10.0, Act::Good)]),
+        scripted(
+            who,
+            &[(0.0, Act::Good), (1.0, Act::Silent), (10.0, Act::Good)],
+        ),
         Some(Box::new(capture::DemoSource::default())),
         params(),
         5.0,
@@ -193,7 +196,10 @@ fn a_silent_source_falls_back_to_the_demo_and_comes_back() {
     let demo = run(&mut link, 6.1, 9.9);
     assert!(!demo.is_empty(), "the demo delivers");
     assert_eq!(link.source_name(), "built-in demo");
-    assert_eq!(told(who, "switching") + told(who, "running on built-in demo"), 1);
+    assert_eq!(
+        told(who, "switching") + told(who, "running on built-in demo"),
+        1
+    );
     // Good frames again: back on the scripted source at once.
     let back = run(&mut link, 10.0, 10.5);
     assert_eq!(back.len(), 30);
@@ -235,7 +241,10 @@ fn a_panicking_source_costs_frames_not_the_show() {
     for mode in [CaptureMode::Inline, CaptureMode::Thread] {
         let mut link = CaptureLink::new(
             mode,
-            scripted(who, &[(0.0, Act::Good), (1.0, Act::Panic), (2.0, Act::Good)]),
+            scripted(
+                who,
+                &[(0.0, Act::Good), (1.0, Act::Panic), (2.0, Act::Good)],
+            ),
             None,
             params(),
             60.0,
@@ -281,7 +290,9 @@ fn a_diverging_simulation_is_contained() {
         frames += 1;
         let p = &show.particles;
         assert!(
-            p.pos.iter().all(|x| x.is_finite() && x.x >= 0.0 && x.x <= w && x.y >= 0.0 && x.y <= h),
+            p.pos
+                .iter()
+                .all(|x| x.is_finite() && x.x >= 0.0 && x.x <= w && x.y >= 0.0 && x.y <= h),
             "frame {frames}: a particle left the tank or became non-finite"
         );
         assert!(p.vel.iter().all(|v| v.is_finite()));

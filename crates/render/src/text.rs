@@ -43,7 +43,11 @@ pub fn layout(lines: &[&str], scale: u32) -> Vec<TextRect> {
     for (row, line) in lines.iter().enumerate() {
         let top = margin + row as f32 * line_height;
         for (col, ch) in line.chars().enumerate() {
-            let code = if ch.is_ascii() { ch as usize } else { '?' as usize };
+            let code = if ch.is_ascii() {
+                ch as usize
+            } else {
+                '?' as usize
+            };
             let glyph = font8x8::legacy::BASIC_LEGACY[code];
             let left = margin + col as f32 * advance;
             for (y, bits) in glyph.iter().enumerate() {

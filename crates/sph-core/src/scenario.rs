@@ -161,3 +161,42 @@ pub fn falling_block(params: &mut Params, n: usize) -> Particles {
     );
     spawn(params, lattice(origin, cols, n, s), n)
 }
+
+/// The curve's scene: `n` particles, nine tenths a settled pool of water and
+/// one tenth a square jelly body released above it. The tank keeps the
+/// exhibition's 3:2 aspect and is sized to the count (the pool fills about
+/// half its height), so every count sees the same geometry. Returns the
+/// particles and the body's index range, for linking it.
+pub fn pool_with_falling_body(
+    params: &mut Params,
+    n: usize,
+) -> (Particles, std::ops::Range<usize>) {
+    let s = params.particle_spacing;
+    let body_n = (n / 10).max(1).min(n);
+    let pool_n = n - body_n;
+    let area = n as f32 * s * s / 0.6;
+    let height = (area / 1.5).sqrt();
+    params.tank = Tank {
+        width: 1.5 * height,
+        height,
+    };
+    let cols = (params.tank.width / s).floor() as usize;
+    let mut p = Particles::with_capacity(n);
+    p.spawn_body(
+        lattice(Vec2::splat(0.5 * s), cols, pool_n, s),
+        Material::Water,
+        params.rest_density,
+    );
+    let side = (body_n as f32).sqrt().ceil() as usize;
+    let rows = body_n.div_ceil(side) as f32;
+    let origin = Vec2::new(
+        0.5 * (params.tank.width - side as f32 * s) + 0.5 * s,
+        params.tank.height - rows * s - 0.5 * s,
+    );
+    let body = lattice(origin, side, body_n, s).map(|mut q| {
+        q.color = [0.95, 0.35, 0.25];
+        q
+    });
+    let (_, range) = p.spawn_body(body, Material::Jelly, params.rest_density);
+    (p, range)
+}

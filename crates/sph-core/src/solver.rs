@@ -148,7 +148,7 @@ impl Solver {
         }
     }
 
-    /// One substep of length `dt`.
+    /// One substep of length `dt`: the stages below, in order, timed.
     pub fn substep(
         &mut self,
         particles: &mut Particles,
@@ -163,12 +163,24 @@ impl Solver {
         if n == 0 {
             return;
         }
-        let kern = Kernels::new(params.support_radius, params.kernel_norm);
-        if params.wall_compensation {
-            self.walls
-                .update(&kern, mass, params.particle_spacing, params.rest_density);
-        }
         let t = Instant::now();
+        self.neighbour_stage(particles, params);
+        let t = lap(&mut self.counters.neighbour_search, t);
+        self.density_stage(particles, params, mass);
+        let t = lap(&mut self.counters.density, t);
+        self.force_stage(params, mass);
+        let t = lap(&mut self.counters.forces, t);
+        extra.add_accelerations(particles, mass, &mut self.acc);
+        let t = lap(&mut self.counters.extra_forces, t);
+        self.integrate_stage(particles, params, dt);
+        let t = lap(&mut self.counters.integrate, t);
+        self.walls_and_guard(particles, params);
+        lap(&mut self.counters.walls, t);
+    }
+
+    /// Stage 1: sorts the particles into the grid and copies them into cell
+    /// order. (The stages are public so benchmarks time what `substep` runs.)
+    pub fn neighbour_stage(&mut self, particles: &Particles, params: &Params) {
         self.grid.build(
             &particles.pos,
             params.tank.width,
@@ -176,8 +188,16 @@ impl Solver {
             params.support_radius,
         );
         self.gather_sorted(particles);
-        let t = lap(&mut self.counters.neighbour_search, t);
+    }
 
+    /// Stage 2: density and pressure, eqs. (2)-(3), written back to `particles`.
+    /// Needs [`Self::neighbour_stage`] first.
+    pub fn density_stage(&mut self, particles: &mut Particles, params: &Params, mass: f32) {
+        let kern = Kernels::new(params.support_radius, params.kernel_norm);
+        if params.wall_compensation {
+            self.walls
+                .update(&kern, mass, params.particle_spacing, params.rest_density);
+        }
         self.compute_density(params, &kern, mass);
         let (grid, srho, sp) = (&self.grid, &self.srho, &self.sp);
         particles
@@ -190,25 +210,20 @@ impl Solver {
                 *rho = srho[k];
                 *p = sp[k];
             });
-        let t = lap(&mut self.counters.density, t);
+    }
 
+    /// Stage 3: pressure, viscosity and gravity, eqs. (4)-(5), into the
+    /// acceleration buffer the extra forces add to. Needs the density stage.
+    pub fn force_stage(&mut self, params: &Params, mass: f32) {
+        let kern = Kernels::new(params.support_radius, params.kernel_norm);
         self.compute_forces(params, &kern, mass);
+        let n = self.grid.order.len();
         self.acc.resize(n, Vec2::ZERO);
         let (grid, sacc) = (&self.grid, &self.sacc);
         self.acc
             .par_iter_mut()
             .enumerate()
             .for_each(|(i, a)| *a = sacc[grid.rank[i] as usize]);
-        let t = lap(&mut self.counters.forces, t);
-
-        extra.add_accelerations(particles, mass, &mut self.acc);
-        let t = lap(&mut self.counters.extra_forces, t);
-
-        self.integrate(particles, params, dt);
-        let t = lap(&mut self.counters.integrate, t);
-
-        self.walls_and_guard(particles, params);
-        lap(&mut self.counters.walls, t);
     }
 
     fn gather_sorted(&mut self, particles: &Particles) {
@@ -384,8 +399,9 @@ impl Solver {
             });
     }
 
-    /// Semi-implicit Euler with depth damping (section 2.5.2).
-    fn integrate(&mut self, particles: &mut Particles, params: &Params, dt: f32) {
+    /// Stage 5 (after the extra forces): semi-implicit Euler with depth
+    /// damping (section 2.5.2) over `dt`. Needs the force stage.
+    pub fn integrate_stage(&mut self, particles: &mut Particles, params: &Params, dt: f32) {
         let damping = params.depth_damping;
         if damping.enabled {
             self.measure_surface();
@@ -444,7 +460,8 @@ impl Solver {
     }
 
     /// Walls (section 2.5.1) and the divergence guard.
-    fn walls_and_guard(&mut self, particles: &mut Particles, params: &Params) {
+    /// Stage 6: walls and the divergence guard.
+    pub fn walls_and_guard(&mut self, particles: &mut Particles, params: &Params) {
         let (w, h) = (params.tank.width, params.tank.height);
         let friction = params.wall_friction;
         let max_speed = params.max_speed;

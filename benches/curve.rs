@@ -1,0 +1,347 @@
+//! The particles-vs-fps curve (the paper's Fig. 4) for this machine.
+//!
+//! For each particle count, the real frame loop ([`rutsubo::Show::frame`]) runs
+//! a pool of water with a jelly body falling into it, and the frame is drawn
+//! offscreen and read back, as the headless mode does. Two rates per count,
+//! medians over the measured frames:
+//! - `sim_fps`: one frame of simulation (all substeps for 1/60 s);
+//! - `frame_fps`: simulation, instance build, render and readback.
+//!
+//! Writes `target/curve/curve.csv` and `target/curve/curve.svg` and prints
+//! where, with the counts at which the full frame falls to 60, 30 and 10 fps.
+//! `RUTSUBO_BENCH_QUICK=1` measures fewer counts and frames.
+
+use capture::{CaptureError, Frame, FrameSource};
+use plotters::prelude::*;
+use render::{Gpu, Offscreen};
+use rutsubo::{CaptureMode, Config, Show, SpawnPolicy};
+use sph_core::scenario;
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+/// A source that never delivers: the curve measures the tank, not capture.
+struct NoFrames;
+
+impl FrameSource for NoFrames {
+    fn name(&self) -> String {
+        "none".into()
+    }
+    fn frame_at(&mut self, _time: f64) -> Result<Option<Frame>, CaptureError> {
+        Ok(None)
+    }
+}
+
+/// One measured count.
+#[derive(Clone, Copy, Debug)]
+struct Point {
+    particles: usize,
+    sim_fps: f64,
+    frame_fps: f64,
+    sim_ms: f64,
+    build_ms: f64,
+    render_ms: f64,
+    substeps: f64,
+}
+
+/// Frame size of the rendered picture (a projector's 720p).
+const SIZE: (u32, u32) = (1280, 720);
+
+fn median(v: &mut [f64]) -> f64 {
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    }
+}
+
+fn measure(n: usize, gpu: Option<&Gpu>, quick: bool) -> Point {
+    let mut config = Config::default();
+    let (particles, body) = scenario::pool_with_falling_body(&mut config.sph, n);
+    config.show.spawn = SpawnPolicy::Key;
+    config.show.reset_fps = 0.0;
+    config.show.particle_cap = 2_000_000;
+    let mut show = Show::new(config, Box::new(NoFrames), None, CaptureMode::Inline);
+    show.particles = particles;
+    let spacing = show.config.sph.particle_spacing;
+    show.springs.link_body(&show.particles, body, spacing);
+    let tank = [show.config.sph.tank.width, show.config.sph.tank.height];
+    let mut render = gpu.map(|g| (g, Offscreen::pipeline(g), Offscreen::new(g, SIZE.0, SIZE.1)));
+
+    let (warmup, min_frames, budget) = if quick {
+        (2, 3, Duration::from_secs(1))
+    } else {
+        (5, 10, Duration::from_secs(5))
+    };
+    let (mut sim, mut build, mut draw, mut full, mut substeps) =
+        (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    let start = Instant::now();
+    for f in 0.. {
+        let t0 = Instant::now();
+        let stats = show.frame(f as f64 / 60.0).clone();
+        let t1 = Instant::now();
+        if let Some((g, pipeline, target)) = &mut render {
+            let img = target.render(g, pipeline, tank, &show.config.view, &show.instances);
+            if let Err(e) = img {
+                panic!("rendering {n} particles: {e}");
+            }
+        }
+        let t2 = Instant::now();
+        if f < warmup {
+            continue;
+        }
+        sim.push(stats.sim_ms as f64);
+        build.push(stats.build_ms as f64);
+        draw.push((t2 - t1).as_secs_f64() * 1e3);
+        full.push((t2 - t0).as_secs_f64() * 1e3);
+        substeps.push(stats.substeps as f64);
+        if sim.len() >= min_frames && start.elapsed() > budget {
+            break;
+        }
+    }
+    assert_eq!(show.particles.len(), n, "particles were lost");
+    let sim_ms = median(&mut sim);
+    let render_ms = median(&mut draw);
+    Point {
+        particles: n,
+        sim_fps: 1e3 / sim_ms,
+        frame_fps: if render.is_some() {
+            1e3 / median(&mut full)
+        } else {
+            f64::NAN
+        },
+        sim_ms,
+        build_ms: median(&mut build),
+        render_ms,
+        substeps: median(&mut substeps),
+    }
+}
+
+/// The count where `fps` falls through `level`, interpolated log-log between
+/// the two measured counts around it.
+fn count_at(points: &[Point], fps: impl Fn(&Point) -> f64, level: f64) -> String {
+    let first = &points[0];
+    if fps(first) < level {
+        return format!("< {}", first.particles);
+    }
+    for w in points.windows(2) {
+        let (a, b) = (&w[0], &w[1]);
+        if fps(a) >= level && fps(b) < level {
+            let (la, lb) = (fps(a).ln(), fps(b).ln());
+            let t = (la - level.ln()) / (la - lb);
+            let (na, nb) = ((a.particles as f64).ln(), (b.particles as f64).ln());
+            let n = (na + t * (nb - na)).exp();
+            return format!("{:.0}", (n / 100.0).round() * 100.0);
+        }
+    }
+    format!("> {}", points.last().expect("points").particles)
+}
+
+fn cpu_name() -> String {
+    std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with("model name"))
+                .and_then(|l| l.split_once(':'))
+                .map(|(_, v)| v.trim().to_string())
+        })
+        .unwrap_or_else(|| std::env::consts::ARCH.to_string())
+}
+
+fn out_dir() -> PathBuf {
+    std::env::var_os("CARGO_TARGET_DIR")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("target"))
+        .join("curve")
+}
+
+fn write_csv(path: &std::path::Path, points: &[Point]) -> std::io::Result<()> {
+    let mut text = String::from("particles,sim_fps,frame_fps,sim_ms,build_ms,render_ms,substeps\n");
+    for p in points {
+        text += &format!(
+            "{},{:.2},{:.2},{:.3},{:.3},{:.3},{:.1}\n",
+            p.particles, p.sim_fps, p.frame_fps, p.sim_ms, p.build_ms, p.render_ms, p.substeps
+        );
+    }
+    std::fs::write(path, text)
+}
+
+fn draw(path: &std::path::Path, points: &[Point], machine: &str) -> Result<(), String> {
+    let root = SVGBackend::new(path, (900, 630)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| e.to_string())?;
+    let (plot, footer) = root.split_vertically(600);
+    let n_max = points.last().expect("points").particles as f64 * 1.3;
+    let n_min = points[0].particles as f64 / 1.3;
+    let fps_max = points
+        .iter()
+        .map(|p| p.sim_fps.max(p.frame_fps.max(0.0)))
+        .fold(60.0, f64::max)
+        * 1.5;
+    let fps_min = points
+        .iter()
+        .map(|p| {
+            p.sim_fps.min(if p.frame_fps.is_nan() {
+                p.sim_fps
+            } else {
+                p.frame_fps
+            })
+        })
+        .fold(10.0, f64::min)
+        / 1.5;
+    let mut chart = ChartBuilder::on(&plot)
+        .caption(
+            "Rutsubo: frames per second against particles",
+            ("sans-serif", 22),
+        )
+        .margin(16)
+        .x_label_area_size(50)
+        .y_label_area_size(60)
+        .build_cartesian_2d((n_min..n_max).log_scale(), (fps_min..fps_max).log_scale())
+        .map_err(|e| e.to_string())?;
+    chart
+        .configure_mesh()
+        .x_desc("particles")
+        .y_desc("frames per second")
+        .x_label_formatter(&|n| format!("{:.0}k", n / 1000.0))
+        .y_label_formatter(&|f| format!("{f:.0}"))
+        .draw()
+        .map_err(|e| e.to_string())?;
+    for (level, label, color) in [
+        (60.0, "60 fps (display)", BLUE),
+        (10.0, "10 fps (reset)", RED),
+    ] {
+        chart
+            .draw_series(LineSeries::new(
+                [(n_min, level), (n_max, level)],
+                color.mix(0.5).stroke_width(1),
+            ))
+            .map_err(|e| e.to_string())?
+            .label(label)
+            .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], color.mix(0.5)));
+    }
+    let series: [(&str, fn(&Point) -> f64, RGBColor); 2] = [
+        ("simulation", |p| p.sim_fps, RGBColor(30, 120, 60)),
+        (
+            "full frame (sim + build + render + readback)",
+            |p| p.frame_fps,
+            BLACK,
+        ),
+    ];
+    for (label, fps, color) in series {
+        let data: Vec<(f64, f64)> = points
+            .iter()
+            .filter(|p| fps(p).is_finite())
+            .map(|p| (p.particles as f64, fps(p)))
+            .collect();
+        chart
+            .draw_series(LineSeries::new(data.clone(), color.stroke_width(2)))
+            .map_err(|e| e.to_string())?
+            .label(label)
+            .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], color.stroke_width(2)));
+        chart
+            .draw_series(data.iter().map(|&p| Circle::new(p, 3, color.filled())))
+            .map_err(|e| e.to_string())?;
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperRight)
+        .background_style(WHITE.mix(0.9))
+        .border_style(BLACK.mix(0.3))
+        .draw()
+        .map_err(|e| e.to_string())?;
+    footer
+        .draw(&Text::new(
+            machine.to_string(),
+            (70, 5),
+            ("sans-serif", 13).into_font().color(&BLACK.mix(0.7)),
+        ))
+        .map_err(|e| e.to_string())?;
+    root.present().map_err(|e| e.to_string())
+}
+
+fn main() {
+    // `cargo bench` passes criterion-style flags (`--bench`); a filter that
+    // does not name this bench skips it.
+    let args: Vec<String> = std::env::args()
+        .skip(1)
+        .filter(|a| !a.starts_with("--"))
+        .collect();
+    if !args.is_empty() && !args.iter().any(|a| "curve".contains(a.as_str())) {
+        return;
+    }
+    let quick = std::env::var_os("RUTSUBO_BENCH_QUICK").is_some();
+    let gpu = match Gpu::headless() {
+        Ok(g) => Some(g),
+        Err(e) if std::env::var_os(render::REQUIRE_GPU_ENV).is_some() => {
+            panic!("{} is set but: {e}", render::REQUIRE_GPU_ENV)
+        }
+        Err(e) => {
+            eprintln!("curve: no adapter ({e}); measuring the simulation only");
+            None
+        }
+    };
+    let adapter = gpu
+        .as_ref()
+        .map_or("no adapter".into(), |g| g.adapter_name());
+    let threads = rayon::current_num_threads();
+    let machine = format!(
+        "{} | {threads} threads | {adapter} | {}x{} offscreen",
+        cpu_name(),
+        SIZE.0,
+        SIZE.1
+    );
+    eprintln!("curve: {machine}{}", if quick { " (quick)" } else { "" });
+    let counts: Vec<usize> = if quick {
+        vec![1_000, 4_000, 16_000, 64_000, 256_000]
+    } else {
+        vec![
+            1_000, 2_000, 4_000, 8_000, 16_000, 32_000, 64_000, 128_000, 256_000, 400_000,
+        ]
+    };
+    let mut points = Vec::new();
+    let mut n_next = counts.clone().into_iter();
+    while let Some(n) = n_next.next().or_else(|| {
+        // Past the list, go on doubling while the simulation still holds 10 fps.
+        let last: &Point = points.last()?;
+        (last.sim_fps >= 10.0 && last.particles < 2_000_000).then(|| last.particles * 2)
+    }) {
+        let p = measure(n, gpu.as_ref(), quick);
+        eprintln!(
+            "curve: {:>7} particles: sim {:7.1} fps ({:.2} ms, {:.0} substeps), frame {:7.1} fps (build {:.2} ms, render {:.2} ms)",
+            p.particles, p.sim_fps, p.sim_ms, p.substeps, p.frame_fps, p.build_ms, p.render_ms
+        );
+        points.push(p);
+    }
+    let dir = out_dir();
+    if let Err(e) = std::fs::create_dir_all(&dir) {
+        panic!("{}: {e}", dir.display());
+    }
+    let csv = dir.join("curve.csv");
+    let svg = dir.join("curve.svg");
+    write_csv(&csv, &points).unwrap_or_else(|e| panic!("{}: {e}", csv.display()));
+    draw(&svg, &points, &machine).unwrap_or_else(|e| panic!("{}: {e}", svg.display()));
+    let rate = if gpu.is_some() {
+        "full frame"
+    } else {
+        "simulation"
+    };
+    let fps = |p: &Point| {
+        if gpu.is_some() {
+            p.frame_fps
+        } else {
+            p.sim_fps
+        }
+    };
+    println!(
+        "curve: {rate} at 60 fps: {} particles, 30 fps: {}, 10 fps: {} (simulation alone: {}, {}, {})",
+        count_at(&points, fps, 60.0),
+        count_at(&points, fps, 30.0),
+        count_at(&points, fps, 10.0),
+        count_at(&points, |p| p.sim_fps, 60.0),
+        count_at(&points, |p| p.sim_fps, 30.0),
+        count_at(&points, |p| p.sim_fps, 10.0),
+    );
+    println!("curve: wrote {} and {}", csv.display(), svg.display());
+}

@@ -1,0 +1,209 @@
+//! Each stage of a frame on its own, with particles (or pixels) per second as
+//! throughput: the solver's stages exactly as `Solver::substep` runs them,
+//! the springs, pixelize of a 720p camera frame, the instance build, and the
+//! offscreen render (upload, draw, readback) where an adapter exists.
+//!
+//! The scene is the curve's: a pool with a jelly body falling into it,
+//! stepped a few frames so the state is a moving one.
+
+use capture::{Frame, PixelizeParams, Segmenter, Silhouette};
+use criterion::{BatchSize, BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
+use sph_core::{ExtraForces, Params, Particles, Solver, Vec2, scenario};
+use springs::{SpringParams, Springs};
+use std::time::Duration;
+
+fn quick() -> bool {
+    std::env::var_os("RUTSUBO_BENCH_QUICK").is_some()
+}
+
+fn sizes() -> &'static [usize] {
+    if quick() {
+        &[25_000]
+    } else {
+        &[25_000, 100_000]
+    }
+}
+
+fn group<'a>(
+    c: &'a mut Criterion,
+    name: &str,
+) -> criterion::BenchmarkGroup<'a, criterion::measurement::WallTime> {
+    let mut g = c.benchmark_group(name);
+    g.sample_size(if quick() { 10 } else { 20 })
+        .warm_up_time(Duration::from_millis(if quick() { 300 } else { 1000 }))
+        .measurement_time(Duration::from_secs(if quick() { 1 } else { 3 }));
+    g
+}
+
+/// The scene after a few frames, with the solver's scratch filled.
+struct Scene {
+    params: Params,
+    particles: Particles,
+    springs: Springs,
+    solver: Solver,
+    mass: f32,
+    dt: f32,
+}
+
+fn scene(n: usize) -> Scene {
+    let mut params = Params::default();
+    let (particles, body) = scenario::pool_with_falling_body(&mut params, n);
+    let mut s = Scene {
+        mass: params.particle_mass(),
+        springs: Springs::new(SpringParams::default()),
+        solver: Solver::new(),
+        particles,
+        params,
+        dt: 1.0 / 60.0,
+    };
+    s.springs
+        .link_body(&s.particles, body, s.params.particle_spacing);
+    for _ in 0..5 {
+        let r = s
+            .solver
+            .step_frame_with(&mut s.particles, &s.params, 1.0 / 60.0, &mut s.springs);
+        s.dt = r.dt;
+    }
+    // Leave the scratch as a substep does, up to the forces.
+    s.solver.neighbour_stage(&s.particles, &s.params);
+    s.solver.density_stage(&mut s.particles, &s.params, s.mass);
+    s.solver.force_stage(&s.params, s.mass);
+    s
+}
+
+fn solver_stages(c: &mut Criterion) {
+    for &n in sizes() {
+        let mut s = scene(n);
+        let id = BenchmarkId::from_parameter(n);
+        let mut g = group(c, "stage_grid");
+        g.throughput(Throughput::Elements(n as u64));
+        g.bench_with_input(id.clone(), &n, |b, _| {
+            b.iter(|| s.solver.neighbour_stage(&s.particles, &s.params))
+        });
+        g.finish();
+        let mut g = group(c, "stage_density");
+        g.throughput(Throughput::Elements(n as u64));
+        g.bench_with_input(id.clone(), &n, |b, _| {
+            b.iter(|| s.solver.density_stage(&mut s.particles, &s.params, s.mass))
+        });
+        g.finish();
+        let mut g = group(c, "stage_forces");
+        g.throughput(Throughput::Elements(n as u64));
+        g.bench_with_input(id.clone(), &n, |b, _| {
+            b.iter(|| s.solver.force_stage(&s.params, s.mass))
+        });
+        g.finish();
+        let mut g = group(c, "stage_springs");
+        g.throughput(Throughput::Elements(n as u64));
+        let mut acc = vec![Vec2::ZERO; n];
+        g.bench_with_input(id.clone(), &n, |b, _| {
+            b.iter(|| s.springs.add_accelerations(&s.particles, s.mass, &mut acc))
+        });
+        g.finish();
+        // Integration moves the particles: each run starts from the same state.
+        let mut g = group(c, "stage_integrate");
+        g.throughput(Throughput::Elements(n as u64));
+        g.bench_with_input(id.clone(), &n, |b, _| {
+            b.iter_batched_ref(
+                || s.particles.clone(),
+                |p| s.solver.integrate_stage(p, &s.params, s.dt),
+                BatchSize::LargeInput,
+            )
+        });
+        g.finish();
+        let mut g = group(c, "stage_walls");
+        g.throughput(Throughput::Elements(n as u64));
+        g.bench_with_input(id, &n, |b, _| {
+            b.iter(|| s.solver.walls_and_guard(&mut s.particles, &s.params))
+        });
+        g.finish();
+    }
+}
+
+/// A 720p frame of the built-in demo, scaled up from its native size.
+fn camera_frame() -> Frame {
+    let demo = capture::DemoSource::default().render(4.25);
+    let (w, h) = (1280u32, 720u32);
+    let mut rgb = Vec::with_capacity((w * h * 3) as usize);
+    for y in 0..h {
+        for x in 0..w {
+            let p = demo.pixel(x * demo.width / w, y * demo.height / h);
+            rgb.extend_from_slice(&p);
+        }
+    }
+    Frame {
+        width: w,
+        height: h,
+        rgb,
+    }
+}
+
+fn pixelize(c: &mut Criterion) {
+    let frame = camera_frame();
+    let mut g = group(c, "stage_pixelize_720p");
+    g.throughput(Throughput::Elements(1280 * 720));
+    for (cols, rows) in [(64, 96), (256, 384)] {
+        let mut seg = Segmenter::new(PixelizeParams {
+            cols,
+            rows,
+            ..Default::default()
+        });
+        let mut out = Silhouette::default();
+        g.bench_function(format!("{cols}x{rows}"), |b| {
+            b.iter(|| seg.process(&frame, &mut out).expect("a good frame"))
+        });
+    }
+    g.finish();
+}
+
+fn instance_build(c: &mut Criterion) {
+    let mut g = group(c, "stage_instance_build");
+    for &n in sizes() {
+        let s = scene(n);
+        let mut out = Vec::with_capacity(n);
+        g.throughput(Throughput::Elements(n as u64));
+        g.bench_with_input(BenchmarkId::from_parameter(n), &n, |b, _| {
+            b.iter(|| rutsubo::frame::build_instances(&s.particles, 0.006, &mut out))
+        });
+    }
+    g.finish();
+}
+
+fn render(c: &mut Criterion) {
+    let gpu = match render::Gpu::headless() {
+        Ok(g) => g,
+        Err(e) if std::env::var_os(render::REQUIRE_GPU_ENV).is_some() => {
+            panic!("{} is set but: {e}", render::REQUIRE_GPU_ENV)
+        }
+        Err(e) => return eprintln!("render bench skipped: {e}"),
+    };
+    eprintln!("render bench on {}", gpu.adapter_name());
+    let mut pipeline = render::Offscreen::pipeline(&gpu);
+    let target = render::Offscreen::new(&gpu, 1280, 720);
+    let view = render::ViewStyle::default();
+    let mut g = group(c, "stage_render_720p");
+    let counts: &[usize] = if quick() {
+        &[6144, 100_000]
+    } else {
+        &[6144, 100_000, 400_000]
+    };
+    for &n in counts {
+        let mut params = Params::default();
+        let (particles, _) = scenario::pool_with_falling_body(&mut params, n);
+        let mut instances = Vec::new();
+        rutsubo::frame::build_instances(&particles, 0.0062, &mut instances);
+        let tank = [params.tank.width, params.tank.height];
+        g.throughput(Throughput::Elements(n as u64));
+        g.bench_with_input(BenchmarkId::from_parameter(n), &n, |b, _| {
+            b.iter(|| {
+                target
+                    .render(&gpu, &mut pipeline, tank, &view, &instances)
+                    .expect("rendered")
+            })
+        });
+    }
+    g.finish();
+}
+
+criterion_group!(benches, solver_stages, pixelize, instance_build, render);
+criterion_main!(benches);
