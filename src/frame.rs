@@ -253,6 +253,18 @@ impl Show {
             .command(CaptureCommand::SetMirror(self.config.capture.mirror));
     }
 
+    /// Starts the tank afresh after a frame panicked: particles, links and
+    /// solver scratch are rebuilt empty, whatever state the panic left them in.
+    /// Capture, configuration and counts are kept.
+    pub fn recover(&mut self) {
+        let cap = self.config.show.particle_cap;
+        self.particles = Particles::with_capacity(cap + 8192);
+        self.springs = Springs::new(self.config.springs);
+        self.solver = Solver::new();
+        self.instances.clear();
+        self.clears += 1;
+    }
+
     /// The newest good silhouette (what the next spawn is made of).
     pub fn silhouette(&self) -> &Silhouette {
         &self.silhouette

@@ -6,6 +6,7 @@ pub mod config;
 pub mod frame;
 pub mod headless;
 pub mod simulate;
+pub mod soak;
 pub mod window;
 
 pub use capture_link::CaptureMode;

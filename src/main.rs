@@ -70,6 +70,16 @@ struct Cli {
 
 #[derive(Subcommand, Debug)]
 enum Command {
+    /// Run the show headless as fast as possible for minutes of show time,
+    /// checking it all along; prints one `soak:` line, fails on a problem.
+    Soak {
+        /// Show time to run [min].
+        #[arg(long, default_value_t = 60.0)]
+        minutes: f32,
+        /// Render offscreen every Nth frame (0: never).
+        #[arg(long, default_value_t = 30)]
+        render_every: u32,
+    },
     /// Run an SPH scenario without rendering and dump CSVs.
     Simulate {
         /// dam-break, settled-tank or block (overrides scenario.kind).
@@ -148,6 +158,25 @@ fn run(cli: Cli) -> Result<(), String> {
             rutsubo::simulate::run(&config, *seconds, *dump_every, out)?
         );
         return Ok(());
+    }
+    if let Some(Command::Soak {
+        minutes,
+        render_every,
+    }) = &cli.command
+    {
+        let options = rutsubo::soak::SoakOptions {
+            minutes: *minutes,
+            render_every: *render_every,
+            ..Default::default()
+        };
+        let report = rutsubo::soak::run(config, options)?;
+        println!("{report}");
+        let failures = report.failures();
+        return if failures.is_empty() {
+            Ok(())
+        } else {
+            Err(format!("soak failed: {}", failures.join("; ")))
+        };
     }
     let (source, live) = rutsubo::open_source(&cli.source, cli.sequence_fps)?;
     let fallback: Option<Box<dyn capture::FrameSource>> =

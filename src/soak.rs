@@ -1,0 +1,261 @@
+//! `rutsubo soak`: the real frame loop, headless and as fast as the machine
+//! allows, for minutes of show time on the demo source, with spawning, the
+//! auto-clear and the particle cap on, the modes cycling, and an offscreen
+//! render every k-th frame. It checks every frame and ends with one line:
+//!
+//! `soak: sim_minutes=M frames=F spawns=S clears=C max_particles=P nan=0
+//! escaped=0 diverged=D panics=0 rss_start_mb=A rss_end_mb=B rss_max_mb=C ...`
+//!
+//! and fails (see [`SoakReport::failures`]) on a non-finite or escaped
+//! particle, a panic, or resident memory that keeps growing.
+
+use crate::{CaptureMode, Config, Mode, Show, capture_link::panic_message};
+use render::{Gpu, Offscreen};
+use std::panic::AssertUnwindSafe;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::time::Instant;
+
+/// How to soak.
+#[derive(Clone, Copy, Debug)]
+pub struct SoakOptions {
+    /// Show time to run [min].
+    pub minutes: f32,
+    /// Render offscreen every this many frames (0: never).
+    pub render_every: u32,
+    /// Offscreen size [px].
+    pub size: (u32, u32),
+    /// Show time each mode runs before the next [s].
+    pub mode_period: f32,
+}
+
+impl Default for SoakOptions {
+    fn default() -> Self {
+        Self {
+            minutes: 1.0,
+            render_every: 30,
+            size: (640, 360),
+            mode_period: 20.0,
+        }
+    }
+}
+
+/// What a soak saw.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct SoakReport {
+    /// Show time run [min].
+    pub sim_minutes: f64,
+    /// Frames stepped.
+    pub frames: u64,
+    /// Bodies spawned.
+    pub spawns: u64,
+    /// Tank clears (key, cap, low frame rate, recovery).
+    pub clears: u64,
+    /// Most particles at once.
+    pub max_particles: usize,
+    /// Particles seen non-finite after a frame (the guard must catch them first).
+    pub nan: u64,
+    /// Particles seen outside the tank after a frame.
+    pub escaped: u64,
+    /// Particles the divergence guard removed.
+    pub diverged: u64,
+    /// Panics anywhere in the process.
+    pub panics: u64,
+    /// Resident memory before the first frame, at the end, at most [MB].
+    pub rss_start_mb: f64,
+    /// See `rss_start_mb`.
+    pub rss_end_mb: f64,
+    /// See `rss_start_mb`.
+    pub rss_max_mb: f64,
+    /// Most resident memory between the end of the warm-up and half-time:
+    /// the plateau the end is compared with [MB].
+    pub rss_plateau_mb: f64,
+    /// Offscreen frames rendered.
+    pub rendered: u64,
+    /// Frames per second of wall time over the run.
+    pub fps: f64,
+    /// Wall time [s].
+    pub wall_s: f64,
+}
+
+/// Memory growth allowed over the plateau: 10 % plus 16 MB for allocator noise.
+const RSS_MARGIN: (f64, f64) = (1.10, 16.0);
+
+impl SoakReport {
+    /// Why this soak failed; empty when it passed.
+    pub fn failures(&self) -> Vec<String> {
+        let mut f = Vec::new();
+        if self.nan > 0 {
+            f.push(format!("{} non-finite particles", self.nan));
+        }
+        if self.escaped > 0 {
+            f.push(format!("{} particles left the tank", self.escaped));
+        }
+        if self.panics > 0 {
+            f.push(format!("{} panics", self.panics));
+        }
+        let limit = self.rss_plateau_mb * RSS_MARGIN.0 + RSS_MARGIN.1;
+        if self.rss_plateau_mb > 0.0 && self.rss_end_mb > limit {
+            f.push(format!(
+                "memory kept growing: {:.1} MB at the end against a plateau of {:.1} MB",
+                self.rss_end_mb, self.rss_plateau_mb
+            ));
+        }
+        f
+    }
+}
+
+impl std::fmt::Display for SoakReport {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "soak: sim_minutes={:.1} frames={} spawns={} clears={} max_particles={} nan={} escaped={} diverged={} panics={} rss_start_mb={:.1} rss_end_mb={:.1} rss_max_mb={:.1} rss_plateau_mb={:.1} rendered={} fps={:.1} wall_s={:.0}",
+            self.sim_minutes,
+            self.frames,
+            self.spawns,
+            self.clears,
+            self.max_particles,
+            self.nan,
+            self.escaped,
+            self.diverged,
+            self.panics,
+            self.rss_start_mb,
+            self.rss_end_mb,
+            self.rss_max_mb,
+            self.rss_plateau_mb,
+            self.rendered,
+            self.fps,
+            self.wall_s
+        )
+    }
+}
+
+/// Resident memory of this process [MB], from /proc (0 where there is none).
+pub fn rss_mb() -> f64 {
+    std::fs::read_to_string("/proc/self/status")
+        .ok()
+        .and_then(|s| {
+            let line = s.lines().find(|l| l.starts_with("VmRSS:"))?;
+            line.split_whitespace().nth(1)?.parse::<f64>().ok()
+        })
+        .map_or(0.0, |kb| kb / 1024.0)
+}
+
+static PANICS: AtomicU64 = AtomicU64::new(0);
+
+/// Counts every panic of the process (any thread), then reports it as usual.
+fn count_panics() {
+    static HOOK: std::sync::Once = std::sync::Once::new();
+    HOOK.call_once(|| {
+        let default = std::panic::take_hook();
+        std::panic::set_hook(Box::new(move |info| {
+            PANICS.fetch_add(1, Ordering::Relaxed);
+            default(info);
+        }));
+    });
+}
+
+/// Runs the soak; `Err` only when it cannot start (no adapter while one is
+/// required, an output problem).
+pub fn run(config: Config, options: SoakOptions) -> Result<SoakReport, String> {
+    count_panics();
+    let panics_before = PANICS.load(Ordering::Relaxed);
+    let gpu = match Gpu::headless() {
+        Ok(g) => Some(g),
+        Err(e) if std::env::var_os(render::REQUIRE_GPU_ENV).is_some() => {
+            return Err(format!("{} is set but: {e}", render::REQUIRE_GPU_ENV));
+        }
+        Err(e) => {
+            log::warn!("soak: {e}; running without rendering");
+            None
+        }
+    };
+    let mut render = gpu.as_ref().map(|g| {
+        (
+            Offscreen::pipeline(g),
+            Offscreen::overlay(g),
+            Offscreen::new(g, options.size.0, options.size.1),
+        )
+    });
+    let frame_dt = config.show.frame_dt as f64;
+    let frames = (options.minutes as f64 * 60.0 / frame_dt).round().max(1.0) as u64;
+    let (w, h) = (config.sph.tank.width, config.sph.tank.height);
+    let source = Box::new(capture::DemoSource::default());
+    let mut show = Show::new(config, source, None, CaptureMode::Thread);
+    let modes = [Mode::Water, Mode::Jelly, Mode::Mixed];
+    let mode_frames = ((options.mode_period as f64 / frame_dt).round() as u64).max(1);
+    // The plateau is measured after the warm-up (the first quarter of the
+    // run, at most two minutes of show time) and up to half-time.
+    let warmup = (frames / 4).min((120.0 / frame_dt) as u64);
+    let mut report = SoakReport {
+        rss_start_mb: rss_mb(),
+        ..Default::default()
+    };
+    let mut diverged_before_recovery = 0;
+    let start = Instant::now();
+    for f in 0..frames {
+        if crate::quit_requested() {
+            log::info!("soak: quit requested after {f} frames");
+            break;
+        }
+        show.config.show.mode = modes[(f / mode_frames) as usize % modes.len()];
+        let wall = start.elapsed().as_secs_f64();
+        if let Err(panic) = std::panic::catch_unwind(AssertUnwindSafe(|| {
+            show.frame(wall);
+        })) {
+            log::error!("soak: frame {f} panicked ({}); starting the tank afresh", panic_message(&*panic));
+            diverged_before_recovery += show.solver.counters.diverged;
+            show.recover();
+        }
+        report.frames += 1;
+        let p = &show.particles;
+        report.max_particles = report.max_particles.max(p.len());
+        report.nan += p
+            .pos
+            .iter()
+            .zip(&p.vel)
+            .filter(|(x, v)| !(x.is_finite() && v.is_finite()))
+            .count() as u64;
+        report.escaped += p
+            .pos
+            .iter()
+            .filter(|x| x.is_finite() && !((0.0..=w).contains(&x.x) && (0.0..=h).contains(&x.y)))
+            .count() as u64;
+        if let (Some(g), Some((pipeline, overlay, target))) = (&gpu, &mut render) {
+            if options.render_every > 0 && (f + 1) % options.render_every as u64 == 0 {
+                let lines = show.overlay_lines();
+                overlay.set_text(&[&lines[0], &lines[1]], 1);
+                let tank = [w, h];
+                let img = target.render_with_overlay(
+                    g,
+                    pipeline,
+                    Some(overlay),
+                    tank,
+                    &show.config.view,
+                    &show.instances,
+                );
+                match img {
+                    Ok(_) => report.rendered += 1,
+                    Err(e) => log::error!("soak: frame {f}: {e}"),
+                }
+            }
+        }
+        let rss = rss_mb();
+        report.rss_max_mb = report.rss_max_mb.max(rss);
+        if f >= warmup && f <= frames / 2 {
+            report.rss_plateau_mb = report.rss_plateau_mb.max(rss);
+        }
+        if f > 0 && f % (600.0 / frame_dt) as u64 == 0 {
+            // Every ten minutes of show time, for long runs.
+            log::info!("soak: {:.0} min: {}", f as f64 * frame_dt / 60.0, show.overlay());
+        }
+    }
+    report.wall_s = start.elapsed().as_secs_f64();
+    report.sim_minutes = report.frames as f64 * frame_dt / 60.0;
+    report.spawns = show.spawns;
+    report.clears = show.clears;
+    report.diverged = diverged_before_recovery + show.solver.counters.diverged;
+    report.panics = PANICS.load(Ordering::Relaxed) - panics_before;
+    report.rss_end_mb = rss_mb();
+    report.fps = report.frames as f64 / report.wall_s.max(1e-9);
+    Ok(report)
+}
