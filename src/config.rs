@@ -78,6 +78,37 @@ impl Config {
     }
 }
 
+/// `new` in the shape of `old`: integers become floats where floats are
+/// expected (also inside arrays, as for vectors); any other change of kind is
+/// refused with what was expected.
+fn same_kind(old: &toml::Value, new: toml::Value) -> Result<toml::Value, &'static str> {
+    use toml::Value as V;
+    match (old, new) {
+        (V::Float(_), V::Integer(i)) => Ok(V::Float(i as f64)),
+        (V::Float(_), v @ V::Float(_)) => Ok(v),
+        (V::Float(_), _) => Err("a number"),
+        (V::Integer(_), v @ V::Integer(_)) => Ok(v),
+        (V::Integer(_), _) => Err("a whole number"),
+        (V::Boolean(_), v @ V::Boolean(_)) => Ok(v),
+        (V::Boolean(_), _) => Err("true or false"),
+        (V::String(_), v @ V::String(_)) => Ok(v),
+        (V::String(_), _) => Err("a name"),
+        (V::Array(old), V::Array(new)) => {
+            if new.len() != old.len() {
+                return Err("an array of the same length");
+            }
+            old.iter()
+                .zip(new)
+                .map(|(o, n)| same_kind(o, n))
+                .collect::<Result<Vec<_>, _>>()
+                .map(V::Array)
+        }
+        (V::Array(_), _) => Err("an array"),
+        (V::Table(_), _) => Err("a key inside this section"),
+        (_, v) => Ok(v),
+    }
+}
+
 /// Applies one `a.b.c=value` to the table. The value is read as TOML (a
 /// number, a boolean, an array, a quoted string) or else as a bare string.
 fn apply_set(table: &mut toml::Table, set: &str) -> Result<(), ConfigError> {
@@ -97,11 +128,9 @@ fn apply_set(table: &mut toml::Table, set: &str) -> Result<(), ConfigError> {
             let old = node
                 .get(*part)
                 .ok_or_else(|| ConfigError(format!("--set {key}: unknown key `{part}`")))?;
-            // Integers are accepted where floats are expected.
-            let value = match (old, &value) {
-                (toml::Value::Float(_), toml::Value::Integer(i)) => toml::Value::Float(*i as f64),
-                _ => value.clone(),
-            };
+            let value = same_kind(old, value.clone()).map_err(|want| {
+                ConfigError(format!("--set {key}={}: expected {want}", raw.trim()))
+            })?;
             node.insert(part.to_string(), value);
         } else {
             node = node

@@ -202,7 +202,10 @@ pub fn run(config: Config, options: SoakOptions) -> Result<SoakReport, String> {
         if let Err(panic) = std::panic::catch_unwind(AssertUnwindSafe(|| {
             show.frame(wall);
         })) {
-            log::error!("soak: frame {f} panicked ({}); starting the tank afresh", panic_message(&*panic));
+            log::error!(
+                "soak: frame {f} panicked ({}); starting the tank afresh",
+                panic_message(&*panic)
+            );
             diverged_before_recovery += show.solver.counters.diverged;
             show.recover();
         }
@@ -246,7 +249,11 @@ pub fn run(config: Config, options: SoakOptions) -> Result<SoakReport, String> {
         }
         if f > 0 && f % (600.0 / frame_dt) as u64 == 0 {
             // Every ten minutes of show time, for long runs.
-            log::info!("soak: {:.0} min: {}", f as f64 * frame_dt / 60.0, show.overlay());
+            log::info!(
+                "soak: {:.0} min: {}",
+                f as f64 * frame_dt / 60.0,
+                show.overlay()
+            );
         }
     }
     report.wall_s = start.elapsed().as_secs_f64();

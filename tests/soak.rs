@@ -10,7 +10,12 @@ use std::process::Command;
 fn one_minute_of_show_stays_finite_contained_and_flat_in_memory() {
     let out = Command::new(env!("CARGO_BIN_EXE_rutsubo"))
         .args(["soak", "--minutes", "1", "--render-every", "30"])
-        .args(["--set", "show.particle_cap=3000", "--set", "show.spawn_interval=2.0"])
+        .args([
+            "--set",
+            "show.particle_cap=3000",
+            "--set",
+            "show.spawn_interval=2.0",
+        ])
         .output()
         .expect("the binary runs");
     let stdout = String::from_utf8_lossy(&out.stdout);

@@ -210,13 +210,19 @@ impl Params {
             "support_radius",
             p.support_radius,
             p.support_radius >= p.particle_spacing && p.support_radius <= 4.0 * p.particle_spacing,
-            "must lie between 1 and 4 particle spacings [m]",
+            "must lie between 1 and 4 times sph.particle_spacing [m]",
         )?;
         let cells =
             (p.tank.width / p.support_radius) as f64 * (p.tank.height / p.support_radius) as f64;
+        // Name the side that is out of proportion.
+        let (side, value) = if p.tank.height > p.tank.width {
+            ("tank.height", p.tank.height)
+        } else {
+            ("tank.width", p.tank.width)
+        };
         check(
-            "tank.width",
-            p.tank.width,
+            side,
+            value,
             cells <= 64.0e6,
             "tank too large for the support radius (more than 64 million grid cells)",
         )?;
