@@ -43,6 +43,9 @@ struct Point {
     substeps: f64,
 }
 
+/// Which rate of a point to plot.
+type Rate = fn(&Point) -> f64;
+
 /// Frame size of the rendered picture (a projector's 720p).
 const SIZE: (u32, u32) = (1280, 720);
 
@@ -221,7 +224,7 @@ fn draw(path: &std::path::Path, points: &[Point], machine: &str) -> Result<(), S
             .label(label)
             .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], color.mix(0.5)));
     }
-    let series: [(&str, fn(&Point) -> f64, RGBColor); 2] = [
+    let series: [(&str, Rate, RGBColor); 2] = [
         ("simulation", |p| p.sim_fps, RGBColor(30, 120, 60)),
         (
             "full frame (sim + build + render + readback)",

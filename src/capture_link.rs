@@ -196,10 +196,8 @@ impl Drop for Worker {
     fn drop(&mut self) {
         self.shared.lock().stop = true;
         self.shared.wake.notify_all();
-        if let Some(h) = self.handle.take() {
-            if h.is_finished() {
-                let _ = h.join();
-            }
+        if let Some(h) = self.handle.take_if(|h| h.is_finished()) {
+            let _ = h.join();
         }
     }
 }

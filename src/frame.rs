@@ -409,7 +409,7 @@ impl Show {
         let material = match self.config.show.mode {
             Mode::Water => Material::Water,
             Mode::Jelly => Material::Jelly,
-            Mode::Mixed if self.bodies_spawned % 2 == 0 => Material::Jelly,
+            Mode::Mixed if self.bodies_spawned.is_multiple_of(2) => Material::Jelly,
             Mode::Mixed => Material::Water,
         };
         let cells = sil.cells.iter().map(|c| NewParticle {

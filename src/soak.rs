@@ -223,23 +223,24 @@ pub fn run(config: Config, options: SoakOptions) -> Result<SoakReport, String> {
             .iter()
             .filter(|x| x.is_finite() && !((0.0..=w).contains(&x.x) && (0.0..=h).contains(&x.y)))
             .count() as u64;
-        if let (Some(g), Some((pipeline, overlay, target))) = (&gpu, &mut render) {
-            if options.render_every > 0 && (f + 1) % options.render_every as u64 == 0 {
-                let lines = show.overlay_lines();
-                overlay.set_text(&[&lines[0], &lines[1]], 1);
-                let tank = [w, h];
-                let img = target.render_with_overlay(
-                    g,
-                    pipeline,
-                    Some(overlay),
-                    tank,
-                    &show.config.view,
-                    &show.instances,
-                );
-                match img {
-                    Ok(_) => report.rendered += 1,
-                    Err(e) => log::error!("soak: frame {f}: {e}"),
-                }
+        let render_now =
+            options.render_every > 0 && (f + 1).is_multiple_of(options.render_every as u64);
+        if let (Some(g), Some((pipeline, overlay, target))) = (&gpu, &mut render)
+            && render_now
+        {
+            let lines = show.overlay_lines();
+            overlay.set_text(&[&lines[0], &lines[1]], 1);
+            let img = target.render_with_overlay(
+                g,
+                pipeline,
+                Some(overlay),
+                [w, h],
+                &show.config.view,
+                &show.instances,
+            );
+            match img {
+                Ok(_) => report.rendered += 1,
+                Err(e) => log::error!("soak: frame {f}: {e}"),
             }
         }
         let rss = rss_mb();

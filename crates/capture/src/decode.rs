@@ -22,7 +22,7 @@ fn ycbcr(y: u8, u: u8, v: u8) -> [u8; 3] {
 
 /// YUYV 4:2:2 (Y0 U Y1 V per pixel pair) to RGB.
 pub fn yuyv_to_rgb(data: &[u8], width: u32, height: u32) -> Result<Frame, CaptureError> {
-    if width == 0 || height == 0 || width % 2 != 0 {
+    if width == 0 || height == 0 || !width.is_multiple_of(2) {
         return Err(CaptureError::BadFrame(format!(
             "YUYV frame {width}x{height}: width must be even and non-zero"
         )));

@@ -67,7 +67,8 @@ impl WallTable {
     }
 
     fn lookup(table: &[f32], h: f32, d: f32) -> f32 {
-        if !(d < h) {
+        // Beyond the support radius, or NaN: no wall contribution.
+        if d.partial_cmp(&h) != Some(std::cmp::Ordering::Less) {
             return 0.0;
         }
         let x = (d.max(0.0) / h) * SAMPLES as f32;
