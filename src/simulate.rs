@@ -23,6 +23,10 @@ pub fn run(config: &Config, seconds: f32, dump_every: f32, out: &Path) -> Result
     let mut dumps = 0;
     let start = Instant::now();
     for f in 1..=frames {
+        if crate::quit_requested() {
+            log::info!("simulate: quit requested after {} frames", f - 1);
+            break;
+        }
         solver.step_frame(&mut particles, &params, dt);
         particles.apply_removals();
         if f % every == 0 || f == frames {

@@ -304,3 +304,63 @@ fn a_diverging_simulation_is_contained() {
         "the guard never acted: {c}"
     );
 }
+
+/// Sends SIGINT (what Ctrl-C sends) to a running `rutsubo` after `after`,
+/// and returns its exit status and stdout once it has finished (at most
+/// 30 s later, else the test fails).
+fn interrupt(args: &[&str], after: Duration) -> (std::process::ExitStatus, String) {
+    use std::io::Read;
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_rutsubo"))
+        .args(args)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .expect("the binary starts");
+    std::thread::sleep(after);
+    let sent = std::process::Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .expect("kill runs");
+    assert!(sent.success());
+    let deadline = Instant::now() + Duration::from_secs(30);
+    let status = loop {
+        if let Some(s) = child.try_wait().expect("wait") {
+            break s;
+        }
+        if Instant::now() > deadline {
+            let _ = child.kill();
+            panic!("{args:?} did not exit within 30 s of Ctrl-C");
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    };
+    let mut out = String::new();
+    child.stdout.take().unwrap().read_to_string(&mut out).unwrap();
+    (status, out)
+}
+
+#[test]
+fn ctrl_c_ends_headless_runs_and_soaks_cleanly_with_code_0() {
+    let (status, out) = interrupt(
+        &["soak", "--minutes", "600", "--render-every", "0"],
+        Duration::from_secs(3),
+    );
+    assert!(status.success(), "soak exited with {status:?}: {out}");
+    let line = out.lines().find(|l| l.starts_with("soak:")).expect("a report");
+    assert!(line.contains("panics=0") && line.contains("nan=0"), "{line}");
+    let dir = std::env::temp_dir().join(format!("rutsubo-ctrlc-{}", std::process::id()));
+    let gpu_required = std::env::var_os(render::REQUIRE_GPU_ENV).is_some();
+    let (status, out) = interrupt(
+        &["--source", "demo", "--headless", "--frames", "1000000", "--every", "100000", "--out"]
+            .iter()
+            .copied()
+            .chain([dir.to_str().unwrap()])
+            .collect::<Vec<_>>(),
+        Duration::from_secs(3),
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+    if !gpu_required && !status.success() && out.is_empty() {
+        return eprintln!("skipping the headless half: no adapter");
+    }
+    assert!(status.success(), "headless exited with {status:?}: {out}");
+    assert!(out.starts_with("wrote "), "{out}");
+}
