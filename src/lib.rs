@@ -15,10 +15,14 @@ pub use frame::{Mode, Show, ShowParams, SpawnPolicy};
 
 static QUIT: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
 
-/// Asks every running loop (window, headless, soak) to finish cleanly; what
-/// Ctrl-C does.
+/// Asks every running loop (window, headless, soak, simulate) to finish its
+/// frame and exit cleanly: what Ctrl-C does. A second request, when the first
+/// was not heard, exits at once with code 130.
 pub fn request_quit() {
-    QUIT.store(true, std::sync::atomic::Ordering::Relaxed);
+    if QUIT.swap(true, std::sync::atomic::Ordering::Relaxed) {
+        eprintln!("rutsubo: interrupted twice; exiting now");
+        std::process::exit(130);
+    }
 }
 
 /// Whether [`request_quit`] was called.
