@@ -255,14 +255,31 @@ impl Show {
 
     /// Starts the tank afresh after a frame panicked: particles, links and
     /// solver scratch are rebuilt empty, whatever state the panic left them in.
-    /// Capture, configuration and counts are kept.
+    /// Capture, configuration, counters and counts are kept.
     pub fn recover(&mut self) {
         let cap = self.config.show.particle_cap;
         self.particles = Particles::with_capacity(cap + 8192);
         self.springs = Springs::new(self.config.springs);
+        let counters = std::mem::take(&mut self.solver.counters);
         self.solver = Solver::new();
+        self.solver.counters = counters;
         self.instances.clear();
         self.clears += 1;
+    }
+
+    /// [`Self::frame`], with a panic caught: logged, the tank started afresh
+    /// ([`Self::recover`]), and its message returned. The exhibition's last
+    /// line of defence; a panic is a bug to fix, not a way of working.
+    pub fn frame_guarded(&mut self, wall: f64) -> Result<(), String> {
+        let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+            self.frame(wall);
+        }));
+        result.map_err(|panic| {
+            let msg = crate::capture_link::panic_message(&*panic);
+            log::error!("a frame panicked ({msg}); starting the tank afresh");
+            self.recover();
+            msg
+        })
     }
 
     /// The newest good silhouette (what the next spawn is made of).

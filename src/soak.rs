@@ -9,9 +9,8 @@
 //! and fails (see [`SoakReport::failures`]) on a non-finite or escaped
 //! particle, a panic, or resident memory that keeps growing.
 
-use crate::{CaptureMode, Config, Mode, Show, capture_link::panic_message};
+use crate::{CaptureMode, Config, Mode, Show};
 use render::{Gpu, Offscreen};
-use std::panic::AssertUnwindSafe;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Instant;
 
@@ -190,7 +189,6 @@ pub fn run(config: Config, options: SoakOptions) -> Result<SoakReport, String> {
         rss_start_mb: rss_mb(),
         ..Default::default()
     };
-    let mut diverged_before_recovery = 0;
     let start = Instant::now();
     for f in 0..frames {
         if crate::quit_requested() {
@@ -199,15 +197,8 @@ pub fn run(config: Config, options: SoakOptions) -> Result<SoakReport, String> {
         }
         show.config.show.mode = modes[(f / mode_frames) as usize % modes.len()];
         let wall = start.elapsed().as_secs_f64();
-        if let Err(panic) = std::panic::catch_unwind(AssertUnwindSafe(|| {
-            show.frame(wall);
-        })) {
-            log::error!(
-                "soak: frame {f} panicked ({}); starting the tank afresh",
-                panic_message(&*panic)
-            );
-            diverged_before_recovery += show.solver.counters.diverged;
-            show.recover();
+        if show.frame_guarded(wall).is_err() {
+            log::error!("soak: frame {f} panicked");
         }
         report.frames += 1;
         let p = &show.particles;
@@ -261,7 +252,7 @@ pub fn run(config: Config, options: SoakOptions) -> Result<SoakReport, String> {
     report.sim_minutes = report.frames as f64 * frame_dt / 60.0;
     report.spawns = show.spawns;
     report.clears = show.clears;
-    report.diverged = diverged_before_recovery + show.solver.counters.diverged;
+    report.diverged = show.solver.counters.diverged;
     report.panics = PANICS.load(Ordering::Relaxed) - panics_before;
     report.rss_end_mb = rss_mb();
     report.fps = report.frames as f64 / report.wall_s.max(1e-9);

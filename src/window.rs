@@ -146,7 +146,7 @@ impl App {
     /// One frame: step the show, draw it with the overlay, present.
     fn redraw(&mut self, event_loop: &ActiveEventLoop) {
         let now = self.start.elapsed().as_secs_f64();
-        self.show.frame(now);
+        let _ = self.show.frame_guarded(now);
         self.report.frames += 1;
         let Some(t) = &mut self.target else { return };
         // The overlay's text changes twice a second, so it can be read.

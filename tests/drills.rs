@@ -334,7 +334,12 @@ fn interrupt(args: &[&str], after: Duration) -> (std::process::ExitStatus, Strin
         std::thread::sleep(Duration::from_millis(50));
     };
     let mut out = String::new();
-    child.stdout.take().unwrap().read_to_string(&mut out).unwrap();
+    child
+        .stdout
+        .take()
+        .unwrap()
+        .read_to_string(&mut out)
+        .unwrap();
     (status, out)
 }
 
@@ -345,16 +350,31 @@ fn ctrl_c_ends_headless_runs_and_soaks_cleanly_with_code_0() {
         Duration::from_secs(3),
     );
     assert!(status.success(), "soak exited with {status:?}: {out}");
-    let line = out.lines().find(|l| l.starts_with("soak:")).expect("a report");
-    assert!(line.contains("panics=0") && line.contains("nan=0"), "{line}");
+    let line = out
+        .lines()
+        .find(|l| l.starts_with("soak:"))
+        .expect("a report");
+    assert!(
+        line.contains("panics=0") && line.contains("nan=0"),
+        "{line}"
+    );
     let dir = std::env::temp_dir().join(format!("rutsubo-ctrlc-{}", std::process::id()));
     let gpu_required = std::env::var_os(render::REQUIRE_GPU_ENV).is_some();
     let (status, out) = interrupt(
-        &["--source", "demo", "--headless", "--frames", "1000000", "--every", "100000", "--out"]
-            .iter()
-            .copied()
-            .chain([dir.to_str().unwrap()])
-            .collect::<Vec<_>>(),
+        &[
+            "--source",
+            "demo",
+            "--headless",
+            "--frames",
+            "1000000",
+            "--every",
+            "100000",
+            "--out",
+        ]
+        .iter()
+        .copied()
+        .chain([dir.to_str().unwrap()])
+        .collect::<Vec<_>>(),
         Duration::from_secs(3),
     );
     let _ = std::fs::remove_dir_all(&dir);
@@ -363,4 +383,27 @@ fn ctrl_c_ends_headless_runs_and_soaks_cleanly_with_code_0() {
     }
     assert!(status.success(), "headless exited with {status:?}: {out}");
     assert!(out.starts_with("wrote "), "{out}");
+}
+
+#[test]
+fn a_frame_that_panics_starts_the_tank_afresh_and_the_show_goes_on() {
+    let mut config = Config::default();
+    config.show.spawn_interval = 0.5;
+    let source = scripted("drill-frame-panic", &[(0.0, Act::Good)]);
+    let mut show = Show::new(config, source, None, CaptureMode::Inline);
+    for f in 0..60 {
+        show.frame_guarded(f as f64 / 60.0).unwrap();
+    }
+    assert!(show.particles.len() > 100);
+    // Break an invariant the solver relies on (all columns the same length),
+    // as a bug would: the next frame panics inside the solver.
+    show.particles.pos.push(sph_core::Vec2::new(1.0, 1.0));
+    let err = show.frame_guarded(1.0).expect_err("the broken tank panics");
+    assert!(!err.is_empty());
+    assert_eq!(show.particles.len(), 0, "the tank started afresh");
+    for f in 61..180 {
+        show.frame_guarded(f as f64 / 60.0).unwrap();
+    }
+    assert!(show.particles.len() > 100, "bodies spawn again");
+    assert!(show.particles.pos.iter().all(|p| p.is_finite()));
 }
