@@ -70,3 +70,20 @@ fn the_window_survives_the_drill_and_quits_cleanly() {
         "the source is named"
     );
 }
+
+#[test]
+fn without_a_display_the_message_suggests_headless() {
+    let out = Command::new(env!("CARGO_BIN_EXE_rutsubo"))
+        .args(["--source", "demo", "--frames", "10"])
+        .env_remove("DISPLAY")
+        .env_remove("WAYLAND_DISPLAY")
+        .env_remove("WAYLAND_SOCKET")
+        .output()
+        .expect("the binary runs");
+    assert_eq!(out.status.code(), Some(1));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains("cannot open a window") && stderr.contains("--headless"),
+        "{stderr}"
+    );
+}
