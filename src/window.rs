@@ -77,6 +77,8 @@ struct App {
     render_ms: f32,
     report: WindowReport,
     error: Option<String>,
+    /// When rendering panicked: the window is opened again at this time.
+    reopen_at: Option<Instant>,
 }
 
 /// Runs the show in a window until quit (a key, closing the window, Ctrl-C,
@@ -96,6 +98,7 @@ pub fn run(show: Show, options: WindowOptions) -> Result<WindowReport, String> {
         render_ms: 0.0,
         report: WindowReport::default(),
         error: None,
+        reopen_at: None,
     };
     event_loop.run_app(&mut app).map_err(|e| e.to_string())?;
     app.report.particles = app.show.particles.len();
@@ -148,6 +151,24 @@ impl App {
         let now = self.start.elapsed().as_secs_f64();
         let _ = self.show.frame_guarded(now);
         self.report.frames += 1;
+        // A window destroyed under us makes winit panic (X11 errors are
+        // unwrapped); so may a driver. Drop the window and open a new one in a
+        // second, unless the window was closed, which ends the show.
+        let drawn = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| self.draw()));
+        if let Err(panic) = drawn {
+            let msg = crate::capture_link::panic_message(&*panic);
+            log::error!("rendering panicked ({msg}); opening the window again");
+            let dead = self.target.take();
+            let _ = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| drop(dead)));
+            self.reopen_at = Some(Instant::now() + std::time::Duration::from_secs(1));
+        }
+        if self.options.frames.is_some_and(|n| self.report.frames >= n) {
+            event_loop.exit();
+        }
+    }
+
+    /// Draws the frame and the overlay, presents, runs the drill step.
+    fn draw(&mut self) {
         let Some(t) = &mut self.target else { return };
         // The overlay's text changes twice a second, so it can be read.
         if self
@@ -186,41 +207,11 @@ impl App {
         if self.options.drill {
             drill_step(t, self.report.frames);
         }
-        if self.options.frames.is_some_and(|n| self.report.frames >= n) {
-            event_loop.exit();
-        }
     }
-}
 
-/// The window drill, one step per frame number: what an exhibition window
-/// lives through (a technician shrinking or minimising it, a display that
-/// goes away), each followed by frames that must reach the screen again.
-fn drill_step(t: &mut Target, frame: u64) {
-    let window = &t.window.window;
-    let size = |w, h| {
-        let _ = window.request_inner_size(winit::dpi::PhysicalSize::new(w, h));
-    };
-    match frame {
-        20 => size(1, 1),
-        40 => window.set_minimized(true),
-        60 => window.set_minimized(false),
-        // What a zero-sized window reports, then a surface that was lost.
-        80 => t.window.resize(&t.gpu, 0, 0),
-        90 => t.window.reconfigure(&t.gpu),
-        100 => size(640, 360),
-        120 => size(1280, 720),
-        _ => {}
-    }
-}
-
-/// The keys, on the overlay's last line.
-const KEYS: &str = "Space spawn | C clear | 1 water 2 jelly 3 mixed | B background | M mirror | P pause | O overlay | F fullscreen | Q quit";
-
-impl ApplicationHandler for App {
-    fn resumed(&mut self, event_loop: &ActiveEventLoop) {
-        if self.target.is_some() {
-            return;
-        }
+    /// Opens the window and its GPU side; failing that, ends the run with
+    /// the error.
+    fn open(&mut self, event_loop: &ActiveEventLoop) {
         let mut attrs = Window::default_attributes()
             .with_title("Rutsubo")
             .with_inner_size(winit::dpi::LogicalSize::new(1280, 720));
@@ -255,10 +246,43 @@ impl ApplicationHandler for App {
             }
         }
     }
+}
+
+/// The window drill, one step per frame number: what an exhibition window
+/// lives through (a technician shrinking or minimising it, a display that
+/// goes away), each followed by frames that must reach the screen again.
+fn drill_step(t: &mut Target, frame: u64) {
+    let window = &t.window.window;
+    let size = |w, h| {
+        let _ = window.request_inner_size(winit::dpi::PhysicalSize::new(w, h));
+    };
+    match frame {
+        20 => size(1, 1),
+        40 => window.set_minimized(true),
+        60 => window.set_minimized(false),
+        // What a zero-sized window reports, then a surface that was lost.
+        80 => t.window.resize(&t.gpu, 0, 0),
+        90 => t.window.reconfigure(&t.gpu),
+        100 => size(640, 360),
+        120 => size(1280, 720),
+        _ => {}
+    }
+}
+
+/// The keys, on the overlay's last line.
+const KEYS: &str = "Space spawn | C clear | 1 water 2 jelly 3 mixed | B background | M mirror | P pause | O overlay | F fullscreen | Q quit";
+
+impl ApplicationHandler for App {
+    fn resumed(&mut self, event_loop: &ActiveEventLoop) {
+        if self.target.is_none() {
+            self.open(event_loop);
+        }
+    }
 
     fn window_event(&mut self, event_loop: &ActiveEventLoop, _id: WindowId, event: WindowEvent) {
         match event {
-            WindowEvent::CloseRequested => event_loop.exit(),
+            // Closed by the window manager, or destroyed from outside.
+            WindowEvent::CloseRequested | WindowEvent::Destroyed => event_loop.exit(),
             WindowEvent::Resized(size) => {
                 if let Some(t) = &mut self.target {
                     t.window.resize(&t.gpu, size.width, size.height);
@@ -283,6 +307,9 @@ impl ApplicationHandler for App {
             event_loop.exit();
         } else if let Some(t) = &self.target {
             t.window.window.request_redraw();
+        } else if self.reopen_at.is_some_and(|at| Instant::now() >= at) {
+            self.reopen_at = None;
+            self.open(event_loop);
         }
     }
 }

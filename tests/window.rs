@@ -87,3 +87,61 @@ fn without_a_display_the_message_suggests_headless() {
         "{stderr}"
     );
 }
+
+/// Runs the show under Xvfb and drives it with xdotool (real X input
+/// events): `action` is the xdotool command line that should end it.
+fn quit_by(action: &str) -> Option<std::process::Output> {
+    let have = Command::new("xdotool").arg("version").output().is_ok();
+    if !have {
+        assert!(
+            std::env::var_os(render::REQUIRE_GPU_ENV).is_none(),
+            "{} is set but xdotool is not installed",
+            render::REQUIRE_GPU_ENV
+        );
+        eprintln!("skipping: xdotool is not installed");
+        return None;
+    }
+    let script = format!(
+        r#"{exe} --source demo & pid=$!
+wid=$(xdotool search --sync --name '^Rutsubo' | head -1)
+sleep 1
+xdotool windowfocus --sync "$wid"
+{action}
+for i in $(seq 1 200); do kill -0 $pid 2>/dev/null || break; sleep 0.1; done
+if kill -0 $pid 2>/dev/null; then echo "still running"; kill -9 $pid; fi
+wait $pid"#,
+        exe = env!("CARGO_BIN_EXE_rutsubo"),
+        action = action.replace("WID", "\"$wid\""),
+    );
+    under_xvfb_script(&script)
+}
+
+fn under_xvfb_script(script: &str) -> Option<std::process::Output> {
+    Command::new("xvfb-run").arg("--help").output().ok()?;
+    Some(
+        Command::new("xvfb-run")
+            .args(["-a", "-s", "-screen 0 1280x720x24", "bash", "-c", script])
+            .output()
+            .expect("xvfb-run runs"),
+    )
+}
+
+#[test]
+fn q_escape_and_closing_the_window_quit_with_code_0() {
+    for action in [
+        "xdotool key --clearmodifiers q",
+        "xdotool key --clearmodifiers Escape",
+        "xdotool windowclose WID",
+    ] {
+        let Some(out) = quit_by(action) else { return };
+        let stdout = String::from_utf8_lossy(&out.stdout);
+        assert!(
+            out.status.success() && !stdout.contains("still running"),
+            "{action}: {:?}\n{stdout}\n{}",
+            out.status,
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let r = report(&out);
+        assert!(r["frames"] > 0 && r["gpu_errors"] == 0, "{action}: {r:?}");
+    }
+}
