@@ -30,6 +30,8 @@ pub enum CaptureCommand {
     Recalibrate,
     /// Mirror the picture (or not).
     SetMirror(bool),
+    /// New settings (a reloaded config).
+    SetParams(PixelizeParams),
 }
 
 /// A source, its segmenter, and the memory of the last problem.
@@ -57,6 +59,7 @@ impl Pump {
         match command {
             CaptureCommand::Recalibrate => self.segmenter.request_calibration(),
             CaptureCommand::SetMirror(on) => self.segmenter.params.mirror = on,
+            CaptureCommand::SetParams(params) => self.segmenter.params = params,
         }
     }
 
@@ -310,8 +313,10 @@ impl CaptureLink {
 
     /// Sends a change to the segmenters.
     pub fn command(&mut self, command: CaptureCommand) {
-        if let CaptureCommand::SetMirror(on) = command {
-            self.params.mirror = on;
+        match command {
+            CaptureCommand::SetMirror(on) => self.params.mirror = on,
+            CaptureCommand::SetParams(params) => self.params = params,
+            CaptureCommand::Recalibrate => {}
         }
         self.primary.command(command);
         if let Some(f) = &mut self.fallback {

@@ -168,7 +168,7 @@ pub struct Show {
     last_spawn: f64,
     was_present: bool,
     spawn_requested: bool,
-    clear_requested: bool,
+    clear_requested: Option<&'static str>,
     bodies_spawned: u64,
     /// Bodies spawned since start.
     pub spawns: u64,
@@ -214,7 +214,7 @@ impl Show {
             last_spawn: f64::NEG_INFINITY,
             was_present: false,
             spawn_requested: false,
-            clear_requested: false,
+            clear_requested: None,
             bodies_spawned: 0,
             spawns: 0,
             clears: 0,
@@ -238,7 +238,28 @@ impl Show {
 
     /// Asks for a clear at the next frame.
     pub fn request_clear(&mut self) {
-        self.clear_requested = true;
+        self.clear_requested = Some("key");
+    }
+
+    /// Takes a new configuration while the show runs (a reloaded config
+    /// file). Solver, springs, view and show settings apply from the next
+    /// frame; capture settings from the next camera frame. A new tank, particle
+    /// spacing or rest density makes the particles in the tank meaningless, so
+    /// the tank is cleared then; returns whether it was.
+    pub fn apply_config(&mut self, new: Config) -> bool {
+        let (old, now) = (&self.config.sph, &new.sph);
+        let structural = old.tank != now.tank
+            || old.particle_spacing != now.particle_spacing
+            || old.rest_density != now.rest_density;
+        if self.config.capture != new.capture {
+            self.capture.command(CaptureCommand::SetParams(new.capture));
+        }
+        self.springs.params = new.springs;
+        self.config = new;
+        if structural {
+            self.clear_requested = Some("new tank or particle size");
+        }
+        structural
     }
 
     /// Takes the next frame as the empty background.
@@ -301,8 +322,8 @@ impl Show {
 
         // The one structural point of the frame.
         let mut cleared = None;
-        if self.clear_requested {
-            cleared = Some("key");
+        if let Some(why) = self.clear_requested {
+            cleared = Some(why);
         } else if self
             .slow_since
             .is_some_and(|s| wall - s >= self.config.show.reset_after as f64)
@@ -313,7 +334,7 @@ impl Show {
         if let Some(why) = cleared {
             self.clear(why);
         }
-        self.clear_requested = false;
+        self.clear_requested = None;
         let spawned = self.maybe_spawn();
         if let Some(remap) = self.particles.apply_removals() {
             self.springs.remap(remap);

@@ -206,7 +206,11 @@ fn run(cli: Cli) -> Result<(), String> {
     };
     let show = Show::new(config, source, fallback, CaptureMode::Thread);
     eprintln!("rutsubo: source: {}", show.source_name());
-    let report = rutsubo::window::run(show, options)?;
+    // Saved edits of the config file reach the running show.
+    let watch = cli.config.as_deref().map(|path| {
+        rutsubo::config::ConfigWatch::new(path, &sets, std::time::Duration::from_secs(1))
+    });
+    let report = rutsubo::window::run(show, options, watch)?;
     println!("{report}");
     Ok(())
 }

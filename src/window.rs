@@ -1,6 +1,7 @@
 //! The exhibition window: winit 0.30 event loop, keys, fullscreen, and a
 //! render path that survives minimising, zero sizes and lost surfaces.
 
+use crate::config::ConfigWatch;
 use crate::{Mode, Show};
 use render::{Gpu, ParticlePipeline, TextOverlay, WindowTarget};
 use std::sync::Arc;
@@ -79,11 +80,20 @@ struct App {
     error: Option<String>,
     /// When rendering panicked: the window is opened again at this time.
     reopen_at: Option<Instant>,
+    /// The config file, reloaded when it changes.
+    watch: Option<ConfigWatch>,
+    /// A message for the overlay (config reloaded, or why not) and when it came.
+    status: Option<(String, Instant)>,
 }
 
 /// Runs the show in a window until quit (a key, closing the window, Ctrl-C,
-/// or `options.frames`). An error when no display exists.
-pub fn run(show: Show, options: WindowOptions) -> Result<WindowReport, String> {
+/// or `options.frames`), taking edits of the config file in `watch` as they
+/// are saved. An error when no display exists.
+pub fn run(
+    show: Show,
+    options: WindowOptions,
+    watch: Option<ConfigWatch>,
+) -> Result<WindowReport, String> {
     let event_loop = EventLoop::new().map_err(|e| {
         format!("cannot open a window ({e}); with no display, use --headless --frames N --out DIR")
     })?;
@@ -99,6 +109,8 @@ pub fn run(show: Show, options: WindowOptions) -> Result<WindowReport, String> {
         report: WindowReport::default(),
         error: None,
         reopen_at: None,
+        watch,
+        status: None,
     };
     event_loop.run_app(&mut app).map_err(|e| e.to_string())?;
     app.report.particles = app.show.particles.len();
@@ -125,6 +137,7 @@ impl App {
             Key::Character("b") => show.recalibrate(),
             Key::Character("m") => show.toggle_mirror(),
             Key::Character("p") => show.paused = !show.paused,
+            Key::Character("r") => self.reload(true),
             Key::Character("o") => {
                 self.overlay = !self.overlay;
                 self.last_overlay = None;
@@ -179,11 +192,18 @@ impl App {
             let [first, second] = self.show.overlay_lines();
             let third = format!("{second} | render {:.1} ms", self.render_ms);
             let scale = (t.window.window.inner_size().height / 540).clamp(1, 4);
+            // A reload's message stays ten seconds, overlay or not.
+            self.status = self
+                .status
+                .take()
+                .filter(|(_, at)| at.elapsed().as_secs_f32() < 10.0);
+            let status = self.status.as_ref().map(|(m, _)| m.as_str());
+            let mut lines = Vec::new();
             if self.overlay {
-                t.overlay.set_text(&[&first, &third, KEYS], scale);
-            } else {
-                t.overlay.set_text(&[], scale);
+                lines.extend([first.as_str(), third.as_str(), KEYS]);
             }
+            lines.extend(status);
+            t.overlay.set_text(&lines, scale);
             log::debug!("{first} | {third}");
         }
         let tank = [
@@ -207,6 +227,36 @@ impl App {
         if self.options.drill {
             drill_step(t, self.report.frames);
         }
+    }
+
+    /// Takes the config file's new state, when it changed (or at once when
+    /// `now`): a bad edit is logged and shown, and the show goes on as it was.
+    fn reload(&mut self, now: bool) {
+        let Some(watch) = &mut self.watch else { return };
+        let result = if now {
+            Some(watch.load())
+        } else {
+            watch.poll()
+        };
+        let message = match result {
+            None => return,
+            Some(Ok(config)) => {
+                let cleared = self.show.apply_config(config);
+                let msg = format!(
+                    "config reloaded from {}{}",
+                    watch.path().display(),
+                    if cleared { " (new tank: cleared)" } else { "" }
+                );
+                log::warn!("{msg}");
+                msg
+            }
+            Some(Err(e)) => {
+                log::error!("{e}; keeping the running config");
+                format!("config not reloaded: {e}")
+            }
+        };
+        self.status = Some((message, Instant::now()));
+        self.last_overlay = None;
     }
 
     /// Opens the window and its GPU side; failing that, ends the run with
@@ -270,7 +320,7 @@ fn drill_step(t: &mut Target, frame: u64) {
 }
 
 /// The keys, on the overlay's last line.
-const KEYS: &str = "Space spawn | C clear | 1 water 2 jelly 3 mixed | B background | M mirror | P pause | O overlay | F fullscreen | Q quit";
+const KEYS: &str = "Space spawn | C clear | 1 water 2 jelly 3 mixed | B background | M mirror | R reload config | P pause | O overlay | F fullscreen | Q quit";
 
 impl ApplicationHandler for App {
     fn resumed(&mut self, event_loop: &ActiveEventLoop) {
@@ -303,6 +353,7 @@ impl ApplicationHandler for App {
     }
 
     fn about_to_wait(&mut self, event_loop: &ActiveEventLoop) {
+        self.reload(false);
         if crate::quit_requested() {
             event_loop.exit();
         } else if let Some(t) = &self.target {
