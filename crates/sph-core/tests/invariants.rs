@@ -1,7 +1,14 @@
 //! Physics invariants of the solver: momentum, particle count, containment,
 //! hydrostatics, energy, determinism, and parameter validation.
 
+// Tests start from the defaults and change one thing, which reads best as
+// an assignment.
+#![allow(clippy::field_reassign_with_default)]
+
 use sph_core::{Params, Particles, PressureForm, Solver, Vec2, scenario};
+
+/// A test case: the key a bad value must be reported under, and the edit.
+type BadParam = (&'static str, fn(&mut Params));
 
 const FRAME: f32 = 1.0 / 60.0;
 
@@ -237,7 +244,7 @@ fn one_and_two_threads_give_identical_bits() {
 
 #[test]
 fn bad_parameters_are_errors_naming_the_key() {
-    let cases: [(&str, fn(&mut Params)); 6] = [
+    let cases: [BadParam; 6] = [
         ("support_radius", |p| p.support_radius = -1.0),
         ("rest_density", |p| p.rest_density = 0.0),
         ("pressure_stiffness", |p| p.pressure_stiffness = f32::NAN),

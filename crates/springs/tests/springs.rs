@@ -1,6 +1,10 @@
 //! Springs: eq. (9) exactly, oscillation period, momentum, jelly against
 //! water, bodies staying apart, link bookkeeping across removals, tearing.
 
+// Tests start from the defaults and change one thing, which reads best as
+// an assignment.
+#![allow(clippy::field_reassign_with_default)]
+
 use sph_core::{Material, NewParticle, Params, Particles, Solver, Tank, Vec2, scenario};
 use springs::{SpringParams, Springs, Stiffness};
 
@@ -72,9 +76,9 @@ fn two_particles_oscillate_with_the_predicted_period() {
     let mut prev = p.pos[1].x - p.pos[0].x - 0.01;
     for step in 0..20_000 {
         springs.forces(&p, mass, &mut f);
-        for i in 0..2 {
-            p.vel[i] += f[i] / mass * dt;
-            p.pos[i] += p.vel[i] * dt;
+        for ((v, x), force) in p.vel.iter_mut().zip(p.pos.iter_mut()).zip(&f) {
+            *v += *force / mass * dt;
+            *x += *v * dt;
         }
         let ext = p.pos[1].x - p.pos[0].x - 0.01;
         if prev > 0.0 && ext <= 0.0 {
@@ -165,7 +169,7 @@ fn jelly_keeps_its_shape_where_water_spreads() {
     assert!(water > 2.0 * w0, "water width {water} from {w0}");
 }
 
-fn hull(points: &mut Vec<Vec2>) -> Vec<Vec2> {
+fn hull(points: &mut [Vec2]) -> Vec<Vec2> {
     points.sort_by(|a, b| a.x.total_cmp(&b.x).then(a.y.total_cmp(&b.y)));
     let cross = |o: Vec2, a: Vec2, b: Vec2| (a - o).perp_dot(b - o);
     let mut lower: Vec<Vec2> = Vec::new();
