@@ -169,7 +169,6 @@ pub struct Show {
     was_present: bool,
     spawn_requested: bool,
     clear_requested: Option<&'static str>,
-    bodies_spawned: u64,
     /// Bodies spawned since start.
     pub spawns: u64,
     /// Clears since start.
@@ -215,7 +214,6 @@ impl Show {
             was_present: false,
             spawn_requested: false,
             clear_requested: None,
-            bodies_spawned: 0,
             spawns: 0,
             clears: 0,
             paused: false,
@@ -447,7 +445,7 @@ impl Show {
         let material = match self.config.show.mode {
             Mode::Water => Material::Water,
             Mode::Jelly => Material::Jelly,
-            Mode::Mixed if self.bodies_spawned.is_multiple_of(2) => Material::Jelly,
+            Mode::Mixed if self.spawns.is_multiple_of(2) => Material::Jelly,
             Mode::Mixed => Material::Water,
         };
         let cells = sil.cells.iter().map(|c| NewParticle {
@@ -462,7 +460,6 @@ impl Show {
         if material == Material::Jelly {
             self.springs.link_body(&self.particles, range, s);
         }
-        self.bodies_spawned += 1;
         self.spawns += 1;
     }
 

@@ -184,7 +184,8 @@ pub fn run(config: Config, options: SoakOptions) -> Result<SoakReport, String> {
     let mode_frames = ((options.mode_period as f64 / frame_dt).round() as u64).max(1);
     // The plateau is measured after the warm-up (the first quarter of the
     // run, at most two minutes of show time) and up to half-time.
-    let warmup = (frames / 4).min((120.0 / frame_dt) as u64);
+    let second = ((1.0 / frame_dt).round() as u64).max(1);
+    let warmup = (frames / 4).min(120 * second);
     let mut report = SoakReport {
         rss_start_mb: rss_mb(),
         ..Default::default()
@@ -234,12 +235,16 @@ pub fn run(config: Config, options: SoakOptions) -> Result<SoakReport, String> {
                 Err(e) => log::error!("soak: frame {f}: {e}"),
             }
         }
-        let rss = rss_mb();
-        report.rss_max_mb = report.rss_max_mb.max(rss);
-        if f >= warmup && f <= frames / 2 {
-            report.rss_plateau_mb = report.rss_plateau_mb.max(rss);
+        // Memory once a second of show time: reading /proc every frame
+        // would be work in the loop being measured.
+        if f.is_multiple_of(second) {
+            let rss = rss_mb();
+            report.rss_max_mb = report.rss_max_mb.max(rss);
+            if f >= warmup && f <= frames / 2 {
+                report.rss_plateau_mb = report.rss_plateau_mb.max(rss);
+            }
         }
-        if f > 0 && f % (600.0 / frame_dt) as u64 == 0 {
+        if f > 0 && f.is_multiple_of(600 * second) {
             // Every ten minutes of show time, for long runs.
             log::info!(
                 "soak: {:.0} min: {}",
@@ -255,6 +260,7 @@ pub fn run(config: Config, options: SoakOptions) -> Result<SoakReport, String> {
     report.diverged = show.solver.counters.diverged;
     report.panics = PANICS.load(Ordering::Relaxed) - panics_before;
     report.rss_end_mb = rss_mb();
+    report.rss_max_mb = report.rss_max_mb.max(report.rss_end_mb);
     report.fps = report.frames as f64 / report.wall_s.max(1e-9);
     Ok(report)
 }

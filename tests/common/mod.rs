@@ -2,32 +2,50 @@
 
 #![allow(dead_code)]
 
-use std::process::Command;
+use std::process::{Command, Output};
 
-/// Runs the binary under `xvfb-run`, or `None` (skipped) where Xvfb is not
-/// installed and CI did not ask for a display.
-pub fn under_xvfb(args: &[&str]) -> Option<std::process::Output> {
-    let found = Command::new("xvfb-run").arg("--help").output().is_ok();
-    if !found {
-        assert!(
-            std::env::var_os(render::REQUIRE_GPU_ENV).is_none(),
-            "{} is set but xvfb-run is not installed",
-            render::REQUIRE_GPU_ENV
-        );
-        eprintln!("skipping: xvfb-run is not installed");
-        return None;
+/// Xvfb's screen for every window test.
+const SCREEN: &str = "-screen 0 1280x720x24";
+
+/// Whether `tool` runs (probed with `arg`). Where it does not, the test is
+/// skipped, unless CI asked for everything (then it fails).
+fn have(tool: &str, arg: &str) -> bool {
+    if Command::new(tool).arg(arg).output().is_ok() {
+        return true;
     }
-    let out = Command::new("xvfb-run")
-        .args(["-a", "-s", "-screen 0 1280x720x24"])
-        .arg(env!("CARGO_BIN_EXE_rutsubo"))
-        .args(args)
-        .output()
-        .expect("xvfb-run runs");
-    Some(out)
+    assert!(
+        std::env::var_os(render::REQUIRE_GPU_ENV).is_none(),
+        "{} is set but {tool} is not installed",
+        render::REQUIRE_GPU_ENV
+    );
+    eprintln!("skipping: {tool} is not installed");
+    false
+}
+
+/// Runs the binary with `args` under `xvfb-run`, or `None` (skipped).
+pub fn under_xvfb(args: &[&str]) -> Option<Output> {
+    have("xvfb-run", "--help").then(|| {
+        Command::new("xvfb-run")
+            .args(["-a", "-s", SCREEN])
+            .arg(env!("CARGO_BIN_EXE_rutsubo"))
+            .args(args)
+            .output()
+            .expect("xvfb-run runs")
+    })
+}
+
+/// Runs a bash `script` under `xvfb-run`, or `None` (skipped).
+pub fn under_xvfb_script(script: &str) -> Option<Output> {
+    have("xvfb-run", "--help").then(|| {
+        Command::new("xvfb-run")
+            .args(["-a", "-s", SCREEN, "bash", "-c", script])
+            .output()
+            .expect("xvfb-run runs")
+    })
 }
 
 /// The `window: key=value ...` report line as numbers.
-pub fn report(out: &std::process::Output) -> std::collections::HashMap<String, u64> {
+pub fn report(out: &Output) -> std::collections::HashMap<String, u64> {
     let stdout = String::from_utf8_lossy(&out.stdout);
     let line = stdout
         .lines()
@@ -46,16 +64,10 @@ pub fn report(out: &std::process::Output) -> std::collections::HashMap<String, u
 }
 
 /// Runs the show under Xvfb and drives it with xdotool (real X input
-/// events): `action` is the xdotool command line that should end it.
-pub fn quit_by(action: &str) -> Option<std::process::Output> {
-    let have = Command::new("xdotool").arg("version").output().is_ok();
-    if !have {
-        assert!(
-            std::env::var_os(render::REQUIRE_GPU_ENV).is_none(),
-            "{} is set but xdotool is not installed",
-            render::REQUIRE_GPU_ENV
-        );
-        eprintln!("skipping: xdotool is not installed");
+/// events): `action` is the xdotool command line that should end it, with
+/// `WID` standing for the window.
+pub fn quit_by(action: &str) -> Option<Output> {
+    if !have("xdotool", "version") {
         return None;
     }
     let script = format!(
@@ -71,22 +83,4 @@ wait $pid"#,
         action = action.replace("WID", "\"$wid\""),
     );
     under_xvfb_script(&script)
-}
-
-pub fn under_xvfb_script(script: &str) -> Option<std::process::Output> {
-    if Command::new("xvfb-run").arg("--help").output().is_err() {
-        assert!(
-            std::env::var_os(render::REQUIRE_GPU_ENV).is_none(),
-            "{} is set but xvfb-run is not installed",
-            render::REQUIRE_GPU_ENV
-        );
-        eprintln!("skipping: xvfb-run is not installed");
-        return None;
-    }
-    Some(
-        Command::new("xvfb-run")
-            .args(["-a", "-s", "-screen 0 1280x720x24", "bash", "-c", script])
-            .output()
-            .expect("xvfb-run runs"),
-    )
 }

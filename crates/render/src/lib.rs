@@ -6,6 +6,7 @@
 //! in tank coordinates. A second look (a smoothed surface, metaballs) would be
 //! another pipeline beside [`ParticlePipeline`] drawing the same instances.
 
+mod buffers;
 mod gpu;
 mod offscreen;
 mod pipeline;

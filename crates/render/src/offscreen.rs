@@ -1,5 +1,6 @@
 //! An offscreen target with readback to an RGBA image (row padding handled).
 
+use crate::pipeline::record_frame;
 use crate::{Gpu, ParticleInstance, ParticlePipeline, RenderError, TextOverlay, ViewStyle};
 
 /// Offscreen colour target of a fixed size.
@@ -88,19 +89,17 @@ impl Offscreen {
         particles: &[ParticleInstance],
     ) -> Result<image::RgbaImage, RenderError> {
         let mut encoder = gpu.device.create_command_encoder(&Default::default());
-        pipeline.draw(
-            &gpu.device,
-            &gpu.queue,
+        record_frame(
+            gpu,
             &mut encoder,
             &self.view,
             self.size,
+            pipeline,
+            overlay,
             tank,
             style,
             particles,
         );
-        if let Some(overlay) = overlay {
-            overlay.draw(&gpu.device, &gpu.queue, &mut encoder, &self.view, self.size);
-        }
         let (w, h) = self.size;
         encoder.copy_texture_to_buffer(
             self.texture.as_image_copy(),

@@ -1,6 +1,7 @@
 //! The hexagon pipeline: one mesh, one growable instance buffer rewritten in
 //! place each frame, one draw call.
 
+use crate::buffers::{InstanceBuffer, Uniform};
 use bytemuck::{Pod, Zeroable};
 use wgpu::util::DeviceExt;
 
@@ -70,10 +71,8 @@ pub struct ParticlePipeline {
     hex: wgpu::RenderPipeline,
     rect: wgpu::RenderPipeline,
     mesh: wgpu::Buffer,
-    instances: wgpu::Buffer,
-    capacity: usize,
-    uniform: wgpu::Buffer,
-    bind_group: wgpu::BindGroup,
+    instances: InstanceBuffer<ParticleInstance>,
+    uniform: Uniform,
     /// Format of the targets this pipeline draws into.
     pub format: wgpu::TextureFormat,
 }
@@ -89,39 +88,8 @@ impl ParticlePipeline {
                 include_str!("../../../assets/shaders/particles.wgsl").into(),
             ),
         });
-        let layout_entry = wgpu::BindGroupLayoutEntry {
-            binding: 0,
-            visibility: wgpu::ShaderStages::VERTEX,
-            ty: wgpu::BindingType::Buffer {
-                ty: wgpu::BufferBindingType::Uniform,
-                has_dynamic_offset: false,
-                min_binding_size: None,
-            },
-            count: None,
-        };
-        let bgl = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-            label: Some("view"),
-            entries: &[layout_entry],
-        });
-        let layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
-            label: Some("particles"),
-            bind_group_layouts: &[Some(&bgl)],
-            immediate_size: 0,
-        });
-        let uniform = device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("view"),
-            size: std::mem::size_of::<ViewUniform>() as u64,
-            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
-            mapped_at_creation: false,
-        });
-        let bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("view"),
-            layout: &bgl,
-            entries: &[wgpu::BindGroupEntry {
-                binding: 0,
-                resource: uniform.as_entire_binding(),
-            }],
-        });
+        let uniform = Uniform::new(device, "view", std::mem::size_of::<ViewUniform>() as u64);
+        let layout = uniform.pipeline_layout(device, "particles");
         let targets = [Some(wgpu::ColorTargetState {
             format,
             blend: None,
@@ -169,31 +137,19 @@ impl ParticlePipeline {
             contents: bytemuck::cast_slice(&hexagon()),
             usage: wgpu::BufferUsages::VERTEX,
         });
-        let instances = Self::instance_buffer(device, INITIAL_CAPACITY);
         Self {
             hex,
             rect,
             mesh,
-            instances,
-            capacity: INITIAL_CAPACITY,
+            instances: InstanceBuffer::new(device, "particle instances", INITIAL_CAPACITY),
             uniform,
-            bind_group,
             format,
         }
     }
 
-    fn instance_buffer(device: &wgpu::Device, capacity: usize) -> wgpu::Buffer {
-        device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("particle instances"),
-            size: (capacity * std::mem::size_of::<ParticleInstance>()) as u64,
-            usage: wgpu::BufferUsages::VERTEX | wgpu::BufferUsages::COPY_DST,
-            mapped_at_creation: false,
-        })
-    }
-
     /// Instances the buffer holds before it must grow.
     pub fn capacity(&self) -> usize {
-        self.capacity
+        self.instances.capacity()
     }
 
     /// Records the tank and `particles` into `target` (of `size` pixels),
@@ -210,16 +166,9 @@ impl ParticlePipeline {
         style: &ViewStyle,
         particles: &[ParticleInstance],
     ) {
-        if particles.len() > self.capacity {
-            // Grow geometrically so a growing tank reallocates rarely.
-            self.capacity = particles.len().next_power_of_two();
-            self.instances = Self::instance_buffer(device, self.capacity);
-        }
-        if !particles.is_empty() {
-            queue.write_buffer(&self.instances, 0, bytemuck::cast_slice(particles));
-        }
+        self.instances.write(device, queue, particles);
         queue.write_buffer(
-            &self.uniform,
+            &self.uniform.buffer,
             0,
             bytemuck::bytes_of(&view_uniform(size, tank, style)),
         );
@@ -237,16 +186,37 @@ impl ParticlePipeline {
             })],
             ..Default::default()
         });
-        pass.set_bind_group(0, &self.bind_group, &[]);
+        pass.set_bind_group(0, &self.uniform.bind_group, &[]);
         pass.set_pipeline(&self.rect);
         let first = if style.outline_width > 0.0 { 0 } else { 1 };
         pass.draw(0..6, first..2);
         if !particles.is_empty() {
             pass.set_pipeline(&self.hex);
             pass.set_vertex_buffer(0, self.mesh.slice(..));
-            pass.set_vertex_buffer(1, self.instances.slice(..));
+            pass.set_vertex_buffer(1, self.instances.buffer.slice(..));
             pass.draw(0..18, 0..particles.len() as u32);
         }
+    }
+}
+
+/// Records the tank, the particles and (when given) the overlay on top into
+/// `target` of `size` pixels: what every target (window, offscreen) draws.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn record_frame(
+    gpu: &crate::Gpu,
+    encoder: &mut wgpu::CommandEncoder,
+    target: &wgpu::TextureView,
+    size: (u32, u32),
+    pipeline: &mut ParticlePipeline,
+    overlay: Option<&mut crate::TextOverlay>,
+    tank: [f32; 2],
+    style: &ViewStyle,
+    particles: &[ParticleInstance],
+) {
+    let (device, queue) = (&gpu.device, &gpu.queue);
+    pipeline.draw(device, queue, encoder, target, size, tank, style, particles);
+    if let Some(overlay) = overlay {
+        overlay.draw(device, queue, encoder, target, size);
     }
 }
 

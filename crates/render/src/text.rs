@@ -3,6 +3,7 @@
 //! picture in one instanced draw. No font files, no texture atlas: each run of
 //! lit pixels in a glyph row is one rectangle.
 
+use crate::buffers::{InstanceBuffer, Uniform};
 use bytemuck::{Pod, Zeroable};
 
 /// One rectangle in pixels (x, y from the top-left corner, width, height).
@@ -82,11 +83,9 @@ pub fn layout(lines: &[&str], scale: u32) -> Vec<TextRect> {
 #[derive(Debug)]
 pub struct TextOverlay {
     pipeline: wgpu::RenderPipeline,
-    instances: wgpu::Buffer,
-    capacity: usize,
+    instances: InstanceBuffer<TextRect>,
     rects: Vec<TextRect>,
-    uniform: wgpu::Buffer,
-    bind_group: wgpu::BindGroup,
+    uniform: Uniform,
 }
 
 impl TextOverlay {
@@ -98,38 +97,8 @@ impl TextOverlay {
                 include_str!("../../../assets/shaders/text.wgsl").into(),
             ),
         });
-        let bgl = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-            label: Some("screen"),
-            entries: &[wgpu::BindGroupLayoutEntry {
-                binding: 0,
-                visibility: wgpu::ShaderStages::VERTEX,
-                ty: wgpu::BindingType::Buffer {
-                    ty: wgpu::BufferBindingType::Uniform,
-                    has_dynamic_offset: false,
-                    min_binding_size: None,
-                },
-                count: None,
-            }],
-        });
-        let layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
-            label: Some("text"),
-            bind_group_layouts: &[Some(&bgl)],
-            immediate_size: 0,
-        });
-        let uniform = device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("screen"),
-            size: 16,
-            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
-            mapped_at_creation: false,
-        });
-        let bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("screen"),
-            layout: &bgl,
-            entries: &[wgpu::BindGroupEntry {
-                binding: 0,
-                resource: uniform.as_entire_binding(),
-            }],
-        });
+        let uniform = Uniform::new(device, "screen", 16);
+        let layout = uniform.pipeline_layout(device, "text");
         let buffers = [Some(wgpu::VertexBufferLayout {
             array_stride: std::mem::size_of::<TextRect>() as u64,
             step_mode: wgpu::VertexStepMode::Instance,
@@ -160,24 +129,12 @@ impl TextOverlay {
             multiview_mask: None,
             cache: None,
         });
-        let capacity = 4096;
         Self {
             pipeline,
-            instances: Self::instance_buffer(device, capacity),
-            capacity,
+            instances: InstanceBuffer::new(device, "text rectangles", 4096),
             rects: Vec::new(),
             uniform,
-            bind_group,
         }
-    }
-
-    fn instance_buffer(device: &wgpu::Device, capacity: usize) -> wgpu::Buffer {
-        device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("text rectangles"),
-            size: (capacity * std::mem::size_of::<TextRect>()) as u64,
-            usage: wgpu::BufferUsages::VERTEX | wgpu::BufferUsages::COPY_DST,
-            mapped_at_creation: false,
-        })
     }
 
     /// Sets the text to draw; no lines hides the overlay.
@@ -197,13 +154,9 @@ impl TextOverlay {
         if self.rects.is_empty() {
             return;
         }
-        if self.rects.len() > self.capacity {
-            self.capacity = self.rects.len().next_power_of_two();
-            self.instances = Self::instance_buffer(device, self.capacity);
-        }
-        queue.write_buffer(&self.instances, 0, bytemuck::cast_slice(&self.rects));
+        self.instances.write(device, queue, &self.rects);
         let screen = [size.0.max(1) as f32, size.1.max(1) as f32, 0.0, 0.0];
-        queue.write_buffer(&self.uniform, 0, bytemuck::cast_slice(&screen));
+        queue.write_buffer(&self.uniform.buffer, 0, bytemuck::cast_slice(&screen));
         let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
             label: Some("overlay"),
             color_attachments: &[Some(wgpu::RenderPassColorAttachment {
@@ -218,8 +171,8 @@ impl TextOverlay {
             ..Default::default()
         });
         pass.set_pipeline(&self.pipeline);
-        pass.set_bind_group(0, &self.bind_group, &[]);
-        pass.set_vertex_buffer(0, self.instances.slice(..));
+        pass.set_bind_group(0, &self.uniform.bind_group, &[]);
+        pass.set_vertex_buffer(0, self.instances.buffer.slice(..));
         pass.draw(0..6, 0..self.rects.len() as u32);
     }
 }

@@ -1,6 +1,7 @@
 //! A window surface: configure, resize, and recover from lost or outdated
 //! surfaces without panicking.
 
+use crate::pipeline::record_frame;
 use crate::{Gpu, ParticleInstance, ParticlePipeline, RenderError, TextOverlay, ViewStyle};
 use std::sync::Arc;
 use winit::window::Window;
@@ -121,20 +122,17 @@ impl WindowTarget {
         };
         let view = frame.texture.create_view(&Default::default());
         let mut encoder = gpu.device.create_command_encoder(&Default::default());
-        pipeline.draw(
-            &gpu.device,
-            &gpu.queue,
+        record_frame(
+            gpu,
             &mut encoder,
             &view,
             (self.config.width, self.config.height),
+            pipeline,
+            overlay,
             tank,
             style,
             particles,
         );
-        if let Some(overlay) = overlay {
-            let size = (self.config.width, self.config.height);
-            overlay.draw(&gpu.device, &gpu.queue, &mut encoder, &view, size);
-        }
         gpu.queue.submit([encoder.finish()]);
         self.window.pre_present_notify();
         gpu.queue.present(frame);

@@ -1,0 +1,106 @@
+//! The two kinds of GPU buffer every pipeline here uses: one uniform block
+//! for the vertex stage (group 0, binding 0) and a growable instance buffer
+//! rewritten in place each frame.
+
+use std::marker::PhantomData;
+
+/// A vertex-stage uniform buffer with its layout and bind group.
+#[derive(Debug)]
+pub(crate) struct Uniform {
+    pub layout: wgpu::BindGroupLayout,
+    pub buffer: wgpu::Buffer,
+    pub bind_group: wgpu::BindGroup,
+}
+
+impl Uniform {
+    /// A uniform block of `size` bytes.
+    pub fn new(device: &wgpu::Device, label: &str, size: u64) -> Self {
+        let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some(label),
+            entries: &[wgpu::BindGroupLayoutEntry {
+                binding: 0,
+                visibility: wgpu::ShaderStages::VERTEX,
+                ty: wgpu::BindingType::Buffer {
+                    ty: wgpu::BufferBindingType::Uniform,
+                    has_dynamic_offset: false,
+                    min_binding_size: None,
+                },
+                count: None,
+            }],
+        });
+        let buffer = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some(label),
+            size,
+            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some(label),
+            layout: &layout,
+            entries: &[wgpu::BindGroupEntry {
+                binding: 0,
+                resource: buffer.as_entire_binding(),
+            }],
+        });
+        Self {
+            layout,
+            buffer,
+            bind_group,
+        }
+    }
+
+    /// A pipeline layout with only this uniform block.
+    pub fn pipeline_layout(&self, device: &wgpu::Device, label: &str) -> wgpu::PipelineLayout {
+        device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some(label),
+            bind_group_layouts: &[Some(&self.layout)],
+            immediate_size: 0,
+        })
+    }
+}
+
+/// A vertex buffer of `T` that grows geometrically, so a growing tank
+/// reallocates rarely, and is otherwise written in place.
+#[derive(Debug)]
+pub(crate) struct InstanceBuffer<T> {
+    pub buffer: wgpu::Buffer,
+    capacity: usize,
+    label: &'static str,
+    _item: PhantomData<T>,
+}
+
+impl<T: bytemuck::Pod> InstanceBuffer<T> {
+    pub fn new(device: &wgpu::Device, label: &'static str, capacity: usize) -> Self {
+        Self {
+            buffer: Self::allocate(device, label, capacity),
+            capacity,
+            label,
+            _item: PhantomData,
+        }
+    }
+
+    fn allocate(device: &wgpu::Device, label: &str, capacity: usize) -> wgpu::Buffer {
+        device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some(label),
+            size: (capacity * std::mem::size_of::<T>()) as u64,
+            usage: wgpu::BufferUsages::VERTEX | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        })
+    }
+
+    /// Items the buffer holds before it must grow.
+    pub fn capacity(&self) -> usize {
+        self.capacity
+    }
+
+    /// Uploads `items`, growing the buffer first when they do not fit.
+    pub fn write(&mut self, device: &wgpu::Device, queue: &wgpu::Queue, items: &[T]) {
+        if items.len() > self.capacity {
+            self.capacity = items.len().next_power_of_two();
+            self.buffer = Self::allocate(device, self.label, self.capacity);
+        }
+        if !items.is_empty() {
+            queue.write_buffer(&self.buffer, 0, bytemuck::cast_slice(items));
+        }
+    }
+}
