@@ -1,30 +1,28 @@
-//! Per-stage timers and event counts, printed with `Display`.
+//! Per-stage timers and event counts, printed with `Display`. Each solver
+//! names its own stages, so the overlay and the benches show what ran.
 
 use std::fmt;
 use std::time::{Duration, Instant};
+
+/// Most stages a solver may time.
+const MAX_STAGES: usize = 10;
 
 /// Wall time spent in each solver stage, and what the divergence guard did,
 /// summed since the last [`Counters::reset`].
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Counters {
-    /// Counting sort into the grid and gathering into cell order.
-    pub neighbour_search: Duration,
-    /// Density and pressure, eqs. (2)-(3).
-    pub density: Duration,
-    /// Pressure, viscosity and gravity, eqs. (4)-(5).
-    pub forces: Duration,
-    /// The extra-force hook (springs).
-    pub extra_forces: Duration,
-    /// Semi-implicit Euler and depth damping.
-    pub integrate: Duration,
-    /// Wall collisions and the divergence guard.
-    pub walls: Duration,
+    /// `(stage name, time)` in the order the stages first ran.
+    stages: Vec<(&'static str, Duration)>,
     /// Frames stepped.
     pub frames: u64,
     /// Substeps taken.
     pub substeps: u64,
     /// Sum over substeps of the particle count.
     pub particle_substeps: u64,
+    /// Iterations of the pressure solver (solvers that have one).
+    pub pressure_iterations: u64,
+    /// Pressure solves that stopped at the iteration cap before converging.
+    pub pressure_unconverged: u64,
     /// Particles whose speed was clamped by the guard.
     pub speed_clamped: u64,
     /// Particles found non-finite and queued for removal.
@@ -39,40 +37,59 @@ impl Counters {
 
     /// Total time of all stages.
     pub fn total(&self) -> Duration {
-        self.neighbour_search
-            + self.density
-            + self.forces
-            + self.extra_forces
-            + self.integrate
-            + self.walls
+        self.stages.iter().map(|(_, d)| *d).sum()
     }
-}
 
-/// Adds the time since `start` to `slot` and returns a new start.
-pub(crate) fn lap(slot: &mut Duration, start: Instant) -> Instant {
-    let now = Instant::now();
-    *slot += now - start;
-    now
+    /// Time of the stage called `name` (zero when it never ran).
+    pub fn stage(&self, name: &str) -> Duration {
+        self.stages
+            .iter()
+            .find(|(n, _)| *n == name)
+            .map_or(Duration::ZERO, |(_, d)| *d)
+    }
+
+    /// The stages in the order they first ran.
+    pub fn stages(&self) -> &[(&'static str, Duration)] {
+        &self.stages
+    }
+
+    /// Adds the time since `start` to stage `name` and returns a new start.
+    pub fn lap(&mut self, name: &'static str, start: Instant) -> Instant {
+        let now = Instant::now();
+        self.add(name, now - start);
+        now
+    }
+
+    /// Adds `time` to stage `name`.
+    pub fn add(&mut self, name: &'static str, time: Duration) {
+        if let Some(slot) = self.stages.iter_mut().find(|(n, _)| *n == name) {
+            slot.1 += time;
+        } else if self.stages.len() < MAX_STAGES {
+            self.stages.push((name, time));
+        }
+    }
 }
 
 impl fmt::Display for Counters {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         let ms = |d: Duration| d.as_secs_f64() * 1e3;
+        for (name, d) in &self.stages {
+            write!(f, "{name} {:.2} ms | ", ms(*d))?;
+        }
         write!(
             f,
-            "grid {:.2} ms | density {:.2} ms | forces {:.2} ms | extra {:.2} ms | integrate {:.2} ms | walls {:.2} ms | \
-             total {:.2} ms over {} frames, {} substeps, {} clamped, {} diverged",
-            ms(self.neighbour_search),
-            ms(self.density),
-            ms(self.forces),
-            ms(self.extra_forces),
-            ms(self.integrate),
-            ms(self.walls),
+            "total {:.2} ms over {} frames, {} substeps",
             ms(self.total()),
             self.frames,
             self.substeps,
-            self.speed_clamped,
-            self.diverged,
-        )
+        )?;
+        if self.pressure_iterations > 0 {
+            write!(
+                f,
+                ", {} pressure iterations ({} unconverged)",
+                self.pressure_iterations, self.pressure_unconverged
+            )?;
+        }
+        write!(f, ", {} clamped, {} diverged", self.speed_clamped, self.diverged)
     }
 }

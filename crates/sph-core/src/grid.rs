@@ -38,6 +38,13 @@ impl Grid {
     pub fn build(&mut self, pos: &[Vec2], width: f32, height: f32, cell_size: f32) {
         let nx = ((width / cell_size).ceil() as usize).max(1);
         let ny = ((height / cell_size).ceil() as usize).max(1);
+        self.build_cells(pos, nx, ny, cell_size);
+    }
+
+    /// Sorts `pos` into `nx` x `ny` cells of size `cell_size` from the origin.
+    /// Positions outside are clamped into the border cells.
+    pub fn build_cells(&mut self, pos: &[Vec2], nx: usize, ny: usize, cell_size: f32) {
+        let (nx, ny) = (nx.max(1), ny.max(1));
         self.cell_size = cell_size;
         self.nx = nx;
         self.ny = ny;

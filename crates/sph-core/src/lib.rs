@@ -1,7 +1,9 @@
-//! Weakly compressible SPH in two dimensions, after Rutsubo (Hirato and
-//! Kawaguchi 2009), eqs. (1)-(8) and section 2.5: density, linear equation
-//! of state, pressure and viscosity forces, gravity, semi-implicit Euler,
-//! wall clamping and deep-water damping, on a uniform grid in parallel.
+//! Particle fluids in two dimensions for Rutsubo (Hirato and Kawaguchi 2009)
+//! behind one seam, [`Solver`]: the paper's weakly compressible SPH, eqs.
+//! (1)-(8) and section 2.5 (`solvers/wcsph.rs`), and the default, FLIP, whose
+//! grid pressure solve keeps water incompressible at real gravity with time
+//! steps that follow the flow (`solvers/flip.rs`). Walls, deep-water damping
+//! and the divergence guard are shared passes (`passes.rs`).
 //!
 //! Guarantees: every pass is a gather, so a step gives the same bits for any
 //! number of threads; particles never leave the tank; a particle that turns
@@ -11,25 +13,31 @@
 //! use sph_core::{Params, Solver, scenario};
 //! let params = Params::default();
 //! let mut particles = scenario::dam_break(&params, 0.2, 0.2);
-//! let mut solver = Solver::new();
+//! let mut solver = Solver::for_params(&params);
 //! solver.step_frame(&mut particles, &params, 1.0 / 60.0);
 //! assert!(particles.pos.iter().all(|p| p.x >= 0.0 && p.y >= 0.0));
 //! ```
 
 pub mod counters;
+pub mod diagnostics;
 pub mod grid;
 pub mod kernels;
 pub mod params;
 pub mod particles;
+pub mod passes;
 pub mod scenario;
 pub mod solver;
+pub mod solvers;
 pub mod walls;
 
 pub use counters::Counters;
 pub use glam::Vec2;
 pub use grid::Grid;
 pub use kernels::{KernelNorm, Kernels};
-pub use params::{DepthDamping, ParamError, Params, PressureForm, Tank, TimeStepping};
+pub use params::{
+    DepthDamping, FlipParams, ParamError, Params, PressureForm, SolverKind, Tank, TimeStepping,
+    WcsphParams,
+};
 pub use particles::{Material, NewParticle, Particles, REMOVED};
 pub use scenario::{Scenario, ScenarioKind};
-pub use solver::{ExtraForces, FrameReport, Solver};
+pub use solver::{Coupling, FrameReport, Method, Solver};

@@ -71,13 +71,10 @@ impl Default for DepthDamping {
     }
 }
 
-/// How each frame is cut into substeps.
+/// How each frame is cut into substeps (every solver).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct TimeStepping {
-    /// Courant number: a substep lets sound travel at most this fraction of
-    /// the support radius. Dimensionless.
-    pub cfl: f32,
     /// Upper bound on substeps per frame; when the stability limit asks for
     /// more, the substeps get longer instead, so a frame always advances its
     /// full time and the show never slows down.
@@ -86,26 +83,27 @@ pub struct TimeStepping {
 
 impl Default for TimeStepping {
     fn default() -> Self {
-        Self {
-            cfl: 0.5,
-            max_substeps: 30,
-        }
+        Self { max_substeps: 30 }
     }
 }
 
-/// All parameters of the SPH solver.
+/// Which method advances the particles (see `solvers/`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum SolverKind {
+    /// The paper's weakly compressible SPH, eqs. (2)-(8): accurate, but its
+    /// time step is tied to the speed of sound.
+    Wcsph,
+    /// FLIP: particles carry velocity, a grid solves the pressure Poisson
+    /// equation to convergence; the time step follows the flow.
+    #[default]
+    Flip,
+}
+
+/// Parameters only the WCSPH solver reads.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
-pub struct Params {
-    /// The simulation domain.
-    pub tank: Tank,
-    /// Distance between neighbouring particles when spawned [m]. One camera
-    /// cell becomes one particle at this spacing.
-    pub particle_spacing: f32,
-    /// Radius of influence r_e of every kernel [m].
-    pub support_radius: f32,
-    /// Rest density ρ_0, the paper's "threshold density" [kg/m²].
-    pub rest_density: f32,
+pub struct WcsphParams {
     /// Pressure stiffness k of eq. (3) [m²/s²]. It sets the speed of sound
     /// ([`Params::sound_speed`]), which limits the time step, and how much
     /// the water compresses under its own weight (about g·depth/k on average).
@@ -114,30 +112,109 @@ pub struct Params {
     pub clamp_negative_pressure: bool,
     /// Discretisation of eq. (4).
     pub pressure_form: PressureForm,
+    /// Count the walls as fluid at rest density in the density and pressure
+    /// sums, so particles near a wall are not short of neighbours (see
+    /// `walls.rs`). Off reproduces the paper's bare clamping.
+    pub wall_compensation: bool,
+    /// Courant number: a substep lets sound travel at most this fraction of
+    /// the support radius. Dimensionless.
+    pub cfl: f32,
+}
+
+impl Default for WcsphParams {
+    fn default() -> Self {
+        Self {
+            pressure_stiffness: 50.0,
+            clamp_negative_pressure: true,
+            pressure_form: PressureForm::Symmetric,
+            wall_compensation: true,
+            cfl: 0.5,
+        }
+    }
+}
+
+/// Parameters only the FLIP solver reads.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct FlipParams {
+    /// Edge of a pressure grid cell in particle spacings. 2 puts four
+    /// particles in a cell at rest, the usual FLIP density.
+    pub cell_size: f32,
+    /// Share of FLIP (grid velocity change) against PIC (grid velocity) in
+    /// each particle's new velocity, 0..=1. Lower is calmer and more viscous.
+    pub flip_ratio: f32,
+    /// A substep moves no particle further than this many grid cells.
+    pub cfl: f32,
+    /// The pressure solve stops when no cell's volume changes by more than
+    /// this fraction in a substep.
+    pub pressure_tolerance: f32,
+    /// Most conjugate-gradient iterations of one pressure solve.
+    pub max_iterations: u32,
+    /// Fraction of a cell's excess particle density pushed out per substep
+    /// (drift compensation: keeps the water at rest density). 0 is off.
+    pub drift_compensation: f32,
+    /// Fraction of the overlap of two particles closer than their spacing
+    /// removed per substep (keeps them evenly spread, no clumps). 0 is off.
+    pub separation: f32,
+}
+
+impl Default for FlipParams {
+    fn default() -> Self {
+        Self {
+            cell_size: 2.0,
+            flip_ratio: 0.9,
+            cfl: 1.0,
+            pressure_tolerance: 1e-3,
+            max_iterations: 100,
+            drift_compensation: 0.5,
+            separation: 0.3,
+        }
+    }
+}
+
+/// All parameters of the simulation: what every solver shares, then one
+/// section per solver.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Params {
+    /// Which solver runs.
+    pub solver: SolverKind,
+    /// The simulation domain.
+    pub tank: Tank,
+    /// Distance between neighbouring particles when spawned [m]. One camera
+    /// cell becomes one particle at this spacing.
+    pub particle_spacing: f32,
+    /// Radius of influence r_e of every kernel [m]; also the cell of the
+    /// neighbour grid and of the depth measurement.
+    pub support_radius: f32,
+    /// Rest density ρ_0, the paper's "threshold density" [kg/m²].
+    pub rest_density: f32,
     /// Dynamic viscosity μ of eq. (5) [kg/s in 2D].
     pub viscosity: f32,
-    /// Body force per unit mass, eq. (1) [m/s²].
+    /// Body force per unit mass, eq. (1) [m/s²]. Real gravity by default;
+    /// `[0, -1.5]` is the slow motion of earlier versions.
     pub gravity: Vec2,
     /// Kernel normalisation constants: 2D (correct densities) or the paper's 3D.
     pub kernel_norm: KernelNorm,
     /// Factor applied to the tangential velocity of a particle that hit a
     /// wall (section 2.5.1). 1 is frictionless, 0 sticks.
     pub wall_friction: f32,
-    /// Count the walls as fluid at rest density in the density and pressure
-    /// sums, so particles near a wall are not short of neighbours (see
-    /// `walls.rs`). Off reproduces the paper's bare clamping.
-    pub wall_compensation: bool,
     /// Deep-water damping (section 2.5.2).
     pub depth_damping: DepthDamping,
     /// Substepping.
     pub time_stepping: TimeStepping,
     /// Divergence guard: speeds above this are clamped and counted [m/s].
     pub max_speed: f32,
+    /// The paper's WCSPH.
+    pub wcsph: WcsphParams,
+    /// FLIP.
+    pub flip: FlipParams,
 }
 
 impl Default for Params {
     fn default() -> Self {
         Self {
+            solver: SolverKind::Flip,
             tank: Tank {
                 width: 3.84,
                 height: 2.56,
@@ -145,17 +222,27 @@ impl Default for Params {
             particle_spacing: 0.01,
             support_radius: 0.02,
             rest_density: 1000.0,
-            pressure_stiffness: 50.0,
-            clamp_negative_pressure: true,
-            pressure_form: PressureForm::Symmetric,
             viscosity: 2.0,
-            gravity: Vec2::new(0.0, -1.5),
+            gravity: Vec2::new(0.0, -9.81),
             kernel_norm: KernelNorm::TwoD,
             wall_friction: 0.5,
-            wall_compensation: true,
             depth_damping: DepthDamping::default(),
             time_stepping: TimeStepping::default(),
             max_speed: 20.0,
+            wcsph: WcsphParams::default(),
+            flip: FlipParams::default(),
+        }
+    }
+}
+
+impl Params {
+    /// The paper's set-up as earlier versions ran it: WCSPH with the slow-motion
+    /// gravity its speed of sound can afford.
+    pub fn paper_wcsph() -> Self {
+        Self {
+            solver: SolverKind::Wcsph,
+            gravity: Vec2::new(0.0, -1.5),
+            ..Self::default()
         }
     }
 }
@@ -233,12 +320,6 @@ impl Params {
             "must be positive [kg/m²]",
         )?;
         check(
-            "pressure_stiffness",
-            p.pressure_stiffness,
-            p.pressure_stiffness > 0.0,
-            "must be positive [m²/s²]",
-        )?;
-        check(
             "viscosity",
             p.viscosity,
             p.viscosity >= 0.0,
@@ -273,12 +354,6 @@ impl Params {
         )?;
         let t = &p.time_stepping;
         check(
-            "time_stepping.cfl",
-            t.cfl,
-            t.cfl > 0.0 && t.cfl <= 1.0,
-            "must lie in (0, 1]",
-        )?;
-        check(
             "time_stepping.max_substeps",
             t.max_substeps as f32,
             (1..=1000).contains(&t.max_substeps),
@@ -290,12 +365,76 @@ impl Params {
             p.max_speed > 0.0,
             "must be positive [m/s]",
         )?;
+        let w = &p.wcsph;
+        check(
+            "wcsph.pressure_stiffness",
+            w.pressure_stiffness,
+            w.pressure_stiffness > 0.0,
+            "must be positive [m²/s²]",
+        )?;
+        check(
+            "wcsph.cfl",
+            w.cfl,
+            w.cfl > 0.0 && w.cfl <= 1.0,
+            "must lie in (0, 1]",
+        )?;
+        let f = &p.flip;
+        check(
+            "flip.cell_size",
+            f.cell_size,
+            (1.0..=4.0).contains(&f.cell_size),
+            "must lie in 1..=4 particle spacings",
+        )?;
+        let cells = (p.tank.width / (f.cell_size * p.particle_spacing)) as f64
+            * (p.tank.height / (f.cell_size * p.particle_spacing)) as f64;
+        check(
+            "flip.cell_size",
+            f.cell_size,
+            cells <= 16.0e6,
+            "too small for the tank (more than 16 million pressure cells)",
+        )?;
+        check(
+            "flip.flip_ratio",
+            f.flip_ratio,
+            (0.0..=1.0).contains(&f.flip_ratio),
+            "must lie in 0..=1",
+        )?;
+        check(
+            "flip.cfl",
+            f.cfl,
+            f.cfl > 0.0 && f.cfl <= 5.0,
+            "must lie in (0, 5] grid cells",
+        )?;
+        check(
+            "flip.pressure_tolerance",
+            f.pressure_tolerance,
+            f.pressure_tolerance > 0.0 && f.pressure_tolerance <= 0.1,
+            "must lie in (0, 0.1]",
+        )?;
+        check(
+            "flip.max_iterations",
+            f.max_iterations as f32,
+            (1..=10_000).contains(&f.max_iterations),
+            "must lie in 1..=10000",
+        )?;
+        check(
+            "flip.drift_compensation",
+            f.drift_compensation,
+            (0.0..=1.0).contains(&f.drift_compensation),
+            "must lie in 0..=1",
+        )?;
+        check(
+            "flip.separation",
+            f.separation,
+            (0.0..=1.0).contains(&f.separation),
+            "must lie in 0..=1",
+        )?;
         Ok(())
     }
 
     /// Speed of sound c = sqrt(k) of the linear equation of state [m/s].
     pub fn sound_speed(&self) -> f32 {
-        self.pressure_stiffness.sqrt()
+        self.wcsph.pressure_stiffness.sqrt()
     }
 }
 

@@ -21,6 +21,10 @@ pub enum ScenarioKind {
     SettledTank,
     /// A square block falling from the top of the tank.
     Block,
+    /// The common dam break of particle-fluid benchmarks: a 4 x 4 m box,
+    /// the water a 2 x 2 m square in its lower left corner (the particle
+    /// spacing follows from the count).
+    CollapseBox,
 }
 
 /// A scenario and its sizes [m].
@@ -63,6 +67,8 @@ impl Scenario {
             (ScenarioKind::SettledTank, n) => settled_tank_with(params, n),
             (ScenarioKind::Block, 0) => falling_block(params, 6144),
             (ScenarioKind::Block, n) => falling_block(params, n),
+            (ScenarioKind::CollapseBox, 0) => collapse_box(params, 4900),
+            (ScenarioKind::CollapseBox, n) => collapse_box(params, n),
         }
     }
 }
@@ -199,4 +205,20 @@ pub fn pool_with_falling_body(
     });
     let (_, range) = p.spawn_body(body, Material::Jelly, params.rest_density);
     (p, range)
+}
+
+/// The common dam break: `n` particles in a 2 x 2 m square in the lower
+/// left corner of a 4 x 4 m box. The particle spacing becomes 2 m / sqrt(n)
+/// and the support radius keeps its ratio to it (`params` is changed).
+pub fn collapse_box(params: &mut Params, n: usize) -> Particles {
+    let cols = ((n as f32).sqrt().round() as usize).max(1);
+    let ratio = params.support_radius / params.particle_spacing;
+    params.particle_spacing = 2.0 / cols as f32;
+    params.support_radius = ratio * params.particle_spacing;
+    params.tank = Tank {
+        width: 4.0,
+        height: 4.0,
+    };
+    let s = params.particle_spacing;
+    spawn(params, lattice(Vec2::splat(0.5 * s), cols, n, s), n)
 }

@@ -1,0 +1,648 @@
+//! FLIP (fluid-implicit-particle): particles carry velocity and colour; each
+//! substep moves their velocities to a MAC grid, makes the grid velocity
+//! divergence-free by solving the pressure Poisson equation to a tolerance
+//! (`poisson.rs`), and moves the change back to the particles.
+//!
+//! The time step follows the flow: a substep moves no particle more than
+//! `flip.cfl` cells, so a tank at rest takes one substep a frame. Two passes
+//! keep the particles evenly spread, which a grid alone does not see:
+//! drift compensation, a second solve on the same matrix, moves particles
+//! (positions only, no energy) out of cells holding more than at rest and into
+//! underfull cells inside the water; separation pushes apart particles closer
+//! than their spacing. Springs act as constraints after the move
+//! ([`Coupling::project`]).
+//!
+//! Every pass is a gather that writes only its own slot (a grid row, a
+//! particle), so the result is the same bit for bit for any number of threads.
+
+use glam::Vec2;
+use rayon::prelude::*;
+use std::time::Instant;
+
+use super::poisson::Poisson;
+use crate::counters::Counters;
+use crate::grid::Grid;
+use crate::params::Params;
+use crate::particles::Particles;
+use crate::passes::{self, Surface};
+use crate::solver::{Coupling, FrameReport, Method};
+
+/// Most excess density (as a fraction of rest) drift compensation answers at
+/// once, so a body spawned into water spreads out over a few substeps.
+const MAX_EXCESS: f32 = 0.5;
+
+/// Underfull cells inside the water contract only below this fraction
+/// under their rest count.
+const CONTRACT_DEAD_BAND: f32 = 0.03;
+
+/// The FLIP solver's scratch: the particle grid, the MAC grid and the
+/// pressure of the last substep (the next solve's first guess).
+#[derive(Debug, Default)]
+pub struct Flip {
+    /// Particles sorted into pressure cells.
+    pub grid: Grid,
+    surface: Surface,
+    poisson: Poisson,
+    nx: usize,
+    ny: usize,
+    dx: f32,
+    sx: Vec<f32>,
+    sy: Vec<f32>,
+    svx: Vec<f32>,
+    svy: Vec<f32>,
+    /// x velocity on vertical faces, (nx + 1) x ny, and its P2G weight.
+    u: Vec<f32>,
+    wu: Vec<f32>,
+    u_old: Vec<f32>,
+    /// y velocity on horizontal faces, nx x (ny + 1), and its P2G weight.
+    v: Vec<f32>,
+    wv: Vec<f32>,
+    v_old: Vec<f32>,
+    /// Particle weight gathered at each cell centre (a particle count).
+    fill: Vec<f32>,
+    fluid: Vec<bool>,
+    rhs: Vec<f32>,
+    /// Pressure times dt / ρ₀ [m²/s] per cell.
+    phi: Vec<f32>,
+    /// Potential of the drift displacement [m²] per cell, and the
+    /// displacement on the faces [m].
+    psi: Vec<f32>,
+    du: Vec<f32>,
+    dv: Vec<f32>,
+    new_pos: Vec<Vec2>,
+    new_vel: Vec<Vec2>,
+    shift: Vec<Vec2>,
+}
+
+impl Method for Flip {
+    fn step_frame(
+        &mut self,
+        particles: &mut Particles,
+        params: &Params,
+        frame_dt: f32,
+        coupling: &mut dyn Coupling,
+        counters: &mut Counters,
+    ) -> FrameReport {
+        passes::walls_and_guard(particles, params, counters);
+        self.fit_grid(params);
+        let report = self.plan_frame(particles, params, frame_dt);
+        for _ in 0..report.substeps {
+            self.substep(particles, params, report.dt, coupling, counters);
+        }
+        report
+    }
+}
+
+impl Flip {
+    /// Square cells of about `flip.cell_size` spacings that tile the tank's
+    /// width exactly; the top row may reach above the lid.
+    fn fit_grid(&mut self, params: &Params) {
+        let target = params.flip.cell_size * params.particle_spacing;
+        let nx = ((params.tank.width / target).round() as usize).max(1);
+        let dx = params.tank.width / nx as f32;
+        let ny = ((params.tank.height / dx - 1e-3).ceil() as usize).max(1);
+        if (nx, ny, dx) != (self.nx, self.ny, self.dx) {
+            self.nx = nx;
+            self.ny = ny;
+            self.dx = dx;
+            self.phi.clear();
+            self.phi.resize(nx * ny, 0.0);
+            self.psi.clear();
+            self.psi.resize(nx * ny, 0.0);
+        }
+    }
+
+    /// Substeps for a frame: no particle moves more than `flip.cfl` cells,
+    /// counting what gravity adds over the frame.
+    pub fn plan_frame(&self, particles: &Particles, params: &Params, frame_dt: f32) -> FrameReport {
+        let v = passes::max_speed(particles, params) + params.gravity.length() * frame_dt;
+        let limit = if v > 0.0 {
+            params.flip.cfl * self.dx / v
+        } else {
+            frame_dt
+        };
+        passes::plan_substeps(frame_dt, limit, params.time_stepping.max_substeps)
+    }
+
+    /// One substep of `dt` seconds, its stages timed.
+    pub fn substep(
+        &mut self,
+        particles: &mut Particles,
+        params: &Params,
+        dt: f32,
+        coupling: &mut dyn Coupling,
+        counters: &mut Counters,
+    ) {
+        let n = particles.len();
+        counters.substeps += 1;
+        counters.particle_substeps += n as u64;
+        if n == 0 {
+            return;
+        }
+        self.fit_grid(params);
+        let t = Instant::now();
+        self.sort(particles);
+        let t = counters.lap("grid", t);
+        self.particles_to_grid();
+        self.body_forces(params, dt);
+        let t = counters.lap("p2g", t);
+        self.project(params, dt, counters);
+        let t = counters.lap("pressure", t);
+        self.grid_to_particles(particles, params, dt);
+        let t = counters.lap("g2p", t);
+        coupling.project(particles, dt);
+        let t = counters.lap("springs", t);
+        self.separate(particles, params);
+        let t = counters.lap("separation", t);
+        passes::walls_and_guard(particles, params, counters);
+        counters.lap("walls", t);
+    }
+
+    /// Counting sort into pressure cells; positions and velocities copied
+    /// into cell order.
+    fn sort(&mut self, particles: &Particles) {
+        self.grid
+            .build_cells(&particles.pos, self.nx, self.ny, self.dx);
+        let n = particles.len();
+        for v in [&mut self.sx, &mut self.sy, &mut self.svx, &mut self.svy] {
+            v.resize(n, 0.0);
+        }
+        let order = &self.grid.order;
+        let (pos, vel) = (&particles.pos, &particles.vel);
+        self.sx
+            .par_iter_mut()
+            .zip(self.sy.par_iter_mut())
+            .zip(self.svx.par_iter_mut().zip(self.svy.par_iter_mut()))
+            .enumerate()
+            .with_min_len(4096)
+            .for_each(|(k, ((x, y), (vx, vy)))| {
+                let i = order[k] as usize;
+                *x = pos[i].x;
+                *y = pos[i].y;
+                *vx = vel[i].x;
+                *vy = vel[i].y;
+            });
+    }
+
+    /// Sorted positions of the particles of cell rows `rows` (clamped).
+    fn row_span(&self, first: isize, last: isize) -> std::ops::Range<usize> {
+        let ny = self.ny as isize;
+        let (a, b) = (first.clamp(0, ny), (last + 1).clamp(0, ny));
+        let start = &self.grid.cell_start;
+        start[a as usize * self.nx] as usize..start[b as usize * self.nx] as usize
+    }
+
+    /// Particle velocities to the faces (bilinear weights, normalised), and
+    /// the particle weight at each cell centre. Each task gathers one row.
+    fn particles_to_grid(&mut self) {
+        let (nx, ny) = (self.nx, self.ny);
+        let inv = 1.0 / self.dx;
+        self.u.resize((nx + 1) * ny, 0.0);
+        self.wu.resize((nx + 1) * ny, 0.0);
+        self.v.resize(nx * (ny + 1), 0.0);
+        self.wv.resize(nx * (ny + 1), 0.0);
+        self.fill.resize(nx * ny, 0.0);
+        let spans: Vec<_> = (0..=ny as isize)
+            .map(|j| (self.row_span(j - 1, j + 1), self.row_span(j - 1, j)))
+            .collect();
+        let (sx, sy, svx, svy) = (&self.sx, &self.sy, &self.svx, &self.svy);
+        // u faces (x = i dx, y = (j + ½) dx) and cell centres share the
+        // vertical weights.
+        self.u
+            .par_chunks_mut(nx + 1)
+            .zip(self.wu.par_chunks_mut(nx + 1))
+            .zip(self.fill.par_chunks_mut(nx))
+            .enumerate()
+            .for_each(|(j, ((u, wu), fill))| {
+                u.fill(0.0);
+                wu.fill(0.0);
+                fill.fill(0.0);
+                let j = j as isize;
+                for k in spans[j as usize].0.clone() {
+                    let fy = sy[k] * inv - 0.5;
+                    let j0 = fy.floor();
+                    let ty = fy - j0;
+                    let j0 = j0 as isize;
+                    let wy = if j0 == j {
+                        1.0 - ty
+                    } else if j0 + 1 == j {
+                        ty
+                    } else {
+                        continue;
+                    };
+                    let (i0, tx) = split(sx[k] * inv, nx - 1);
+                    u[i0] += (1.0 - tx) * wy * svx[k];
+                    wu[i0] += (1.0 - tx) * wy;
+                    u[i0 + 1] += tx * wy * svx[k];
+                    wu[i0 + 1] += tx * wy;
+                    // The weight a wall row or column would get folds back
+                    // onto the border, so cells at walls count as full.
+                    let wf = if (j == 0 && j0 == -1) || (j == ny as isize - 1 && j0 == j) {
+                        1.0
+                    } else {
+                        wy
+                    };
+                    let fx = sx[k] * inv - 0.5;
+                    let c0 = fx.floor();
+                    let tc = fx - c0;
+                    let c0 = c0 as isize;
+                    for (c, w) in [(c0, 1.0 - tc), (c0 + 1, tc)] {
+                        let c = c.clamp(0, nx as isize - 1) as usize;
+                        fill[c] += w * wf;
+                    }
+                }
+                for (u, w) in u.iter_mut().zip(wu.iter()) {
+                    if *w > 0.0 {
+                        *u /= *w;
+                    }
+                }
+            });
+        // v faces (x = (i + ½) dx, y = j dx).
+        self.v
+            .par_chunks_mut(nx)
+            .zip(self.wv.par_chunks_mut(nx))
+            .enumerate()
+            .for_each(|(j, (v, wv))| {
+                v.fill(0.0);
+                wv.fill(0.0);
+                for k in spans[j].1.clone() {
+                    let (j0, ty) = split(sy[k] * inv, ny - 1);
+                    let wy = if j0 == j {
+                        1.0 - ty
+                    } else if j0 + 1 == j {
+                        ty
+                    } else {
+                        continue;
+                    };
+                    let fx = sx[k] * inv - 0.5;
+                    let i0 = fx.floor();
+                    let tx = fx - i0;
+                    let i0 = i0 as isize;
+                    for (i, w) in [(i0, 1.0 - tx), (i0 + 1, tx)] {
+                        if (0..nx as isize).contains(&i) {
+                            v[i as usize] += w * wy * svy[k];
+                            wv[i as usize] += w * wy;
+                        }
+                    }
+                }
+                for (v, w) in v.iter_mut().zip(wv.iter()) {
+                    if *w > 0.0 {
+                        *v /= *w;
+                    }
+                }
+            });
+        let start = &self.grid.cell_start;
+        self.fluid.clear();
+        self.fluid
+            .extend((0..nx * ny).map(|c| start[c + 1] > start[c]));
+    }
+
+    /// Keeps the transferred velocities for the FLIP update, adds gravity,
+    /// and closes the side walls and the floor (the lid is left to the
+    /// particles' wall pass, see [`Poisson::setup`]).
+    fn body_forces(&mut self, params: &Params, dt: f32) {
+        let (nx, ny) = (self.nx, self.ny);
+        self.u_old.clone_from(&self.u);
+        self.v_old.clone_from(&self.v);
+        let g = params.gravity * dt;
+        for (u, w) in self.u.iter_mut().zip(&self.wu) {
+            if *w > 0.0 {
+                *u += g.x;
+            }
+        }
+        for (v, w) in self.v.iter_mut().zip(&self.wv) {
+            if *w > 0.0 {
+                *v += g.y;
+            }
+        }
+        for j in 0..ny {
+            self.u[j * (nx + 1)] = 0.0;
+            self.u[j * (nx + 1) + nx] = 0.0;
+        }
+        self.v[..nx].fill(0.0);
+    }
+
+    /// The pressure projection: solve for the pressure that makes every
+    /// fluid cell's outflow zero and subtract its gradient from the face
+    /// velocities; then the drift solve (position only).
+    fn project(&mut self, params: &Params, dt: f32, counters: &mut Counters) {
+        let (nx, ny, dx) = (self.nx, self.ny, self.dx);
+        self.rhs.resize(nx * ny, 0.0);
+        {
+            let (u, v, fluid) = (&self.u, &self.v, &self.fluid);
+            self.rhs
+                .par_chunks_mut(nx)
+                .enumerate()
+                .for_each(|(j, row)| {
+                    for (i, b) in row.iter_mut().enumerate() {
+                        let c = j * nx + i;
+                        *b = if fluid[c] {
+                            let outflow = u[j * (nx + 1) + i + 1] - u[j * (nx + 1) + i]
+                                + v[(j + 1) * nx + i]
+                                - v[j * nx + i];
+                            -dx * outflow
+                        } else {
+                            0.0
+                        };
+                    }
+                });
+        }
+        self.poisson.setup(nx, ny, &self.fluid);
+        let tolerance = params.flip.pressure_tolerance * dx * dx / dt;
+        let max = params.flip.max_iterations;
+        let report = self.poisson.solve(&self.rhs, &mut self.phi, tolerance, max);
+        counters.pressure_iterations += report.iterations as u64;
+        counters.pressure_unconverged += !report.converged as u64;
+        sanitize(&mut self.phi);
+        subtract_gradient(&mut self.u, &mut self.v, &self.phi, &self.fluid, nx, ny, dx);
+        self.drift(params, counters);
+    }
+
+    /// Drift compensation: the displacement field, a gradient on the faces,
+    /// that moves the particles of each cell toward its rest count; overfull
+    /// cells expand, underfull cells contract only inside the water, where
+    /// every neighbour is water too (surface cells are partly empty at rest).
+    /// It moves positions only, so it adds no energy to the flow.
+    fn drift(&mut self, params: &Params, counters: &mut Counters) {
+        let (nx, ny, dx) = (self.nx, self.ny, self.dx);
+        let kappa = params.flip.drift_compensation;
+        self.du.clear();
+        self.du.resize((nx + 1) * ny, 0.0);
+        self.dv.clear();
+        self.dv.resize(nx * (ny + 1), 0.0);
+        if kappa <= 0.0 {
+            return;
+        }
+        let rest_fill = (dx / params.particle_spacing).powi(2);
+        {
+            let (fill, fluid) = (&self.fill, &self.fluid);
+            self.rhs
+                .par_chunks_mut(nx)
+                .enumerate()
+                .for_each(|(j, row)| {
+                    for (i, b) in row.iter_mut().enumerate() {
+                        let c = j * nx + i;
+                        if !fluid[c] {
+                            *b = 0.0;
+                            continue;
+                        }
+                        let surrounded = i > 0
+                            && i + 1 < nx
+                            && j > 0
+                            && j + 1 < ny
+                            && fluid[c - 1]
+                            && fluid[c + 1]
+                            && fluid[c - nx]
+                            && fluid[c + nx];
+                        // Contraction answers only what lies beyond a dead
+                        // band: acting on both sides of rest at once makes
+                        // neighbouring cells trade particles for ever.
+                        let excess = fill[c] / rest_fill - 1.0;
+                        let excess = if excess >= 0.0 {
+                            excess.min(MAX_EXCESS)
+                        } else if surrounded {
+                            (excess + CONTRACT_DEAD_BAND).clamp(-MAX_EXCESS, 0.0)
+                        } else {
+                            0.0
+                        };
+                        // Outward displacement flux [m] times dx.
+                        *b = dx * dx * kappa * excess;
+                    }
+                });
+        }
+        let tolerance = params.flip.pressure_tolerance * dx * dx;
+        let max = params.flip.max_iterations;
+        let report = self.poisson.solve(&self.rhs, &mut self.psi, tolerance, max);
+        counters.pressure_iterations += report.iterations as u64;
+        counters.pressure_unconverged += !report.converged as u64;
+        sanitize(&mut self.psi);
+        subtract_gradient(&mut self.du, &mut self.dv, &self.psi, &self.fluid, nx, ny, dx);
+    }
+
+    /// New particle velocities (FLIP change blended with the PIC velocity),
+    /// depth damping, and the move; density and pressure of each particle's
+    /// cell written for the dumps.
+    fn grid_to_particles(&mut self, particles: &mut Particles, params: &Params, dt: f32) {
+        let (nx, ny, dx) = (self.nx, self.ny, self.dx);
+        let inv = 1.0 / dx;
+        let n = particles.len();
+        let damping = params.depth_damping;
+        if damping.enabled {
+            self.surface.measure(&self.grid);
+        }
+        let alpha = params.flip.flip_ratio;
+        self.new_pos.resize(n, Vec2::ZERO);
+        self.new_vel.resize(n, Vec2::ZERO);
+        let (u, u_old, v, v_old) = (&self.u, &self.u_old, &self.v, &self.v_old);
+        let (du, dv) = (&self.du, &self.dv);
+        let (sx, sy, svx, svy) = (&self.sx, &self.sy, &self.svx, &self.svy);
+        let (grid, surface) = (&self.grid, &self.surface);
+        self.new_pos
+            .par_iter_mut()
+            .zip(self.new_vel.par_iter_mut())
+            .enumerate()
+            .with_min_len(2048)
+            .for_each(|(k, (x_new, v_new))| {
+                let (x, y) = (sx[k], sy[k]);
+                let (ux, dux) = sample(u, u_old, nx + 1, ny, x * inv, y * inv - 0.5, false);
+                let (vy, dvy) = sample(v, v_old, nx, ny + 1, x * inv - 0.5, y * inv, true);
+                let pic = Vec2::new(ux, vy);
+                let flip = Vec2::new(svx[k] + dux, svy[k] + dvy);
+                let mut vel = alpha * flip + (1.0 - alpha) * pic;
+                if damping.enabled {
+                    let depth = surface.depth(grid, grid.sorted_cell[k], y);
+                    vel *= passes::damping_factor(&damping, depth, dt);
+                }
+                let (ddx, _) = sample(du, du, nx + 1, ny, x * inv, y * inv - 0.5, false);
+                let (ddy, _) = sample(dv, dv, nx, ny + 1, x * inv - 0.5, y * inv, true);
+                *v_new = vel;
+                *x_new = Vec2::new(x, y) + vel * dt + Vec2::new(ddx, ddy);
+            });
+        let rank = &self.grid.rank;
+        let (new_pos, new_vel) = (&self.new_pos, &self.new_vel);
+        particles
+            .pos
+            .par_iter_mut()
+            .zip(particles.vel.par_iter_mut())
+            .enumerate()
+            .with_min_len(4096)
+            .for_each(|(i, (x, v))| {
+                let k = rank[i] as usize;
+                *x = new_pos[k];
+                *v = new_vel[k];
+            });
+        let rest_fill = (dx / params.particle_spacing).powi(2);
+        let (rho0, to_pressure) = (params.rest_density, params.rest_density / dt);
+        let (fill, phi, cell_of) = (&self.fill, &self.phi, &self.grid.cell_of);
+        particles
+            .density
+            .par_iter_mut()
+            .zip(particles.pressure.par_iter_mut())
+            .enumerate()
+            .with_min_len(4096)
+            .for_each(|(i, (rho, p))| {
+                let c = cell_of[i] as usize;
+                *rho = rho0 * fill[c] / rest_fill;
+                *p = phi[c] * to_pressure;
+            });
+    }
+
+    /// Pushes apart pairs closer than the particle spacing, each by
+    /// `flip.separation` of half the overlap. Candidates come from the cells
+    /// of this substep's sort, which the move changed by at most `flip.cfl`.
+    fn separate(&mut self, particles: &mut Particles, params: &Params) {
+        let strength = params.flip.separation;
+        if strength <= 0.0 {
+            return;
+        }
+        let n = particles.len();
+        let order = &self.grid.order;
+        let pos = &particles.pos;
+        self.sx
+            .par_iter_mut()
+            .zip(self.sy.par_iter_mut())
+            .enumerate()
+            .with_min_len(4096)
+            .for_each(|(k, (x, y))| {
+                let p = pos[order[k] as usize];
+                *x = p.x;
+                *y = p.y;
+            });
+        let r0 = params.particle_spacing;
+        let r0_2 = r0 * r0;
+        let half = 0.5 * strength;
+        self.shift.resize(n, Vec2::ZERO);
+        let (sx, sy, grid) = (&self.sx, &self.sy, &self.grid);
+        self.shift
+            .par_iter_mut()
+            .enumerate()
+            .with_min_len(1024)
+            .for_each(|(k, out)| {
+                let (xi, yi) = (sx[k], sy[k]);
+                let (mut px, mut py) = (0.0f32, 0.0f32);
+                for range in grid.neighbour_ranges(grid.sorted_cell[k]) {
+                    for j in range {
+                        let dx = xi - sx[j];
+                        let dy = yi - sy[j];
+                        let r2 = dx * dx + dy * dy;
+                        if r2 < r0_2 && j != k {
+                            if r2 > 1e-12 * r0_2 {
+                                let r = r2.sqrt();
+                                let f = half * (r0 - r) / r;
+                                px += f * dx;
+                                py += f * dy;
+                            } else {
+                                // Coincident: part them along x, by sorted order.
+                                px += if k < j { half * r0 } else { -half * r0 };
+                            }
+                        }
+                    }
+                }
+                *out = Vec2::new(px, py);
+            });
+        let (rank, shift) = (&self.grid.rank, &self.shift);
+        particles
+            .pos
+            .par_iter_mut()
+            .enumerate()
+            .with_min_len(4096)
+            .for_each(|(i, x)| *x += shift[rank[i] as usize]);
+    }
+}
+
+/// Drops a non-finite solution (a non-finite velocity reached the solve):
+/// this substep gets no correction, the next solve no warm start, and the
+/// guard deals with the particles.
+fn sanitize(x: &mut [f32]) {
+    if !x.iter().all(|p| p.is_finite()) {
+        x.fill(0.0);
+    }
+}
+
+/// Subtracts the gradient of the cell potential `phi` (zero outside the
+/// fluid and in the open air above the grid) from the faces next to fluid.
+/// Side walls and the floor keep their zero.
+fn subtract_gradient(
+    u: &mut [f32],
+    v: &mut [f32],
+    phi: &[f32],
+    fluid: &[bool],
+    nx: usize,
+    ny: usize,
+    dx: f32,
+) {
+    let inv = 1.0 / dx;
+    u.par_chunks_mut(nx + 1).enumerate().for_each(|(j, row)| {
+        for i in 1..nx {
+            let (l, r) = (j * nx + i - 1, j * nx + i);
+            if fluid[l] || fluid[r] {
+                row[i] -= (phi[r] - phi[l]) * inv;
+            }
+        }
+    });
+    v.par_chunks_mut(nx).enumerate().for_each(|(j, row)| {
+        if j == 0 {
+            return;
+        }
+        for (i, v) in row.iter_mut().enumerate() {
+            let b = (j - 1) * nx + i;
+            let (fluid_t, phi_t) = if j < ny {
+                (fluid[j * nx + i], phi[j * nx + i])
+            } else {
+                (false, 0.0)
+            };
+            if fluid[b] || fluid_t {
+                *v -= (phi_t - phi[b]) * inv;
+            }
+        }
+    });
+}
+
+/// Integer part clamped to `0..=max` and the fraction in 0..=1, for
+/// bilinear weights in a direction without out-of-range neighbours.
+#[inline]
+fn split(f: f32, max: usize) -> (usize, f32) {
+    let i = (f.floor().max(0.0) as usize).min(max);
+    (i, (f - i as f32).clamp(0.0, 1.0))
+}
+
+/// Bilinear sample of a face grid `w` x `h` at grid coordinates (fx, fy) and
+/// of its change since `old`, over the in-range faces only. `rows_clamped`
+/// says which direction's index can never leave the grid (the face normal).
+#[inline]
+fn sample(
+    cur: &[f32],
+    old: &[f32],
+    w: usize,
+    h: usize,
+    fx: f32,
+    fy: f32,
+    rows_clamped: bool,
+) -> (f32, f32) {
+    let (i0, tx, j0, ty) = if rows_clamped {
+        let (j, ty) = split(fy, h - 2);
+        let i = fx.floor();
+        (i as isize, fx - i, j as isize, ty)
+    } else {
+        let (i, tx) = split(fx, w - 2);
+        let j = fy.floor();
+        (i as isize, tx, j as isize, fy - j)
+    };
+    let (mut s, mut d, mut ws) = (0.0, 0.0, 0.0);
+    for (j, wy) in [(j0, 1.0 - ty), (j0 + 1, ty)] {
+        if !(0..h as isize).contains(&j) {
+            continue;
+        }
+        for (i, wx) in [(i0, 1.0 - tx), (i0 + 1, tx)] {
+            if !(0..w as isize).contains(&i) {
+                continue;
+            }
+            let f = j as usize * w + i as usize;
+            let wt = wx * wy;
+            s += wt * cur[f];
+            d += wt * (cur[f] - old[f]);
+            ws += wt;
+        }
+    }
+    if ws > 0.0 { (s / ws, d / ws) } else { (0.0, 0.0) }
+}
