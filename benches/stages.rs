@@ -1,5 +1,6 @@
 //! Each stage of a frame on its own, with particles (or pixels) per second as
-//! throughput: the solver's stages exactly as `Solver::substep` runs them,
+//! throughput: WCSPH's stages exactly as its substep runs them (FLIP's split
+//! is printed from its counters by the `sph` and `curve` benches),
 //! the springs, pixelize of a 720p camera frame, the instance build, and the
 //! offscreen render (upload, draw, readback) where an adapter exists.
 //!
@@ -8,7 +9,8 @@
 
 use capture::{Frame, PixelizeParams, Segmenter, Silhouette};
 use criterion::{BatchSize, BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
-use sph_core::{ExtraForces, Params, Particles, Solver, Vec2, scenario};
+use sph_core::solvers::wcsph::Wcsph;
+use sph_core::{Counters, Coupling, Method, Params, Particles, Vec2, passes, scenario};
 use springs::{SpringParams, Springs};
 use std::time::Duration;
 
@@ -40,18 +42,20 @@ struct Scene {
     params: Params,
     particles: Particles,
     springs: Springs,
-    solver: Solver,
+    solver: Wcsph,
+    counters: Counters,
     mass: f32,
     dt: f32,
 }
 
 fn scene(n: usize) -> Scene {
-    let mut params = Params::default();
+    let mut params = Params::paper_wcsph();
     let (particles, body) = scenario::pool_with_falling_body(&mut params, n);
     let mut s = Scene {
         mass: params.particle_mass(),
         springs: Springs::new(SpringParams::default()),
-        solver: Solver::new(),
+        solver: Wcsph::default(),
+        counters: Counters::default(),
         particles,
         params,
         dt: 1.0 / 60.0,
@@ -59,9 +63,13 @@ fn scene(n: usize) -> Scene {
     s.springs
         .link_body(&s.particles, body, s.params.particle_spacing);
     for _ in 0..5 {
-        let r = s
-            .solver
-            .step_frame_with(&mut s.particles, &s.params, 1.0 / 60.0, &mut s.springs);
+        let r = s.solver.step_frame(
+            &mut s.particles,
+            &s.params,
+            1.0 / 60.0,
+            &mut s.springs,
+            &mut s.counters,
+        );
         s.dt = r.dt;
     }
     // Leave the scratch as a substep does, up to the forces.
@@ -114,7 +122,7 @@ fn solver_stages(c: &mut Criterion) {
         let mut g = group(c, "stage_walls");
         g.throughput(Throughput::Elements(n as u64));
         g.bench_with_input(id, &n, |b, _| {
-            b.iter(|| s.solver.walls_and_guard(&mut s.particles, &s.params))
+            b.iter(|| passes::walls_and_guard(&mut s.particles, &s.params, &mut s.counters))
         });
         g.finish();
     }

@@ -205,7 +205,7 @@ impl Show {
             capture: CaptureLink::new(mode, source, fallback, config.capture, timeout),
             particles: Particles::with_capacity(cap + 8192),
             springs: Springs::new(config.springs),
-            solver: Solver::new(),
+            solver: Solver::for_params(&config.sph),
             silhouette: Silhouette::default(),
             instances: Vec::with_capacity(cap + 8192),
             config,
@@ -280,7 +280,7 @@ impl Show {
         self.particles = Particles::with_capacity(cap + 8192);
         self.springs = Springs::new(self.config.springs);
         let counters = std::mem::take(&mut self.solver.counters);
-        self.solver = Solver::new();
+        self.solver = Solver::for_params(&self.config.sph);
         self.solver.counters = counters;
         self.instances.clear();
         self.clears += 1;

@@ -12,7 +12,7 @@ pub fn run(config: &Config, seconds: f32, dump_every: f32, out: &Path) -> Result
     let mut params = config.sph;
     let mut particles = config.scenario.build(&mut params);
     params.validate().map_err(|e| e.to_string())?;
-    let mut solver = sph_core::Solver::new();
+    let mut solver = sph_core::Solver::for_params(&params);
     let dt = config.show.frame_dt;
     let frames = (seconds / dt).round().max(1.0) as u64;
     let every = if dump_every > 0.0 {

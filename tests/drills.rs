@@ -7,6 +7,7 @@
 use capture::{CaptureError, Frame, FrameSource, PixelizeParams, Silhouette};
 use rutsubo::capture_link::{CaptureLink, CaptureMode};
 use rutsubo::{Config, Show};
+use sph_core::SolverKind;
 use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
@@ -266,9 +267,9 @@ fn a_panicking_source_costs_frames_not_the_show() {
     assert_eq!(told(who, "panicked"), 2);
 }
 
-#[test]
-fn a_diverging_simulation_is_contained() {
+fn diverging_simulation_is_contained(solver: SolverKind) {
     let mut config = Config::default();
+    config.sph.solver = solver;
     config.show.spawn_interval = 0.5;
     let source = scripted("drill-diverge", &[(0.0, Act::Good)]);
     let mut show = Show::new(config, source, None, CaptureMode::Inline);
@@ -277,9 +278,11 @@ fn a_diverging_simulation_is_contained() {
     }
     assert!(show.particles.len() > 100);
     // An absurd parameter set at runtime, past validation: stiffness a
-    // million times the default and a viscosity that overshoots every step.
-    show.config.sph.pressure_stiffness *= 1e6;
+    // million times the default, a viscosity that overshoots every step,
+    // gravity ten thousand times the Earth's.
+    show.config.sph.wcsph.pressure_stiffness *= 1e6;
     show.config.sph.viscosity *= 1e4;
+    show.config.sph.gravity *= 1e4;
     let (w, h) = (show.config.sph.tank.width, show.config.sph.tank.height);
     // The real clock from here on, so the low-frame-rate reset can act.
     let start = Instant::now();
@@ -303,6 +306,16 @@ fn a_diverging_simulation_is_contained() {
         c.speed_clamped + c.diverged > 0,
         "the guard never acted: {c}"
     );
+}
+
+#[test]
+fn a_diverging_simulation_is_contained_flip() {
+    diverging_simulation_is_contained(SolverKind::Flip);
+}
+
+#[test]
+fn a_diverging_simulation_is_contained_wcsph() {
+    diverging_simulation_is_contained(SolverKind::Wcsph);
 }
 
 /// Sends SIGINT (what Ctrl-C sends) to a running `rutsubo` after `after`,

@@ -26,6 +26,11 @@ fn main() {
         params.tank.height = 1.5 * d;
     }
     let mut particles = scenario::settled_tank_with(&mut params, n);
+    if let Ok(j) = std::env::var("JITTER") {
+        // Start disordered: each particle moved by up to ±JITTER spacings.
+        let j: f32 = j.parse().expect("JITTER in spacings");
+        scenario::jitter(&mut particles, j * s, 1);
+    }
     let n = particles.len();
     let mut solver = Solver::for_params(&params);
     let frames = (seconds * 60.0) as usize;

@@ -222,3 +222,19 @@ pub fn collapse_box(params: &mut Params, n: usize) -> Particles {
     let s = params.particle_spacing;
     spawn(params, lattice(Vec2::splat(0.5 * s), cols, n, s), n)
 }
+
+/// Moves every particle by a pseudo-random offset of up to `amount` [m] in
+/// each direction (the same offsets for the same `seed`), for starting from
+/// a disordered state instead of a lattice.
+pub fn jitter(particles: &mut Particles, amount: f32, seed: u64) {
+    let mut state = seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1;
+    let mut next = || {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        (state >> 40) as f32 / (1u64 << 24) as f32 * 2.0 - 1.0
+    };
+    for p in particles.pos.iter_mut() {
+        *p += Vec2::new(next(), next()) * amount;
+    }
+}

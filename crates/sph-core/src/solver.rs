@@ -17,8 +17,8 @@ use crate::solvers;
 /// What couples other physics (the springs of jelly) to the fluid. A
 /// force-based solver (WCSPH) calls [`Coupling::add_accelerations`] each
 /// substep; a solver that takes substeps far longer than a spring's period
-/// (FLIP) calls [`Coupling::project`] instead, which treats the same links as
-/// constraints. `()` couples nothing.
+/// (FLIP) calls [`Coupling::advance`] instead, which sub-cycles the same
+/// forces inside the substep. `()` couples nothing.
 pub trait Coupling {
     /// Adds accelerations [m/s²] to `acc`, indexed like `particles`. Called once
     /// per substep, after `particles.density` and `pressure` were updated.
@@ -33,10 +33,12 @@ pub trait Coupling {
         0.0
     }
 
-    /// Moves particles to satisfy constraints after a substep of `dt` [s]
-    /// moved them, changing velocities by the correction over `dt`.
-    fn project(&mut self, particles: &mut Particles, dt: f32) {
-        let _ = (particles, dt);
+    /// Re-runs the last `dt` [s] of motion for the particles it couples
+    /// (of mass `particle_mass` [kg]), after a solver that takes long
+    /// substeps moved every particle with its velocity: springs sub-cycle
+    /// their forces over `dt`, starting from the solver's new velocities.
+    fn advance(&mut self, particles: &mut Particles, particle_mass: f32, dt: f32) {
+        let _ = (particles, particle_mass, dt);
     }
 }
 

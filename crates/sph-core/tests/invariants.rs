@@ -1,11 +1,14 @@
-//! Physics invariants of the solver: momentum, particle count, containment,
-//! hydrostatics, energy, determinism, and parameter validation.
+//! Physics invariants: of the paper's WCSPH (momentum, hydrostatics, energy,
+//! as the paper ran it at slow-motion gravity), and of every solver behind the
+//! seam (containment, determinism, the guard, parameter validation). FLIP's
+//! own physics is in `flip.rs`.
 
 // Tests start from the defaults and change one thing, which reads best as
 // an assignment.
 #![allow(clippy::field_reassign_with_default)]
 
-use sph_core::{Params, Particles, PressureForm, Solver, Vec2, scenario};
+use sph_core::solvers::wcsph::Wcsph;
+use sph_core::{Counters, Params, Particles, PressureForm, Solver, Vec2, scenario};
 
 /// A test case: the key a bad value must be reported under, and the edit.
 type BadParam = (&'static str, fn(&mut Params));
@@ -15,11 +18,11 @@ const FRAME: f32 = 1.0 / 60.0;
 /// A square blob of water moving in open space: no gravity, no wall reached,
 /// no depth damping, so nothing but internal forces acts.
 fn free_blob(form: PressureForm) -> (Params, Particles) {
-    let mut params = Params::default();
+    let mut params = Params::paper_wcsph();
     params.gravity = Vec2::ZERO;
     params.depth_damping.enabled = false;
-    params.pressure_form = form;
-    params.clamp_negative_pressure = false;
+    params.wcsph.pressure_form = form;
+    params.wcsph.clamp_negative_pressure = false;
     params.tank = sph_core::Tank {
         width: 2.0,
         height: 2.0,
@@ -38,12 +41,13 @@ fn free_blob(form: PressureForm) -> (Params, Particles) {
 fn momentum_drift(form: PressureForm, steps: usize) -> f64 {
     let (params, mut particles) = free_blob(form);
     let mass = params.particle_mass();
-    let mut solver = Solver::new();
+    let mut solver = Wcsph::default();
+    let mut counters = Counters::default();
     let p0 = particles.momentum(mass);
     let scale: f64 = particles.vel.iter().map(|v| v.length() as f64).sum::<f64>() * mass as f64;
     let dt = 2e-4;
     for _ in 0..steps {
-        solver.substep(&mut particles, &params, mass, dt, &mut ());
+        solver.substep(&mut particles, &params, mass, dt, &mut (), &mut counters);
     }
     let p1 = particles.momentum(mass);
     ((p1[0] - p0[0]).powi(2) + (p1[1] - p0[1]).powi(2)).sqrt() / scale
@@ -71,14 +75,14 @@ fn difference_form_does_not_conserve_momentum() {
 
 #[test]
 fn dam_break_keeps_every_particle_inside_the_tank() {
-    let mut params = Params::default();
+    let mut params = Params::paper_wcsph();
     params.tank = sph_core::Tank {
         width: 1.2,
         height: 0.8,
     };
     let mut particles = scenario::dam_break(&params, 0.3, 0.5);
     let n = particles.len();
-    let mut solver = Solver::new();
+    let mut solver = Solver::for_params(&params);
     for frame in 0..600 {
         solver.step_frame(&mut particles, &params, FRAME);
         assert_eq!(
@@ -110,7 +114,7 @@ fn dam_break_keeps_every_particle_inside_the_tank() {
 }
 
 fn settle(params: &Params, particles: &mut Particles, seconds: f32) -> Solver {
-    let mut solver = Solver::new();
+    let mut solver = Solver::for_params(&params);
     for _ in 0..(seconds / FRAME) as usize {
         solver.step_frame(particles, params, FRAME);
     }
@@ -119,7 +123,7 @@ fn settle(params: &Params, particles: &mut Particles, seconds: f32) -> Solver {
 
 #[test]
 fn settled_tank_is_hydrostatic() {
-    let mut params = Params::default();
+    let mut params = Params::paper_wcsph();
     params.tank = sph_core::Tank {
         width: 0.6,
         height: 0.6,
@@ -163,7 +167,7 @@ fn settled_tank_is_hydrostatic() {
 
 #[test]
 fn settled_tank_does_not_gain_energy() {
-    let mut params = Params::default();
+    let mut params = Params::paper_wcsph();
     params.tank = sph_core::Tank {
         width: 0.5,
         height: 0.5,
@@ -200,15 +204,20 @@ fn settled_tank_does_not_gain_energy() {
     );
 }
 
-fn run_with_threads(threads: usize) -> Particles {
+/// Each solver at its own defaults.
+fn solvers() -> [Params; 2] {
+    [Params::default(), Params::paper_wcsph()]
+}
+
+fn run_with_threads(defaults: Params, threads: usize) -> Particles {
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build()
         .unwrap();
     pool.install(|| {
-        let mut params = Params::default();
+        let mut params = defaults;
         let mut particles = scenario::dam_break_with(&mut params, 3000);
-        let mut solver = Solver::new();
+        let mut solver = Solver::for_params(&params);
         for _ in 0..30 {
             solver.step_frame(&mut particles, &params, FRAME);
         }
@@ -218,26 +227,29 @@ fn run_with_threads(threads: usize) -> Particles {
 
 #[test]
 fn one_and_two_threads_give_identical_bits() {
-    let a = run_with_threads(1);
-    let b = run_with_threads(2);
-    let c = run_with_threads(3);
-    for (name, other) in [("2 threads", &b), ("3 threads", &c)] {
-        for i in 0..a.len() {
-            assert_eq!(
-                a.pos[i].to_array().map(f32::to_bits),
-                other.pos[i].to_array().map(f32::to_bits),
-                "pos {i}, {name}"
-            );
-            assert_eq!(
-                a.vel[i].to_array().map(f32::to_bits),
-                other.vel[i].to_array().map(f32::to_bits),
-                "vel {i}, {name}"
-            );
-            assert_eq!(
-                a.density[i].to_bits(),
-                other.density[i].to_bits(),
-                "density {i}, {name}"
-            );
+    for params in solvers() {
+        let kind = params.solver;
+        let a = run_with_threads(params, 1);
+        let b = run_with_threads(params, 2);
+        let c = run_with_threads(params, 3);
+        for (name, other) in [("2 threads", &b), ("3 threads", &c)] {
+            for i in 0..a.len() {
+                assert_eq!(
+                    a.pos[i].to_array().map(f32::to_bits),
+                    other.pos[i].to_array().map(f32::to_bits),
+                    "{kind:?}: pos {i}, {name}"
+                );
+                assert_eq!(
+                    a.vel[i].to_array().map(f32::to_bits),
+                    other.vel[i].to_array().map(f32::to_bits),
+                    "{kind:?}: vel {i}, {name}"
+                );
+                assert_eq!(
+                    a.density[i].to_bits(),
+                    other.density[i].to_bits(),
+                    "{kind:?}: density {i}, {name}"
+                );
+            }
         }
     }
 }
@@ -247,7 +259,7 @@ fn bad_parameters_are_errors_naming_the_key() {
     let cases: [BadParam; 6] = [
         ("support_radius", |p| p.support_radius = -1.0),
         ("rest_density", |p| p.rest_density = 0.0),
-        ("pressure_stiffness", |p| p.pressure_stiffness = f32::NAN),
+        ("wcsph.pressure_stiffness", |p| p.wcsph.pressure_stiffness = f32::NAN),
         ("wall_friction", |p| p.wall_friction = 1.5),
         ("tank.width", |p| p.tank.width = 0.0),
         ("depth_damping.full_depth", |p| {
@@ -255,51 +267,88 @@ fn bad_parameters_are_errors_naming_the_key() {
         }),
     ];
     for (key, spoil) in cases {
-        let mut p = Params::default();
+        let mut p = Params::paper_wcsph();
         spoil(&mut p);
         let err = p.validate().expect_err(key);
         assert_eq!(err.key, key, "{err}");
         assert!(err.to_string().contains(key), "{err}");
     }
-    assert!(Params::default().validate().is_ok());
+    assert!(Params::paper_wcsph().validate().is_ok());
 }
 
 #[test]
 fn a_non_finite_particle_is_parked_and_queued_not_spread() {
-    let params = Params::default();
-    let mut particles = scenario::dam_break(&params, 0.2, 0.2);
-    particles.vel[7] = Vec2::new(f32::NAN, 0.0);
-    let mut solver = Solver::new();
-    solver.step_frame(&mut particles, &params, FRAME);
-    assert!(particles.is_marked(7));
-    assert_eq!(solver.counters.diverged, 1);
-    assert!(
-        particles
-            .pos
-            .iter()
-            .chain(&particles.vel)
-            .all(|v| v.is_finite()),
-        "NaN spread"
-    );
-    let n = particles.len();
-    let remap = particles.apply_removals().expect("one removal").to_vec();
-    assert_eq!(particles.len(), n - 1);
-    assert_eq!(remap[7], sph_core::REMOVED);
-    assert_eq!(remap[8], 7);
+    for params in solvers() {
+        let kind = params.solver;
+        let mut particles = scenario::dam_break(&params, 0.2, 0.2);
+        particles.vel[7] = Vec2::new(f32::NAN, 0.0);
+        let mut solver = Solver::for_params(&params);
+        solver.step_frame(&mut particles, &params, FRAME);
+        assert!(particles.is_marked(7), "{kind:?}");
+        assert_eq!(solver.counters.diverged, 1, "{kind:?}");
+        assert!(
+            particles
+                .pos
+                .iter()
+                .chain(&particles.vel)
+                .all(|v| v.is_finite()),
+            "{kind:?}: NaN spread"
+        );
+        let n = particles.len();
+        let remap = particles.apply_removals().expect("one removal").to_vec();
+        assert_eq!(particles.len(), n - 1);
+        assert_eq!(remap[7], sph_core::REMOVED);
+        assert_eq!(remap[8], 7);
+    }
 }
 
 #[test]
 fn absurd_speeds_are_clamped_by_the_guard() {
-    let params = Params::default();
-    let mut particles = scenario::dam_break(&params, 0.2, 0.2);
-    particles.vel[3] = Vec2::new(1e6, 0.0);
-    let mut solver = Solver::new();
-    solver.step_frame(&mut particles, &params, FRAME);
-    assert!(solver.counters.speed_clamped >= 1);
-    assert!(
-        particles
-            .vel
-            .iter()
-            .all(|v| v.length() <= params.max_speed * 1.0001)
-    );
+    for params in solvers() {
+        let kind = params.solver;
+        let mut particles = scenario::dam_break(&params, 0.2, 0.2);
+        particles.vel[3] = Vec2::new(1e6, 0.0);
+        let mut solver = Solver::for_params(&params);
+        solver.step_frame(&mut particles, &params, FRAME);
+        assert!(solver.counters.speed_clamped >= 1, "{kind:?}");
+        assert!(
+            particles
+                .vel
+                .iter()
+                .all(|v| v.length() <= params.max_speed * 1.0001),
+            "{kind:?}"
+        );
+    }
+}
+
+#[test]
+fn every_solver_runs_every_scenario_inside_the_tank() {
+    use sph_core::ScenarioKind as K;
+    for defaults in solvers() {
+        for kind in [K::DamBreak, K::SettledTank, K::Block, K::CollapseBox] {
+            let mut params = defaults;
+            let scenario = sph_core::Scenario {
+                kind,
+                particles: 2000,
+                ..Default::default()
+            };
+            let mut particles = scenario.build(&mut params);
+            params.validate().expect("scenario params");
+            let n = particles.len();
+            let mut solver = Solver::for_params(&params);
+            for _ in 0..30 {
+                solver.step_frame(&mut particles, &params, FRAME);
+            }
+            let (w, h) = (params.tank.width, params.tank.height);
+            assert_eq!(particles.len(), n);
+            assert_eq!(particles.pending_removals(), 0, "{:?} {kind:?}", params.solver);
+            for (i, p) in particles.pos.iter().enumerate() {
+                assert!(
+                    p.is_finite() && p.x >= 0.0 && p.x <= w && p.y >= 0.0 && p.y <= h,
+                    "{:?} {kind:?}: particle {i} at {p:?} outside the {w}x{h} tank",
+                    params.solver
+                );
+            }
+        }
+    }
 }

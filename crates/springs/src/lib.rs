@@ -1,7 +1,9 @@
 //! Jelly: spring links between the particles of one body (paper section 2.4,
-//! eq. 9). Springs plug into `sph-core` as its extra-force hook, so jelly
-//! particles still feel SPH pressure and viscosity, which damp the springs and
-//! make jellies collide with each other and with water.
+//! eq. 9). Springs plug into `sph-core`'s coupling hook: as eq. (9) forces
+//! for WCSPH, whose substeps are short enough to integrate them, and
+//! sub-cycled inside each substep for FLIP, whose substeps can be a whole
+//! frame. Jelly particles are fluid particles too, so
+//! the solver's pressure makes jellies collide with each other and with water.
 //!
 //! Guarantees: forces are gathers over a per-particle adjacency (CSR), so a
 //! step gives the same bits for any number of threads; after
@@ -10,7 +12,7 @@
 use glam::Vec2;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
-use sph_core::{ExtraForces, Grid, Particles, REMOVED};
+use sph_core::{Coupling, Grid, Particles, REMOVED};
 use std::f32::consts::PI;
 use std::ops::Range;
 
@@ -54,9 +56,11 @@ impl Default for SpringParams {
     fn default() -> Self {
         // Tearing is on: a jelly that hits the floor hard splits into chunks,
         // which reads as jelly; at 1.0 a link must double in length first.
+        // 60 Hz holds a body of visitor size at real gravity (its width
+        // within 20% after landing); 40 Hz did at the old slow motion.
         Self {
             link_radius: 1.5,
-            stiffness: Stiffness::FrequencyHz(40.0),
+            stiffness: Stiffness::FrequencyHz(60.0),
             tear_strain: 1.0,
         }
     }
@@ -135,7 +139,13 @@ pub struct Springs {
     pub torn: u64,
     grid: Grid,
     local: Vec<Vec2>,
+    /// Particles with at least one link, in index order.
+    linked: Vec<u32>,
+    correction: Vec<Vec2>,
 }
+
+/// Most force sub-cycles in one solver substep.
+const MAX_CYCLES: usize = 256;
 
 impl Springs {
     /// An empty network.
@@ -271,8 +281,12 @@ impl Springs {
             self.offsets[l.b as usize + 1] += 1;
         }
         self.max_degree = 0;
+        self.linked.clear();
         for i in 0..n {
             self.max_degree = self.max_degree.max(self.offsets[i + 1]);
+            if self.offsets[i + 1] > 0 {
+                self.linked.push(i as u32);
+            }
             self.offsets[i + 1] += self.offsets[i];
         }
         self.adj.clear();
@@ -303,8 +317,8 @@ fn spring_force(pos: &[Vec2], i: usize, links: &[(u32, f32)], k: f32) -> Vec2 {
     f
 }
 
-/// Adds the spring accelerations in the solver's hook.
-impl ExtraForces for Springs {
+/// The links in the solver's hook: eq. (9) forces, added or sub-cycled.
+impl Coupling for Springs {
     fn add_accelerations(&mut self, particles: &Particles, particle_mass: f32, acc: &mut [Vec2]) {
         if self.links.is_empty() {
             return;
@@ -322,6 +336,46 @@ impl ExtraForces for Springs {
                     *a += spring_force(pos, i, row, k) * inv_m;
                 }
             });
+    }
+
+    /// Sub-cycles eq. (9) over the substep for the linked particles:
+    /// back to where they were `dt` ago, then symplectic Euler in steps short
+    /// enough for the stiffest mode (ω h <= 1), starting from the solver's new
+    /// velocities. Gathers over a fixed list: the same bits for any thread
+    /// count.
+    fn advance(&mut self, particles: &mut Particles, particle_mass: f32, dt: f32) {
+        if self.links.is_empty() || dt <= 0.0 {
+            return;
+        }
+        self.rebuild(particles.len());
+        let omega = self.max_angular_frequency(particle_mass);
+        let cycles = ((omega * dt).ceil() as usize).clamp(1, MAX_CYCLES);
+        let h = dt / cycles as f32;
+        let k = self.params.stiffness.spring_constant(particle_mass);
+        let inv_m = 1.0 / particle_mass;
+        for &i in &self.linked {
+            let i = i as usize;
+            particles.pos[i] -= particles.vel[i] * dt;
+        }
+        self.correction.resize(self.linked.len(), Vec2::ZERO);
+        let (offsets, adj, linked) = (&self.offsets, &self.adj, &self.linked);
+        for _ in 0..cycles {
+            let pos = &particles.pos;
+            self.correction
+                .par_iter_mut()
+                .zip(linked.par_iter())
+                .with_min_len(1024)
+                .for_each(|(a, &i)| {
+                    let i = i as usize;
+                    let row = &adj[offsets[i] as usize..offsets[i + 1] as usize];
+                    *a = spring_force(pos, i, row, k) * inv_m;
+                });
+            for (a, &i) in self.correction.iter().zip(linked) {
+                let i = i as usize;
+                particles.vel[i] += *a * h;
+                particles.pos[i] += particles.vel[i] * h;
+            }
+        }
     }
 
     fn max_angular_frequency(&self, particle_mass: f32) -> f32 {

@@ -122,9 +122,14 @@ fn spring_forces_sum_to_zero() {
     );
 }
 
+/// Each solver at its own defaults: FLIP at real gravity (springs as
+/// constraints), WCSPH as the paper ran it (springs as eq. 9 forces).
+fn solvers() -> [Params; 2] {
+    [Params::default(), Params::paper_wcsph()]
+}
+
 /// Drops a square of `material` on the floor and returns (width before, width after, mean strain).
-fn drop_square(material: Material) -> (f32, f32, f32) {
-    let mut params = Params::default();
+fn drop_square(mut params: Params, material: Material) -> (f32, f32, f32) {
     params.tank = Tank {
         width: 1.6,
         height: 0.8,
@@ -143,13 +148,14 @@ fn drop_square(material: Material) -> (f32, f32, f32) {
         hi - lo
     };
     let w0 = width(&p);
-    let mut solver = Solver::new();
+    let mut solver = Solver::for_params(&params);
     for _ in 0..180 {
         solver.step_frame_with(&mut p, &params, 1.0 / 60.0, &mut springs);
         springs.tear(&p);
         assert!(
             p.vel.iter().all(|v| v.is_finite() && v.length() < 5.0),
-            "{material:?} exploded"
+            "{material:?} exploded ({:?})",
+            params.solver
         );
     }
     (w0, width(&p), springs.mean_strain(&p))
@@ -157,16 +163,20 @@ fn drop_square(material: Material) -> (f32, f32, f32) {
 
 #[test]
 fn jelly_keeps_its_shape_where_water_spreads() {
-    let (w0, jelly, strain) = drop_square(Material::Jelly);
-    let (_, water, _) = drop_square(Material::Water);
-    // The jelly sags under its own weight but holds together.
-    assert!(
-        (jelly / w0 - 1.0).abs() < 0.2,
-        "jelly width {jelly} from {w0}"
-    );
-    assert!(strain < 0.1, "mean link strain {strain}");
-    // Water runs out into a layer several times wider.
-    assert!(water > 2.0 * w0, "water width {water} from {w0}");
+    for params in solvers() {
+        let kind = params.solver;
+        let (w0, jelly, strain) = drop_square(params, Material::Jelly);
+        let (_, water, _) = drop_square(params, Material::Water);
+        eprintln!("{kind:?}: jelly {w0:.3} -> {jelly:.3} m, water -> {water:.3} m, strain {strain:.3}");
+        // The jelly sags under its own weight but holds together.
+        assert!(
+            (jelly / w0 - 1.0).abs() < 0.2,
+            "{kind:?}: jelly width {jelly} from {w0}"
+        );
+        assert!(strain < 0.1, "{kind:?}: mean link strain {strain}");
+        // Water runs out into a layer several times wider.
+        assert!(water > 2.0 * w0, "{kind:?}: water width {water} from {w0}");
+    }
 }
 
 fn hull(points: &mut [Vec2]) -> Vec<Vec2> {
@@ -204,7 +214,13 @@ fn inside_depth(h: &[Vec2], p: Vec2) -> f32 {
 
 #[test]
 fn two_jellies_dropped_on_each_other_stay_apart() {
-    let mut params = Params::default();
+    for params in solvers() {
+        two_jellies_stay_apart(params);
+    }
+}
+
+fn two_jellies_stay_apart(mut params: Params) {
+    let kind = params.solver;
     params.tank = Tank {
         width: 1.0,
         height: 1.0,
@@ -216,12 +232,15 @@ fn two_jellies_dropped_on_each_other_stay_apart() {
     springs.link_body(&p, a.clone(), s);
     let b = body(&mut p, Vec2::new(0.4, 0.45), 25, 625, s, Material::Jelly);
     springs.link_body(&p, b.clone(), s);
-    let mut solver = Solver::new();
+    let mut solver = Solver::for_params(&params);
     for _ in 0..150 {
         solver.step_frame_with(&mut p, &params, 1.0 / 60.0, &mut springs);
         springs.tear(&p);
     }
-    assert!(p.vel.iter().all(|v| v.length() < 3.0), "a body exploded");
+    assert!(
+        p.vel.iter().all(|v| v.length() < 3.0),
+        "{kind:?}: a body exploded"
+    );
     let mut lower: Vec<Vec2> = p.pos[a.clone()].to_vec();
     let lower_hull = hull(&mut lower);
     // SPH keeps particles about a spacing apart; a particle more than half a
@@ -232,12 +251,12 @@ fn two_jellies_dropped_on_each_other_stay_apart() {
         .fold(f32::MIN, f32::max);
     assert!(
         worst < 0.5 * s,
-        "upper body reaches {worst} m into the lower one"
+        "{kind:?}: upper body reaches {worst} m into the lower one"
     );
     let top_of_lower = p.pos[a].iter().map(|q| q.y).fold(0.0, f32::max);
     assert!(
         top_of_lower > 0.15,
-        "lower jelly flattened to {top_of_lower} m"
+        "{kind:?}: lower jelly flattened to {top_of_lower} m"
     );
 }
 

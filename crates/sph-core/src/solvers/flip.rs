@@ -9,8 +9,8 @@
 //! drift compensation, a second solve on the same matrix, moves particles
 //! (positions only, no energy) out of cells holding more than at rest and into
 //! underfull cells inside the water; separation pushes apart particles closer
-//! than their spacing. Springs act as constraints after the move
-//! ([`Coupling::project`]).
+//! than their spacing. Springs sub-cycle their forces inside each substep
+//! ([`Coupling::advance`]).
 //!
 //! Every pass is a gather that writes only its own slot (a grid row, a
 //! particle), so the result is the same bit for bit for any number of threads.
@@ -69,6 +69,8 @@ pub struct Flip {
     psi: Vec<f32>,
     du: Vec<f32>,
     dv: Vec<f32>,
+    /// Largest face speed after the last projection [m/s].
+    grid_speed: f32,
     new_pos: Vec<Vec2>,
     new_vel: Vec<Vec2>,
     shift: Vec<Vec2>,
@@ -115,7 +117,15 @@ impl Flip {
     /// Substeps for a frame: no particle moves more than `flip.cfl` cells,
     /// counting what gravity adds over the frame.
     pub fn plan_frame(&self, particles: &Particles, params: &Params, frame_dt: f32) -> FrameReport {
-        let v = passes::max_speed(particles, params) + params.gravity.length() * frame_dt;
+        // The grid's speed of the last substep, where there is one: a few
+        // particles of a splash outrun the flow, and moving them more than a
+        // cell a substep does no harm, while the flow itself must not.
+        let flow = if self.u.len() == (self.nx + 1) * self.ny && self.grid_speed > 0.0 {
+            self.grid_speed.min(passes::max_speed(particles, params))
+        } else {
+            passes::max_speed(particles, params)
+        };
+        let v = flow + params.gravity.length() * frame_dt;
         let limit = if v > 0.0 {
             params.flip.cfl * self.dx / v
         } else {
@@ -150,7 +160,7 @@ impl Flip {
         let t = counters.lap("pressure", t);
         self.grid_to_particles(particles, params, dt);
         let t = counters.lap("g2p", t);
-        coupling.project(particles, dt);
+        coupling.advance(particles, params.particle_mass(), dt);
         let t = counters.lap("springs", t);
         self.separate(particles, params);
         let t = counters.lap("separation", t);
@@ -355,6 +365,8 @@ impl Flip {
         counters.pressure_unconverged += !report.converged as u64;
         sanitize(&mut self.phi);
         subtract_gradient(&mut self.u, &mut self.v, &self.phi, &self.fluid, nx, ny, dx);
+        let max_abs = |f: &[f32]| f.par_iter().with_min_len(4096).map(|x| x.abs()).reduce(|| 0.0, f32::max);
+        self.grid_speed = max_abs(&self.u).hypot(max_abs(&self.v));
         self.drift(params, counters);
     }
 
