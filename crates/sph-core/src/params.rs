@@ -163,7 +163,7 @@ impl Default for FlipParams {
         Self {
             cell_size: 2.0,
             flip_ratio: 0.9,
-            cfl: 1.0,
+            cfl: 2.0,
             pressure_tolerance: 1e-3,
             max_iterations: 100,
             drift_compensation: 0.5,

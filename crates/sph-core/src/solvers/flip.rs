@@ -88,8 +88,9 @@ impl Method for Flip {
         passes::walls_and_guard(particles, params, counters);
         self.fit_grid(params);
         let report = self.plan_frame(particles, params, frame_dt);
-        for _ in 0..report.substeps {
-            self.substep(particles, params, report.dt, coupling, counters);
+        for k in 0..report.substeps {
+            let last = k + 1 == report.substeps;
+            self.substep(particles, params, report.dt, last, coupling, counters);
         }
         report
     }
@@ -134,12 +135,15 @@ impl Flip {
         passes::plan_substeps(frame_dt, limit, params.time_stepping.max_substeps)
     }
 
-    /// One substep of `dt` seconds, its stages timed.
+    /// One substep of `dt` seconds, its stages timed; separation runs in the
+    /// `last` substep of a frame only (spreading particles is not a matter of
+    /// the time step, and once a frame keeps them spread).
     pub fn substep(
         &mut self,
         particles: &mut Particles,
         params: &Params,
         dt: f32,
+        last: bool,
         coupling: &mut dyn Coupling,
         counters: &mut Counters,
     ) {
@@ -162,7 +166,9 @@ impl Flip {
         let t = counters.lap("g2p", t);
         coupling.advance(particles, params.particle_mass(), dt);
         let t = counters.lap("springs", t);
-        self.separate(particles, params);
+        if last {
+            self.separate(particles, params);
+        }
         let t = counters.lap("separation", t);
         passes::walls_and_guard(particles, params, counters);
         counters.lap("walls", t);
@@ -456,8 +462,10 @@ impl Flip {
             .with_min_len(2048)
             .for_each(|(k, (x_new, v_new))| {
                 let (x, y) = (sx[k], sy[k]);
-                let (ux, dux) = sample(u, u_old, nx + 1, ny, x * inv, y * inv - 0.5, false);
-                let (vy, dvy) = sample(v, v_old, nx, ny + 1, x * inv - 0.5, y * inv, true);
+                let su = Stencil::new(nx + 1, ny, x * inv, y * inv - 0.5, false);
+                let sv = Stencil::new(nx, ny + 1, x * inv - 0.5, y * inv, true);
+                let (ux, vy) = (su.sample(u, nx + 1), sv.sample(v, nx));
+                let (dux, dvy) = (ux - su.sample(u_old, nx + 1), vy - sv.sample(v_old, nx));
                 let pic = Vec2::new(ux, vy);
                 let flip = Vec2::new(svx[k] + dux, svy[k] + dvy);
                 let mut vel = alpha * flip + (1.0 - alpha) * pic;
@@ -465,8 +473,7 @@ impl Flip {
                     let depth = surface.depth(grid, grid.sorted_cell[k], y);
                     vel *= passes::damping_factor(&damping, depth, dt);
                 }
-                let (ddx, _) = sample(du, du, nx + 1, ny, x * inv, y * inv - 0.5, false);
-                let (ddy, _) = sample(dv, dv, nx, ny + 1, x * inv - 0.5, y * inv, true);
+                let (ddx, ddy) = (su.sample(du, nx + 1), sv.sample(dv, nx));
                 *v_new = vel;
                 *x_new = Vec2::new(x, y) + vel * dt + Vec2::new(ddx, ddy);
             });
@@ -618,43 +625,65 @@ fn split(f: f32, max: usize) -> (usize, f32) {
     (i, (f - i as f32).clamp(0.0, 1.0))
 }
 
-/// Bilinear sample of a face grid `w` x `h` at grid coordinates (fx, fy) and
-/// of its change since `old`, over the in-range faces only. `rows_clamped`
-/// says which direction's index can never leave the grid (the face normal).
-#[inline]
-fn sample(
-    cur: &[f32],
-    old: &[f32],
-    w: usize,
-    h: usize,
-    fx: f32,
-    fy: f32,
-    rows_clamped: bool,
-) -> (f32, f32) {
-    let (i0, tx, j0, ty) = if rows_clamped {
-        let (j, ty) = split(fy, h - 2);
-        let i = fx.floor();
-        (i as isize, fx - i, j as isize, ty)
-    } else {
-        let (i, tx) = split(fx, w - 2);
-        let j = fy.floor();
-        (i as isize, tx, j as isize, fy - j)
-    };
-    let (mut s, mut d, mut ws) = (0.0, 0.0, 0.0);
-    for (j, wy) in [(j0, 1.0 - ty), (j0 + 1, ty)] {
-        if !(0..h as isize).contains(&j) {
-            continue;
+/// Bilinear sample of a face grid of width `w` and height `h` at grid
+/// coordinates (fx, fy), as weights on two columns and two rows. Along the
+/// face normal (`normal_is_y`: rows for v faces) the faces span the grid, so
+/// the index is clamped; across it, a coordinate beyond the outer face centres
+/// takes that face alone.
+#[derive(Clone, Copy)]
+struct Stencil {
+    c0: usize,
+    c1: usize,
+    tx: f32,
+    r0: usize,
+    r1: usize,
+    ty: f32,
+}
+
+impl Stencil {
+    #[inline(always)]
+    fn new(w: usize, h: usize, fx: f32, fy: f32, normal_is_y: bool) -> Self {
+        let (c0, c1, tx, r0, r1, ty);
+        if normal_is_y {
+            let (j, t) = split(fy, h - 2);
+            (r0, r1, ty) = (j, j + 1, t);
+            (c0, c1, tx) = across(fx, w);
+        } else {
+            let (i, t) = split(fx, w - 2);
+            (c0, c1, tx) = (i, i + 1, t);
+            (r0, r1, ty) = across(fy, h);
         }
-        for (i, wx) in [(i0, 1.0 - tx), (i0 + 1, tx)] {
-            if !(0..w as isize).contains(&i) {
-                continue;
-            }
-            let f = j as usize * w + i as usize;
-            let wt = wx * wy;
-            s += wt * cur[f];
-            d += wt * (cur[f] - old[f]);
-            ws += wt;
+        Self {
+            c0,
+            c1,
+            tx,
+            r0,
+            r1,
+            ty,
         }
     }
-    if ws > 0.0 { (s / ws, d / ws) } else { (0.0, 0.0) }
+
+    #[inline(always)]
+    fn sample(&self, f: &[f32], w: usize) -> f32 {
+        let (a, b) = (self.r0 * w, self.r1 * w);
+        let low = f[a + self.c0] + self.tx * (f[a + self.c1] - f[a + self.c0]);
+        let high = f[b + self.c0] + self.tx * (f[b + self.c1] - f[b + self.c0]);
+        low + self.ty * (high - low)
+    }
+}
+
+/// The two indices and the weight of the second along a direction of `n`
+/// face centres at 0, 1, .., n - 1 (grid coordinates).
+#[inline(always)]
+fn across(f: f32, n: usize) -> (usize, usize, f32) {
+    let i = f.floor();
+    let t = f - i;
+    let i = i as isize;
+    if i < 0 {
+        (0, 0, 0.0)
+    } else if i as usize >= n - 1 {
+        (n - 1, n - 1, 0.0)
+    } else {
+        (i as usize, i as usize + 1, t)
+    }
 }
