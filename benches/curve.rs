@@ -1,9 +1,11 @@
 //! The particles-vs-fps curve (the paper's Fig. 4) for this machine.
 //!
-//! For each particle count, the real frame loop ([`rutsubo::Show::frame`]) runs
-//! a pool of water with a jelly body falling into it, and the frame is drawn
-//! offscreen and read back, as the headless mode does. Two rates per count,
-//! medians over the measured frames:
+//! For every solver (each at its defaults: FLIP at real gravity, WCSPH as the
+//! paper ran it at slow-motion gravity) and each particle count, the real
+//! frame loop ([`rutsubo::Show::frame`]) runs a pool of water with a jelly
+//! body falling into it, and the frame is drawn offscreen and read back, as
+//! the headless mode does. Two rates per count, medians over the measured
+//! frames (the worst simulation frame is printed and written too):
 //! - `sim_fps`: one frame of simulation (all substeps for 1/60 s);
 //! - `frame_fps`: simulation, instance build, render and readback.
 //!
@@ -15,7 +17,7 @@ use capture::{CaptureError, Frame, FrameSource};
 use plotters::prelude::*;
 use render::{Gpu, Offscreen};
 use rutsubo::{CaptureMode, Config, Show, SpawnPolicy};
-use sph_core::scenario;
+use sph_core::{Params, scenario};
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
@@ -34,6 +36,7 @@ impl FrameSource for NoFrames {
 /// One measured count.
 #[derive(Clone, Copy, Debug)]
 struct Point {
+    solver: &'static str,
     particles: usize,
     sim_fps: f64,
     frame_fps: f64,
@@ -41,6 +44,12 @@ struct Point {
     build_ms: f64,
     render_ms: f64,
     substeps: f64,
+    sim_worst_ms: f64,
+}
+
+/// The solvers, each at its own defaults.
+fn solvers() -> [(&'static str, Params); 2] {
+    [("flip", Params::default()), ("wcsph", Params::paper_wcsph())]
 }
 
 /// Which rate of a point to plot.
@@ -59,8 +68,9 @@ fn median(v: &mut [f64]) -> f64 {
     }
 }
 
-fn measure(n: usize, gpu: Option<&Gpu>, quick: bool) -> Point {
+fn measure(solver: (&'static str, Params), n: usize, gpu: Option<&Gpu>, quick: bool) -> Point {
     let mut config = Config::default();
+    config.sph = solver.1;
     let (particles, body) = scenario::pool_with_falling_body(&mut config.sph, n);
     config.show.spawn = SpawnPolicy::Key;
     config.show.reset_fps = 0.0;
@@ -104,9 +114,12 @@ fn measure(n: usize, gpu: Option<&Gpu>, quick: bool) -> Point {
         }
     }
     assert_eq!(show.particles.len(), n, "particles were lost");
+    let sim_worst_ms = sim.iter().copied().fold(0.0, f64::max);
     let sim_ms = median(&mut sim);
     let render_ms = median(&mut draw);
     Point {
+        solver: solver.0,
+        sim_worst_ms,
         particles: n,
         sim_fps: 1e3 / sim_ms,
         frame_fps: if render.is_some() {
@@ -161,11 +174,21 @@ fn out_dir() -> PathBuf {
 }
 
 fn write_csv(path: &std::path::Path, points: &[Point]) -> std::io::Result<()> {
-    let mut text = String::from("particles,sim_fps,frame_fps,sim_ms,build_ms,render_ms,substeps\n");
+    let mut text = String::from(
+        "solver,particles,sim_fps,frame_fps,sim_ms,build_ms,render_ms,substeps,sim_worst_ms\n",
+    );
     for p in points {
         text += &format!(
-            "{},{:.2},{:.2},{:.3},{:.3},{:.3},{:.1}\n",
-            p.particles, p.sim_fps, p.frame_fps, p.sim_ms, p.build_ms, p.render_ms, p.substeps
+            "{},{},{:.2},{:.2},{:.3},{:.3},{:.3},{:.1},{:.3}\n",
+            p.solver,
+            p.particles,
+            p.sim_fps,
+            p.frame_fps,
+            p.sim_ms,
+            p.build_ms,
+            p.render_ms,
+            p.substeps,
+            p.sim_worst_ms
         );
     }
     std::fs::write(path, text)
@@ -175,8 +198,8 @@ fn draw(path: &std::path::Path, points: &[Point], machine: &str) -> Result<(), S
     let root = SVGBackend::new(path, (900, 630)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| e.to_string())?;
     let (plot, footer) = root.split_vertically(600);
-    let n_max = points.last().expect("points").particles as f64 * 1.3;
-    let n_min = points[0].particles as f64 / 1.3;
+    let n_max = points.iter().map(|p| p.particles).max().expect("points") as f64 * 1.3;
+    let n_min = points.iter().map(|p| p.particles).min().expect("points") as f64 / 1.3;
     let fps_max = points
         .iter()
         .map(|p| p.sim_fps.max(p.frame_fps.max(0.0)))
@@ -224,20 +247,21 @@ fn draw(path: &std::path::Path, points: &[Point], machine: &str) -> Result<(), S
             .label(label)
             .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], color.mix(0.5)));
     }
-    let series: [(&str, Rate, RGBColor); 2] = [
-        ("simulation", |p| p.sim_fps, RGBColor(30, 120, 60)),
-        (
-            "full frame (sim + build + render + readback)",
-            |p| p.frame_fps,
-            BLACK,
-        ),
+    let series: [(&str, &str, Rate, RGBColor); 4] = [
+        ("flip", "FLIP simulation", |p| p.sim_fps, RGBColor(30, 120, 60)),
+        ("flip", "FLIP full frame (sim + build + render + readback)", |p| p.frame_fps, BLACK),
+        ("wcsph", "WCSPH simulation (slow-motion gravity)", |p| p.sim_fps, RGBColor(150, 200, 160)),
+        ("wcsph", "WCSPH full frame", |p| p.frame_fps, RGBColor(150, 150, 150)),
     ];
-    for (label, fps, color) in series {
+    for (solver, label, fps, color) in series {
         let data: Vec<(f64, f64)> = points
             .iter()
-            .filter(|p| fps(p).is_finite())
+            .filter(|p| p.solver == solver && fps(p).is_finite())
             .map(|p| (p.particles as f64, fps(p)))
             .collect();
+        if data.is_empty() {
+            continue;
+        }
         chart
             .draw_series(LineSeries::new(data.clone(), color.stroke_width(2)))
             .map_err(|e| e.to_string())?
@@ -304,18 +328,30 @@ fn main() {
         ]
     };
     let mut points = Vec::new();
-    let mut n_next = counts.clone().into_iter();
-    while let Some(n) = n_next.next().or_else(|| {
-        // Past the list, go on doubling while the simulation still holds 10 fps.
-        let last: &Point = points.last()?;
-        (last.sim_fps >= 10.0 && last.particles < 2_000_000).then(|| last.particles * 2)
-    }) {
-        let p = measure(n, gpu.as_ref(), quick);
-        eprintln!(
-            "curve: {:>7} particles: sim {:7.1} fps ({:.2} ms, {:.0} substeps), frame {:7.1} fps (build {:.2} ms, render {:.2} ms)",
-            p.particles, p.sim_fps, p.sim_ms, p.substeps, p.frame_fps, p.build_ms, p.render_ms
-        );
-        points.push(p);
+    for solver in solvers() {
+        let mut mine: Vec<Point> = Vec::new();
+        let mut n_next = counts.clone().into_iter();
+        while let Some(n) = n_next.next().or_else(|| {
+            // Past the list, go on doubling while the simulation still holds 10 fps.
+            let last: &Point = mine.last()?;
+            (last.sim_fps >= 10.0 && last.particles < 2_000_000).then(|| last.particles * 2)
+        }) {
+            let p = measure(solver, n, gpu.as_ref(), quick);
+            eprintln!(
+                "curve: {} {:>7} particles: sim {:7.1} fps ({:.2} ms, worst {:.2} ms, {:.0} substeps), frame {:7.1} fps (build {:.2} ms, render {:.2} ms)",
+                p.solver,
+                p.particles,
+                p.sim_fps,
+                p.sim_ms,
+                p.sim_worst_ms,
+                p.substeps,
+                p.frame_fps,
+                p.build_ms,
+                p.render_ms
+            );
+            mine.push(p);
+        }
+        points.extend(mine);
     }
     let dir = out_dir();
     if let Err(e) = std::fs::create_dir_all(&dir) {
@@ -337,14 +373,17 @@ fn main() {
             p.sim_fps
         }
     };
-    println!(
-        "curve: {rate} at 60 fps: {} particles, 30 fps: {}, 10 fps: {} (simulation alone: {}, {}, {})",
-        count_at(&points, fps, 60.0),
-        count_at(&points, fps, 30.0),
-        count_at(&points, fps, 10.0),
-        count_at(&points, |p| p.sim_fps, 60.0),
-        count_at(&points, |p| p.sim_fps, 30.0),
-        count_at(&points, |p| p.sim_fps, 10.0),
-    );
+    for (name, _) in solvers() {
+        let mine: Vec<Point> = points.iter().filter(|p| p.solver == name).copied().collect();
+        println!(
+            "curve: {name}: {rate} at 60 fps: {} particles, 30 fps: {}, 10 fps: {} (simulation alone: {}, {}, {})",
+            count_at(&mine, fps, 60.0),
+            count_at(&mine, fps, 30.0),
+            count_at(&mine, fps, 10.0),
+            count_at(&mine, |p| p.sim_fps, 60.0),
+            count_at(&mine, |p| p.sim_fps, 30.0),
+            count_at(&mine, |p| p.sim_fps, 10.0),
+        );
+    }
     println!("curve: wrote {} and {}", csv.display(), svg.display());
 }

@@ -428,6 +428,11 @@ impl Flip {
                     }
                 });
         }
+        if self.rhs.iter().all(|b| *b == 0.0) {
+            // Every cell within its dead band (a tank at rest): no drift.
+            self.psi.fill(0.0);
+            return;
+        }
         let tolerance = params.flip.pressure_tolerance * dx * dx;
         let max = params.flip.max_iterations;
         let report = self.poisson.solve(&self.rhs, &mut self.psi, tolerance, max);
