@@ -201,6 +201,10 @@ pub struct Params {
     pub wall_friction: f32,
     /// Deep-water damping (section 2.5.2).
     pub depth_damping: DepthDamping,
+    /// Density of jelly over the rest density of water: above 1 a body
+    /// sinks, below 1 it floats. Read by FLIP; WCSPH gives every particle
+    /// the same mass.
+    pub jelly_density: f32,
     /// Substepping.
     pub time_stepping: TimeStepping,
     /// Divergence guard: speeds above this are clamped and counted [m/s].
@@ -227,6 +231,7 @@ impl Default for Params {
             kernel_norm: KernelNorm::TwoD,
             wall_friction: 0.5,
             depth_damping: DepthDamping::default(),
+            jelly_density: 1.0,
             time_stepping: TimeStepping::default(),
             max_speed: 20.0,
             wcsph: WcsphParams::default(),
@@ -351,6 +356,12 @@ impl Params {
             d.half_life,
             d.half_life > 0.0,
             "must be positive [s]",
+        )?;
+        check(
+            "jelly_density",
+            p.jelly_density,
+            (0.2..=5.0).contains(&p.jelly_density),
+            "must lie in 0.2..=5 (times the rest density of water)",
         )?;
         let t = &p.time_stepping;
         check(

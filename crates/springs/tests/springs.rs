@@ -332,3 +332,49 @@ fn overstretched_links_tear_and_are_counted() {
     assert_eq!(springs.torn, 28);
     assert_eq!(springs.links().len(), before - 28);
 }
+
+/// Where a 10 x 10 jelly body of `density` (times water's) released in the
+/// middle of a pool 0.4 m deep ends up: the mean height of its particles [m].
+fn jelly_in_a_pool(density: f32) -> f32 {
+    let mut params = Params::default();
+    params.jelly_density = density;
+    params.tank.width = 0.5;
+    params.tank.height = 0.7;
+    let s = params.particle_spacing;
+    let mut particles = scenario::settled_tank(&params, 0.4);
+    // The body replaces the water where it goes.
+    let (lo, hi) = (Vec2::new(0.2, 0.15), Vec2::new(0.3, 0.25));
+    for i in 0..particles.len() {
+        let p = particles.pos[i];
+        if p.x > lo.x && p.x < hi.x && p.y > lo.y && p.y < hi.y {
+            particles.mark_removed(i);
+        }
+    }
+    particles.apply_removals();
+    let body = scenario::lattice(lo + Vec2::splat(0.5 * s), 10, 100, s);
+    let (_, range) = particles.spawn_body(body, Material::Jelly, params.rest_density);
+    let mut springs = Springs::new(SpringParams::default());
+    springs.link_body(&particles, range.clone(), s);
+    let mut solver = Solver::for_params(&params);
+    for _ in 0..240 {
+        solver.step_frame_with(&mut particles, &params, 1.0 / 60.0, &mut springs);
+        springs.tear(&particles);
+    }
+    particles.pos[range.clone()].iter().map(|p| p.y).sum::<f32>() / range.len() as f32
+}
+
+#[test]
+fn a_jelly_body_floats_or_sinks_by_its_density() {
+    let heavy = jelly_in_a_pool(2.0);
+    let neutral = jelly_in_a_pool(1.0);
+    let light = jelly_in_a_pool(0.5);
+    eprintln!("body heights: density 2: {heavy:.3} m, 1: {neutral:.3} m, 0.5: {light:.3} m");
+    // Released at 0.2 m in water 0.4 m deep; four seconds later the heavy one
+    // lies on the floor, the light one at the surface.
+    assert!(heavy < 0.1, "a body twice as dense as water sits at {heavy:.3} m");
+    assert!(light > 0.33, "a body half as dense as water sits at {light:.3} m");
+    assert!(
+        heavy < neutral && neutral < light,
+        "heights {heavy:.3} < {neutral:.3} < {light:.3} m expected"
+    );
+}

@@ -23,7 +23,7 @@ use super::poisson::Poisson;
 use crate::counters::Counters;
 use crate::grid::Grid;
 use crate::params::Params;
-use crate::particles::Particles;
+use crate::particles::{Material, Particles};
 use crate::passes::{self, Surface};
 use crate::solver::{Coupling, FrameReport, Method};
 
@@ -50,6 +50,11 @@ pub struct Flip {
     sy: Vec<f32>,
     svx: Vec<f32>,
     svy: Vec<f32>,
+    /// Density over rest density of each sorted particle (its material).
+    srho: Vec<f32>,
+    /// Each face's 1 / (density over rest), from the particles around it.
+    cu: Vec<f32>,
+    cv: Vec<f32>,
     /// x velocity on vertical faces, (nx + 1) x ny, and its P2G weight.
     u: Vec<f32>,
     wu: Vec<f32>,
@@ -155,7 +160,7 @@ impl Flip {
         }
         self.fit_grid(params);
         let t = Instant::now();
-        self.sort(particles);
+        self.sort(particles, params);
         let t = counters.lap("grid", t);
         self.particles_to_grid();
         self.body_forces(params, dt);
@@ -176,7 +181,7 @@ impl Flip {
 
     /// Counting sort into pressure cells; positions and velocities copied
     /// into cell order.
-    fn sort(&mut self, particles: &Particles) {
+    fn sort(&mut self, particles: &Particles, params: &Params) {
         self.grid
             .build_cells(&particles.pos, self.nx, self.ny, self.dx);
         let n = particles.len();
@@ -198,6 +203,18 @@ impl Flip {
                 *vx = vel[i].x;
                 *vy = vel[i].y;
             });
+        self.srho.resize(n, 1.0);
+        let (kind, jelly) = (&particles.kind, params.jelly_density);
+        self.srho
+            .par_iter_mut()
+            .enumerate()
+            .with_min_len(4096)
+            .for_each(|(k, r)| {
+                *r = match kind[order[k] as usize] {
+                    Material::Water => 1.0,
+                    Material::Jelly => jelly,
+                };
+            });
     }
 
     /// Sorted positions of the particles of cell rows `rows` (clamped).
@@ -218,21 +235,24 @@ impl Flip {
         self.v.resize(nx * (ny + 1), 0.0);
         self.wv.resize(nx * (ny + 1), 0.0);
         self.fill.resize(nx * ny, 0.0);
+        self.cu.resize((nx + 1) * ny, 1.0);
+        self.cv.resize(nx * (ny + 1), 1.0);
         let spans: Vec<_> = (0..=ny as isize)
             .map(|j| (self.row_span(j - 1, j + 1), self.row_span(j - 1, j)))
             .collect();
-        let (sx, sy, svx, svy) = (&self.sx, &self.sy, &self.svx, &self.svy);
+        let (sx, sy, svx, svy, srho) = (&self.sx, &self.sy, &self.svx, &self.svy, &self.srho);
         // u faces (x = i dx, y = (j + ½) dx) and cell centres share the
         // vertical weights.
         self.u
             .par_chunks_mut(nx + 1)
             .zip(self.wu.par_chunks_mut(nx + 1))
-            .zip(self.fill.par_chunks_mut(nx))
+            .zip(self.fill.par_chunks_mut(nx).zip(self.cu.par_chunks_mut(nx + 1)))
             .enumerate()
-            .for_each(|(j, ((u, wu), fill))| {
+            .for_each(|(j, ((u, wu), (fill, cu)))| {
                 u.fill(0.0);
                 wu.fill(0.0);
                 fill.fill(0.0);
+                cu.fill(0.0);
                 let j = j as isize;
                 for k in spans[j as usize].0.clone() {
                     let fy = sy[k] * inv - 0.5;
@@ -249,8 +269,10 @@ impl Flip {
                     let (i0, tx) = split(sx[k] * inv, nx - 1);
                     u[i0] += (1.0 - tx) * wy * svx[k];
                     wu[i0] += (1.0 - tx) * wy;
+                    cu[i0] += (1.0 - tx) * wy * srho[k];
                     u[i0 + 1] += tx * wy * svx[k];
                     wu[i0 + 1] += tx * wy;
+                    cu[i0 + 1] += tx * wy * srho[k];
                     // The weight a wall row or column would get folds back
                     // onto the border, so cells at walls count as full.
                     let wf = if (j == 0 && j0 == -1) || (j == ny as isize - 1 && j0 == j) {
@@ -267,20 +289,24 @@ impl Flip {
                         fill[c] += w * wf;
                     }
                 }
-                for (u, w) in u.iter_mut().zip(wu.iter()) {
+                for ((u, c), w) in u.iter_mut().zip(cu.iter_mut()).zip(wu.iter()) {
                     if *w > 0.0 {
                         *u /= *w;
+                        *c = *w / *c;
+                    } else {
+                        *c = 1.0;
                     }
                 }
             });
         // v faces (x = (i + ½) dx, y = j dx).
         self.v
             .par_chunks_mut(nx)
-            .zip(self.wv.par_chunks_mut(nx))
+            .zip(self.wv.par_chunks_mut(nx).zip(self.cv.par_chunks_mut(nx)))
             .enumerate()
-            .for_each(|(j, (v, wv))| {
+            .for_each(|(j, (v, (wv, cv)))| {
                 v.fill(0.0);
                 wv.fill(0.0);
+                cv.fill(0.0);
                 for k in spans[j].1.clone() {
                     let (j0, ty) = split(sy[k] * inv, ny - 1);
                     let wy = if j0 == j {
@@ -298,12 +324,16 @@ impl Flip {
                         if (0..nx as isize).contains(&i) {
                             v[i as usize] += w * wy * svy[k];
                             wv[i as usize] += w * wy;
+                            cv[i as usize] += w * wy * srho[k];
                         }
                     }
                 }
-                for (v, w) in v.iter_mut().zip(wv.iter()) {
+                for ((v, c), w) in v.iter_mut().zip(cv.iter_mut()).zip(wv.iter()) {
                     if *w > 0.0 {
                         *v /= *w;
+                        *c = *w / *c;
+                    } else {
+                        *c = 1.0;
                     }
                 }
             });
@@ -363,14 +393,22 @@ impl Flip {
                     }
                 });
         }
-        self.poisson.setup(nx, ny, &self.fluid);
+        self.poisson.setup(nx, ny, &self.fluid, &self.cu, &self.cv);
         let tolerance = params.flip.pressure_tolerance * dx * dx / dt;
         let max = params.flip.max_iterations;
         let report = self.poisson.solve(&self.rhs, &mut self.phi, tolerance, max);
         counters.pressure_iterations += report.iterations as u64;
         counters.pressure_unconverged += !report.converged as u64;
         sanitize(&mut self.phi);
-        subtract_gradient(&mut self.u, &mut self.v, &self.phi, &self.fluid, nx, ny, dx);
+        let faces = Faces {
+            cu: &self.cu,
+            cv: &self.cv,
+            fluid: &self.fluid,
+            nx,
+            ny,
+            dx,
+        };
+        faces.subtract_gradient(&mut self.u, &mut self.v, &self.phi);
         let max_abs = |f: &[f32]| f.par_iter().with_min_len(4096).map(|x| x.abs()).reduce(|| 0.0, f32::max);
         self.grid_speed = max_abs(&self.u).hypot(max_abs(&self.v));
         self.drift(params, counters);
@@ -439,7 +477,15 @@ impl Flip {
         counters.pressure_iterations += report.iterations as u64;
         counters.pressure_unconverged += !report.converged as u64;
         sanitize(&mut self.psi);
-        subtract_gradient(&mut self.du, &mut self.dv, &self.psi, &self.fluid, nx, ny, dx);
+        let faces = Faces {
+            cu: &self.cu,
+            cv: &self.cv,
+            fluid: &self.fluid,
+            nx,
+            ny,
+            dx,
+        };
+        faces.subtract_gradient(&mut self.du, &mut self.dv, &self.psi);
     }
 
     /// New particle velocities (FLIP change blended with the PIC velocity),
@@ -583,43 +629,49 @@ fn sanitize(x: &mut [f32]) {
     }
 }
 
-/// Subtracts the gradient of the cell potential `phi` (zero outside the
-/// fluid and in the open air above the grid) from the faces next to fluid.
-/// Side walls and the floor keep their zero.
-fn subtract_gradient(
-    u: &mut [f32],
-    v: &mut [f32],
-    phi: &[f32],
-    fluid: &[bool],
+/// The face geometry of a projection: which cells hold fluid and each
+/// face's coefficient (1 / density over rest).
+struct Faces<'a> {
+    cu: &'a [f32],
+    cv: &'a [f32],
+    fluid: &'a [bool],
     nx: usize,
     ny: usize,
     dx: f32,
-) {
-    let inv = 1.0 / dx;
-    u.par_chunks_mut(nx + 1).enumerate().for_each(|(j, row)| {
-        for i in 1..nx {
-            let (l, r) = (j * nx + i - 1, j * nx + i);
-            if fluid[l] || fluid[r] {
-                row[i] -= (phi[r] - phi[l]) * inv;
+}
+
+impl Faces<'_> {
+    /// Subtracts the gradient of the cell potential `phi` (zero outside the
+    /// fluid and in the open air above the grid), over each face's density,
+    /// from the faces next to fluid. Side walls and the floor keep their zero.
+    fn subtract_gradient(&self, u: &mut [f32], v: &mut [f32], phi: &[f32]) {
+        let (nx, ny, fluid, cu, cv) = (self.nx, self.ny, self.fluid, self.cu, self.cv);
+        let inv = 1.0 / self.dx;
+        u.par_chunks_mut(nx + 1).enumerate().for_each(|(j, row)| {
+            for i in 1..nx {
+                let (l, r) = (j * nx + i - 1, j * nx + i);
+                if fluid[l] || fluid[r] {
+                    row[i] -= (phi[r] - phi[l]) * inv * cu[j * (nx + 1) + i];
+                }
             }
-        }
-    });
-    v.par_chunks_mut(nx).enumerate().for_each(|(j, row)| {
-        if j == 0 {
-            return;
-        }
-        for (i, v) in row.iter_mut().enumerate() {
-            let b = (j - 1) * nx + i;
-            let (fluid_t, phi_t) = if j < ny {
-                (fluid[j * nx + i], phi[j * nx + i])
-            } else {
-                (false, 0.0)
-            };
-            if fluid[b] || fluid_t {
-                *v -= (phi_t - phi[b]) * inv;
+        });
+        v.par_chunks_mut(nx).enumerate().for_each(|(j, row)| {
+            if j == 0 {
+                return;
             }
-        }
-    });
+            for (i, v) in row.iter_mut().enumerate() {
+                let b = (j - 1) * nx + i;
+                let (fluid_t, phi_t) = if j < ny {
+                    (fluid[j * nx + i], phi[j * nx + i])
+                } else {
+                    (false, 0.0)
+                };
+                if fluid[b] || fluid_t {
+                    *v -= (phi_t - phi[b]) * inv * cv[j * nx + i];
+                }
+            }
+        });
+    }
 }
 
 /// Integer part clamped to `0..=max` and the fraction in 0..=1, for

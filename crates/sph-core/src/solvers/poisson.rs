@@ -248,8 +248,9 @@ impl Poisson {
     /// `fluid[c]` (row-major, unpadded); every other cell is air (pressure
     /// 0), and so is the row above the grid (water must be free to fall from
     /// the lid, which the particles' wall pass closes); the other borders are
-    /// walls.
-    pub fn setup(&mut self, nx: usize, ny: usize, fluid: &[bool]) {
+    /// walls. `cu` ((nx + 1) x ny) and `cv` (nx x (ny + 1)) are the faces'
+    /// coefficients, 1 / density over the rest density.
+    pub fn setup(&mut self, nx: usize, ny: usize, fluid: &[bool], cu: &[f32], cv: &[f32]) {
         if self.levels.is_empty() {
             self.levels.push(Level::default());
         }
@@ -263,16 +264,28 @@ impl Poisson {
                     continue;
                 }
                 let c = (j + 1) * w + i + 1;
-                // Each neighbour inside the grid adds to the diagonal, and so
-                // does the open top; a wall (the other borders) adds nothing.
-                let inside = (i > 0) as u32 + (i + 1 < nx) as u32 + (j > 0) as u32 + 1;
-                l0.diag[c] = inside as f32;
-                l0.inv_diag[c] = 1.0 / inside as f32;
+                let (left, right) = (cu[j * (nx + 1) + i], cu[j * (nx + 1) + i + 1]);
+                let (below, above) = (cv[j * nx + i], cv[(j + 1) * nx + i]);
+                // Each face to a neighbour inside the grid adds to the
+                // diagonal, and so does the open top; a wall (the other
+                // borders) adds nothing.
+                let mut diag = above;
+                if i > 0 {
+                    diag += left;
+                }
+                if i + 1 < nx {
+                    diag += right;
+                }
+                if j > 0 {
+                    diag += below;
+                }
+                l0.diag[c] = diag;
+                l0.inv_diag[c] = 1.0 / diag;
                 if i + 1 < nx && fluid[f + 1] {
-                    l0.cx[c] = 1.0;
+                    l0.cx[c] = right;
                 }
                 if j + 1 < ny && fluid[f + nx] {
-                    l0.cy[c] = 1.0;
+                    l0.cy[c] = above;
                 }
             }
         }
