@@ -80,9 +80,9 @@ enum Command {
         #[arg(long, default_value_t = 30)]
         render_every: u32,
     },
-    /// Run an SPH scenario without rendering and dump CSVs.
+    /// Run a scenario with the configured solver, without rendering, and dump CSVs.
     Simulate {
-        /// dam-break, settled-tank or block (overrides scenario.kind).
+        /// dam-break, settled-tank, block or collapse-box (overrides scenario.kind).
         #[arg(long)]
         scenario: Option<String>,
         /// Particle count (sizes the scenario and the tank).

@@ -140,9 +140,10 @@ impl Flip {
         passes::plan_substeps(frame_dt, limit, params.time_stepping.max_substeps)
     }
 
-    /// One substep of `dt` seconds, its stages timed; separation runs in the
-    /// `last` substep of a frame only (spreading particles is not a matter of
-    /// the time step, and once a frame keeps them spread).
+    /// One substep of `dt` seconds, its stages timed; drift compensation and
+    /// separation run in the `last` substep of a frame only (spreading
+    /// particles is not a matter of the time step, and once a frame keeps
+    /// them spread).
     pub fn substep(
         &mut self,
         particles: &mut Particles,
@@ -165,7 +166,7 @@ impl Flip {
         self.particles_to_grid();
         self.body_forces(params, dt);
         let t = counters.lap("p2g", t);
-        self.project(params, dt, counters);
+        self.project(params, dt, last, counters);
         let t = counters.lap("pressure", t);
         self.grid_to_particles(particles, params, dt);
         let t = counters.lap("g2p", t);
@@ -370,8 +371,10 @@ impl Flip {
 
     /// The pressure projection: solve for the pressure that makes every
     /// fluid cell's outflow zero and subtract its gradient from the face
-    /// velocities; then the drift solve (position only).
-    fn project(&mut self, params: &Params, dt: f32, counters: &mut Counters) {
+    /// velocities; then, in the `last` substep of a frame, the drift solve
+    /// (position only; evening out the particles is not a matter of the time
+    /// step, so once a frame does, as for separation).
+    fn project(&mut self, params: &Params, dt: f32, last: bool, counters: &mut Counters) {
         let (nx, ny, dx) = (self.nx, self.ny, self.dx);
         self.rhs.resize(nx * ny, 0.0);
         {
@@ -411,7 +414,20 @@ impl Flip {
         faces.subtract_gradient(&mut self.u, &mut self.v, &self.phi);
         let max_abs = |f: &[f32]| f.par_iter().with_min_len(4096).map(|x| x.abs()).reduce(|| 0.0, f32::max);
         self.grid_speed = max_abs(&self.u).hypot(max_abs(&self.v));
-        self.drift(params, counters);
+        if last {
+            self.drift(params, counters);
+        } else {
+            self.no_drift();
+        }
+    }
+
+    /// Zero displacement (substeps before a frame's last).
+    fn no_drift(&mut self) {
+        let (nx, ny) = (self.nx, self.ny);
+        self.du.clear();
+        self.du.resize((nx + 1) * ny, 0.0);
+        self.dv.clear();
+        self.dv.resize(nx * (ny + 1), 0.0);
     }
 
     /// Drift compensation: the displacement field, a gradient on the faces,
@@ -422,10 +438,7 @@ impl Flip {
     fn drift(&mut self, params: &Params, counters: &mut Counters) {
         let (nx, ny, dx) = (self.nx, self.ny, self.dx);
         let kappa = params.flip.drift_compensation;
-        self.du.clear();
-        self.du.resize((nx + 1) * ny, 0.0);
-        self.dv.clear();
-        self.dv.resize(nx * (ny + 1), 0.0);
+        self.no_drift();
         if kappa <= 0.0 {
             return;
         }
