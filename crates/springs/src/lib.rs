@@ -139,9 +139,13 @@ pub struct Springs {
     pub torn: u64,
     grid: Grid,
     local: Vec<Vec2>,
-    /// Particles with at least one link, in index order.
+    /// Particles with at least one link, in index order, and their
+    /// adjacency in indices of that list (for the sub-cycled forces).
     linked: Vec<u32>,
-    correction: Vec<Vec2>,
+    local_offsets: Vec<u32>,
+    local_adj: Vec<(u32, f32)>,
+    local_pos: Vec<Vec2>,
+    local_vel: Vec<Vec2>,
 }
 
 /// Most force sub-cycles in one solver substep.
@@ -300,6 +304,22 @@ impl Springs {
                 *c += 1;
             }
         }
+        // The same rows over the linked particles only: every link partner
+        // is linked itself.
+        let mut local = vec![u32::MAX; n];
+        for (k, &i) in self.linked.iter().enumerate() {
+            local[i as usize] = k as u32;
+        }
+        self.local_offsets.clear();
+        self.local_offsets.push(0);
+        self.local_adj.clear();
+        for &i in &self.linked {
+            let i = i as usize;
+            let row = &self.adj[self.offsets[i] as usize..self.offsets[i + 1] as usize];
+            self.local_adj
+                .extend(row.iter().map(|&(j, rest)| (local[j as usize], rest)));
+            self.local_offsets.push(self.local_adj.len() as u32);
+        }
         self.dirty = false;
     }
 }
@@ -349,32 +369,41 @@ impl Coupling for Springs {
         }
         self.rebuild(particles.len());
         let omega = self.max_angular_frequency(particle_mass);
-        let cycles = ((omega * dt).ceil() as usize).clamp(1, MAX_CYCLES);
+        // ω h <= 1.5 with the Gershgorin ω, itself ~1.4x the lattice's
+        // fastest mode: a margin of about 1.9 on symplectic Euler's ω h < 2.
+        let cycles = ((omega * dt / 1.5).ceil() as usize).clamp(1, MAX_CYCLES);
         let h = dt / cycles as f32;
-        let k = self.params.stiffness.spring_constant(particle_mass);
-        let inv_m = 1.0 / particle_mass;
-        for &i in &self.linked {
-            let i = i as usize;
-            particles.pos[i] -= particles.vel[i] * dt;
-        }
-        self.correction.resize(self.linked.len(), Vec2::ZERO);
-        let (offsets, adj, linked) = (&self.offsets, &self.adj, &self.linked);
+        let kh = self.params.stiffness.spring_constant(particle_mass) / particle_mass * h;
+        // The linked particles, back where they were `dt` ago, into
+        // contiguous buffers; links indexed within them.
+        let (pos, vel) = (&particles.pos, &particles.vel);
+        self.local_pos.clear();
+        self.local_pos
+            .extend(self.linked.iter().map(|&i| pos[i as usize] - vel[i as usize] * dt));
+        self.local_vel.clear();
+        self.local_vel
+            .extend(self.linked.iter().map(|&i| vel[i as usize]));
+        let (offsets, adj) = (&self.local_offsets, &self.local_adj);
         for _ in 0..cycles {
-            let pos = &particles.pos;
-            self.correction
+            let lp = &self.local_pos;
+            self.local_vel
                 .par_iter_mut()
-                .zip(linked.par_iter())
-                .with_min_len(1024)
-                .for_each(|(a, &i)| {
-                    let i = i as usize;
-                    let row = &adj[offsets[i] as usize..offsets[i + 1] as usize];
-                    *a = spring_force(pos, i, row, k) * inv_m;
+                .enumerate()
+                .with_min_len(2048)
+                .for_each(|(k, v)| {
+                    let row = &adj[offsets[k] as usize..offsets[k + 1] as usize];
+                    *v += spring_force(lp, k, row, kh);
                 });
-            for (a, &i) in self.correction.iter().zip(linked) {
-                let i = i as usize;
-                particles.vel[i] += *a * h;
-                particles.pos[i] += particles.vel[i] * h;
-            }
+            let lv = &self.local_vel;
+            self.local_pos
+                .par_iter_mut()
+                .zip(lv.par_iter())
+                .with_min_len(2048)
+                .for_each(|(p, v)| *p += *v * h);
+        }
+        for (k, &i) in self.linked.iter().enumerate() {
+            particles.pos[i as usize] = self.local_pos[k];
+            particles.vel[i as usize] = self.local_vel[k];
         }
     }
 
