@@ -69,6 +69,9 @@ impl Config {
             .map_err(|e| ConfigError(e.to_string()))?;
         self.capture.validate().map_err(ConfigError)?;
         self.show.validate().map_err(ConfigError)?;
+        self.scenario
+            .validate()
+            .map_err(|e| ConfigError(e.to_string()))?;
         Ok(())
     }
 

@@ -17,7 +17,7 @@ pub fn run(
     let gpu = Gpu::headless().map_err(|e| e.to_string())?;
     log::info!("headless rendering on {}", gpu.adapter_name());
     let mut pipeline = Offscreen::pipeline(&gpu);
-    let target = Offscreen::new(&gpu, size.0, size.1);
+    let target = Offscreen::try_new(&gpu, size.0, size.1).map_err(|e| format!("--size: {e}"))?;
     let mut written = Vec::new();
     let tank = [show.config.sph.tank.width, show.config.sph.tank.height];
     for f in 0..frames {

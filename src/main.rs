@@ -110,6 +110,16 @@ fn pair<T: std::str::FromStr>(flag: &str, s: &str) -> Result<(T, T), String> {
     }
 }
 
+/// `--size WxH`, each side 1..=16384 px (the device may allow less: the
+/// offscreen target checks its own limits before it is made).
+fn image_size(s: &str) -> Result<(u32, u32), String> {
+    let (w, h): (u32, u32) = pair("--size", s)?;
+    if !(1..=16384).contains(&w) || !(1..=16384).contains(&h) {
+        return Err(format!("--size {s}: each side must lie in 1..=16384 pixels"));
+    }
+    Ok((w, h))
+}
+
 fn run(cli: Cli) -> Result<(), String> {
     let mut sets = cli.sets.clone();
     if let Some(mode) = cli.mode {
@@ -183,7 +193,7 @@ fn run(cli: Cli) -> Result<(), String> {
         live.then(|| Box::new(capture::DemoSource::default()) as _);
     if cli.headless {
         let out = cli.out.expect("clap requires --out with --headless");
-        let size = pair("--size", &cli.size)?;
+        let size = image_size(&cli.size)?;
         // Inline capture: a headless run is the same, frame for frame, every time.
         let mut show = Show::new(config, source, fallback, CaptureMode::Inline);
         eprintln!("rutsubo: source: {}", show.source_name());

@@ -20,6 +20,16 @@ pub enum RenderError {
     /// Reading the offscreen image back failed.
     #[error("reading the image back failed: {0}")]
     Readback(String),
+    /// An offscreen size the device cannot hold.
+    #[error("image size {width}x{height}: {reason}")]
+    Size {
+        /// Requested width [px].
+        width: u32,
+        /// Requested height [px].
+        height: u32,
+        /// What the size must be.
+        reason: String,
+    },
 }
 
 /// One adapter, its device and queue.

@@ -17,7 +17,7 @@ pub use gpu::{Gpu, RenderError};
 pub use offscreen::Offscreen;
 pub use pipeline::{ParticleInstance, ParticlePipeline, ViewStyle};
 pub use text::{TextOverlay, TextRect, layout as layout_text};
-pub use window::WindowTarget;
+pub use window::{WindowTarget, pick_format};
 
 /// Environment variable that turns a missing adapter from a skipped test into
 /// a failure (set by CI).

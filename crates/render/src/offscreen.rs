@@ -17,7 +17,40 @@ pub struct Offscreen {
 pub const OFFSCREEN_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8Unorm;
 
 impl Offscreen {
-    /// A `width` x `height` target.
+    /// A `width` x `height` target, or an error naming the size when the
+    /// device cannot hold it (texture side or readback buffer too large).
+    pub fn try_new(gpu: &Gpu, width: u32, height: u32) -> Result<Self, RenderError> {
+        Self::check_size(gpu, width, height)?;
+        Ok(Self::new(gpu, width, height))
+    }
+
+    /// Whether `gpu` can hold a `width` x `height` target and its readback.
+    pub fn check_size(gpu: &Gpu, width: u32, height: u32) -> Result<(), RenderError> {
+        let limits = gpu.device.limits();
+        let bad = |reason: String| {
+            Err(RenderError::Size {
+                width,
+                height,
+                reason,
+            })
+        };
+        let side = limits.max_texture_dimension_2d;
+        if width == 0 || height == 0 || width > side || height > side {
+            return bad(format!("each side must lie in 1..={side} px on this device"));
+        }
+        let row = (width as u64 * 4).next_multiple_of(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT as u64);
+        if row * height as u64 > limits.max_buffer_size {
+            return bad(format!(
+                "the readback would need {} MB, more than this device's {} MB",
+                row * height as u64 >> 20,
+                limits.max_buffer_size >> 20
+            ));
+        }
+        Ok(())
+    }
+
+    /// A `width` x `height` target (sizes the device cannot hold fail in
+    /// wgpu: check them with [`Self::check_size`] or use [`Self::try_new`]).
     pub fn new(gpu: &Gpu, width: u32, height: u32) -> Self {
         let (width, height) = (width.max(1), height.max(1));
         let texture = gpu.device.create_texture(&wgpu::TextureDescriptor {
@@ -38,7 +71,7 @@ impl Offscreen {
         let padded_row = (width * 4).next_multiple_of(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT);
         let readback = gpu.device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("readback"),
-            size: (padded_row * height) as u64,
+            size: padded_row as u64 * height as u64,
             usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
             mapped_at_creation: false,
         });

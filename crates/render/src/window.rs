@@ -28,12 +28,7 @@ impl WindowTarget {
         let caps = surface.get_capabilities(&gpu.adapter);
         // Colours are camera sRGB values: prefer a non-sRGB format so they
         // reach the screen unchanged, as in the offscreen image.
-        let format = caps
-            .formats
-            .iter()
-            .copied()
-            .find(|f| !f.is_srgb())
-            .unwrap_or(caps.formats[0]);
+        let format = pick_format(&caps.formats)?;
         let size = window.inner_size();
         let mut config = surface
             .get_default_config(&gpu.adapter, size.width.max(1), size.height.max(1))
@@ -141,4 +136,16 @@ impl WindowTarget {
         }
         true
     }
+}
+
+/// The surface format to draw in: the first non-sRGB one the surface offers
+/// (colours are camera sRGB values and must reach the screen unchanged, as in
+/// the offscreen image), else its first; an error when it offers none.
+pub fn pick_format(formats: &[wgpu::TextureFormat]) -> Result<wgpu::TextureFormat, RenderError> {
+    formats
+        .iter()
+        .copied()
+        .find(|f| !f.is_srgb())
+        .or_else(|| formats.first().copied())
+        .ok_or_else(|| RenderError::Surface("the surface offers no texture format".into()))
 }

@@ -56,7 +56,36 @@ impl Default for Scenario {
     }
 }
 
+/// Most particles a scenario may ask for: about 0.5 GB of particle state
+/// and solver scratch.
+pub const MAX_SCENARIO_PARTICLES: usize = 4_000_000;
+
 impl Scenario {
+    /// Checks the sizes before anything is built; the error names the key
+    /// (`scenario.particles`, ...).
+    pub fn validate(&self) -> Result<(), crate::ParamError> {
+        let err = |key, value: String, reason| {
+            Err(crate::ParamError { key, value, reason })
+        };
+        if self.particles > MAX_SCENARIO_PARTICLES {
+            return err(
+                "scenario.particles",
+                self.particles.to_string(),
+                "must lie in 0..=4000000 (0: sized by the lengths)",
+            );
+        }
+        for (key, v) in [
+            ("scenario.column_width", self.column_width),
+            ("scenario.column_height", self.column_height),
+            ("scenario.fill_depth", self.fill_depth),
+        ] {
+            if !(v.is_finite() && v > 0.0 && v <= 1000.0) {
+                return err(key, v.to_string(), "must lie in (0, 1000] metres");
+            }
+        }
+        Ok(())
+    }
+
     /// Builds the particles, adjusting `params.tank` when the scenario is
     /// sized by particle count.
     pub fn build(&self, params: &mut Params) -> Particles {
