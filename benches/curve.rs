@@ -49,7 +49,10 @@ struct Point {
 
 /// The solvers, each at its own defaults.
 fn solvers() -> [(&'static str, Params); 2] {
-    [("flip", Params::default()), ("wcsph", Params::paper_wcsph())]
+    [
+        ("flip", Params::default()),
+        ("wcsph", Params::paper_wcsph()),
+    ]
 }
 
 /// Which rate of a point to plot.
@@ -69,8 +72,10 @@ fn median(v: &mut [f64]) -> f64 {
 }
 
 fn measure(solver: (&'static str, Params), n: usize, gpu: Option<&Gpu>, quick: bool) -> Point {
-    let mut config = Config::default();
-    config.sph = solver.1;
+    let mut config = Config {
+        sph: solver.1,
+        ..Config::default()
+    };
     let (particles, body) = scenario::pool_with_falling_body(&mut config.sph, n);
     config.show.spawn = SpawnPolicy::Key;
     config.show.reset_fps = 0.0;
@@ -248,10 +253,30 @@ fn draw(path: &std::path::Path, points: &[Point], machine: &str) -> Result<(), S
             .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], color.mix(0.5)));
     }
     let series: [(&str, &str, Rate, RGBColor); 4] = [
-        ("flip", "FLIP simulation", |p| p.sim_fps, RGBColor(30, 120, 60)),
-        ("flip", "FLIP full frame (sim + build + render + readback)", |p| p.frame_fps, BLACK),
-        ("wcsph", "WCSPH simulation (slow-motion gravity)", |p| p.sim_fps, RGBColor(150, 200, 160)),
-        ("wcsph", "WCSPH full frame", |p| p.frame_fps, RGBColor(150, 150, 150)),
+        (
+            "flip",
+            "FLIP simulation",
+            |p| p.sim_fps,
+            RGBColor(30, 120, 60),
+        ),
+        (
+            "flip",
+            "FLIP full frame (sim + build + render + readback)",
+            |p| p.frame_fps,
+            BLACK,
+        ),
+        (
+            "wcsph",
+            "WCSPH simulation (slow-motion gravity)",
+            |p| p.sim_fps,
+            RGBColor(150, 200, 160),
+        ),
+        (
+            "wcsph",
+            "WCSPH full frame",
+            |p| p.frame_fps,
+            RGBColor(150, 150, 150),
+        ),
     ];
     for (solver, label, fps, color) in series {
         let data: Vec<(f64, f64)> = points
@@ -374,7 +399,11 @@ fn main() {
         }
     };
     for (name, _) in solvers() {
-        let mine: Vec<Point> = points.iter().filter(|p| p.solver == name).copied().collect();
+        let mine: Vec<Point> = points
+            .iter()
+            .filter(|p| p.solver == name)
+            .copied()
+            .collect();
         println!(
             "curve: {name}: {rate} at 60 fps: {} particles, 30 fps: {}, 10 fps: {} (simulation alone: {}, {}, {})",
             count_at(&mine, fps, 60.0),

@@ -16,7 +16,10 @@ fn quick() -> bool {
 
 /// Each solver at its own defaults.
 fn solvers() -> [(&'static str, Params); 2] {
-    [("flip", Params::default()), ("wcsph", Params::paper_wcsph())]
+    [
+        ("flip", Params::default()),
+        ("wcsph", Params::paper_wcsph()),
+    ]
 }
 
 fn report(name: &str, solver: &Solver) {

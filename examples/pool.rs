@@ -10,7 +10,9 @@ use std::time::Instant;
 
 fn main() {
     let mut args = std::env::args().skip(1);
-    let n: usize = args.next().map_or(50_000, |a| a.parse().expect("particles"));
+    let n: usize = args
+        .next()
+        .map_or(50_000, |a| a.parse().expect("particles"));
     let seconds: f32 = args.next().map_or(5.0, |a| a.parse().expect("seconds"));
     let mut params = Params::default();
     if let Ok(cfg) = std::env::var("PARAMS") {

@@ -115,7 +115,9 @@ fn pair<T: std::str::FromStr>(flag: &str, s: &str) -> Result<(T, T), String> {
 fn image_size(s: &str) -> Result<(u32, u32), String> {
     let (w, h): (u32, u32) = pair("--size", s)?;
     if !(1..=16384).contains(&w) || !(1..=16384).contains(&h) {
-        return Err(format!("--size {s}: each side must lie in 1..=16384 pixels"));
+        return Err(format!(
+            "--size {s}: each side must lie in 1..=16384 pixels"
+        ));
     }
     Ok((w, h))
 }

@@ -11,7 +11,10 @@ fn rutsubo(args: &[&str]) -> (bool, String) {
         .args(args)
         .output()
         .expect("run rutsubo");
-    (out.status.success(), String::from_utf8_lossy(&out.stderr).into_owned())
+    (
+        out.status.success(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
 }
 
 #[test]
@@ -21,7 +24,10 @@ fn a_headless_size_beyond_any_texture_is_refused_naming_size() {
     for size in ["100000x100000", "0x10", "4294967295x2"] {
         let (ok, err) = rutsubo(&["--headless", "--frames", "1", "--size", size, "--out", dir]);
         assert!(!ok, "--size {size} was accepted");
-        assert!(err.contains("--size") && err.contains(size), "--size {size}: {err}");
+        assert!(
+            err.contains("--size") && err.contains(size),
+            "--size {size}: {err}"
+        );
     }
 }
 
@@ -44,7 +50,10 @@ fn a_headless_size_the_device_cannot_read_back_is_refused_naming_size() {
         eprintln!("skipped: no adapter ({err})");
         return;
     }
-    assert!(err.contains("--size") && err.contains("16384x16384"), "{err}");
+    assert!(
+        err.contains("--size") && err.contains("16384x16384"),
+        "{err}"
+    );
 }
 
 #[test]

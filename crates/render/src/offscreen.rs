@@ -36,13 +36,15 @@ impl Offscreen {
         };
         let side = limits.max_texture_dimension_2d;
         if width == 0 || height == 0 || width > side || height > side {
-            return bad(format!("each side must lie in 1..={side} px on this device"));
+            return bad(format!(
+                "each side must lie in 1..={side} px on this device"
+            ));
         }
         let row = (width as u64 * 4).next_multiple_of(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT as u64);
         if row * height as u64 > limits.max_buffer_size {
             return bad(format!(
                 "the readback would need {} MB, more than this device's {} MB",
-                row * height as u64 >> 20,
+                (row * height as u64) >> 20,
                 limits.max_buffer_size >> 20
             ));
         }

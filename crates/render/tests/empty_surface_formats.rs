@@ -15,5 +15,8 @@ fn an_empty_list_of_surface_formats_is_an_error_not_a_panic() {
 fn the_first_non_srgb_format_is_preferred_else_the_first() {
     let mixed = [F::Bgra8UnormSrgb, F::Bgra8Unorm, F::Rgba8Unorm];
     assert_eq!(pick_format(&mixed).unwrap(), F::Bgra8Unorm);
-    assert_eq!(pick_format(&[F::Rgba8UnormSrgb]).unwrap(), F::Rgba8UnormSrgb);
+    assert_eq!(
+        pick_format(&[F::Rgba8UnormSrgb]).unwrap(),
+        F::Rgba8UnormSrgb
+    );
 }

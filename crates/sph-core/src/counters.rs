@@ -90,6 +90,10 @@ impl fmt::Display for Counters {
                 self.pressure_iterations, self.pressure_unconverged
             )?;
         }
-        write!(f, ", {} clamped, {} diverged", self.speed_clamped, self.diverged)
+        write!(
+            f,
+            ", {} clamped, {} diverged",
+            self.speed_clamped, self.diverged
+        )
     }
 }

@@ -64,9 +64,7 @@ impl Scenario {
     /// Checks the sizes before anything is built; the error names the key
     /// (`scenario.particles`, ...).
     pub fn validate(&self) -> Result<(), crate::ParamError> {
-        let err = |key, value: String, reason| {
-            Err(crate::ParamError { key, value, reason })
-        };
+        let err = |key, value: String, reason| Err(crate::ParamError { key, value, reason });
         if self.particles > MAX_SCENARIO_PARTICLES {
             return err(
                 "scenario.particles",

@@ -3,6 +3,10 @@
 //! Density is measured from particle positions (`diagnostics`), so the grid
 //! the solver works on cannot flatter itself.
 
+// Tests start from the defaults and change one thing, which reads best as
+// an assignment.
+#![allow(clippy::field_reassign_with_default)]
+
 use sph_core::{Params, Particles, Solver, SolverKind, diagnostics, scenario};
 
 const FRAME: f32 = 1.0 / 60.0;
@@ -46,7 +50,10 @@ fn a_deep_tank_at_real_gravity_is_incompressible_and_stays_at_rest() {
     assert_eq!(particles.len(), n);
     // 1 mm/s is a hundredth of a particle spacing a frame: invisible.
     let worst = speeds.iter().copied().fold(0.0, f32::max);
-    assert!(worst < 1e-3, "mean speed rose to {worst:.2e} m/s: {speeds:?}");
+    assert!(
+        worst < 1e-3,
+        "mean speed rose to {worst:.2e} m/s: {speeds:?}"
+    );
     // No jitter creeping up: the last ten seconds no livelier than the first.
     let first: f32 = speeds[..10].iter().sum();
     let last: f32 = speeds[40..].iter().sum();

@@ -114,7 +114,7 @@ fn dam_break_keeps_every_particle_inside_the_tank() {
 }
 
 fn settle(params: &Params, particles: &mut Particles, seconds: f32) -> Solver {
-    let mut solver = Solver::for_params(&params);
+    let mut solver = Solver::for_params(params);
     for _ in 0..(seconds / FRAME) as usize {
         solver.step_frame(particles, params, FRAME);
     }
@@ -259,7 +259,9 @@ fn bad_parameters_are_errors_naming_the_key() {
     let cases: [BadParam; 6] = [
         ("support_radius", |p| p.support_radius = -1.0),
         ("rest_density", |p| p.rest_density = 0.0),
-        ("wcsph.pressure_stiffness", |p| p.wcsph.pressure_stiffness = f32::NAN),
+        ("wcsph.pressure_stiffness", |p| {
+            p.wcsph.pressure_stiffness = f32::NAN
+        }),
         ("wall_friction", |p| p.wall_friction = 1.5),
         ("tank.width", |p| p.tank.width = 0.0),
         ("depth_damping.full_depth", |p| {
@@ -341,7 +343,12 @@ fn every_solver_runs_every_scenario_inside_the_tank() {
             }
             let (w, h) = (params.tank.width, params.tank.height);
             assert_eq!(particles.len(), n);
-            assert_eq!(particles.pending_removals(), 0, "{:?} {kind:?}", params.solver);
+            assert_eq!(
+                particles.pending_removals(),
+                0,
+                "{:?} {kind:?}",
+                params.solver
+            );
             for (i, p) in particles.pos.iter().enumerate() {
                 assert!(
                     p.is_finite() && p.x >= 0.0 && p.x <= w && p.y >= 0.0 && p.y <= h,

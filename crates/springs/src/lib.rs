@@ -378,8 +378,11 @@ impl Coupling for Springs {
         // contiguous buffers; links indexed within them.
         let (pos, vel) = (&particles.pos, &particles.vel);
         self.local_pos.clear();
-        self.local_pos
-            .extend(self.linked.iter().map(|&i| pos[i as usize] - vel[i as usize] * dt));
+        self.local_pos.extend(
+            self.linked
+                .iter()
+                .map(|&i| pos[i as usize] - vel[i as usize] * dt),
+        );
         self.local_vel.clear();
         self.local_vel
             .extend(self.linked.iter().map(|&i| vel[i as usize]));

@@ -167,7 +167,9 @@ fn jelly_keeps_its_shape_where_water_spreads() {
         let kind = params.solver;
         let (w0, jelly, strain) = drop_square(params, Material::Jelly);
         let (_, water, _) = drop_square(params, Material::Water);
-        eprintln!("{kind:?}: jelly {w0:.3} -> {jelly:.3} m, water -> {water:.3} m, strain {strain:.3}");
+        eprintln!(
+            "{kind:?}: jelly {w0:.3} -> {jelly:.3} m, water -> {water:.3} m, strain {strain:.3}"
+        );
         // The jelly sags under its own weight but holds together.
         assert!(
             (jelly / w0 - 1.0).abs() < 0.2,
@@ -360,7 +362,11 @@ fn jelly_in_a_pool(density: f32) -> f32 {
         solver.step_frame_with(&mut particles, &params, 1.0 / 60.0, &mut springs);
         springs.tear(&particles);
     }
-    particles.pos[range.clone()].iter().map(|p| p.y).sum::<f32>() / range.len() as f32
+    particles.pos[range.clone()]
+        .iter()
+        .map(|p| p.y)
+        .sum::<f32>()
+        / range.len() as f32
 }
 
 #[test]
@@ -371,8 +377,14 @@ fn a_jelly_body_floats_or_sinks_by_its_density() {
     eprintln!("body heights: density 2: {heavy:.3} m, 1: {neutral:.3} m, 0.5: {light:.3} m");
     // Released at 0.2 m in water 0.4 m deep; four seconds later the heavy one
     // lies on the floor, the light one at the surface.
-    assert!(heavy < 0.1, "a body twice as dense as water sits at {heavy:.3} m");
-    assert!(light > 0.33, "a body half as dense as water sits at {light:.3} m");
+    assert!(
+        heavy < 0.1,
+        "a body twice as dense as water sits at {heavy:.3} m"
+    );
+    assert!(
+        light > 0.33,
+        "a body half as dense as water sits at {light:.3} m"
+    );
     assert!(
         heavy < neutral && neutral < light,
         "heights {heavy:.3} < {neutral:.3} < {light:.3} m expected"

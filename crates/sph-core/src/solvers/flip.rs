@@ -247,7 +247,11 @@ impl Flip {
         self.u
             .par_chunks_mut(nx + 1)
             .zip(self.wu.par_chunks_mut(nx + 1))
-            .zip(self.fill.par_chunks_mut(nx).zip(self.cu.par_chunks_mut(nx + 1)))
+            .zip(
+                self.fill
+                    .par_chunks_mut(nx)
+                    .zip(self.cu.par_chunks_mut(nx + 1)),
+            )
             .enumerate()
             .for_each(|(j, ((u, wu), (fill, cu)))| {
                 u.fill(0.0);
@@ -412,7 +416,12 @@ impl Flip {
             dx,
         };
         faces.subtract_gradient(&mut self.u, &mut self.v, &self.phi);
-        let max_abs = |f: &[f32]| f.par_iter().with_min_len(4096).map(|x| x.abs()).reduce(|| 0.0, f32::max);
+        let max_abs = |f: &[f32]| {
+            f.par_iter()
+                .with_min_len(4096)
+                .map(|x| x.abs())
+                .reduce(|| 0.0, f32::max)
+        };
         self.grid_speed = max_abs(&self.u).hypot(max_abs(&self.v));
         if last {
             self.drift(params, counters);

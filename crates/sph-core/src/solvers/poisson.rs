@@ -27,7 +27,9 @@ const COARSEST_SWEEPS: usize = 40;
 // Fork-join costs more than it saves on two cores for these levels (measured:
 // 0.89 ms against 0.57 ms a CG iteration at 50,000 cells), so every level
 // runs on one thread for now.
-const PAR_CELLS: usize = usize::MAX;
+const PARALLEL: bool = false;
+/// With [`PARALLEL`], levels of at least this many cells are split by rows.
+const PAR_CELLS: usize = 16_384;
 /// Parallel passes split a level into about this many tasks: enough to
 /// balance two to eight cores, few enough that forking costs little.
 const TASKS: usize = 8;
@@ -71,11 +73,16 @@ impl Stencil<'_> {
         let c = j * w + 1;
         let (xc, xl, xr) = (&x[c..c + n], &x[c - 1..c - 1 + n], &x[c + 1..c + 1 + n]);
         let (xd, xu) = (&x[c - w..c - w + n], &x[c + w..c + w + n]);
-        let (d, cxc, cxl) = (&self.diag[c..c + n], &self.cx[c..c + n], &self.cx[c - 1..c - 1 + n]);
+        let (d, cxc, cxl) = (
+            &self.diag[c..c + n],
+            &self.cx[c..c + n],
+            &self.cx[c - 1..c - 1 + n],
+        );
         let (cyc, cyd) = (&self.cy[c..c + n], &self.cy[c - w..c - w + n]);
         let out = &mut out[..n];
         for i in 0..n {
-            let ax = d[i] * xc[i] - cxc[i] * xr[i] - cxl[i] * xl[i] - cyc[i] * xu[i] - cyd[i] * xd[i];
+            let ax =
+                d[i] * xc[i] - cxc[i] * xr[i] - cxl[i] * xl[i] - cyc[i] * xu[i] - cyd[i] * xd[i];
             out[i] = f(i, ax);
         }
     }
@@ -120,7 +127,7 @@ impl Level {
     fn for_rows(&self, out: &mut [f32], f: impl Fn(usize, &mut [f32]) + Sync) {
         let (w, ny) = (self.w, self.ny);
         let inner = &mut out[w..(ny + 1) * w];
-        if self.cells() >= PAR_CELLS {
+        if PARALLEL && self.cells() >= PAR_CELLS {
             let rows = ny.div_ceil(TASKS).max(1);
             inner
                 .par_chunks_mut(rows * w)
@@ -303,7 +310,13 @@ impl Poisson {
         }
         self.levels.truncate(depth);
         let n = (nx + 2) * (ny + 2);
-        for v in [&mut self.x, &mut self.r, &mut self.z, &mut self.p, &mut self.q] {
+        for v in [
+            &mut self.x,
+            &mut self.r,
+            &mut self.z,
+            &mut self.p,
+            &mut self.q,
+        ] {
             v.clear();
             v.resize(n, 0.0);
         }
@@ -351,7 +364,7 @@ impl Poisson {
                 st.row(xr, j, out, |i, ax| b[i] - ax);
             });
         }
-        let par = self.levels[0].cells() >= PAR_CELLS;
+        let par = PARALLEL && self.levels[0].cells() >= PAR_CELLS;
         let mut residual = max_abs(&self.r, par);
         if residual <= tolerance {
             return SolveReport {
