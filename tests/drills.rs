@@ -198,7 +198,7 @@ fn a_silent_source_falls_back_to_the_demo_and_comes_back() {
     assert!(!demo.is_empty(), "the demo delivers");
     assert_eq!(link.source_name(), "built-in demo");
     assert_eq!(
-        told(who, "switching") + told(who, "running on built-in demo"),
+        told(who, "no good frame for 5 s; running on built-in demo"),
         1
     );
     // Good frames again: back on the scripted source at once.

@@ -43,5 +43,13 @@ fn one_minute_of_show_stays_finite_contained_and_flat_in_memory() {
     assert!(r["clears"] >= 3.0, "{line}");
     assert!(r["max_particles"] <= 3000.0, "{line}");
     assert_eq!(r["rendered"], 120.0, "every 30th of 3600 frames");
-    assert!(r["rss_end_mb"] > 0.0 && r["rss_max_mb"] >= r["rss_end_mb"]);
+    // Memory: what the soak itself fails on (the end within 10% + 16 MB of
+    // the plateau), and a bound of its own: a 3000-particle show needs tens of
+    // MB, so 400 MB resident at any point means something grows.
+    assert!(r["rss_end_mb"] > 0.0, "{line}");
+    assert!(
+        r["rss_end_mb"] <= 1.1 * r["rss_plateau_mb"] + 16.0,
+        "memory grew after the plateau: {line}"
+    );
+    assert!(r["rss_max_mb"] < 400.0, "{line}");
 }

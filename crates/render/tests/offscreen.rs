@@ -123,7 +123,12 @@ fn golden_image() {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/golden");
     let reference = dir.join("scene.png");
     if std::env::var_os("RUTSUBO_UPDATE_GOLDEN").is_some() {
+        // Comparing the new reference with itself would prove nothing.
         img.save(&reference).unwrap();
+        panic!(
+            "wrote {}; run again without RUTSUBO_UPDATE_GOLDEN to test against it",
+            reference.display()
+        );
     }
     let want = image::open(&reference)
         .expect("tests/golden/scene.png (RUTSUBO_UPDATE_GOLDEN=1 writes it)")

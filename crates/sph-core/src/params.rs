@@ -189,7 +189,8 @@ pub struct Params {
     pub support_radius: f32,
     /// Rest density ρ_0, the paper's "threshold density" [kg/m²].
     pub rest_density: f32,
-    /// Dynamic viscosity μ of eq. (5) [kg/s in 2D].
+    /// Dynamic viscosity μ of eq. (5) [kg/s in 2D]. Read by WCSPH; FLIP's
+    /// viscosity is its PIC share, `1 - flip.flip_ratio`.
     pub viscosity: f32,
     /// Body force per unit mass, eq. (1) [m/s²]. Real gravity by default;
     /// `[0, -1.5]` is the slow motion of earlier versions.
