@@ -176,6 +176,9 @@ pub struct Show {
     /// Paused: nothing moves.
     pub paused: bool,
     last_wall: Option<f64>,
+    /// The capture section as the config file last said it, to tell a
+    /// reload's own changes from the choices B and M made since.
+    file_capture: capture::PixelizeParams,
     fps: f32,
     slow_since: Option<f64>,
     stats: FrameStats,
@@ -201,6 +204,7 @@ impl Show {
     ) -> Self {
         let cap = config.show.particle_cap;
         let timeout = config.show.source_timeout;
+        let file_capture = config.capture;
         Self {
             capture: CaptureLink::new(mode, source, fallback, config.capture, timeout),
             particles: Particles::with_capacity(cap + 8192),
@@ -218,6 +222,7 @@ impl Show {
             clears: 0,
             paused: false,
             last_wall: None,
+            file_capture,
             fps: 60.0,
             slow_since: None,
             stats: FrameStats::default(),
@@ -249,6 +254,18 @@ impl Show {
         let structural = old.tank != now.tank
             || old.particle_spacing != now.particle_spacing
             || old.rest_density != now.rest_density;
+        // B and M change the capture settings at run time; a reload keeps
+        // those choices unless the file itself changed that key since the
+        // last load (the show's config is the one place the state lives).
+        let mut new = new;
+        let from_file = new.capture;
+        if new.capture.background == self.file_capture.background {
+            new.capture.background = self.config.capture.background;
+        }
+        if new.capture.mirror == self.file_capture.mirror {
+            new.capture.mirror = self.config.capture.mirror;
+        }
+        self.file_capture = from_file;
         if self.config.capture != new.capture {
             self.capture.command(CaptureCommand::SetParams(new.capture));
         }
@@ -260,8 +277,10 @@ impl Show {
         structural
     }
 
-    /// Takes the next frame as the empty background.
+    /// Takes the next frame as the empty background (switching the white-wall
+    /// rule to a calibrated background, in the show's config too).
     pub fn recalibrate(&mut self) {
+        self.config.capture.background = capture::BackgroundMode::Calibrated;
         self.capture.command(CaptureCommand::Recalibrate);
     }
 

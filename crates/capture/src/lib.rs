@@ -14,7 +14,7 @@ pub mod sequence;
 pub mod camera;
 
 pub use demo::DemoSource;
-pub use pixelize::{Background, ObjectCell, PixelizeParams, Segmenter, Silhouette};
+pub use pixelize::{Background, BackgroundMode, ObjectCell, PixelizeParams, Segmenter, Silhouette};
 pub use sequence::ImageSequence;
 
 use std::path::PathBuf;
