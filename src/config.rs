@@ -112,6 +112,20 @@ fn same_kind(old: &toml::Value, new: toml::Value) -> Result<toml::Value, &'stati
     }
 }
 
+/// Where a key of an earlier version lives now (the solver seam split
+/// `[sph]`), as a hint after "unknown key".
+fn moved(key: &str) -> String {
+    let now = match key {
+        "sph.pressure_stiffness"
+        | "sph.clamp_negative_pressure"
+        | "sph.pressure_form"
+        | "sph.wall_compensation" => key.replacen("sph.", "sph.wcsph.", 1),
+        "sph.time_stepping.cfl" => "sph.wcsph.cfl (sound) or sph.flip.cfl (flow)".into(),
+        _ => return String::new(),
+    };
+    format!(" (moved to {now})")
+}
+
 /// Applies one `a.b.c=value` to the table. The value is read as TOML (a
 /// number, a boolean, an array, a quoted string) or else as a bare string.
 fn apply_set(table: &mut toml::Table, set: &str) -> Result<(), ConfigError> {
@@ -128,9 +142,9 @@ fn apply_set(table: &mut toml::Table, set: &str) -> Result<(), ConfigError> {
     for (i, part) in parts.iter().enumerate() {
         let last = i + 1 == parts.len();
         if last {
-            let old = node
-                .get(*part)
-                .ok_or_else(|| ConfigError(format!("--set {key}: unknown key `{part}`")))?;
+            let old = node.get(*part).ok_or_else(|| {
+                ConfigError(format!("--set {key}: unknown key `{part}`{}", moved(key)))
+            })?;
             let value = same_kind(old, value.clone()).map_err(|want| {
                 ConfigError(format!("--set {key}={}: expected {want}", raw.trim()))
             })?;
