@@ -1,18 +1,38 @@
 //! Image sequences: a folder of PNG/JPEG frames in name order, or an
 //! animated GIF, played at a frame rate and looped.
+//!
+//! A folder is read lazily: opening it checks each file's header (format and
+//! size, no pixels), and a frame is decoded when it is shown, so a folder of
+//! any length holds one decoded frame in memory. A GIF is one file and is
+//! decoded at opening, up to [`MAX_GIF_BYTES`] of frames.
 
 use crate::{CaptureError, Frame, FrameSource};
 use image::AnimationDecoder;
 use std::path::{Path, PathBuf};
 
-/// Frames decoded from disk at start-up.
+/// Most decoded RGB bytes an animated GIF may hold (frames past it are
+/// dropped with a warning): 512 MB, about 580 frames of 720p.
+pub const MAX_GIF_BYTES: usize = 512 << 20;
+
+/// Where the frames come from.
+#[derive(Debug)]
+enum Frames {
+    /// Files whose headers read, decoded one at a time when shown; `bad[i]`
+    /// marks a file whose pixels turned out not to decode.
+    Folder { files: Vec<PathBuf>, bad: Vec<bool> },
+    /// Frames decoded at opening (a GIF).
+    Decoded(Vec<Frame>),
+}
+
+/// A sequence of frames played at a frame rate, looped.
 #[derive(Debug)]
 pub struct ImageSequence {
     name: String,
-    frames: Vec<Frame>,
+    frames: Frames,
     fps: f64,
     last: Option<usize>,
-    /// Files that could not be decoded, skipped with a warning.
+    /// Files that could not be decoded, skipped with a warning (at opening
+    /// when their header is unreadable, when shown when their pixels are).
     pub skipped: Vec<PathBuf>,
 }
 
@@ -25,10 +45,21 @@ fn to_frame(img: image::DynamicImage) -> Frame {
     }
 }
 
+/// Whether `f`'s header names a readable image (its pixels are not read).
+fn header_reads(f: &Path) -> Result<(), String> {
+    image::ImageReader::open(f)
+        .map_err(|e| e.to_string())?
+        .with_guessed_format()
+        .map_err(|e| e.to_string())?
+        .into_dimensions()
+        .map(|_| ())
+        .map_err(|e| e.to_string())
+}
+
 impl ImageSequence {
     /// Opens a folder of `.png`/`.jpg`/`.jpeg` files or a `.gif`. A missing
-    /// path, an empty folder or one where no file decodes is an error; an
-    /// undecodable file among good ones is skipped and named in a warning.
+    /// path, an empty folder or one where no file reads is an error; an
+    /// unreadable file among good ones is skipped and named in a warning.
     pub fn open(path: &Path, fps: f64) -> Result<Self, CaptureError> {
         let err = |reason: String| CaptureError::Path {
             path: path.to_path_buf(),
@@ -38,14 +69,8 @@ impl ImageSequence {
             return Err(err(format!("frame rate {fps} must be positive")));
         }
         let meta = std::fs::metadata(path).map_err(|e| err(format!("cannot open: {e}")))?;
-        let mut seq = Self {
-            name: path.display().to_string(),
-            frames: Vec::new(),
-            fps,
-            last: None,
-            skipped: Vec::new(),
-        };
-        if meta.is_dir() {
+        let mut skipped = Vec::new();
+        let frames = if meta.is_dir() {
             let mut files: Vec<PathBuf> = std::fs::read_dir(path)
                 .map_err(|e| err(format!("cannot list folder: {e}")))?
                 .filter_map(|e| e.ok().map(|e| e.path()))
@@ -61,50 +86,84 @@ impl ImageSequence {
             if files.is_empty() {
                 return Err(err("folder holds no .png, .jpg or .jpeg frames".into()));
             }
-            for f in files {
-                match image::open(&f) {
-                    Ok(img) => seq.frames.push(to_frame(img)),
-                    Err(e) => {
-                        log::warn!("skipping frame {}: {e}", f.display());
-                        seq.skipped.push(f);
-                    }
+            files.retain(|f| match header_reads(f) {
+                Ok(()) => true,
+                Err(e) => {
+                    log::warn!("skipping frame {}: {e}", f.display());
+                    skipped.push(f.clone());
+                    false
                 }
-            }
+            });
+            let bad = vec![false; files.len()];
+            Frames::Folder { files, bad }
         } else {
             let file = std::fs::File::open(path).map_err(|e| err(format!("cannot open: {e}")))?;
             let decoder = image::codecs::gif::GifDecoder::new(std::io::BufReader::new(file))
                 .map_err(|e| err(format!("not a readable GIF: {e}")))?;
+            let mut frames = Vec::new();
+            let mut bytes = 0usize;
             for frame in decoder.into_frames() {
                 match frame {
-                    Ok(f) => seq
-                        .frames
-                        .push(to_frame(image::DynamicImage::ImageRgba8(f.into_buffer()))),
+                    Ok(f) => {
+                        let f = to_frame(image::DynamicImage::ImageRgba8(f.into_buffer()));
+                        bytes += f.rgb.len();
+                        if bytes > MAX_GIF_BYTES {
+                            log::warn!(
+                                "{}: playing the first {} frames; the rest would pass {} MB",
+                                path.display(),
+                                frames.len(),
+                                MAX_GIF_BYTES >> 20
+                            );
+                            break;
+                        }
+                        frames.push(f);
+                    }
                     Err(e) => {
                         log::warn!("{}: stopping at a corrupt GIF frame: {e}", path.display());
                         break;
                     }
                 }
             }
-        }
-        if seq.frames.is_empty() {
+            Frames::Decoded(frames)
+        };
+        let seq = Self {
+            name: path.display().to_string(),
+            frames,
+            fps,
+            last: None,
+            skipped,
+        };
+        if seq.is_empty() {
             return Err(err("no frame could be decoded".into()));
         }
         Ok(seq)
     }
 
-    /// Number of decoded frames.
+    /// Number of frames in the loop.
     pub fn len(&self) -> usize {
-        self.frames.len()
+        match &self.frames {
+            Frames::Folder { files, .. } => files.len(),
+            Frames::Decoded(frames) => frames.len(),
+        }
     }
 
     /// True when there are no frames (never, after a successful open).
     pub fn is_empty(&self) -> bool {
-        self.frames.is_empty()
+        self.len() == 0
+    }
+
+    /// Decoded frames held in memory: all of a GIF's, none of a folder's
+    /// (a folder's frame is decoded when shown and handed out).
+    pub fn frames_in_memory(&self) -> usize {
+        match &self.frames {
+            Frames::Folder { .. } => 0,
+            Frames::Decoded(frames) => frames.len(),
+        }
     }
 
     /// Index of the frame shown at `time` [s] (looping).
     pub fn index_at(&self, time: f64) -> usize {
-        ((time.max(0.0) * self.fps) as usize) % self.frames.len()
+        ((time.max(0.0) * self.fps) as usize) % self.len()
     }
 }
 
@@ -119,6 +178,29 @@ impl FrameSource for ImageSequence {
             return Ok(None);
         }
         self.last = Some(i);
-        Ok(Some(self.frames[i].clone()))
+        match &mut self.frames {
+            Frames::Decoded(frames) => Ok(Some(frames[i].clone())),
+            Frames::Folder { files, bad } => {
+                if bad[i] {
+                    return Ok(None);
+                }
+                match image::open(&files[i]) {
+                    Ok(img) => Ok(Some(to_frame(img))),
+                    Err(e) => {
+                        // Told once; the show keeps the last good silhouette.
+                        log::warn!("skipping frame {}: {e}", files[i].display());
+                        bad[i] = true;
+                        self.skipped.push(files[i].clone());
+                        if bad.iter().all(|b| *b) {
+                            return Err(CaptureError::BadFrame(format!(
+                                "{}: no frame of the folder decodes",
+                                self.name
+                            )));
+                        }
+                        Ok(None)
+                    }
+                }
+            }
+        }
     }
 }
