@@ -168,8 +168,10 @@ fn capture_loop(
             }
             Err(e) => {
                 shared.lock().unwrap_or_else(|p| p.into_inner()).error = Some(e.to_string());
-                std::thread::sleep(Duration::from_secs(1));
-                if let CaptureError::Camera(_) = e {
+                // A bad frame is followed by the next one at once; only a
+                // device error waits and reopens the camera.
+                if let Some(wait) = crate::retry_after(&e) {
+                    std::thread::sleep(wait);
                     let _ = cam.stop_stream();
                     if let Ok(c) = open(&cfg) {
                         cam = c;

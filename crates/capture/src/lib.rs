@@ -89,6 +89,17 @@ pub enum CaptureError {
     Camera(String),
 }
 
+/// How long a source waits before trying again after `error`: a device
+/// error (the camera stopped or vanished) waits a second and reopens; a frame
+/// that does not decode (one bad MJPEG frame) waits for nothing, the next
+/// frame follows at once.
+pub fn retry_after(error: &CaptureError) -> Option<std::time::Duration> {
+    match error {
+        CaptureError::Camera(_) => Some(std::time::Duration::from_secs(1)),
+        CaptureError::BadFrame(_) | CaptureError::Path { .. } => None,
+    }
+}
+
 /// Anything that produces frames. Sources never block the caller: they hand
 /// out the newest frame they have.
 pub trait FrameSource: Send {
