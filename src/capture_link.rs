@@ -80,7 +80,7 @@ impl Pump {
         .unwrap_or_else(|panic| {
             Err(CaptureError::Camera(format!(
                 "the source panicked: {}",
-                panic_message(&panic)
+                crate::panic::message(&panic)
             )))
         });
         if !matches!(result, Ok(false)) {
@@ -104,15 +104,6 @@ impl Pump {
             }
         }
     }
-}
-
-/// The text of a caught panic.
-pub fn panic_message(panic: &(dyn std::any::Any + Send)) -> String {
-    panic
-        .downcast_ref::<&str>()
-        .map(|s| s.to_string())
-        .or_else(|| panic.downcast_ref::<String>().cloned())
-        .unwrap_or_else(|| "(no message)".into())
 }
 
 /// What the frame loop and the capture thread share.

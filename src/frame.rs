@@ -6,126 +6,12 @@
 
 use capture::{FrameSource, Silhouette};
 use render::ParticleInstance;
-use serde::{Deserialize, Serialize};
 use sph_core::{Material, NewParticle, Particles, Solver, Vec2};
 use springs::Springs;
 use std::time::Instant;
 
 use crate::capture_link::{CaptureCommand, CaptureLink, CaptureMode};
-use crate::config::Config;
-
-/// What spawned bodies are made of.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default, clap::ValueEnum)]
-#[serde(rename_all = "kebab-case")]
-pub enum Mode {
-    /// Every body is water (the paper's demo 1).
-    Water,
-    /// Every body is jelly (demo 2).
-    #[default]
-    Jelly,
-    /// Bodies alternate between water and jelly.
-    Mixed,
-}
-
-/// When bodies are spawned.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
-#[serde(rename_all = "kebab-case")]
-pub enum SpawnPolicy {
-    /// Every `spawn_interval` seconds while someone is present.
-    #[default]
-    Interval,
-    /// When someone arrives (the scene goes from empty to present).
-    Arrival,
-    /// Only on the spawn key.
-    Key,
-}
-
-/// Parameters of the show.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct ShowParams {
-    /// Material of new bodies.
-    pub mode: Mode,
-    /// When to spawn.
-    pub spawn: SpawnPolicy,
-    /// Seconds between spawns with the interval policy.
-    pub spawn_interval: f32,
-    /// Top of a spawned body below the tank's top [m].
-    pub spawn_margin: f32,
-    /// Clear the tank when the frame rate stays below this [fps] (the paper: 10).
-    pub reset_fps: f32,
-    /// ... for this long [s].
-    pub reset_after: f32,
-    /// Most particles in the tank: a spawn that would exceed it clears first.
-    pub particle_cap: usize,
-    /// Simulated time per frame [s].
-    pub frame_dt: f32,
-    /// Capture frames no newer than this are kept; after this long without a
-    /// good frame the show falls back to the demo source [s].
-    pub source_timeout: f32,
-    /// Drawn hexagon radius in particle spacings.
-    pub particle_radius: f32,
-}
-
-impl Default for ShowParams {
-    fn default() -> Self {
-        Self {
-            mode: Mode::Jelly,
-            spawn: SpawnPolicy::Interval,
-            spawn_interval: 4.0,
-            spawn_margin: 0.05,
-            reset_fps: 10.0,
-            reset_after: 2.0,
-            particle_cap: 40_000,
-            frame_dt: 1.0 / 60.0,
-            source_timeout: 5.0,
-            particle_radius: 0.62,
-        }
-    }
-}
-
-impl ShowParams {
-    /// Checks every value.
-    pub fn validate(&self) -> Result<(), String> {
-        let pos = |k: &str, v: f32| {
-            if v.is_finite() && v > 0.0 {
-                Ok(())
-            } else {
-                Err(format!("show.{k} = {v}: must be positive"))
-            }
-        };
-        pos("spawn_interval", self.spawn_interval)?;
-        pos("frame_dt", self.frame_dt)?;
-        pos("reset_after", self.reset_after)?;
-        pos("source_timeout", self.source_timeout)?;
-        pos("particle_radius", self.particle_radius)?;
-        if !(self.reset_fps.is_finite() && self.reset_fps >= 0.0) {
-            return Err(format!(
-                "show.reset_fps = {}: must be zero (off) or positive",
-                self.reset_fps
-            ));
-        }
-        if self.frame_dt > 0.1 {
-            return Err(format!(
-                "show.frame_dt = {}: must lie in (0, 0.1] seconds",
-                self.frame_dt
-            ));
-        }
-        if !(1..=2_000_000).contains(&self.particle_cap) {
-            return Err(format!(
-                "show.particle_cap = {}: must lie in 1..=2000000",
-                self.particle_cap
-            ));
-        }
-        if !(self.spawn_margin.is_finite() && self.spawn_margin >= 0.0) {
-            return Err(format!(
-                "show.spawn_margin = {}: must be zero or positive",
-                self.spawn_margin
-            ));
-        }
-        Ok(())
-    }
-}
+use crate::config::{Config, Mode, SpawnPolicy};
 
 /// What happened in one frame, for logs, the overlay and tests.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -313,7 +199,7 @@ impl Show {
             self.frame(wall);
         }));
         result.map_err(|panic| {
-            let msg = crate::capture_link::panic_message(&*panic);
+            let msg = crate::panic::message(&*panic);
             log::error!("a frame panicked ({msg}); starting the tank afresh");
             self.recover();
             msg

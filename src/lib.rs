@@ -5,13 +5,14 @@ pub mod capture_link;
 pub mod config;
 pub mod frame;
 pub mod headless;
+pub mod panic;
 pub mod simulate;
 pub mod soak;
 pub mod window;
 
 pub use capture_link::CaptureMode;
-pub use config::Config;
-pub use frame::{Mode, Show, ShowParams, SpawnPolicy};
+pub use config::{Config, Mode, ShowParams, SpawnPolicy};
+pub use frame::Show;
 
 static QUIT: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
 

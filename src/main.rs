@@ -2,7 +2,7 @@
 //! `simulate`, and `--print-config`.
 
 use clap::{Parser, Subcommand};
-use rutsubo::{CaptureMode, Config, Mode, Show};
+use rutsubo::{CaptureMode, Config, Show};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -17,7 +17,7 @@ struct Cli {
     source: String,
     /// Material of new bodies (overrides show.mode).
     #[arg(long, value_enum)]
-    mode: Option<Mode>,
+    mode: Option<ModeArg>,
     /// Pixelization grid, e.g. 64x96 (overrides capture.cols / capture.rows).
     #[arg(long)]
     grid: Option<String>,
@@ -98,6 +98,18 @@ enum Command {
         #[arg(long)]
         out: PathBuf,
     },
+}
+
+/// `--mode` on the command line; the CLI's own type, so that the show's
+/// `Mode` carries no clap trait. Spelled as `show.mode` is.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+enum ModeArg {
+    /// Every body is water.
+    Water,
+    /// Every body is jelly.
+    Jelly,
+    /// Bodies alternate between water and jelly.
+    Mixed,
 }
 
 fn pair<T: std::str::FromStr>(flag: &str, s: &str) -> Result<(T, T), String> {

@@ -169,7 +169,7 @@ impl App {
         // second, unless the window was closed, which ends the show.
         let drawn = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| self.draw()));
         if let Err(panic) = drawn {
-            let msg = crate::capture_link::panic_message(&*panic);
+            let msg = crate::panic::message(&*panic);
             log::error!("rendering panicked ({msg}); opening the window again");
             let dead = self.target.take();
             let _ = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| drop(dead)));
