@@ -174,9 +174,9 @@ impl Config {
 
     /// Checks every section.
     pub fn validate(&self) -> Result<(), ConfigError> {
-        self.sph.validate().map_err(|e| {
-            ConfigError(format!("sph.{e}").replace("sph.parameter `", "parameter `sph."))
-        })?;
+        self.sph
+            .validate()
+            .map_err(|e| ConfigError(e.to_string()))?;
         self.springs
             .validate()
             .map_err(|e| ConfigError(e.to_string()))?;

@@ -257,7 +257,7 @@ impl Params {
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 #[error("parameter `{key}` = {value}: {reason}")]
 pub struct ParamError {
-    /// Dotted key as in the config file, e.g. `sph.support_radius`.
+    /// The full dotted key as in the config file, e.g. `sph.support_radius`.
     pub key: &'static str,
     /// The offending value, as written.
     pub value: String,
@@ -282,25 +282,25 @@ impl Params {
     pub fn validate(&self) -> Result<(), ParamError> {
         let p = self;
         check(
-            "tank.width",
+            "sph.tank.width",
             p.tank.width,
             p.tank.width > 0.0,
             "must be a positive length in metres",
         )?;
         check(
-            "tank.height",
+            "sph.tank.height",
             p.tank.height,
             p.tank.height > 0.0,
             "must be a positive length in metres",
         )?;
         check(
-            "particle_spacing",
+            "sph.particle_spacing",
             p.particle_spacing,
             p.particle_spacing > 0.0,
             "must be positive [m]",
         )?;
         check(
-            "support_radius",
+            "sph.support_radius",
             p.support_radius,
             p.support_radius >= p.particle_spacing && p.support_radius <= 4.0 * p.particle_spacing,
             "must lie between 1 and 4 times sph.particle_spacing [m]",
@@ -309,9 +309,9 @@ impl Params {
             (p.tank.width / p.support_radius) as f64 * (p.tank.height / p.support_radius) as f64;
         // Name the side that is out of proportion.
         let (side, value) = if p.tank.height > p.tank.width {
-            ("tank.height", p.tank.height)
+            ("sph.tank.height", p.tank.height)
         } else {
-            ("tank.width", p.tank.width)
+            ("sph.tank.width", p.tank.width)
         };
         check(
             side,
@@ -320,79 +320,79 @@ impl Params {
             "tank too large for the support radius (more than 64 million grid cells)",
         )?;
         check(
-            "rest_density",
+            "sph.rest_density",
             p.rest_density,
             p.rest_density > 0.0,
             "must be positive [kg/m²]",
         )?;
         check(
-            "viscosity",
+            "sph.viscosity",
             p.viscosity,
             p.viscosity >= 0.0,
             "must be zero or positive [kg/s]",
         )?;
-        check("gravity.x", p.gravity.x, true, "must be finite [m/s²]")?;
-        check("gravity.y", p.gravity.y, true, "must be finite [m/s²]")?;
+        check("sph.gravity.x", p.gravity.x, true, "must be finite [m/s²]")?;
+        check("sph.gravity.y", p.gravity.y, true, "must be finite [m/s²]")?;
         check(
-            "wall_friction",
+            "sph.wall_friction",
             p.wall_friction,
             (0.0..=1.0).contains(&p.wall_friction),
             "must lie in 0..=1",
         )?;
         let d = &p.depth_damping;
         check(
-            "depth_damping.start_depth",
+            "sph.depth_damping.start_depth",
             d.start_depth,
             d.start_depth >= 0.0,
             "must be zero or positive [m]",
         )?;
         check(
-            "depth_damping.full_depth",
+            "sph.depth_damping.full_depth",
             d.full_depth,
             d.full_depth > d.start_depth,
             "must be greater than depth_damping.start_depth [m]",
         )?;
         check(
-            "depth_damping.half_life",
+            "sph.depth_damping.half_life",
             d.half_life,
             d.half_life > 0.0,
             "must be positive [s]",
         )?;
         check(
-            "jelly_density",
+            "sph.jelly_density",
             p.jelly_density,
             (0.2..=5.0).contains(&p.jelly_density),
             "must lie in 0.2..=5 (times the rest density of water)",
         )?;
         let t = &p.time_stepping;
         check(
-            "time_stepping.max_substeps",
+            "sph.time_stepping.max_substeps",
             t.max_substeps as f32,
             (1..=1000).contains(&t.max_substeps),
             "must lie in 1..=1000",
         )?;
         check(
-            "max_speed",
+            "sph.max_speed",
             p.max_speed,
             p.max_speed > 0.0,
             "must be positive [m/s]",
         )?;
         let w = &p.wcsph;
         check(
-            "wcsph.pressure_stiffness",
+            "sph.wcsph.pressure_stiffness",
             w.pressure_stiffness,
             w.pressure_stiffness > 0.0,
             "must be positive [m²/s²]",
         )?;
         check(
-            "wcsph.cfl",
+            "sph.wcsph.cfl",
             w.cfl,
             w.cfl > 0.0 && w.cfl <= 1.0,
             "must lie in (0, 1]",
         )?;
         let f = &p.flip;
         check(
-            "flip.cell_size",
+            "sph.flip.cell_size",
             f.cell_size,
             (1.0..=4.0).contains(&f.cell_size),
             "must lie in 1..=4 particle spacings",
@@ -400,43 +400,43 @@ impl Params {
         let cells = (p.tank.width / (f.cell_size * p.particle_spacing)) as f64
             * (p.tank.height / (f.cell_size * p.particle_spacing)) as f64;
         check(
-            "flip.cell_size",
+            "sph.flip.cell_size",
             f.cell_size,
             cells <= 16.0e6,
             "too small for the tank (more than 16 million pressure cells)",
         )?;
         check(
-            "flip.flip_ratio",
+            "sph.flip.flip_ratio",
             f.flip_ratio,
             (0.0..=1.0).contains(&f.flip_ratio),
             "must lie in 0..=1",
         )?;
         check(
-            "flip.cfl",
+            "sph.flip.cfl",
             f.cfl,
             f.cfl > 0.0 && f.cfl <= 5.0,
             "must lie in (0, 5] grid cells",
         )?;
         check(
-            "flip.pressure_tolerance",
+            "sph.flip.pressure_tolerance",
             f.pressure_tolerance,
             f.pressure_tolerance > 0.0 && f.pressure_tolerance <= 0.1,
             "must lie in (0, 0.1]",
         )?;
         check(
-            "flip.max_iterations",
+            "sph.flip.max_iterations",
             f.max_iterations as f32,
             (1..=10_000).contains(&f.max_iterations),
             "must lie in 1..=10000",
         )?;
         check(
-            "flip.drift_compensation",
+            "sph.flip.drift_compensation",
             f.drift_compensation,
             (0.0..=1.0).contains(&f.drift_compensation),
             "must lie in 0..=1",
         )?;
         check(
-            "flip.separation",
+            "sph.flip.separation",
             f.separation,
             (0.0..=1.0).contains(&f.separation),
             "must lie in 0..=1",

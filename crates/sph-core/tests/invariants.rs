@@ -257,14 +257,14 @@ fn one_and_two_threads_give_identical_bits() {
 #[test]
 fn bad_parameters_are_errors_naming_the_key() {
     let cases: [BadParam; 6] = [
-        ("support_radius", |p| p.support_radius = -1.0),
-        ("rest_density", |p| p.rest_density = 0.0),
-        ("wcsph.pressure_stiffness", |p| {
+        ("sph.support_radius", |p| p.support_radius = -1.0),
+        ("sph.rest_density", |p| p.rest_density = 0.0),
+        ("sph.wcsph.pressure_stiffness", |p| {
             p.wcsph.pressure_stiffness = f32::NAN
         }),
-        ("wall_friction", |p| p.wall_friction = 1.5),
-        ("tank.width", |p| p.tank.width = 0.0),
-        ("depth_damping.full_depth", |p| {
+        ("sph.wall_friction", |p| p.wall_friction = 1.5),
+        ("sph.tank.width", |p| p.tank.width = 0.0),
+        ("sph.depth_damping.full_depth", |p| {
             p.depth_damping.full_depth = 0.0
         }),
     ];
