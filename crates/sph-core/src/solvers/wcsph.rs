@@ -156,6 +156,12 @@ impl Wcsph {
             });
     }
 
+    /// The accelerations of the last force stage (and extra forces), by
+    /// particle index [m/s²].
+    pub fn accelerations(&self) -> &[Vec2] {
+        &self.acc
+    }
+
     /// Stage 3: pressure, viscosity and gravity, eqs. (4)-(5), into the
     /// acceleration buffer the extra forces add to. Needs the density stage.
     pub fn force_stage(&mut self, params: &Params, mass: f32) {
