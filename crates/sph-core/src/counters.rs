@@ -35,6 +35,14 @@ impl Counters {
         *self = Self::default();
     }
 
+    /// Counts a substep over `particles` particles; returns the count, so
+    /// a solver can skip an empty tank.
+    pub fn count_substep(&mut self, particles: usize) -> usize {
+        self.substeps += 1;
+        self.particle_substeps += particles as u64;
+        particles
+    }
+
     /// Total time of all stages.
     pub fn total(&self) -> Duration {
         self.stages.iter().map(|(_, d)| *d).sum()

@@ -172,9 +172,3 @@ pub fn walls_and_guard(particles: &mut Particles, params: &Params, counters: &mu
         counters.diverged += bad;
     }
 }
-
-/// Sums `parts` in index order: with one part per grid row (a fixed split),
-/// a reduction gives the same bits for any number of threads.
-pub fn ordered_sum(parts: &[f64]) -> f64 {
-    parts.iter().sum()
-}

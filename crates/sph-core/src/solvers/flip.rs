@@ -140,11 +140,12 @@ impl Flip {
         passes::plan_substeps(frame_dt, limit, params.time_stepping.max_substeps)
     }
 
-    /// One substep of `dt` seconds, its stages timed; drift compensation and
+    /// One substep of `dt` seconds on the grid [`Self::fit_grid`] fitted, its
+    /// stages timed; drift compensation and
     /// separation run in the `last` substep of a frame only (spreading
     /// particles is not a matter of the time step, and once a frame keeps
     /// them spread).
-    pub fn substep(
+    fn substep(
         &mut self,
         particles: &mut Particles,
         params: &Params,
@@ -153,13 +154,9 @@ impl Flip {
         coupling: &mut dyn Coupling,
         counters: &mut Counters,
     ) {
-        let n = particles.len();
-        counters.substeps += 1;
-        counters.particle_substeps += n as u64;
-        if n == 0 {
+        if counters.count_substep(particles.len()) == 0 {
             return;
         }
-        self.fit_grid(params);
         let t = Instant::now();
         self.sort(particles, params);
         let t = counters.lap("grid", t);
@@ -218,14 +215,6 @@ impl Flip {
             });
     }
 
-    /// Sorted positions of the particles of cell rows `rows` (clamped).
-    fn row_span(&self, first: isize, last: isize) -> std::ops::Range<usize> {
-        let ny = self.ny as isize;
-        let (a, b) = (first.clamp(0, ny), (last + 1).clamp(0, ny));
-        let start = &self.grid.cell_start;
-        start[a as usize * self.nx] as usize..start[b as usize * self.nx] as usize
-    }
-
     /// Particle velocities to the faces (bilinear weights, normalised), and
     /// the particle weight at each cell centre. Each task gathers one row.
     fn particles_to_grid(&mut self) {
@@ -238,9 +227,7 @@ impl Flip {
         self.fill.resize(nx * ny, 0.0);
         self.cu.resize((nx + 1) * ny, 1.0);
         self.cv.resize(nx * (ny + 1), 1.0);
-        let spans: Vec<_> = (0..=ny as isize)
-            .map(|j| (self.row_span(j - 1, j + 1), self.row_span(j - 1, j)))
-            .collect();
+        let start = &self.grid.cell_start;
         let (sx, sy, svx, svy, srho) = (&self.sx, &self.sy, &self.svx, &self.svy, &self.srho);
         // u faces (x = i dx, y = (j + ½) dx) and cell centres share the
         // vertical weights.
@@ -259,7 +246,7 @@ impl Flip {
                 fill.fill(0.0);
                 cu.fill(0.0);
                 let j = j as isize;
-                for k in spans[j as usize].0.clone() {
+                for k in row_span(start, nx, ny, j - 1, j + 1) {
                     let fy = sy[k] * inv - 0.5;
                     let j0 = fy.floor();
                     let ty = fy - j0;
@@ -312,7 +299,7 @@ impl Flip {
                 v.fill(0.0);
                 wv.fill(0.0);
                 cv.fill(0.0);
-                for k in spans[j].1.clone() {
+                for k in row_span(start, nx, ny, j as isize - 1, j as isize) {
                     let (j0, ty) = split(sy[k] * inv, ny - 1);
                     let wy = if j0 == j {
                         1.0 - ty
@@ -402,11 +389,6 @@ impl Flip {
         }
         self.poisson.setup(nx, ny, &self.fluid, &self.cu, &self.cv);
         let tolerance = params.flip.pressure_tolerance * dx * dx / dt;
-        let max = params.flip.max_iterations;
-        let report = self.poisson.solve(&self.rhs, &mut self.phi, tolerance, max);
-        counters.pressure_iterations += report.iterations as u64;
-        counters.pressure_unconverged += !report.converged as u64;
-        sanitize(&mut self.phi);
         let faces = Faces {
             cu: &self.cu,
             cv: &self.cv,
@@ -415,7 +397,14 @@ impl Flip {
             ny,
             dx,
         };
-        faces.subtract_gradient(&mut self.u, &mut self.v, &self.phi);
+        faces.project(
+            &mut self.poisson,
+            &self.rhs,
+            &mut self.phi,
+            (&mut self.u, &mut self.v),
+            (tolerance, params.flip.max_iterations),
+            counters,
+        );
         let max_abs = |f: &[f32]| {
             f.par_iter()
                 .with_min_len(4096)
@@ -493,12 +482,6 @@ impl Flip {
             self.psi.fill(0.0);
             return;
         }
-        let tolerance = params.flip.pressure_tolerance * dx * dx;
-        let max = params.flip.max_iterations;
-        let report = self.poisson.solve(&self.rhs, &mut self.psi, tolerance, max);
-        counters.pressure_iterations += report.iterations as u64;
-        counters.pressure_unconverged += !report.converged as u64;
-        sanitize(&mut self.psi);
         let faces = Faces {
             cu: &self.cu,
             cv: &self.cv,
@@ -507,7 +490,17 @@ impl Flip {
             ny,
             dx,
         };
-        faces.subtract_gradient(&mut self.du, &mut self.dv, &self.psi);
+        faces.project(
+            &mut self.poisson,
+            &self.rhs,
+            &mut self.psi,
+            (&mut self.du, &mut self.dv),
+            (
+                params.flip.pressure_tolerance * dx * dx,
+                params.flip.max_iterations,
+            ),
+            counters,
+        );
     }
 
     /// New particle velocities (FLIP change blended with the PIC velocity),
@@ -642,6 +635,20 @@ impl Flip {
     }
 }
 
+/// Sorted positions of the particles of cell rows `first..=last` (clamped to
+/// the grid), from the counting sort's cell starts.
+fn row_span(
+    start: &[u32],
+    nx: usize,
+    ny: usize,
+    first: isize,
+    last: isize,
+) -> std::ops::Range<usize> {
+    let ny = ny as isize;
+    let (a, b) = (first.clamp(0, ny), (last + 1).clamp(0, ny));
+    start[a as usize * nx] as usize..start[b as usize * nx] as usize
+}
+
 /// Drops a non-finite solution (a non-finite velocity reached the solve):
 /// this substep gets no correction, the next solve no warm start, and the
 /// guard deals with the particles.
@@ -663,6 +670,25 @@ struct Faces<'a> {
 }
 
 impl Faces<'_> {
+    /// Solves the matrix `poisson` was set up with for the potential `x`
+    /// (warm-started) against `rhs`, to `(tolerance, max_iterations)`, counts
+    /// the iterations, and subtracts the potential's gradient from `faces`.
+    fn project(
+        &self,
+        poisson: &mut Poisson,
+        rhs: &[f32],
+        x: &mut [f32],
+        faces: (&mut [f32], &mut [f32]),
+        (tolerance, max_iterations): (f32, u32),
+        counters: &mut Counters,
+    ) {
+        let report = poisson.solve(rhs, x, tolerance, max_iterations);
+        counters.pressure_iterations += report.iterations as u64;
+        counters.pressure_unconverged += !report.converged as u64;
+        sanitize(x);
+        self.subtract_gradient(faces.0, faces.1, x);
+    }
+
     /// Subtracts the gradient of the cell potential `phi` (zero outside the
     /// fluid and in the open air above the grid), over each face's density,
     /// from the faces next to fluid. Side walls and the floor keep their zero.

@@ -496,7 +496,8 @@ fn dot(row_sums: &mut Vec<f64>, w: usize, a: &[f32], b: &[f32], par: bool) -> f6
     } else {
         row_sums.iter_mut().enumerate().for_each(row);
     }
-    crate::passes::ordered_sum(row_sums)
+    // Rows in order: the same bits whatever the threads did.
+    row_sums.iter().sum()
 }
 
 fn max_abs(v: &[f32], par: bool) -> f32 {

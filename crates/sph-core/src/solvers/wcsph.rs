@@ -101,10 +101,7 @@ impl Wcsph {
         coupling: &mut dyn Coupling,
         counters: &mut Counters,
     ) {
-        let n = particles.len();
-        counters.substeps += 1;
-        counters.particle_substeps += n as u64;
-        if n == 0 {
+        if counters.count_substep(particles.len()) == 0 {
             return;
         }
         let t = Instant::now();
