@@ -76,15 +76,13 @@ fn measure(solver: (&'static str, Params), n: usize, gpu: Option<&Gpu>, quick: b
         sph: solver.1,
         ..Config::default()
     };
-    let (particles, body) = scenario::pool_with_falling_body(&mut config.sph, n);
+    let (particles, _) = scenario::pool_with_falling_body(&mut config.sph, n);
     config.show.spawn = SpawnPolicy::Key;
     config.show.reset_fps = 0.0;
     config.show.particle_cap = 2_000_000;
     let mut show = Show::new(config, Box::new(NoFrames), None, CaptureMode::Inline);
-    show.particles = particles;
-    let spacing = show.config.sph.particle_spacing;
-    show.springs.link_body(&show.particles, body, spacing);
-    let tank = [show.config.sph.tank.width, show.config.sph.tank.height];
+    show.load_scene(particles);
+    let tank = [show.config().sph.tank.width, show.config().sph.tank.height];
     let mut render = gpu.map(|g| (g, Offscreen::pipeline(g), Offscreen::new(g, SIZE.0, SIZE.1)));
 
     let (warmup, min_frames, budget) = if quick {
@@ -100,7 +98,7 @@ fn measure(solver: (&'static str, Params), n: usize, gpu: Option<&Gpu>, quick: b
         let stats = show.frame(f as f64 / 60.0).clone();
         let t1 = Instant::now();
         if let Some((g, pipeline, target)) = &mut render {
-            let img = target.render(g, pipeline, tank, &show.config.view, &show.instances);
+            let img = target.render(g, pipeline, tank, &show.config().view, show.instances());
             if let Err(e) = img {
                 panic!("rendering {n} particles: {e}");
             }
@@ -118,7 +116,7 @@ fn measure(solver: (&'static str, Params), n: usize, gpu: Option<&Gpu>, quick: b
             break;
         }
     }
-    assert_eq!(show.particles.len(), n, "particles were lost");
+    assert_eq!(show.particles().len(), n, "particles were lost");
     let sim_worst_ms = sim.iter().copied().fold(0.0, f64::max);
     let sim_ms = median(&mut sim);
     let render_ms = median(&mut draw);

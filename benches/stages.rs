@@ -68,6 +68,7 @@ fn scene(n: usize) -> Scene {
             &s.params,
             1.0 / 60.0,
             &mut s.springs,
+            None,
             &mut s.counters,
         );
         s.dt = r.dt;
@@ -171,7 +172,10 @@ fn instance_build(c: &mut Criterion) {
         let mut out = Vec::with_capacity(n);
         g.throughput(Throughput::Elements(n as u64));
         g.bench_with_input(BenchmarkId::from_parameter(n), &n, |b, _| {
-            b.iter(|| rutsubo::frame::build_instances(&s.particles, 0.006, &mut out))
+            b.iter(|| {
+                out.clear();
+                rutsubo::view::push_particles(&s.particles, 0.006, &mut out)
+            })
         });
     }
     g.finish();
@@ -199,7 +203,7 @@ fn render(c: &mut Criterion) {
         let mut params = Params::default();
         let (particles, _) = scenario::pool_with_falling_body(&mut params, n);
         let mut instances = Vec::new();
-        rutsubo::frame::build_instances(&particles, 0.0062, &mut instances);
+        rutsubo::view::push_particles(&particles, 0.0062, &mut instances);
         let tank = [params.tank.width, params.tank.height];
         g.throughput(Throughput::Elements(n as u64));
         g.bench_with_input(BenchmarkId::from_parameter(n), &n, |b, _| {

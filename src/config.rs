@@ -58,6 +58,8 @@ pub struct ShowParams {
     pub source_timeout: f32,
     /// Drawn hexagon radius in particle spacings.
     pub particle_radius: f32,
+    /// The visitor's live shadow pushes the water (settings in `[touch]`).
+    pub touch: bool,
 }
 
 impl Default for ShowParams {
@@ -73,6 +75,7 @@ impl Default for ShowParams {
             frame_dt: 1.0 / 60.0,
             source_timeout: 5.0,
             particle_radius: 0.62,
+            touch: true,
         }
     }
 }
@@ -120,6 +123,80 @@ impl ShowParams {
     }
 }
 
+/// How the live shadow is drawn.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum ShadowStyle {
+    /// Not drawn.
+    Off,
+    /// Filled, faintly (`touch.shadow_opacity` over the background).
+    #[default]
+    Faint,
+    /// Its outline only.
+    Outline,
+}
+
+/// The live shadow as a moving solid in the tank (`show.touch` turns it on).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TouchParams {
+    /// How much of the shadow's own speed the water takes (0: a still
+    /// wall that only displaces, 1: the shadow's speed).
+    pub strength: f32,
+    /// How far up the shadow stands: the camera frame's bottom row this
+    /// high above the tank floor [m] (0: the visitor stands on the floor of
+    /// the tank, so the water reaches their knees, waist or chest as the
+    /// tank fills).
+    pub base: f32,
+    /// Time constant of the shadow's velocity estimate [s] (0: none).
+    pub smoothing: f32,
+    /// Fastest the shadow is taken to move [m/s]; a visitor who appears or
+    /// jumps across the frame moves no faster than this.
+    pub max_speed: f32,
+    /// How the shadow is drawn.
+    pub shadow: ShadowStyle,
+    /// Opacity of the drawn shadow over the background, 0..1.
+    pub shadow_opacity: f32,
+    /// Colour of the drawn shadow, RGB 0..1.
+    pub shadow_color: [f32; 3],
+}
+
+impl Default for TouchParams {
+    fn default() -> Self {
+        Self {
+            strength: 1.0,
+            base: 0.0,
+            smoothing: 0.08,
+            max_speed: 4.0,
+            shadow: ShadowStyle::Faint,
+            shadow_opacity: 0.22,
+            shadow_color: [0.75, 0.8, 0.95],
+        }
+    }
+}
+
+impl TouchParams {
+    /// Checks every value.
+    pub fn validate(&self) -> Result<(), String> {
+        let range = |k: &str, v: f32, lo: f32, hi: f32| {
+            if v.is_finite() && (lo..=hi).contains(&v) {
+                Ok(())
+            } else {
+                Err(format!("touch.{k} = {v}: must lie in {lo}..={hi}"))
+            }
+        };
+        range("strength", self.strength, 0.0, 4.0)?;
+        range("base", self.base, -10.0, 10.0)?;
+        range("smoothing", self.smoothing, 0.0, 5.0)?;
+        range("max_speed", self.max_speed, 0.0, 50.0)?;
+        range("shadow_opacity", self.shadow_opacity, 0.0, 1.0)?;
+        for (i, c) in self.shadow_color.iter().enumerate() {
+            range(&format!("shadow_color[{i}]"), *c, 0.0, 1.0)?;
+        }
+        Ok(())
+    }
+}
+
 /// Everything the app can be told.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -134,6 +211,8 @@ pub struct Config {
     pub view: render::ViewStyle,
     /// The show: modes, spawning, reset, cap.
     pub show: ShowParams,
+    /// The live shadow touching the water.
+    pub touch: TouchParams,
     /// `rutsubo simulate` scenarios.
     pub scenario: sph_core::Scenario,
 }
@@ -182,6 +261,7 @@ impl Config {
             .map_err(|e| ConfigError(e.to_string()))?;
         self.capture.validate().map_err(ConfigError)?;
         self.show.validate().map_err(ConfigError)?;
+        self.touch.validate().map_err(ConfigError)?;
         self.scenario
             .validate()
             .map_err(|e| ConfigError(e.to_string()))?;

@@ -19,7 +19,7 @@ pub fn run(
     let mut pipeline = Offscreen::pipeline(&gpu);
     let target = Offscreen::try_new(&gpu, size.0, size.1).map_err(|e| format!("--size: {e}"))?;
     let mut written = Vec::new();
-    let tank = [show.config.sph.tank.width, show.config.sph.tank.height];
+    let tank = [show.config().sph.tank.width, show.config().sph.tank.height];
     for f in 0..frames {
         if crate::quit_requested() {
             log::info!("quit requested after {f} frames");
@@ -34,8 +34,8 @@ pub fn run(
                     &gpu,
                     &mut pipeline,
                     tank,
-                    &show.config.view,
-                    &show.instances,
+                    &show.config().view,
+                    show.instances(),
                 )
                 .map_err(|e| e.to_string())?;
             let path = out.join(format!("frame_{:05}.png", f + 1));

@@ -6,12 +6,17 @@ pub mod config;
 pub mod frame;
 pub mod headless;
 pub mod panic;
+pub mod placement;
+pub mod policy;
 pub mod simulate;
 pub mod soak;
+pub mod tank;
+pub mod touch;
+pub mod view;
 pub mod window;
 
 pub use capture_link::CaptureMode;
-pub use config::{Config, Mode, ShowParams, SpawnPolicy};
+pub use config::{Config, Mode, ShadowStyle, ShowParams, SpawnPolicy, TouchParams};
 pub use frame::Show;
 
 static QUIT: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);

@@ -217,7 +217,7 @@ fn run(cli: Cli) -> Result<(), String> {
             "wrote {} frames to {} ({} particles at the end)",
             written.len(),
             out.display(),
-            show.particles.len()
+            show.particles().len()
         );
         return Ok(());
     }

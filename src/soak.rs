@@ -196,13 +196,13 @@ pub fn run(config: Config, options: SoakOptions) -> Result<SoakReport, String> {
             log::info!("soak: quit requested after {f} frames");
             break;
         }
-        show.config.show.mode = modes[(f / mode_frames) as usize % modes.len()];
+        show.set_mode(modes[(f / mode_frames) as usize % modes.len()]);
         let wall = start.elapsed().as_secs_f64();
         if show.frame_guarded(wall).is_err() {
             log::error!("soak: frame {f} panicked");
         }
         report.frames += 1;
-        let p = &show.particles;
+        let p = show.particles();
         report.max_particles = report.max_particles.max(p.len());
         report.nan += p
             .pos
@@ -227,8 +227,8 @@ pub fn run(config: Config, options: SoakOptions) -> Result<SoakReport, String> {
                 pipeline,
                 Some(overlay),
                 [w, h],
-                &show.config.view,
-                &show.instances,
+                &show.config().view,
+                show.instances(),
             );
             match img {
                 Ok(_) => report.rendered += 1,
@@ -255,9 +255,9 @@ pub fn run(config: Config, options: SoakOptions) -> Result<SoakReport, String> {
     }
     report.wall_s = start.elapsed().as_secs_f64();
     report.sim_minutes = report.frames as f64 * frame_dt / 60.0;
-    report.spawns = show.spawns;
-    report.clears = show.clears;
-    report.diverged = show.solver.counters.diverged;
+    report.spawns = show.spawns();
+    report.clears = show.clears();
+    report.diverged = show.tank().counters().diverged;
     report.panics = PANICS.load(Ordering::Relaxed) - panics_before;
     report.rss_end_mb = rss_mb();
     report.rss_max_mb = report.rss_max_mb.max(report.rss_end_mb);

@@ -113,8 +113,8 @@ pub fn run(
         status: None,
     };
     event_loop.run_app(&mut app).map_err(|e| e.to_string())?;
-    app.report.particles = app.show.particles.len();
-    app.report.spawns = app.show.spawns;
+    app.report.particles = app.show.particles().len();
+    app.report.spawns = app.show.spawns();
     app.report.gpu_errors = app.target.as_ref().map_or(0, |t| t.gpu.errors());
     app.error.map_or(Ok(app.report), Err)
 }
@@ -131,12 +131,12 @@ impl App {
             Key::Named(NamedKey::Escape) | Key::Character("q") => event_loop.exit(),
             Key::Named(NamedKey::Space) => show.request_spawn(),
             Key::Character("c") => show.request_clear(),
-            Key::Character("1") => show.config.show.mode = Mode::Water,
-            Key::Character("2") => show.config.show.mode = Mode::Jelly,
-            Key::Character("3") => show.config.show.mode = Mode::Mixed,
+            Key::Character("1") => show.set_mode(Mode::Water),
+            Key::Character("2") => show.set_mode(Mode::Jelly),
+            Key::Character("3") => show.set_mode(Mode::Mixed),
             Key::Character("b") => show.recalibrate(),
             Key::Character("m") => show.toggle_mirror(),
-            Key::Character("p") => show.paused = !show.paused,
+            Key::Character("p") => show.toggle_pause(),
             Key::Character("r") => self.reload(true),
             Key::Character("o") => {
                 self.overlay = !self.overlay;
@@ -207,8 +207,8 @@ impl App {
             log::debug!("{first} | {third}");
         }
         let tank = [
-            self.show.config.sph.tank.width,
-            self.show.config.sph.tank.height,
+            self.show.config().sph.tank.width,
+            self.show.config().sph.tank.height,
         ];
         let t0 = Instant::now();
         let shown = t.window.present(
@@ -216,8 +216,8 @@ impl App {
             &mut t.particles,
             Some(&mut t.overlay),
             tank,
-            &self.show.config.view,
-            &self.show.instances,
+            &self.show.config().view,
+            self.show.instances(),
         );
         self.render_ms = t0.elapsed().as_secs_f32() * 1e3;
         if shown {

@@ -26,18 +26,18 @@ fn headless_demo_piles_coloured_particles_at_the_bottom() {
         Err(e) => panic!("{e}"),
     };
     assert_eq!(written.len(), 3);
-    assert!(show.spawns >= 2, "{} spawns", show.spawns);
-    let n = show.particles.len();
+    assert!(show.spawns() >= 2, "{} spawns", show.spawns());
+    let n = show.particles().len();
     assert!(n > 1000, "{n} particles");
-    let (w, h) = (show.config.sph.tank.width, show.config.sph.tank.height);
-    assert!(show.particles.pos.iter().all(|p| p.is_finite()
+    let (w, h) = (show.config().sph.tank.width, show.config().sph.tank.height);
+    assert!(show.particles().pos.iter().all(|p| p.is_finite()
         && p.x >= 0.0
         && p.x <= w
         && p.y >= 0.0
         && p.y <= h));
     let img = image::open(written.last().unwrap()).unwrap().to_rgb8();
     let bg = show
-        .config
+        .config()
         .view
         .background
         .map(|c| (c * 255.0).round() as u8);
@@ -136,8 +136,8 @@ fn a_slow_loop_clears_the_tank_after_the_grace_time() {
         show.frame(wall);
         wall += 1.0 / 60.0;
     }
-    assert!(!show.particles.is_empty(), "a body should have spawned");
-    assert_eq!(show.clears, 0);
+    assert!(!show.particles().is_empty(), "a body should have spawned");
+    assert_eq!(show.clears(), 0);
     // Now the loop runs at 5 fps (fake clock): below 10 fps for 2 s clears.
     let mut cleared_at = None;
     for k in 0..40 {
@@ -151,9 +151,9 @@ fn a_slow_loop_clears_the_tank_after_the_grace_time() {
     let k = cleared_at.expect("the reset should trigger");
     // The smoothed rate needs ~1 s to fall under 10 fps, then 2 s of grace.
     assert!((8..=20).contains(&k), "cleared after {k} slow frames");
-    assert_eq!(show.particles.len(), 0);
+    assert_eq!(show.particles().len(), 0);
     assert_eq!(
-        show.springs.links().len(),
+        show.tank().springs().links().len(),
         0,
         "links of cleared particles remain"
     );
@@ -168,18 +168,18 @@ fn the_particle_cap_clears_before_a_spawn_would_exceed_it() {
     let mut max = 0;
     for f in 0..600 {
         show.frame(f as f64 / 60.0);
-        max = max.max(show.particles.len());
+        max = max.max(show.particles().len());
         assert!(
-            show.particles.len() <= 2500,
+            show.particles().len() <= 2500,
             "{} particles over the cap",
-            show.particles.len()
+            show.particles().len()
         );
-        for l in show.springs.links() {
-            assert!((l.b as usize) < show.particles.len());
+        for l in show.tank().springs().links() {
+            assert!((l.b as usize) < show.particles().len());
         }
     }
-    assert!(show.clears >= 1, "the cap never triggered (max {max})");
-    assert!(show.spawns >= 3);
+    assert!(show.clears() >= 1, "the cap never triggered (max {max})");
+    assert!(show.spawns() >= 3);
 }
 
 #[test]

@@ -232,7 +232,7 @@ fn a_blocking_source_does_not_stall_the_frame_loop() {
     // milliseconds, so 1 s leaves room for any machine's noise.
     assert!(slowest < Duration::from_secs(1), "a frame took {slowest:?}");
     assert!(frames > 40, "only {frames} frames in 4 s");
-    assert!(show.spawns >= 1, "the body from before the block spawned");
+    assert!(show.spawns() >= 1, "the body from before the block spawned");
 }
 
 #[test]
@@ -276,14 +276,16 @@ fn diverging_simulation_is_contained(solver: SolverKind) {
     for f in 0..60 {
         show.frame(f as f64 / 60.0);
     }
-    assert!(show.particles.len() > 100);
+    assert!(show.particles().len() > 100);
     // An absurd parameter set at runtime, past validation: stiffness a
     // million times the default, a viscosity that overshoots every step,
     // gravity ten thousand times the Earth's.
-    show.config.sph.wcsph.pressure_stiffness *= 1e6;
-    show.config.sph.viscosity *= 1e4;
-    show.config.sph.gravity *= 1e4;
-    let (w, h) = (show.config.sph.tank.width, show.config.sph.tank.height);
+    let mut wild = show.config().clone();
+    wild.sph.wcsph.pressure_stiffness *= 1e6;
+    wild.sph.viscosity *= 1e4;
+    wild.sph.gravity *= 1e4;
+    assert!(!show.apply_config(wild), "the tank is kept");
+    let (w, h) = (show.config().sph.tank.width, show.config().sph.tank.height);
     // The real clock from here on, so the low-frame-rate reset can act.
     let start = Instant::now();
     let wall = || 1.0 + start.elapsed().as_secs_f64();
@@ -291,7 +293,7 @@ fn diverging_simulation_is_contained(solver: SolverKind) {
     while start.elapsed() < Duration::from_secs(6) && frames < 400 {
         show.frame(wall());
         frames += 1;
-        let p = &show.particles;
+        let p = show.particles();
         assert!(
             p.pos
                 .iter()
@@ -300,8 +302,8 @@ fn diverging_simulation_is_contained(solver: SolverKind) {
         );
         assert!(p.vel.iter().all(|v| v.is_finite()));
     }
-    let c = &show.solver.counters;
-    eprintln!("{frames} frames, {} clears, {c}", show.clears);
+    let c = show.tank().counters();
+    eprintln!("{frames} frames, {} clears, {c}", show.clears());
     assert!(
         c.speed_clamped + c.diverged > 0,
         "the guard never acted: {c}"
@@ -407,16 +409,16 @@ fn a_frame_that_panics_starts_the_tank_afresh_and_the_show_goes_on() {
     for f in 0..60 {
         show.frame_guarded(f as f64 / 60.0).unwrap();
     }
-    assert!(show.particles.len() > 100);
+    assert!(show.particles().len() > 100);
     // Break an invariant the solver relies on (all columns the same length),
     // as a bug would: the next frame panics inside the solver.
-    show.particles.pos.push(sph_core::Vec2::new(1.0, 1.0));
+    show.break_tank_for_drill();
     let err = show.frame_guarded(1.0).expect_err("the broken tank panics");
     assert!(!err.is_empty());
-    assert_eq!(show.particles.len(), 0, "the tank started afresh");
+    assert_eq!(show.particles().len(), 0, "the tank started afresh");
     for f in 61..180 {
         show.frame_guarded(f as f64 / 60.0).unwrap();
     }
-    assert!(show.particles.len() > 100, "bodies spawn again");
-    assert!(show.particles.pos.iter().all(|p| p.is_finite()));
+    assert!(show.particles().len() > 100, "bodies spawn again");
+    assert!(show.particles().pos.iter().all(|p| p.is_finite()));
 }

@@ -34,7 +34,7 @@ fn a_saved_config_reaches_the_running_show() {
     for f in 0..240 {
         show.frame(f as f64 / 60.0);
     }
-    let before = show.particles.len();
+    let before = show.particles().len();
     assert!(before > 0);
 
     // A softer look: applies without a clear, and the --set stays on top.
@@ -47,8 +47,8 @@ fn a_saved_config_reaches_the_running_show() {
     assert_eq!(c.show.spawn_interval, 1.0);
     assert!(!show.apply_config(c));
     show.frame(4.0);
-    assert_eq!(show.config.sph.viscosity, 5.0);
-    assert!(show.particles.len() >= before, "nothing was cleared");
+    assert_eq!(show.config().sph.viscosity, 5.0);
+    assert!(show.particles().len() >= before, "nothing was cleared");
     // The capture grid follows from the next camera frame.
     for f in 241..300 {
         show.frame(f as f64 / 60.0);
@@ -63,7 +63,7 @@ fn a_saved_config_reaches_the_running_show() {
         .expect_err("a bad value")
         .to_string();
     assert!(e.contains("sph.viscosity"), "{e}");
-    assert_eq!(show.config.sph.viscosity, 5.0);
+    assert_eq!(show.config().sph.viscosity, 5.0);
 
     // A new tank: the particles in the old one cannot stay.
     write(&path, "[sph.tank]\nwidth = 2.0\nheight = 1.5\n", 0);
@@ -71,6 +71,11 @@ fn a_saved_config_reaches_the_running_show() {
     assert!(show.apply_config(c));
     let stats = show.frame(5.0).clone();
     assert_eq!(stats.cleared, Some("new tank or particle size"));
-    assert!(show.particles.pos.iter().all(|p| p.x <= 2.0 && p.y <= 1.5));
+    assert!(
+        show.particles()
+            .pos
+            .iter()
+            .all(|p| p.x <= 2.0 && p.y <= 1.5)
+    );
     std::fs::remove_file(&path).unwrap();
 }

@@ -20,14 +20,14 @@ fn show() -> Show {
 fn a_reload_touching_capture_keeps_the_background_that_b_calibrated() {
     let mut show = show();
     show.recalibrate();
-    assert_eq!(show.config.capture.background, BackgroundMode::Calibrated);
+    assert_eq!(show.config().capture.background, BackgroundMode::Calibrated);
     // The file (still white-wall) changes another capture key.
     let mut edited = Config::default();
     edited.capture.threshold = 0.6;
     show.apply_config(edited);
-    assert_eq!(show.config.capture.threshold, 0.6);
+    assert_eq!(show.config().capture.threshold, 0.6);
     assert_eq!(
-        show.config.capture.background,
+        show.config().capture.background,
         BackgroundMode::Calibrated,
         "the reload undid B"
     );
@@ -36,12 +36,12 @@ fn a_reload_touching_capture_keeps_the_background_that_b_calibrated() {
 #[test]
 fn a_reload_keeps_the_mirror_that_m_toggled() {
     let mut show = show();
-    let before = show.config.capture.mirror;
+    let before = show.config().capture.mirror;
     show.toggle_mirror();
     let mut edited = Config::default();
     edited.capture.threshold = 0.6;
     show.apply_config(edited);
-    assert_eq!(show.config.capture.mirror, !before, "the reload undid M");
+    assert_eq!(show.config().capture.mirror, !before, "the reload undid M");
 }
 
 #[test]
@@ -53,7 +53,7 @@ fn a_reload_that_changes_the_background_key_itself_is_followed() {
     let mut calibrated = Config::default();
     calibrated.capture.background = BackgroundMode::Calibrated;
     show.apply_config(calibrated);
-    assert_eq!(show.config.capture.background, BackgroundMode::Calibrated);
+    assert_eq!(show.config().capture.background, BackgroundMode::Calibrated);
     show.apply_config(Config::default());
-    assert_eq!(show.config.capture.background, BackgroundMode::WhiteWall);
+    assert_eq!(show.config().capture.background, BackgroundMode::WhiteWall);
 }

@@ -27,6 +27,8 @@ pub struct Counters {
     pub speed_clamped: u64,
     /// Particles found non-finite and queued for removal.
     pub diverged: u64,
+    /// Particles pushed out of a moving solid (summed over substeps).
+    pub touched: u64,
 }
 
 impl Counters {
@@ -102,6 +104,10 @@ impl fmt::Display for Counters {
             f,
             ", {} clamped, {} diverged",
             self.speed_clamped, self.diverged
-        )
+        )?;
+        if self.touched > 0 {
+            write!(f, ", {} pushed by a solid", self.touched)?;
+        }
+        Ok(())
     }
 }

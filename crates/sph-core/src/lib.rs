@@ -26,6 +26,7 @@ pub mod params;
 pub mod particles;
 pub mod passes;
 pub mod scenario;
+pub mod solid;
 pub mod solver;
 pub mod solvers;
 pub mod walls;
@@ -40,4 +41,5 @@ pub use params::{
 };
 pub use particles::{Material, NewParticle, Particles, REMOVED};
 pub use scenario::{Scenario, ScenarioKind};
+pub use solid::{Contact, Solid};
 pub use solver::{Coupling, FrameReport, Method, Solver};

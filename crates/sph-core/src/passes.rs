@@ -1,5 +1,6 @@
 //! The passes every solver calls: the substep planner, depth damping
-//! (section 2.5.2), walls (section 2.5.1) and the divergence guard.
+//! (section 2.5.2), walls (section 2.5.1), the divergence guard and the
+//! push out of a moving solid.
 //!
 //! Each is a gather over particles or grid columns, so its result does not
 //! depend on the number of threads.
@@ -11,6 +12,7 @@ use crate::counters::Counters;
 use crate::grid::Grid;
 use crate::params::{DepthDamping, Params};
 use crate::particles::Particles;
+use crate::solid::Solid;
 use crate::solver::FrameReport;
 
 /// Largest particle speed, capped at the guard's `max_speed` [m/s].
@@ -171,4 +173,34 @@ pub fn walls_and_guard(particles: &mut Particles, params: &Params, counters: &mu
         }
         counters.diverged += bad;
     }
+}
+
+/// Keeps particles out of `solid`: a particle inside moves to the surface
+/// along the distance field's gradient, and its velocity relative to the
+/// solid loses the part that points into it (the solid's push; the part
+/// along the surface is kept, so water slides past). Runs after the walls,
+/// and keeps particles in the tank (where the solid covers a wall, one may
+/// stay on the wall). Returns how many particles were inside.
+pub fn push_out_of_solid(particles: &mut Particles, solid: &Solid, params: &Params) -> u64 {
+    if solid.is_empty() {
+        return 0;
+    }
+    let (w, h) = (params.tank.width, params.tank.height);
+    particles
+        .pos
+        .par_iter_mut()
+        .zip(particles.vel.par_iter_mut())
+        .with_min_len(4096)
+        .map(|(x, v)| {
+            let Some((out, c)) = solid.push_out(*x) else {
+                return 0;
+            };
+            *x = out.clamp(Vec2::ZERO, Vec2::new(w, h));
+            let into = (*v - c.velocity).dot(c.normal);
+            if into < 0.0 {
+                *v -= into * c.normal;
+            }
+            1
+        })
+        .sum()
 }

@@ -12,6 +12,7 @@ use std::fmt::Debug;
 use crate::counters::Counters;
 use crate::params::{Params, SolverKind};
 use crate::particles::Particles;
+use crate::solid::Solid;
 use crate::solvers;
 
 /// What couples other physics (the springs of jelly) to the fluid. A
@@ -60,13 +61,16 @@ pub struct FrameReport {
 pub trait Method: Debug + Send {
     /// Advances `particles` by `frame_dt` seconds in as many substeps as the
     /// method needs (up to `params.time_stepping.max_substeps`), with
-    /// `coupling` plugged in, timing its stages in `counters`.
+    /// `coupling` plugged in and around `solid` when there is one (every
+    /// substep ends with no particle inside it), timing its stages in
+    /// `counters`.
     fn step_frame(
         &mut self,
         particles: &mut Particles,
         params: &Params,
         frame_dt: f32,
         coupling: &mut dyn Coupling,
+        solid: Option<&Solid>,
         counters: &mut Counters,
     ) -> FrameReport;
 }
@@ -136,13 +140,32 @@ impl Solver {
         frame_dt: f32,
         coupling: &mut dyn Coupling,
     ) -> FrameReport {
+        self.step_frame_around(particles, params, frame_dt, coupling, None)
+    }
+
+    /// [`Self::step_frame_with`] around a moving `solid` (a visitor's
+    /// shadow): the water flows around it and takes its push.
+    pub fn step_frame_around(
+        &mut self,
+        particles: &mut Particles,
+        params: &Params,
+        frame_dt: f32,
+        coupling: &mut dyn Coupling,
+        solid: Option<&Solid>,
+    ) -> FrameReport {
         if params.solver != self.kind {
             self.kind = params.solver;
             self.method = method_for(params.solver);
         }
-        let report =
-            self.method
-                .step_frame(particles, params, frame_dt, coupling, &mut self.counters);
+        let solid = solid.filter(|s| !s.is_empty());
+        let report = self.method.step_frame(
+            particles,
+            params,
+            frame_dt,
+            coupling,
+            solid,
+            &mut self.counters,
+        );
         self.counters.frames += 1;
         report
     }

@@ -47,7 +47,14 @@ fn momentum_drift(form: PressureForm, steps: usize) -> f64 {
     let scale: f64 = particles.vel.iter().map(|v| v.length() as f64).sum::<f64>() * mass as f64;
     let dt = 2e-4;
     for _ in 0..steps {
-        solver.substep(&mut particles, &params, mass, dt, &mut (), &mut counters);
+        solver.substep(
+            &mut particles,
+            &params,
+            mass,
+            dt,
+            (&mut (), None),
+            &mut counters,
+        );
     }
     let p1 = particles.momentum(mass);
     ((p1[0] - p0[0]).powi(2) + (p1[1] - p0[1]).powi(2)).sqrt() / scale

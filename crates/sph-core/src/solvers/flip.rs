@@ -25,6 +25,7 @@ use crate::grid::Grid;
 use crate::params::Params;
 use crate::particles::{Material, Particles};
 use crate::passes::{self, Surface};
+use crate::solid::Solid;
 use crate::solver::{Coupling, FrameReport, Method};
 
 /// Most excess density (as a fraction of rest) drift compensation answers at
@@ -66,6 +67,8 @@ pub struct Flip {
     /// Particle weight gathered at each cell centre (a particle count).
     fill: Vec<f32>,
     fluid: Vec<bool>,
+    /// Cells whose centre lies inside a moving solid (this substep).
+    solid_cell: Vec<bool>,
     rhs: Vec<f32>,
     /// Pressure times dt / ρ₀ [m²/s] per cell.
     phi: Vec<f32>,
@@ -88,6 +91,7 @@ impl Method for Flip {
         params: &Params,
         frame_dt: f32,
         coupling: &mut dyn Coupling,
+        solid: Option<&Solid>,
         counters: &mut Counters,
     ) -> FrameReport {
         passes::walls_and_guard(particles, params, counters);
@@ -95,7 +99,14 @@ impl Method for Flip {
         let report = self.plan_frame(particles, params, frame_dt);
         for k in 0..report.substeps {
             let last = k + 1 == report.substeps;
-            self.substep(particles, params, report.dt, last, coupling, counters);
+            self.substep(
+                particles,
+                params,
+                report.dt,
+                last,
+                (coupling, solid),
+                counters,
+            );
         }
         report
     }
@@ -144,14 +155,15 @@ impl Flip {
     /// stages timed; drift compensation and
     /// separation run in the `last` substep of a frame only (spreading
     /// particles is not a matter of the time step, and once a frame keeps
-    /// them spread).
+    /// them spread). A `solid` closes the faces it covers, with its own
+    /// velocity on them, and pushes out the particles inside it.
     fn substep(
         &mut self,
         particles: &mut Particles,
         params: &Params,
         dt: f32,
         last: bool,
-        coupling: &mut dyn Coupling,
+        (coupling, solid): (&mut dyn Coupling, Option<&Solid>),
         counters: &mut Counters,
     ) {
         if counters.count_substep(particles.len()) == 0 {
@@ -162,6 +174,9 @@ impl Flip {
         let t = counters.lap("grid", t);
         self.particles_to_grid();
         self.body_forces(params, dt);
+        if let Some(solid) = solid {
+            self.close_solid_faces(solid);
+        }
         let t = counters.lap("p2g", t);
         self.project(params, dt, last, counters);
         let t = counters.lap("pressure", t);
@@ -174,6 +189,9 @@ impl Flip {
         }
         let t = counters.lap("separation", t);
         passes::walls_and_guard(particles, params, counters);
+        if let Some(solid) = solid {
+            counters.touched += passes::push_out_of_solid(particles, solid, params);
+        }
         counters.lap("walls", t);
     }
 
@@ -358,6 +376,41 @@ impl Flip {
             self.u[j * (nx + 1) + nx] = 0.0;
         }
         self.v[..nx].fill(0.0);
+    }
+
+    /// Makes the cells whose centre lies inside `solid` walls that move: no
+    /// fluid there, and each face next to one closed (coefficient 0, so the
+    /// pressure solve leaves it alone) with the solid's velocity across it.
+    fn close_solid_faces(&mut self, solid: &Solid) {
+        let (nx, ny, dx) = (self.nx, self.ny, self.dx);
+        self.solid_cell.clear();
+        self.solid_cell.extend((0..nx * ny).map(|c| {
+            let centre = Vec2::new((c % nx) as f32 + 0.5, (c / nx) as f32 + 0.5) * dx;
+            solid.distance(centre).is_some_and(|d| d < 0.0)
+        }));
+        let inside = &self.solid_cell;
+        for (f, is_fluid) in self.fluid.iter_mut().enumerate() {
+            *is_fluid &= !inside[f];
+        }
+        for j in 0..ny {
+            for i in 1..nx {
+                if inside[j * nx + i - 1] || inside[j * nx + i] {
+                    let face = Vec2::new(i as f32, j as f32 + 0.5) * dx;
+                    self.u[j * (nx + 1) + i] = solid.velocity(face).x;
+                    self.cu[j * (nx + 1) + i] = 0.0;
+                }
+            }
+        }
+        for j in 1..=ny {
+            for i in 0..nx {
+                let above = j < ny && inside[j * nx + i];
+                if above || inside[(j - 1) * nx + i] {
+                    let face = Vec2::new(i as f32 + 0.5, j as f32) * dx;
+                    self.v[j * nx + i] = solid.velocity(face).y;
+                    self.cv[j * nx + i] = 0.0;
+                }
+            }
+        }
     }
 
     /// The pressure projection: solve for the pressure that makes every

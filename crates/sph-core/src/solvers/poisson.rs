@@ -286,6 +286,9 @@ impl Poisson {
                 if j > 0 {
                     diag += below;
                 }
+                // A cell closed on every side (a solid around it) is
+                // coupled to nothing; it keeps a unit row.
+                let diag = if diag > 0.0 { diag } else { 1.0 };
                 l0.diag[c] = diag;
                 l0.inv_diag[c] = 1.0 / diag;
                 if i + 1 < nx && fluid[f + 1] {

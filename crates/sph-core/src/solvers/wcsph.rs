@@ -17,6 +17,7 @@ use crate::kernels::Kernels;
 use crate::params::{Params, PressureForm};
 use crate::particles::Particles;
 use crate::passes::{self, Surface};
+use crate::solid::Solid;
 use crate::solver::{Coupling, FrameReport, Method};
 use crate::walls::WallTable;
 
@@ -49,6 +50,7 @@ impl Method for Wcsph {
         params: &Params,
         frame_dt: f32,
         coupling: &mut dyn Coupling,
+        solid: Option<&Solid>,
         counters: &mut Counters,
     ) -> FrameReport {
         let mass = params.particle_mass();
@@ -61,7 +63,14 @@ impl Method for Wcsph {
             coupling.max_angular_frequency(mass),
         );
         for _ in 0..report.substeps {
-            self.substep(particles, params, mass, report.dt, coupling, counters);
+            self.substep(
+                particles,
+                params,
+                mass,
+                report.dt,
+                (coupling, solid),
+                counters,
+            );
         }
         report
     }
@@ -91,14 +100,15 @@ impl Wcsph {
         passes::plan_substeps(frame_dt, dt, params.time_stepping.max_substeps)
     }
 
-    /// One substep of length `dt`: the stages below, in order, timed.
+    /// One substep of length `dt`: the stages below, in order, timed, with
+    /// `coupling`'s forces and, last, the push out of the solid.
     pub fn substep(
         &mut self,
         particles: &mut Particles,
         params: &Params,
         mass: f32,
         dt: f32,
-        coupling: &mut dyn Coupling,
+        (coupling, solid): (&mut dyn Coupling, Option<&Solid>),
         counters: &mut Counters,
     ) {
         if counters.count_substep(particles.len()) == 0 {
@@ -116,6 +126,9 @@ impl Wcsph {
         self.integrate_stage(particles, params, dt);
         let t = counters.lap("integrate", t);
         passes::walls_and_guard(particles, params, counters);
+        if let Some(solid) = solid {
+            counters.touched += passes::push_out_of_solid(particles, solid, params);
+        }
         counters.lap("walls", t);
     }
 

@@ -1,0 +1,423 @@
+//! A moving solid the water flows around (in Rutsubo, a visitor's live
+//! shadow): a signed distance field on a regular grid placed in the tank, and
+//! the solid's velocity at each cell.
+//!
+//! Every solver keeps particles out of it ([`crate::passes::push_out_of_solid`]:
+//! a particle inside moves to the surface along the field's gradient and
+//! takes the solid's normal velocity), and a grid solver also closes the
+//! faces it covers in its pressure solve, so the water feels it as a moving
+//! wall.
+
+use glam::Vec2;
+
+/// Distance given to cells with no solid cell anywhere [m].
+const FAR: f32 = 1.0e6;
+
+/// A solid as a signed distance field: negative inside, zero on the surface,
+/// sampled at cell centres of a `cols` x `rows` grid whose cell (0, 0) has its
+/// lower-left corner at `origin` (rows go up, as y does).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Solid {
+    origin: Vec2,
+    cell: f32,
+    cols: usize,
+    rows: usize,
+    phi: Vec<f32>,
+    vel: Vec<Vec2>,
+    inside: usize,
+    scratch: Scratch,
+}
+
+/// A particle's contact with the solid.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Contact {
+    /// How far inside the point is [m] (positive).
+    pub depth: f32,
+    /// Outward unit normal of the surface nearest to the point.
+    pub normal: Vec2,
+    /// The solid's velocity there [m/s].
+    pub velocity: Vec2,
+}
+
+#[derive(Clone, Debug, Default, PartialEq)]
+struct Scratch {
+    column: Vec<f32>,
+    out: Vec<f32>,
+    hull: Vec<usize>,
+    bounds: Vec<f32>,
+    far_in: Vec<f32>,
+    far_out: Vec<f32>,
+}
+
+impl Solid {
+    /// Sets the solid to the cells where `mask` is true (row-major, row 0 at
+    /// the bottom), `cell` metres wide with the grid's lower-left corner at
+    /// `origin`; velocities become zero. Exact Euclidean distances (two 1-D
+    /// passes, Felzenszwalb and Huttenlocher 2012), allocation reused.
+    pub fn set_mask(&mut self, origin: Vec2, cell: f32, cols: usize, rows: usize, mask: &[bool]) {
+        assert_eq!(mask.len(), cols * rows, "one mask value per cell");
+        self.origin = origin;
+        self.cell = cell;
+        self.cols = cols;
+        self.rows = rows;
+        self.inside = mask.iter().filter(|&&m| m).count();
+        let n = cols * rows;
+        let s = &mut self.scratch;
+        // Squared distance [cells²] to the nearest cell inside (for outside
+        // cells) and to the nearest cell outside (for inside cells).
+        s.far_in.clear();
+        s.far_in
+            .extend(mask.iter().map(|&m| if m { 0.0 } else { FAR }));
+        s.far_out.clear();
+        s.far_out
+            .extend(mask.iter().map(|&m| if m { FAR } else { 0.0 }));
+        for grid in [&mut s.far_in, &mut s.far_out] {
+            squared_distance_2d(
+                grid,
+                cols,
+                rows,
+                (&mut s.column, &mut s.out, &mut s.hull, &mut s.bounds),
+            );
+        }
+        // Between centres a surface lies half a cell from each side.
+        self.phi.clear();
+        self.phi.extend(mask.iter().enumerate().map(|(c, &m)| {
+            let d = if m { s.far_out[c] } else { s.far_in[c] };
+            let d = if d >= FAR { FAR } else { d.sqrt() - 0.5 };
+            if m { -d * cell } else { d * cell }
+        }));
+        self.vel.clear();
+        self.vel.resize(n, Vec2::ZERO);
+    }
+
+    /// Removes the solid (nothing is inside).
+    pub fn clear(&mut self) {
+        self.inside = 0;
+        self.phi.clear();
+        self.vel.clear();
+        self.cols = 0;
+        self.rows = 0;
+    }
+
+    /// True when no cell is inside the solid.
+    pub fn is_empty(&self) -> bool {
+        self.inside == 0
+    }
+
+    /// Cells inside the solid.
+    pub fn inside_cells(&self) -> usize {
+        self.inside
+    }
+
+    /// Grid size (columns, rows), cell edge [m] and lower-left corner.
+    pub fn layout(&self) -> (usize, usize, f32, Vec2) {
+        (self.cols, self.rows, self.cell, self.origin)
+    }
+
+    /// Signed distance at each cell centre [m], row-major from the bottom.
+    pub fn distances(&self) -> &[f32] {
+        &self.phi
+    }
+
+    /// The solid's velocity at each cell centre [m/s], to be set by whoever
+    /// moves the solid.
+    pub fn velocities_mut(&mut self) -> &mut [Vec2] {
+        &mut self.vel
+    }
+
+    /// The solid's velocity at each cell centre [m/s].
+    pub fn velocities(&self) -> &[Vec2] {
+        &self.vel
+    }
+
+    /// Centre of cell (`col`, `row`) in the tank [m].
+    pub fn cell_centre(&self, col: usize, row: usize) -> Vec2 {
+        self.origin + (Vec2::new(col as f32, row as f32) + 0.5) * self.cell
+    }
+
+    /// Bilinear weights at `p`: the lower-left cell and the fractions, or
+    /// `None` more than half a cell outside the grid (no solid there).
+    fn locate(&self, p: Vec2) -> Option<(usize, usize, f32, f32)> {
+        if self.cols == 0 || self.rows == 0 || !p.is_finite() {
+            return None;
+        }
+        let f = (p - self.origin) / self.cell - 0.5;
+        let (w, h) = ((self.cols - 1) as f32, (self.rows - 1) as f32);
+        if f.x < -1.0 || f.y < -1.0 || f.x > w + 1.0 || f.y > h + 1.0 {
+            return None;
+        }
+        let (x, y) = (f.x.clamp(0.0, w), f.y.clamp(0.0, h));
+        let (i, j) = (
+            (x as usize).min(self.cols.saturating_sub(2)),
+            (y as usize).min(self.rows.saturating_sub(2)),
+        );
+        Some((i, j, x - i as f32, y - j as f32))
+    }
+
+    /// Signed distance to the surface at `p` [m] (bilinear between cell
+    /// centres); `None` outside the grid.
+    pub fn distance(&self, p: Vec2) -> Option<f32> {
+        let (i, j, tx, ty) = self.locate(p)?;
+        let [a, b, c, d] = self.corners(&self.phi, i, j);
+        Some(lerp(lerp(a, b, tx), lerp(c, d, tx), ty))
+    }
+
+    /// The solid's velocity at `p` [m/s] (bilinear); zero outside the grid.
+    pub fn velocity(&self, p: Vec2) -> Vec2 {
+        match self.locate(p) {
+            Some((i, j, tx, ty)) => {
+                let [a, b, c, d] = self.corners(&self.vel, i, j);
+                a.lerp(b, tx).lerp(c.lerp(d, tx), ty)
+            }
+            None => Vec2::ZERO,
+        }
+    }
+
+    /// Signed distance [m] and outward unit normal of the nearest surface
+    /// at `p`; `None` outside the grid.
+    pub fn surface(&self, p: Vec2) -> Option<(f32, Vec2)> {
+        let (i, j, tx, ty) = self.locate(p)?;
+        let [a, b, c, d] = self.corners(&self.phi, i, j);
+        let phi = lerp(lerp(a, b, tx), lerp(c, d, tx), ty);
+        // The field's gradient has unit length (a change of a cell per
+        // cell) except on the medial axis, where the slopes of two sides
+        // cancel: there the nearest cell's own slope says which side is out.
+        let grad = Vec2::new(lerp(b - a, d - c, ty), lerp(c - a, d - b, tx));
+        let normal = if grad.length() > 0.5 * self.cell {
+            grad.normalize()
+        } else {
+            let (ni, nj) = (i + (tx > 0.5) as usize, j + (ty > 0.5) as usize);
+            self.cell_normal(ni.min(self.cols - 1), nj.min(self.rows - 1))
+        };
+        Some((phi, normal))
+    }
+
+    /// Where `p` lies inside the solid: depth, outward normal, velocity;
+    /// `None` outside.
+    pub fn contact(&self, p: Vec2) -> Option<Contact> {
+        if self.inside == 0 {
+            return None;
+        }
+        let (phi, normal) = self.surface(p)?;
+        if phi >= 0.0 {
+            return None;
+        }
+        Some(Contact {
+            depth: -phi,
+            normal,
+            velocity: self.velocity(p),
+        })
+    }
+
+    /// Where a particle at `p` inside the solid goes: moved along the
+    /// field's gradient until it is out (a few steps: near the medial axis
+    /// the sampled field underestimates the depth), with the last contact's
+    /// normal and the solid's velocity there. `None` when `p` is outside.
+    pub fn push_out(&self, p: Vec2) -> Option<(Vec2, Contact)> {
+        let mut contact = self.contact(p)?;
+        let mut x = p;
+        for _ in 0..4 {
+            x += contact.normal * contact.depth;
+            match self.contact(x) {
+                Some(c) if c.depth > 1e-4 * self.cell => contact = c,
+                _ => break,
+            }
+        }
+        Some((x, contact))
+    }
+
+    /// Outward normal at cell (`i`, `j`) from central differences (one side
+    /// where the other is the grid's edge); up where the field is flat.
+    fn cell_normal(&self, i: usize, j: usize) -> Vec2 {
+        let at = |i: usize, j: usize| self.phi[j * self.cols + i];
+        let (l, r) = (i.saturating_sub(1), (i + 1).min(self.cols - 1));
+        let (b, t) = (j.saturating_sub(1), (j + 1).min(self.rows - 1));
+        Vec2::new(at(r, j) - at(l, j), at(i, t) - at(i, b))
+            .try_normalize()
+            .unwrap_or(Vec2::Y)
+    }
+
+    fn corners<T: Copy>(&self, f: &[T], i: usize, j: usize) -> [T; 4] {
+        let (i1, j1) = ((i + 1).min(self.cols - 1), (j + 1).min(self.rows - 1));
+        let at = |i: usize, j: usize| f[j * self.cols + i];
+        [at(i, j), at(i1, j), at(i, j1), at(i1, j1)]
+    }
+}
+
+fn lerp(a: f32, b: f32, t: f32) -> f32 {
+    a + (b - a) * t
+}
+
+/// Squared Euclidean distance transform of `grid` in place: each value
+/// becomes min over cells q of (grid[q] + |p - q|²), columns first, then rows.
+fn squared_distance_2d(
+    grid: &mut [f32],
+    cols: usize,
+    rows: usize,
+    (column, out, hull, bounds): (&mut Vec<f32>, &mut Vec<f32>, &mut Vec<usize>, &mut Vec<f32>),
+) {
+    for i in 0..cols {
+        column.clear();
+        column.extend((0..rows).map(|j| grid[j * cols + i]));
+        squared_distance_1d(column, out, hull, bounds);
+        for (j, &d) in out.iter().enumerate() {
+            grid[j * cols + i] = d;
+        }
+    }
+    for j in 0..rows {
+        column.clear();
+        column.extend_from_slice(&grid[j * cols..(j + 1) * cols]);
+        squared_distance_1d(column, out, hull, bounds);
+        grid[j * cols..(j + 1) * cols].copy_from_slice(out);
+    }
+}
+
+/// The 1-D transform: the lower envelope of the parabolas (q, f[q]).
+fn squared_distance_1d(
+    f: &[f32],
+    out: &mut Vec<f32>,
+    hull: &mut Vec<usize>,
+    bounds: &mut Vec<f32>,
+) {
+    let n = f.len();
+    out.clear();
+    out.resize(n, FAR);
+    hull.clear();
+    bounds.clear();
+    for q in 0..n {
+        if f[q] >= FAR {
+            continue;
+        }
+        let mut placed = false;
+        while let Some(&v) = hull.last() {
+            let s = intersection(f, v, q);
+            if s <= *bounds.last().expect("one bound per hull parabola") {
+                hull.pop();
+                bounds.pop();
+            } else {
+                hull.push(q);
+                bounds.push(s);
+                placed = true;
+                break;
+            }
+        }
+        if !placed {
+            hull.push(q);
+            bounds.push(f32::NEG_INFINITY);
+        }
+    }
+    if hull.is_empty() {
+        return;
+    }
+    let mut k = 0;
+    for (q, o) in out.iter_mut().enumerate() {
+        let x = q as f32;
+        while k + 1 < hull.len() && bounds[k + 1] < x {
+            k += 1;
+        }
+        let v = hull[k];
+        let d = x - v as f32;
+        *o = (d * d + f[v]).min(FAR);
+    }
+}
+
+/// Where the parabolas rooted at `p` and `q` (p < q) cross.
+fn intersection(f: &[f32], p: usize, q: usize) -> f32 {
+    let (pf, qf) = (p as f32, q as f32);
+    ((f[q] + qf * qf) - (f[p] + pf * pf)) / (2.0 * (qf - pf))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn brute(mask: &[bool], cols: usize, rows: usize, cell: f32) -> Vec<f32> {
+        (0..cols * rows)
+            .map(|c| {
+                let (ci, cj) = ((c % cols) as f32, (c / cols) as f32);
+                let inside = mask[c];
+                let d = (0..cols * rows)
+                    .filter(|&q| mask[q] != inside)
+                    .map(|q| {
+                        let (qi, qj) = ((q % cols) as f32, (q / cols) as f32);
+                        ((ci - qi).powi(2) + (cj - qj).powi(2)).sqrt()
+                    })
+                    .fold(f32::INFINITY, f32::min);
+                let d = if d.is_finite() {
+                    (d - 0.5) * cell
+                } else {
+                    FAR * cell
+                };
+                if inside { -d } else { d }
+            })
+            .collect()
+    }
+
+    #[test]
+    fn distances_are_exact_against_a_brute_force_search() {
+        let (cols, rows) = (23, 17);
+        // An irregular shape: a disc, a bar and a lone cell.
+        let mask: Vec<bool> = (0..cols * rows)
+            .map(|c| {
+                let (i, j) = ((c % cols) as f32, (c / cols) as f32);
+                (i - 7.0).hypot(j - 8.0) < 4.5
+                    || (15..19).contains(&(i as i32)) && j > 3.0
+                    || c == 200
+            })
+            .collect();
+        let mut solid = Solid::default();
+        solid.set_mask(Vec2::new(0.3, 0.1), 0.01, cols, rows, &mask);
+        let want = brute(&mask, cols, rows, 0.01);
+        for (c, (got, want)) in solid.distances().iter().zip(&want).enumerate() {
+            assert!((got - want).abs() < 1e-6, "cell {c}: {got} vs {want}");
+        }
+        assert_eq!(solid.inside_cells(), mask.iter().filter(|&&m| m).count());
+    }
+
+    #[test]
+    fn a_point_inside_a_block_is_pushed_toward_the_nearest_face() {
+        let (cols, rows) = (20, 20);
+        let mask: Vec<bool> = (0..cols * rows)
+            .map(|c| (5..15).contains(&(c % cols)) && (5..15).contains(&(c / cols)))
+            .collect();
+        let mut solid = Solid::default();
+        solid.set_mask(Vec2::ZERO, 0.1, cols, rows, &mask);
+        // The block spans 0.5..1.5 m; a point 0.15 m inside its left face.
+        let c = solid.contact(Vec2::new(0.65, 1.0)).expect("inside");
+        assert!((c.depth - 0.15).abs() < 0.01, "{c:?}");
+        assert!(c.normal.dot(Vec2::NEG_X) > 0.99, "{c:?}");
+        assert!(solid.contact(Vec2::new(0.3, 1.0)).is_none());
+        assert!(
+            solid.contact(Vec2::new(5.0, 5.0)).is_none(),
+            "outside the grid"
+        );
+        assert!(solid.contact(Vec2::NAN).is_none());
+    }
+
+    #[test]
+    fn a_point_on_the_medial_axis_is_pushed_out_to_a_side() {
+        // A bar six cells wide: points on its centre line see no slope.
+        let (cols, rows) = (12, 10);
+        let mask: Vec<bool> = (0..cols * rows)
+            .map(|c| (3..9).contains(&(c % cols)))
+            .collect();
+        let mut solid = Solid::default();
+        solid.set_mask(Vec2::ZERO, 0.01, cols, rows, &mask);
+        for x in [0.0598, 0.06, 0.0602] {
+            let p = Vec2::new(x, 0.05);
+            let (out, c) = solid.push_out(p).expect("inside");
+            let d = solid.distance(out).unwrap();
+            assert!(d.abs() < 1e-4, "x = {x}: {c:?} lands at {d}");
+            assert!(out.y == p.y, "straight out to a side: {out}");
+        }
+    }
+
+    #[test]
+    fn an_empty_mask_is_no_solid() {
+        let mut solid = Solid::default();
+        solid.set_mask(Vec2::ZERO, 0.1, 4, 3, &[false; 12]);
+        assert!(solid.is_empty());
+        assert!(solid.contact(Vec2::new(0.2, 0.2)).is_none());
+        assert!(solid.distance(Vec2::new(0.2, 0.2)).unwrap() > 1.0);
+    }
+}

@@ -1,0 +1,135 @@
+//! The tank: particles, jelly links and the solver, and the verbs that change
+//! them. Particles are added only by [`Tank::spawn`] (or [`Tank::load`]) and
+//! removed only by [`Tank::remove_marked`], the one place links follow the
+//! particles' new indices.
+
+use sph_core::{Counters, FrameReport, Material, NewParticle, Params, Particles, Solid, Solver};
+use springs::{SpringParams, Springs};
+
+/// Particles, their links and the solver that moves them.
+#[derive(Debug)]
+pub struct Tank {
+    particles: Particles,
+    springs: Springs,
+    solver: Solver,
+}
+
+impl Tank {
+    /// An empty tank with room for `capacity` particles, solved as `sph`
+    /// says, jelly linked as `springs` says.
+    pub fn new(sph: &Params, springs: SpringParams, capacity: usize) -> Self {
+        Self {
+            particles: Particles::with_capacity(capacity),
+            springs: Springs::new(springs),
+            solver: Solver::for_params(sph),
+        }
+    }
+
+    /// The particles.
+    pub fn particles(&self) -> &Particles {
+        &self.particles
+    }
+
+    /// The jelly links.
+    pub fn springs(&self) -> &Springs {
+        &self.springs
+    }
+
+    /// The solver's stage timers and guard counts.
+    pub fn counters(&self) -> &Counters {
+        &self.solver.counters
+    }
+
+    /// Particles in the tank, those queued for removal included.
+    pub fn len(&self) -> usize {
+        self.particles.len()
+    }
+
+    /// True when the tank holds no particle.
+    pub fn is_empty(&self) -> bool {
+        self.particles.is_empty()
+    }
+
+    /// Particles that stay after the queued removals.
+    pub fn alive(&self) -> usize {
+        self.particles.len() - self.particles.pending_removals()
+    }
+
+    /// Adds one body of `material` (linked when it is jelly), at particle
+    /// spacing and rest density of `sph`.
+    pub fn spawn(
+        &mut self,
+        body: impl IntoIterator<Item = NewParticle>,
+        material: Material,
+        sph: &Params,
+    ) {
+        let (_, range) = self.particles.spawn_body(body, material, sph.rest_density);
+        if material == Material::Jelly {
+            self.springs
+                .link_body(&self.particles, range, sph.particle_spacing);
+        }
+    }
+
+    /// Replaces everything in the tank with `particles` (a prepared scene:
+    /// benches, scenarios), linking each of its jelly bodies.
+    pub fn load(&mut self, particles: Particles, spacing: f32) {
+        self.particles = particles;
+        self.springs.clear();
+        let p = &self.particles;
+        let mut start = 0;
+        while start < p.len() {
+            let body = p.body[start];
+            let end = (start..p.len())
+                .find(|&i| p.body[i] != body)
+                .unwrap_or(p.len());
+            if p.kind[start] == Material::Jelly {
+                self.springs.link_body(p, start..end, spacing);
+            }
+            start = end;
+        }
+    }
+
+    /// Queues every particle for removal.
+    pub fn clear(&mut self) {
+        self.particles.mark_all_removed();
+    }
+
+    /// Removes the particles queued for removal; links follow.
+    pub fn remove_marked(&mut self) {
+        if let Some(remap) = self.particles.apply_removals() {
+            self.springs.remap(remap);
+        }
+    }
+
+    /// Takes new spring settings from the next frame.
+    pub fn set_spring_params(&mut self, params: SpringParams) {
+        self.springs.params = params;
+    }
+
+    /// Advances the tank by `dt` seconds, around `solid` when there is one
+    /// (a visitor's live shadow); over-stretched links tear and particles
+    /// the divergence guard gave up on go, links with them.
+    pub fn step(&mut self, sph: &Params, dt: f32, solid: Option<&Solid>) -> FrameReport {
+        let report =
+            self.solver
+                .step_frame_around(&mut self.particles, sph, dt, &mut self.springs, solid);
+        self.springs.tear(&self.particles);
+        self.remove_marked();
+        report
+    }
+
+    /// Empties the tank whatever state a panic left it in: particles, links
+    /// and solver scratch are rebuilt; the counters are kept.
+    pub fn reset(&mut self, sph: &Params, springs: SpringParams, capacity: usize) {
+        let counters = std::mem::take(&mut self.solver.counters);
+        *self = Self::new(sph, springs, capacity);
+        self.solver.counters = counters;
+    }
+
+    /// For the panic drill only: breaks the invariant every solver relies on
+    /// (all particle columns the same length), as a bug would.
+    #[doc(hidden)]
+    pub fn break_columns_for_drill(&mut self) {
+        self.particles.pos.push(sph_core::Vec2::ZERO);
+    }
+}
