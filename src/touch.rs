@@ -12,10 +12,12 @@
 //! `touch.smoothing` seconds, and dropped when the camera sends nothing new
 //! for a while (a frozen picture is a shadow at rest).
 //!
-//! Everything runs on the silhouette's grid (64x96 up to 256x384 cells), in
-//! one thread, so the result does not depend on the thread count.
+//! Everything runs on the silhouette's grid (64x96 up to 256x384 cells); the
+//! parallel passes write one row each, so the result does not depend on the
+//! thread count.
 
 use capture::Silhouette;
+use rayon::prelude::*;
 use sph_core::{Params, Solid, Vec2};
 
 use crate::config::TouchParams;
@@ -35,6 +37,7 @@ pub struct Touch {
     now: Solid,
     before: Solid,
     mask: Vec<bool>,
+    vel: Vec<Vec2>,
     /// Show time of the silhouette `now` was made of [s].
     updated: Option<f64>,
 }
@@ -83,7 +86,8 @@ impl Touch {
             .set_mask(origin, sph.particle_spacing, cols, rows, &self.mask);
         match dt {
             Some(dt) if dt > 0.0 && dt <= HOLD as f32 && !self.before.is_empty() => {
-                estimate_velocity(&mut self.now, &self.before, dt, params);
+                estimate_velocity(&self.now, &self.before, dt, params, &mut self.vel);
+                self.now.velocities_mut().copy_from_slice(&self.vel);
             }
             // The first shadow, or one after a pause: it only displaces.
             _ => {}
@@ -92,8 +96,15 @@ impl Touch {
 }
 
 /// Velocity of each cell of `now` near its surface, from how the distance
-/// field changed since `before`, `dt` seconds earlier.
-fn estimate_velocity(now: &mut Solid, before: &Solid, dt: f32, params: &TouchParams) {
+/// field changed since `before`, `dt` seconds earlier, into `vel` (one row
+/// per task: the same result for any number of threads).
+fn estimate_velocity(
+    now: &Solid,
+    before: &Solid,
+    dt: f32,
+    params: &TouchParams,
+    vel: &mut Vec<Vec2>,
+) {
     let (cols, rows, cell, _) = now.layout();
     let band = BAND_CELLS * cell + params.max_speed * dt;
     let keep = if params.smoothing > 0.0 {
@@ -102,37 +113,112 @@ fn estimate_velocity(now: &mut Solid, before: &Solid, dt: f32, params: &TouchPar
         0.0
     };
     let max = params.max_speed;
-    let phi = now.distances().to_vec();
+    let phi = now.distances();
     let at = |i: usize, j: usize| phi[j * cols + i];
-    // Where the shadow's grid did not move, the fields compare cell by cell.
-    let same_grid = before.layout() == now.layout();
-    let mut vel = vec![Vec2::ZERO; cols * rows];
-    for j in 0..rows {
-        for i in 0..cols {
-            let p = at(i, j);
-            if p.abs() > band {
-                continue;
+    let earlier = Earlier::new(now, before, band);
+    vel.clear();
+    vel.resize(cols * rows, Vec2::ZERO);
+    vel.par_chunks_mut(cols)
+        .enumerate()
+        .with_min_len(32)
+        .for_each(|(j, row)| {
+            for (i, out) in row.iter_mut().enumerate() {
+                let p = at(i, j);
+                // Only cells a particle can touch: inside as deep as the shadow
+                // moves in a frame, outside as far as the bilinear sample reaches.
+                if p > 2.0 * cell || p < -band {
+                    continue;
+                }
+                let (was, old) = earlier.at(now, i, j);
+                let was = was.min(band);
+                // The field's gradient (a unit normal, where it is defined).
+                let gx = at((i + 1).min(cols - 1), j) - at(i.saturating_sub(1), j);
+                let gy = at(i, (j + 1).min(rows - 1)) - at(i, j.saturating_sub(1));
+                let Some(normal) = Vec2::new(gx, gy).try_normalize() else {
+                    continue;
+                };
+                let speed = (-(p - was) / dt).clamp(-max, max);
+                let raw = normal * speed * params.strength;
+                *out = raw + (old - raw) * keep;
             }
-            let c = j * cols + i;
-            let x = now.cell_centre(i, j);
-            let (was, old) = if same_grid {
-                (before.distances()[c], before.velocities()[c])
-            } else {
-                (before.distance(x).unwrap_or(band), before.velocity(x))
-            };
-            let was = was.min(band);
-            // The field's gradient (a unit normal, where it is defined).
-            let gx = at((i + 1).min(cols - 1), j) - at(i.saturating_sub(1), j);
-            let gy = at(i, (j + 1).min(rows - 1)) - at(i, j.saturating_sub(1));
-            let Some(normal) = Vec2::new(gx, gy).try_normalize() else {
-                continue;
-            };
-            let speed = (-(p - was) / dt).clamp(-max, max);
-            let raw = normal * speed * params.strength;
-            vel[c] = raw + (old - raw) * keep;
+        });
+}
+
+/// The previous shadow's field and velocity at the cells of the new one.
+/// The grids share their size and cell, and differ by where the visitor's
+/// mean column placed them, so the sample is the same bilinear blend of four
+/// cells at a fixed offset everywhere.
+enum Earlier<'a> {
+    Shifted {
+        before: &'a Solid,
+        di: isize,
+        dj: isize,
+        fx: f32,
+        fy: f32,
+        far: f32,
+    },
+    Other(&'a Solid, f32),
+}
+
+impl<'a> Earlier<'a> {
+    fn new(now: &Solid, before: &'a Solid, far: f32) -> Self {
+        let (c1, r1, cell1, o1) = now.layout();
+        let (c0, r0, cell0, o0) = before.layout();
+        if (c1, r1, cell1) != (c0, r0, cell0) {
+            return Earlier::Other(before, far);
+        }
+        let shift = (o1 - o0) / cell1;
+        let (fi, fj) = (shift.x.floor(), shift.y.floor());
+        Earlier::Shifted {
+            before,
+            di: fi as isize,
+            dj: fj as isize,
+            fx: shift.x - fi,
+            fy: shift.y - fj,
+            far,
         }
     }
-    now.velocities_mut().copy_from_slice(&vel);
+
+    /// Distance and velocity at cell (`i`, `j`) of `now`.
+    fn at(&self, now: &Solid, i: usize, j: usize) -> (f32, Vec2) {
+        match *self {
+            Earlier::Other(before, far) => {
+                let x = now.cell_centre(i, j);
+                (before.distance(x).unwrap_or(far), before.velocity(x))
+            }
+            Earlier::Shifted {
+                before,
+                di,
+                dj,
+                fx,
+                fy,
+                far,
+            } => {
+                let (cols, rows, _, _) = before.layout();
+                let (phi, vel) = (before.distances(), before.velocities());
+                let (i0, j0) = (i as isize + di, j as isize + dj);
+                let mut d = 0.0;
+                let mut v = Vec2::ZERO;
+                for (a, b, w) in [
+                    (0, 0, (1.0 - fx) * (1.0 - fy)),
+                    (1, 0, fx * (1.0 - fy)),
+                    (0, 1, (1.0 - fx) * fy),
+                    (1, 1, fx * fy),
+                ] {
+                    let (ci, cj) = (i0 + a, j0 + b);
+                    if ci < 0 || cj < 0 || ci >= cols as isize || cj >= rows as isize {
+                        // Beyond the old grid: no shadow there.
+                        d += w * far;
+                        continue;
+                    }
+                    let c = cj as usize * cols + ci as usize;
+                    d += w * phi[c];
+                    v += w * vel[c];
+                }
+                (d, v)
+            }
+        }
+    }
 }
 
 #[cfg(test)]

@@ -9,6 +9,7 @@
 //! wall.
 
 use glam::Vec2;
+use rayon::prelude::*;
 
 /// Distance given to cells with no solid cell anywhere [m].
 const FAR: f32 = 1.0e6;
@@ -41,10 +42,7 @@ pub struct Contact {
 
 #[derive(Clone, Debug, Default, PartialEq)]
 struct Scratch {
-    column: Vec<f32>,
-    out: Vec<f32>,
-    hull: Vec<usize>,
-    bounds: Vec<f32>,
+    columns: Vec<f32>,
     far_in: Vec<f32>,
     far_out: Vec<f32>,
 }
@@ -72,12 +70,7 @@ impl Solid {
         s.far_out
             .extend(mask.iter().map(|&m| if m { FAR } else { 0.0 }));
         for grid in [&mut s.far_in, &mut s.far_out] {
-            squared_distance_2d(
-                grid,
-                cols,
-                rows,
-                (&mut s.column, &mut s.out, &mut s.hull, &mut s.bounds),
-            );
+            squared_distance_2d(grid, cols, rows, &mut s.columns);
         }
         // Between centres a surface lies half a cell from each side.
         self.phi.clear();
@@ -249,26 +242,39 @@ fn lerp(a: f32, b: f32, t: f32) -> f32 {
 }
 
 /// Squared Euclidean distance transform of `grid` in place: each value
-/// becomes min over cells q of (grid[q] + |p - q|²), columns first, then rows.
-fn squared_distance_2d(
-    grid: &mut [f32],
-    cols: usize,
-    rows: usize,
-    (column, out, hull, bounds): (&mut Vec<f32>, &mut Vec<f32>, &mut Vec<usize>, &mut Vec<f32>),
-) {
-    for i in 0..cols {
-        column.clear();
-        column.extend((0..rows).map(|j| grid[j * cols + i]));
-        squared_distance_1d(column, out, hull, bounds);
-        for (j, &d) in out.iter().enumerate() {
-            grid[j * cols + i] = d;
-        }
+/// becomes min over cells q of (grid[q] + |p - q|²), columns first (on a
+/// transposed copy, `columns`), then rows. Each line is transformed on its
+/// own, so the lines run in parallel with the same result.
+fn squared_distance_2d(grid: &mut [f32], cols: usize, rows: usize, columns: &mut Vec<f32>) {
+    columns.clear();
+    columns.extend((0..cols * rows).map(|k| grid[(k % rows) * cols + k / rows]));
+    let lines = |data: &mut [f32], len: usize| {
+        data.par_chunks_mut(len)
+            .with_min_len(128)
+            .for_each_init(Line::default, |line, values| line.transform(values));
+    };
+    lines(columns, rows);
+    for (k, &d) in columns.iter().enumerate() {
+        grid[(k % rows) * cols + k / rows] = d;
     }
-    for j in 0..rows {
-        column.clear();
-        column.extend_from_slice(&grid[j * cols..(j + 1) * cols]);
-        squared_distance_1d(column, out, hull, bounds);
-        grid[j * cols..(j + 1) * cols].copy_from_slice(out);
+    lines(grid, cols);
+}
+
+/// Scratch of a 1-D transform.
+#[derive(Default)]
+struct Line {
+    input: Vec<f32>,
+    out: Vec<f32>,
+    hull: Vec<usize>,
+    bounds: Vec<f32>,
+}
+
+impl Line {
+    fn transform(&mut self, values: &mut [f32]) {
+        self.input.clear();
+        self.input.extend_from_slice(values);
+        squared_distance_1d(&self.input, &mut self.out, &mut self.hull, &mut self.bounds);
+        values.copy_from_slice(&self.out);
     }
 }
 
