@@ -36,6 +36,13 @@ const MAX_EXCESS: f32 = 0.5;
 /// under their rest count.
 const CONTRACT_DEAD_BAND: f32 = 0.03;
 
+/// Coefficient of a face a moving solid closes, against 1 for an open one.
+/// Not 0: water a shadow encloses (between arm and body, between legs on the
+/// floor) would make a pressure problem with no air, singular and, as the
+/// shadow squeezes it, without a solution; the leak to the solid's zero
+/// pressure keeps every such pocket solvable and its pressure bounded.
+const SOLID_LEAK: f32 = 0.02;
+
 /// The FLIP solver's scratch: the particle grid, the MAC grid and the
 /// pressure of the last substep (the next solve's first guess).
 #[derive(Debug, Default)]
@@ -379,8 +386,8 @@ impl Flip {
     }
 
     /// Makes the cells whose centre lies inside `solid` walls that move: no
-    /// fluid there, and each face next to one closed (coefficient 0, so the
-    /// pressure solve leaves it alone) with the solid's velocity across it.
+    /// fluid there, and each face next to one all but closed (coefficient
+    /// [`SOLID_LEAK`]) with the solid's velocity across it.
     fn close_solid_faces(&mut self, solid: &Solid) {
         let (nx, ny, dx) = (self.nx, self.ny, self.dx);
         self.solid_cell.clear();
@@ -397,7 +404,7 @@ impl Flip {
                 if inside[j * nx + i - 1] || inside[j * nx + i] {
                     let face = Vec2::new(i as f32, j as f32 + 0.5) * dx;
                     self.u[j * (nx + 1) + i] = solid.velocity(face).x;
-                    self.cu[j * (nx + 1) + i] = 0.0;
+                    self.cu[j * (nx + 1) + i] = SOLID_LEAK;
                 }
             }
         }
@@ -407,7 +414,7 @@ impl Flip {
                 if above || inside[(j - 1) * nx + i] {
                     let face = Vec2::new(i as f32 + 0.5, j as f32) * dx;
                     self.v[j * nx + i] = solid.velocity(face).y;
-                    self.cv[j * nx + i] = 0.0;
+                    self.cv[j * nx + i] = SOLID_LEAK;
                 }
             }
         }
