@@ -296,3 +296,59 @@ fn touch_off_leaves_the_pool_alone() {
         "no shadow drawn"
     );
 }
+
+/// As `sideways`, at a walking pace: 12 columns over 2 s.
+fn walking(t: f64) -> Option<f64> {
+    (t >= 0.5).then(|| 4.0 + 12.0 * ((t - 2.0) / 2.0).clamp(0.0, 1.0))
+}
+
+#[test]
+fn a_moving_block_pushes_a_body_of_jelly_across_the_tank() {
+    let mut show = show(
+        SolverKind::Flip,
+        0.25,
+        Block {
+            left: walking,
+            width: 6,
+            height: 40,
+        },
+    );
+    // A 12 x 8 cm jelly body on the floor ahead of the block, in place of
+    // the water there.
+    let sph = show.config().sph;
+    let s = sph.particle_spacing;
+    let mut pool = scenario::settled_tank(&sph, 0.25);
+    let (x0, x1, y1) = (0.5, 0.62, 0.08);
+    for i in 0..pool.len() {
+        let p = pool.pos[i];
+        if p.x > x0 - 0.5 * s && p.x < x1 + 0.5 * s && p.y < y1 + 0.5 * s {
+            pool.mark_removed(i);
+        }
+    }
+    pool.apply_removals();
+    let jelly = scenario::lattice(sph_core::Vec2::new(x0, 0.5 * s), 12, 96, s);
+    pool.spawn_body(jelly, sph_core::Material::Jelly, sph.rest_density);
+    show.load_scene(pool);
+    let links = show.tank().springs().links().len();
+    assert!(links > 200, "{links} links");
+    let jelly_x = |show: &Show| {
+        let p = show.particles();
+        let xs: Vec<f32> = (0..p.len())
+            .filter(|&i| p.kind[i] == sph_core::Material::Jelly)
+            .map(|i| p.pos[i].x)
+            .collect();
+        xs.iter().sum::<f32>() / xs.len() as f32
+    };
+    run(&mut show, 120);
+    let before = jelly_x(&show);
+    // The block walks from x = 0.32 m to 0.92 m between 2 and 4 s.
+    run(&mut show, 150);
+    let after = jelly_x(&show);
+    let kept = show.tank().springs().links().len();
+    eprintln!("jelly centre {before:.3} -> {after:.3} m, links {links} -> {kept}");
+    assert!(after > before + 0.2, "jelly centre {before} -> {after}");
+    assert!(
+        kept * 10 >= links * 8,
+        "the body tore apart: {kept} of {links} links"
+    );
+}
