@@ -97,3 +97,67 @@ impl WallTable {
         [2.0 * p * fx, 2.0 * p * fy]
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::params::Params;
+
+    fn table() -> (WallTable, Params) {
+        let params = Params::default();
+        let kern = Kernels::new(params.support_radius, params.kernel_norm);
+        let mut t = WallTable::default();
+        t.update(
+            &kern,
+            params.particle_mass(),
+            params.particle_spacing,
+            params.rest_density,
+        );
+        (t, params)
+    }
+
+    #[test]
+    fn a_wall_adds_half_a_kernel_of_rest_fluid_at_contact_and_nothing_beyond_h() {
+        let (t, p) = table();
+        let (w, h, r) = (1.0, 1.0, p.support_radius);
+        // Fluid of mass m at 1/s² per area integrates to m/s² over the whole
+        // plane (the kernel is normalised); the half-plane beyond a wall the
+        // particle touches holds half of it.
+        let half = 0.5 * p.particle_mass() / (p.particle_spacing * p.particle_spacing);
+        let at_contact = t.density(0.0, 0.5, w, h);
+        assert!(
+            (at_contact / half - 1.0).abs() < 0.02,
+            "{at_contact} vs {half}"
+        );
+        assert_eq!(t.density(r, 0.5, w, h), 0.0);
+        assert_eq!(t.density(0.5, 0.5, w, h), 0.0, "far from every wall");
+        // Falls off with distance, and a corner counts both walls.
+        let samples: Vec<f32> = (0..=10)
+            .map(|k| t.density(r * k as f32 / 10.0, 0.5, w, h))
+            .collect();
+        assert!(samples.windows(2).all(|s| s[1] <= s[0]), "{samples:?}");
+        let corner = t.density(0.0, 0.0, w, h);
+        assert!((corner - 2.0 * at_contact).abs() < 1e-3 * corner);
+        // Mirror walls give the mirror value; NaN gives none.
+        assert!((t.density(w, 0.5, w, h) - at_contact).abs() < 1e-3 * at_contact);
+        assert_eq!(t.density(f32::NAN, 0.5, w, h), 0.0);
+    }
+
+    #[test]
+    fn the_push_points_away_from_the_wall_and_scales_with_pressure() {
+        let (t, p) = table();
+        let (w, h) = (1.0, 1.0);
+        let d = 0.25 * p.support_radius;
+        let [fx, fy] = t.push(d, 0.5, w, h, 100.0);
+        assert!(fx > 0.0 && fy == 0.0, "left wall pushes right: {fx} {fy}");
+        let [gx, _] = t.push(w - d, 0.5, w, h, 100.0);
+        assert!(
+            (gx + fx).abs() < 1e-3 * fx,
+            "right wall pushes left as hard"
+        );
+        let [fx2, _] = t.push(d, 0.5, w, h, 200.0);
+        assert!((fx2 - 2.0 * fx).abs() < 1e-3 * fx2, "linear in pressure");
+        assert_eq!(t.push(p.support_radius, 0.5, w, h, 100.0), [0.0, 0.0]);
+        assert_eq!(t.push(d, 0.5, w, h, 0.0), [0.0, 0.0]);
+    }
+}
