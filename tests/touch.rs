@@ -202,11 +202,72 @@ fn stands_then_leaves(t: f64) -> Option<f64> {
     (0.5..6.0).contains(&t).then_some(13.0)
 }
 
+/// Stands at column 13 all along.
+fn stands(_t: f64) -> Option<f64> {
+    Some(13.0)
+}
+
+/// Nobody.
+fn nobody(_t: f64) -> Option<f64> {
+    None
+}
+
+/// Worst mean speed over frames 60..300 of a pool with `who` in it from the
+/// start, the water where the shadow stands taken out beforehand.
+fn worst_speed_beside(solver: SolverKind, who: fn(f64) -> Option<f64>) -> f32 {
+    let mut show = show(
+        solver,
+        0.25,
+        Block {
+            left: who,
+            width: 6,
+            height: 40,
+        },
+    );
+    let sph = show.config().sph;
+    let mut pool = scenario::settled_tank(&sph, 0.25);
+    // One frame on the empty tank places the shadow; then the pool, with a
+    // hole where it stands.
+    show.frame(0.0);
+    if show.shadow().is_some() {
+        let (lo, hi) = extent(&show);
+        for i in 0..pool.len() {
+            if (lo..hi).contains(&pool.pos[i].x) {
+                pool.mark_removed(i);
+            }
+        }
+        pool.apply_removals();
+    }
+    show.load_scene(pool);
+    run(&mut show, 60);
+    let mut worst = 0.0f32;
+    for _ in 0..240 {
+        run(&mut show, 1);
+        worst = worst.max(mean_speed(&show));
+    }
+    worst
+}
+
 #[test]
-fn a_still_block_leaves_the_water_at_rest_and_its_hole_fills_when_it_goes() {
-    // WCSPH is left out of the rest check: beside a still shadow its water
-    // keeps moving at 4-10 cm/s (1-1.5 cm/s without one; the push is a hard
-    // wall its density does not see). It is checked for the rest below.
+fn a_still_block_standing_in_a_pool_leaves_it_at_rest() {
+    for solver in solvers() {
+        let alone = worst_speed_beside(solver, nobody);
+        let beside = worst_speed_beside(solver, stands);
+        eprintln!(
+            "{solver:?}: worst mean speed over 4 s: pool alone {alone:.4} m/s, beside a still block {beside:.4}"
+        );
+        // The pool's own noise (FLIP: 0.3 mm/s; WCSPH in the paper's
+        // set-up: 1.7 cm/s), half as much again and 2 mm/s at most: a push
+        // that jittered (a leaky or late wall) gives 1 to 10 cm/s.
+        assert!(
+            beside <= 1.5 * alone + 0.002,
+            "{solver:?}: {beside} m/s beside a still block, {alone} alone"
+        );
+    }
+}
+
+#[test]
+fn a_block_appearing_on_water_pushes_it_out_and_lets_it_back_when_it_goes() {
     for solver in solvers() {
         let mut show = show(
             solver,
@@ -233,7 +294,7 @@ fn a_still_block_leaves_the_water_at_rest_and_its_hole_fills_when_it_goes() {
                 .count()
         };
         assert_eq!(in_hole(&show), 0, "{solver:?}: water left inside the block");
-        // After the waves of its arrival die down, the water rests.
+        // The waves of its arrival die down.
         run(&mut show, 240);
         let settled = mean_speed(&show);
         let mut worst = 0.0f32;
@@ -242,23 +303,14 @@ fn a_still_block_leaves_the_water_at_rest_and_its_hole_fills_when_it_goes() {
             worst = worst.max(mean_speed(&show));
         }
         eprintln!(
-            "{solver:?}: mean speed next to a still block {settled:.4} m/s, worst of the next second {worst:.4}"
+            "{solver:?}: 4 s after the arrival {settled:.4} m/s, worst of the next second {worst:.4}"
         );
-        // Still water beside a still wall: a few mm/s of waves left from its
-        // arrival, decaying, not the tens of cm/s a jittering push would give.
+        // (WCSPH, at the paper's slow-motion gravity, still sloshes at 4 s;
+        // its rest beside a still block is checked on its own above.)
         if solver == SolverKind::Flip {
-            assert!(
-                worst < 0.01,
-                "{solver:?}: the water does not rest ({worst} m/s)"
-            );
             assert!(
                 worst < 1.5 * settled + 1e-3,
                 "{solver:?}: energy grows beside a still block"
-            );
-        } else {
-            assert!(
-                worst < 0.5,
-                "{solver:?}: the water is thrown about ({worst} m/s)"
             );
         }
         assert_eq!(show.particles().len(), n, "{solver:?}: particles lost");

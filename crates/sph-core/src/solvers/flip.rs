@@ -36,12 +36,14 @@ const MAX_EXCESS: f32 = 0.5;
 /// under their rest count.
 const CONTRACT_DEAD_BAND: f32 = 0.03;
 
-/// Coefficient of a face a moving solid closes, against 1 for an open one.
+/// Coefficient of a face a moving solid closes, against 1 for an open one,
+/// in the pressure matrix only (the face itself keeps the solid's velocity).
 /// Not 0: water a shadow encloses (between arm and body, between legs on the
 /// floor) would make a pressure problem with no air, singular and, as the
-/// shadow squeezes it, without a solution; the leak to the solid's zero
-/// pressure keeps every such pocket solvable and its pressure bounded.
-const SOLID_LEAK: f32 = 0.02;
+/// shadow squeezes it, without a solution; the weak tie to zero pressure
+/// keeps every such pocket solvable. Small, so that the pressure of open
+/// water beside the shadow is its hydrostatic one to 0.1%.
+const SOLID_LEAK: f32 = 1e-3;
 
 /// The FLIP solver's scratch: the particle grid, the MAC grid and the
 /// pressure of the last substep (the next solve's first guess).
@@ -181,8 +183,9 @@ impl Flip {
         let t = counters.lap("grid", t);
         self.particles_to_grid();
         self.body_forces(params, dt);
-        if let Some(solid) = solid {
-            self.close_solid_faces(solid);
+        match solid {
+            Some(solid) => self.close_solid_faces(solid),
+            None => self.solid_cell.clear(),
         }
         let t = counters.lap("p2g", t);
         self.project(params, dt, last, counters);
@@ -453,6 +456,7 @@ impl Flip {
             cu: &self.cu,
             cv: &self.cv,
             fluid: &self.fluid,
+            solid: &self.solid_cell,
             nx,
             ny,
             dx,
@@ -546,6 +550,7 @@ impl Flip {
             cu: &self.cu,
             cv: &self.cv,
             fluid: &self.fluid,
+            solid: &self.solid_cell,
             nx,
             ny,
             dx,
@@ -724,6 +729,9 @@ struct Faces<'a> {
     cu: &'a [f32],
     cv: &'a [f32],
     fluid: &'a [bool],
+    /// Cells inside a moving solid (empty without one): the faces next to
+    /// them keep the solid's velocity.
+    solid: &'a [bool],
     nx: usize,
     ny: usize,
     dx: f32,
@@ -754,11 +762,12 @@ impl Faces<'_> {
     /// from the faces next to fluid. Side walls and the floor keep their zero.
     fn subtract_gradient(&self, u: &mut [f32], v: &mut [f32], phi: &[f32]) {
         let (nx, ny, fluid, cu, cv) = (self.nx, self.ny, self.fluid, self.cu, self.cv);
+        let solid = |c: usize| self.solid.get(c).copied().unwrap_or(false);
         let inv = 1.0 / self.dx;
         u.par_chunks_mut(nx + 1).enumerate().for_each(|(j, row)| {
             for i in 1..nx {
                 let (l, r) = (j * nx + i - 1, j * nx + i);
-                if fluid[l] || fluid[r] {
+                if (fluid[l] || fluid[r]) && !solid(l) && !solid(r) {
                     row[i] -= (phi[r] - phi[l]) * inv * cu[j * (nx + 1) + i];
                 }
             }
@@ -769,12 +778,12 @@ impl Faces<'_> {
             }
             for (i, v) in row.iter_mut().enumerate() {
                 let b = (j - 1) * nx + i;
-                let (fluid_t, phi_t) = if j < ny {
-                    (fluid[j * nx + i], phi[j * nx + i])
+                let (fluid_t, phi_t, solid_t) = if j < ny {
+                    (fluid[j * nx + i], phi[j * nx + i], solid(j * nx + i))
                 } else {
-                    (false, 0.0)
+                    (false, 0.0, false)
                 };
-                if fluid[b] || fluid_t {
+                if (fluid[b] || fluid_t) && !solid(b) && !solid_t {
                     *v -= (phi_t - phi[b]) * inv * cv[j * nx + i];
                 }
             }
