@@ -356,11 +356,20 @@ fn walking(t: f64) -> Option<f64> {
 
 #[test]
 fn a_moving_block_pushes_a_body_of_jelly_across_the_tank() {
+    // At a walking pace and at 1.2 m/s, faster than half the block's width
+    // a frame (what it sweeps over, it must push ahead, not let through).
+    // At 1.2 m/s the blow tears the jelly (60 Hz springs carry a push at a
+    // few m/s), so only the walking body must stay whole.
+    push_jelly(walking, 150, true);
+    push_jelly(sideways, 60, false);
+}
+
+fn push_jelly(pace: fn(f64) -> Option<f64>, frames: u32, whole: bool) {
     let mut show = show(
         SolverKind::Flip,
         0.25,
         Block {
-            left: walking,
+            left: pace,
             width: 6,
             height: 40,
         },
@@ -393,14 +402,28 @@ fn a_moving_block_pushes_a_body_of_jelly_across_the_tank() {
     };
     run(&mut show, 120);
     let before = jelly_x(&show);
-    // The block walks from x = 0.32 m to 0.92 m between 2 and 4 s.
-    run(&mut show, 150);
+    // The block moves from x = 0.32 m to 0.92 m from 2 s on.
+    run(&mut show, frames);
     let after = jelly_x(&show);
     let kept = show.tank().springs().links().len();
     eprintln!("jelly centre {before:.3} -> {after:.3} m, links {links} -> {kept}");
     assert!(after > before + 0.2, "jelly centre {before} -> {after}");
+    // It was pushed, not swept over: at most a tenth of it is behind the
+    // block (torn-off bits the wave throws over the block's top; before
+    // the push went ahead, the body's centre ended 9 cm behind its start).
+    let (lo, _) = extent(&show);
+    let p = show.particles();
+    let jelly = (0..p.len()).filter(|&i| p.kind[i] == sph_core::Material::Jelly);
+    let behind = jelly.clone().filter(|&i| p.pos[i].x < lo).count();
+    let total = jelly.count();
     assert!(
-        kept * 10 >= links * 8,
-        "the body tore apart: {kept} of {links} links"
+        behind * 10 <= total,
+        "{behind} of {total} jelly particles behind the block"
     );
+    if whole {
+        assert!(
+            kept * 10 >= links * 8,
+            "the body tore apart: {kept} of {links} links"
+        );
+    }
 }

@@ -14,6 +14,10 @@ use rayon::prelude::*;
 /// Distance given to cells with no solid cell anywhere [m].
 const FAR: f32 = 1.0e6;
 
+/// Below this speed [m/s] a solid pushes what is inside it out to the
+/// nearest face; above it, out of the face ahead when the nearest one trails.
+const SWEEP_SPEED: f32 = 0.05;
+
 /// A solid as a signed distance field: negative inside, zero on the surface,
 /// sampled at cell centres of a `cols` x `rows` grid whose cell (0, 0) has its
 /// lower-left corner at `origin` (rows go up, as y does).
@@ -206,8 +210,19 @@ impl Solid {
     /// field's gradient until it is out (a few steps: near the medial axis
     /// the sampled field underestimates the depth), with the last contact's
     /// normal and the solid's velocity there. `None` when `p` is outside.
+    ///
+    /// A point the solid swept over (its nearest face is the one moving away
+    /// from it, as inside a thin shape moving faster than half its width a
+    /// frame) goes out ahead instead, along the solid's motion: what it
+    /// swept over, it pushes along.
     pub fn push_out(&self, p: Vec2) -> Option<(Vec2, Contact)> {
         let mut contact = self.contact(p)?;
+        let speed = contact.velocity.length();
+        if speed > SWEEP_SPEED && contact.velocity.dot(contact.normal) < -0.3 * speed {
+            if let Some(ahead) = self.out_along(p, contact.velocity / speed) {
+                return Some(ahead);
+            }
+        }
         let mut x = p;
         for _ in 0..4 {
             x += contact.normal * contact.depth;
@@ -217,6 +232,26 @@ impl Solid {
             }
         }
         Some((x, contact))
+    }
+
+    /// From `p` inside, along `dir` to the surface (sphere tracing: a step
+    /// of the distance never crosses the surface; at least half a cell);
+    /// `None` when the grid's edge comes first.
+    fn out_along(&self, p: Vec2, dir: Vec2) -> Option<(Vec2, Contact)> {
+        let mut x = p;
+        for _ in 0..256 {
+            let (phi, normal) = self.surface(x)?;
+            if phi >= 0.0 {
+                let contact = Contact {
+                    depth: 0.0,
+                    normal,
+                    velocity: self.velocity(x),
+                };
+                return Some((x, contact));
+            }
+            x += dir * (-phi).max(0.5 * self.cell);
+        }
+        None
     }
 
     /// Outward normal at cell (`i`, `j`) from central differences (one side
