@@ -11,7 +11,7 @@
 //! `cargo bench --bench touch`; `RUTSUBO_BENCH_QUICK=1` for a short run.
 
 use capture::{DemoSource, FrameSource, PixelizeParams, Segmenter, Silhouette};
-use criterion::{BatchSize, Criterion, criterion_group, criterion_main};
+use criterion::{Criterion, criterion_group, criterion_main};
 use rutsubo::TouchParams;
 use rutsubo::touch::Touch;
 use sph_core::{Params, Solver, passes, scenario};
@@ -57,16 +57,16 @@ fn update(c: &mut Criterion) {
         let mut sph = Params::default();
         // One cell a spacing, as the show places it: a finer grid, finer particles.
         sph.particle_spacing *= 64.0 / cols as f32;
+        // The show's steady state: one shadow updated by each new camera
+        // frame, buffers reused; the visitor moves back and forth.
+        let mut touch = Touch::default();
+        let mut frame = 0u64;
         g.bench_function(format!("{cols}x{rows}"), |bench| {
-            bench.iter_batched_ref(
-                || {
-                    let mut touch = Touch::default();
-                    touch.update(&a, true, 0.0, &sph, &params);
-                    touch
-                },
-                |touch| touch.update(&b, true, 1.0 / 30.0, &sph, &params),
-                BatchSize::SmallInput,
-            )
+            bench.iter(|| {
+                frame += 1;
+                let sil = if frame % 2 == 0 { &a } else { &b };
+                touch.update(sil, true, frame as f64 / 30.0, &sph, &params);
+            })
         });
     }
     g.finish();

@@ -46,7 +46,6 @@ pub struct Contact {
 
 #[derive(Clone, Debug, Default, PartialEq)]
 struct Scratch {
-    columns: Vec<f32>,
     far_in: Vec<f32>,
     far_out: Vec<f32>,
 }
@@ -67,14 +66,9 @@ impl Solid {
         let s = &mut self.scratch;
         // Squared distance [cells²] to the nearest cell inside (for outside
         // cells) and to the nearest cell outside (for inside cells).
-        s.far_in.clear();
-        s.far_in
-            .extend(mask.iter().map(|&m| if m { 0.0 } else { FAR }));
-        s.far_out.clear();
-        s.far_out
-            .extend(mask.iter().map(|&m| if m { FAR } else { 0.0 }));
-        for grid in [&mut s.far_in, &mut s.far_out] {
-            squared_distance_2d(grid, cols, rows, &mut s.columns);
+        for (grid, want) in [(&mut s.far_in, true), (&mut s.far_out, false)] {
+            column_distances(mask, want, cols, rows, grid);
+            rows_transform(grid, cols);
         }
         // Between centres a surface lies half a cell from each side.
         self.phi.clear();
@@ -276,23 +270,50 @@ fn lerp(a: f32, b: f32, t: f32) -> f32 {
     a + (b - a) * t
 }
 
-/// Squared Euclidean distance transform of `grid` in place: each value
-/// becomes min over cells q of (grid[q] + |p - q|²), columns first (on a
-/// transposed copy, `columns`), then rows. Each line is transformed on its
-/// own, so the lines run in parallel with the same result.
-fn squared_distance_2d(grid: &mut [f32], cols: usize, rows: usize, columns: &mut Vec<f32>) {
-    columns.clear();
-    columns.extend((0..cols * rows).map(|k| grid[(k % rows) * cols + k / rows]));
-    let lines = |data: &mut [f32], len: usize| {
-        data.par_chunks_mut(len)
-            .with_min_len(128)
-            .for_each_init(Line::default, |line, values| line.transform(values));
-    };
-    lines(columns, rows);
-    for (k, &d) in columns.iter().enumerate() {
-        grid[(k % rows) * cols + k / rows] = d;
+/// First pass of the distance transform (Meijster et al. 2000): per column,
+/// the squared distance [cells²] to the nearest cell whose mask is `want`,
+/// by a sweep up and one down; every column at once, so the sweeps run
+/// along rows and vectorise.
+fn column_distances(mask: &[bool], want: bool, cols: usize, rows: usize, out: &mut Vec<f32>) {
+    const NONE: f32 = 1.0e4;
+    out.clear();
+    out.resize(cols * rows, NONE);
+    for j in 0..rows {
+        let (done, row) = out.split_at_mut(j * cols);
+        let below = if j > 0 {
+            &done[(j - 1) * cols..]
+        } else {
+            &[][..]
+        };
+        let m = &mask[j * cols..(j + 1) * cols];
+        for i in 0..cols {
+            row[i] = if m[i] == want {
+                0.0
+            } else if j > 0 {
+                below[i] + 1.0
+            } else {
+                NONE
+            };
+        }
     }
-    lines(grid, cols);
+    for j in (0..rows.saturating_sub(1)).rev() {
+        let (row, above) = out[j * cols..].split_at_mut(cols);
+        for (d, a) in row.iter_mut().zip(&above[..cols]) {
+            *d = d.min(*a + 1.0);
+        }
+    }
+    for d in out.iter_mut() {
+        *d = if *d >= NONE { FAR } else { *d * *d };
+    }
+}
+
+/// Second pass: along each row, the lower envelope of the columns'
+/// parabolas. Rows are independent, so they run in parallel with the same
+/// result.
+fn rows_transform(grid: &mut [f32], cols: usize) {
+    grid.par_chunks_mut(cols)
+        .with_min_len(128)
+        .for_each_init(Line::default, |line, values| line.transform(values));
 }
 
 /// Scratch of a 1-D transform.
