@@ -64,7 +64,7 @@ fn update(c: &mut Criterion) {
         g.bench_function(format!("{cols}x{rows}"), |bench| {
             bench.iter(|| {
                 frame += 1;
-                let sil = if frame % 2 == 0 { &a } else { &b };
+                let sil = if frame.is_multiple_of(2) { &a } else { &b };
                 touch.update(sil, true, frame as f64 / 30.0, &sph, &params);
             })
         });

@@ -268,6 +268,18 @@ impl Config {
         Ok(())
     }
 
+    /// This configuration with one `key=value` applied as `--set` applies
+    /// it, and validated (the OSC `/rutsubo/set` and the panel use it).
+    pub fn with_set(&self, set: &str) -> Result<Config, ConfigError> {
+        let mut value = toml::Table::try_from(self).map_err(|e| ConfigError(e.to_string()))?;
+        apply_set(&mut value, set)?;
+        let config: Config = value
+            .try_into()
+            .map_err(|e| ConfigError(format!("{set}: {e}")))?;
+        config.validate()?;
+        Ok(config)
+    }
+
     /// The configuration as TOML.
     pub fn to_toml(&self) -> String {
         toml::to_string_pretty(self).unwrap_or_else(|e| format!("# cannot print config: {e}"))

@@ -12,6 +12,7 @@ pub fn run(
     every: u32,
     out: &Path,
     size: (u32, u32),
+    mut osc: Option<&mut crate::osc::Listener>,
 ) -> Result<Vec<std::path::PathBuf>, String> {
     std::fs::create_dir_all(out).map_err(|e| format!("{}: {e}", out.display()))?;
     let gpu = Gpu::headless().map_err(|e| e.to_string())?;
@@ -27,6 +28,9 @@ pub fn run(
         }
         // A fake clock at the display rate: the show's reset rule measures
         // the loop, not this machine's speed.
+        if let Some(osc) = osc.as_deref_mut() {
+            osc.poll(show);
+        }
         show.frame(f as f64 / 60.0);
         if (f + 1) % every.max(1) == 0 || f + 1 == frames {
             let img = target

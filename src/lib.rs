@@ -5,6 +5,7 @@ pub mod capture_link;
 pub mod config;
 pub mod frame;
 pub mod headless;
+pub mod osc;
 pub mod panic;
 pub mod placement;
 pub mod policy;

@@ -55,6 +55,10 @@ struct Cli {
     /// Image size for --headless, e.g. 960x640.
     #[arg(long, default_value = "960x640")]
     size: String,
+    /// Remote control over OSC on this UDP address: PORT (on 127.0.0.1) or
+    /// HOST:PORT. Off unless given.
+    #[arg(long, value_name = "ADDR")]
+    osc: Option<String>,
     /// Frame rate of image sequences.
     #[arg(long, default_value_t = 30.0)]
     sequence_fps: f64,
@@ -202,6 +206,13 @@ fn run(cli: Cli) -> Result<(), String> {
             Err(format!("soak failed: {}", failures.join("; ")))
         };
     }
+    let mut osc = match &cli.osc {
+        Some(spec) => Some(rutsubo::osc::Listener::bind(rutsubo::osc::address(spec)?)?),
+        None => None,
+    };
+    if let Some(o) = &osc {
+        eprintln!("rutsubo: OSC on {}", o.local_addr());
+    }
     let (source, live) = rutsubo::open_source(&cli.source, cli.sequence_fps)?;
     let fallback: Option<Box<dyn capture::FrameSource>> =
         live.then(|| Box::new(capture::DemoSource::default()) as _);
@@ -212,7 +223,8 @@ fn run(cli: Cli) -> Result<(), String> {
         let mut show = Show::new(config, source, fallback, CaptureMode::Inline);
         eprintln!("rutsubo: source: {}", show.source_name());
         let frames = cli.frames.unwrap_or(600);
-        let written = rutsubo::headless::run(&mut show, frames, cli.every, &out, size)?;
+        let written =
+            rutsubo::headless::run(&mut show, frames, cli.every, &out, size, osc.as_mut())?;
         println!(
             "wrote {} frames to {} ({} particles at the end)",
             written.len(),
@@ -234,7 +246,7 @@ fn run(cli: Cli) -> Result<(), String> {
     let watch = cli.config.as_deref().map(|path| {
         rutsubo::config::ConfigWatch::new(path, &sets, std::time::Duration::from_secs(1))
     });
-    let report = rutsubo::window::run(show, options, watch)?;
+    let report = rutsubo::window::run(show, options, watch, osc)?;
     println!("{report}");
     Ok(())
 }

@@ -84,6 +84,8 @@ struct App {
     watch: Option<ConfigWatch>,
     /// A message for the overlay (config reloaded, or why not) and when it came.
     status: Option<(String, Instant)>,
+    /// Remote control, when `--osc` asked for it.
+    osc: Option<crate::osc::Listener>,
 }
 
 /// Runs the show in a window until quit (a key, closing the window, Ctrl-C,
@@ -93,6 +95,7 @@ pub fn run(
     show: Show,
     options: WindowOptions,
     watch: Option<ConfigWatch>,
+    osc: Option<crate::osc::Listener>,
 ) -> Result<WindowReport, String> {
     let event_loop = EventLoop::new().map_err(|e| {
         format!("cannot open a window ({e}); with no display, use --headless --frames N --out DIR")
@@ -111,6 +114,7 @@ pub fn run(
         reopen_at: None,
         watch,
         status: None,
+        osc,
     };
     event_loop.run_app(&mut app).map_err(|e| e.to_string())?;
     app.report.particles = app.show.particles().len();
@@ -162,6 +166,9 @@ impl App {
     /// One frame: step the show, draw it with the overlay, present.
     fn redraw(&mut self, event_loop: &ActiveEventLoop) {
         let now = self.start.elapsed().as_secs_f64();
+        if let Some(osc) = &mut self.osc {
+            osc.poll(&mut self.show);
+        }
         let _ = self.show.frame_guarded(now);
         self.report.frames += 1;
         // A window destroyed under us makes winit panic (X11 errors are

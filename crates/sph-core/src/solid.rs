@@ -212,10 +212,11 @@ impl Solid {
     pub fn push_out(&self, p: Vec2) -> Option<(Vec2, Contact)> {
         let mut contact = self.contact(p)?;
         let speed = contact.velocity.length();
-        if speed > SWEEP_SPEED && contact.velocity.dot(contact.normal) < -0.3 * speed {
-            if let Some(ahead) = self.out_along(p, contact.velocity / speed) {
-                return Some(ahead);
-            }
+        if speed > SWEEP_SPEED
+            && contact.velocity.dot(contact.normal) < -0.3 * speed
+            && let Some(ahead) = self.out_along(p, contact.velocity / speed)
+        {
+            return Some(ahead);
         }
         let mut x = p;
         for _ in 0..4 {

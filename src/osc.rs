@@ -1,0 +1,369 @@
+//! Remote control over OSC (Open Sound Control), as lighting desks, show
+//! controllers and tablets speak it: a UDP listener on its own thread turns
+//! packets into [`Command`]s the frame loop takes without waiting.
+//!
+//! | address | arguments | does |
+//! | --- | --- | --- |
+//! | `/rutsubo/spawn` | | spawns a body at the next frame |
+//! | `/rutsubo/clear` | | clears the tank |
+//! | `/rutsubo/mode` | `water`, `jelly` or `mixed` | material of the next bodies |
+//! | `/rutsubo/pause` | none (toggle), or 1 / 0, true / false | pauses or resumes |
+//! | `/rutsubo/set` | key, value (or one `key=value` string) | any config key, validated as `--set` is |
+//!
+//! Bundles are opened. A malformed packet, an unknown address or a bad value
+//! is logged (the first at once, then at most one line every ten seconds
+//! with how many were left out) and never stops the show.
+
+use rosc::{OscMessage, OscPacket, OscType};
+use std::net::{SocketAddr, UdpSocket};
+use std::sync::mpsc::{Receiver, Sender, TryRecvError, channel};
+use std::time::{Duration, Instant};
+
+use crate::config::Mode;
+use crate::frame::Show;
+
+/// What a message asks the show to do.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Command {
+    /// Spawn a body at the next frame.
+    Spawn,
+    /// Clear the tank.
+    Clear,
+    /// Material of the next bodies.
+    Mode(Mode),
+    /// Pause (`Some(true)`), resume (`Some(false)`) or toggle (`None`).
+    Pause(Option<bool>),
+    /// One `key=value`, as `--set` takes it.
+    Set(String),
+}
+
+/// The commands in one UDP packet, or why it was refused.
+pub fn parse(packet: &[u8]) -> Result<Vec<Command>, String> {
+    let (_, packet) =
+        rosc::decoder::decode_udp(packet).map_err(|e| format!("not an OSC packet ({e})"))?;
+    let mut out = Vec::new();
+    collect(packet, &mut out)?;
+    Ok(out)
+}
+
+fn collect(packet: OscPacket, out: &mut Vec<Command>) -> Result<(), String> {
+    match packet {
+        OscPacket::Message(m) => out.push(command(&m)?),
+        OscPacket::Bundle(b) => {
+            for p in b.content {
+                collect(p, out)?;
+            }
+        }
+    }
+    Ok(())
+}
+
+fn command(m: &OscMessage) -> Result<Command, String> {
+    let args = &m.args;
+    let no_args = |c: Command| {
+        if args.is_empty() {
+            Ok(c)
+        } else {
+            Err(format!("{} takes no arguments", m.addr))
+        }
+    };
+    match m.addr.as_str() {
+        "/rutsubo/spawn" => no_args(Command::Spawn),
+        "/rutsubo/clear" => no_args(Command::Clear),
+        "/rutsubo/mode" => match args.as_slice() {
+            [OscType::String(s)] => match s.as_str() {
+                "water" => Ok(Command::Mode(Mode::Water)),
+                "jelly" => Ok(Command::Mode(Mode::Jelly)),
+                "mixed" => Ok(Command::Mode(Mode::Mixed)),
+                other => Err(format!(
+                    "/rutsubo/mode {other:?}: expected water, jelly or mixed"
+                )),
+            },
+            _ => Err("/rutsubo/mode takes one string: water, jelly or mixed".into()),
+        },
+        "/rutsubo/pause" => match args.as_slice() {
+            [] => Ok(Command::Pause(None)),
+            [OscType::Bool(b)] => Ok(Command::Pause(Some(*b))),
+            [OscType::Int(i)] => Ok(Command::Pause(Some(*i != 0))),
+            [OscType::Float(f)] => Ok(Command::Pause(Some(*f != 0.0))),
+            _ => Err("/rutsubo/pause takes nothing (toggle), or 1 / 0".into()),
+        },
+        "/rutsubo/set" => match args.as_slice() {
+            [OscType::String(kv)] if kv.contains('=') => Ok(Command::Set(kv.clone())),
+            [OscType::String(key), value] => {
+                Ok(Command::Set(format!("{key}={}", value_text(value)?)))
+            }
+            _ => Err("/rutsubo/set takes a key and a value, or one key=value string".into()),
+        },
+        other => Err(format!("unknown address {other}")),
+    }
+}
+
+/// An OSC argument as `--set` would read it.
+fn value_text(v: &OscType) -> Result<String, String> {
+    Ok(match v {
+        OscType::Int(i) => i.to_string(),
+        OscType::Long(i) => i.to_string(),
+        OscType::Float(f) if f.is_finite() => format!("{f:?}"),
+        OscType::Double(f) if f.is_finite() => format!("{f:?}"),
+        OscType::Bool(b) => b.to_string(),
+        OscType::String(s) => s.clone(),
+        other => return Err(format!("/rutsubo/set: cannot use the value {other:?}")),
+    })
+}
+
+/// Does `command` to the show; an error names what was refused.
+pub fn apply(show: &mut Show, command: Command) -> Result<(), String> {
+    match command {
+        Command::Spawn => show.request_spawn(),
+        Command::Clear => show.request_clear(),
+        Command::Mode(m) => show.set_mode(m),
+        Command::Pause(want) => {
+            if want.is_none_or(|p| p != show.paused()) {
+                show.toggle_pause();
+            }
+        }
+        Command::Set(kv) => {
+            let config = show.config().with_set(&kv).map_err(|e| e.to_string())?;
+            show.apply_config(config);
+        }
+    }
+    Ok(())
+}
+
+/// Logs problems: the first at once, then one line every `every` with how
+/// many were left out in between.
+#[derive(Debug)]
+struct RateLimited {
+    every: Duration,
+    last: Option<Instant>,
+    held: u64,
+}
+
+impl RateLimited {
+    fn log(&mut self, what: &str) {
+        let now = Instant::now();
+        if self.last.is_some_and(|t| now - t < self.every) {
+            self.held += 1;
+            return;
+        }
+        if self.held > 0 {
+            log::warn!(
+                "osc: {what} ({} more problems since the last report)",
+                self.held
+            );
+        } else {
+            log::warn!("osc: {what}");
+        }
+        self.last = Some(now);
+        self.held = 0;
+    }
+}
+
+/// A UDP socket read on its own thread; [`Listener::poll`] takes what
+/// arrived without waiting. Dropping it stops the thread within a
+/// tenth of a second.
+#[derive(Debug)]
+pub struct Listener {
+    rx: Receiver<Result<Command, String>>,
+    addr: SocketAddr,
+    stop: std::sync::Arc<std::sync::atomic::AtomicBool>,
+    problems: RateLimited,
+    /// Commands refused so far (malformed, unknown, bad value).
+    pub refused: u64,
+    /// Commands done so far.
+    pub done: u64,
+}
+
+/// The address `--osc` names: `PORT` (on 127.0.0.1) or `HOST:PORT`.
+pub fn address(spec: &str) -> Result<SocketAddr, String> {
+    let spec = spec.trim();
+    let full = if spec.parse::<u16>().is_ok() {
+        format!("127.0.0.1:{spec}")
+    } else {
+        spec.to_string()
+    };
+    full.parse()
+        .map_err(|_| format!("--osc {spec}: expected PORT or HOST:PORT, e.g. 127.0.0.1:9000"))
+}
+
+impl Listener {
+    /// Listens on `addr` (port 0: any free port).
+    pub fn bind(addr: SocketAddr) -> Result<Self, String> {
+        let socket = UdpSocket::bind(addr).map_err(|e| format!("--osc {addr}: {e}"))?;
+        let addr = socket.local_addr().map_err(|e| e.to_string())?;
+        socket
+            .set_read_timeout(Some(Duration::from_millis(100)))
+            .map_err(|e| e.to_string())?;
+        let (tx, rx) = channel();
+        let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+        let stopped = stop.clone();
+        std::thread::Builder::new()
+            .name("osc".into())
+            .spawn(move || receive(socket, tx, &stopped))
+            .map_err(|e| e.to_string())?;
+        log::info!("osc: listening on {addr}");
+        Ok(Self {
+            rx,
+            addr,
+            stop,
+            problems: RateLimited {
+                every: Duration::from_secs(10),
+                last: None,
+                held: 0,
+            },
+            refused: 0,
+            done: 0,
+        })
+    }
+
+    /// Where it listens.
+    pub fn local_addr(&self) -> SocketAddr {
+        self.addr
+    }
+
+    /// Does to `show` every command that arrived since the last poll; never
+    /// waits. Problems are logged, rate-limited.
+    pub fn poll(&mut self, show: &mut Show) {
+        loop {
+            let item = match self.rx.try_recv() {
+                Ok(item) => item,
+                Err(TryRecvError::Empty | TryRecvError::Disconnected) => return,
+            };
+            match item.and_then(|c| apply(show, c)) {
+                Ok(()) => self.done += 1,
+                Err(e) => {
+                    self.refused += 1;
+                    self.problems.log(&e);
+                }
+            }
+        }
+    }
+}
+
+impl Drop for Listener {
+    fn drop(&mut self) {
+        self.stop.store(true, std::sync::atomic::Ordering::Relaxed);
+    }
+}
+
+fn receive(
+    socket: UdpSocket,
+    tx: Sender<Result<Command, String>>,
+    stop: &std::sync::atomic::AtomicBool,
+) {
+    let mut buf = vec![0u8; 65536];
+    while !stop.load(std::sync::atomic::Ordering::Relaxed) {
+        let n = match socket.recv_from(&mut buf) {
+            Ok((n, _)) => n,
+            Err(e)
+                if matches!(
+                    e.kind(),
+                    std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut
+                ) =>
+            {
+                continue;
+            }
+            Err(e) => {
+                // A transient socket error (ICMP port unreachable on some
+                // systems); wait a moment and go on.
+                log::debug!("osc: {e}");
+                std::thread::sleep(Duration::from_millis(10));
+                continue;
+            }
+        };
+        let items = match parse(&buf[..n]) {
+            Ok(commands) => commands.into_iter().map(Ok).collect(),
+            Err(e) => vec![Err(e)],
+        };
+        for item in items {
+            if tx.send(item).is_err() {
+                return;
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn packet(addr: &str, args: Vec<OscType>) -> Vec<u8> {
+        rosc::encoder::encode(&OscPacket::Message(OscMessage {
+            addr: addr.into(),
+            args,
+        }))
+        .unwrap()
+    }
+
+    #[test]
+    fn every_address_parses_and_bad_ones_are_named() {
+        assert_eq!(
+            parse(&packet("/rutsubo/spawn", vec![])).unwrap(),
+            [Command::Spawn]
+        );
+        assert_eq!(
+            parse(&packet("/rutsubo/clear", vec![])).unwrap(),
+            [Command::Clear]
+        );
+        assert_eq!(
+            parse(&packet(
+                "/rutsubo/mode",
+                vec![OscType::String("mixed".into())]
+            ))
+            .unwrap(),
+            [Command::Mode(Mode::Mixed)]
+        );
+        assert_eq!(
+            parse(&packet("/rutsubo/pause", vec![])).unwrap(),
+            [Command::Pause(None)]
+        );
+        assert_eq!(
+            parse(&packet("/rutsubo/pause", vec![OscType::Int(0)])).unwrap(),
+            [Command::Pause(Some(false))]
+        );
+        assert_eq!(
+            parse(&packet(
+                "/rutsubo/set",
+                vec![
+                    OscType::String("show.spawn_interval".into()),
+                    OscType::Float(2.5)
+                ]
+            ))
+            .unwrap(),
+            [Command::Set("show.spawn_interval=2.5".into())]
+        );
+        assert_eq!(
+            parse(&packet(
+                "/rutsubo/set",
+                vec![OscType::String("show.mode=water".into())]
+            ))
+            .unwrap(),
+            [Command::Set("show.mode=water".into())]
+        );
+        let err = parse(&packet(
+            "/rutsubo/mode",
+            vec![OscType::String("lava".into())],
+        ))
+        .unwrap_err();
+        assert!(err.contains("lava") && err.contains("water"), "{err}");
+        assert!(
+            parse(&packet("/other", vec![]))
+                .unwrap_err()
+                .contains("/other")
+        );
+        assert!(parse(&packet("/rutsubo/spawn", vec![OscType::Int(1)])).is_err());
+        assert!(parse(b"garbage").unwrap_err().contains("not an OSC packet"));
+        assert!(parse(&[]).is_err());
+    }
+
+    #[test]
+    fn addresses_default_to_localhost() {
+        assert_eq!(address("9000").unwrap(), "127.0.0.1:9000".parse().unwrap());
+        assert_eq!(
+            address("127.0.0.1:9001").unwrap(),
+            "127.0.0.1:9001".parse().unwrap()
+        );
+        assert!(address("nine").unwrap_err().contains("--osc nine"));
+    }
+}
