@@ -14,6 +14,7 @@ use std::time::Instant;
 
 use crate::capture_link::{CaptureCommand, CaptureLink, CaptureMode};
 use crate::config::{Config, Mode};
+use crate::journal::Event;
 use crate::placement;
 use crate::policy::{Inputs, Policy};
 use crate::tank::Tank;
@@ -43,6 +44,13 @@ pub struct Show {
     /// reload's own changes from the choices B and M made since.
     file_capture: capture::PixelizeParams,
     stats: FrameStats,
+    /// The verbs called since the last frame, kept while recording.
+    journal: Option<Vec<Event>>,
+    /// A silhouette handed in for the next frame (a replay), in place of
+    /// capture's.
+    fed: Option<Silhouette>,
+    /// Whether this frame took a new silhouette.
+    fresh: bool,
 }
 
 impl std::fmt::Debug for Show {
@@ -80,7 +88,40 @@ impl Show {
             paused: false,
             file_capture,
             stats: FrameStats::default(),
+            journal: None,
+            fed: None,
+            fresh: false,
         }
+    }
+
+    /// Starts (or stops) keeping the verbs called, for a recording.
+    pub fn keep_journal(&mut self, on: bool) {
+        self.journal = on.then(Vec::new);
+    }
+
+    /// The verbs called since the last take, in order.
+    pub fn take_journal(&mut self) -> Vec<Event> {
+        self.journal
+            .as_mut()
+            .map(std::mem::take)
+            .unwrap_or_default()
+    }
+
+    fn note(&mut self, event: Event) {
+        if let Some(j) = &mut self.journal {
+            j.push(event);
+        }
+    }
+
+    /// The silhouette the last frame took, when it was a new one.
+    pub fn fresh_silhouette(&self) -> Option<&Silhouette> {
+        self.fresh.then_some(&self.silhouette)
+    }
+
+    /// Hands in the silhouette the next frame takes, as if capture had just
+    /// delivered it (a replay).
+    pub fn feed_silhouette(&mut self, silhouette: Silhouette) {
+        self.fed = Some(silhouette);
     }
 
     /// The effective configuration.
@@ -136,21 +177,25 @@ impl Show {
 
     /// Asks for a spawn at the next frame.
     pub fn request_spawn(&mut self) {
+        self.note(Event::Spawn);
         self.policy.request_spawn();
     }
 
     /// Asks for a clear at the next frame.
     pub fn request_clear(&mut self) {
+        self.note(Event::Clear);
         self.policy.request_clear("key");
     }
 
     /// Sets the material of the next bodies.
     pub fn set_mode(&mut self, mode: Mode) {
+        self.note(Event::Mode(mode));
         self.config.show.mode = mode;
     }
 
     /// Pauses or resumes the simulation (capture and drawing go on).
     pub fn toggle_pause(&mut self) {
+        self.note(Event::Pause);
         self.paused = !self.paused;
     }
 
@@ -160,6 +205,7 @@ impl Show {
     /// spacing or rest density makes the particles in the tank meaningless, so
     /// the tank is cleared then; returns whether it was.
     pub fn apply_config(&mut self, new: Config) -> bool {
+        self.note(Event::Config(Box::new(new.clone())));
         let (old, now) = (&self.config.sph, &new.sph);
         let structural = old.tank != now.tank
             || old.particle_spacing != now.particle_spacing
@@ -312,15 +358,22 @@ impl Show {
         &self.stats
     }
 
-    /// Takes capture's newest silhouette; true when there was a new one.
+    /// Takes the newest silhouette (handed in, or capture's); true when
+    /// there was a new one. Colours are kept at 8 bits a channel, what the
+    /// screen shows, so that a recording holds them exactly.
     fn poll_capture(&mut self) -> bool {
-        match self.capture.poll(self.time) {
-            Some(silhouette) => {
+        let new = self.fed.take().or_else(|| self.capture.poll(self.time));
+        self.fresh = match new {
+            Some(mut silhouette) => {
+                for c in &mut silhouette.cells {
+                    c.color = c.color.map(|v| (v.clamp(0.0, 1.0) * 255.0).round() / 255.0);
+                }
                 self.silhouette = silhouette;
                 true
             }
             None => false,
-        }
+        };
+        self.fresh
     }
 
     /// A body from the silhouette, of the material the mode says.

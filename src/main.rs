@@ -59,6 +59,17 @@ struct Cli {
     /// HOST:PORT. Off unless given.
     #[arg(long, value_name = "ADDR")]
     osc: Option<String>,
+    /// Record the show into this folder (config + every silhouette taken,
+    /// compressed), to play it again with --replay.
+    #[arg(long, value_name = "DIR", conflicts_with = "replay")]
+    record: Option<PathBuf>,
+    /// Stop recording when the recording reaches this size [MB].
+    #[arg(long, default_value_t = 1024)]
+    record_max_mb: u64,
+    /// Play a recording made with --record (window, or --headless), frame
+    /// for frame as it was shown.
+    #[arg(long, value_name = "DIR")]
+    replay: Option<PathBuf>,
     /// Frame rate of image sequences.
     #[arg(long, default_value_t = 30.0)]
     sequence_fps: f64,
@@ -206,6 +217,17 @@ fn run(cli: Cli) -> Result<(), String> {
             Err(format!("soak failed: {}", failures.join("; ")))
         };
     }
+    if let Some(dir) = &cli.replay {
+        return replay(&cli, dir);
+    }
+    let mut recorder = match &cli.record {
+        Some(dir) => {
+            let r = rutsubo::record::Recorder::start(dir, &config, cli.record_max_mb)?;
+            eprintln!("rutsubo: recording into {}", dir.display());
+            Some(r)
+        }
+        None => None,
+    };
     let mut osc = match &cli.osc {
         Some(spec) => Some(rutsubo::osc::Listener::bind(rutsubo::osc::address(spec)?)?),
         None => None,
@@ -221,10 +243,14 @@ fn run(cli: Cli) -> Result<(), String> {
         let size = image_size(&cli.size)?;
         // Inline capture: a headless run is the same, frame for frame, every time.
         let mut show = Show::new(config, source, fallback, CaptureMode::Inline);
+        show.keep_journal(recorder.is_some());
         eprintln!("rutsubo: source: {}", show.source_name());
         let frames = cli.frames.unwrap_or(600);
-        let written =
-            rutsubo::headless::run(&mut show, frames, cli.every, &out, size, osc.as_mut())?;
+        let driver = rutsubo::headless::Driver::Live {
+            osc: osc.as_mut(),
+            recorder: recorder.as_mut(),
+        };
+        let written = rutsubo::headless::run(&mut show, frames, cli.every, &out, size, driver)?;
         println!(
             "wrote {} frames to {} ({} particles at the end)",
             written.len(),
@@ -240,13 +266,52 @@ fn run(cli: Cli) -> Result<(), String> {
         frames: cli.frames.map(u64::from),
         drill: cli.drill,
     };
-    let show = Show::new(config, source, fallback, CaptureMode::Thread);
+    let mut show = Show::new(config, source, fallback, CaptureMode::Thread);
+    show.keep_journal(recorder.is_some());
     eprintln!("rutsubo: source: {}", show.source_name());
     // Saved edits of the config file reach the running show.
     let watch = cli.config.as_deref().map(|path| {
         rutsubo::config::ConfigWatch::new(path, &sets, std::time::Duration::from_secs(1))
     });
-    let report = rutsubo::window::run(show, options, watch, osc)?;
+    let tape = recorder.map_or(rutsubo::window::Tape::None, rutsubo::window::Tape::Record);
+    let report = rutsubo::window::run(show, options, watch, osc, tape)?;
+    println!("{report}");
+    Ok(())
+}
+
+/// `--replay DIR`: the recording's config and frames, in a window or headless.
+fn replay(cli: &Cli, dir: &std::path::Path) -> Result<(), String> {
+    let (config, mut replay) = rutsubo::record::Replay::open(dir)?;
+    let source = Box::new(rutsubo::record::NoCamera);
+    if cli.headless {
+        let out = cli
+            .out
+            .clone()
+            .expect("clap requires --out with --headless");
+        let size = image_size(&cli.size)?;
+        let mut show = Show::new(config, source, None, CaptureMode::Inline);
+        let frames = cli.frames.unwrap_or(u32::MAX);
+        let driver = rutsubo::headless::Driver::Replay(&mut replay);
+        let written = rutsubo::headless::run(&mut show, frames, cli.every, &out, size, driver)?;
+        println!(
+            "replayed {} frames, wrote {} to {} ({} particles at the end)",
+            replay.frames(),
+            written.len(),
+            out.display(),
+            show.particles().len()
+        );
+        return Ok(());
+    }
+    let options = rutsubo::window::WindowOptions {
+        fullscreen: cli.fullscreen,
+        monitor: cli.monitor,
+        vsync: !cli.no_vsync,
+        frames: cli.frames.map(u64::from),
+        drill: false,
+    };
+    let show = Show::new(config, source, None, CaptureMode::Inline);
+    let tape = rutsubo::window::Tape::Replay(replay);
+    let report = rutsubo::window::run(show, options, None, None, tape)?;
     println!("{report}");
     Ok(())
 }

@@ -86,6 +86,20 @@ struct App {
     status: Option<(String, Instant)>,
     /// Remote control, when `--osc` asked for it.
     osc: Option<crate::osc::Listener>,
+    /// The recording (`--record`) or the recording played (`--replay`).
+    tape: Tape,
+}
+
+/// What the window records or plays.
+#[derive(Debug, Default)]
+pub enum Tape {
+    /// Neither.
+    #[default]
+    None,
+    /// Every frame recorded.
+    Record(crate::record::Recorder),
+    /// Every frame played from a recording, at the recorded times.
+    Replay(crate::record::Replay),
 }
 
 /// Runs the show in a window until quit (a key, closing the window, Ctrl-C,
@@ -96,6 +110,7 @@ pub fn run(
     options: WindowOptions,
     watch: Option<ConfigWatch>,
     osc: Option<crate::osc::Listener>,
+    tape: Tape,
 ) -> Result<WindowReport, String> {
     let event_loop = EventLoop::new().map_err(|e| {
         format!("cannot open a window ({e}); with no display, use --headless --frames N --out DIR")
@@ -115,6 +130,7 @@ pub fn run(
         watch,
         status: None,
         osc,
+        tape,
     };
     event_loop.run_app(&mut app).map_err(|e| e.to_string())?;
     app.report.particles = app.show.particles().len();
@@ -169,7 +185,26 @@ impl App {
         if let Some(osc) = &mut self.osc {
             osc.poll(&mut self.show);
         }
-        let _ = self.show.frame_guarded(now);
+        match &mut self.tape {
+            Tape::Replay(replay) => match replay.step(&mut self.show) {
+                Ok(true) => {}
+                Ok(false) => {
+                    log::warn!("the recording ends after {} frames", replay.frames());
+                    event_loop.exit();
+                }
+                Err(e) => {
+                    self.error = Some(e);
+                    event_loop.exit();
+                }
+            },
+            Tape::Record(recorder) => {
+                let _ = self.show.frame_guarded(now);
+                recorder.record(now, &mut self.show);
+            }
+            Tape::None => {
+                let _ = self.show.frame_guarded(now);
+            }
+        }
         self.report.frames += 1;
         // A window destroyed under us makes winit panic (X11 errors are
         // unwrapped); so may a driver. Drop the window and open a new one in a

@@ -20,7 +20,17 @@ fn headless_demo_piles_coloured_particles_at_the_bottom() {
     config.show.spawn_interval = 1.5;
     let mut show = demo_show(config);
     let out = std::env::temp_dir().join(format!("rutsubo-e2e-{}", std::process::id()));
-    let written = match rutsubo::headless::run(&mut show, 420, 140, &out, (384, 256), None) {
+    let written = match rutsubo::headless::run(
+        &mut show,
+        420,
+        140,
+        &out,
+        (384, 256),
+        rutsubo::headless::Driver::Live {
+            osc: None,
+            recorder: None,
+        },
+    ) {
         Ok(w) => w,
         Err(e) if !gpu_required && e.contains("adapter") => return eprintln!("skipping: {e}"),
         Err(e) => panic!("{e}"),

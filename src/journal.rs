@@ -1,0 +1,21 @@
+//! What changes a show besides its camera: the verbs the keys, OSC and the
+//! config reload call. A show that records keeps each one, in order, for the
+//! frame it came before ([`crate::Show::take_journal`]); a replay calls the
+//! same verbs again at the same frames.
+
+use crate::config::{Config, Mode};
+
+/// One verb called on the show.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Event {
+    /// `request_spawn`.
+    Spawn,
+    /// `request_clear`.
+    Clear,
+    /// `set_mode`.
+    Mode(Mode),
+    /// `toggle_pause`.
+    Pause,
+    /// `apply_config`, with the configuration taken.
+    Config(Box<Config>),
+}

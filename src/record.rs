@@ -1,0 +1,417 @@
+//! Record and replay: `--record DIR` keeps what a show needs to happen again,
+//! `--replay DIR` makes it happen again. The simulation is the same bit for
+//! bit for the same inputs, so a replay matches the recorded show frame for
+//! frame; any report from an exhibition becomes a case to reproduce.
+//!
+//! A recording is a folder: `config.toml` (the effective configuration at the
+//! start) and `show.rec`, a gzip stream of one record per frame: the
+//! wall-clock time the frame was given (the low-frame-rate rule reads it),
+//! the verbs called before it ([`Event`]: keys, OSC, config reloads), and the
+//! silhouette it took when capture had a new one (the grid's cells as a bit
+//! mask, then each object cell's colour in bytes).
+//!
+//! Size: a 64x96 silhouette of one or two visitors is a few kB, a frame
+//! without one 10 bytes, before compression; `--record-max-mb` (1024 by
+//! default) stops the recording with a message when reached, and the show
+//! goes on. A write error does the same.
+
+use capture::{ObjectCell, Silhouette};
+use flate2::Compression;
+use flate2::read::GzDecoder;
+use flate2::write::GzEncoder;
+use std::fs::File;
+use std::io::{BufReader, BufWriter, Read, Write};
+use std::path::{Path, PathBuf};
+
+use crate::config::{Config, Mode};
+use crate::frame::Show;
+use crate::journal::Event;
+
+/// First bytes of `show.rec` once unpacked, with the format's version.
+const MAGIC: &[u8; 8] = b"RUTSREC1";
+
+/// Counts the bytes that reach the file (after compression).
+struct Counting<W> {
+    inner: W,
+    bytes: u64,
+}
+
+impl<W: Write> Write for Counting<W> {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        let n = self.inner.write(buf)?;
+        self.bytes += n as u64;
+        Ok(n)
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.inner.flush()
+    }
+}
+
+/// Writes a recording while the show runs.
+pub struct Recorder {
+    dir: PathBuf,
+    out: Option<GzEncoder<Counting<BufWriter<File>>>>,
+    cap_bytes: u64,
+    frames: u64,
+    scratch: Vec<u8>,
+}
+
+impl std::fmt::Debug for Recorder {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Recorder")
+            .field("dir", &self.dir)
+            .field("frames", &self.frames)
+            .field("bytes", &self.bytes())
+            .finish()
+    }
+}
+
+impl Recorder {
+    /// Starts a recording of a show with `config` in `dir` (created; a
+    /// recording already there is replaced), at most `cap_mb` megabytes.
+    pub fn start(dir: &Path, config: &Config, cap_mb: u64) -> Result<Self, String> {
+        let fail = |e: std::io::Error| format!("--record {}: {e}", dir.display());
+        std::fs::create_dir_all(dir).map_err(fail)?;
+        std::fs::write(dir.join("config.toml"), config.to_toml()).map_err(fail)?;
+        let file = File::create(dir.join("show.rec")).map_err(fail)?;
+        let mut out = GzEncoder::new(
+            Counting {
+                inner: BufWriter::new(file),
+                bytes: 0,
+            },
+            Compression::default(),
+        );
+        out.write_all(MAGIC).map_err(fail)?;
+        Ok(Self {
+            dir: dir.to_path_buf(),
+            out: Some(out),
+            cap_bytes: cap_mb.saturating_mul(1 << 20),
+            frames: 0,
+            scratch: Vec::new(),
+        })
+    }
+
+    /// Compressed bytes written so far.
+    pub fn bytes(&self) -> u64 {
+        self.out.as_ref().map_or(0, |o| o.get_ref().bytes)
+    }
+
+    /// Frames recorded.
+    pub fn frames(&self) -> u64 {
+        self.frames
+    }
+
+    /// Whether it still records (the cap or a write error ends it).
+    pub fn recording(&self) -> bool {
+        self.out.is_some()
+    }
+
+    /// Records the frame `show` just took at wall-clock time `wall`: the
+    /// verbs called before it and the silhouette it took, if new.
+    pub fn record(&mut self, wall: f64, show: &mut Show) {
+        let events = show.take_journal();
+        let Some(out) = &mut self.out else { return };
+        self.scratch.clear();
+        encode_frame(&mut self.scratch, wall, &events, show.fresh_silhouette());
+        let result = out.write_all(&self.scratch);
+        self.frames += 1;
+        let why = match result {
+            Err(e) => Some(format!("cannot write ({e})")),
+            Ok(()) if out.get_ref().bytes >= self.cap_bytes => Some(format!(
+                "reached the --record-max-mb cap of {} MB after {} frames",
+                self.cap_bytes >> 20,
+                self.frames
+            )),
+            Ok(()) => None,
+        };
+        if let Some(why) = why {
+            log::error!(
+                "recording into {} stopped: {why}; the show goes on",
+                self.dir.display()
+            );
+            eprintln!("rutsubo: recording stopped: {why}");
+            self.finish();
+        }
+    }
+
+    /// Ends the recording (flushes what is buffered). Also done on drop.
+    pub fn finish(&mut self) {
+        if let Some(out) = self.out.take() {
+            let done = out.finish().and_then(|mut c| c.flush());
+            if let Err(e) = done {
+                log::error!("recording into {}: {e}", self.dir.display());
+            }
+        }
+    }
+}
+
+impl Drop for Recorder {
+    fn drop(&mut self) {
+        self.finish();
+    }
+}
+
+fn encode_frame(b: &mut Vec<u8>, wall: f64, events: &[Event], sil: Option<&Silhouette>) {
+    b.extend_from_slice(&wall.to_le_bytes());
+    let events = &events[..events.len().min(255)];
+    b.push(events.len() as u8);
+    for e in events {
+        match e {
+            Event::Spawn => b.push(0),
+            Event::Clear => b.push(1),
+            Event::Mode(m) => b.extend_from_slice(&[
+                2,
+                match m {
+                    Mode::Water => 0,
+                    Mode::Jelly => 1,
+                    Mode::Mixed => 2,
+                },
+            ]),
+            Event::Pause => b.push(3),
+            Event::Config(c) => {
+                let text = c.to_toml();
+                b.push(4);
+                b.extend_from_slice(&(text.len() as u32).to_le_bytes());
+                b.extend_from_slice(text.as_bytes());
+            }
+        }
+    }
+    let Some(s) = sil else {
+        b.push(0);
+        return;
+    };
+    b.push(1);
+    b.extend_from_slice(&s.cols.to_le_bytes());
+    b.extend_from_slice(&s.rows.to_le_bytes());
+    b.push(s.present as u8);
+    b.extend_from_slice(&s.changed_cells.to_le_bytes());
+    let n = (s.cols * s.rows) as usize;
+    let start = b.len();
+    b.resize(start + n.div_ceil(8), 0);
+    for c in &s.cells {
+        let i = (c.row * s.cols + c.col) as usize;
+        b[start + i / 8] |= 1 << (i % 8);
+    }
+    for c in &s.cells {
+        b.extend(c.color.map(|v| (v.clamp(0.0, 1.0) * 255.0).round() as u8));
+    }
+}
+
+/// One recorded frame.
+#[derive(Clone, Debug, PartialEq)]
+pub struct FrameRecord {
+    /// The wall-clock time the frame was given [s].
+    pub wall: f64,
+    /// The verbs called before it.
+    pub events: Vec<Event>,
+    /// The silhouette it took, when capture had a new one.
+    pub silhouette: Option<Silhouette>,
+}
+
+/// Reads a recording back.
+pub struct Replay {
+    path: PathBuf,
+    input: GzDecoder<BufReader<File>>,
+    frames: u64,
+}
+
+impl std::fmt::Debug for Replay {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Replay")
+            .field("path", &self.path)
+            .field("frames", &self.frames)
+            .finish()
+    }
+}
+
+impl Replay {
+    /// Opens the recording in `dir`: its configuration and its frames.
+    pub fn open(dir: &Path) -> Result<(Config, Self), String> {
+        let config_path = dir.join("config.toml");
+        let config = Config::load(Some(&config_path), &[]).map_err(|e| format!("--replay: {e}"))?;
+        let path = dir.join("show.rec");
+        let file = File::open(&path).map_err(|e| format!("--replay {}: {e}", path.display()))?;
+        let mut input = GzDecoder::new(BufReader::new(file));
+        let mut magic = [0u8; 8];
+        input
+            .read_exact(&mut magic)
+            .map_err(|e| format!("--replay {}: {e}", path.display()))?;
+        if &magic != MAGIC {
+            return Err(format!(
+                "--replay {}: not a Rutsubo recording (or another version)",
+                path.display()
+            ));
+        }
+        Ok((
+            config,
+            Self {
+                path,
+                input,
+                frames: 0,
+            },
+        ))
+    }
+
+    /// Frames read so far.
+    pub fn frames(&self) -> u64 {
+        self.frames
+    }
+
+    /// The next frame, `None` at the end; an error names the file and the
+    /// frame where the recording is broken (a recording cut short by a
+    /// crash ends at its last whole frame).
+    pub fn next_frame(&mut self) -> Result<Option<FrameRecord>, String> {
+        let mut wall = [0u8; 8];
+        match self.input.read_exact(&mut wall) {
+            Ok(()) => {}
+            Err(e) if e.kind() == std::io::ErrorKind::UnexpectedEof => return Ok(None),
+            Err(e) => return Err(self.broken(&e.to_string())),
+        }
+        let record = self.read_rest(f64::from_le_bytes(wall));
+        match record {
+            Ok(r) => {
+                self.frames += 1;
+                Ok(Some(r))
+            }
+            Err(e) if e.kind() == std::io::ErrorKind::UnexpectedEof => {
+                log::warn!(
+                    "{}",
+                    self.broken("cut short; ending at the last whole frame")
+                );
+                Ok(None)
+            }
+            Err(e) => Err(self.broken(&e.to_string())),
+        }
+    }
+
+    fn broken(&self, why: &str) -> String {
+        format!(
+            "--replay {}: frame {}: {why}",
+            self.path.display(),
+            self.frames
+        )
+    }
+
+    fn read_rest(&mut self, wall: f64) -> std::io::Result<FrameRecord> {
+        let bad =
+            |what: &str| std::io::Error::new(std::io::ErrorKind::InvalidData, what.to_string());
+        let r = &mut self.input;
+        let n_events = read_u8(r)?;
+        let mut events = Vec::with_capacity(n_events as usize);
+        for _ in 0..n_events {
+            events.push(match read_u8(r)? {
+                0 => Event::Spawn,
+                1 => Event::Clear,
+                2 => Event::Mode(match read_u8(r)? {
+                    0 => Mode::Water,
+                    1 => Mode::Jelly,
+                    2 => Mode::Mixed,
+                    _ => return Err(bad("unknown mode")),
+                }),
+                3 => Event::Pause,
+                4 => {
+                    let len = read_u32(r)? as usize;
+                    if len > 1 << 24 {
+                        return Err(bad("config record too long"));
+                    }
+                    let mut text = vec![0u8; len];
+                    r.read_exact(&mut text)?;
+                    let text = String::from_utf8(text).map_err(|_| bad("config not UTF-8"))?;
+                    let config: Config =
+                        toml::from_str(&text).map_err(|e| bad(&format!("config: {e}")))?;
+                    Event::Config(Box::new(config))
+                }
+                _ => return Err(bad("unknown event")),
+            });
+        }
+        let silhouette = match read_u8(r)? {
+            0 => None,
+            1 => {
+                let cols = read_u32(r)?;
+                let rows = read_u32(r)?;
+                if cols == 0 || rows == 0 || cols > 4096 || rows > 4096 {
+                    return Err(bad("silhouette size"));
+                }
+                let present = read_u8(r)? != 0;
+                let changed_cells = read_u32(r)?;
+                let mut mask = vec![0u8; ((cols * rows) as usize).div_ceil(8)];
+                r.read_exact(&mut mask)?;
+                let mut cells = Vec::new();
+                for i in 0..(cols * rows) as usize {
+                    if mask[i / 8] & (1 << (i % 8)) != 0 {
+                        let mut rgb = [0u8; 3];
+                        r.read_exact(&mut rgb)?;
+                        cells.push(ObjectCell {
+                            col: i as u32 % cols,
+                            row: i as u32 / cols,
+                            color: rgb.map(|v| v as f32 / 255.0),
+                        });
+                    }
+                }
+                Some(Silhouette {
+                    cols,
+                    rows,
+                    cells,
+                    present,
+                    changed_cells,
+                })
+            }
+            _ => return Err(bad("silhouette flag")),
+        };
+        Ok(FrameRecord {
+            wall,
+            events,
+            silhouette,
+        })
+    }
+
+    /// Plays the next frame on `show`: the recorded verbs, the recorded
+    /// silhouette, the frame at the recorded time. False at the end.
+    pub fn step(&mut self, show: &mut Show) -> Result<bool, String> {
+        let Some(record) = self.next_frame()? else {
+            return Ok(false);
+        };
+        for event in record.events {
+            match event {
+                Event::Spawn => show.request_spawn(),
+                Event::Clear => show.request_clear(),
+                Event::Mode(m) => show.set_mode(m),
+                Event::Pause => show.toggle_pause(),
+                Event::Config(c) => {
+                    show.apply_config(*c);
+                }
+            }
+        }
+        if let Some(s) = record.silhouette {
+            show.feed_silhouette(s);
+        }
+        let _ = show.frame_guarded(record.wall);
+        Ok(true)
+    }
+}
+
+fn read_u8(r: &mut impl Read) -> std::io::Result<u8> {
+    let mut b = [0u8; 1];
+    r.read_exact(&mut b)?;
+    Ok(b[0])
+}
+
+fn read_u32(r: &mut impl Read) -> std::io::Result<u32> {
+    let mut b = [0u8; 4];
+    r.read_exact(&mut b)?;
+    Ok(u32::from_le_bytes(b))
+}
+
+/// A frame source that never has a frame: what a replaying show's capture
+/// is given (the silhouettes come from the recording).
+#[derive(Debug, Default)]
+pub struct NoCamera;
+
+impl capture::FrameSource for NoCamera {
+    fn name(&self) -> String {
+        "replay".into()
+    }
+    fn frame_at(&mut self, _time: f64) -> Result<Option<capture::Frame>, capture::CaptureError> {
+        Ok(None)
+    }
+}

@@ -1,0 +1,190 @@
+//! Record and replay: a recorded show played back is the same show, bit for
+//! bit; a recording stays small, stops at its cap, and a broken one is named.
+
+use rutsubo::record::{NoCamera, Recorder, Replay};
+use rutsubo::{CaptureMode, Config, Mode, Show};
+use std::path::Path;
+
+fn dump(show: &Show) -> Vec<u32> {
+    let p = show.particles();
+    p.pos
+        .iter()
+        .chain(&p.vel)
+        .flat_map(|v| [v.x.to_bits(), v.y.to_bits()])
+        .collect()
+}
+
+/// Records `frames` frames of the demo show with the keys pressed along the
+/// way; returns the particle dump at the end and the recording's size.
+fn record(dir: &Path, frames: u32, cap_mb: u64) -> (Vec<u32>, u64, u64) {
+    let mut config = Config::default();
+    config.show.spawn_interval = 1.5;
+    let demo = Box::new(capture::DemoSource::default());
+    let mut show = Show::new(config.clone(), demo, None, CaptureMode::Inline);
+    show.keep_journal(true);
+    let mut rec = Recorder::start(dir, &config, cap_mb).unwrap();
+    for f in 0..frames {
+        match f {
+            100 => show.set_mode(Mode::Water),
+            200 => show.request_spawn(),
+            300 => {
+                let mut c = show.config().clone();
+                c.show.spawn_interval = 1.0;
+                c.sph.viscosity = 3.0;
+                show.apply_config(c);
+            }
+            400 | 430 => show.toggle_pause(),
+            500 => show.request_clear(),
+            _ => {}
+        }
+        // An irregular wall clock, as a real loop has.
+        let wall = f as f64 / 60.0 + 0.004 * ((f * 7) % 5) as f64;
+        show.frame(wall);
+        rec.record(wall, &mut show);
+    }
+    let bytes = rec.bytes();
+    let recorded = rec.frames();
+    rec.finish();
+    assert!(
+        show.spawns() >= 3,
+        "the show did something: {} spawns",
+        show.spawns()
+    );
+    (dump(&show), bytes, recorded)
+}
+
+fn replay(dir: &Path) -> (Vec<u32>, u64) {
+    let (config, mut replay) = Replay::open(dir).unwrap();
+    let mut show = Show::new(config, Box::new(NoCamera), None, CaptureMode::Inline);
+    while replay.step(&mut show).unwrap() {}
+    (dump(&show), replay.frames())
+}
+
+#[test]
+fn a_replay_is_the_recorded_show_bit_for_bit() {
+    let dir = std::env::temp_dir().join(format!("rutsubo-record-{}", std::process::id()));
+    let (live, bytes, frames) = record(&dir, 720, 1024);
+    let (played, played_frames) = replay(&dir);
+    assert_eq!(played_frames, frames);
+    assert!(!live.is_empty());
+    assert!(live == played, "the replay differs from the recorded show");
+    // Size: this recording took a new silhouette every frame (60 a second);
+    // an hour at 30 silhouettes a second is half as many per second.
+    let per_frame = bytes as f64 / frames as f64;
+    let hour = per_frame * 30.0 * 3600.0;
+    eprintln!(
+        "{bytes} bytes for {frames} frames: {per_frame:.0} B/frame, an hour at 30 fps ~{:.0} MB",
+        hour / 1e6
+    );
+    assert!(hour < 0.5e9, "an hour would take {:.0} MB", hour / 1e6);
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn the_cap_stops_the_recording_and_the_show_goes_on() {
+    let dir = std::env::temp_dir().join(format!("rutsubo-cap-{}", std::process::id()));
+    let config = Config::default();
+    let demo = Box::new(capture::DemoSource::default());
+    let mut show = Show::new(config.clone(), demo, None, CaptureMode::Inline);
+    show.keep_journal(true);
+    let mut rec = Recorder::start(&dir, &config, 0).unwrap();
+    for f in 0..120 {
+        show.frame(f as f64 / 60.0);
+        rec.record(f as f64 / 60.0, &mut show);
+    }
+    assert!(!rec.recording(), "a 0 MB cap stops at once");
+    assert_eq!(rec.frames(), 1);
+    // What was written before the cap plays.
+    let (config, mut replay) = Replay::open(&dir).unwrap();
+    let mut replayed = Show::new(config, Box::new(NoCamera), None, CaptureMode::Inline);
+    assert!(replay.step(&mut replayed).unwrap());
+    assert!(!replay.step(&mut replayed).unwrap());
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn a_cut_recording_ends_at_its_last_whole_frame_and_garbage_is_named() {
+    let dir = std::env::temp_dir().join(format!("rutsubo-cut-{}", std::process::id()));
+    record(&dir, 240, 1024);
+    // A crash cuts the file: keep its first part only (a gzip stream cut
+    // short unpacks to what it held).
+    let path = dir.join("show.rec");
+    let bytes = std::fs::read(&path).unwrap();
+    std::fs::write(&path, &bytes[..bytes.len() / 2]).unwrap();
+    let (config, mut replay) = Replay::open(&dir).unwrap();
+    let mut show = Show::new(config, Box::new(NoCamera), None, CaptureMode::Inline);
+    let mut frames = 0;
+    loop {
+        match replay.step(&mut show) {
+            Ok(true) => frames += 1,
+            Ok(false) => break,
+            // A cut inside the compressed data reads as corrupt: named.
+            Err(e) => {
+                assert!(e.contains("show.rec") && e.contains("frame"), "{e}");
+                break;
+            }
+        }
+    }
+    assert!(frames > 10 && frames < 240, "{frames} frames played");
+    std::fs::write(&path, b"not a recording").unwrap();
+    let err = Replay::open(&dir).unwrap_err();
+    assert!(err.contains("show.rec"), "{err}");
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn the_command_line_records_and_replays_a_headless_show() {
+    let gpu_required = std::env::var_os(render::REQUIRE_GPU_ENV).is_some();
+    let base = std::env::temp_dir().join(format!("rutsubo-cli-rec-{}", std::process::id()));
+    let (rec, live_png, replay_png) = (base.join("rec"), base.join("live"), base.join("replay"));
+    let exe = env!("CARGO_BIN_EXE_rutsubo");
+    let run = |args: &[&str]| {
+        let out = std::process::Command::new(exe).args(args).output().unwrap();
+        (
+            out.status.success(),
+            String::from_utf8_lossy(&out.stdout).to_string()
+                + &String::from_utf8_lossy(&out.stderr),
+        )
+    };
+    let (ok, text) = run(&[
+        "--source",
+        "demo",
+        "--headless",
+        "--frames",
+        "240",
+        "--every",
+        "240",
+        "--size",
+        "192x128",
+        "--set",
+        "show.spawn_interval=1.0",
+        "--out",
+        live_png.to_str().unwrap(),
+        "--record",
+        rec.to_str().unwrap(),
+    ]);
+    if !ok && !gpu_required && text.contains("adapter") {
+        return eprintln!("skipping: {text}");
+    }
+    assert!(ok, "{text}");
+    let (ok, text) = run(&[
+        "--replay",
+        rec.to_str().unwrap(),
+        "--headless",
+        "--every",
+        "240",
+        "--size",
+        "192x128",
+        "--out",
+        replay_png.to_str().unwrap(),
+    ]);
+    assert!(ok, "{text}");
+    assert!(text.contains("replayed 240 frames"), "{text}");
+    let a = std::fs::read(live_png.join("frame_00240.png")).unwrap();
+    let b = std::fs::read(replay_png.join("frame_00240.png")).unwrap();
+    assert!(
+        a == b,
+        "the replay's last frame differs from the recorded one"
+    );
+    std::fs::remove_dir_all(&base).ok();
+}
