@@ -70,6 +70,16 @@ struct Cli {
     /// for frame as it was shown.
     #[arg(long, value_name = "DIR")]
     replay: Option<PathBuf>,
+    /// List the cameras (index, name, formats) and exit.
+    #[arg(long)]
+    list_cameras: bool,
+    /// Camera resolution to ask for, e.g. 1280x720 (the nearest offered is
+    /// used and logged).
+    #[arg(long, default_value = "640x480")]
+    camera_size: String,
+    /// Camera frame rate to ask for.
+    #[arg(long, default_value_t = 30)]
+    camera_fps: u32,
     /// Frame rate of image sequences.
     #[arg(long, default_value_t = 30.0)]
     sequence_fps: f64,
@@ -181,6 +191,10 @@ fn run(cli: Cli) -> Result<(), String> {
         sets.push(format!("scenario.particles={n}"));
     }
     let config = Config::load(cli.config.as_deref(), &sets).map_err(|e| e.to_string())?;
+    if cli.list_cameras {
+        print!("{}", rutsubo::list_cameras()?);
+        return Ok(());
+    }
     if cli.print_config {
         print!("{}", config.to_toml());
         return Ok(());
@@ -235,7 +249,9 @@ fn run(cli: Cli) -> Result<(), String> {
     if let Some(o) = &osc {
         eprintln!("rutsubo: OSC on {}", o.local_addr());
     }
-    let (source, live) = rutsubo::open_source(&cli.source, cli.sequence_fps)?;
+    let (cw, ch) = pair::<u32>("--camera-size", &cli.camera_size)?;
+    let (source, live) =
+        rutsubo::open_source(&cli.source, cli.sequence_fps, (cw, ch, cli.camera_fps))?;
     let fallback: Option<Box<dyn capture::FrameSource>> =
         live.then(|| Box::new(capture::DemoSource::default()) as _);
     if cli.headless {

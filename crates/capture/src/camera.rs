@@ -102,7 +102,70 @@ fn open(cfg: &CameraConfig) -> Result<nokhwa::Camera, CaptureError> {
         nokhwa::Camera::new(index, format).map_err(|e| CaptureError::Camera(e.to_string()))?;
     cam.open_stream()
         .map_err(|e| CaptureError::Camera(e.to_string()))?;
+    let got = cam.camera_format();
+    log::warn!(
+        "camera {}: {} (asked {}x{} at {} fps; the nearest it offers)",
+        cam.info().human_name(),
+        describe(&got),
+        cfg.width,
+        cfg.height,
+        cfg.fps
+    );
     Ok(cam)
+}
+
+/// `1280x720 MJPEG at 30 fps`.
+fn describe(f: &CameraFormat) -> String {
+    format!(
+        "{}x{} {:?} at {} fps",
+        f.resolution().width(),
+        f.resolution().height(),
+        f.format(),
+        f.frame_rate()
+    )
+}
+
+/// A camera the system offers.
+#[derive(Clone, Debug, PartialEq)]
+pub struct CameraListing {
+    /// Its index (what `--source camera:N` takes).
+    pub index: String,
+    /// Its name (what `--source camera:NAME` matches).
+    pub name: String,
+    /// The formats it offers, or why they could not be read.
+    pub formats: Result<Vec<String>, String>,
+}
+
+/// The cameras the system offers, with their formats (each is opened
+/// briefly to ask).
+pub fn list() -> Result<Vec<CameraListing>, CaptureError> {
+    let cameras = nokhwa::query(nokhwa::utils::ApiBackend::Auto)
+        .map_err(|e| CaptureError::Camera(e.to_string()))?;
+    Ok(cameras
+        .into_iter()
+        .map(|info| {
+            let formats = nokhwa::Camera::new(
+                info.index().clone(),
+                RequestedFormat::new::<RgbFormat>(RequestedFormatType::None),
+            )
+            .and_then(|mut cam| cam.compatible_camera_formats())
+            .map(|mut formats| {
+                formats.sort_by_key(|f| {
+                    (
+                        std::cmp::Reverse(f.resolution().width() * f.resolution().height()),
+                        std::cmp::Reverse(f.frame_rate()),
+                    )
+                });
+                formats.iter().map(describe).collect()
+            })
+            .map_err(|e| e.to_string());
+            CameraListing {
+                index: info.index().to_string(),
+                name: info.human_name(),
+                formats,
+            }
+        })
+        .collect())
 }
 
 impl CameraSource {
