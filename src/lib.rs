@@ -7,6 +7,7 @@ pub mod frame;
 pub mod headless;
 pub mod journal;
 pub mod osc;
+pub mod panel;
 pub mod panic;
 pub mod placement;
 pub mod policy;

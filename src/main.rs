@@ -70,6 +70,9 @@ struct Cli {
     /// for frame as it was shown.
     #[arg(long, value_name = "DIR")]
     replay: Option<PathBuf>,
+    /// Open the tuning panel at start (T toggles it in the window).
+    #[arg(long)]
+    panel: bool,
     /// List the cameras (index, name, formats) and exit.
     #[arg(long)]
     list_cameras: bool,
@@ -281,6 +284,7 @@ fn run(cli: Cli) -> Result<(), String> {
         vsync: !cli.no_vsync,
         frames: cli.frames.map(u64::from),
         drill: cli.drill,
+        panel: cli.panel,
     };
     let mut show = Show::new(config, source, fallback, CaptureMode::Thread);
     show.keep_journal(recorder.is_some());
@@ -324,6 +328,7 @@ fn replay(cli: &Cli, dir: &std::path::Path) -> Result<(), String> {
         vsync: !cli.no_vsync,
         frames: cli.frames.map(u64::from),
         drill: false,
+        panel: false,
     };
     let show = Show::new(config, source, None, CaptureMode::Inline);
     let tape = rutsubo::window::Tape::Replay(replay);

@@ -2,8 +2,9 @@
 //! render path that survives minimising, zero sizes and lost surfaces.
 
 use crate::config::ConfigWatch;
+use crate::panel::Panel;
 use crate::{Mode, Show};
-use render::{Gpu, ParticlePipeline, TextOverlay, WindowTarget};
+use render::{Gpu, ParticlePipeline, TextOverlay, UiLayer, WindowTarget};
 use std::sync::Arc;
 use std::time::Instant;
 use winit::application::ApplicationHandler;
@@ -26,7 +27,13 @@ pub struct WindowOptions {
     /// Run the window drill: shrink to 1 x 1, minimise, restore, zero-size
     /// and lost-surface recovery, grow again (see [`drill_step`]).
     pub drill: bool,
+    /// Open the tuning panel at start (T toggles it).
+    pub panel: bool,
 }
+
+/// Set, the window prints where the panel's touch switch and save button
+/// are (physical pixels), for the window test to click them.
+pub const PANEL_LAYOUT_ENV: &str = "RUTSUBO_PANEL_LAYOUT";
 
 /// What a window run did, printed when it ends.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -43,19 +50,22 @@ pub struct WindowReport {
     pub last_presented: u64,
     /// Graphics errors wgpu reported (logged, not fatal).
     pub gpu_errors: u64,
+    /// Edits the tuning panel applied to the show.
+    pub panel_edits: u64,
 }
 
 impl std::fmt::Display for WindowReport {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         write!(
             f,
-            "window: frames={} presented={} last_presented={} particles={} spawns={} gpu_errors={}",
+            "window: frames={} presented={} last_presented={} particles={} spawns={} gpu_errors={} panel_edits={}",
             self.frames,
             self.presented,
             self.last_presented,
             self.particles,
             self.spawns,
-            self.gpu_errors
+            self.gpu_errors,
+            self.panel_edits
         )
     }
 }
@@ -66,6 +76,7 @@ struct Target {
     gpu: Gpu,
     particles: ParticlePipeline,
     overlay: TextOverlay,
+    ui: UiLayer,
 }
 
 struct App {
@@ -88,6 +99,12 @@ struct App {
     osc: Option<crate::osc::Listener>,
     /// The recording (`--record`) or the recording played (`--replay`).
     tape: Tape,
+    /// The tuning panel (made with the window).
+    panel: Option<Panel>,
+    /// Where the panel saves.
+    panel_path: std::path::PathBuf,
+    /// The panel's widget places, as last printed for the window test.
+    panel_layout: Option<[(i32, i32); 2]>,
 }
 
 /// What the window records or plays.
@@ -116,6 +133,10 @@ pub fn run(
         format!("cannot open a window ({e}); with no display, use --headless --frames N --out DIR")
     })?;
     event_loop.set_control_flow(ControlFlow::Poll);
+    // The panel saves into the config file the show was started with.
+    let options_path = watch
+        .as_ref()
+        .map_or_else(|| "rutsubo.toml".into(), |w| w.path().to_path_buf());
     let mut app = App {
         show,
         options,
@@ -131,8 +152,12 @@ pub fn run(
         status: None,
         osc,
         tape,
+        panel: None,
+        panel_path: options_path,
+        panel_layout: None,
     };
     event_loop.run_app(&mut app).map_err(|e| e.to_string())?;
+    app.report.panel_edits = app.panel.as_ref().map_or(0, |p| p.applied);
     app.report.particles = app.show.particles().len();
     app.report.spawns = app.show.spawns();
     app.report.gpu_errors = app.target.as_ref().map_or(0, |t| t.gpu.errors());
@@ -158,6 +183,11 @@ impl App {
             Key::Character("m") => show.toggle_mirror(),
             Key::Character("p") => show.toggle_pause(),
             Key::Character("r") => self.reload(true),
+            Key::Character("t") => {
+                if let Some(p) = &mut self.panel {
+                    p.toggle();
+                }
+            }
             Key::Character("o") => {
                 self.overlay = !self.overlay;
                 self.last_overlay = None;
@@ -252,6 +282,25 @@ impl App {
             self.show.config().sph.tank.width,
             self.show.config().sph.tank.height,
         ];
+        if let Some(panel) = &mut self.panel {
+            panel.run(&t.window.window, &mut self.show);
+            if !panel.is_open() {
+                self.panel_layout = None;
+            }
+            if std::env::var_os(PANEL_LAYOUT_ENV).is_some()
+                && let Some([a, b]) = panel.layout()
+            {
+                let now = [(a.0 as i32, a.1 as i32), (b.0 as i32, b.1 as i32)];
+                if self.panel_layout != Some(now) {
+                    self.panel_layout = Some(now);
+                    eprintln!(
+                        "panel: touch at {} {} save at {} {}",
+                        now[0].0, now[0].1, now[1].0, now[1].1
+                    );
+                }
+            }
+        }
+        let ui = self.panel.as_ref().and_then(|p| p.frame());
         let t0 = Instant::now();
         let shown = t.window.present(
             &t.gpu,
@@ -260,7 +309,12 @@ impl App {
             tank,
             &self.show.config().view,
             self.show.instances(),
+            ui.as_ref().map(|f| (&mut t.ui, f)),
         );
+        let drew_ui = ui.is_some() && shown;
+        if let Some(panel) = &mut self.panel {
+            panel.drawn(drew_ui);
+        }
         self.render_ms = t0.elapsed().as_secs_f32() * 1e3;
         if shown {
             self.report.presented += 1;
@@ -325,11 +379,23 @@ impl App {
                 );
                 let particles = ParticlePipeline::new(&gpu.device, window.format());
                 let overlay = TextOverlay::new(&gpu.device, window.format());
+                let ui = UiLayer::new(&gpu.device, window.format());
+                // A reopened window keeps the panel's state but needs its
+                // input state anew.
+                let open = self.panel.as_ref().is_some_and(|p| p.is_open())
+                    || (self.panel.is_none() && self.options.panel);
+                self.panel = Some(Panel::new(
+                    &window.window,
+                    self.show.config(),
+                    self.panel_path.clone(),
+                    open,
+                ));
                 self.target = Some(Target {
                     window,
                     gpu,
                     particles,
                     overlay,
+                    ui,
                 });
             }
             Err(e) => {
@@ -362,7 +428,7 @@ fn drill_step(t: &mut Target, frame: u64) {
 }
 
 /// The keys, on the overlay's last line.
-const KEYS: &str = "Space spawn | C clear | 1 water 2 jelly 3 mixed | B background | M mirror | R reload config | P pause | O overlay | F fullscreen | Q quit";
+const KEYS: &str = "Space spawn | C clear | 1 water 2 jelly 3 mixed | B background | M mirror | T panel | R reload config | P pause | O overlay | F fullscreen | Q quit";
 
 impl ApplicationHandler for App {
     fn resumed(&mut self, event_loop: &ActiveEventLoop) {
@@ -372,6 +438,13 @@ impl ApplicationHandler for App {
     }
 
     fn window_event(&mut self, event_loop: &ActiveEventLoop, _id: WindowId, event: WindowEvent) {
+        if let (Some(panel), Some(t)) = (&mut self.panel, &self.target) {
+            panel.on_event(&t.window.window, &event);
+            // Typing into a field of the panel is not a key of the show.
+            if panel.typing() && matches!(event, WindowEvent::KeyboardInput { .. }) {
+                return;
+            }
+        }
         match event {
             // Closed by the window manager, or destroyed from outside.
             WindowEvent::CloseRequested | WindowEvent::Destroyed => event_loop.exit(),

@@ -11,12 +11,14 @@ mod gpu;
 mod offscreen;
 mod pipeline;
 mod text;
+mod ui;
 mod window;
 
 pub use gpu::{Gpu, RenderError};
 pub use offscreen::Offscreen;
 pub use pipeline::{ParticleInstance, ParticlePipeline, ViewStyle};
 pub use text::{TextOverlay, TextRect, layout as layout_text};
+pub use ui::{UiFrame, UiLayer};
 pub use window::{WindowTarget, pick_format};
 
 /// Environment variable that turns a missing adapter from a skipped test into

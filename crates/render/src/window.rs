@@ -2,7 +2,9 @@
 //! surfaces without panicking.
 
 use crate::pipeline::record_frame;
-use crate::{Gpu, ParticleInstance, ParticlePipeline, RenderError, TextOverlay, ViewStyle};
+use crate::{
+    Gpu, ParticleInstance, ParticlePipeline, RenderError, TextOverlay, UiFrame, UiLayer, ViewStyle,
+};
 use std::sync::Arc;
 use winit::window::Window;
 
@@ -75,9 +77,10 @@ impl WindowTarget {
         self.resize(gpu, size.width, size.height);
     }
 
-    /// Draws a frame, the overlay on top when given, and presents it.
-    /// Returns false when the frame was skipped (minimised, occluded, timed
-    /// out, surface lost and reconfigured).
+    /// Draws a frame, the overlay on top when given, the egui layer on top
+    /// of that when given, and presents it. Returns false when the frame was
+    /// skipped (minimised, occluded, timed out, surface lost and
+    /// reconfigured).
     #[allow(clippy::too_many_arguments)]
     pub fn present(
         &mut self,
@@ -87,6 +90,7 @@ impl WindowTarget {
         tank: [f32; 2],
         style: &ViewStyle,
         particles: &[ParticleInstance],
+        ui: Option<(&mut UiLayer, &UiFrame<'_>)>,
     ) -> bool {
         let size = self.window.inner_size();
         if size.width == 0 || size.height == 0 {
@@ -128,7 +132,18 @@ impl WindowTarget {
             style,
             particles,
         );
-        gpu.queue.submit([encoder.finish()]);
+        let extra = match ui {
+            Some((layer, frame)) => layer.record(
+                gpu,
+                &mut encoder,
+                &view,
+                (self.config.width, self.config.height),
+                frame,
+            ),
+            None => Vec::new(),
+        };
+        gpu.queue
+            .submit(extra.into_iter().chain([encoder.finish()]));
         self.window.pre_present_notify();
         gpu.queue.present(frame);
         if suboptimal {

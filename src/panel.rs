@@ -1,0 +1,309 @@
+//! The tuning panel (T toggles it): sliders and switches over the tank for
+//! what people tune on site, applied live as a config reload applies them
+//! (validated first; a value the config refuses is shown, not applied), with
+//! "save to the config file" and "revert". egui 0.37 draws it, through
+//! `render::UiLayer`.
+
+use capture::BackgroundMode;
+use sph_core::SolverKind;
+use springs::Stiffness;
+use std::path::PathBuf;
+use std::time::Instant;
+use winit::window::Window;
+
+use crate::config::{Config, Mode, ShadowStyle, SpawnPolicy};
+use crate::frame::Show;
+
+/// The panel's state between frames.
+pub struct Panel {
+    ctx: egui::Context,
+    state: egui_winit::State,
+    open: bool,
+    /// What the widgets show and edit.
+    draft: Config,
+    /// What "revert" goes back to: the configuration at the start or at the
+    /// last save.
+    saved: Config,
+    path: PathBuf,
+    message: Option<(String, Instant)>,
+    primitives: Vec<egui::ClippedPrimitive>,
+    textures: egui::TexturesDelta,
+    pixels_per_point: f32,
+    /// Edits applied to the show.
+    pub applied: u64,
+    /// Where the panel's first switch (touch) was drawn, for the window test.
+    touch_at: Option<egui::Pos2>,
+    save_at: Option<egui::Pos2>,
+}
+
+impl std::fmt::Debug for Panel {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Panel")
+            .field("open", &self.open)
+            .field("applied", &self.applied)
+            .finish_non_exhaustive()
+    }
+}
+
+impl Panel {
+    /// A closed panel for `window`, editing `config`; "save" writes `path`.
+    pub fn new(window: &Window, config: &Config, path: PathBuf, open: bool) -> Self {
+        let ctx = egui::Context::default();
+        let state = egui_winit::State::new(
+            ctx.clone(),
+            egui::ViewportId::ROOT,
+            window,
+            Some(window.scale_factor() as f32),
+            None,
+            None,
+        );
+        Self {
+            ctx,
+            state,
+            open,
+            draft: config.clone(),
+            saved: config.clone(),
+            path,
+            message: None,
+            primitives: Vec::new(),
+            textures: egui::TexturesDelta::default(),
+            pixels_per_point: 1.0,
+            applied: 0,
+            touch_at: None,
+            save_at: None,
+        }
+    }
+
+    /// Whether it is shown.
+    pub fn is_open(&self) -> bool {
+        self.open
+    }
+
+    /// Shows or hides it.
+    pub fn toggle(&mut self) {
+        self.open = !self.open;
+        log::info!("panel {}", if self.open { "opened" } else { "closed" });
+    }
+
+    /// True while a text field of the panel has the keyboard: the show's
+    /// keys do not fire then.
+    pub fn typing(&self) -> bool {
+        self.open && self.ctx.text_edit_focused()
+    }
+
+    /// Hands a window event to egui; true when egui used it (a click on
+    /// the panel, typing into a field).
+    pub fn on_event(&mut self, window: &Window, event: &winit::event::WindowEvent) -> bool {
+        let response = self.state.on_window_event(window, event);
+        self.open && response.consumed
+    }
+
+    /// Builds this frame's panel and applies what was changed to `show`.
+    pub fn run(&mut self, window: &Window, show: &mut Show) {
+        self.primitives.clear();
+        if !self.open {
+            return;
+        }
+        // Edits from elsewhere (keys, OSC, the file) show in the panel.
+        if !self.ctx.egui_is_using_pointer() && !self.ctx.text_edit_focused() {
+            self.draft = show.config().clone();
+        }
+        let raw = self.state.take_egui_input(window);
+        let mut draft = self.draft.clone();
+        let mut action = None;
+        let mut touch_at = None;
+        let mut save_at = None;
+        let message = self
+            .message
+            .as_ref()
+            .filter(|(_, at)| at.elapsed().as_secs_f32() < 8.0)
+            .map(|(m, _)| m.clone());
+        let output = self.ctx.run_pass(raw, |ctx| {
+            egui::Window::new("Rutsubo tuning (T)")
+                .default_pos([12.0, 64.0])
+                .resizable(false)
+                .show(ctx, |ui| {
+                    let r = widgets(ui, &mut draft);
+                    touch_at = Some(r.rect.center());
+                    ui.separator();
+                    ui.horizontal(|ui| {
+                        let save = ui.button("Save to the config file");
+                        save_at = Some(save.rect.center());
+                        if save.clicked() {
+                            action = Some(Action::Save);
+                        }
+                        if ui.button("Revert").clicked() {
+                            action = Some(Action::Revert);
+                        }
+                    });
+                    if let Some(m) = &message {
+                        ui.label(m);
+                    }
+                });
+        });
+        self.touch_at = touch_at;
+        self.save_at = save_at;
+        self.state
+            .handle_platform_output(window, output.platform_output);
+        self.pixels_per_point = output.pixels_per_point;
+        self.primitives = self.ctx.tessellate(output.shapes, output.pixels_per_point);
+        // Kept until a frame that reached the screen uploaded them.
+        self.textures.append(output.textures_delta);
+        match action {
+            Some(Action::Save) => self.save(&draft),
+            Some(Action::Revert) => draft = self.saved.clone(),
+            None => {}
+        }
+        if draft != *show.config() {
+            match draft.validate() {
+                Ok(()) => {
+                    show.apply_config(draft.clone());
+                    self.applied += 1;
+                }
+                Err(e) => self.message = Some((e.to_string(), Instant::now())),
+            }
+        }
+        self.draft = draft;
+    }
+
+    fn save(&mut self, config: &Config) {
+        let result = std::fs::write(&self.path, config.to_toml());
+        let message = match result {
+            Ok(()) => {
+                self.saved = config.clone();
+                format!("saved to {}", self.path.display())
+            }
+            Err(e) => format!("cannot save to {}: {e}", self.path.display()),
+        };
+        log::warn!("panel: {message}");
+        self.message = Some((message, Instant::now()));
+    }
+
+    /// Where, in physical pixels, the touch switch and the save button
+    /// were last drawn (the window test clicks them with real X input).
+    pub fn layout(&self) -> Option<[(f32, f32); 2]> {
+        let ppp = self.pixels_per_point;
+        let at = |p: egui::Pos2| (p.x * ppp, p.y * ppp);
+        Some([at(self.touch_at?), at(self.save_at?)])
+    }
+
+    /// The frame [`Self::frame`] described was drawn (`shown`): its
+    /// texture changes are uploaded and need not be kept.
+    pub fn drawn(&mut self, shown: bool) {
+        if shown {
+            self.textures.clear();
+        }
+    }
+
+    /// What to draw this frame, when the panel is open.
+    pub fn frame(&self) -> Option<render::UiFrame<'_>> {
+        (self.open || !self.textures.is_empty()).then_some(render::UiFrame {
+            primitives: &self.primitives,
+            textures: &self.textures,
+            pixels_per_point: self.pixels_per_point,
+        })
+    }
+}
+
+impl Drop for Panel {
+    fn drop(&mut self) {
+        // The textures go with the window; nothing to upload any more.
+        self.textures.clear();
+    }
+}
+
+enum Action {
+    Save,
+    Revert,
+}
+
+/// The widgets; returns the touch switch's response (its place is logged
+/// for the window test).
+fn widgets(ui: &mut egui::Ui, c: &mut Config) -> egui::Response {
+    let touch = ui.checkbox(&mut c.show.touch, "visitors touch the water");
+    ui.add(egui::Slider::new(&mut c.touch.strength, 0.0..=4.0).text("touch strength"));
+    egui::ComboBox::from_label("touch shadow")
+        .selected_text(format!("{:?}", c.touch.shadow).to_lowercase())
+        .show_ui(ui, |ui| {
+            for s in [ShadowStyle::Faint, ShadowStyle::Outline, ShadowStyle::Off] {
+                ui.selectable_value(&mut c.touch.shadow, s, format!("{s:?}").to_lowercase());
+            }
+        });
+    ui.separator();
+    ui.horizontal(|ui| {
+        ui.label("solver");
+        ui.radio_value(&mut c.sph.solver, SolverKind::Flip, "flip");
+        ui.radio_value(&mut c.sph.solver, SolverKind::Wcsph, "wcsph");
+    });
+    match c.sph.solver {
+        SolverKind::Flip => {
+            ui.add(
+                egui::Slider::new(&mut c.sph.flip.flip_ratio, 0.0..=1.0)
+                    .text("FLIP ratio (less: more viscous)"),
+            );
+        }
+        SolverKind::Wcsph => {
+            ui.add(egui::Slider::new(&mut c.sph.viscosity, 0.0..=20.0).text("viscosity"));
+        }
+    }
+    let mut g = -c.sph.gravity.y;
+    if ui
+        .add(egui::Slider::new(&mut g, 0.0..=20.0).text("gravity [m/s²]"))
+        .changed()
+    {
+        c.sph.gravity.y = -g;
+    }
+    if let Stiffness::FrequencyHz(f) = &mut c.springs.stiffness {
+        ui.add(egui::Slider::new(f, 5.0..=120.0).text("jelly stiffness [Hz]"));
+    }
+    ui.separator();
+    ui.horizontal(|ui| {
+        ui.label("bodies");
+        ui.radio_value(&mut c.show.mode, Mode::Water, "water");
+        ui.radio_value(&mut c.show.mode, Mode::Jelly, "jelly");
+        ui.radio_value(&mut c.show.mode, Mode::Mixed, "mixed");
+    });
+    ui.horizontal(|ui| {
+        ui.label("spawn");
+        ui.radio_value(&mut c.show.spawn, SpawnPolicy::Interval, "interval");
+        ui.radio_value(&mut c.show.spawn, SpawnPolicy::Arrival, "arrival");
+        ui.radio_value(&mut c.show.spawn, SpawnPolicy::Key, "key");
+    });
+    ui.add(egui::Slider::new(&mut c.show.spawn_interval, 0.5..=30.0).text("spawn interval [s]"));
+    ui.add(
+        egui::Slider::new(&mut c.show.particle_cap, 1000..=400_000)
+            .logarithmic(true)
+            .text("particle cap"),
+    );
+    ui.add(egui::Slider::new(&mut c.show.particle_radius, 0.3..=1.5).text("particle size"));
+    ui.separator();
+    ui.add(egui::Slider::new(&mut c.capture.threshold, 0.0..=1.0).text("capture threshold"));
+    ui.horizontal(|ui| {
+        ui.label("background");
+        ui.radio_value(
+            &mut c.capture.background,
+            BackgroundMode::WhiteWall,
+            "white wall",
+        );
+        ui.radio_value(
+            &mut c.capture.background,
+            BackgroundMode::Calibrated,
+            "calibrated",
+        );
+    });
+    ui.checkbox(&mut c.capture.mirror, "mirror");
+    ui.horizontal(|ui| {
+        ui.label("tank colour");
+        let mut rgb = [
+            c.view.background[0],
+            c.view.background[1],
+            c.view.background[2],
+        ];
+        if ui.color_edit_button_rgb(&mut rgb).changed() {
+            c.view.background[..3].copy_from_slice(&rgb);
+        }
+        ui.label("shadow colour");
+        ui.color_edit_button_rgb(&mut c.touch.shadow_color);
+    });
+    touch
+}
