@@ -118,7 +118,7 @@ fn jelly_against_water(c: &mut Criterion) {
     for material in [Material::Water, Material::Jelly] {
         let mut params = Params::paper_wcsph();
         let mut particles = scenario::settled_tank_with(&mut params, 25_000);
-        for k in particles.kind.iter_mut() {
+        for k in particles.kind_mut().iter_mut() {
             *k = material;
         }
         let mut springs = Springs::new(SpringParams::default());

@@ -51,12 +51,17 @@ fn dump(p: &sph_core::Particles, path: &Path) -> Result<(), String> {
     let mut w = std::io::BufWriter::new(std::fs::File::create(path).map_err(err)?);
     writeln!(w, "x,y,vx,vy,density,pressure").map_err(err)?;
     for i in 0..p.len() {
-        let (x, v) = (p.pos[i], p.vel[i]);
+        let (x, v) = (p.pos()[i], p.vel()[i]);
         // Shortest round-trip formatting: byte-identical for identical bits.
         writeln!(
             w,
             "{},{},{},{},{},{}",
-            x.x, x.y, v.x, v.y, p.density[i], p.pressure[i]
+            x.x,
+            x.y,
+            v.x,
+            v.y,
+            p.density()[i],
+            p.pressure()[i]
         )
         .map_err(err)?;
     }

@@ -205,13 +205,13 @@ pub fn run(config: Config, options: SoakOptions) -> Result<SoakReport, String> {
         let p = show.particles();
         report.max_particles = report.max_particles.max(p.len());
         report.nan += p
-            .pos
+            .pos()
             .iter()
-            .zip(&p.vel)
+            .zip(p.vel())
             .filter(|(x, v)| !(x.is_finite() && v.is_finite()))
             .count() as u64;
         report.escaped += p
-            .pos
+            .pos()
             .iter()
             .filter(|x| x.is_finite() && !((0.0..=w).contains(&x.x) && (0.0..=h).contains(&x.y)))
             .count() as u64;

@@ -78,11 +78,11 @@ impl Tank {
         let p = &self.particles;
         let mut start = 0;
         while start < p.len() {
-            let body = p.body[start];
+            let body = p.body()[start];
             let end = (start..p.len())
-                .find(|&i| p.body[i] != body)
+                .find(|&i| p.body()[i] != body)
                 .unwrap_or(p.len());
-            if p.kind[start] == Material::Jelly {
+            if p.kind()[start] == Material::Jelly {
                 self.springs.link_body(p, start..end, spacing);
             }
             start = end;
@@ -130,6 +130,6 @@ impl Tank {
     /// (all particle columns the same length), as a bug would.
     #[doc(hidden)]
     pub fn break_columns_for_drill(&mut self) {
-        self.particles.pos.push(sph_core::Vec2::ZERO);
+        self.particles.break_columns_for_drill();
     }
 }

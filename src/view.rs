@@ -11,9 +11,9 @@ use crate::config::{ShadowStyle, TouchParams};
 pub fn push_particles(particles: &Particles, radius: f32, out: &mut Vec<ParticleInstance>) {
     out.extend(
         particles
-            .pos
+            .pos()
             .iter()
-            .zip(&particles.color)
+            .zip(particles.color())
             .map(|(p, c)| ParticleInstance {
                 pos: p.to_array(),
                 radius,

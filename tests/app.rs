@@ -40,7 +40,7 @@ fn headless_demo_piles_coloured_particles_at_the_bottom() {
     let n = show.particles().len();
     assert!(n > 1000, "{n} particles");
     let (w, h) = (show.config().sph.tank.width, show.config().sph.tank.height);
-    assert!(show.particles().pos.iter().all(|p| p.is_finite()
+    assert!(show.particles().pos().iter().all(|p| p.is_finite()
         && p.x >= 0.0
         && p.x <= w
         && p.y >= 0.0

@@ -295,12 +295,14 @@ fn diverging_simulation_is_contained(solver: SolverKind) {
         frames += 1;
         let p = show.particles();
         assert!(
-            p.pos
-                .iter()
-                .all(|x| x.is_finite() && x.x >= 0.0 && x.x <= w && x.y >= 0.0 && x.y <= h),
+            p.pos().iter().all(|x| x.is_finite()
+                && x.x >= 0.0
+                && x.x <= w
+                && x.y >= 0.0
+                && x.y <= h),
             "frame {frames}: a particle left the tank or became non-finite"
         );
-        assert!(p.vel.iter().all(|v| v.is_finite()));
+        assert!(p.vel().iter().all(|v| v.is_finite()));
     }
     let c = show.tank().counters();
     eprintln!("{frames} frames, {} clears, {c}", show.clears());
@@ -420,5 +422,5 @@ fn a_frame_that_panics_starts_the_tank_afresh_and_the_show_goes_on() {
         show.frame_guarded(f as f64 / 60.0).unwrap();
     }
     assert!(show.particles().len() > 100, "bodies spawn again");
-    assert!(show.particles().pos.iter().all(|p| p.is_finite()));
+    assert!(show.particles().pos().iter().all(|p| p.is_finite()));
 }

@@ -7,9 +7,9 @@ use std::path::Path;
 
 fn dump(show: &Show) -> Vec<u32> {
     let p = show.particles();
-    p.pos
+    p.pos()
         .iter()
-        .chain(&p.vel)
+        .chain(p.vel())
         .flat_map(|v| [v.x.to_bits(), v.y.to_bits()])
         .collect()
 }

@@ -73,7 +73,7 @@ fn a_saved_config_reaches_the_running_show() {
     assert_eq!(stats.cleared, Some("new tank or particle size"));
     assert!(
         show.particles()
-            .pos
+            .pos()
             .iter()
             .all(|p| p.x <= 2.0 && p.y <= 1.5)
     );

@@ -77,7 +77,7 @@ fn check(show: &Show) {
     let p = show.particles();
     let sph = &show.config().sph;
     let (w, h) = (sph.tank.width, sph.tank.height);
-    for (x, v) in p.pos.iter().zip(&p.vel) {
+    for (x, v) in p.pos().iter().zip(p.vel()) {
         assert!(
             x.is_finite() && v.is_finite(),
             "t = {}: non-finite",
@@ -92,7 +92,7 @@ fn check(show: &Show) {
     if let Some(solid) = show.shadow() {
         let tol = 0.1 * sph.particle_spacing;
         let inside = p
-            .pos
+            .pos()
             .iter()
             .filter(|x| solid.distance(**x).is_some_and(|d| d < -tol))
             .count();
@@ -126,7 +126,7 @@ fn extent(show: &Show) -> (f32, f32) {
 fn surface(show: &Show, x0: f32, x1: f32) -> f32 {
     let mut ys: Vec<f32> = show
         .particles()
-        .pos
+        .pos()
         .iter()
         .filter(|p| (x0..x1).contains(&p.x))
         .map(|p| p.y)
@@ -137,7 +137,7 @@ fn surface(show: &Show, x0: f32, x1: f32) -> f32 {
 
 fn mean_speed(show: &Show) -> f32 {
     let p = show.particles();
-    p.vel.iter().map(|v| v.length()).sum::<f32>() / p.len() as f32
+    p.vel().iter().map(|v| v.length()).sum::<f32>() / p.len() as f32
 }
 
 fn solvers() -> [SolverKind; 2] {
@@ -165,7 +165,7 @@ fn a_block_moved_through_a_pool_pushes_the_water_ahead_of_it() {
         let (lo, hi) = extent(&show);
         let ahead = |show: &Show, hi: f32| surface(show, hi + 0.02, hi + 0.12);
         let before = ahead(&show, hi);
-        let px_before: f32 = show.particles().vel.iter().map(|v| v.x).sum();
+        let px_before: f32 = show.particles().vel().iter().map(|v| v.x).sum();
         // 25 frames into the half-second move, the block near its end.
         run(&mut show, 25);
         let (lo2, hi2) = extent(&show);
@@ -174,7 +174,7 @@ fn a_block_moved_through_a_pool_pushes_the_water_ahead_of_it() {
             "{solver:?}: the shadow moved from {lo} to {lo2}"
         );
         let after = ahead(&show, hi2);
-        let px_after: f32 = show.particles().vel.iter().map(|v| v.x).sum();
+        let px_after: f32 = show.particles().vel().iter().map(|v| v.x).sum();
         let n = show.particles().len() as f32;
         eprintln!(
             "{solver:?}: surface ahead {before:.3} -> {after:.3} m; mean vx {:.4} -> {:.4} m/s",
@@ -232,7 +232,7 @@ fn worst_speed_beside(solver: SolverKind, who: fn(f64) -> Option<f64>) -> f32 {
     if show.shadow().is_some() {
         let (lo, hi) = extent(&show);
         for i in 0..pool.len() {
-            if (lo..hi).contains(&pool.pos[i].x) {
+            if (lo..hi).contains(&pool.pos()[i].x) {
                 pool.mark_removed(i);
             }
         }
@@ -288,7 +288,7 @@ fn a_block_appearing_on_water_pushes_it_out_and_lets_it_back_when_it_goes() {
         let (lo, hi) = (lo + 0.005, hi - 0.005);
         let in_hole = |show: &Show| {
             show.particles()
-                .pos
+                .pos()
                 .iter()
                 .filter(|p| (lo..hi).contains(&p.x) && p.y < 0.15)
                 .count()
@@ -381,7 +381,7 @@ fn push_jelly(pace: fn(f64) -> Option<f64>, frames: u32, whole: bool) {
     let mut pool = scenario::settled_tank(&sph, 0.25);
     let (x0, x1, y1) = (0.5, 0.62, 0.08);
     for i in 0..pool.len() {
-        let p = pool.pos[i];
+        let p = pool.pos()[i];
         if p.x > x0 - 0.5 * s && p.x < x1 + 0.5 * s && p.y < y1 + 0.5 * s {
             pool.mark_removed(i);
         }
@@ -395,8 +395,8 @@ fn push_jelly(pace: fn(f64) -> Option<f64>, frames: u32, whole: bool) {
     let jelly_x = |show: &Show| {
         let p = show.particles();
         let xs: Vec<f32> = (0..p.len())
-            .filter(|&i| p.kind[i] == sph_core::Material::Jelly)
-            .map(|i| p.pos[i].x)
+            .filter(|&i| p.kind()[i] == sph_core::Material::Jelly)
+            .map(|i| p.pos()[i].x)
             .collect();
         xs.iter().sum::<f32>() / xs.len() as f32
     };
@@ -413,8 +413,8 @@ fn push_jelly(pace: fn(f64) -> Option<f64>, frames: u32, whole: bool) {
     // the push went ahead, the body's centre ended 9 cm behind its start).
     let (lo, _) = extent(&show);
     let p = show.particles();
-    let jelly = (0..p.len()).filter(|&i| p.kind[i] == sph_core::Material::Jelly);
-    let behind = jelly.clone().filter(|&i| p.pos[i].x < lo).count();
+    let jelly = (0..p.len()).filter(|&i| p.kind()[i] == sph_core::Material::Jelly);
+    let behind = jelly.clone().filter(|&i| p.pos()[i].x < lo).count();
     let total = jelly.count();
     assert!(
         behind * 10 <= total,

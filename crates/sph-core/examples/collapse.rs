@@ -31,7 +31,7 @@ fn main() {
         frame_ms.push(t.elapsed().as_secs_f64() * 1e3);
         if f % 60 == 59 {
             let d = diagnostics::density_report(&particles, &params, 2.0 * params.support_radius);
-            let top = particles.pos.iter().map(|p| p.y).fold(0.0f32, f32::max);
+            let top = particles.pos().iter().map(|p| p.y).fold(0.0f32, f32::max);
             println!(
                 "t={:5.2}s substeps={} interior_density={:+.2}% (max {:+.2}%, {} particles) top={top:.2} m mean_speed={:.3} m/s frame_ms={:.1}",
                 (f + 1) as f32 / 60.0,

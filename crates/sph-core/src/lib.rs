@@ -15,7 +15,7 @@
 //! let mut particles = scenario::dam_break(&params, 0.2, 0.2);
 //! let mut solver = Solver::for_params(&params);
 //! solver.step_frame(&mut particles, &params, 1.0 / 60.0);
-//! assert!(particles.pos.iter().all(|p| p.x >= 0.0 && p.y >= 0.0));
+//! assert!(particles.pos().iter().all(|p| p.x >= 0.0 && p.y >= 0.0));
 //! ```
 
 pub mod counters;

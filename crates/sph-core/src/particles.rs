@@ -23,23 +23,26 @@ pub enum Material {
 /// Marker in a remap table for a particle that was removed.
 pub const REMOVED: u32 = u32::MAX;
 
-/// All particles of the tank.
+/// All particles of the tank. The columns are read as slices and edited in
+/// place through the `_mut` views; only [`Particles::spawn_body`] adds
+/// particles and only [`Particles::apply_removals`] removes them, so every
+/// column always has one entry per particle.
 #[derive(Clone, Debug, Default)]
 pub struct Particles {
     /// Position [m].
-    pub pos: Vec<Vec2>,
+    pub(crate) pos: Vec<Vec2>,
     /// Velocity [m/s].
-    pub vel: Vec<Vec2>,
+    pub(crate) vel: Vec<Vec2>,
     /// Colour, linear RGB in 0..1 (the camera cell's colour).
-    pub color: Vec<[f32; 3]>,
+    pub(crate) color: Vec<[f32; 3]>,
     /// Density from the last substep, eq. (2) [kg/m²].
-    pub density: Vec<f32>,
+    pub(crate) density: Vec<f32>,
     /// Pressure from the last substep, eq. (3) [Pa·m].
-    pub pressure: Vec<f32>,
+    pub(crate) pressure: Vec<f32>,
     /// Material of each particle.
-    pub kind: Vec<Material>,
+    pub(crate) kind: Vec<Material>,
     /// Which spawned body each particle came from.
-    pub body: Vec<u32>,
+    pub(crate) body: Vec<u32>,
     doomed: Vec<bool>,
     pending: Vec<u32>,
     remap: Vec<u32>,
@@ -75,6 +78,68 @@ impl Particles {
         self.kind.reserve(additional);
         self.body.reserve(additional);
         self.doomed.reserve(additional);
+    }
+
+    /// Positions [m].
+    pub fn pos(&self) -> &[Vec2] {
+        &self.pos
+    }
+
+    /// Velocities [m/s].
+    pub fn vel(&self) -> &[Vec2] {
+        &self.vel
+    }
+
+    /// Colours, linear RGB 0..1.
+    pub fn color(&self) -> &[[f32; 3]] {
+        &self.color
+    }
+
+    /// Densities of the last substep [kg/m²].
+    pub fn density(&self) -> &[f32] {
+        &self.density
+    }
+
+    /// Pressures of the last substep [Pa·m].
+    pub fn pressure(&self) -> &[f32] {
+        &self.pressure
+    }
+
+    /// Materials.
+    pub fn kind(&self) -> &[Material] {
+        &self.kind
+    }
+
+    /// The spawned body of each particle.
+    pub fn body(&self) -> &[u32] {
+        &self.body
+    }
+
+    /// Positions to edit in place.
+    pub fn pos_mut(&mut self) -> &mut [Vec2] {
+        &mut self.pos
+    }
+
+    /// Velocities to edit in place.
+    pub fn vel_mut(&mut self) -> &mut [Vec2] {
+        &mut self.vel
+    }
+
+    /// Positions and velocities to edit together.
+    pub fn pos_vel_mut(&mut self) -> (&mut [Vec2], &mut [Vec2]) {
+        (&mut self.pos, &mut self.vel)
+    }
+
+    /// Materials to edit in place (a body turned to jelly).
+    pub fn kind_mut(&mut self) -> &mut [Material] {
+        &mut self.kind
+    }
+
+    /// For the panic drill only: breaks the one-entry-per-particle rule, as
+    /// a bug would, so that the next step panics.
+    #[doc(hidden)]
+    pub fn break_columns_for_drill(&mut self) {
+        self.pos.push(Vec2::ZERO);
     }
 
     /// Number of particles.

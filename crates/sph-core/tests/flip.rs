@@ -126,7 +126,11 @@ fn substeps_follow_the_flow_not_the_speed_of_sound() {
     let cell = params.flip.cell_size * params.particle_spacing;
     let mut total = 0;
     for f in 0..90 {
-        let fastest = particles.vel.iter().map(|v| v.length()).fold(0.0, f32::max);
+        let fastest = particles
+            .vel()
+            .iter()
+            .map(|v| v.length())
+            .fold(0.0, f32::max);
         let r = solver.step_frame(&mut particles, &params, FRAME);
         // No more substeps than moving the fastest particle (plus what
         // gravity adds in the frame) `flip.cfl` cells each asks for.

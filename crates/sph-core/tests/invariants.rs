@@ -44,7 +44,12 @@ fn momentum_drift(form: PressureForm, steps: usize) -> f64 {
     let mut solver = Wcsph::default();
     let mut counters = Counters::default();
     let p0 = particles.momentum(mass);
-    let scale: f64 = particles.vel.iter().map(|v| v.length() as f64).sum::<f64>() * mass as f64;
+    let scale: f64 = particles
+        .vel()
+        .iter()
+        .map(|v| v.length() as f64)
+        .sum::<f64>()
+        * mass as f64;
     let dt = 2e-4;
     for _ in 0..steps {
         solver.substep(
@@ -97,7 +102,7 @@ fn dam_break_keeps_every_particle_inside_the_tank() {
             n,
             "particle count changed at frame {frame}"
         );
-        for (i, p) in particles.pos.iter().enumerate() {
+        for (i, p) in particles.pos().iter().enumerate() {
             assert!(
                 p.is_finite()
                     && (0.0..=params.tank.width).contains(&p.x)
@@ -113,7 +118,7 @@ fn dam_break_keeps_every_particle_inside_the_tank() {
     );
     assert_eq!(solver.counters.diverged, 0);
     // The column has collapsed: water reached the far half of the tank.
-    let far = particles.pos.iter().filter(|p| p.x > 0.6).count();
+    let far = particles.pos().iter().filter(|p| p.x > 0.6).count();
     assert!(
         far > n / 10,
         "only {far} of {n} particles flowed into the right half"
@@ -138,7 +143,7 @@ fn settled_tank_is_hydrostatic() {
     let mut particles = scenario::settled_tank(&params, 0.4);
     settle(&params, &mut particles, 4.0);
     let n = particles.len() as f64;
-    let mean = particles.density.iter().map(|&d| d as f64).sum::<f64>() / n;
+    let mean = particles.density().iter().map(|&d| d as f64).sum::<f64>() / n;
     let err = mean / params.rest_density as f64 - 1.0;
     // Weak compressibility: g·depth/k ≈ 1.5·0.4/50 = 1.2% at the bottom.
     assert!(
@@ -149,9 +154,9 @@ fn settled_tank_is_hydrostatic() {
 
     // Pressure against depth: least-squares slope over the interior (away
     // from the free surface layer, where pressure is clamped to zero).
-    let surface = particles.pos.iter().map(|p| p.y).fold(0.0f32, f32::max);
+    let surface = particles.pos().iter().map(|p| p.y).fold(0.0f32, f32::max);
     let (mut sx, mut sy, mut sxx, mut sxy, mut m) = (0.0, 0.0, 0.0, 0.0, 0.0);
-    for (p, &pr) in particles.pos.iter().zip(&particles.pressure) {
+    for (p, &pr) in particles.pos().iter().zip(particles.pressure()) {
         let depth = (surface - p.y) as f64;
         if depth > 0.05 && p.x > 0.05 && p.x < 0.55 {
             sx += depth;
@@ -242,18 +247,18 @@ fn one_and_two_threads_give_identical_bits() {
         for (name, other) in [("2 threads", &b), ("3 threads", &c)] {
             for i in 0..a.len() {
                 assert_eq!(
-                    a.pos[i].to_array().map(f32::to_bits),
-                    other.pos[i].to_array().map(f32::to_bits),
+                    a.pos()[i].to_array().map(f32::to_bits),
+                    other.pos()[i].to_array().map(f32::to_bits),
                     "{kind:?}: pos {i}, {name}"
                 );
                 assert_eq!(
-                    a.vel[i].to_array().map(f32::to_bits),
-                    other.vel[i].to_array().map(f32::to_bits),
+                    a.vel()[i].to_array().map(f32::to_bits),
+                    other.vel()[i].to_array().map(f32::to_bits),
                     "{kind:?}: vel {i}, {name}"
                 );
                 assert_eq!(
-                    a.density[i].to_bits(),
-                    other.density[i].to_bits(),
+                    a.density()[i].to_bits(),
+                    other.density()[i].to_bits(),
                     "{kind:?}: density {i}, {name}"
                 );
             }
@@ -290,16 +295,16 @@ fn a_non_finite_particle_is_parked_and_queued_not_spread() {
     for params in solvers() {
         let kind = params.solver;
         let mut particles = scenario::dam_break(&params, 0.2, 0.2);
-        particles.vel[7] = Vec2::new(f32::NAN, 0.0);
+        particles.vel_mut()[7] = Vec2::new(f32::NAN, 0.0);
         let mut solver = Solver::for_params(&params);
         solver.step_frame(&mut particles, &params, FRAME);
         assert!(particles.is_marked(7), "{kind:?}");
         assert_eq!(solver.counters.diverged, 1, "{kind:?}");
         assert!(
             particles
-                .pos
+                .pos()
                 .iter()
-                .chain(&particles.vel)
+                .chain(particles.vel())
                 .all(|v| v.is_finite()),
             "{kind:?}: NaN spread"
         );
@@ -316,13 +321,13 @@ fn absurd_speeds_are_clamped_by_the_guard() {
     for params in solvers() {
         let kind = params.solver;
         let mut particles = scenario::dam_break(&params, 0.2, 0.2);
-        particles.vel[3] = Vec2::new(1e6, 0.0);
+        particles.vel_mut()[3] = Vec2::new(1e6, 0.0);
         let mut solver = Solver::for_params(&params);
         solver.step_frame(&mut particles, &params, FRAME);
         assert!(solver.counters.speed_clamped >= 1, "{kind:?}");
         assert!(
             particles
-                .vel
+                .vel()
                 .iter()
                 .all(|v| v.length() <= params.max_speed * 1.0001),
             "{kind:?}"
@@ -356,7 +361,7 @@ fn every_solver_runs_every_scenario_inside_the_tank() {
                 "{:?} {kind:?}",
                 params.solver
             );
-            for (i, p) in particles.pos.iter().enumerate() {
+            for (i, p) in particles.pos().iter().enumerate() {
                 assert!(
                     p.is_finite() && p.x >= 0.0 && p.x <= w && p.y >= 0.0 && p.y <= h,
                     "{:?} {kind:?}: particle {i} at {p:?} outside the {w}x{h} tank",

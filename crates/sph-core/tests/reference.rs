@@ -56,7 +56,7 @@ fn vectorised_density_and_forces_match_a_brute_force_sum_of_the_kernels() {
     wcsph.density_stage(&mut particles, &params, mass);
     wcsph.force_stage(&params, mass);
 
-    let (pos, vel) = (&particles.pos, &particles.vel);
+    let (pos, vel) = (particles.pos(), particles.vel());
     // eq. (2): ρ_i = Σ_j m W(r_ij), the particle itself included.
     let rho: Vec<f64> = (0..n)
         .map(|i| {
@@ -72,7 +72,7 @@ fn vectorised_density_and_forces_match_a_brute_force_sum_of_the_kernels() {
         .map(|r| (k * (r - params.rest_density as f64)).max(0.0))
         .collect();
     let worst_rho = particles
-        .density
+        .density()
         .iter()
         .zip(&rho)
         .map(|(got, want)| (*got as f64 - want).abs() / want)

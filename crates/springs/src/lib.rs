@@ -173,7 +173,7 @@ impl Springs {
             return;
         }
         let radius = self.params.link_radius * spacing;
-        let pos = &particles.pos[body.clone()];
+        let pos = &particles.pos()[body.clone()];
         let min = pos
             .iter()
             .fold(Vec2::splat(f32::INFINITY), |m, p| m.min(*p));
@@ -226,7 +226,7 @@ impl Springs {
             return 0;
         }
         let before = self.links.len();
-        let pos = &particles.pos;
+        let pos = particles.pos();
         self.links
             .retain(|l| (pos[l.a as usize] - pos[l.b as usize]).length() <= l.rest * (1.0 + limit));
         let torn = before - self.links.len();
@@ -246,7 +246,7 @@ impl Springs {
             .links
             .iter()
             .map(|l| {
-                ((particles.pos[l.a as usize] - particles.pos[l.b as usize]).length() / l.rest
+                ((particles.pos()[l.a as usize] - particles.pos()[l.b as usize]).length() / l.rest
                     - 1.0)
                     .abs() as f64
             })
@@ -260,7 +260,7 @@ impl Springs {
         out.clear();
         out.resize(particles.len(), Vec2::ZERO);
         let k = self.params.stiffness.spring_constant(mass);
-        let (offsets, adj, pos) = (&self.offsets, &self.adj, &particles.pos);
+        let (offsets, adj, pos) = (&self.offsets, &self.adj, particles.pos());
         out.par_iter_mut()
             .enumerate()
             .with_min_len(1024)
@@ -346,7 +346,7 @@ impl Coupling for Springs {
         self.rebuild(particles.len());
         let k = self.params.stiffness.spring_constant(particle_mass);
         let inv_m = 1.0 / particle_mass;
-        let (offsets, adj, pos) = (&self.offsets, &self.adj, &particles.pos);
+        let (offsets, adj, pos) = (&self.offsets, &self.adj, particles.pos());
         acc.par_iter_mut()
             .enumerate()
             .with_min_len(1024)
@@ -376,7 +376,7 @@ impl Coupling for Springs {
         let kh = self.params.stiffness.spring_constant(particle_mass) / particle_mass * h;
         // The linked particles, back where they were `dt` ago, into
         // contiguous buffers; links indexed within them.
-        let (pos, vel) = (&particles.pos, &particles.vel);
+        let (pos, vel) = (particles.pos(), particles.vel());
         self.local_pos.clear();
         self.local_pos.extend(
             self.linked
@@ -404,9 +404,10 @@ impl Coupling for Springs {
                 .with_min_len(2048)
                 .for_each(|(p, v)| *p += *v * h);
         }
+        let (pos, vel) = particles.pos_vel_mut();
         for (k, &i) in self.linked.iter().enumerate() {
-            particles.pos[i as usize] = self.local_pos[k];
-            particles.vel[i as usize] = self.local_vel[k];
+            pos[i as usize] = self.local_pos[k];
+            vel[i as usize] = self.local_vel[k];
         }
     }
 

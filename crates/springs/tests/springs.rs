@@ -40,10 +40,10 @@ fn one_spring_force_is_equation_nine() {
     });
     springs.link_body(&p, 0..2, 0.01);
     assert_eq!(springs.links().len(), 1);
-    p.pos[1] = Vec2::new(0.013, 0.004);
+    p.pos_mut()[1] = Vec2::new(0.013, 0.004);
     let mut f = Vec::new();
     springs.forces(&p, 0.1, &mut f);
-    let r = p.pos[0] - p.pos[1];
+    let r = p.pos()[0] - p.pos()[1];
     let expected = -300.0 * (r.length() - 0.01) * r / r.length();
     assert_eq!(f[0], expected, "f_0");
     assert_eq!(f[1], -expected, "f_1");
@@ -69,18 +69,19 @@ fn two_particles_oscillate_with_the_predicted_period() {
         ..Default::default()
     });
     springs.link_body(&p, 0..2, 0.01);
-    p.pos[1].x = 0.012;
+    p.pos_mut()[1].x = 0.012;
     let dt = 1e-4;
     let mut f = Vec::new();
     let mut crossings = Vec::new();
-    let mut prev = p.pos[1].x - p.pos[0].x - 0.01;
+    let mut prev = p.pos()[1].x - p.pos()[0].x - 0.01;
     for step in 0..20_000 {
         springs.forces(&p, mass, &mut f);
-        for ((v, x), force) in p.vel.iter_mut().zip(p.pos.iter_mut()).zip(&f) {
+        let (pos, vel) = p.pos_vel_mut();
+        for ((v, x), force) in vel.iter_mut().zip(pos.iter_mut()).zip(&f) {
             *v += *force / mass * dt;
             *x += *v * dt;
         }
-        let ext = p.pos[1].x - p.pos[0].x - 0.01;
+        let ext = p.pos()[1].x - p.pos()[0].x - 0.01;
         if prev > 0.0 && ext <= 0.0 {
             crossings.push(step as f32 * dt);
         }
@@ -106,7 +107,7 @@ fn spring_forces_sum_to_zero() {
     let mut springs = Springs::new(SpringParams::default());
     springs.link_body(&p, r, 0.01);
     // Jiggle deterministically.
-    for (i, x) in p.pos.iter_mut().enumerate() {
+    for (i, x) in p.pos_mut().iter_mut().enumerate() {
         let t = i as f32 * 0.7;
         *x += Vec2::new(t.sin(), (1.3 * t).cos()) * 0.002;
     }
@@ -142,7 +143,7 @@ fn drop_square(mut params: Params, material: Material) -> (f32, f32, f32) {
         springs.link_body(&p, r, s);
     }
     let width = |p: &Particles| {
-        let (lo, hi) = p.pos.iter().fold((f32::MAX, f32::MIN), |(lo, hi), q| {
+        let (lo, hi) = p.pos().iter().fold((f32::MAX, f32::MIN), |(lo, hi), q| {
             (lo.min(q.x), hi.max(q.x))
         });
         hi - lo
@@ -153,7 +154,7 @@ fn drop_square(mut params: Params, material: Material) -> (f32, f32, f32) {
         solver.step_frame_with(&mut p, &params, 1.0 / 60.0, &mut springs);
         springs.tear(&p);
         assert!(
-            p.vel.iter().all(|v| v.is_finite() && v.length() < 5.0),
+            p.vel().iter().all(|v| v.is_finite() && v.length() < 5.0),
             "{material:?} exploded ({:?})",
             params.solver
         );
@@ -240,14 +241,14 @@ fn two_jellies_stay_apart(mut params: Params) {
         springs.tear(&p);
     }
     assert!(
-        p.vel.iter().all(|v| v.length() < 3.0),
+        p.vel().iter().all(|v| v.length() < 3.0),
         "{kind:?}: a body exploded"
     );
-    let mut lower: Vec<Vec2> = p.pos[a.clone()].to_vec();
+    let mut lower: Vec<Vec2> = p.pos()[a.clone()].to_vec();
     let lower_hull = hull(&mut lower);
     // SPH keeps particles about a spacing apart; a particle more than half a
     // spacing inside the other body's hull would mean they interpenetrate.
-    let worst = p.pos[b]
+    let worst = p.pos()[b]
         .iter()
         .map(|&q| inside_depth(&lower_hull, q))
         .fold(f32::MIN, f32::max);
@@ -255,7 +256,7 @@ fn two_jellies_stay_apart(mut params: Params) {
         worst < 0.5 * s,
         "{kind:?}: upper body reaches {worst} m into the lower one"
     );
-    let top_of_lower = p.pos[a].iter().map(|q| q.y).fold(0.0, f32::max);
+    let top_of_lower = p.pos()[a].iter().map(|q| q.y).fold(0.0, f32::max);
     assert!(
         top_of_lower > 0.15,
         "{kind:?}: lower jelly flattened to {top_of_lower} m"
@@ -295,10 +296,11 @@ fn links_survive_random_removals() {
                 p.len()
             );
             assert_eq!(
-                p.body[l.a as usize], p.body[l.b as usize],
+                p.body()[l.a as usize],
+                p.body()[l.b as usize],
                 "link {l:?} crosses bodies"
             );
-            let d = (p.pos[l.a as usize] - p.pos[l.b as usize]).length();
+            let d = (p.pos()[l.a as usize] - p.pos()[l.b as usize]).length();
             assert!(
                 (d - l.rest).abs() < 1e-6,
                 "link {l:?} joins particles {d} apart: not the original pair"
@@ -326,7 +328,7 @@ fn overstretched_links_tear_and_are_counted() {
     // links exceed 50% strain, its vertical links do not.
     for i in 0..100 {
         if i % 10 == 9 {
-            p.pos[i].x += 0.012;
+            p.pos_mut()[i].x += 0.012;
         }
     }
     let torn = springs.tear(&p);
@@ -347,7 +349,7 @@ fn jelly_in_a_pool(density: f32) -> f32 {
     // The body replaces the water where it goes.
     let (lo, hi) = (Vec2::new(0.2, 0.15), Vec2::new(0.3, 0.25));
     for i in 0..particles.len() {
-        let p = particles.pos[i];
+        let p = particles.pos()[i];
         if p.x > lo.x && p.x < hi.x && p.y > lo.y && p.y < hi.y {
             particles.mark_removed(i);
         }
@@ -362,7 +364,7 @@ fn jelly_in_a_pool(density: f32) -> f32 {
         solver.step_frame_with(&mut particles, &params, 1.0 / 60.0, &mut springs);
         springs.tear(&particles);
     }
-    particles.pos[range.clone()]
+    particles.pos()[range.clone()]
         .iter()
         .map(|p| p.y)
         .sum::<f32>()
