@@ -278,14 +278,7 @@ fn run(cli: Cli) -> Result<(), String> {
         );
         return Ok(());
     }
-    let options = rutsubo::window::WindowOptions {
-        fullscreen: cli.fullscreen,
-        monitor: cli.monitor,
-        vsync: !cli.no_vsync,
-        frames: cli.frames.map(u64::from),
-        drill: cli.drill,
-        panel: cli.panel,
-    };
+    let options = window_options(&cli, true);
     let mut show = Show::new(config, source, fallback, CaptureMode::Thread);
     show.keep_journal(recorder.is_some());
     eprintln!("rutsubo: source: {}", show.source_name());
@@ -297,6 +290,19 @@ fn run(cli: Cli) -> Result<(), String> {
     let report = rutsubo::window::run(show, options, watch, osc, tape)?;
     println!("{report}");
     Ok(())
+}
+
+/// The window's options from the command line; a replay (`live` false)
+/// runs no drill and starts with the panel closed.
+fn window_options(cli: &Cli, live: bool) -> rutsubo::window::WindowOptions {
+    rutsubo::window::WindowOptions {
+        fullscreen: cli.fullscreen,
+        monitor: cli.monitor,
+        vsync: !cli.no_vsync,
+        frames: cli.frames.map(u64::from),
+        drill: live && cli.drill,
+        panel: live && cli.panel,
+    }
 }
 
 /// `--replay DIR`: the recording's config and frames, in a window or headless.
@@ -322,14 +328,7 @@ fn replay(cli: &Cli, dir: &std::path::Path) -> Result<(), String> {
         );
         return Ok(());
     }
-    let options = rutsubo::window::WindowOptions {
-        fullscreen: cli.fullscreen,
-        monitor: cli.monitor,
-        vsync: !cli.no_vsync,
-        frames: cli.frames.map(u64::from),
-        drill: false,
-        panel: false,
-    };
+    let options = window_options(cli, false);
     let show = Show::new(config, source, None, CaptureMode::Inline);
     let tape = rutsubo::window::Tape::Replay(replay);
     let report = rutsubo::window::run(show, options, None, None, tape)?;
