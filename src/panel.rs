@@ -241,9 +241,17 @@ fn widgets(ui: &mut egui::Ui, c: &mut Config) -> egui::Response {
                 egui::Slider::new(&mut c.sph.flip.flip_ratio, 0.0..=1.0)
                     .text("FLIP ratio (less: more viscous)"),
             );
+            ui.add(
+                egui::Slider::new(&mut c.sph.flip.cfl, 0.5..=5.0)
+                    .text("cells a substep (less: finer, slower)"),
+            );
         }
         SolverKind::Wcsph => {
             ui.add(egui::Slider::new(&mut c.sph.viscosity, 0.0..=20.0).text("viscosity"));
+            ui.add(
+                egui::Slider::new(&mut c.sph.wcsph.cfl, 0.05..=0.5)
+                    .text("sound CFL (less: finer, slower)"),
+            );
         }
     }
     let mut g = -c.sph.gravity.y;
