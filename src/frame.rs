@@ -250,7 +250,7 @@ impl Show {
     /// Replaces the tank's contents with a prepared scene (benches): its
     /// jelly bodies are linked.
     pub fn load_scene(&mut self, particles: Particles) {
-        self.tank.load(particles, self.config.sph.particle_spacing);
+        self.tank.load(particles, &self.config.sph);
     }
 
     /// Starts the tank afresh after a frame panicked: particles, links,

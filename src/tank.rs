@@ -64,15 +64,16 @@ impl Tank {
         sph: &Params,
     ) {
         let (_, range) = self.particles.spawn_body(body, material, sph.rest_density);
-        if material == Material::Jelly {
+        if sph.material(material).linked {
             self.springs
                 .link_body(&self.particles, range, sph.particle_spacing);
         }
     }
 
     /// Replaces everything in the tank with `particles` (a prepared scene:
-    /// benches, scenarios), linking each of its jelly bodies.
-    pub fn load(&mut self, particles: Particles, spacing: f32) {
+    /// benches, scenarios), linking each body of a linked material.
+    pub fn load(&mut self, particles: Particles, sph: &Params) {
+        let spacing = sph.particle_spacing;
         self.particles = particles;
         self.springs.clear();
         let p = &self.particles;
@@ -82,7 +83,7 @@ impl Tank {
             let end = (start..p.len())
                 .find(|&i| p.body()[i] != body)
                 .unwrap_or(p.len());
-            if p.kind()[start] == Material::Jelly {
+            if sph.material(p.kind()[start]).linked {
                 self.springs.link_body(p, start..end, spacing);
             }
             start = end;

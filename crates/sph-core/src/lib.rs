@@ -22,6 +22,7 @@ pub mod counters;
 pub mod diagnostics;
 pub mod grid;
 pub mod kernels;
+pub mod material;
 pub mod params;
 pub mod particles;
 pub mod passes;
@@ -35,6 +36,7 @@ pub use counters::Counters;
 pub use glam::Vec2;
 pub use grid::Grid;
 pub use kernels::{KernelNorm, Kernels};
+pub use material::MaterialProps;
 pub use params::{
     DepthDamping, FlipParams, ParamError, Params, PressureForm, SolverKind, Tank, TimeStepping,
     WcsphParams,

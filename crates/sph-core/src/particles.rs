@@ -8,7 +8,8 @@
 use glam::Vec2;
 use serde::{Deserialize, Serialize};
 
-/// What a particle is made of.
+/// What a particle is made of; what each does is the table in
+/// [`crate::material`].
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize, Default)]
 #[serde(rename_all = "kebab-case")]
 #[repr(u8)]

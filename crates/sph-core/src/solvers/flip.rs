@@ -23,7 +23,7 @@ use super::poisson::Poisson;
 use crate::counters::Counters;
 use crate::grid::Grid;
 use crate::params::Params;
-use crate::particles::{Material, Particles};
+use crate::particles::Particles;
 use crate::passes::{self, Surface};
 use crate::solid::Solid;
 use crate::solver::{Coupling, FrameReport, Method};
@@ -230,16 +230,13 @@ impl Flip {
                 *vy = vel[i].y;
             });
         self.srho.resize(n, 1.0);
-        let (kind, jelly) = (&particles.kind, params.jelly_density);
+        let kind = &particles.kind;
         self.srho
             .par_iter_mut()
             .enumerate()
             .with_min_len(4096)
             .for_each(|(k, r)| {
-                *r = match kind[order[k] as usize] {
-                    Material::Water => 1.0,
-                    Material::Jelly => jelly,
-                };
+                *r = params.material(kind[order[k] as usize]).density_ratio;
             });
     }
 

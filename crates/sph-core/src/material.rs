@@ -1,0 +1,59 @@
+//! What each material does: the table the solvers and the tank read. A new
+//! material is a variant of [`Material`] and a row in [`Params::material`].
+
+use crate::params::Params;
+
+pub use crate::particles::Material;
+
+/// The properties of one material.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MaterialProps {
+    /// Density over the rest density: above 1 it sinks in water, below 1
+    /// it floats (read by solvers with variable density: FLIP).
+    pub density_ratio: f32,
+    /// Its bodies are held together by springs (the `springs` crate).
+    pub linked: bool,
+}
+
+impl Params {
+    /// The row of `material` in the material table.
+    pub fn material(&self, material: Material) -> MaterialProps {
+        match material {
+            Material::Water => MaterialProps {
+                density_ratio: 1.0,
+                linked: false,
+            },
+            Material::Jelly => MaterialProps {
+                density_ratio: self.jelly_density,
+                linked: true,
+            },
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn jelly_is_linked_and_as_dense_as_its_setting_water_is_neither() {
+        let params = Params {
+            jelly_density: 1.4,
+            ..Params::default()
+        };
+        assert_eq!(
+            params.material(Material::Water),
+            MaterialProps {
+                density_ratio: 1.0,
+                linked: false
+            }
+        );
+        assert_eq!(
+            params.material(Material::Jelly),
+            MaterialProps {
+                density_ratio: 1.4,
+                linked: true
+            }
+        );
+    }
+}
