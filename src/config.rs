@@ -5,6 +5,7 @@
 //! app's modules depend one way: runners -> frame -> config.
 
 use serde::{Deserialize, Serialize};
+use sph_core::ParamError;
 use std::path::Path;
 
 /// What spawned bodies are made of.
@@ -81,45 +82,72 @@ impl Default for ShowParams {
 }
 
 impl ShowParams {
-    /// Checks every value.
-    pub fn validate(&self) -> Result<(), String> {
-        let pos = |k: &str, v: f32| {
-            if v.is_finite() && v > 0.0 {
-                Ok(())
-            } else {
-                Err(format!("show.{k} = {v}: must be positive"))
-            }
-        };
-        pos("spawn_interval", self.spawn_interval)?;
-        pos("frame_dt", self.frame_dt)?;
-        pos("reset_after", self.reset_after)?;
-        pos("source_timeout", self.source_timeout)?;
-        pos("particle_radius", self.particle_radius)?;
-        if !(self.reset_fps.is_finite() && self.reset_fps >= 0.0) {
-            return Err(format!(
-                "show.reset_fps = {}: must be zero (off) or positive",
-                self.reset_fps
-            ));
-        }
-        if self.frame_dt > 0.1 {
-            return Err(format!(
-                "show.frame_dt = {}: must lie in (0, 0.1] seconds",
-                self.frame_dt
-            ));
-        }
+    /// Checks every value; the first bad one is named with its full key.
+    pub fn validate(&self) -> Result<(), ParamError> {
+        let positive = "must be positive";
+        check(
+            "show.spawn_interval",
+            self.spawn_interval,
+            self.spawn_interval > 0.0,
+            positive,
+        )?;
+        check(
+            "show.frame_dt",
+            self.frame_dt,
+            self.frame_dt > 0.0 && self.frame_dt <= 0.1,
+            "must lie in (0, 0.1] seconds",
+        )?;
+        check(
+            "show.reset_after",
+            self.reset_after,
+            self.reset_after > 0.0,
+            positive,
+        )?;
+        check(
+            "show.source_timeout",
+            self.source_timeout,
+            self.source_timeout > 0.0,
+            positive,
+        )?;
+        check(
+            "show.particle_radius",
+            self.particle_radius,
+            self.particle_radius > 0.0,
+            positive,
+        )?;
+        check(
+            "show.reset_fps",
+            self.reset_fps,
+            self.reset_fps >= 0.0,
+            "must be zero (off) or positive",
+        )?;
+        check(
+            "show.spawn_margin",
+            self.spawn_margin,
+            self.spawn_margin >= 0.0,
+            "must be zero or positive",
+        )?;
         if !(1..=2_000_000).contains(&self.particle_cap) {
-            return Err(format!(
-                "show.particle_cap = {}: must lie in 1..=2000000",
-                self.particle_cap
-            ));
-        }
-        if !(self.spawn_margin.is_finite() && self.spawn_margin >= 0.0) {
-            return Err(format!(
-                "show.spawn_margin = {}: must be zero or positive",
-                self.spawn_margin
-            ));
+            return Err(ParamError {
+                key: "show.particle_cap",
+                value: self.particle_cap.to_string(),
+                reason: "must lie in 1..=2000000",
+            });
         }
         Ok(())
+    }
+}
+
+/// `Ok` when `value` is finite and `ok`, else the error naming `key`.
+fn check(key: &'static str, value: f32, ok: bool, reason: &'static str) -> Result<(), ParamError> {
+    if value.is_finite() && ok {
+        Ok(())
+    } else {
+        Err(ParamError {
+            key,
+            value: value.to_string(),
+            reason,
+        })
     }
 }
 
@@ -176,22 +204,46 @@ impl Default for TouchParams {
 }
 
 impl TouchParams {
-    /// Checks every value.
-    pub fn validate(&self) -> Result<(), String> {
-        let range = |k: &str, v: f32, lo: f32, hi: f32| {
-            if v.is_finite() && (lo..=hi).contains(&v) {
-                Ok(())
-            } else {
-                Err(format!("touch.{k} = {v}: must lie in {lo}..={hi}"))
-            }
-        };
-        range("strength", self.strength, 0.0, 4.0)?;
-        range("base", self.base, -10.0, 10.0)?;
-        range("smoothing", self.smoothing, 0.0, 5.0)?;
-        range("max_speed", self.max_speed, 0.0, 50.0)?;
-        range("shadow_opacity", self.shadow_opacity, 0.0, 1.0)?;
-        for (i, c) in self.shadow_color.iter().enumerate() {
-            range(&format!("shadow_color[{i}]"), *c, 0.0, 1.0)?;
+    /// Checks every value; the first bad one is named with its full key.
+    pub fn validate(&self) -> Result<(), ParamError> {
+        let within = |v: f32, lo: f32, hi: f32| (lo..=hi).contains(&v);
+        check(
+            "touch.strength",
+            self.strength,
+            within(self.strength, 0.0, 4.0),
+            "must lie in 0..=4",
+        )?;
+        check(
+            "touch.base",
+            self.base,
+            within(self.base, -10.0, 10.0),
+            "must lie in -10..=10 m",
+        )?;
+        check(
+            "touch.smoothing",
+            self.smoothing,
+            within(self.smoothing, 0.0, 5.0),
+            "must lie in 0..=5 s",
+        )?;
+        check(
+            "touch.max_speed",
+            self.max_speed,
+            within(self.max_speed, 0.0, 50.0),
+            "must lie in 0..=50 m/s",
+        )?;
+        check(
+            "touch.shadow_opacity",
+            self.shadow_opacity,
+            within(self.shadow_opacity, 0.0, 1.0),
+            "must lie in 0..=1",
+        )?;
+        for c in self.shadow_color {
+            check(
+                "touch.shadow_color",
+                c,
+                within(c, 0.0, 1.0),
+                "each channel must lie in 0..=1",
+            )?;
         }
         Ok(())
     }
@@ -260,8 +312,12 @@ impl Config {
             .validate()
             .map_err(|e| ConfigError(e.to_string()))?;
         self.capture.validate().map_err(ConfigError)?;
-        self.show.validate().map_err(ConfigError)?;
-        self.touch.validate().map_err(ConfigError)?;
+        self.show
+            .validate()
+            .map_err(|e| ConfigError(e.to_string()))?;
+        self.touch
+            .validate()
+            .map_err(|e| ConfigError(e.to_string()))?;
         self.scenario
             .validate()
             .map_err(|e| ConfigError(e.to_string()))?;

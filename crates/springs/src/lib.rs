@@ -66,23 +66,15 @@ impl Default for SpringParams {
     }
 }
 
-/// A spring parameter with a value it cannot take.
-#[derive(Clone, Debug, PartialEq, thiserror::Error)]
-#[error("parameter `{key}` = {value}: {reason}")]
-pub struct SpringParamError {
-    /// Dotted key as in the config file.
-    pub key: &'static str,
-    /// The offending value.
-    pub value: String,
-    /// What it must be.
-    pub reason: &'static str,
-}
+/// A spring parameter with a value it cannot take: sph-core's error, with
+/// the full dotted key (`springs.tear_strain`).
+pub use sph_core::ParamError;
 
 impl SpringParams {
     /// Checks every value.
-    pub fn validate(&self) -> Result<(), SpringParamError> {
+    pub fn validate(&self) -> Result<(), ParamError> {
         let bad = |key, value: f32, reason| {
-            Err(SpringParamError {
+            Err(ParamError {
                 key,
                 value: value.to_string(),
                 reason,
