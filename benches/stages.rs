@@ -1,5 +1,6 @@
 //! Each stage of a frame on its own, with particles (or pixels) per second as
-//! throughput: WCSPH's stages exactly as its substep runs them (FLIP's split
+//! throughput (and the `passes_*_pairs` groups: WCSPH's neighbour passes in
+//! pair interactions per second): WCSPH's stages exactly as its substep runs them (FLIP's split
 //! is printed from its counters by the `sph` and `curve` benches),
 //! the springs, pixelize of a 720p camera frame, the instance build, and the
 //! offscreen render (upload, draw, readback) where an adapter exists.
@@ -129,6 +130,67 @@ fn solver_stages(c: &mut Criterion) {
     }
 }
 
+/// Ordered pairs (i, j), i != j, closer than `h`: the interactions a
+/// neighbour pass must evaluate (found by binning into cells of `h`).
+fn pairs_within(particles: &Particles, h: f32) -> u64 {
+    let mut cells: std::collections::HashMap<(i32, i32), Vec<Vec2>> = Default::default();
+    for p in particles.pos() {
+        cells
+            .entry(((p.x / h).floor() as i32, (p.y / h).floor() as i32))
+            .or_default()
+            .push(*p);
+    }
+    let mut n = 0u64;
+    for (&(cx, cy), members) in &cells {
+        for p in members {
+            for dx in -1..=1 {
+                for dy in -1..=1 {
+                    if let Some(other) = cells.get(&(cx + dx, cy + dy)) {
+                        n += other
+                            .iter()
+                            .filter(|q| (**q - *p).length_squared() < h * h)
+                            .count() as u64;
+                    }
+                }
+            }
+        }
+    }
+    n - particles.len() as u64
+}
+
+/// The neighbour passes in pair interactions per second (criterion's
+/// elements/s): WCSPH's density (eq. 2) and force (eqs. 4-5) passes, with
+/// the pairs within the support radius counted beforehand, so the distance
+/// to what the cores could do is visible.
+fn pair_passes(c: &mut Criterion) {
+    let counts: &[usize] = if quick() {
+        &[6144, 100_000]
+    } else {
+        &[6144, 100_000, 400_000]
+    };
+    for &n in counts {
+        let mut s = scene(n);
+        let pairs = pairs_within(&s.particles, s.params.support_radius);
+        eprintln!(
+            "passes: {n} particles, {pairs} pairs within h ({:.1} a particle)",
+            pairs as f64 / n as f64
+        );
+        let id = BenchmarkId::from_parameter(n);
+        let mut g = group(c, "passes_density_pairs");
+        g.throughput(Throughput::Elements(pairs));
+        g.bench_with_input(id.clone(), &n, |b, _| {
+            b.iter(|| s.solver.density_stage(&mut s.particles, &s.params, s.mass))
+        });
+        g.finish();
+        let mut g = group(c, "passes_force_pairs");
+        g.throughput(Throughput::Elements(pairs));
+        g.bench_with_input(id, &n, |b, _| {
+            b.iter(|| s.solver.force_stage(&s.params, s.mass))
+        });
+        g.finish();
+    }
+}
+
 /// A 720p frame of the built-in demo, scaled up from its native size.
 fn camera_frame() -> Frame {
     let demo = capture::DemoSource::default().render(4.25);
@@ -217,5 +279,12 @@ fn render(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, solver_stages, pixelize, instance_build, render);
+criterion_group!(
+    benches,
+    solver_stages,
+    pair_passes,
+    pixelize,
+    instance_build,
+    render
+);
 criterion_main!(benches);
