@@ -6,6 +6,7 @@
 
 use serde::{Deserialize, Serialize};
 use sph_core::ParamError;
+use sph_core::params::check;
 use std::path::Path;
 
 /// What spawned bodies are made of.
@@ -135,19 +136,6 @@ impl ShowParams {
             });
         }
         Ok(())
-    }
-}
-
-/// `Ok` when `value` is finite and `ok`, else the error naming `key`.
-fn check(key: &'static str, value: f32, ok: bool, reason: &'static str) -> Result<(), ParamError> {
-    if value.is_finite() && ok {
-        Ok(())
-    } else {
-        Err(ParamError {
-            key,
-            value: value.to_string(),
-            reason,
-        })
     }
 }
 

@@ -205,7 +205,9 @@ impl Show {
     /// spacing or rest density makes the particles in the tank meaningless, so
     /// the tank is cleared then; returns whether it was.
     pub fn apply_config(&mut self, new: Config) -> bool {
-        self.note(Event::Config(Box::new(new.clone())));
+        if self.journal.is_some() {
+            self.note(Event::Config(Box::new(new.clone())));
+        }
         let (old, now) = (&self.config.sph, &new.sph);
         let structural = old.tank != now.tank
             || old.particle_spacing != now.particle_spacing
@@ -322,6 +324,7 @@ impl Show {
         if decision.spawn {
             self.spawn_body();
         }
+        let touch_start = Instant::now();
         if self.config.show.touch {
             let (sph, touch) = (&self.config.sph, &self.config.touch);
             self.touch
@@ -350,9 +353,10 @@ impl Show {
             substeps,
             fps: self.policy.fps(),
             capture_ms: self.capture.busy_ms(),
-            touch_ms: ms(t0, t1),
+            touch_ms: ms(touch_start, t1),
             touched: self.tank.counters().touched - touched_before,
-            sim_ms: ms(t1, t2),
+            // The structural edit and the step, as before touch came in.
+            sim_ms: ms(t0, touch_start) + ms(t1, t2),
             build_ms: ms(t2, t3),
         };
         &self.stats

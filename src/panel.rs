@@ -109,7 +109,7 @@ impl Panel {
             self.draft = show.config().clone();
         }
         let raw = self.state.take_egui_input(window);
-        let mut draft = self.draft.clone();
+        let mut draft = std::mem::take(&mut self.draft);
         let mut action = None;
         let mut touch_at = None;
         let mut save_at = None;

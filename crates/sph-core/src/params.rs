@@ -265,7 +265,14 @@ pub struct ParamError {
     pub reason: &'static str,
 }
 
-fn check(key: &'static str, value: f32, ok: bool, reason: &'static str) -> Result<(), ParamError> {
+/// `Ok` when `value` is finite and `ok`, else the error naming `key`: the
+/// rule every section's validation is written with (the app's too).
+pub fn check(
+    key: &'static str,
+    value: f32,
+    ok: bool,
+    reason: &'static str,
+) -> Result<(), ParamError> {
     if value.is_finite() && ok {
         Ok(())
     } else {
