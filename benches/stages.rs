@@ -11,7 +11,7 @@
 use capture::{Frame, PixelizeParams, Segmenter, Silhouette};
 use criterion::{BatchSize, BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use sph_core::solvers::wcsph::Wcsph;
-use sph_core::{Counters, Coupling, Method, Params, Particles, Vec2, passes, scenario};
+use sph_core::{Counters, Coupling, Method, Params, Particles, Vec2, scenario};
 use springs::{SpringParams, Springs};
 use std::time::Duration;
 
@@ -75,8 +75,9 @@ fn scene(n: usize) -> Scene {
         s.dt = r.dt;
     }
     // Leave the scratch as a substep does, up to the forces.
-    s.solver.neighbour_stage(&s.particles, &s.params);
-    s.solver.density_stage(&mut s.particles, &s.params, s.mass);
+    s.solver.load(&s.particles);
+    s.solver.neighbour_stage(&s.params);
+    s.solver.density_stage(&s.params, s.mass);
     s.solver.force_stage(&s.params, s.mass);
     s
 }
@@ -88,13 +89,13 @@ fn solver_stages(c: &mut Criterion) {
         let mut g = group(c, "stage_grid");
         g.throughput(Throughput::Elements(n as u64));
         g.bench_with_input(id.clone(), &n, |b, _| {
-            b.iter(|| s.solver.neighbour_stage(&s.particles, &s.params))
+            b.iter(|| s.solver.neighbour_stage(&s.params))
         });
         g.finish();
         let mut g = group(c, "stage_density");
         g.throughput(Throughput::Elements(n as u64));
         g.bench_with_input(id.clone(), &n, |b, _| {
-            b.iter(|| s.solver.density_stage(&mut s.particles, &s.params, s.mass))
+            b.iter(|| s.solver.density_stage(&s.params, s.mass))
         });
         g.finish();
         let mut g = group(c, "stage_forces");
@@ -115,8 +116,8 @@ fn solver_stages(c: &mut Criterion) {
         g.throughput(Throughput::Elements(n as u64));
         g.bench_with_input(id.clone(), &n, |b, _| {
             b.iter_batched_ref(
-                || s.particles.clone(),
-                |p| s.solver.integrate_stage(p, &s.params, s.dt),
+                || s.solver.clone(),
+                |solver| solver.integrate_stage(&s.params, s.dt),
                 BatchSize::LargeInput,
             )
         });
@@ -124,7 +125,7 @@ fn solver_stages(c: &mut Criterion) {
         let mut g = group(c, "stage_walls");
         g.throughput(Throughput::Elements(n as u64));
         g.bench_with_input(id, &n, |b, _| {
-            b.iter(|| passes::walls_and_guard(&mut s.particles, &s.params, &mut s.counters))
+            b.iter(|| s.solver.walls_stage(&s.params, None, &mut s.counters))
         });
         g.finish();
     }
@@ -179,7 +180,7 @@ fn pair_passes(c: &mut Criterion) {
         let mut g = group(c, "passes_density_pairs");
         g.throughput(Throughput::Elements(pairs));
         g.bench_with_input(id.clone(), &n, |b, _| {
-            b.iter(|| s.solver.density_stage(&mut s.particles, &s.params, s.mass))
+            b.iter(|| s.solver.density_stage(&s.params, s.mass))
         });
         g.finish();
         let mut g = group(c, "passes_force_pairs");

@@ -28,8 +28,6 @@ pub struct Grid {
     pub sorted_cell: Vec<u32>,
     /// Sorted position of each particle (the inverse of `order`).
     pub rank: Vec<u32>,
-    /// Per cell, the three candidate ranges as `[start, end]` pairs.
-    ranges: Vec<[u32; 6]>,
 }
 
 impl Grid {
@@ -44,75 +42,88 @@ impl Grid {
     /// Sorts `pos` into `nx` x `ny` cells of size `cell_size` from the origin.
     /// Positions outside are clamped into the border cells.
     pub fn build_cells(&mut self, pos: &[Vec2], nx: usize, ny: usize, cell_size: f32) {
-        let (nx, ny) = (nx.max(1), ny.max(1));
-        self.cell_size = cell_size;
-        self.nx = nx;
-        self.ny = ny;
+        let (nx, ny) = self.set_shape(nx, ny, cell_size);
         let inv = 1.0 / cell_size;
         self.cell_of.resize(pos.len(), 0);
         self.cell_of
             .par_iter_mut()
             .zip(pos.par_iter())
             .with_min_len(4096)
-            .for_each(|(c, p)| {
-                // `as usize` saturates: negative and NaN coordinates land in cell 0.
-                let cx = ((p.x * inv) as usize).min(nx - 1);
-                let cy = ((p.y * inv) as usize).min(ny - 1);
-                *c = (cy * nx + cx) as u32;
-            });
+            .for_each(|(c, p)| *c = cell_index(p.x, p.y, inv, nx, ny));
+        self.sort_into_cells();
+    }
 
+    /// [`Self::build_cells`] for positions held as two columns, `x[i]` and
+    /// `y[i]` (a solver that keeps its particles in cell order sorts them
+    /// again each substep: nearly in order already, the scatter below then
+    /// writes almost sequentially).
+    pub fn build_cells_xy(&mut self, x: &[f32], y: &[f32], nx: usize, ny: usize, cell_size: f32) {
+        let (nx, ny) = self.set_shape(nx, ny, cell_size);
+        let inv = 1.0 / cell_size;
+        self.cell_of.resize(x.len(), 0);
+        self.cell_of
+            .par_iter_mut()
+            .zip(x.par_iter().zip(y.par_iter()))
+            .with_min_len(4096)
+            .for_each(|(c, (x, y))| *c = cell_index(*x, *y, inv, nx, ny));
+        self.sort_into_cells();
+    }
+
+    fn set_shape(&mut self, nx: usize, ny: usize, cell_size: f32) -> (usize, usize) {
+        let (nx, ny) = (nx.max(1), ny.max(1));
+        self.cell_size = cell_size;
+        self.nx = nx;
+        self.ny = ny;
+        (nx, ny)
+    }
+
+    /// The counting sort of `cell_of`.
+    fn sort_into_cells(&mut self) {
+        let (nx, ny) = (self.nx, self.ny);
         let cells = nx * ny;
         self.cell_start.clear();
         self.cell_start.resize(cells + 1, 0);
-        for &c in &self.cell_of {
-            self.cell_start[c as usize + 1] += 1;
+        // Particles of one cell often follow each other (always, in a solver
+        // that keeps them in cell order): count and place them run by run.
+        let n = self.cell_of.len();
+        let runs = || {
+            let cell_of = &self.cell_of;
+            let mut i = 0;
+            std::iter::from_fn(move || {
+                let c = *cell_of.get(i)?;
+                let start = i;
+                while i < cell_of.len() && cell_of[i] == c {
+                    i += 1;
+                }
+                Some((c as usize, start..i))
+            })
+        };
+        for (c, run) in runs() {
+            self.cell_start[c + 1] += run.len() as u32;
         }
         for c in 0..cells {
             self.cell_start[c + 1] += self.cell_start[c];
         }
         // Stable scatter: within a cell particles keep their index order, so the
         // sorted order depends only on the positions.
-        self.order.resize(pos.len(), 0);
-        self.sorted_cell.resize(pos.len(), 0);
-        self.rank.resize(pos.len(), 0);
+        self.order.resize(n, 0);
+        self.sorted_cell.resize(n, 0);
+        self.rank.resize(n, 0);
         let mut cursor = std::mem::take(&mut self.cell_start);
-        for (i, &c) in self.cell_of.iter().enumerate() {
-            let k = cursor[c as usize] as usize;
-            self.order[k] = i as u32;
-            self.sorted_cell[k] = c;
-            self.rank[i] = k as u32;
-            cursor[c as usize] += 1;
+        for (c, run) in runs() {
+            let k = cursor[c] as usize;
+            let len = run.len();
+            for (o, i) in run.enumerate() {
+                self.order[k + o] = i as u32;
+                self.rank[i] = (k + o) as u32;
+            }
+            self.sorted_cell[k..k + len].fill(c as u32);
+            cursor[c] += len as u32;
         }
         // The cursors now hold each cell's end, i.e. the next cell's start.
         cursor.rotate_right(1);
         cursor[0] = 0;
         self.cell_start = cursor;
-
-        // The 3x3 block of a cell is three runs of consecutive cells, and so
-        // three contiguous ranges of sorted positions; compute them once per
-        // cell rather than once per particle.
-        self.ranges.resize(cells, [0; 6]);
-        let start = &self.cell_start;
-        self.ranges
-            .par_iter_mut()
-            .enumerate()
-            .with_min_len(1024)
-            .for_each(|(c, r)| {
-                let (cx, cy) = (c % nx, c / nx);
-                let x0 = cx.saturating_sub(1);
-                let x1 = (cx + 1).min(nx - 1);
-                for (slot, dy) in [-1isize, 0, 1].into_iter().enumerate() {
-                    let y = cy as isize + dy;
-                    if (0..ny as isize).contains(&y) {
-                        let y = y as usize;
-                        r[2 * slot] = start[y * nx + x0];
-                        r[2 * slot + 1] = start[y * nx + x1 + 1];
-                    } else {
-                        r[2 * slot] = 0;
-                        r[2 * slot + 1] = 0;
-                    }
-                }
-            });
     }
 
     /// Column and row of cell `c`.
@@ -122,14 +133,21 @@ impl Grid {
     }
 
     /// The up to three ranges of sorted positions that hold every candidate
-    /// neighbour of a particle in cell `c`. Unused slots are empty.
+    /// neighbour of a particle in cell `c`: the 3x3 block around it is three
+    /// runs of consecutive cells, one per row, and so three contiguous ranges.
+    /// Unused slots (beyond the top or bottom row) are empty.
     #[inline]
     pub fn neighbour_ranges(&self, c: u32) -> [Range<usize>; 3] {
-        let r = &self.ranges[c as usize];
+        let (nx, ny) = (self.nx, self.ny);
+        let (cx, cy) = self.cell_xy(c);
+        let x0 = cx.saturating_sub(1);
+        let x1 = (cx + 1).min(nx - 1);
+        let start = &self.cell_start;
+        let run = |y: usize| start[y * nx + x0] as usize..start[y * nx + x1 + 1] as usize;
         [
-            r[0] as usize..r[1] as usize,
-            r[2] as usize..r[3] as usize,
-            r[4] as usize..r[5] as usize,
+            if cy > 0 { run(cy - 1) } else { 0..0 },
+            run(cy),
+            if cy + 1 < ny { run(cy + 1) } else { 0..0 },
         ]
     }
 
@@ -157,4 +175,14 @@ impl Grid {
             }
         }
     }
+}
+
+/// The cell of a point; `as usize` saturates, so negative and NaN
+/// coordinates land in the first column or row, and points beyond the far
+/// edges in the last.
+#[inline]
+fn cell_index(x: f32, y: f32, inv: f32, nx: usize, ny: usize) -> u32 {
+    let cx = ((x * inv) as usize).min(nx - 1);
+    let cy = ((y * inv) as usize).min(ny - 1);
+    (cy * nx + cx) as u32
 }

@@ -49,30 +49,44 @@ pub fn plan_substeps(frame_dt: f32, dt_limit: f32, max_substeps: u32) -> FrameRe
 /// the water does not count as water above it.
 #[derive(Clone, Debug, Default)]
 pub struct Surface {
-    /// Per column (column-major), the height of the top of the run of
-    /// occupied cells each cell belongs to [m].
+    /// Per cell, the height of the top of the run of occupied cells it
+    /// belongs to [m], in tiles of [`TILE`] columns: tile after tile, each
+    /// row by row (the last tile padded to the full width).
     top: Vec<f32>,
 }
 
+/// Columns of cells in a tile of [`Surface`] (one task of its measure).
+const TILE: usize = 64;
+
 impl Surface {
-    /// Measures the runs of occupied cells of `grid`.
+    /// Measures the runs of occupied cells of `grid`: each tile from the top
+    /// row down, so the grid and the result are read and written in order.
     pub fn measure(&mut self, grid: &Grid) {
         let (nx, ny) = (grid.nx, grid.ny);
-        self.top.resize(nx * ny, 0.0);
+        self.top.resize(nx.div_ceil(TILE) * TILE * ny, 0.0);
         self.top
-            .par_chunks_mut(ny)
+            .par_chunks_mut(TILE * ny)
             .enumerate()
-            .for_each(|(cx, column)| {
-                let mut top = 0.0;
+            .for_each(|(t, tile)| {
+                let x0 = t * TILE;
+                let width = TILE.min(nx - x0);
                 for cy in (0..ny).rev() {
-                    let c = cy * nx + cx;
-                    let occupied = grid.cell_start[c] != grid.cell_start[c + 1];
-                    if !occupied {
-                        top = 0.0;
-                    } else if top == 0.0 {
-                        top = (cy + 1) as f32 * grid.cell_size;
+                    let row = &grid.cell_start[cy * nx + x0..=cy * nx + x0 + width];
+                    let edge = (cy + 1) as f32 * grid.cell_size;
+                    for k in 0..width {
+                        let above = if cy + 1 < ny {
+                            tile[(cy + 1) * TILE + k]
+                        } else {
+                            0.0
+                        };
+                        tile[cy * TILE + k] = if row[k] == row[k + 1] {
+                            0.0
+                        } else if above == 0.0 {
+                            edge
+                        } else {
+                            above
+                        };
                     }
-                    column[cy] = top;
                 }
             });
     }
@@ -80,9 +94,11 @@ impl Surface {
     /// Depth [m] below the surface of a particle at height `y` in `cell`.
     /// The top is measured on cell edges, so a surface particle reads at most
     /// one cell deep; the cell is subtracted.
+    #[inline]
     pub fn depth(&self, grid: &Grid, cell: u32, y: f32) -> f32 {
         let (cx, cy) = grid.cell_xy(cell);
-        self.top[cx * grid.ny + cy] - y - grid.cell_size
+        let at = (cx / TILE) * TILE * grid.ny + cy * TILE + cx % TILE;
+        self.top[at] - y - grid.cell_size
     }
 }
 
@@ -130,48 +146,92 @@ pub fn damp_deep_particles(
 /// normal velocity zeroed and its tangential velocity scaled by
 /// `wall_friction`; a non-finite particle is parked and queued for removal.
 pub fn walls_and_guard(particles: &mut Particles, params: &Params, counters: &mut Counters) {
-    let (w, h) = (params.tank.width, params.tank.height);
-    let friction = params.wall_friction;
-    let max_speed = params.max_speed;
+    let guard = Guard::new(params);
     let (clamped, bad) = particles
         .vel
         .par_iter_mut()
         .zip(particles.pos.par_iter_mut())
         .with_min_len(4096)
-        .map(|(v, x)| {
-            let mut clamped = 0u64;
-            let speed = v.length();
-            if speed > max_speed {
-                *v *= max_speed / speed;
-                clamped = 1;
-            }
-            if x.x < 0.0 || x.x > w {
-                x.x = x.x.clamp(0.0, w);
-                v.x = 0.0;
-                v.y *= friction;
-            }
-            if x.y < 0.0 || x.y > h {
-                x.y = x.y.clamp(0.0, h);
-                v.y = 0.0;
-                v.x *= friction;
-            }
-            let bad = !(x.is_finite() && v.is_finite()) as u64;
-            (clamped, bad)
-        })
+        .map(|(v, x)| guard.apply(x, v))
         .reduce(|| (0, 0), |a, b| (a.0 + b.0, a.1 + b.1));
     counters.speed_clamped += clamped;
     if bad > 0 {
-        // Park the broken particles where they harm no one until the
-        // frame's structural edit removes them.
-        let park = Vec2::new(0.5 * w, h);
         for i in 0..particles.len() {
-            if !(particles.pos[i].is_finite() && particles.vel[i].is_finite()) {
-                particles.pos[i] = park;
-                particles.vel[i] = Vec2::ZERO;
+            if guard.park_if_broken(&mut particles.pos[i], &mut particles.vel[i]) {
                 particles.mark_removed(i);
             }
         }
         counters.diverged += bad;
+    }
+}
+
+/// The walls and the divergence guard for one particle at a time, for a
+/// solver that keeps its particles in its own order (see [`walls_and_guard`]).
+#[derive(Clone, Copy, Debug)]
+pub struct Guard {
+    width: f32,
+    height: f32,
+    friction: f32,
+    max_speed: f32,
+}
+
+impl Guard {
+    /// The tank, friction and speed limit of `params`.
+    pub fn new(params: &Params) -> Self {
+        Self {
+            width: params.tank.width,
+            height: params.tank.height,
+            friction: params.wall_friction,
+            max_speed: params.max_speed,
+        }
+    }
+
+    /// Clamps the speed and puts a particle outside the tank back on the
+    /// wall. Returns (1 if the speed was clamped, 1 if the particle is not
+    /// finite) for summing.
+    #[inline]
+    pub fn apply(&self, x: &mut Vec2, v: &mut Vec2) -> (u64, u64) {
+        let Vec2 { x: px, y: py } = x;
+        let Vec2 { x: vx, y: vy } = v;
+        self.apply_xy([px, py], [vx, vy])
+    }
+
+    /// [`Self::apply`] for a particle held as separate coordinates.
+    #[inline(always)]
+    pub fn apply_xy(&self, [x, y]: [&mut f32; 2], [vx, vy]: [&mut f32; 2]) -> (u64, u64) {
+        let mut clamped = 0u64;
+        let speed2 = *vx * *vx + *vy * *vy;
+        if speed2 > self.max_speed * self.max_speed {
+            let scale = self.max_speed / speed2.sqrt();
+            *vx *= scale;
+            *vy *= scale;
+            clamped = 1;
+        }
+        if *x < 0.0 || *x > self.width {
+            *x = x.clamp(0.0, self.width);
+            *vx = 0.0;
+            *vy *= self.friction;
+        }
+        if *y < 0.0 || *y > self.height {
+            *y = y.clamp(0.0, self.height);
+            *vy = 0.0;
+            *vx *= self.friction;
+        }
+        let bad = !(x.is_finite() && y.is_finite() && vx.is_finite() && vy.is_finite()) as u64;
+        (clamped, bad)
+    }
+
+    /// Parks a broken (non-finite) particle where it harms no one until the
+    /// frame's structural edit removes it; returns whether it was broken, so
+    /// the caller marks it for removal.
+    #[inline]
+    pub fn park_if_broken(&self, x: &mut Vec2, v: &mut Vec2) -> bool {
+        if x.is_finite() && v.is_finite() {
+            return false;
+        }
+        *x = Vec2::new(0.5 * self.width, self.height);
+        *v = Vec2::ZERO;
+        true
     }
 }
 
@@ -185,22 +245,27 @@ pub fn push_out_of_solid(particles: &mut Particles, solid: &Solid, params: &Para
     if solid.is_empty() {
         return 0;
     }
-    let (w, h) = (params.tank.width, params.tank.height);
+    let tank = Vec2::new(params.tank.width, params.tank.height);
     particles
         .pos
         .par_iter_mut()
         .zip(particles.vel.par_iter_mut())
         .with_min_len(4096)
-        .map(|(x, v)| {
-            let Some((out, c)) = solid.push_out(*x) else {
-                return 0;
-            };
-            *x = out.clamp(Vec2::ZERO, Vec2::new(w, h));
-            let into = (*v - c.velocity).dot(c.normal);
-            if into < 0.0 {
-                *v -= into * c.normal;
-            }
-            1
-        })
+        .map(|(x, v)| push_one_out(x, v, solid, tank) as u64)
         .sum()
+}
+
+/// [`push_out_of_solid`] for one particle in a tank of size `tank` [m];
+/// returns whether it was inside.
+#[inline]
+pub fn push_one_out(x: &mut Vec2, v: &mut Vec2, solid: &Solid, tank: Vec2) -> bool {
+    let Some((out, c)) = solid.push_out(*x) else {
+        return false;
+    };
+    *x = out.clamp(Vec2::ZERO, tank);
+    let into = (*v - c.velocity).dot(c.normal);
+    if into < 0.0 {
+        *v -= into * c.normal;
+    }
+    true
 }

@@ -21,6 +21,13 @@ use crate::solvers;
 /// (FLIP) calls [`Coupling::advance`] instead, which sub-cycles the same
 /// forces inside the substep. `()` couples nothing.
 pub trait Coupling {
+    /// Whether there is anything to couple now. A solver that keeps the
+    /// particles in its own order between substeps writes them back to
+    /// `particles` before [`Self::add_accelerations`] only when this is true.
+    fn is_active(&self) -> bool {
+        true
+    }
+
     /// Adds accelerations [m/s²] to `acc`, indexed like `particles`. Called once
     /// per substep, after `particles.density` and `pressure` were updated.
     fn add_accelerations(&mut self, particles: &Particles, particle_mass: f32, acc: &mut [Vec2]) {
@@ -43,7 +50,11 @@ pub trait Coupling {
     }
 }
 
-impl Coupling for () {}
+impl Coupling for () {
+    fn is_active(&self) -> bool {
+        false
+    }
+}
 
 /// What one frame did.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]

@@ -52,9 +52,11 @@ fn vectorised_density_and_forces_match_a_brute_force_sum_of_the_kernels() {
     let mass = params.particle_mass();
     let kern = Kernels::new(params.support_radius, params.kernel_norm);
     let mut wcsph = Wcsph::default();
-    wcsph.neighbour_stage(&particles, &params);
-    wcsph.density_stage(&mut particles, &params, mass);
+    wcsph.load(&particles);
+    wcsph.neighbour_stage(&params);
+    wcsph.density_stage(&params, mass);
     wcsph.force_stage(&params, mass);
+    wcsph.store(&mut particles);
 
     let (pos, vel) = (particles.pos(), particles.vel());
     // eq. (2): ρ_i = Σ_j m W(r_ij), the particle itself included.

@@ -331,6 +331,10 @@ fn spring_force(pos: &[Vec2], i: usize, links: &[(u32, f32)], k: f32) -> Vec2 {
 
 /// The links in the solver's hook: eq. (9) forces, added or sub-cycled.
 impl Coupling for Springs {
+    fn is_active(&self) -> bool {
+        !self.links.is_empty()
+    }
+
     fn add_accelerations(&mut self, particles: &Particles, particle_mass: f32, acc: &mut [Vec2]) {
         if self.links.is_empty() {
             return;

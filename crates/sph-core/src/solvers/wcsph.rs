@@ -4,12 +4,18 @@
 //!
 //! Every pass is a gather over particles that reads neighbours and writes only
 //! its own slot, so the result is the same bit for bit for any number of
-//! threads. The neighbour loops run over particles copied into cell order,
-//! eight candidates at a time, so that the compiler vectorises them.
+//! threads. For a whole frame the solver keeps its own copy of the particles
+//! in cell order: each substep sorts that copy again (it is nearly in order,
+//! so the sort streams), the neighbour loops read each cell's candidates
+//! straight from it as three contiguous runs, eight lanes at a time through
+//! `wide`'s vectors, and every other pass streams over it too. The particles
+//! are written back once a frame, or before the coupling where it is active.
 
 use glam::Vec2;
 use rayon::prelude::*;
+use std::ops::Range;
 use std::time::Instant;
+use wide::{CmpGt, CmpLt, f32x8};
 
 use crate::counters::Counters;
 use crate::grid::Grid;
@@ -24,23 +30,63 @@ use crate::walls::WallTable;
 /// Lanes of the vectorised neighbour loops.
 const LANES: usize = 8;
 
-/// WCSPH scratch: the grid and the particles copied into cell order. World
-/// state lives in [`Particles`] and is passed in.
-#[derive(Debug, Default)]
+/// Particles one task of a parallel pass takes.
+const CHUNK: usize = 512;
+
+/// WCSPH scratch: the particles in cell order for the frame, and the grid
+/// that sorted them. World state lives in [`Particles`], passed in, and is
+/// written back at the end of each frame.
+#[derive(Clone, Debug, Default)]
 pub struct Wcsph {
-    /// The neighbour grid of the last substep.
+    /// The grid of the particles in cell order, as sorted by the last substep.
     pub grid: Grid,
-    sx: Vec<f32>,
-    sy: Vec<f32>,
-    svx: Vec<f32>,
-    svy: Vec<f32>,
-    srho: Vec<f32>,
-    sp: Vec<f32>,
-    sinv_rho: Vec<f32>,
-    sacc: Vec<Vec2>,
-    acc: Vec<Vec2>,
+    /// The particles in cell order (index = sorted position).
+    sorted: Columns,
+    /// The order before the last sort; swapped with `sorted` by each sort.
+    spare: Columns,
+    /// Density [kg/m²], pressure and 1/density, in cell order.
+    rho: Vec<f32>,
+    p: Vec<f32>,
+    inv_rho: Vec<f32>,
+    /// Accelerations of the force stage [m/s²], in cell order.
+    ax: Vec<f32>,
+    ay: Vec<f32>,
+    /// The coupling's accelerations, by particle index (empty when inactive).
+    extra: Vec<Vec2>,
+    /// Sorted position of each particle (by particle index), for writing back.
+    slot: Vec<u32>,
+    /// Particles found broken this frame, by particle index.
+    broken: Vec<u32>,
     walls: WallTable,
     surface: Surface,
+}
+
+/// Particle state in the solver's order, each column padded by a whole
+/// vector of zeros so the neighbour loops may read a full vector past the
+/// last particle.
+#[derive(Clone, Debug, Default)]
+struct Columns {
+    x: Vec<f32>,
+    y: Vec<f32>,
+    vx: Vec<f32>,
+    vy: Vec<f32>,
+    /// The particle index each position holds.
+    id: Vec<u32>,
+}
+
+impl Columns {
+    fn resize(&mut self, n: usize) {
+        for col in [&mut self.x, &mut self.y, &mut self.vx, &mut self.vy] {
+            pad_to(col, n);
+        }
+        self.id.resize(n, 0);
+    }
+}
+
+/// Resizes `col` to `n` values plus a vector of zeros.
+fn pad_to(col: &mut Vec<f32>, n: usize) {
+    col.resize(n + LANES, 0.0);
+    col[n..].fill(0.0);
 }
 
 impl Method for Wcsph {
@@ -62,8 +108,15 @@ impl Method for Wcsph {
             frame_dt,
             coupling.max_angular_frequency(mass),
         );
+        if particles.is_empty() {
+            for _ in 0..report.substeps {
+                counters.count_substep(0);
+            }
+            return report;
+        }
+        self.load(particles);
         for _ in 0..report.substeps {
-            self.substep(
+            self.sorted_substep(
                 particles,
                 params,
                 mass,
@@ -72,6 +125,7 @@ impl Method for Wcsph {
                 counters,
             );
         }
+        self.store(particles);
         report
     }
 }
@@ -100,9 +154,30 @@ impl Wcsph {
         passes::plan_substeps(frame_dt, dt, params.time_stepping.max_substeps)
     }
 
-    /// One substep of length `dt`: the stages below, in order, timed, with
-    /// `coupling`'s forces and, last, the push out of the solid.
+    /// One substep of length `dt` on its own: [`Self::load`], the stages of
+    /// a substep, [`Self::store`]. (A frame loads and stores once.)
     pub fn substep(
+        &mut self,
+        particles: &mut Particles,
+        params: &Params,
+        mass: f32,
+        dt: f32,
+        coupled: (&mut dyn Coupling, Option<&Solid>),
+        counters: &mut Counters,
+    ) {
+        if particles.is_empty() {
+            counters.count_substep(0);
+            return;
+        }
+        self.load(particles);
+        self.sorted_substep(particles, params, mass, dt, coupled, counters);
+        self.store(particles);
+    }
+
+    /// The stages of a substep, in order, timed, on the loaded particles:
+    /// sort, density, forces, `coupling`'s forces, integration, and the
+    /// walls, the guard and the push out of the solid.
+    fn sorted_substep(
         &mut self,
         particles: &mut Particles,
         params: &Params,
@@ -111,151 +186,152 @@ impl Wcsph {
         (coupling, solid): (&mut dyn Coupling, Option<&Solid>),
         counters: &mut Counters,
     ) {
-        if counters.count_substep(particles.len()) == 0 {
-            return;
-        }
+        counters.count_substep(self.len());
         let t = Instant::now();
-        self.neighbour_stage(particles, params);
+        self.neighbour_stage(params);
         let t = counters.lap("grid", t);
-        self.density_stage(particles, params, mass);
+        self.density_stage(params, mass);
         let t = counters.lap("density", t);
         self.force_stage(params, mass);
         let t = counters.lap("forces", t);
-        coupling.add_accelerations(particles, mass, &mut self.acc);
-        let t = counters.lap("springs", t);
-        self.integrate_stage(particles, params, dt);
-        let t = counters.lap("integrate", t);
-        passes::walls_and_guard(particles, params, counters);
-        if let Some(solid) = solid {
-            counters.touched += passes::push_out_of_solid(particles, solid, params);
+        if coupling.is_active() {
+            // The coupling reads the particles by index: write them back.
+            self.store_state(particles);
+            self.extra.clear();
+            self.extra.resize(self.len(), Vec2::ZERO);
+            coupling.add_accelerations(particles, mass, &mut self.extra);
+        } else {
+            self.extra.clear();
         }
+        let t = counters.lap("springs", t);
+        self.integrate_stage(params, dt);
+        let t = counters.lap("integrate", t);
+        self.walls_stage(params, solid, counters);
         counters.lap("walls", t);
     }
 
-    /// Stage 1: sorts the particles into the grid and copies them into cell
-    /// order. (The stages are public so benchmarks time what `substep` runs.)
-    pub fn neighbour_stage(&mut self, particles: &Particles, params: &Params) {
-        self.grid.build(
-            &particles.pos,
-            params.tank.width,
-            params.tank.height,
-            params.support_radius,
-        );
-        self.gather_sorted(particles);
+    /// Particles loaded.
+    fn len(&self) -> usize {
+        self.sorted.id.len()
     }
 
-    /// Stage 2: density and pressure, eqs. (2)-(3), written back to `particles`.
+    /// Copies `particles` into the solver's columns, in index order; the
+    /// first substep's sort puts them into cell order.
+    pub fn load(&mut self, particles: &Particles) {
+        let n = particles.len();
+        self.sorted.resize(n);
+        self.broken.clear();
+        let c = &mut self.sorted;
+        let (pos, vel) = (&particles.pos, &particles.vel);
+        c.x[..n]
+            .par_iter_mut()
+            .zip(c.y[..n].par_iter_mut())
+            .zip(c.vx[..n].par_iter_mut().zip(c.vy[..n].par_iter_mut()))
+            .zip(c.id.par_iter_mut())
+            .enumerate()
+            .with_min_len(4096)
+            .for_each(|(i, (((x, y), (vx, vy)), id))| {
+                (*x, *y, *vx, *vy, *id) = (pos[i].x, pos[i].y, vel[i].x, vel[i].y, i as u32);
+            });
+    }
+
+    /// Writes the loaded particles' state back to `particles` and marks the
+    /// particles the guard found broken for removal.
+    pub fn store(&mut self, particles: &mut Particles) {
+        self.store_state(particles);
+        for &i in &self.broken {
+            particles.mark_removed(i as usize);
+        }
+        self.broken.clear();
+    }
+
+    /// Position, velocity, density and pressure back into `particles`.
+    fn store_state(&mut self, particles: &mut Particles) {
+        let n = self.len();
+        debug_assert_eq!(n, particles.len(), "particles changed inside a frame");
+        self.slot.resize(n, 0);
+        for (k, &i) in self.sorted.id.iter().enumerate() {
+            self.slot[i as usize] = k as u32;
+        }
+        let (c, slot, rho, p) = (&self.sorted, &self.slot, &self.rho, &self.p);
+        particles
+            .pos
+            .par_iter_mut()
+            .zip(particles.vel.par_iter_mut())
+            .zip(
+                particles
+                    .density
+                    .par_iter_mut()
+                    .zip(particles.pressure.par_iter_mut()),
+            )
+            .enumerate()
+            .with_min_len(4096)
+            .for_each(|(i, ((x, v), (r, pr)))| {
+                let k = slot[i] as usize;
+                *x = Vec2::new(c.x[k], c.y[k]);
+                *v = Vec2::new(c.vx[k], c.vy[k]);
+                *r = rho[k];
+                *pr = p[k];
+            });
+    }
+
+    /// Stage 1: sorts the loaded particles into the grid again (stable, so
+    /// the order depends only on the positions and the order before).
+    /// (The stages are public so benchmarks time what a substep runs.)
+    pub fn neighbour_stage(&mut self, params: &Params) {
+        let n = self.len();
+        let h = params.support_radius;
+        let nx = ((params.tank.width / h).ceil() as usize).max(1);
+        let ny = ((params.tank.height / h).ceil() as usize).max(1);
+        let t = std::time::Instant::now();
+        self.grid
+            .build_cells_xy(&self.sorted.x[..n], &self.sorted.y[..n], nx, ny, h);
+        if std::env::var_os("GRID_T").is_some() {
+            eprintln!("build {:?}", t.elapsed());
+        }
+        self.spare.resize(n);
+        let (from, to, order) = (&self.sorted, &mut self.spare, &self.grid.order);
+        to.x[..n]
+            .par_chunks_mut(CHUNK)
+            .zip(to.y[..n].par_chunks_mut(CHUNK))
+            .zip(
+                to.vx[..n]
+                    .par_chunks_mut(CHUNK)
+                    .zip(to.vy[..n].par_chunks_mut(CHUNK)),
+            )
+            .zip(to.id.par_chunks_mut(CHUNK))
+            .enumerate()
+            .for_each(|(chunk, (((x, y), (vx, vy)), id))| {
+                let k0 = chunk * CHUNK;
+                for (k, ((((x, y), vx), vy), id)) in
+                    x.iter_mut().zip(y).zip(vx).zip(vy).zip(id).enumerate()
+                {
+                    let j = order[k0 + k] as usize;
+                    (*x, *y, *vx, *vy, *id) =
+                        (from.x[j], from.y[j], from.vx[j], from.vy[j], from.id[j]);
+                }
+            });
+        if std::env::var_os("GRID_T").is_some() {
+            eprintln!("all {:?}", t.elapsed());
+        }
+        std::mem::swap(&mut self.sorted, &mut self.spare);
+    }
+
+    /// Stage 2: density and pressure, eqs. (2)-(3), in cell order.
     /// Needs [`Self::neighbour_stage`] first.
-    pub fn density_stage(&mut self, particles: &mut Particles, params: &Params, mass: f32) {
+    pub fn density_stage(&mut self, params: &Params, mass: f32) {
         let kern = Kernels::new(params.support_radius, params.kernel_norm);
         if params.wcsph.wall_compensation {
             self.walls
                 .update(&kern, mass, params.particle_spacing, params.rest_density);
         }
-        self.compute_density(params, &kern, mass);
-        let (grid, srho, sp) = (&self.grid, &self.srho, &self.sp);
-        particles
-            .density
-            .par_iter_mut()
-            .zip(particles.pressure.par_iter_mut())
-            .enumerate()
-            .for_each(|(i, (rho, p))| {
-                let k = grid.rank[i] as usize;
-                *rho = srho[k];
-                *p = sp[k];
-            });
-    }
-
-    /// The accelerations of the last force stage (and extra forces), by
-    /// particle index [m/s²].
-    pub fn accelerations(&self) -> &[Vec2] {
-        &self.acc
-    }
-
-    /// Stage 3: pressure, viscosity and gravity, eqs. (4)-(5), into the
-    /// acceleration buffer the extra forces add to. Needs the density stage.
-    pub fn force_stage(&mut self, params: &Params, mass: f32) {
-        let kern = Kernels::new(params.support_radius, params.kernel_norm);
-        self.compute_forces(params, &kern, mass);
-        let n = self.grid.order.len();
-        self.acc.resize(n, Vec2::ZERO);
-        let (grid, sacc) = (&self.grid, &self.sacc);
-        self.acc
-            .par_iter_mut()
-            .enumerate()
-            .for_each(|(i, a)| *a = sacc[grid.rank[i] as usize]);
-    }
-
-    fn gather_sorted(&mut self, particles: &Particles) {
-        let n = particles.len();
-        let padded = n + LANES;
-        for v in [
-            &mut self.sx,
-            &mut self.sy,
-            &mut self.svx,
-            &mut self.svy,
-            &mut self.srho,
-            &mut self.sp,
-            &mut self.sinv_rho,
-        ] {
-            v.resize(padded, 0.0);
+        let n = self.len();
+        for col in [&mut self.rho, &mut self.p, &mut self.inv_rho] {
+            pad_to(col, n);
         }
-        let order = &self.grid.order;
-        let (pos, vel) = (&particles.pos, &particles.vel);
-        self.sx[..n]
-            .par_iter_mut()
-            .zip(self.sy[..n].par_iter_mut())
-            .zip(
-                self.svx[..n]
-                    .par_iter_mut()
-                    .zip(self.svy[..n].par_iter_mut()),
-            )
-            .enumerate()
-            .with_min_len(2048)
-            .for_each(|(k, ((x, y), (vx, vy)))| {
-                let i = order[k] as usize;
-                *x = pos[i].x;
-                *y = pos[i].y;
-                *vx = vel[i].x;
-                *vy = vel[i].y;
-            });
-    }
-
-    /// Eqs. (2) and (3) in cell order.
-    fn compute_density(&mut self, params: &Params, kern: &Kernels, mass: f32) {
-        let n = self.grid.order.len();
-        let grid = &self.grid;
-        let (sx, sy) = (&self.sx, &self.sy);
-        let h2 = kern.h2;
+        let (grid, c) = (&self.grid, &self.sorted);
+        let h2 = f32x8::splat(kern.h2);
         let scale = mass * kern.poly6_coef;
-        let rows = split_rows(&mut self.srho[..n], grid);
-        rows.into_par_iter()
-            .enumerate()
-            .for_each_init(Candidates::default, |cand, (row, out)| {
-                let row_start = grid.cell_start[row * grid.nx] as usize;
-                for c in row * grid.nx..(row + 1) * grid.nx {
-                    let members = grid.cell_start[c] as usize..grid.cell_start[c + 1] as usize;
-                    if members.is_empty() {
-                        continue;
-                    }
-                    cand.gather(grid, c as u32, &[sx, sy]);
-                    let [cx, cy] = [&cand.cols[0], &cand.cols[1]];
-                    for i in members {
-                        let (xi, yi) = (sx[i], sy[i]);
-                        let mut acc = [0.0f32; LANES];
-                        for (xs, ys) in cx.chunks_exact(LANES).zip(cy.chunks_exact(LANES)) {
-                            for l in 0..LANES {
-                                let dx = xi - xs[l];
-                                let dy = yi - ys[l];
-                                let w = h2 - (dx * dx + dy * dy);
-                                let w = if w > 0.0 { w } else { 0.0 };
-                                acc[l] += w * w * w; // eq. (6)
-                            }
-                        }
-                        out[i - row_start] = scale * lane_sum(&acc); // eq. (2)
-                    }
-                }
-            });
         let (k, rho0, clamp) = (
             params.wcsph.pressure_stiffness,
             params.rest_density,
@@ -263,37 +339,62 @@ impl Wcsph {
         );
         let walls = params.wcsph.wall_compensation.then_some(&self.walls);
         let (w, h) = (params.tank.width, params.tank.height);
-        self.sp[..n]
-            .par_iter_mut()
-            .zip(self.sinv_rho[..n].par_iter_mut())
-            .zip(self.srho[..n].par_iter_mut())
+        self.rho[..n]
+            .par_chunks_mut(CHUNK)
+            .zip(self.p[..n].par_chunks_mut(CHUNK))
+            .zip(self.inv_rho[..n].par_chunks_mut(CHUNK))
             .enumerate()
-            .for_each(|(i, ((p, inv), rho))| {
-                if let Some(walls) = walls {
-                    *rho += walls.density(sx[i], sy[i], w, h);
+            .for_each(|(chunk, ((rho, p), inv))| {
+                let k0 = chunk * CHUNK;
+                let mut runs = (u32::MAX, [0..0, 0..0, 0..0]);
+                for (o, ((rho, p), inv)) in rho.iter_mut().zip(p).zip(inv).enumerate() {
+                    let i = k0 + o;
+                    let (xi, yi) = (f32x8::splat(c.x[i]), f32x8::splat(c.y[i]));
+                    let mut acc = f32x8::ZERO;
+                    let cell = grid.sorted_cell[i];
+                    if cell != runs.0 {
+                        runs = (cell, grid.neighbour_ranges(cell));
+                    }
+                    for_each_window(&runs.1, |j, live| {
+                        let dx = xi - load(&c.x, j);
+                        let dy = yi - load(&c.y, j);
+                        let w = h2 - (dx * dx + dy * dy);
+                        let w = (w.cmp_gt(f32x8::ZERO) & live).blend(w, f32x8::ZERO);
+                        acc += w * w * w; // eq. (6)
+                    });
+                    let mut r = scale * lane_sum(acc); // eq. (2)
+                    if let Some(walls) = walls {
+                        r += walls.density(c.x[i], c.y[i], w, h);
+                    }
+                    let pressure = k * (r - rho0); // eq. (3)
+                    *rho = r;
+                    *p = if clamp { pressure.max(0.0) } else { pressure };
+                    *inv = 1.0 / r;
                 }
-                let rho = *rho;
-                let pressure = k * (rho - rho0); // eq. (3)
-                *p = if clamp { pressure.max(0.0) } else { pressure };
-                *inv = 1.0 / rho;
             });
     }
 
-    /// Eqs. (4) and (5) plus gravity, as accelerations in cell order.
-    fn compute_forces(&mut self, params: &Params, kern: &Kernels, mass: f32) {
-        let n = self.grid.order.len();
-        self.sacc.resize(n, Vec2::ZERO);
-        let grid = &self.grid;
-        let (sx, sy, svx, svy, sp, sinv) = (
-            &self.sx,
-            &self.sy,
-            &self.svx,
-            &self.svy,
-            &self.sp,
-            &self.sinv_rho,
-        );
-        let (h, h2) = (kern.h, kern.h2);
-        let r_min = 1e-6 * h;
+    /// The accelerations of the last force stage (and extra forces), by
+    /// particle index [m/s²]. Allocates: for tests and tools.
+    pub fn accelerations(&self) -> Vec<Vec2> {
+        let mut acc = vec![Vec2::ZERO; self.len()];
+        for (k, &i) in self.sorted.id.iter().enumerate() {
+            let extra = self.extra.get(i as usize).copied().unwrap_or(Vec2::ZERO);
+            acc[i as usize] = Vec2::new(self.ax[k], self.ay[k]) + extra;
+        }
+        acc
+    }
+
+    /// Stage 3: pressure, viscosity and gravity, eqs. (4)-(5), as
+    /// accelerations in cell order. Needs the density stage.
+    pub fn force_stage(&mut self, params: &Params, mass: f32) {
+        let kern = Kernels::new(params.support_radius, params.kernel_norm);
+        let n = self.len();
+        self.ax.resize(n, 0.0);
+        self.ay.resize(n, 0.0);
+        let (grid, c, sp, sinv) = (&self.grid, &self.sorted, &self.p, &self.inv_rho);
+        let (h, h2) = (f32x8::splat(kern.h), f32x8::splat(kern.h2));
+        let r_min2 = f32x8::splat((1e-6 * kern.h) * (1e-6 * kern.h));
         // With p_j + sign * p_i this is the symmetric (+1) or difference (-1) form.
         let sign = match params.wcsph.pressure_form {
             PressureForm::Symmetric => 1.0,
@@ -306,128 +407,185 @@ impl Wcsph {
         let gravity = params.gravity;
         let walls = params.wcsph.wall_compensation.then_some(&self.walls);
         let (w, th) = (params.tank.width, params.tank.height);
-        let rows = split_rows(&mut self.sacc[..n], grid);
-        rows.into_par_iter()
+        self.ax
+            .par_chunks_mut(CHUNK)
+            .zip(self.ay.par_chunks_mut(CHUNK))
             .enumerate()
-            .for_each_init(Candidates::default, |cand, (row, out)| {
-                let row_start = grid.cell_start[row * grid.nx] as usize;
-                for c in row * grid.nx..(row + 1) * grid.nx {
-                    let members = grid.cell_start[c] as usize..grid.cell_start[c + 1] as usize;
-                    if members.is_empty() {
-                        continue;
+            .for_each(|(chunk, (ax, ay))| {
+                let k0 = chunk * CHUNK;
+                let mut runs = (u32::MAX, [0..0, 0..0, 0..0]);
+                for (o, (ax, ay)) in ax.iter_mut().zip(ay).enumerate() {
+                    let i = k0 + o;
+                    let (xi, yi) = (f32x8::splat(c.x[i]), f32x8::splat(c.y[i]));
+                    let (vxi, vyi) = (f32x8::splat(c.vx[i]), f32x8::splat(c.vy[i]));
+                    let pi = f32x8::splat(sign * sp[i]);
+                    let [mut fpx, mut fpy, mut fvx, mut fvy] = [f32x8::ZERO; 4];
+                    let cell = grid.sorted_cell[i];
+                    if cell != runs.0 {
+                        runs = (cell, grid.neighbour_ranges(cell));
                     }
-                    cand.gather(grid, c as u32, &[sx, sy, svx, svy, sp, sinv]);
-                    let [cx, cy, cvx, cvy, cp, cinv] = &cand.cols;
-                    for i in members {
-                        let (xi, yi, vxi, vyi) = (sx[i], sy[i], svx[i], svy[i]);
-                        let pi = sign * sp[i];
-                        let mut fpx = [0.0f32; LANES];
-                        let mut fpy = [0.0f32; LANES];
-                        let mut fvx = [0.0f32; LANES];
-                        let mut fvy = [0.0f32; LANES];
-                        let chunks = cx
-                            .chunks_exact(LANES)
-                            .zip(cy.chunks_exact(LANES))
-                            .zip(cvx.chunks_exact(LANES).zip(cvy.chunks_exact(LANES)))
-                            .zip(cp.chunks_exact(LANES).zip(cinv.chunks_exact(LANES)));
-                        for (((xs, ys), (vxs, vys)), (ps, invs)) in chunks {
-                            for l in 0..LANES {
-                                let dx = xi - xs[l];
-                                let dy = yi - ys[l];
-                                let r2 = dx * dx + dy * dy;
-                                let r = r2.sqrt();
-                                let t = if r2 < h2 { h - r } else { 0.0 };
-                                let inv_r = 1.0 / r.max(r_min);
-                                // eq. (4): m (p_j ± p_i) / ρ_j |∇W| along r_i - r_j.
-                                let press = (ps[l] + pi) * invs[l] * t * t * inv_r;
-                                fpx[l] += press * dx;
-                                fpy[l] += press * dy;
-                                // eq. (5): μ m (v_j - v_i) / ρ_j ∇²W.
-                                let visc = invs[l] * t;
-                                fvx[l] += visc * (vxs[l] - vxi);
-                                fvy[l] += visc * (vys[l] - vyi);
-                            }
-                        }
-                        let mut f = Vec2::new(lane_sum(&fpx), lane_sum(&fpy)) * press_scale
-                            + Vec2::new(lane_sum(&fvx), lane_sum(&fvy)) * visc_scale;
-                        if let Some(walls) = walls {
-                            f += Vec2::from(walls.push(xi, yi, w, th, sp[i]));
-                        }
-                        out[i - row_start] = f * sinv[i] + gravity;
+                    for_each_window(&runs.1, |j, live| {
+                        let dx = xi - load(&c.x, j);
+                        let dy = yi - load(&c.y, j);
+                        let r2 = dx * dx + dy * dy;
+                        let inv_r = inverse_sqrt(r2.fast_max(r_min2));
+                        let r = r2 * inv_r;
+                        let t = (r2.cmp_lt(h2) & live).blend(h - r, f32x8::ZERO);
+                        let inv_j = load(sinv, j);
+                        // eq. (4): m (p_j ± p_i) / ρ_j |∇W| along r_i - r_j.
+                        let press = (load(sp, j) + pi) * inv_j * t * t * inv_r;
+                        fpx += press * dx;
+                        fpy += press * dy;
+                        // eq. (5): μ m (v_j - v_i) / ρ_j ∇²W.
+                        let visc = inv_j * t;
+                        fvx += visc * (load(&c.vx, j) - vxi);
+                        fvy += visc * (load(&c.vy, j) - vyi);
+                    });
+                    let mut f = Vec2::new(lane_sum(fpx), lane_sum(fpy)) * press_scale
+                        + Vec2::new(lane_sum(fvx), lane_sum(fvy)) * visc_scale;
+                    if let Some(walls) = walls {
+                        f += Vec2::from(walls.push(c.x[i], c.y[i], w, th, sp[i]));
                     }
+                    let a = f * sinv[i] + gravity;
+                    (*ax, *ay) = (a.x, a.y);
                 }
             });
     }
 
     /// Stage 5 (after the extra forces): semi-implicit Euler with depth
     /// damping (section 2.5.2) over `dt`. Needs the force stage.
-    pub fn integrate_stage(&mut self, particles: &mut Particles, params: &Params, dt: f32) {
+    pub fn integrate_stage(&mut self, params: &Params, dt: f32) {
         let damping = params.depth_damping;
         if damping.enabled {
             self.surface.measure(&self.grid);
         }
-        let grid = &self.grid;
-        let surface = &self.surface;
-        let acc = &self.acc;
-        particles
-            .vel
-            .par_iter_mut()
-            .zip(particles.pos.par_iter_mut())
+        let n = self.len();
+        let (grid, surface, extra) = (&self.grid, &self.surface, &self.extra);
+        let (ax, ay) = (&self.ax, &self.ay);
+        let c = &mut self.sorted;
+        let id = &c.id;
+        c.x[..n]
+            .par_chunks_mut(CHUNK)
+            .zip(c.y[..n].par_chunks_mut(CHUNK))
+            .zip(
+                c.vx[..n]
+                    .par_chunks_mut(CHUNK)
+                    .zip(c.vy[..n].par_chunks_mut(CHUNK)),
+            )
             .enumerate()
-            .with_min_len(2048)
-            .for_each(|(i, (v, x))| {
-                *v += acc[i] * dt;
-                if damping.enabled {
-                    let depth = surface.depth(grid, grid.cell_of[i], x.y);
-                    *v *= passes::damping_factor(&damping, depth, dt);
+            .for_each(|(chunk, ((x, y), (vx, vy)))| {
+                let k0 = chunk * CHUNK;
+                // The surface is looked up once per cell, not per particle.
+                let mut top = (u32::MAX, 0.0);
+                for (o, (((x, y), vx), vy)) in x.iter_mut().zip(y).zip(vx).zip(vy).enumerate() {
+                    let k = k0 + o;
+                    let mut a = Vec2::new(ax[k], ay[k]);
+                    if !extra.is_empty() {
+                        a += extra[id[k] as usize];
+                    }
+                    let mut v = Vec2::new(*vx, *vy) + a * dt;
+                    if damping.enabled {
+                        let cell = grid.sorted_cell[k];
+                        if cell != top.0 {
+                            top = (cell, surface.depth(grid, cell, 0.0));
+                        }
+                        let depth = top.1 - *y;
+                        v *= passes::damping_factor(&damping, depth, dt);
+                    }
+                    (*vx, *vy) = (v.x, v.y);
+                    *x += v.x * dt;
+                    *y += v.y * dt;
                 }
-                *x += *v * dt;
             });
     }
-}
 
-/// The candidate neighbours of one cell, copied into contiguous columns
-/// padded to a whole number of lanes. Padding sits far outside any support
-/// radius with zero pressure and inverse density, so it contributes nothing.
-#[derive(Default)]
-struct Candidates {
-    cols: [Vec<f32>; 6],
-}
-
-/// Coordinate given to padding lanes [m]: far, but its square stays finite.
-const FAR: f32 = 1.0e18;
-
-impl Candidates {
-    fn gather(&mut self, grid: &Grid, cell: u32, sources: &[&Vec<f32>]) {
-        let ranges = grid.neighbour_ranges(cell);
-        let len: usize = ranges.iter().map(|r| r.len()).sum();
-        let padded = len.next_multiple_of(LANES);
-        for (col, src) in self.cols.iter_mut().zip(sources) {
-            col.clear();
-            for r in &ranges {
-                col.extend_from_slice(&src[r.clone()]);
+    /// Stage 6: the walls and the divergence guard (see
+    /// [`passes::walls_and_guard`]), then the push out of `solid`.
+    pub fn walls_stage(&mut self, params: &Params, solid: Option<&Solid>, counters: &mut Counters) {
+        let n = self.len();
+        let guard = passes::Guard::new(params);
+        let solid = solid.filter(|s| !s.is_empty());
+        let tank = Vec2::new(params.tank.width, params.tank.height);
+        let c = &mut self.sorted;
+        let (clamped, bad, touched) = c.x[..n]
+            .par_chunks_mut(CHUNK)
+            .zip(c.y[..n].par_chunks_mut(CHUNK))
+            .zip(
+                c.vx[..n]
+                    .par_chunks_mut(CHUNK)
+                    .zip(c.vy[..n].par_chunks_mut(CHUNK)),
+            )
+            .map(|((x, y), (vx, vy))| {
+                let mut sums = (0u64, 0u64, 0u64);
+                for (((x, y), vx), vy) in x.iter_mut().zip(y).zip(vx).zip(vy) {
+                    let (clamped, bad) = guard.apply_xy([x, y], [vx, vy]);
+                    sums.0 += clamped;
+                    sums.1 += bad;
+                    if let Some(solid) = solid {
+                        let mut pos = Vec2::new(*x, *y);
+                        let mut vel = Vec2::new(*vx, *vy);
+                        if passes::push_one_out(&mut pos, &mut vel, solid, tank) {
+                            (*x, *y, *vx, *vy) = (pos.x, pos.y, vel.x, vel.y);
+                            sums.2 += 1;
+                        }
+                    }
+                }
+                sums
+            })
+            .reduce(|| (0, 0, 0), |a, b| (a.0 + b.0, a.1 + b.1, a.2 + b.2));
+        counters.speed_clamped += clamped;
+        counters.touched += touched;
+        if bad > 0 {
+            for k in 0..n {
+                let mut pos = Vec2::new(c.x[k], c.y[k]);
+                let mut vel = Vec2::new(c.vx[k], c.vy[k]);
+                if guard.park_if_broken(&mut pos, &mut vel) {
+                    (c.x[k], c.y[k], c.vx[k], c.vy[k]) = (pos.x, pos.y, vel.x, vel.y);
+                    self.broken.push(c.id[k]);
+                }
             }
-        }
-        for (k, col) in self.cols.iter_mut().take(sources.len()).enumerate() {
-            col.resize(padded, if k < 2 { FAR } else { 0.0 });
+            counters.diverged += bad;
         }
     }
 }
 
-/// Splits a slice in cell order into one slice per grid row.
-fn split_rows<'a, T>(mut rest: &'a mut [T], grid: &Grid) -> Vec<&'a mut [T]> {
-    let mut rows = Vec::with_capacity(grid.ny);
-    for row in 0..grid.ny {
-        let len = (grid.cell_start[(row + 1) * grid.nx] - grid.cell_start[row * grid.nx]) as usize;
-        let (head, tail) = rest.split_at_mut(len);
-        rows.push(head);
-        rest = tail;
+/// Calls `f(j, live)` for each vector of candidates in `runs` (a cell's
+/// [`Grid::neighbour_ranges`]): the candidates are `j..j + LANES` in cell
+/// order, of which the lanes set in `live` belong to the runs (the last
+/// vector of each run reaches past it).
+#[inline(always)]
+fn for_each_window(runs: &[Range<usize>; 3], mut f: impl FnMut(usize, f32x8)) {
+    let lane = f32x8::from([0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0]);
+    for run in runs.iter().cloned() {
+        let mut j = run.start;
+        while j < run.end {
+            let left = (run.end - j).min(LANES) as f32;
+            f(j, lane.cmp_lt(f32x8::splat(left)));
+            j += LANES;
+        }
     }
-    rows
 }
 
-/// Sums the lanes in a fixed order, for determinism.
-#[inline]
-fn lane_sum(a: &[f32; LANES]) -> f32 {
-    ((a[0] + a[4]) + (a[1] + a[5])) + ((a[2] + a[6]) + (a[3] + a[7]))
+/// The vector `col[j..j + LANES]` (the columns are padded, so `j` may be any
+/// position of a particle).
+#[inline(always)]
+fn load(col: &[f32], j: usize) -> f32x8 {
+    let lanes: [f32; LANES] = col[j..j + LANES].try_into().expect("padded column");
+    f32x8::from(lanes)
+}
+
+/// 1/√x for positive finite `x`: the hardware's estimate and one Newton step,
+/// within ~2e-7 of the exact value and far cheaper than a square root and a
+/// division. (The estimate is the same for any thread count, but not
+/// specified bit for bit across processor makers.)
+#[inline(always)]
+fn inverse_sqrt(x: f32x8) -> f32x8 {
+    let y = x.recip_sqrt();
+    y * (f32x8::splat(1.5) - f32x8::splat(0.5) * x * y * y)
+}
+
+/// Sums the lanes (in a fixed order, so the same bits on every run).
+#[inline(always)]
+fn lane_sum(v: f32x8) -> f32 {
+    v.reduce_add()
 }
