@@ -101,8 +101,12 @@ impl Grid {
         for (c, run) in runs() {
             self.cell_start[c + 1] += run.len() as u32;
         }
-        for c in 0..cells {
-            self.cell_start[c + 1] += self.cell_start[c];
+        // The running sum stays in a register (an in-place `s[c + 1] += s[c]`
+        // waits on its own store every cell).
+        let mut sum = 0;
+        for s in &mut self.cell_start {
+            sum += *s;
+            *s = sum;
         }
         // Stable scatter: within a cell particles keep their index order, so the
         // sorted order depends only on the positions.

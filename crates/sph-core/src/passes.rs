@@ -107,11 +107,40 @@ impl Surface {
 /// where the speed halves every `half_life`.
 #[inline]
 pub fn damping_factor(d: &DepthDamping, depth: f32, dt: f32) -> f32 {
-    let ramp = ((depth - d.start_depth) / (d.full_depth - d.start_depth)).clamp(0.0, 1.0);
-    if ramp > 0.0 {
-        (-dt * ramp / d.half_life).exp2()
-    } else {
-        1.0
+    Damper::new(d, dt).factor(depth)
+}
+
+/// [`damping_factor`] for many particles over one `dt`: the factor at full
+/// depth, where most of a deep tank is, is computed once.
+#[derive(Clone, Copy, Debug)]
+pub struct Damper {
+    rule: DepthDamping,
+    dt: f32,
+    full: f32,
+}
+
+impl Damper {
+    /// The rule `d` over a substep of `dt` [s].
+    pub fn new(d: &DepthDamping, dt: f32) -> Self {
+        Self {
+            rule: *d,
+            dt,
+            full: (-dt / d.half_life).exp2(),
+        }
+    }
+
+    /// The factor at `depth` [m] below the surface.
+    #[inline]
+    pub fn factor(&self, depth: f32) -> f32 {
+        let d = &self.rule;
+        let ramp = ((depth - d.start_depth) / (d.full_depth - d.start_depth)).clamp(0.0, 1.0);
+        if ramp >= 1.0 {
+            self.full
+        } else if ramp > 0.0 {
+            (-self.dt * ramp / d.half_life).exp2()
+        } else {
+            1.0
+        }
     }
 }
 
@@ -128,7 +157,7 @@ pub fn damp_deep_particles(
         return;
     }
     surface.measure(grid);
-    let surface = &*surface;
+    let (surface, damper) = (&*surface, Damper::new(&d, dt));
     particles
         .vel
         .par_iter_mut()
@@ -137,7 +166,7 @@ pub fn damp_deep_particles(
         .with_min_len(2048)
         .for_each(|(i, (v, x))| {
             let depth = surface.depth(grid, grid.cell_of[i], x.y);
-            *v *= damping_factor(&d, depth, dt);
+            *v *= damper.factor(depth);
         });
 }
 

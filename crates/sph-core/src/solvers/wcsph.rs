@@ -345,32 +345,31 @@ impl Wcsph {
             .zip(self.inv_rho[..n].par_chunks_mut(CHUNK))
             .enumerate()
             .for_each(|(chunk, ((rho, p), inv))| {
-                let k0 = chunk * CHUNK;
-                let mut runs = (u32::MAX, [0..0, 0..0, 0..0]);
-                for (o, ((rho, p), inv)) in rho.iter_mut().zip(p).zip(inv).enumerate() {
-                    let i = k0 + o;
-                    let (xi, yi) = (f32x8::splat(c.x[i]), f32x8::splat(c.y[i]));
-                    let mut acc = f32x8::ZERO;
-                    let cell = grid.sorted_cell[i];
-                    if cell != runs.0 {
-                        runs = (cell, grid.neighbour_ranges(cell));
-                    }
-                    for_each_window(&runs.1, |j, live| {
-                        let dx = xi - load(&c.x, j);
-                        let dy = yi - load(&c.y, j);
-                        let w = h2 - (dx * dx + dy * dy);
-                        let w = (w.cmp_gt(f32x8::ZERO) & live).blend(w, f32x8::ZERO);
-                        acc += w * w * w; // eq. (6)
-                    });
-                    let mut r = scale * lane_sum(acc); // eq. (2)
+                let (k0, len) = (chunk * CHUNK, rho.len());
+                let mut finish = |i: usize, sum: f32| {
+                    let mut r = scale * sum; // eq. (2)
                     if let Some(walls) = walls {
                         r += walls.density(c.x[i], c.y[i], w, h);
                     }
                     let pressure = k * (r - rho0); // eq. (3)
-                    *rho = r;
-                    *p = if clamp { pressure.max(0.0) } else { pressure };
-                    *inv = 1.0 / r;
-                }
+                    rho[i - k0] = r;
+                    p[i - k0] = if clamp { pressure.max(0.0) } else { pressure };
+                    inv[i - k0] = 1.0 / r;
+                };
+                for_each_group(grid, k0..k0 + len, |runs, group| match group {
+                    Group::Four(i) => {
+                        let sums = density_sums::<4>(c, runs, i, h2);
+                        for (q, sum) in sums.into_iter().enumerate() {
+                            finish(i + q, sum);
+                        }
+                    }
+                    Group::Two(i) => {
+                        let [a, b] = density_sums::<2>(c, runs, i, h2);
+                        finish(i, a);
+                        finish(i + 1, b);
+                    }
+                    Group::One(i) => finish(i, density_sums::<1>(c, runs, i, h2)[0]),
+                });
             });
     }
 
@@ -407,48 +406,44 @@ impl Wcsph {
         let gravity = params.gravity;
         let walls = params.wcsph.wall_compensation.then_some(&self.walls);
         let (w, th) = (params.tank.width, params.tank.height);
+        let kernel = ForceKernel {
+            c,
+            sp,
+            sinv,
+            h,
+            h2,
+            r_min2,
+            sign,
+        };
         self.ax
             .par_chunks_mut(CHUNK)
             .zip(self.ay.par_chunks_mut(CHUNK))
             .enumerate()
             .for_each(|(chunk, (ax, ay))| {
-                let k0 = chunk * CHUNK;
-                let mut runs = (u32::MAX, [0..0, 0..0, 0..0]);
-                for (o, (ax, ay)) in ax.iter_mut().zip(ay).enumerate() {
-                    let i = k0 + o;
-                    let (xi, yi) = (f32x8::splat(c.x[i]), f32x8::splat(c.y[i]));
-                    let (vxi, vyi) = (f32x8::splat(c.vx[i]), f32x8::splat(c.vy[i]));
-                    let pi = f32x8::splat(sign * sp[i]);
-                    let [mut fpx, mut fpy, mut fvx, mut fvy] = [f32x8::ZERO; 4];
-                    let cell = grid.sorted_cell[i];
-                    if cell != runs.0 {
-                        runs = (cell, grid.neighbour_ranges(cell));
-                    }
-                    for_each_window(&runs.1, |j, live| {
-                        let dx = xi - load(&c.x, j);
-                        let dy = yi - load(&c.y, j);
-                        let r2 = dx * dx + dy * dy;
-                        let inv_r = inverse_sqrt(r2.fast_max(r_min2));
-                        let r = r2 * inv_r;
-                        let t = (r2.cmp_lt(h2) & live).blend(h - r, f32x8::ZERO);
-                        let inv_j = load(sinv, j);
-                        // eq. (4): m (p_j ± p_i) / ρ_j |∇W| along r_i - r_j.
-                        let press = (load(sp, j) + pi) * inv_j * t * t * inv_r;
-                        fpx += press * dx;
-                        fpy += press * dy;
-                        // eq. (5): μ m (v_j - v_i) / ρ_j ∇²W.
-                        let visc = inv_j * t;
-                        fvx += visc * (load(&c.vx, j) - vxi);
-                        fvy += visc * (load(&c.vy, j) - vyi);
-                    });
-                    let mut f = Vec2::new(lane_sum(fpx), lane_sum(fpy)) * press_scale
-                        + Vec2::new(lane_sum(fvx), lane_sum(fvy)) * visc_scale;
+                let (k0, len) = (chunk * CHUNK, ax.len());
+                let mut finish = |i: usize, [fpx, fpy, fvx, fvy]: [f32; 4]| {
+                    let mut f =
+                        Vec2::new(fpx, fpy) * press_scale + Vec2::new(fvx, fvy) * visc_scale;
                     if let Some(walls) = walls {
                         f += Vec2::from(walls.push(c.x[i], c.y[i], w, th, sp[i]));
                     }
                     let a = f * sinv[i] + gravity;
-                    (*ax, *ay) = (a.x, a.y);
-                }
+                    (ax[i - k0], ay[i - k0]) = (a.x, a.y);
+                };
+                for_each_group(grid, k0..k0 + len, |runs, group| match group {
+                    Group::Four(i) => {
+                        let sums = kernel.sums::<4>(runs, i);
+                        for (q, sum) in sums.into_iter().enumerate() {
+                            finish(i + q, sum);
+                        }
+                    }
+                    Group::Two(i) => {
+                        let [a, b] = kernel.sums::<2>(runs, i);
+                        finish(i, a);
+                        finish(i + 1, b);
+                    }
+                    Group::One(i) => finish(i, kernel.sums::<1>(runs, i)[0]),
+                });
             });
     }
 
@@ -461,6 +456,7 @@ impl Wcsph {
         }
         let n = self.len();
         let (grid, surface, extra) = (&self.grid, &self.surface, &self.extra);
+        let damper = passes::Damper::new(&damping, dt);
         let (ax, ay) = (&self.ax, &self.ay);
         let c = &mut self.sorted;
         let id = &c.id;
@@ -490,7 +486,7 @@ impl Wcsph {
                             top = (cell, surface.depth(grid, cell, 0.0));
                         }
                         let depth = top.1 - *y;
-                        v *= passes::damping_factor(&damping, depth, dt);
+                        v *= damper.factor(depth);
                     }
                     (*vx, *vy) = (v.x, v.y);
                     *x += v.x * dt;
@@ -549,6 +545,119 @@ impl Wcsph {
     }
 }
 
+/// Particles of one cell taken together by a neighbour loop: neighbouring
+/// positions share each vector of candidates they load.
+enum Group {
+    /// Positions `i..i + 4`.
+    Four(usize),
+    /// Positions `i` and `i + 1`.
+    Two(usize),
+    /// Position `i` alone.
+    One(usize),
+}
+
+/// Calls `f(runs, group)` over the sorted positions `range`, in order, in
+/// groups of particles of the same cell, with that cell's candidate runs.
+#[inline(always)]
+fn for_each_group(grid: &Grid, range: Range<usize>, mut f: impl FnMut(&[Range<usize>; 3], Group)) {
+    let cells = &grid.sorted_cell;
+    let mut runs = (u32::MAX, [0..0, 0..0, 0..0]);
+    let mut i = range.start;
+    while i < range.end {
+        let cell = cells[i];
+        if cell != runs.0 {
+            runs = (cell, grid.neighbour_ranges(cell));
+        }
+        // In cell order, the cell of `i + k` being `i`'s means all between are.
+        if i + 3 < range.end && cells[i + 3] == cell {
+            f(&runs.1, Group::Four(i));
+            i += 4;
+        } else if i + 1 < range.end && cells[i + 1] == cell {
+            f(&runs.1, Group::Two(i));
+            i += 2;
+        } else {
+            f(&runs.1, Group::One(i));
+            i += 1;
+        }
+    }
+}
+
+/// Σ_j (h² - r²)³ over the candidates `runs` for the `P` particles from
+/// sorted position `first` (eqs. 2 and 6 without their constant).
+#[inline(always)]
+fn density_sums<const P: usize>(
+    c: &Columns,
+    runs: &[Range<usize>; 3],
+    first: usize,
+    h2: f32x8,
+) -> [f32; P] {
+    let xi: [f32x8; P] = std::array::from_fn(|q| f32x8::splat(c.x[first + q]));
+    let yi: [f32x8; P] = std::array::from_fn(|q| f32x8::splat(c.y[first + q]));
+    let mut acc = [f32x8::ZERO; P];
+    for_each_window(runs, |j, live| {
+        let (xj, yj) = (load(&c.x, j), load(&c.y, j));
+        for q in 0..P {
+            let dx = xi[q] - xj;
+            let dy = yi[q] - yj;
+            let w = h2 - dx.mul_add(dx, dy * dy);
+            let w = (w.cmp_gt(f32x8::ZERO) & live).blend(w, f32x8::ZERO);
+            acc[q] = (w * w).mul_add(w, acc[q]); // eq. (6)
+        }
+    });
+    acc.map(lane_sum)
+}
+
+/// What the force loop reads: the sorted columns and the kernel's constants.
+struct ForceKernel<'a> {
+    c: &'a Columns,
+    sp: &'a [f32],
+    sinv: &'a [f32],
+    h: f32x8,
+    h2: f32x8,
+    r_min2: f32x8,
+    sign: f32,
+}
+
+impl ForceKernel<'_> {
+    /// For the `P` particles from sorted position `first`, the sums over the
+    /// candidates `runs` of eq. (4) (x, y) and eq. (5) (x, y), without their
+    /// constants.
+    #[inline(always)]
+    fn sums<const P: usize>(&self, runs: &[Range<usize>; 3], first: usize) -> [[f32; 4]; P] {
+        let (c, sp, sinv) = (self.c, self.sp, self.sinv);
+        let (h, h2, r_min2) = (self.h, self.h2, self.r_min2);
+        let xi: [f32x8; P] = std::array::from_fn(|q| f32x8::splat(c.x[first + q]));
+        let yi: [f32x8; P] = std::array::from_fn(|q| f32x8::splat(c.y[first + q]));
+        let vxi: [f32x8; P] = std::array::from_fn(|q| f32x8::splat(c.vx[first + q]));
+        let vyi: [f32x8; P] = std::array::from_fn(|q| f32x8::splat(c.vy[first + q]));
+        let pi: [f32x8; P] = std::array::from_fn(|q| f32x8::splat(self.sign * sp[first + q]));
+        let mut acc = [[f32x8::ZERO; 4]; P];
+        for_each_window(runs, |j, live| {
+            let (xj, yj) = (load(&c.x, j), load(&c.y, j));
+            let (vxj, vyj) = (load(&c.vx, j), load(&c.vy, j));
+            let (pj, inv_j) = (load(sp, j), load(sinv, j));
+            for q in 0..P {
+                let dx = xi[q] - xj;
+                let dy = yi[q] - yj;
+                let r2 = dx.mul_add(dx, dy * dy);
+                let inv_r = inverse_sqrt(r2.fast_max(r_min2));
+                let r = r2 * inv_r;
+                let t = (r2.cmp_lt(h2) & live).blend(h - r, f32x8::ZERO);
+                // eq. (4): m (p_j ± p_i) / ρ_j |∇W| along r_i - r_j.
+                let press = (pj + pi[q]) * inv_j * (t * t) * inv_r;
+                let [fpx, fpy, fvx, fvy] = &mut acc[q];
+                *fpx = press.mul_add(dx, *fpx);
+                *fpy = press.mul_add(dy, *fpy);
+                // eq. (5): μ m (v_j - v_i) / ρ_j ∇²W.
+                let visc = inv_j * t;
+                *fvx = visc.mul_add(vxj - vxi[q], *fvx);
+                *fvy = visc.mul_add(vyj - vyi[q], *fvy);
+            }
+        });
+        acc.map(|a| a.map(lane_sum))
+    }
+}
+
 /// Calls `f(j, live)` for each vector of candidates in `runs` (a cell's
 /// [`Grid::neighbour_ranges`]): the candidates are `j..j + LANES` in cell
 /// order, of which the lanes set in `live` belong to the runs (the last
@@ -581,7 +690,7 @@ fn load(col: &[f32], j: usize) -> f32x8 {
 #[inline(always)]
 fn inverse_sqrt(x: f32x8) -> f32x8 {
     let y = x.recip_sqrt();
-    y * (f32x8::splat(1.5) - f32x8::splat(0.5) * x * y * y)
+    y * (f32x8::splat(0.5) * x * y).mul_neg_add(y, f32x8::splat(1.5))
 }
 
 /// Sums the lanes (in a fixed order, so the same bits on every run).
