@@ -19,7 +19,7 @@ use glam::Vec2;
 use rayon::prelude::*;
 use std::time::Instant;
 
-use super::poisson::Poisson;
+use super::poisson::{Poisson, SolveReport};
 use crate::counters::Counters;
 use crate::grid::Grid;
 use crate::params::Params;
@@ -53,6 +53,9 @@ pub struct Flip {
     pub grid: Grid,
     surface: Surface,
     poisson: Poisson,
+    /// A second solver on the same matrix, for the drift solve, which runs
+    /// beside the pressure solve.
+    drift_poisson: Poisson,
     nx: usize,
     ny: usize,
     dx: f32,
@@ -79,6 +82,7 @@ pub struct Flip {
     /// Cells whose centre lies inside a moving solid (this substep).
     solid_cell: Vec<bool>,
     rhs: Vec<f32>,
+    drift_rhs: Vec<f32>,
     /// Pressure times dt / ρ₀ [m²/s] per cell.
     phi: Vec<f32>,
     /// Potential of the drift displacement [m²] per cell, and the
@@ -448,7 +452,19 @@ impl Flip {
                 });
         }
         self.poisson.setup(nx, ny, &self.fluid, &self.cu, &self.cv);
-        let tolerance = params.flip.pressure_tolerance * dx * dx / dt;
+        self.no_drift();
+        let drift = last && self.drift_rhs(params);
+        if drift {
+            self.drift_poisson.copy_matrix_from(&self.poisson);
+        }
+        let pressure_limits = (
+            params.flip.pressure_tolerance * dx * dx / dt,
+            params.flip.max_iterations,
+        );
+        let drift_limits = (
+            params.flip.pressure_tolerance * dx * dx,
+            params.flip.max_iterations,
+        );
         let faces = Faces {
             cu: &self.cu,
             cv: &self.cv,
@@ -458,14 +474,22 @@ impl Flip {
             ny,
             dx,
         };
-        faces.project(
-            &mut self.poisson,
-            &self.rhs,
-            &mut self.phi,
-            (&mut self.u, &mut self.v),
-            (tolerance, params.flip.max_iterations),
-            counters,
+        // The two solves share the matrix and nothing else: each runs on
+        // one thread, side by side (a solve split across the threads waits
+        // on a fork-join every sweep, which costs more than it saves here).
+        let (poisson, rhs, phi) = (&mut self.poisson, &self.rhs, &mut self.phi);
+        let (u, v) = (&mut self.u, &mut self.v);
+        let (drift_poisson, drift_rhs, psi) =
+            (&mut self.drift_poisson, &self.drift_rhs, &mut self.psi);
+        let (du, dv) = (&mut self.du, &mut self.dv);
+        let (pressure, drifted) = rayon::join(
+            || faces.project(poisson, rhs, phi, (u, v), pressure_limits),
+            || drift.then(|| faces.project(drift_poisson, drift_rhs, psi, (du, dv), drift_limits)),
         );
+        for report in std::iter::once(pressure).chain(drifted) {
+            counters.pressure_iterations += report.iterations as u64;
+            counters.pressure_unconverged += !report.converged as u64;
+        }
         let max_abs = |f: &[f32]| {
             f.par_iter()
                 .with_min_len(4096)
@@ -473,11 +497,6 @@ impl Flip {
                 .reduce(|| 0.0, f32::max)
         };
         self.grid_speed = max_abs(&self.u).hypot(max_abs(&self.v));
-        if last {
-            self.drift(params, counters);
-        } else {
-            self.no_drift();
-        }
     }
 
     /// Zero displacement (substeps before a frame's last).
@@ -494,17 +513,19 @@ impl Flip {
     /// cells expand, underfull cells contract only inside the water, where
     /// every neighbour is water too (surface cells are partly empty at rest).
     /// It moves positions only, so it adds no energy to the flow.
-    fn drift(&mut self, params: &Params, counters: &mut Counters) {
+    /// This fills its right-hand side and says whether there is anything to
+    /// solve; [`Self::project`] solves it beside the pressure.
+    fn drift_rhs(&mut self, params: &Params) -> bool {
         let (nx, ny, dx) = (self.nx, self.ny, self.dx);
         let kappa = params.flip.drift_compensation;
-        self.no_drift();
         if kappa <= 0.0 {
-            return;
+            return false;
         }
         let rest_fill = (dx / params.particle_spacing).powi(2);
         {
             let (fill, fluid) = (&self.fill, &self.fluid);
-            self.rhs
+            self.drift_rhs.resize(nx * ny, 0.0);
+            self.drift_rhs
                 .par_chunks_mut(nx)
                 .enumerate()
                 .for_each(|(j, row)| {
@@ -538,31 +559,12 @@ impl Flip {
                     }
                 });
         }
-        if self.rhs.iter().all(|b| *b == 0.0) {
+        if self.drift_rhs.iter().all(|b| *b == 0.0) {
             // Every cell within its dead band (a tank at rest): no drift.
             self.psi.fill(0.0);
-            return;
+            return false;
         }
-        let faces = Faces {
-            cu: &self.cu,
-            cv: &self.cv,
-            fluid: &self.fluid,
-            solid: &self.solid_cell,
-            nx,
-            ny,
-            dx,
-        };
-        faces.project(
-            &mut self.poisson,
-            &self.rhs,
-            &mut self.psi,
-            (&mut self.du, &mut self.dv),
-            (
-                params.flip.pressure_tolerance * dx * dx,
-                params.flip.max_iterations,
-            ),
-            counters,
-        );
+        true
     }
 
     /// New particle velocities (FLIP change blended with the PIC velocity),
@@ -745,13 +747,11 @@ impl Faces<'_> {
         x: &mut [f32],
         faces: (&mut [f32], &mut [f32]),
         (tolerance, max_iterations): (f32, u32),
-        counters: &mut Counters,
-    ) {
+    ) -> SolveReport {
         let report = poisson.solve(rhs, x, tolerance, max_iterations);
-        counters.pressure_iterations += report.iterations as u64;
-        counters.pressure_unconverged += !report.converged as u64;
         sanitize(x);
         self.subtract_gradient(faces.0, faces.1, x);
+        report
     }
 
     /// Subtracts the gradient of the cell potential `phi` (zero outside the

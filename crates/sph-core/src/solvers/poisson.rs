@@ -325,6 +325,30 @@ impl Poisson {
         }
     }
 
+    /// Makes this solver's matrix the one `other` was [`Self::setup`] with,
+    /// with fresh work vectors, so that a second right-hand side can be
+    /// solved on the same matrix at the same time (on another thread).
+    pub fn copy_matrix_from(&mut self, other: &Poisson) {
+        self.levels.resize_with(other.levels.len(), Level::default);
+        for (mine, theirs) in self.levels.iter_mut().zip(&other.levels) {
+            mine.resize(theirs.nx, theirs.ny);
+            mine.diag.copy_from_slice(&theirs.diag);
+            mine.inv_diag.copy_from_slice(&theirs.inv_diag);
+            mine.cx.copy_from_slice(&theirs.cx);
+            mine.cy.copy_from_slice(&theirs.cy);
+        }
+        for (mine, theirs) in [
+            (&mut self.x, &other.x),
+            (&mut self.r, &other.r),
+            (&mut self.z, &other.z),
+            (&mut self.p, &other.p),
+            (&mut self.q, &other.q),
+        ] {
+            mine.clear();
+            mine.resize(theirs.len(), 0.0);
+        }
+    }
+
     /// Solves A x = b (both row-major, unpadded) from the guess in `x` (warm
     /// start) until no cell's residual exceeds `tolerance` or
     /// `max_iterations` are spent. Cells outside the fluid get x = 0.
