@@ -58,6 +58,28 @@ proptest! {
         }
         prop_assert!(grid.sorted_cell.windows(2).all(|w| w[0] <= w[1]));
     }
+
+    /// The sort of points held as two columns (WCSPH's cell-ordered copy,
+    /// sorted again each substep) is the sort of the same points as vectors,
+    /// also when they come nearly in cell order already, as they do there.
+    #[test]
+    fn columns_sort_as_vectors_do(pos in prop::collection::vec(point(0.3, 0.2, 0.02), 0..400), presorted: bool) {
+        let mut pos = pos;
+        if presorted {
+            pos.sort_by(|a, b| ((a.y / 0.02) as u32, a.x).partial_cmp(&((b.y / 0.02) as u32, b.x)).unwrap());
+        }
+        let (nx, ny) = (15, 10);
+        let mut vectors = Grid::default();
+        vectors.build_cells(&pos, nx, ny, 0.02);
+        let x: Vec<f32> = pos.iter().map(|p| p.x).collect();
+        let y: Vec<f32> = pos.iter().map(|p| p.y).collect();
+        let mut columns = Grid::default();
+        columns.build_cells_xy(&x, &y, nx, ny, 0.02);
+        prop_assert_eq!(&columns.order, &vectors.order);
+        prop_assert_eq!(&columns.cell_start, &vectors.cell_start);
+        prop_assert_eq!(&columns.sorted_cell, &vectors.sorted_cell);
+        prop_assert_eq!(&columns.rank, &vectors.rank);
+    }
 }
 
 #[test]

@@ -38,8 +38,9 @@ const CHUNK: usize = 512;
 /// written back at the end of each frame.
 #[derive(Clone, Debug, Default)]
 pub struct Wcsph {
-    /// The grid of the particles in cell order, as sorted by the last substep.
-    pub grid: Grid,
+    /// The grid of the cell-ordered copy, as the last substep sorted it (its
+    /// `order` maps to the copy's order before that sort, not to particles).
+    grid: Grid,
     /// The particles in cell order (index = sorted position).
     sorted: Columns,
     /// The order before the last sort; swapped with `sorted` by each sort.
