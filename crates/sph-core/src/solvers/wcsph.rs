@@ -75,7 +75,33 @@ struct Columns {
     id: Vec<u32>,
 }
 
+/// Chunks of the four state columns, for one task of a parallel pass.
+type StateChunks<'a> = (
+    (&'a mut [f32], &'a mut [f32]),
+    (&'a mut [f32], &'a mut [f32]),
+);
+
 impl Columns {
+    /// The first `n` positions of x, y, vx and vy, in chunks of [`CHUNK`],
+    /// and the particle indices beside them.
+    fn par_state_chunks(
+        &mut self,
+        n: usize,
+    ) -> (
+        impl IndexedParallelIterator<Item = StateChunks<'_>>,
+        &mut [u32],
+    ) {
+        let state = self.x[..n]
+            .par_chunks_mut(CHUNK)
+            .zip(self.y[..n].par_chunks_mut(CHUNK))
+            .zip(
+                self.vx[..n]
+                    .par_chunks_mut(CHUNK)
+                    .zip(self.vy[..n].par_chunks_mut(CHUNK)),
+            );
+        (state, &mut self.id[..n])
+    }
+
     fn resize(&mut self, n: usize) {
         for col in [&mut self.x, &mut self.y, &mut self.vx, &mut self.vy] {
             pad_to(col, n);
@@ -292,17 +318,9 @@ impl Wcsph {
         }
         self.spare.resize(n);
         let (from, to, order) = (&self.sorted, &mut self.spare, &self.grid.order);
-        to.x[..n]
-            .par_chunks_mut(CHUNK)
-            .zip(to.y[..n].par_chunks_mut(CHUNK))
-            .zip(
-                to.vx[..n]
-                    .par_chunks_mut(CHUNK)
-                    .zip(to.vy[..n].par_chunks_mut(CHUNK)),
-            )
-            .zip(to.id.par_chunks_mut(CHUNK))
-            .enumerate()
-            .for_each(|(chunk, (((x, y), (vx, vy)), id))| {
+        let (state, ids) = to.par_state_chunks(n);
+        state.zip(ids.par_chunks_mut(CHUNK)).enumerate().for_each(
+            |(chunk, (((x, y), (vx, vy)), id))| {
                 let k0 = chunk * CHUNK;
                 for (k, ((((x, y), vx), vy), id)) in
                     x.iter_mut().zip(y).zip(vx).zip(vy).zip(id).enumerate()
@@ -311,7 +329,8 @@ impl Wcsph {
                     (*x, *y, *vx, *vy, *id) =
                         (from.x[j], from.y[j], from.vx[j], from.vy[j], from.id[j]);
                 }
-            });
+            },
+        );
         if std::env::var_os("GRID_T").is_some() {
             eprintln!("all {:?}", t.elapsed());
         }
@@ -460,40 +479,32 @@ impl Wcsph {
         let damper = passes::Damper::new(&damping, dt);
         let (ax, ay) = (&self.ax, &self.ay);
         let c = &mut self.sorted;
-        let id = &c.id;
-        c.x[..n]
-            .par_chunks_mut(CHUNK)
-            .zip(c.y[..n].par_chunks_mut(CHUNK))
-            .zip(
-                c.vx[..n]
-                    .par_chunks_mut(CHUNK)
-                    .zip(c.vy[..n].par_chunks_mut(CHUNK)),
-            )
-            .enumerate()
-            .for_each(|(chunk, ((x, y), (vx, vy)))| {
-                let k0 = chunk * CHUNK;
-                // The surface is looked up once per cell, not per particle.
-                let mut top = (u32::MAX, 0.0);
-                for (o, (((x, y), vx), vy)) in x.iter_mut().zip(y).zip(vx).zip(vy).enumerate() {
-                    let k = k0 + o;
-                    let mut a = Vec2::new(ax[k], ay[k]);
-                    if !extra.is_empty() {
-                        a += extra[id[k] as usize];
-                    }
-                    let mut v = Vec2::new(*vx, *vy) + a * dt;
-                    if damping.enabled {
-                        let cell = grid.sorted_cell[k];
-                        if cell != top.0 {
-                            top = (cell, surface.depth(grid, cell, 0.0));
-                        }
-                        let depth = top.1 - *y;
-                        v *= damper.factor(depth);
-                    }
-                    (*vx, *vy) = (v.x, v.y);
-                    *x += v.x * dt;
-                    *y += v.y * dt;
+        let (state, id) = c.par_state_chunks(n);
+        let id = &*id;
+        state.enumerate().for_each(|(chunk, ((x, y), (vx, vy)))| {
+            let k0 = chunk * CHUNK;
+            // The surface is looked up once per cell, not per particle.
+            let mut top = (u32::MAX, 0.0);
+            for (o, (((x, y), vx), vy)) in x.iter_mut().zip(y).zip(vx).zip(vy).enumerate() {
+                let k = k0 + o;
+                let mut a = Vec2::new(ax[k], ay[k]);
+                if !extra.is_empty() {
+                    a += extra[id[k] as usize];
                 }
-            });
+                let mut v = Vec2::new(*vx, *vy) + a * dt;
+                if damping.enabled {
+                    let cell = grid.sorted_cell[k];
+                    if cell != top.0 {
+                        top = (cell, surface.depth(grid, cell, 0.0));
+                    }
+                    let depth = top.1 - *y;
+                    v *= damper.factor(depth);
+                }
+                (*vx, *vy) = (v.x, v.y);
+                *x += v.x * dt;
+                *y += v.y * dt;
+            }
+        });
     }
 
     /// Stage 6: the walls and the divergence guard (see
@@ -504,14 +515,9 @@ impl Wcsph {
         let solid = solid.filter(|s| !s.is_empty());
         let tank = Vec2::new(params.tank.width, params.tank.height);
         let c = &mut self.sorted;
-        let (clamped, bad, touched) = c.x[..n]
-            .par_chunks_mut(CHUNK)
-            .zip(c.y[..n].par_chunks_mut(CHUNK))
-            .zip(
-                c.vx[..n]
-                    .par_chunks_mut(CHUNK)
-                    .zip(c.vy[..n].par_chunks_mut(CHUNK)),
-            )
+        let (clamped, bad, touched) = c
+            .par_state_chunks(n)
+            .0
             .map(|((x, y), (vx, vy))| {
                 let mut sums = (0u64, 0u64, 0u64);
                 for (((x, y), vx), vy) in x.iter_mut().zip(y).zip(vx).zip(vy) {
