@@ -114,18 +114,12 @@ fn solver_stages(c: &mut Criterion) {
         // Integration moves the particles: each run starts from the same state.
         let mut g = group(c, "stage_integrate");
         g.throughput(Throughput::Elements(n as u64));
-        g.bench_with_input(id.clone(), &n, |b, _| {
+        g.bench_with_input(id, &n, |b, _| {
             b.iter_batched_ref(
                 || s.solver.clone(),
-                |solver| solver.integrate_stage(&s.params, s.dt),
+                |solver| solver.integrate_stage(&s.params, s.dt, None, &mut s.counters),
                 BatchSize::LargeInput,
             )
-        });
-        g.finish();
-        let mut g = group(c, "stage_walls");
-        g.throughput(Throughput::Elements(n as u64));
-        g.bench_with_input(id, &n, |b, _| {
-            b.iter(|| s.solver.walls_stage(&s.params, None, &mut s.counters))
         });
         g.finish();
     }

@@ -202,7 +202,7 @@ impl Wcsph {
     }
 
     /// The stages of a substep, in order, timed, on the loaded particles:
-    /// sort, density, forces, `coupling`'s forces, integration, and the
+    /// sort, density, forces, `coupling`'s forces, and integration with the
     /// walls, the guard and the push out of the solid.
     fn sorted_substep(
         &mut self,
@@ -231,10 +231,8 @@ impl Wcsph {
             self.extra.clear();
         }
         let t = counters.lap("springs", t);
-        self.integrate_stage(params, dt);
-        let t = counters.lap("integrate", t);
-        self.walls_stage(params, solid, counters);
-        counters.lap("walls", t);
+        self.integrate_stage(params, dt, solid, counters);
+        counters.lap("integrate", t);
     }
 
     /// Particles loaded.
@@ -467,9 +465,17 @@ impl Wcsph {
             });
     }
 
-    /// Stage 5 (after the extra forces): semi-implicit Euler with depth
-    /// damping (section 2.5.2) over `dt`. Needs the force stage.
-    pub fn integrate_stage(&mut self, params: &Params, dt: f32) {
+    /// Stage 5 (after the extra forces), one stream over the particles:
+    /// semi-implicit Euler with depth damping (section 2.5.2) over `dt`, then
+    /// the walls and the divergence guard (see [`passes::walls_and_guard`])
+    /// and the push out of `solid`. Needs the force stage.
+    pub fn integrate_stage(
+        &mut self,
+        params: &Params,
+        dt: f32,
+        solid: Option<&Solid>,
+        counters: &mut Counters,
+    ) {
         let damping = params.depth_damping;
         if damping.enabled {
             self.surface.measure(&self.grid);
@@ -477,50 +483,37 @@ impl Wcsph {
         let n = self.len();
         let (grid, surface, extra) = (&self.grid, &self.surface, &self.extra);
         let damper = passes::Damper::new(&damping, dt);
+        let guard = passes::Guard::new(params);
+        let solid = solid.filter(|s| !s.is_empty());
+        let tank = Vec2::new(params.tank.width, params.tank.height);
         let (ax, ay) = (&self.ax, &self.ay);
         let c = &mut self.sorted;
         let (state, id) = c.par_state_chunks(n);
         let id = &*id;
-        state.enumerate().for_each(|(chunk, ((x, y), (vx, vy)))| {
-            let k0 = chunk * CHUNK;
-            // The surface is looked up once per cell, not per particle.
-            let mut top = (u32::MAX, 0.0);
-            for (o, (((x, y), vx), vy)) in x.iter_mut().zip(y).zip(vx).zip(vy).enumerate() {
-                let k = k0 + o;
-                let mut a = Vec2::new(ax[k], ay[k]);
-                if !extra.is_empty() {
-                    a += extra[id[k] as usize];
-                }
-                let mut v = Vec2::new(*vx, *vy) + a * dt;
-                if damping.enabled {
-                    let cell = grid.sorted_cell[k];
-                    if cell != top.0 {
-                        top = (cell, surface.depth(grid, cell, 0.0));
-                    }
-                    let depth = top.1 - *y;
-                    v *= damper.factor(depth);
-                }
-                (*vx, *vy) = (v.x, v.y);
-                *x += v.x * dt;
-                *y += v.y * dt;
-            }
-        });
-    }
-
-    /// Stage 6: the walls and the divergence guard (see
-    /// [`passes::walls_and_guard`]), then the push out of `solid`.
-    pub fn walls_stage(&mut self, params: &Params, solid: Option<&Solid>, counters: &mut Counters) {
-        let n = self.len();
-        let guard = passes::Guard::new(params);
-        let solid = solid.filter(|s| !s.is_empty());
-        let tank = Vec2::new(params.tank.width, params.tank.height);
-        let c = &mut self.sorted;
-        let (clamped, bad, touched) = c
-            .par_state_chunks(n)
-            .0
-            .map(|((x, y), (vx, vy))| {
+        let (clamped, bad, touched) = state
+            .enumerate()
+            .map(|(chunk, ((x, y), (vx, vy)))| {
+                let k0 = chunk * CHUNK;
                 let mut sums = (0u64, 0u64, 0u64);
-                for (((x, y), vx), vy) in x.iter_mut().zip(y).zip(vx).zip(vy) {
+                // The surface is looked up once per cell, not per particle.
+                let mut top = (u32::MAX, 0.0);
+                for (o, (((x, y), vx), vy)) in x.iter_mut().zip(y).zip(vx).zip(vy).enumerate() {
+                    let k = k0 + o;
+                    let mut a = Vec2::new(ax[k], ay[k]);
+                    if !extra.is_empty() {
+                        a += extra[id[k] as usize];
+                    }
+                    let mut v = Vec2::new(*vx, *vy) + a * dt;
+                    if damping.enabled {
+                        let cell = grid.sorted_cell[k];
+                        if cell != top.0 {
+                            top = (cell, surface.depth(grid, cell, 0.0));
+                        }
+                        v *= damper.factor(top.1 - *y);
+                    }
+                    (*vx, *vy) = (v.x, v.y);
+                    *x += v.x * dt;
+                    *y += v.y * dt;
                     let (clamped, bad) = guard.apply_xy([x, y], [vx, vy]);
                     sums.0 += clamped;
                     sums.1 += bad;
