@@ -198,10 +198,10 @@ pub fn walls_and_guard(particles: &mut Particles, params: &Params, counters: &mu
 /// solver that keeps its particles in its own order (see [`walls_and_guard`]).
 #[derive(Clone, Copy, Debug)]
 pub struct Guard {
-    width: f32,
-    height: f32,
-    friction: f32,
-    max_speed: f32,
+    pub(crate) width: f32,
+    pub(crate) height: f32,
+    pub(crate) friction: f32,
+    pub(crate) max_speed: f32,
 }
 
 impl Guard {

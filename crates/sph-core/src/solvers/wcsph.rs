@@ -15,7 +15,7 @@ use glam::Vec2;
 use rayon::prelude::*;
 use std::ops::Range;
 use std::time::Instant;
-use wide::{CmpGt, CmpLt, f32x8};
+use wide::{CmpEq, CmpGt, CmpLt, f32x8};
 
 use crate::counters::Counters;
 use crate::grid::Grid;
@@ -493,35 +493,62 @@ impl Wcsph {
         let (clamped, bad, touched) = state
             .enumerate()
             .map(|(chunk, ((x, y), (vx, vy)))| {
-                let k0 = chunk * CHUNK;
-                let mut sums = (0u64, 0u64, 0u64);
-                // The surface is looked up once per cell, not per particle.
-                let mut top = (u32::MAX, 0.0);
-                for (o, (((x, y), vx), vy)) in x.iter_mut().zip(y).zip(vx).zip(vy).enumerate() {
-                    let k = k0 + o;
-                    let mut a = Vec2::new(ax[k], ay[k]);
-                    if !extra.is_empty() {
-                        a += extra[id[k] as usize];
+                let (k0, len) = (chunk * CHUNK, x.len());
+                // The scalar parts first, into the chunk's own buffers: the
+                // acceleration with the extra forces, and the damping factor
+                // (the surface looked up once per cell, not per particle).
+                let (mut ex, mut ey) = ([0.0; CHUNK], [0.0; CHUNK]);
+                let (a_x, a_y): (&[f32], &[f32]) = if extra.is_empty() {
+                    (&ax[k0..k0 + len], &ay[k0..k0 + len])
+                } else {
+                    for o in 0..len {
+                        let a = Vec2::new(ax[k0 + o], ay[k0 + o]) + extra[id[k0 + o] as usize];
+                        (ex[o], ey[o]) = (a.x, a.y);
                     }
-                    let mut v = Vec2::new(*vx, *vy) + a * dt;
-                    if damping.enabled {
-                        let cell = grid.sorted_cell[k];
+                    (&ex[..len], &ey[..len])
+                };
+                let mut factor = [1.0; CHUNK];
+                if damping.enabled {
+                    let mut top = (u32::MAX, 0.0);
+                    for o in 0..len {
+                        let cell = grid.sorted_cell[k0 + o];
                         if cell != top.0 {
                             top = (cell, surface.depth(grid, cell, 0.0));
                         }
-                        v *= damper.factor(top.1 - *y);
+                        factor[o] = damper.factor(top.1 - y[o]);
                     }
-                    (*vx, *vy) = (v.x, v.y);
-                    *x += v.x * dt;
-                    *y += v.y * dt;
-                    let (clamped, bad) = guard.apply_xy([x, y], [vx, vy]);
-                    sums.0 += clamped;
-                    sums.1 += bad;
-                    if let Some(solid) = solid {
-                        let mut pos = Vec2::new(*x, *y);
-                        let mut vel = Vec2::new(*vx, *vy);
+                }
+                // Then the stream proper, eight particles at a time.
+                let step = Integrator { dt, guard: &guard };
+                let mut sums = (0u64, 0u64, 0u64);
+                let whole = len - len % LANES;
+                for o in (0..whole).step_by(LANES) {
+                    let lanes = o..o + LANES;
+                    let (c, b) = step.eight(
+                        [&mut x[lanes.clone()], &mut y[lanes.clone()]],
+                        [&mut vx[lanes.clone()], &mut vy[lanes.clone()]],
+                        [&a_x[lanes.clone()], &a_y[lanes.clone()]],
+                        &factor[lanes],
+                    );
+                    sums.0 += c;
+                    sums.1 += b;
+                }
+                for o in whole..len {
+                    let (c, b) = step.one(
+                        [&mut x[o], &mut y[o]],
+                        [&mut vx[o], &mut vy[o]],
+                        [a_x[o], a_y[o]],
+                        factor[o],
+                    );
+                    sums.0 += c;
+                    sums.1 += b;
+                }
+                if let Some(solid) = solid {
+                    for o in 0..len {
+                        let mut pos = Vec2::new(x[o], y[o]);
+                        let mut vel = Vec2::new(vx[o], vy[o]);
                         if passes::push_one_out(&mut pos, &mut vel, solid, tank) {
-                            (*x, *y, *vx, *vy) = (pos.x, pos.y, vel.x, vel.y);
+                            (x[o], y[o], vx[o], vy[o]) = (pos.x, pos.y, vel.x, vel.y);
                             sums.2 += 1;
                         }
                     }
@@ -579,6 +606,75 @@ fn for_each_group(grid: &Grid, range: Range<usize>, mut f: impl FnMut(&[Range<us
             f(&runs.1, Group::One(i));
             i += 1;
         }
+    }
+}
+
+/// One substep's semi-implicit Euler step with the walls and the guard
+/// (see [`passes::Guard::apply_xy`]), for one particle or eight: the same
+/// operations in the same order, so both give the same bits.
+struct Integrator<'a> {
+    dt: f32,
+    guard: &'a passes::Guard,
+}
+
+impl Integrator<'_> {
+    /// Steps one particle with acceleration `a` and velocity factor `f`.
+    /// Returns (1 if its speed was clamped, 1 if it is not finite).
+    #[inline(always)]
+    fn one(
+        &self,
+        [x, y]: [&mut f32; 2],
+        [vx, vy]: [&mut f32; 2],
+        [ax, ay]: [f32; 2],
+        f: f32,
+    ) -> (u64, u64) {
+        *vx = (*vx + ax * self.dt) * f;
+        *vy = (*vy + ay * self.dt) * f;
+        *x += *vx * self.dt;
+        *y += *vy * self.dt;
+        self.guard.apply_xy([x, y], [vx, vy])
+    }
+
+    /// [`Self::one`] for the eight particles of the slices (each of length
+    /// [`LANES`]); returns how many were clamped and how many not finite.
+    #[inline(always)]
+    fn eight(
+        &self,
+        [x, y]: [&mut [f32]; 2],
+        [vx, vy]: [&mut [f32]; 2],
+        [ax, ay]: [&[f32]; 2],
+        f: &[f32],
+    ) -> (u64, u64) {
+        let (limits, zero) = (self.guard, f32x8::ZERO);
+        let dt = f32x8::splat(self.dt);
+        let f = load(f, 0);
+        let mut u = (load(vx, 0) + load(ax, 0) * dt) * f;
+        let mut w = (load(vy, 0) + load(ay, 0) * dt) * f;
+        let mut px = load(x, 0) + u * dt;
+        let mut py = load(y, 0) + w * dt;
+        // The speed limit: lanes under it are multiplied by one (exact).
+        let max_speed = f32x8::splat(limits.max_speed);
+        let speed2 = u * u + w * w;
+        let fast = speed2.cmp_gt(max_speed * max_speed);
+        let scale = fast.blend(max_speed / speed2.sqrt(), f32x8::ONE);
+        (u, w) = (u * scale, w * scale);
+        // The side walls, then the floor and the lid.
+        let friction = f32x8::splat(limits.friction);
+        let (width, height) = (f32x8::splat(limits.width), f32x8::splat(limits.height));
+        let out = px.cmp_lt(zero) | px.cmp_gt(width);
+        px = out.blend(px.max(zero).min(width), px);
+        (u, w) = (out.blend(zero, u), out.blend(w * friction, w));
+        let out = py.cmp_lt(zero) | py.cmp_gt(height);
+        py = out.blend(py.max(zero).min(height), py);
+        (u, w) = (out.blend(u * friction, u), out.blend(zero, w));
+        // Finite exactly when v - v is zero in all four.
+        let finite = ((px - px) + (py - py) + (u - u) + (w - w)).cmp_eq(zero);
+        for (col, v) in [(x, px), (y, py), (vx, u), (vy, w)] {
+            col.copy_from_slice(&v.to_array());
+        }
+        let clamped = fast.move_mask().count_ones() as u64;
+        let bad = LANES as u64 - finite.move_mask().count_ones() as u64;
+        (clamped, bad)
     }
 }
 
