@@ -794,3 +794,72 @@ fn inverse_sqrt(x: f32x8) -> f32x8 {
 fn lane_sum(v: f32x8) -> f32 {
     v.reduce_add()
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The same value, or both not a number (whose payload is not promised).
+    fn same(a: f32, b: f32) -> bool {
+        a.to_bits() == b.to_bits() || (a.is_nan() && b.is_nan())
+    }
+
+    /// The eight-lane step gives the one-particle step's bits lane by lane,
+    /// for particles inside, past each wall, in a corner, too fast and not
+    /// finite, and counts as it does.
+    #[test]
+    fn eight_lanes_step_as_one_particle_does() {
+        let params = Params::default();
+        let guard = passes::Guard::new(&params);
+        let (w, h) = (params.tank.width, params.tank.height);
+        let step = Integrator {
+            dt: 0.004,
+            guard: &guard,
+        };
+        let x0 = [
+            0.5 * w,
+            -0.01,
+            w + 0.02,
+            0.3 * w,
+            0.7 * w,
+            f32::NAN,
+            0.0,
+            0.2 * w,
+        ];
+        let y0 = [
+            0.5 * h,
+            0.4 * h,
+            0.2 * h,
+            -0.03,
+            h + 0.01,
+            0.5 * h,
+            0.0,
+            0.9 * h,
+        ];
+        let vx0 = [0.1, -2.0, 3.0, 0.0, 1.0, 0.0, -1.0, 50.0 * params.max_speed];
+        let vy0 = [-0.2, 0.5, -1.0, -4.0, 2.0, 0.0, -1.0, 1.0];
+        let ax = [0.0, 1.0, -3.0, 0.5, 0.0, 0.0, 0.0, 2.0];
+        let ay = [-9.8; LANES];
+        let f = [1.0, 0.99, 0.5, 1.0, 0.9, 1.0, 1.0, 0.97];
+        let (mut x, mut y, mut vx, mut vy) = (x0, y0, vx0, vy0);
+        let eight = step.eight([&mut x, &mut y], [&mut vx, &mut vy], [&ax, &ay], &f);
+        let mut one = (0, 0);
+        for k in 0..LANES {
+            let (mut px, mut py, mut u, mut v) = (x0[k], y0[k], vx0[k], vy0[k]);
+            let (c, b) = step.one([&mut px, &mut py], [&mut u, &mut v], [ax[k], ay[k]], f[k]);
+            one = (one.0 + c, one.1 + b);
+            for (got, want) in [(x[k], px), (y[k], py), (vx[k], u), (vy[k], v)] {
+                assert!(same(got, want), "lane {k}: {got} against {want}");
+            }
+            if k != 5 {
+                assert!(
+                    (0.0..=w).contains(&px) && (0.0..=h).contains(&py),
+                    "lane {k}"
+                );
+            }
+        }
+        // Lane 7 is too fast, lane 5 not finite.
+        assert_eq!(one, (1, 1));
+        assert_eq!(eight, one);
+    }
+}
