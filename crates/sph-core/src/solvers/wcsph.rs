@@ -15,7 +15,7 @@ use glam::Vec2;
 use rayon::prelude::*;
 use std::ops::Range;
 use std::time::Instant;
-use wide::{CmpEq, CmpGt, CmpLt, f32x8};
+use wide::{CmpGt, CmpLt, f32x8};
 
 use crate::counters::Counters;
 use crate::grid::Grid;
@@ -667,8 +667,7 @@ impl Integrator<'_> {
         let out = py.cmp_lt(zero) | py.cmp_gt(height);
         py = out.blend(py.max(zero).min(height), py);
         (u, w) = (out.blend(u * friction, u), out.blend(zero, w));
-        // Finite exactly when v - v is zero in all four.
-        let finite = ((px - px) + (py - py) + (u - u) + (w - w)).cmp_eq(zero);
+        let finite = px.is_finite() & py.is_finite() & u.is_finite() & w.is_finite();
         for (col, v) in [(x, px), (y, py), (vx, u), (vy, w)] {
             col.copy_from_slice(&v.to_array());
         }
