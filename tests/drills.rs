@@ -256,8 +256,9 @@ fn a_panicking_source_costs_frames_not_the_show() {
             got += link.poll(t).is_some() as usize;
             t += 1.0 / 60.0;
             if mode == CaptureMode::Thread {
-                // Let the thread keep up, frame for frame.
-                std::thread::sleep(Duration::from_millis(2));
+                // Let the thread keep up, frame for frame: 2 ms was not
+                // always enough on a slow, busy machine (59 of 60 once).
+                std::thread::sleep(Duration::from_millis(10));
             }
         }
         // Good frames before and after the panics came through.
