@@ -7,6 +7,7 @@
 
 use glam::Vec2;
 use rayon::prelude::*;
+use wide::{CmpGt, CmpLt, f32x8};
 
 use crate::counters::Counters;
 use crate::grid::Grid;
@@ -198,10 +199,10 @@ pub fn walls_and_guard(particles: &mut Particles, params: &Params, counters: &mu
 /// solver that keeps its particles in its own order (see [`walls_and_guard`]).
 #[derive(Clone, Copy, Debug)]
 pub struct Guard {
-    pub(crate) width: f32,
-    pub(crate) height: f32,
-    pub(crate) friction: f32,
-    pub(crate) max_speed: f32,
+    width: f32,
+    height: f32,
+    friction: f32,
+    max_speed: f32,
 }
 
 impl Guard {
@@ -247,6 +248,32 @@ impl Guard {
             *vx *= self.friction;
         }
         let bad = !(x.is_finite() && y.is_finite() && vx.is_finite() && vy.is_finite()) as u64;
+        (clamped, bad)
+    }
+
+    /// [`Self::apply_xy`] for eight particles at once, with the same
+    /// operations in the same order, so the same bits (lanes under the speed
+    /// limit are multiplied by one, which is exact). Returns how many were
+    /// clamped and how many are not finite.
+    #[inline(always)]
+    pub fn apply_x8(&self, [x, y]: [&mut f32x8; 2], [vx, vy]: [&mut f32x8; 2]) -> (u64, u64) {
+        let zero = f32x8::ZERO;
+        let max_speed = f32x8::splat(self.max_speed);
+        let speed2 = *vx * *vx + *vy * *vy;
+        let fast = speed2.cmp_gt(max_speed * max_speed);
+        let scale = fast.blend(max_speed / speed2.sqrt(), f32x8::ONE);
+        (*vx, *vy) = (*vx * scale, *vy * scale);
+        let friction = f32x8::splat(self.friction);
+        let (width, height) = (f32x8::splat(self.width), f32x8::splat(self.height));
+        let out = x.cmp_lt(zero) | x.cmp_gt(width);
+        *x = out.blend(x.max(zero).min(width), *x);
+        (*vx, *vy) = (out.blend(zero, *vx), out.blend(*vy * friction, *vy));
+        let out = y.cmp_lt(zero) | y.cmp_gt(height);
+        *y = out.blend(y.max(zero).min(height), *y);
+        (*vx, *vy) = (out.blend(*vx * friction, *vx), out.blend(zero, *vy));
+        let finite = x.is_finite() & y.is_finite() & vx.is_finite() & vy.is_finite();
+        let clamped = fast.move_mask().count_ones() as u64;
+        let bad = 8 - finite.move_mask().count_ones() as u64;
         (clamped, bad)
     }
 

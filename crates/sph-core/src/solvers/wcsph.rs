@@ -49,10 +49,12 @@ pub struct Wcsph {
     rho: Vec<f32>,
     p: Vec<f32>,
     inv_rho: Vec<f32>,
-    /// Accelerations of the force stage [m/s²], in cell order.
+    /// Accelerations of the force stage, plus the coupling's [m/s²], in
+    /// cell order.
     ax: Vec<f32>,
     ay: Vec<f32>,
-    /// The coupling's accelerations, by particle index (empty when inactive).
+    /// The coupling's accelerations, by particle index, before they are
+    /// added to `ax`, `ay`.
     extra: Vec<Vec2>,
     /// Sorted position of each particle (by particle index), for writing back.
     slot: Vec<u32>,
@@ -227,8 +229,7 @@ impl Wcsph {
             self.extra.clear();
             self.extra.resize(self.len(), Vec2::ZERO);
             coupling.add_accelerations(particles, mass, &mut self.extra);
-        } else {
-            self.extra.clear();
+            self.add_extra_accelerations();
         }
         let t = counters.lap("springs", t);
         self.integrate_stage(params, dt, solid, counters);
@@ -391,15 +392,31 @@ impl Wcsph {
             });
     }
 
-    /// The accelerations of the last force stage (and extra forces), by
-    /// particle index [m/s²]. Allocates: for tests and tools.
+    /// The accelerations of the last force stage (with the coupling's, in a
+    /// substep that had them), by particle index [m/s²]. Allocates: for tests
+    /// and tools.
     pub fn accelerations(&self) -> Vec<Vec2> {
         let mut acc = vec![Vec2::ZERO; self.len()];
         for (k, &i) in self.sorted.id.iter().enumerate() {
-            let extra = self.extra.get(i as usize).copied().unwrap_or(Vec2::ZERO);
-            acc[i as usize] = Vec2::new(self.ax[k], self.ay[k]) + extra;
+            acc[i as usize] = Vec2::new(self.ax[k], self.ay[k]);
         }
         acc
+    }
+
+    /// Adds the coupling's accelerations (`extra`, by particle index) to the
+    /// force stage's (in sorted order), so integration reads one sum.
+    fn add_extra_accelerations(&mut self) {
+        let n = self.len();
+        let (extra, id) = (&self.extra, &self.sorted.id[..n]);
+        self.ax[..n]
+            .par_iter_mut()
+            .zip(&mut self.ay[..n])
+            .zip(id)
+            .with_min_len(CHUNK)
+            .for_each(|((ax, ay), &i)| {
+                let a = Vec2::new(*ax, *ay) + extra[i as usize];
+                (*ax, *ay) = (a.x, a.y);
+            });
     }
 
     /// Stage 3: pressure, viscosity and gravity, eqs. (4)-(5), as
@@ -465,7 +482,7 @@ impl Wcsph {
             });
     }
 
-    /// Stage 5 (after the extra forces), one stream over the particles:
+    /// Stage 5 (after the coupling's forces), one stream over the particles:
     /// semi-implicit Euler with depth damping (section 2.5.2) over `dt`, then
     /// the walls and the divergence guard (see [`passes::walls_and_guard`])
     /// and the push out of `solid`. Needs the force stage.
@@ -481,32 +498,23 @@ impl Wcsph {
             self.surface.measure(&self.grid);
         }
         let n = self.len();
-        let (grid, surface, extra) = (&self.grid, &self.surface, &self.extra);
+        let (grid, surface) = (&self.grid, &self.surface);
         let damper = passes::Damper::new(&damping, dt);
         let guard = passes::Guard::new(params);
         let solid = solid.filter(|s| !s.is_empty());
         let tank = Vec2::new(params.tank.width, params.tank.height);
         let (ax, ay) = (&self.ax, &self.ay);
         let c = &mut self.sorted;
-        let (state, id) = c.par_state_chunks(n);
-        let id = &*id;
-        let (clamped, bad, touched) = state
+        let (clamped, bad, touched) = c
+            .par_state_chunks(n)
+            .0
             .enumerate()
             .map(|(chunk, ((x, y), (vx, vy)))| {
                 let (k0, len) = (chunk * CHUNK, x.len());
-                // The scalar parts first, into the chunk's own buffers: the
-                // acceleration with the extra forces, and the damping factor
-                // (the surface looked up once per cell, not per particle).
-                let (mut ex, mut ey) = ([0.0; CHUNK], [0.0; CHUNK]);
-                let (a_x, a_y): (&[f32], &[f32]) = if extra.is_empty() {
-                    (&ax[k0..k0 + len], &ay[k0..k0 + len])
-                } else {
-                    for o in 0..len {
-                        let a = Vec2::new(ax[k0 + o], ay[k0 + o]) + extra[id[k0 + o] as usize];
-                        (ex[o], ey[o]) = (a.x, a.y);
-                    }
-                    (&ex[..len], &ey[..len])
-                };
+                // The scalar part first, into the chunk's own buffer: the
+                // damping factor (the surface looked up once per cell, not per
+                // particle).
+                let (a_x, a_y) = (&ax[k0..k0 + len], &ay[k0..k0 + len]);
                 let mut factor = [1.0; CHUNK];
                 if damping.enabled {
                     let mut top = (u32::MAX, 0.0);
@@ -519,7 +527,7 @@ impl Wcsph {
                     }
                 }
                 // Then the stream proper, eight particles at a time.
-                let step = Integrator { dt, guard: &guard };
+                let step = Integrator { dt, guard };
                 let mut sums = (0u64, 0u64, 0u64);
                 let whole = len - len % LANES;
                 for o in (0..whole).step_by(LANES) {
@@ -610,14 +618,14 @@ fn for_each_group(grid: &Grid, range: Range<usize>, mut f: impl FnMut(&[Range<us
 }
 
 /// One substep's semi-implicit Euler step with the walls and the guard
-/// (see [`passes::Guard::apply_xy`]), for one particle or eight: the same
-/// operations in the same order, so both give the same bits.
-struct Integrator<'a> {
+/// ([`passes::Guard`]), for one particle or eight: the same operations in
+/// the same order, so both give the same bits.
+struct Integrator {
     dt: f32,
-    guard: &'a passes::Guard,
+    guard: passes::Guard,
 }
 
-impl Integrator<'_> {
+impl Integrator {
     /// Steps one particle with acceleration `a` and velocity factor `f`.
     /// Returns (1 if its speed was clamped, 1 if it is not finite).
     #[inline(always)]
@@ -645,35 +653,17 @@ impl Integrator<'_> {
         [ax, ay]: [&[f32]; 2],
         f: &[f32],
     ) -> (u64, u64) {
-        let (limits, zero) = (self.guard, f32x8::ZERO);
         let dt = f32x8::splat(self.dt);
         let f = load(f, 0);
         let mut u = (load(vx, 0) + load(ax, 0) * dt) * f;
         let mut w = (load(vy, 0) + load(ay, 0) * dt) * f;
         let mut px = load(x, 0) + u * dt;
         let mut py = load(y, 0) + w * dt;
-        // The speed limit: lanes under it are multiplied by one (exact).
-        let max_speed = f32x8::splat(limits.max_speed);
-        let speed2 = u * u + w * w;
-        let fast = speed2.cmp_gt(max_speed * max_speed);
-        let scale = fast.blend(max_speed / speed2.sqrt(), f32x8::ONE);
-        (u, w) = (u * scale, w * scale);
-        // The side walls, then the floor and the lid.
-        let friction = f32x8::splat(limits.friction);
-        let (width, height) = (f32x8::splat(limits.width), f32x8::splat(limits.height));
-        let out = px.cmp_lt(zero) | px.cmp_gt(width);
-        px = out.blend(px.max(zero).min(width), px);
-        (u, w) = (out.blend(zero, u), out.blend(w * friction, w));
-        let out = py.cmp_lt(zero) | py.cmp_gt(height);
-        py = out.blend(py.max(zero).min(height), py);
-        (u, w) = (out.blend(u * friction, u), out.blend(zero, w));
-        let finite = px.is_finite() & py.is_finite() & u.is_finite() & w.is_finite();
+        let counts = self.guard.apply_x8([&mut px, &mut py], [&mut u, &mut w]);
         for (col, v) in [(x, px), (y, py), (vx, u), (vy, w)] {
             col.copy_from_slice(&v.to_array());
         }
-        let clamped = fast.move_mask().count_ones() as u64;
-        let bad = LANES as u64 - finite.move_mask().count_ones() as u64;
-        (clamped, bad)
+        counts
     }
 }
 
@@ -811,10 +801,7 @@ mod tests {
         let params = Params::default();
         let guard = passes::Guard::new(&params);
         let (w, h) = (params.tank.width, params.tank.height);
-        let step = Integrator {
-            dt: 0.004,
-            guard: &guard,
-        };
+        let step = Integrator { dt: 0.004, guard };
         let x0 = [
             0.5 * w,
             -0.01,
