@@ -142,8 +142,16 @@ impl Grid {
     /// Unused slots (beyond the top or bottom row) are empty.
     #[inline]
     pub fn neighbour_ranges(&self, c: u32) -> [Range<usize>; 3] {
-        let (nx, ny) = (self.nx, self.ny);
         let (cx, cy) = self.cell_xy(c);
+        self.neighbour_ranges_at(cx, cy)
+    }
+
+    /// [`Self::neighbour_ranges`] of the cell in column `cx`, row `cy` (for
+    /// loops that step from cell to cell and so know them without the
+    /// division of [`Self::cell_xy`]).
+    #[inline(always)]
+    pub fn neighbour_ranges_at(&self, cx: usize, cy: usize) -> [Range<usize>; 3] {
+        let (nx, ny) = (self.nx, self.ny);
         let x0 = cx.saturating_sub(1);
         let x1 = (cx + 1).min(nx - 1);
         let start = &self.cell_start;

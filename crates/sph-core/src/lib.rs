@@ -22,6 +22,7 @@ pub mod counters;
 pub mod diagnostics;
 pub mod grid;
 pub mod kernels;
+mod lanes;
 pub mod material;
 pub mod params;
 pub mod particles;

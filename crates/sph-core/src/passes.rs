@@ -260,20 +260,20 @@ impl Guard {
         let zero = f32x8::ZERO;
         let max_speed = f32x8::splat(self.max_speed);
         let speed2 = *vx * *vx + *vy * *vy;
-        let fast = speed2.cmp_gt(max_speed * max_speed);
+        let fast = speed2.simd_gt(max_speed * max_speed);
         let scale = fast.blend(max_speed / speed2.sqrt(), f32x8::ONE);
         (*vx, *vy) = (*vx * scale, *vy * scale);
         let friction = f32x8::splat(self.friction);
         let (width, height) = (f32x8::splat(self.width), f32x8::splat(self.height));
-        let out = x.cmp_lt(zero) | x.cmp_gt(width);
+        let out = x.simd_lt(zero) | x.simd_gt(width);
         *x = out.blend(x.max(zero).min(width), *x);
         (*vx, *vy) = (out.blend(zero, *vx), out.blend(*vy * friction, *vy));
-        let out = y.cmp_lt(zero) | y.cmp_gt(height);
+        let out = y.simd_lt(zero) | y.simd_gt(height);
         *y = out.blend(y.max(zero).min(height), *y);
         (*vx, *vy) = (out.blend(*vx * friction, *vx), out.blend(zero, *vy));
         let finite = x.is_finite() & y.is_finite() & vx.is_finite() & vy.is_finite();
-        let clamped = fast.move_mask().count_ones() as u64;
-        let bad = 8 - finite.move_mask().count_ones() as u64;
+        let clamped = fast.to_bitmask().count_ones() as u64;
+        let bad = 8 - finite.to_bitmask().count_ones() as u64;
         (clamped, bad)
     }
 

@@ -198,16 +198,23 @@ fn settled_tank_does_not_gain_energy() {
         }
         (sum / frames as f64, max)
     };
-    let (early, early_max) = window(60);
-    window(60);
-    let (late, late_max) = window(60);
+    // Two-second windows two seconds apart: what is left after settling is
+    // a floor of slow sloshing and acoustic jitter whose one-second means
+    // wander by ±30% (0.80 to 1.54 thousandths of the scale below, measured
+    // over 12 s), which neither viscosity nor depth damping takes out within
+    // seconds. A change in the last bit of the arithmetic moves its phase, so
+    // one-second windows compared within 10% (as this test did) pass or fail
+    // by chance. An instability grows by orders of magnitude instead.
+    let (early, early_max) = window(120);
+    window(120);
+    let (late, late_max) = window(120);
     // Scale: the potential energy of the column above its centre, N m g h/2.
     let scale = particles.len() as f64 * mass as f64 * 1.5 * 0.15;
-    // What is left is slow sloshing that viscosity and depth damping take
-    // out: it must shrink (10% allows for the phase of a slosh), and stay a
-    // small fraction of the energy released while settling.
+    // The floor must not grow (50% allows for its wander: the two-second
+    // means of those 12 s differ by up to 30%), and stay a small fraction
+    // of the energy released while settling.
     assert!(
-        late <= 1.1 * early,
+        late <= 1.5 * early,
         "mean kinetic energy rose from {early:e} to {late:e}"
     );
     assert!(

@@ -7,19 +7,21 @@
 //! threads. For a whole frame the solver keeps its own copy of the particles
 //! in cell order: each substep sorts that copy again (it is nearly in order,
 //! so the sort streams), the neighbour loops read each cell's candidates
-//! straight from it as three contiguous runs, eight lanes at a time through
-//! `wide`'s vectors, and every other pass streams over it too. The particles
-//! are written back once a frame, or before the coupling where it is active.
+//! straight from it as three contiguous runs, a whole vector at a time
+//! (sixteen lanes with AVX-512, eight without: `lanes.rs`), and every other
+//! pass streams over it too. The particles are written back once a frame, or
+//! before the coupling where it is active.
 
 use glam::Vec2;
 use rayon::prelude::*;
 use std::ops::Range;
 use std::time::Instant;
-use wide::{CmpGt, CmpLt, f32x8};
+use wide::{CmpLt, f32x8};
 
 use crate::counters::Counters;
 use crate::grid::Grid;
 use crate::kernels::Kernels;
+use crate::lanes::{self, LANES, Lanes};
 use crate::params::{Params, PressureForm};
 use crate::particles::Particles;
 use crate::passes::{self, Surface};
@@ -27,8 +29,13 @@ use crate::solid::Solid;
 use crate::solver::{Coupling, FrameReport, Method};
 use crate::walls::WallTable;
 
-/// Lanes of the vectorised neighbour loops.
-const LANES: usize = 8;
+/// Particles the integration stream steps at once (`f32x8`).
+const STREAM_LANES: usize = 8;
+
+/// A coordinate [m] farther from any particle than the support radius, whose
+/// square stays finite: the neighbour loops put the lanes of a vector that lie
+/// past the end of a run there, so those lanes need no mask.
+const FAR: f32 = 1.0e6;
 
 /// Particles one task of a parallel pass takes.
 const CHUNK: usize = 512;
@@ -309,12 +316,8 @@ impl Wcsph {
         let h = params.support_radius;
         let nx = ((params.tank.width / h).ceil() as usize).max(1);
         let ny = ((params.tank.height / h).ceil() as usize).max(1);
-        let t = std::time::Instant::now();
         self.grid
             .build_cells_xy(&self.sorted.x[..n], &self.sorted.y[..n], nx, ny, h);
-        if std::env::var_os("GRID_T").is_some() {
-            eprintln!("build {:?}", t.elapsed());
-        }
         self.spare.resize(n);
         let (from, to, order) = (&self.sorted, &mut self.spare, &self.grid.order);
         let (state, ids) = to.par_state_chunks(n);
@@ -330,9 +333,6 @@ impl Wcsph {
                 }
             },
         );
-        if std::env::var_os("GRID_T").is_some() {
-            eprintln!("all {:?}", t.elapsed());
-        }
         std::mem::swap(&mut self.sorted, &mut self.spare);
     }
 
@@ -349,7 +349,7 @@ impl Wcsph {
             pad_to(col, n);
         }
         let (grid, c) = (&self.grid, &self.sorted);
-        let h2 = f32x8::splat(kern.h2);
+        let h2 = Lanes::splat(kern.h2);
         let scale = mass * kern.poly6_coef;
         let (k, rho0, clamp) = (
             params.wcsph.pressure_stiffness,
@@ -365,30 +365,30 @@ impl Wcsph {
             .enumerate()
             .for_each(|(chunk, ((rho, p), inv))| {
                 let (k0, len) = (chunk * CHUNK, rho.len());
-                let mut finish = |i: usize, sum: f32| {
+                // The neighbour sums first, into the chunk's own buffer, then
+                // the rest as a stream over it.
+                let mut sums = [0.0; CHUNK];
+                for_each_group(grid, k0..k0 + len, |runs, group| {
+                    let (i, s) = (group.first(), &mut sums[group.first() - k0..]);
+                    match group {
+                        Group::Four(_) => {
+                            s[..4].copy_from_slice(&density_sums::<4>(c, runs, i, h2))
+                        }
+                        Group::Two(_) => s[..2].copy_from_slice(&density_sums::<2>(c, runs, i, h2)),
+                        Group::One(_) => s[0] = density_sums::<1>(c, runs, i, h2)[0],
+                    }
+                });
+                for (o, sum) in sums[..len].iter().enumerate() {
+                    let i = k0 + o;
                     let mut r = scale * sum; // eq. (2)
                     if let Some(walls) = walls {
                         r += walls.density(c.x[i], c.y[i], w, h);
                     }
                     let pressure = k * (r - rho0); // eq. (3)
-                    rho[i - k0] = r;
-                    p[i - k0] = if clamp { pressure.max(0.0) } else { pressure };
-                    inv[i - k0] = 1.0 / r;
-                };
-                for_each_group(grid, k0..k0 + len, |runs, group| match group {
-                    Group::Four(i) => {
-                        let sums = density_sums::<4>(c, runs, i, h2);
-                        for (q, sum) in sums.into_iter().enumerate() {
-                            finish(i + q, sum);
-                        }
-                    }
-                    Group::Two(i) => {
-                        let [a, b] = density_sums::<2>(c, runs, i, h2);
-                        finish(i, a);
-                        finish(i + 1, b);
-                    }
-                    Group::One(i) => finish(i, density_sums::<1>(c, runs, i, h2)[0]),
-                });
+                    rho[o] = r;
+                    p[o] = if clamp { pressure.max(0.0) } else { pressure };
+                    inv[o] = 1.0 / r;
+                }
             });
     }
 
@@ -427,8 +427,8 @@ impl Wcsph {
         self.ax.resize(n, 0.0);
         self.ay.resize(n, 0.0);
         let (grid, c, sp, sinv) = (&self.grid, &self.sorted, &self.p, &self.inv_rho);
-        let (h, h2) = (f32x8::splat(kern.h), f32x8::splat(kern.h2));
-        let r_min2 = f32x8::splat((1e-6 * kern.h) * (1e-6 * kern.h));
+        let h = Lanes::splat(kern.h);
+        let r_min2 = Lanes::splat((1e-6 * kern.h) * (1e-6 * kern.h));
         // With p_j + sign * p_i this is the symmetric (+1) or difference (-1) form.
         let sign = match params.wcsph.pressure_form {
             PressureForm::Symmetric => 1.0,
@@ -446,7 +446,6 @@ impl Wcsph {
             sp,
             sinv,
             h,
-            h2,
             r_min2,
             sign,
         };
@@ -456,29 +455,26 @@ impl Wcsph {
             .enumerate()
             .for_each(|(chunk, (ax, ay))| {
                 let (k0, len) = (chunk * CHUNK, ax.len());
-                let mut finish = |i: usize, [fpx, fpy, fvx, fvy]: [f32; 4]| {
+                // As in the density stage: the sums into a buffer, then a stream.
+                let mut sums = [[0.0; 4]; CHUNK];
+                for_each_group(grid, k0..k0 + len, |runs, group| {
+                    let (i, s) = (group.first(), &mut sums[group.first() - k0..]);
+                    match group {
+                        Group::Four(_) => s[..4].copy_from_slice(&kernel.sums::<4>(runs, i)),
+                        Group::Two(_) => s[..2].copy_from_slice(&kernel.sums::<2>(runs, i)),
+                        Group::One(_) => s[0] = kernel.sums::<1>(runs, i)[0],
+                    }
+                });
+                for (o, &[fpx, fpy, fvx, fvy]) in sums[..len].iter().enumerate() {
+                    let i = k0 + o;
                     let mut f =
                         Vec2::new(fpx, fpy) * press_scale + Vec2::new(fvx, fvy) * visc_scale;
                     if let Some(walls) = walls {
                         f += Vec2::from(walls.push(c.x[i], c.y[i], w, th, sp[i]));
                     }
                     let a = f * sinv[i] + gravity;
-                    (ax[i - k0], ay[i - k0]) = (a.x, a.y);
-                };
-                for_each_group(grid, k0..k0 + len, |runs, group| match group {
-                    Group::Four(i) => {
-                        let sums = kernel.sums::<4>(runs, i);
-                        for (q, sum) in sums.into_iter().enumerate() {
-                            finish(i + q, sum);
-                        }
-                    }
-                    Group::Two(i) => {
-                        let [a, b] = kernel.sums::<2>(runs, i);
-                        finish(i, a);
-                        finish(i + 1, b);
-                    }
-                    Group::One(i) => finish(i, kernel.sums::<1>(runs, i)[0]),
-                });
+                    (ax[o], ay[o]) = (a.x, a.y);
+                }
             });
     }
 
@@ -529,14 +525,14 @@ impl Wcsph {
                 // Then the stream proper, eight particles at a time.
                 let step = Integrator { dt, guard };
                 let mut sums = (0u64, 0u64, 0u64);
-                let whole = len - len % LANES;
-                for o in (0..whole).step_by(LANES) {
-                    let lanes = o..o + LANES;
+                let whole = len - len % STREAM_LANES;
+                for o in (0..whole).step_by(STREAM_LANES) {
+                    let span = o..o + STREAM_LANES;
                     let (c, b) = step.eight(
-                        [&mut x[lanes.clone()], &mut y[lanes.clone()]],
-                        [&mut vx[lanes.clone()], &mut vy[lanes.clone()]],
-                        [&a_x[lanes.clone()], &a_y[lanes.clone()]],
-                        &factor[lanes],
+                        [&mut x[span.clone()], &mut y[span.clone()]],
+                        [&mut vx[span.clone()], &mut vy[span.clone()]],
+                        [&a_x[span.clone()], &a_y[span.clone()]],
+                        &factor[span],
                     );
                     sums.0 += c;
                     sums.1 += b;
@@ -591,27 +587,44 @@ enum Group {
     One(usize),
 }
 
+impl Group {
+    /// The group's first sorted position.
+    fn first(&self) -> usize {
+        match *self {
+            Group::Four(i) | Group::Two(i) | Group::One(i) => i,
+        }
+    }
+}
+
 /// Calls `f(runs, group)` over the sorted positions `range`, in order, in
 /// groups of particles of the same cell, with that cell's candidate runs.
 #[inline(always)]
 fn for_each_group(grid: &Grid, range: Range<usize>, mut f: impl FnMut(&[Range<usize>; 3], Group)) {
     let cells = &grid.sorted_cell;
-    let mut runs = (u32::MAX, [0..0, 0..0, 0..0]);
+    // The cell, its column and row, its runs.
+    let mut runs = (u32::MAX, (grid.nx, 0), [0..0, 0..0, 0..0]);
     let mut i = range.start;
     while i < range.end {
         let cell = cells[i];
         if cell != runs.0 {
-            runs = (cell, grid.neighbour_ranges(cell));
+            // Most often the next cell of the row (no division needed).
+            let (cx, cy) = runs.1;
+            let xy = if cell == runs.0.wrapping_add(1) && cx + 1 < grid.nx {
+                (cx + 1, cy)
+            } else {
+                grid.cell_xy(cell)
+            };
+            runs = (cell, xy, grid.neighbour_ranges_at(xy.0, xy.1));
         }
         // In cell order, the cell of `i + k` being `i`'s means all between are.
         if i + 3 < range.end && cells[i + 3] == cell {
-            f(&runs.1, Group::Four(i));
+            f(&runs.2, Group::Four(i));
             i += 4;
         } else if i + 1 < range.end && cells[i + 1] == cell {
-            f(&runs.1, Group::Two(i));
+            f(&runs.2, Group::Two(i));
             i += 2;
         } else {
-            f(&runs.1, Group::One(i));
+            f(&runs.2, Group::One(i));
             i += 1;
         }
     }
@@ -644,7 +657,7 @@ impl Integrator {
     }
 
     /// [`Self::one`] for the eight particles of the slices (each of length
-    /// [`LANES`]); returns how many were clamped and how many not finite.
+    /// [`STREAM_LANES`]); returns how many were clamped and how many not finite.
     #[inline(always)]
     fn eight(
         &self,
@@ -654,11 +667,11 @@ impl Integrator {
         f: &[f32],
     ) -> (u64, u64) {
         let dt = f32x8::splat(self.dt);
-        let f = load(f, 0);
-        let mut u = (load(vx, 0) + load(ax, 0) * dt) * f;
-        let mut w = (load(vy, 0) + load(ay, 0) * dt) * f;
-        let mut px = load(x, 0) + u * dt;
-        let mut py = load(y, 0) + w * dt;
+        let f = eight(f);
+        let mut u = (eight(vx) + eight(ax) * dt) * f;
+        let mut w = (eight(vy) + eight(ay) * dt) * f;
+        let mut px = eight(x) + u * dt;
+        let mut py = eight(y) + w * dt;
         let counts = self.guard.apply_x8([&mut px, &mut py], [&mut u, &mut w]);
         for (col, v) in [(x, px), (y, py), (vx, u), (vy, w)] {
             col.copy_from_slice(&v.to_array());
@@ -674,22 +687,22 @@ fn density_sums<const P: usize>(
     c: &Columns,
     runs: &[Range<usize>; 3],
     first: usize,
-    h2: f32x8,
+    h2: Lanes,
 ) -> [f32; P] {
-    let xi: [f32x8; P] = std::array::from_fn(|q| f32x8::splat(c.x[first + q]));
-    let yi: [f32x8; P] = std::array::from_fn(|q| f32x8::splat(c.y[first + q]));
-    let mut acc = [f32x8::ZERO; P];
-    for_each_window(runs, |j, live| {
-        let (xj, yj) = (load(&c.x, j), load(&c.y, j));
+    let xi: [Lanes; P] = std::array::from_fn(|q| Lanes::splat(c.x[first + q]));
+    let yi: [Lanes; P] = std::array::from_fn(|q| Lanes::splat(c.y[first + q]));
+    let zero = Lanes::splat(0.0);
+    let mut acc = [zero; P];
+    for_each_window(&c.x, runs, |j, xj| {
+        let yj = lanes::load(&c.y, j);
         for q in 0..P {
             let dx = xi[q] - xj;
             let dy = yi[q] - yj;
-            let w = h2 - dx.mul_add(dx, dy * dy);
-            let w = (w.cmp_gt(f32x8::ZERO) & live).blend(w, f32x8::ZERO);
+            let w = lanes::max_of(dx.mul_neg_add(dx, dy.mul_neg_add(dy, h2)), zero);
             acc[q] = (w * w).mul_add(w, acc[q]); // eq. (6)
         }
     });
-    acc.map(lane_sum)
+    acc.map(lanes::lane_sum)
 }
 
 /// What the force loop reads: the sorted columns and the kernel's constants.
@@ -697,9 +710,8 @@ struct ForceKernel<'a> {
     c: &'a Columns,
     sp: &'a [f32],
     sinv: &'a [f32],
-    h: f32x8,
-    h2: f32x8,
-    r_min2: f32x8,
+    h: Lanes,
+    r_min2: Lanes,
     sign: f32,
 }
 
@@ -710,26 +722,28 @@ impl ForceKernel<'_> {
     #[inline(always)]
     fn sums<const P: usize>(&self, runs: &[Range<usize>; 3], first: usize) -> [[f32; 4]; P] {
         let (c, sp, sinv) = (self.c, self.sp, self.sinv);
-        let (h, h2, r_min2) = (self.h, self.h2, self.r_min2);
-        let xi: [f32x8; P] = std::array::from_fn(|q| f32x8::splat(c.x[first + q]));
-        let yi: [f32x8; P] = std::array::from_fn(|q| f32x8::splat(c.y[first + q]));
-        let vxi: [f32x8; P] = std::array::from_fn(|q| f32x8::splat(c.vx[first + q]));
-        let vyi: [f32x8; P] = std::array::from_fn(|q| f32x8::splat(c.vy[first + q]));
-        let pi: [f32x8; P] = std::array::from_fn(|q| f32x8::splat(self.sign * sp[first + q]));
-        let mut acc = [[f32x8::ZERO; 4]; P];
-        for_each_window(runs, |j, live| {
-            let (xj, yj) = (load(&c.x, j), load(&c.y, j));
-            let (vxj, vyj) = (load(&c.vx, j), load(&c.vy, j));
-            let (pj, inv_j) = (load(sp, j), load(sinv, j));
+        let (h, r_min2) = (self.h, self.r_min2);
+        let xi: [Lanes; P] = std::array::from_fn(|q| Lanes::splat(c.x[first + q]));
+        let yi: [Lanes; P] = std::array::from_fn(|q| Lanes::splat(c.y[first + q]));
+        let vxi: [Lanes; P] = std::array::from_fn(|q| Lanes::splat(c.vx[first + q]));
+        let vyi: [Lanes; P] = std::array::from_fn(|q| Lanes::splat(c.vy[first + q]));
+        let pi: [Lanes; P] = std::array::from_fn(|q| Lanes::splat(self.sign * sp[first + q]));
+        let zero = Lanes::splat(0.0);
+        let mut acc = [[zero; 4]; P];
+        for_each_window(&c.x, runs, |j, xj| {
+            let yj = lanes::load(&c.y, j);
+            let (vxj, vyj) = (lanes::load(&c.vx, j), lanes::load(&c.vy, j));
+            let (pj, inv_j) = (lanes::load(sp, j), lanes::load(sinv, j));
             for q in 0..P {
                 let dx = xi[q] - xj;
                 let dy = yi[q] - yj;
-                let r2 = dx.mul_add(dx, dy * dy);
-                let inv_r = inverse_sqrt(r2.fast_max(r_min2));
-                let r = r2 * inv_r;
-                let t = (r2.cmp_lt(h2) & live).blend(h - r, f32x8::ZERO);
-                // eq. (4): m (p_j ± p_i) / ρ_j |∇W| along r_i - r_j.
-                let press = (pj + pi[q]) * inv_j * (t * t) * inv_r;
+                // r_min² keeps r > 0 for the pair itself, which contributes 0.
+                let r2 = dx.mul_add(dx, dy.mul_add(dy, r_min2));
+                let inv_r = lanes::inverse_sqrt(r2);
+                let t = lanes::max_of(r2.mul_neg_add(inv_r, h), zero); // h - r
+                // eq. (4): m (p_j ± p_i) / ρ_j |∇W| along r_i - r_j (the
+                // factors without t first: they wait on fewer results).
+                let press = (pj + pi[q]) * inv_j * inv_r * (t * t);
                 let [fpx, fpy, fvx, fvy] = &mut acc[q];
                 *fpx = press.mul_add(dx, *fpx);
                 *fpy = press.mul_add(dy, *fpy);
@@ -739,49 +753,38 @@ impl ForceKernel<'_> {
                 *fvy = visc.mul_add(vyj - vyi[q], *fvy);
             }
         });
-        acc.map(|a| a.map(lane_sum))
+        acc.map(|a| a.map(lanes::lane_sum))
     }
 }
 
-/// Calls `f(j, live)` for each vector of candidates in `runs` (a cell's
+/// Calls `f(j, xj)` for each vector of candidates in `runs` (a cell's
 /// [`Grid::neighbour_ranges`]): the candidates are `j..j + LANES` in cell
-/// order, of which the lanes set in `live` belong to the runs (the last
-/// vector of each run reaches past it).
+/// order and `xj` their x from `x`, except that the lanes past the end of a
+/// run (the last vector of each reaches past it) are moved [`FAR`] away, so
+/// they are no one's neighbour.
 #[inline(always)]
-fn for_each_window(runs: &[Range<usize>; 3], mut f: impl FnMut(usize, f32x8)) {
-    let lane = f32x8::from([0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0]);
+fn for_each_window(x: &[f32], runs: &[Range<usize>; 3], mut f: impl FnMut(usize, Lanes)) {
+    let lane = lanes::lane_index();
+    let far = Lanes::splat(FAR);
     for run in runs.iter().cloned() {
         let mut j = run.start;
         while j < run.end {
-            let left = (run.end - j).min(LANES) as f32;
-            f(j, lane.cmp_lt(f32x8::splat(left)));
+            let left = run.end - j;
+            let mut xj = lanes::load(x, j);
+            if left < LANES {
+                xj = lane.simd_lt(Lanes::splat(left as f32)).blend(xj, far);
+            }
+            f(j, xj);
             j += LANES;
         }
     }
 }
 
-/// The vector `col[j..j + LANES]` (the columns are padded, so `j` may be any
-/// position of a particle).
+/// The eight values of `col` (of length [`STREAM_LANES`]) as a vector.
 #[inline(always)]
-fn load(col: &[f32], j: usize) -> f32x8 {
-    let lanes: [f32; LANES] = col[j..j + LANES].try_into().expect("padded column");
+fn eight(col: &[f32]) -> f32x8 {
+    let lanes: [f32; STREAM_LANES] = col.try_into().expect("eight values");
     f32x8::from(lanes)
-}
-
-/// 1/√x for positive finite `x`: the hardware's estimate and one Newton step,
-/// within ~2e-7 of the exact value and far cheaper than a square root and a
-/// division. (The estimate is the same for any thread count, but not
-/// specified bit for bit across processor makers.)
-#[inline(always)]
-fn inverse_sqrt(x: f32x8) -> f32x8 {
-    let y = x.recip_sqrt();
-    y * (f32x8::splat(0.5) * x * y).mul_neg_add(y, f32x8::splat(1.5))
-}
-
-/// Sums the lanes (in a fixed order, so the same bits on every run).
-#[inline(always)]
-fn lane_sum(v: f32x8) -> f32 {
-    v.reduce_add()
 }
 
 #[cfg(test)]
@@ -825,12 +828,12 @@ mod tests {
         let vx0 = [0.1, -2.0, 3.0, 0.0, 1.0, 0.0, -1.0, 50.0 * params.max_speed];
         let vy0 = [-0.2, 0.5, -1.0, -4.0, 2.0, 0.0, -1.0, 1.0];
         let ax = [0.0, 1.0, -3.0, 0.5, 0.0, 0.0, 0.0, 2.0];
-        let ay = [-9.8; LANES];
+        let ay = [-9.8; STREAM_LANES];
         let f = [1.0, 0.99, 0.5, 1.0, 0.9, 1.0, 1.0, 0.97];
         let (mut x, mut y, mut vx, mut vy) = (x0, y0, vx0, vy0);
         let eight = step.eight([&mut x, &mut y], [&mut vx, &mut vy], [&ax, &ay], &f);
         let mut one = (0, 0);
-        for k in 0..LANES {
+        for k in 0..STREAM_LANES {
             let (mut px, mut py, mut u, mut v) = (x0[k], y0[k], vx0[k], vy0[k]);
             let (c, b) = step.one([&mut px, &mut py], [&mut u, &mut v], [ax[k], ay[k]], f[k]);
             one = (one.0 + c, one.1 + b);
