@@ -26,8 +26,28 @@ pub struct Grid {
     pub cell_of: Vec<u32>,
     /// Cell of each sorted position.
     pub sorted_cell: Vec<u32>,
-    /// Sorted position of each particle (the inverse of `order`).
+    /// Sorted position of each particle (the inverse of `order`); left
+    /// empty by [`Grid::build_cells_xy`].
     pub rank: Vec<u32>,
+    /// What the parallel sort keeps between builds.
+    scratch: SortScratch,
+}
+
+/// Input positions whose lowest and highest cell the sort notes, so that each
+/// of its tasks reads only the blocks that hold particles of its cells.
+const BLOCK: usize = 2048;
+
+/// The sort's tasks and their scratch: task `t` sorts the particles of cells
+/// `splits[t]..splits[t + 1]`, which fill sorted positions `offsets[t]..`
+/// `offsets[t + 1]`.
+#[derive(Clone, Debug, Default)]
+struct SortScratch {
+    /// Lowest and highest cell of each block of [`BLOCK`] input positions.
+    blocks: Vec<(u32, u32)>,
+    splits: Vec<u32>,
+    offsets: Vec<u32>,
+    /// Each cell's next free sorted position while placing.
+    cursor: Vec<u32>,
 }
 
 impl Grid {
@@ -51,12 +71,16 @@ impl Grid {
             .with_min_len(4096)
             .for_each(|(c, p)| *c = cell_index(p.x, p.y, inv, nx, ny));
         self.sort_into_cells();
+        self.rank.resize(pos.len(), 0);
+        for (k, &i) in self.order.iter().enumerate() {
+            self.rank[i as usize] = k as u32;
+        }
     }
 
     /// [`Self::build_cells`] for positions held as two columns, `x[i]` and
     /// `y[i]` (a solver that keeps its particles in cell order sorts them
     /// again each substep: nearly in order already, the scatter below then
-    /// writes almost sequentially).
+    /// writes almost sequentially). It leaves `rank` empty.
     pub fn build_cells_xy(&mut self, x: &[f32], y: &[f32], nx: usize, ny: usize, cell_size: f32) {
         let (nx, ny) = self.set_shape(nx, ny, cell_size);
         let inv = 1.0 / cell_size;
@@ -67,6 +91,7 @@ impl Grid {
             .with_min_len(4096)
             .for_each(|(c, (x, y))| *c = cell_index(*x, *y, inv, nx, ny));
         self.sort_into_cells();
+        self.rank.clear();
     }
 
     fn set_shape(&mut self, nx: usize, ny: usize, cell_size: f32) -> (usize, usize) {
@@ -77,57 +102,91 @@ impl Grid {
         (nx, ny)
     }
 
-    /// The counting sort of `cell_of`.
+    /// The counting sort of `cell_of` into `order`, `sorted_cell` and
+    /// `cell_start`, stable (within a cell particles keep their index order,
+    /// so the sorted order depends only on the positions), on as many tasks
+    /// as rayon has threads, each for its own range of cells: the result is
+    /// the same for any number of tasks.
     fn sort_into_cells(&mut self) {
-        let (nx, ny) = (self.nx, self.ny);
-        let cells = nx * ny;
-        self.cell_start.clear();
-        self.cell_start.resize(cells + 1, 0);
-        // Particles of one cell often follow each other (always, in a solver
-        // that keeps them in cell order): count and place them run by run.
+        let cells = self.nx * self.ny;
         let n = self.cell_of.len();
-        let runs = || {
-            let cell_of = &self.cell_of;
-            let mut i = 0;
-            std::iter::from_fn(move || {
-                let c = *cell_of.get(i)?;
-                let start = i;
-                while i < cell_of.len() && cell_of[i] == c {
-                    i += 1;
-                }
-                Some((c as usize, start..i))
-            })
+        let (cell_of, sc) = (&self.cell_of, &mut self.scratch);
+        sc.blocks.clear();
+        sc.blocks.par_extend(cell_of.par_chunks(BLOCK).map(|b| {
+            b.iter()
+                .fold((u32::MAX, 0), |(lo, hi), &c| (lo.min(c), hi.max(c)))
+        }));
+        // Cut the cells where the input, in a solver that keeps it nearly in
+        // cell order, cuts evenly (any cut gives the same result).
+        let tasks = rayon::current_num_threads().clamp(1, 16).min(n / BLOCK + 1);
+        sc.splits.clear();
+        sc.splits.push(0);
+        for t in 1..tasks {
+            let at = cell_of[t * n / tasks].max(sc.splits[t - 1]);
+            sc.splits.push(at);
+        }
+        sc.splits.push(cells as u32);
+        self.cell_start.resize(cells + 1, 0);
+        sc.offsets.clear();
+        sc.offsets.resize(tasks + 1, 0);
+        // Count each task's cells, as starts within the task.
+        let (blocks, splits) = (&sc.blocks, &sc.splits);
+        let count = |t: usize, starts: &mut [u32]| {
+            let lo = splits[t];
+            starts.fill(0);
+            for_each_run(cell_of, blocks, lo..splits[t + 1], |c, run| {
+                starts[(c - lo) as usize] += run.len() as u32;
+            });
+            let mut sum = 0;
+            for s in starts {
+                (*s, sum) = (sum, sum + *s);
+            }
+            sum
         };
-        for (c, run) in runs() {
-            self.cell_start[c + 1] += run.len() as u32;
+        in_parts(
+            0..tasks,
+            splits,
+            &mut self.cell_start[..cells],
+            &mut sc.offsets[1..],
+            &count,
+        );
+        for t in 0..tasks {
+            sc.offsets[t + 1] += sc.offsets[t];
         }
-        // The running sum stays in a register (an in-place `s[c + 1] += s[c]`
-        // waits on its own store every cell).
-        let mut sum = 0;
-        for s in &mut self.cell_start {
-            sum += *s;
-            *s = sum;
-        }
-        // Stable scatter: within a cell particles keep their index order, so the
-        // sorted order depends only on the positions.
+        self.cell_start[cells] = n as u32;
+        // Place each task's particles.
         self.order.resize(n, 0);
         self.sorted_cell.resize(n, 0);
-        self.rank.resize(n, 0);
-        let mut cursor = std::mem::take(&mut self.cell_start);
-        for (c, run) in runs() {
-            let k = cursor[c] as usize;
-            let len = run.len();
-            for (o, i) in run.enumerate() {
-                self.order[k + o] = i as u32;
-                self.rank[i] = (k + o) as u32;
+        sc.cursor.resize(cells, 0);
+        let offsets = &sc.offsets;
+        let place = |t: usize, parts: Parts| {
+            let (lo, first) = (splits[t], offsets[t]);
+            for s in parts.starts.iter_mut() {
+                *s += first;
             }
-            self.sorted_cell[k..k + len].fill(c as u32);
-            cursor[c] += len as u32;
-        }
-        // The cursors now hold each cell's end, i.e. the next cell's start.
-        cursor.rotate_right(1);
-        cursor[0] = 0;
-        self.cell_start = cursor;
+            parts.cursor.copy_from_slice(parts.starts);
+            for_each_run(cell_of, blocks, lo..splits[t + 1], |c, run| {
+                let next = &mut parts.cursor[(c - lo) as usize];
+                let k = (*next - first) as usize;
+                let len = run.len();
+                for (slot, i) in parts.order[k..k + len].iter_mut().zip(run) {
+                    *slot = i as u32;
+                }
+                parts.cells[k..k + len].fill(c);
+                *next += len as u32;
+            });
+        };
+        place_in_parts(
+            0..tasks,
+            (splits, offsets),
+            Parts {
+                starts: &mut self.cell_start[..cells],
+                cursor: &mut sc.cursor,
+                order: &mut self.order,
+                cells: &mut self.sorted_cell,
+            },
+            &place,
+        );
     }
 
     /// Column and row of cell `c`.
@@ -197,4 +256,114 @@ fn cell_index(x: f32, y: f32, inv: f32, nx: usize, ny: usize) -> u32 {
     let cx = ((x * inv) as usize).min(nx - 1);
     let cy = ((y * inv) as usize).min(ny - 1);
     (cy * nx + cx) as u32
+}
+
+/// Calls `f(c, run)` for each run of consecutive input positions whose cell
+/// `c` lies in `cells`, in input order, reading only the blocks of [`BLOCK`]
+/// positions that can hold such cells. (Particles of one cell often follow
+/// each other, always in a solver that keeps them in cell order: runs are
+/// counted and placed at once.)
+#[inline]
+fn for_each_run(
+    cell_of: &[u32],
+    blocks: &[(u32, u32)],
+    cells: Range<u32>,
+    mut f: impl FnMut(u32, Range<usize>),
+) {
+    for (b, &(lo, hi)) in blocks.iter().enumerate() {
+        if hi < cells.start || lo >= cells.end {
+            continue;
+        }
+        let end = ((b + 1) * BLOCK).min(cell_of.len());
+        let mut i = b * BLOCK;
+        while i < end {
+            let c = cell_of[i];
+            let start = i;
+            while i < end && cell_of[i] == c {
+                i += 1;
+            }
+            if cells.contains(&c) {
+                f(c, start..i);
+            }
+        }
+    }
+}
+
+/// Calls `f(t, part)` for the tasks `tasks` in parallel, `part` being task
+/// `t`'s cells of `starts` (cut at `splits`); stores what each returns in
+/// `totals` (one per task).
+fn in_parts(
+    tasks: Range<usize>,
+    splits: &[u32],
+    starts: &mut [u32],
+    totals: &mut [u32],
+    f: &(impl Fn(usize, &mut [u32]) -> u32 + Sync),
+) {
+    if tasks.len() == 1 {
+        totals[0] = f(tasks.start, starts);
+        return;
+    }
+    let mid = (tasks.start + tasks.end) / 2;
+    let (a, b) = starts.split_at_mut((splits[mid] - splits[tasks.start]) as usize);
+    let (ta, tb) = totals.split_at_mut(mid - tasks.start);
+    rayon::join(
+        || in_parts(tasks.start..mid, splits, a, ta, f),
+        || in_parts(mid..tasks.end, splits, b, tb, f),
+    );
+}
+
+/// One task's share of what the sort writes while placing: its cells' starts
+/// and cursors, and its sorted positions' particles and cells.
+struct Parts<'a> {
+    starts: &'a mut [u32],
+    cursor: &'a mut [u32],
+    order: &'a mut [u32],
+    cells: &'a mut [u32],
+}
+
+impl Parts<'_> {
+    /// Cuts after `cells` cells and `positions` sorted positions.
+    fn split_at(self, cells: usize, positions: usize) -> (Self, Self) {
+        let (s0, s1) = self.starts.split_at_mut(cells);
+        let (c0, c1) = self.cursor.split_at_mut(cells);
+        let (o0, o1) = self.order.split_at_mut(positions);
+        let (k0, k1) = self.cells.split_at_mut(positions);
+        (
+            Parts {
+                starts: s0,
+                cursor: c0,
+                order: o0,
+                cells: k0,
+            },
+            Parts {
+                starts: s1,
+                cursor: c1,
+                order: o1,
+                cells: k1,
+            },
+        )
+    }
+}
+
+/// Calls `f(t, parts)` for the tasks `tasks` in parallel, each with its
+/// share of `parts` (cut at `splits` cells and `offsets` positions).
+fn place_in_parts(
+    tasks: Range<usize>,
+    (splits, offsets): (&[u32], &[u32]),
+    parts: Parts,
+    f: &(impl Fn(usize, Parts) + Sync),
+) {
+    if tasks.len() == 1 {
+        f(tasks.start, parts);
+        return;
+    }
+    let mid = (tasks.start + tasks.end) / 2;
+    let (a, b) = parts.split_at(
+        (splits[mid] - splits[tasks.start]) as usize,
+        (offsets[mid] - offsets[tasks.start]) as usize,
+    );
+    rayon::join(
+        || place_in_parts(tasks.start..mid, (splits, offsets), a, f),
+        || place_in_parts(mid..tasks.end, (splits, offsets), b, f),
+    );
 }

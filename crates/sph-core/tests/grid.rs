@@ -78,7 +78,7 @@ proptest! {
         prop_assert_eq!(&columns.order, &vectors.order);
         prop_assert_eq!(&columns.cell_start, &vectors.cell_start);
         prop_assert_eq!(&columns.sorted_cell, &vectors.sorted_cell);
-        prop_assert_eq!(&columns.rank, &vectors.rank);
+        prop_assert!(columns.rank.is_empty(), "build_cells_xy leaves rank empty");
     }
 }
 
@@ -93,4 +93,56 @@ fn a_tank_not_a_multiple_of_the_cell_size_and_outside_points() {
         Vec2::new(0.005, 0.003),
     ];
     assert_eq!(grid_pairs(&pos, 0.305, 0.2, 0.02), brute_force(&pos, 0.02));
+}
+
+/// The sort splits large inputs among as many tasks as there are threads,
+/// each for its own range of cells: on any number of threads it gives the
+/// order of a plain stable sort by cell, for points in no order and for
+/// points nearly in cell order (as WCSPH's copy comes to it).
+#[test]
+fn the_parallel_sort_is_a_stable_sort_on_any_number_of_threads() {
+    let (w, h, cell) = (0.6f32, 0.4f32, 0.01f32);
+    let (nx, ny) = (60, 40);
+    let mut seed = 0x2545_f491_u32;
+    let mut unit = move || {
+        seed ^= seed << 13;
+        seed ^= seed >> 17;
+        seed ^= seed << 5;
+        (seed >> 8) as f32 / (1 << 24) as f32
+    };
+    // Water in the lower half (most cells above stay empty), some outside.
+    let scattered: Vec<Vec2> = (0..30_000)
+        .map(|_| Vec2::new(unit() * w * 1.02 - 0.01, unit() * h * 0.5))
+        .collect();
+    let mut nearly = scattered.clone();
+    let key = |p: &Vec2| ((p.y / cell) as u32, (p.x / cell) as u32);
+    nearly.sort_by_key(key);
+    for k in (0..nearly.len()).step_by(97) {
+        let j = (k + 300).min(nearly.len() - 1);
+        nearly.swap(k, j);
+    }
+    for pos in [scattered, nearly] {
+        let mut reference = Grid::default();
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(1)
+            .build()
+            .unwrap()
+            .install(|| reference.build_cells(&pos, nx, ny, cell));
+        let mut expected: Vec<u32> = (0..pos.len() as u32).collect();
+        expected.sort_by_key(|&i| reference.cell_of[i as usize]);
+        assert_eq!(reference.order, expected, "one thread");
+        for threads in [2, 3, 7] {
+            let mut grid = Grid::default();
+            let x: Vec<f32> = pos.iter().map(|p| p.x).collect();
+            let y: Vec<f32> = pos.iter().map(|p| p.y).collect();
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap()
+                .install(|| grid.build_cells_xy(&x, &y, nx, ny, cell));
+            assert_eq!(grid.order, expected, "{threads} threads");
+            assert_eq!(grid.cell_start, reference.cell_start, "{threads} threads");
+            assert_eq!(grid.sorted_cell, reference.sorted_cell, "{threads} threads");
+        }
+    }
 }
