@@ -190,9 +190,11 @@ impl Grid {
     }
 
     /// Column and row of cell `c`.
+    #[inline]
     pub fn cell_xy(&self, c: u32) -> (usize, usize) {
-        let c = c as usize;
-        (c % self.nx, c / self.nx)
+        // In 32 bits: the division is several times faster than in 64.
+        let nx = self.nx as u32;
+        ((c % nx) as usize, (c / nx) as usize)
     }
 
     /// The up to three ranges of sorted positions that hold every candidate
