@@ -53,22 +53,18 @@ pub(crate) fn max_of(a: Lanes, b: Lanes) -> Lanes {
 }
 
 /// 1/√x for positive finite `x`, far cheaper than a square root and a
-/// division: with AVX-512 the hardware's estimate, within 2^-14 (6e-5) of
-/// the exact value; with AVX its 12-bit estimate and one Newton step, within
-/// ~2e-7. (The estimate is the same for any thread count, but not specified
-/// bit for bit across processor makers.)
+/// division: the hardware's estimate (14 bits with AVX-512, 12 with AVX)
+/// and one Newton step, within ~2e-7 of the exact value. (The estimate alone
+/// is not enough: with it a settled WCSPH tank stayed ~1,000x more agitated.
+/// It is the same for any thread count, but not specified bit for bit across
+/// processor makers.)
 #[inline(always)]
 pub(crate) fn inverse_sqrt(x: Lanes) -> Lanes {
     #[cfg(target_feature = "avx512f")]
-    {
-        let y = avx512::rsqrt14(x);
-        y * (Lanes::splat(0.5) * x * y).mul_neg_add(y, Lanes::splat(1.5))
-    }
+    let y = avx512::rsqrt14(x);
     #[cfg(not(target_feature = "avx512f"))]
-    {
-        let y = x.recip_sqrt();
-        y * (Lanes::splat(0.5) * x * y).mul_neg_add(y, Lanes::splat(1.5))
-    }
+    let y = x.recip_sqrt();
+    y * (Lanes::splat(0.5) * x * y).mul_neg_add(y, Lanes::splat(1.5))
 }
 
 /// The two AVX-512 instructions `wide` 0.8 does not expose for `f32x16`
