@@ -143,12 +143,15 @@ impl Grid {
             }
             sum
         };
-        in_parts(
+        for_each_task(
             0..tasks,
-            splits,
-            &mut self.cell_start[..cells],
-            &mut sc.offsets[1..],
-            &count,
+            (&mut self.cell_start[..cells], &mut sc.offsets[1..]),
+            &|(starts, totals): (&mut [u32], &mut [u32]), first, mid| {
+                let (s0, s1) = starts.split_at_mut((splits[mid] - splits[first]) as usize);
+                let (t0, t1) = totals.split_at_mut(mid - first);
+                ((s0, t0), (s1, t1))
+            },
+            &|t, (starts, totals)| totals[0] = count(t, starts),
         );
         for t in 0..tasks {
             sc.offsets[t + 1] += sc.offsets[t];
@@ -176,14 +179,19 @@ impl Grid {
                 *next += len as u32;
             });
         };
-        place_in_parts(
+        for_each_task(
             0..tasks,
-            (splits, offsets),
             Parts {
                 starts: &mut self.cell_start[..cells],
                 cursor: &mut sc.cursor,
                 order: &mut self.order,
                 cells: &mut self.sorted_cell,
+            },
+            &|parts: Parts, first, mid| {
+                parts.split_at(
+                    (splits[mid] - splits[first]) as usize,
+                    (offsets[mid] - offsets[first]) as usize,
+                )
             },
             &place,
         );
@@ -291,26 +299,24 @@ fn for_each_run(
     }
 }
 
-/// Calls `f(t, part)` for the tasks `tasks` in parallel, `part` being task
-/// `t`'s cells of `starts` (cut at `splits`); stores what each returns in
-/// `totals` (one per task).
-fn in_parts(
+/// Calls `f(t, share)` for the tasks `tasks` in parallel (by halves, with
+/// `rayon::join`), `share` being task `t`'s part of `all`: `split(s, first,
+/// mid)` cuts the share `s` of tasks `first..` before task `mid`.
+fn for_each_task<S: Send>(
     tasks: Range<usize>,
-    splits: &[u32],
-    starts: &mut [u32],
-    totals: &mut [u32],
-    f: &(impl Fn(usize, &mut [u32]) -> u32 + Sync),
+    all: S,
+    split: &(impl Fn(S, usize, usize) -> (S, S) + Sync),
+    f: &(impl Fn(usize, S) + Sync),
 ) {
     if tasks.len() == 1 {
-        totals[0] = f(tasks.start, starts);
+        f(tasks.start, all);
         return;
     }
     let mid = (tasks.start + tasks.end) / 2;
-    let (a, b) = starts.split_at_mut((splits[mid] - splits[tasks.start]) as usize);
-    let (ta, tb) = totals.split_at_mut(mid - tasks.start);
+    let (a, b) = split(all, tasks.start, mid);
     rayon::join(
-        || in_parts(tasks.start..mid, splits, a, ta, f),
-        || in_parts(mid..tasks.end, splits, b, tb, f),
+        || for_each_task(tasks.start..mid, a, split, f),
+        || for_each_task(mid..tasks.end, b, split, f),
     );
 }
 
@@ -345,27 +351,4 @@ impl Parts<'_> {
             },
         )
     }
-}
-
-/// Calls `f(t, parts)` for the tasks `tasks` in parallel, each with its
-/// share of `parts` (cut at `splits` cells and `offsets` positions).
-fn place_in_parts(
-    tasks: Range<usize>,
-    (splits, offsets): (&[u32], &[u32]),
-    parts: Parts,
-    f: &(impl Fn(usize, Parts) + Sync),
-) {
-    if tasks.len() == 1 {
-        f(tasks.start, parts);
-        return;
-    }
-    let mid = (tasks.start + tasks.end) / 2;
-    let (a, b) = parts.split_at(
-        (splits[mid] - splits[tasks.start]) as usize,
-        (offsets[mid] - offsets[tasks.start]) as usize,
-    );
-    rayon::join(
-        || place_in_parts(tasks.start..mid, (splits, offsets), a, f),
-        || place_in_parts(mid..tasks.end, (splits, offsets), b, f),
-    );
 }

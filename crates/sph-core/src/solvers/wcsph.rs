@@ -349,7 +349,10 @@ impl Wcsph {
             pad_to(col, n);
         }
         let (grid, c) = (&self.grid, &self.sorted);
-        let h2 = Lanes::splat(kern.h2);
+        let kernel = DensityKernel {
+            c,
+            h2: Lanes::splat(kern.h2),
+        };
         let scale = mass * kern.poly6_coef;
         let (k, rho0, clamp) = (
             params.wcsph.pressure_stiffness,
@@ -368,16 +371,7 @@ impl Wcsph {
                 // The neighbour sums first, into the chunk's own buffer, then
                 // the rest as a stream over it.
                 let mut sums = [0.0; CHUNK];
-                for_each_group(grid, k0..k0 + len, |runs, group| {
-                    let (i, s) = (group.first(), &mut sums[group.first() - k0..]);
-                    match group {
-                        Group::Four(_) => {
-                            s[..4].copy_from_slice(&density_sums::<4>(c, runs, i, h2))
-                        }
-                        Group::Two(_) => s[..2].copy_from_slice(&density_sums::<2>(c, runs, i, h2)),
-                        Group::One(_) => s[0] = density_sums::<1>(c, runs, i, h2)[0],
-                    }
-                });
+                sums_into(&kernel, grid, k0..k0 + len, &mut sums[..len]);
                 for (o, sum) in sums[..len].iter().enumerate() {
                     let i = k0 + o;
                     let mut r = scale * sum; // eq. (2)
@@ -457,14 +451,7 @@ impl Wcsph {
                 let (k0, len) = (chunk * CHUNK, ax.len());
                 // As in the density stage: the sums into a buffer, then a stream.
                 let mut sums = [[0.0; 4]; CHUNK];
-                for_each_group(grid, k0..k0 + len, |runs, group| {
-                    let (i, s) = (group.first(), &mut sums[group.first() - k0..]);
-                    match group {
-                        Group::Four(_) => s[..4].copy_from_slice(&kernel.sums::<4>(runs, i)),
-                        Group::Two(_) => s[..2].copy_from_slice(&kernel.sums::<2>(runs, i)),
-                        Group::One(_) => s[0] = kernel.sums::<1>(runs, i)[0],
-                    }
-                });
+                sums_into(&kernel, grid, k0..k0 + len, &mut sums[..len]);
                 for (o, &[fpx, fpy, fvx, fvy]) in sums[..len].iter().enumerate() {
                     let i = k0 + o;
                     let mut f =
@@ -587,13 +574,23 @@ enum Group {
     One(usize),
 }
 
-impl Group {
-    /// The group's first sorted position.
-    fn first(&self) -> usize {
-        match *self {
-            Group::Four(i) | Group::Two(i) | Group::One(i) => i,
-        }
-    }
+/// A neighbour loop's sums for `P` particles of one cell at once, from
+/// sorted position `first`, over the cell's candidate `runs`.
+trait GroupSums {
+    type Sum: Copy;
+    fn sums<const P: usize>(&self, runs: &[Range<usize>; 3], first: usize) -> [Self::Sum; P];
+}
+
+/// `kernel`'s sums for the sorted positions `range` into `out` (one per
+/// position), the particles of a cell four, two or one at a time.
+#[inline(always)]
+fn sums_into<K: GroupSums>(kernel: &K, grid: &Grid, range: Range<usize>, out: &mut [K::Sum]) {
+    let k0 = range.start;
+    for_each_group(grid, range, |runs, group| match group {
+        Group::Four(i) => out[i - k0..i - k0 + 4].copy_from_slice(&kernel.sums::<4>(runs, i)),
+        Group::Two(i) => out[i - k0..i - k0 + 2].copy_from_slice(&kernel.sums::<2>(runs, i)),
+        Group::One(i) => out[i - k0] = kernel.sums::<1>(runs, i)[0],
+    });
 }
 
 /// Calls `f(runs, group)` over the sorted positions `range`, in order, in
@@ -680,29 +677,35 @@ impl Integrator {
     }
 }
 
-/// Σ_j (h² - r²)³ over the candidates `runs` for the `P` particles from
-/// sorted position `first` (eqs. 2 and 6 without their constant).
-#[inline(always)]
-fn density_sums<const P: usize>(
-    c: &Columns,
-    runs: &[Range<usize>; 3],
-    first: usize,
+/// What the density loop reads: the sorted columns and h².
+struct DensityKernel<'a> {
+    c: &'a Columns,
     h2: Lanes,
-) -> [f32; P] {
-    let xi: [Lanes; P] = std::array::from_fn(|q| Lanes::splat(c.x[first + q]));
-    let yi: [Lanes; P] = std::array::from_fn(|q| Lanes::splat(c.y[first + q]));
-    let zero = Lanes::splat(0.0);
-    let mut acc = [zero; P];
-    for_each_window(&c.x, runs, |j, xj| {
-        let yj = lanes::load(&c.y, j);
-        for q in 0..P {
-            let dx = xi[q] - xj;
-            let dy = yi[q] - yj;
-            let w = lanes::max_of(dx.mul_neg_add(dx, dy.mul_neg_add(dy, h2)), zero);
-            acc[q] = (w * w).mul_add(w, acc[q]); // eq. (6)
-        }
-    });
-    acc.map(lanes::lane_sum)
+}
+
+impl GroupSums for DensityKernel<'_> {
+    type Sum = f32;
+
+    /// Σ_j (h² - r²)³ over the candidates (eqs. 2 and 6 without their
+    /// constant).
+    #[inline(always)]
+    fn sums<const P: usize>(&self, runs: &[Range<usize>; 3], first: usize) -> [f32; P] {
+        let (c, h2) = (self.c, self.h2);
+        let xi: [Lanes; P] = std::array::from_fn(|q| Lanes::splat(c.x[first + q]));
+        let yi: [Lanes; P] = std::array::from_fn(|q| Lanes::splat(c.y[first + q]));
+        let zero = Lanes::splat(0.0);
+        let mut acc = [zero; P];
+        for_each_window(&c.x, runs, |j, xj| {
+            let yj = lanes::load(&c.y, j);
+            for q in 0..P {
+                let dx = xi[q] - xj;
+                let dy = yi[q] - yj;
+                let w = lanes::max_of(dx.mul_neg_add(dx, dy.mul_neg_add(dy, h2)), zero);
+                acc[q] = (w * w).mul_add(w, acc[q]); // eq. (6)
+            }
+        });
+        acc.map(lanes::lane_sum)
+    }
 }
 
 /// What the force loop reads: the sorted columns and the kernel's constants.
@@ -715,10 +718,11 @@ struct ForceKernel<'a> {
     sign: f32,
 }
 
-impl ForceKernel<'_> {
-    /// For the `P` particles from sorted position `first`, the sums over the
-    /// candidates `runs` of eq. (4) (x, y) and eq. (5) (x, y), without their
-    /// constants.
+impl GroupSums for ForceKernel<'_> {
+    type Sum = [f32; 4];
+
+    /// The sums over the candidates of eq. (4) (x, y) and eq. (5) (x, y),
+    /// without their constants.
     #[inline(always)]
     fn sums<const P: usize>(&self, runs: &[Range<usize>; 3], first: usize) -> [[f32; 4]; P] {
         let (c, sp, sinv) = (self.c, self.sp, self.sinv);
