@@ -406,11 +406,13 @@ impl Params {
         )?;
         let cells = (p.tank.width / (f.cell_size * p.particle_spacing)) as f64
             * (p.tank.height / (f.cell_size * p.particle_spacing)) as f64;
+        // Named like the grid check above: the tank side, with the cell size
+        // in the reason, so a tank set too large is named as such.
         check(
-            "sph.flip.cell_size",
-            f.cell_size,
+            side,
+            value,
             cells <= 16.0e6,
-            "too small for the tank (more than 16 million pressure cells)",
+            "tank too large for sph.flip.cell_size (more than 16 million pressure cells)",
         )?;
         check(
             "sph.flip.flip_ratio",
