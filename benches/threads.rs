@@ -1,0 +1,204 @@
+//! Two threads against one, frame by frame: every solver frame is stepped
+//! alternately in a one-thread and a two-thread rayon pool (in pairs, which
+//! pool goes first alternating), so both halves of a pair see the same state
+//! of the machine and nearly the same state of the water. A machine whose
+//! speed drifts by tens of percent within a minute (shared hosts do) then
+//! still gives a steady ratio: the median of the pairs' ratios. Each stage's
+//! time comes from the solver's own counters, so the per-pass split is of the
+//! real frame.
+//!
+//! `cargo bench --bench threads` (about three minutes);
+//! `RUTSUBO_BENCH_QUICK=1 cargo bench --bench threads` for fewer, smaller
+//! cases. Cases: WCSPH's falling block at 100,000 (the `simulate --scenario
+//! block` scene) and its dam break at 6,144 (one body), FLIP's settled tank
+//! 1.3 m deep at 50,000 and 400,000, and FLIP's dam break in its flow at
+//! 50,000.
+
+use sph_core::{Params, Particles, Solver, scenario};
+use std::time::{Duration, Instant};
+
+const FRAME: f32 = 1.0 / 60.0;
+
+struct Case {
+    name: String,
+    params: Params,
+    particles: Particles,
+    /// Frames stepped before timing (on two threads).
+    warm_up: usize,
+    /// Pairs of timed frames.
+    pairs: usize,
+}
+
+fn cases(quick: bool) -> Vec<Case> {
+    let mut out = Vec::new();
+    let scale = |full: usize| if quick { full.div_ceil(3) } else { full };
+    let wcsph = |n: usize, block: bool, pairs: usize| {
+        let mut params = Params::paper_wcsph();
+        let particles = if block {
+            scenario::falling_block(&mut params, n)
+        } else {
+            scenario::dam_break_with(&mut params, n)
+        };
+        let scene = if block { "falling block" } else { "dam break" };
+        Case {
+            name: format!("wcsph {scene} {n}"),
+            params,
+            particles,
+            warm_up: 5,
+            pairs,
+        }
+    };
+    let flip_settled = |n: usize, pairs: usize| {
+        let mut params = Params::default();
+        let s = params.particle_spacing;
+        params.tank.width = n as f32 * s * s / 1.3;
+        params.tank.height = 1.5 * 1.3;
+        let particles = scenario::settled_tank_with(&mut params, n);
+        Case {
+            name: format!("flip settled tank {n}"),
+            params,
+            particles,
+            warm_up: 30,
+            pairs,
+        }
+    };
+    if quick {
+        out.push(wcsph(25_000, true, scale(20)));
+    } else {
+        out.push(wcsph(100_000, true, 20));
+    }
+    out.push(wcsph(6144, false, scale(40)));
+    out.push(flip_settled(50_000, scale(40)));
+    if !quick {
+        out.push(flip_settled(400_000, 16));
+    }
+    let mut params = Params::default();
+    let particles = scenario::dam_break_with(&mut params, 50_000);
+    out.push(Case {
+        name: "flip dam break 50000".into(),
+        params,
+        particles,
+        warm_up: 10,
+        pairs: scale(40),
+    });
+    out
+}
+
+/// One timed frame: its wall time and each stage's.
+struct Sample {
+    frame: Duration,
+    stages: Vec<(&'static str, Duration)>,
+}
+
+fn step(pool: &rayon::ThreadPool, solver: &mut Solver, case: &mut Case) -> Sample {
+    solver.counters.reset();
+    let t = Instant::now();
+    pool.install(|| solver.step_frame(&mut case.particles, &case.params, FRAME));
+    Sample {
+        frame: t.elapsed(),
+        stages: solver.counters.stages().to_vec(),
+    }
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    match v.len() {
+        0 => f64::NAN,
+        n if n % 2 == 1 => v[n / 2],
+        n => 0.5 * (v[n / 2 - 1] + v[n / 2]),
+    }
+}
+
+fn ms(d: Duration) -> f64 {
+    d.as_secs_f64() * 1e3
+}
+
+/// Prints one row: the two medians and the median of the pairs' ratios.
+fn row(label: &str, one: &[f64], two: &[f64]) {
+    let ratios: Vec<f64> = one
+        .iter()
+        .zip(two)
+        .filter(|(_, b)| **b > 0.0)
+        .map(|(a, b)| a / b)
+        .collect();
+    let (lo, hi) = ratios.iter().fold((f64::INFINITY, 0.0f64), |(lo, hi), r| {
+        (lo.min(*r), hi.max(*r))
+    });
+    eprintln!(
+        "  {label:<11} {:>9.3} ms {:>9.3} ms   {:>5.2}x  (pairs {lo:.2}-{hi:.2}x)",
+        median(one.to_vec()),
+        median(two.to_vec()),
+        median(ratios),
+    );
+}
+
+fn run(case: &mut Case, pools: &[rayon::ThreadPool; 2]) {
+    let mut solver = Solver::for_params(&case.params);
+    for _ in 0..case.warm_up {
+        pools[1].install(|| solver.step_frame(&mut case.particles, &case.params, FRAME));
+    }
+    let mut samples: [Vec<Sample>; 2] = [Vec::new(), Vec::new()];
+    let mut substeps = 0;
+    for pair in 0..case.pairs {
+        let first = pair % 2;
+        for p in [first, 1 - first] {
+            let s = step(&pools[p], &mut solver, case);
+            substeps += solver.counters.substeps;
+            samples[p].push(s);
+        }
+    }
+    let n = case.particles.len();
+    eprintln!(
+        "threads: {} ({n} particles, {:.1} substeps a frame): {} pairs of frames, 1 thread | 2 threads | median ratio of the pairs",
+        case.name,
+        substeps as f64 / (2 * case.pairs) as f64,
+        case.pairs,
+    );
+    let column =
+        |p: usize, f: &dyn Fn(&Sample) -> f64| samples[p].iter().map(f).collect::<Vec<_>>();
+    row(
+        "frame",
+        &column(0, &|s| ms(s.frame)),
+        &column(1, &|s| ms(s.frame)),
+    );
+    let names: Vec<&'static str> = samples[1]
+        .first()
+        .map_or(Vec::new(), |s| s.stages.iter().map(|(n, _)| *n).collect());
+    for name in names {
+        let stage = |s: &Sample| {
+            s.stages
+                .iter()
+                .find(|(n, _)| *n == name)
+                .map_or(0.0, |(_, d)| ms(*d))
+        };
+        row(name, &column(0, &stage), &column(1, &stage));
+    }
+    let frames_two = median(column(1, &|s| s.frame.as_secs_f64()));
+    eprintln!(
+        "  {:.2e} particle-substeps/s on 2 threads (median frame)",
+        n as f64 * substeps as f64 / (2 * case.pairs) as f64 / frames_two
+    );
+}
+
+fn main() {
+    // `cargo bench` passes criterion-style flags (`--bench`); a filter that
+    // does not name this bench skips it.
+    let args: Vec<String> = std::env::args()
+        .skip(1)
+        .filter(|a| !a.starts_with("--"))
+        .collect();
+    if !args.is_empty() && !args.iter().any(|a| "threads".contains(a.as_str())) {
+        return;
+    }
+    let quick = std::env::var_os("RUTSUBO_BENCH_QUICK").is_some();
+    let pool = |n| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .build()
+            .expect("a rayon pool")
+    };
+    let pools = [pool(1), pool(2)];
+    for mut case in cases(quick) {
+        run(&mut case, &pools);
+    }
+}
