@@ -9,7 +9,8 @@
 //!
 //! `cargo bench --bench threads` (about three minutes);
 //! `RUTSUBO_BENCH_QUICK=1 cargo bench --bench threads` for fewer, smaller
-//! cases. Cases: WCSPH's falling block at 100,000 (the `simulate --scenario
+//! cases; `cargo bench --bench threads -- flip` runs the cases whose name
+//! holds `flip`. Cases: WCSPH's falling block at 100,000 (the `simulate --scenario
 //! block` scene) and its dam break at 6,144 (one body), FLIP's settled tank
 //! 1.3 m deep at 50,000 and 400,000, and FLIP's dam break in its flow at
 //! 50,000.
@@ -187,9 +188,10 @@ fn main() {
         .skip(1)
         .filter(|a| !a.starts_with("--"))
         .collect();
-    if !args.is_empty() && !args.iter().any(|a| "threads".contains(a.as_str())) {
-        return;
-    }
+    // A filter names this bench (all cases) or words of case names
+    // (`cargo bench --bench threads -- flip`).
+    let all = args.is_empty() || args.iter().any(|a| "threads".contains(a.as_str()));
+    let wanted = |name: &str| all || args.iter().any(|a| name.contains(a.as_str()));
     let quick = std::env::var_os("RUTSUBO_BENCH_QUICK").is_some();
     let pool = |n| {
         rayon::ThreadPoolBuilder::new()
@@ -198,7 +200,7 @@ fn main() {
             .expect("a rayon pool")
     };
     let pools = [pool(1), pool(2)];
-    for mut case in cases(quick) {
+    for mut case in cases(quick).into_iter().filter(|c| wanted(&c.name)) {
         run(&mut case, &pools);
     }
 }
