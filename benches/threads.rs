@@ -7,7 +7,7 @@
 //! time comes from the solver's own counters, so the per-pass split is of the
 //! real frame.
 //!
-//! `cargo bench --bench threads` (about three minutes);
+//! `cargo bench --bench threads` (under a minute after the build);
 //! `RUTSUBO_BENCH_QUICK=1 cargo bench --bench threads` for fewer, smaller
 //! cases; `cargo bench --bench threads -- flip` runs the cases whose name
 //! holds `flip`. Cases: WCSPH's falling block at 100,000 (the `simulate --scenario

@@ -12,7 +12,7 @@ use capture::{CaptureError, FrameSource, PixelizeParams, Segmenter, Silhouette};
 use std::panic::AssertUnwindSafe;
 use std::sync::{Arc, Condvar, Mutex, MutexGuard};
 use std::thread::JoinHandle;
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 /// Where the source and segmenter run.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -116,12 +116,17 @@ struct Mailbox {
     latest: Option<Silhouette>,
     /// Time the thread spent on its last frame [ms].
     busy_ms: f32,
+    /// The thread took a request and has not answered it yet.
+    working: bool,
     stop: bool,
 }
 
 struct Shared {
     mailbox: Mutex<Mailbox>,
+    /// Wakes the thread: a request, or stop.
     wake: Condvar,
+    /// Tells the frame loop's side that a request was answered.
+    answered: Condvar,
 }
 
 impl Shared {
@@ -144,6 +149,7 @@ impl Worker {
         let shared = Arc::new(Shared {
             mailbox: Mutex::new(Mailbox::default()),
             wake: Condvar::new(),
+            answered: Condvar::new(),
         });
         let theirs = shared.clone();
         let handle = std::thread::Builder::new()
@@ -158,6 +164,7 @@ impl Worker {
                         if m.stop {
                             return;
                         }
+                        m.working = true;
                         (
                             m.request.take().expect("checked"),
                             std::mem::take(&mut m.commands),
@@ -172,6 +179,9 @@ impl Worker {
                     if silhouette.is_some() {
                         m.latest = silhouette;
                     }
+                    m.working = false;
+                    drop(m);
+                    theirs.answered.notify_all();
                 }
             })
             .map_err(|e| log::error!("cannot start the capture thread: {e}"))
@@ -222,6 +232,21 @@ impl Backend {
             Backend::Inline(pump) => pump.apply(command),
             Backend::Thread(w) => w.shared.lock().commands.push(command),
         }
+    }
+
+    /// Waits up to `timeout` until the last request was answered (at once
+    /// inline); false when it was not.
+    fn wait_for_answer(&self, timeout: Duration) -> bool {
+        let Backend::Thread(w) = self else {
+            return true;
+        };
+        let m = w.shared.lock();
+        w.shared
+            .answered
+            .wait_timeout_while(m, timeout, |m| {
+                (m.request.is_some() || m.working) && !m.stop
+            })
+            .is_ok_and(|(_, waited)| !waited.timed_out())
     }
 
     /// The newest silhouette, and the time capture spent on its last frame [ms].
@@ -312,6 +337,17 @@ impl CaptureLink {
         self.primary.command(command);
         if let Some(f) = &mut self.fallback {
             f.command(command);
+        }
+    }
+
+    /// Waits up to `timeout` until the source the show is on has answered
+    /// the last [`Self::poll`] (thread mode; inline, it has by then). For
+    /// tests and tools that must see every frame, frame for frame; the show
+    /// never waits. False when the time ran out.
+    pub fn wait_for_answer(&self, timeout: Duration) -> bool {
+        match &self.fallback {
+            Some(f) if self.on_fallback => f.wait_for_answer(timeout),
+            _ => self.primary.wait_for_answer(timeout),
         }
     }
 

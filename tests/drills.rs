@@ -255,14 +255,22 @@ fn a_panicking_source_costs_frames_not_the_show() {
         while t < 3.0 {
             got += link.poll(t).is_some() as usize;
             t += 1.0 / 60.0;
-            if mode == CaptureMode::Thread {
-                // Let the thread keep up, frame for frame: 2 ms was not
-                // always enough on a slow, busy machine (59 of 60 once).
-                std::thread::sleep(Duration::from_millis(10));
-            }
+            // The thread answers each request before the next, so both
+            // modes see the same frames.
+            assert!(
+                link.wait_for_answer(Duration::from_secs(10)),
+                "{mode:?}: no answer at {t:.2} s"
+            );
         }
-        // Good frames before and after the panics came through.
-        assert!(got >= 60, "{mode:?}: {got} silhouettes");
+        // Good frames before and after the panics came through: the one
+        // second of panics costs its 60 frames, nothing more (thread mode hands
+        // each silhouette over one poll late, so its last one is not seen).
+        let want = if mode == CaptureMode::Thread {
+            119
+        } else {
+            120
+        };
+        assert_eq!(got, want, "{mode:?}: silhouettes");
     }
     // A panic every frame for a second, in each of the two runs: told once each.
     assert_eq!(told(who, "panicked"), 2);
