@@ -474,18 +474,33 @@ impl Flip {
             ny,
             dx,
         };
-        // The two solves share the matrix and nothing else: each runs on
-        // one thread, side by side (a solve split across the threads waits
-        // on a fork-join every sweep, which costs more than it saves here).
+        // The two solves share the matrix and nothing else. With both to do
+        // they run side by side, one thread each; a single solve runs on a
+        // team of every thread (see `Poisson::set_team`).
         let (poisson, rhs, phi) = (&mut self.poisson, &self.rhs, &mut self.phi);
         let (u, v) = (&mut self.u, &mut self.v);
         let (drift_poisson, drift_rhs, psi) =
             (&mut self.drift_poisson, &self.drift_rhs, &mut self.psi);
         let (du, dv) = (&mut self.du, &mut self.dv);
-        let (pressure, drifted) = rayon::join(
-            || faces.project(poisson, rhs, phi, (u, v), pressure_limits),
-            || drift.then(|| faces.project(drift_poisson, drift_rhs, psi, (du, dv), drift_limits)),
-        );
+        // (Side by side beat the two solves one after the other, each on a
+        // team, by 1.6x at 50,000 particles settled.)
+        let team = if drift {
+            1
+        } else {
+            rayon::current_num_threads()
+        };
+        poisson.set_team(team);
+        let (pressure, drifted) = if drift {
+            rayon::join(
+                || faces.project(poisson, rhs, phi, (u, v), pressure_limits),
+                || Some(faces.project(drift_poisson, drift_rhs, psi, (du, dv), drift_limits)),
+            )
+        } else {
+            (
+                faces.project(poisson, rhs, phi, (u, v), pressure_limits),
+                None,
+            )
+        };
         for report in std::iter::once(pressure).chain(drifted) {
             counters.pressure_iterations += report.iterations as u64;
             counters.pressure_unconverged += !report.converged as u64;

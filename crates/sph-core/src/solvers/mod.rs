@@ -2,4 +2,5 @@
 
 pub mod flip;
 pub mod poisson;
+mod team;
 pub mod wcsph;

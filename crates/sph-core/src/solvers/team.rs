@@ -1,0 +1,166 @@
+//! A team of threads that run one computation together, each on its own part,
+//! meeting at a spinning barrier between phases. It is for solves whose
+//! passes are too short for a fork-join each: waking a sleeping pool thread
+//! costs tens of microseconds on a shared machine, a pass of the pressure
+//! solve at 50,000 cells about a hundred.
+//!
+//! Members other than the first run on scoped threads started for the one
+//! computation (a few tens of microseconds, once per solve), not on the rayon
+//! pool: a member must never wait at the barrier for a partner that a busy
+//! pool has not started. What members share goes through mailboxes they lock
+//! once a phase, never inside a loop over cells.
+
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::{Condvar, Mutex, RwLock, RwLockReadGuard, RwLockWriteGuard};
+use std::time::{Duration, Instant};
+
+/// How long a waiting member spins before it sleeps. Members that run side
+/// by side meet within microseconds; a partner that is late by more was
+/// most likely taken off its core (by the system or, on a virtual machine,
+/// by the host), and spinning for it would only burn the core it needs.
+const SPIN: Duration = Duration::from_micros(50);
+
+/// A reusable barrier for a fixed number of members that spins for a short
+/// while, then sleeps. A member that panics poisons it, and every member
+/// waiting at it or arriving later panics too, so a failed member never
+/// leaves the others waiting.
+#[derive(Debug, Default)]
+pub struct Barrier {
+    members: usize,
+    arrived: AtomicUsize,
+    generation: AtomicUsize,
+    poisoned: AtomicBool,
+    /// Members asleep in [`Self::wait`], and what they sleep on.
+    sleepers: AtomicUsize,
+    lock: Mutex<()>,
+    wake: Condvar,
+}
+
+impl Barrier {
+    /// A barrier for `members` members (at least one).
+    pub fn new(members: usize) -> Self {
+        Self {
+            members: members.max(1),
+            ..Self::default()
+        }
+    }
+
+    /// Members this barrier waits for.
+    pub fn members(&self) -> usize {
+        self.members
+    }
+
+    /// Returns when every member has called `wait` as often as this one.
+    pub fn wait(&self) {
+        if self.members <= 1 {
+            return;
+        }
+        let generation = self.generation.load(Ordering::SeqCst);
+        if self.arrived.fetch_add(1, Ordering::AcqRel) + 1 == self.members {
+            // Reset before releasing: a released member may arrive again at once.
+            self.arrived.store(0, Ordering::Relaxed);
+            self.generation.fetch_add(1, Ordering::SeqCst);
+            if self.sleepers.load(Ordering::SeqCst) > 0 {
+                let _guard = self.lock.lock().unwrap_or_else(|e| e.into_inner());
+                self.wake.notify_all();
+            }
+            return;
+        }
+        let passed = || self.generation.load(Ordering::SeqCst) != generation;
+        let start = Instant::now();
+        let mut spins = 0u32;
+        while !passed() {
+            self.check_poison();
+            spins += 1;
+            if spins.is_multiple_of(64) && start.elapsed() > SPIN {
+                self.sleep_until(passed);
+                return;
+            }
+            std::hint::spin_loop();
+        }
+    }
+
+    /// Sleeps until `passed`: the last member to arrive wakes sleepers after
+    /// it moved the generation on (and sees them, as they count themselves
+    /// before they look at it for the last time).
+    fn sleep_until(&self, passed: impl Fn() -> bool) {
+        let mut guard = self.lock.lock().unwrap_or_else(|e| e.into_inner());
+        self.sleepers.fetch_add(1, Ordering::SeqCst);
+        while !passed() {
+            self.check_poison();
+            // The timeout only bounds a wake-up lost to a panicking member.
+            guard = self
+                .wake
+                .wait_timeout(guard, Duration::from_millis(5))
+                .unwrap_or_else(|e| e.into_inner())
+                .0;
+        }
+        self.sleepers.fetch_sub(1, Ordering::SeqCst);
+    }
+
+    fn check_poison(&self) {
+        assert!(
+            !self.poisoned.load(Ordering::Relaxed),
+            "another member of the team panicked"
+        );
+    }
+
+    /// Forgets a failed run: no one arrived, no one asleep, not poisoned.
+    fn reset(&self) {
+        self.arrived.store(0, Ordering::SeqCst);
+        self.sleepers.store(0, Ordering::SeqCst);
+        self.poisoned.store(false, Ordering::SeqCst);
+    }
+}
+
+/// Poisons the barrier when the member holding it unwinds.
+struct PoisonOnPanic<'a>(&'a Barrier);
+
+impl Drop for PoisonOnPanic<'_> {
+    fn drop(&mut self) {
+        if std::thread::panicking() {
+            self.0.poisoned.store(true, Ordering::Relaxed);
+        }
+    }
+}
+
+/// Runs `f(member, part)` for every part at once: the first on the calling
+/// thread, each other on a scoped thread of its own. `barrier` must be made
+/// for as many members as there are parts. Returns when all have finished;
+/// a member's panic reaches the caller.
+pub fn run<P: Send>(barrier: &Barrier, parts: Vec<P>, f: &(impl Fn(usize, P) + Sync)) {
+    assert_eq!(barrier.members(), parts.len().max(1), "one part per member");
+    barrier.reset();
+    std::thread::scope(|scope| {
+        let mut parts = parts.into_iter().enumerate();
+        let first = parts.next();
+        for (member, part) in parts {
+            let started = std::thread::Builder::new()
+                .name("pressure-team".into())
+                .spawn_scoped(scope, move || {
+                    let _poison = PoisonOnPanic(barrier);
+                    f(member, part)
+                });
+            if let Err(e) = started {
+                // The others would wait for this member for ever.
+                barrier.poisoned.store(true, Ordering::Relaxed);
+                panic!("cannot start a team thread: {e}");
+            }
+        }
+        if let Some((member, part)) = first {
+            let _poison = PoisonOnPanic(barrier);
+            f(member, part);
+        }
+    });
+}
+
+/// A value members publish and read back, locked once a phase.
+pub fn read<T>(lock: &RwLock<T>) -> RwLockReadGuard<'_, T> {
+    // A panicking member poisons the barrier too; the data is plain numbers.
+    lock.read().unwrap_or_else(|e| e.into_inner())
+}
+
+/// The writing side of [`read`].
+pub fn write<T>(lock: &RwLock<T>) -> RwLockWriteGuard<'_, T> {
+    lock.write().unwrap_or_else(|e| e.into_inner())
+}
