@@ -164,3 +164,45 @@ pub fn read<T>(lock: &RwLock<T>) -> RwLockReadGuard<'_, T> {
 pub fn write<T>(lock: &RwLock<T>) -> RwLockWriteGuard<'_, T> {
     lock.write().unwrap_or_else(|e| e.into_inner())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn members_meet_at_every_phase() {
+        let barrier = Barrier::new(3);
+        let count = AtomicUsize::new(0);
+        run(&barrier, vec![(); 3], &|member, ()| {
+            for phase in 1..=200 {
+                // Uneven work, so that some members wait long enough to sleep.
+                if phase % 50 == member {
+                    std::thread::sleep(Duration::from_millis(1));
+                }
+                count.fetch_add(1, Ordering::SeqCst);
+                barrier.wait();
+                assert_eq!(count.load(Ordering::SeqCst), 3 * phase, "phase {phase}");
+                barrier.wait();
+            }
+        });
+        assert_eq!(count.load(Ordering::SeqCst), 600);
+    }
+
+    #[test]
+    fn a_member_that_panics_ends_the_run_instead_of_hanging_it() {
+        let barrier = Barrier::new(3);
+        let outcome = std::panic::catch_unwind(|| {
+            run(&barrier, vec![(); 3], &|member, ()| {
+                barrier.wait();
+                if member == 2 {
+                    panic!("member 2 fails");
+                }
+                // The others wait for member 2 at the next meeting.
+                barrier.wait();
+            })
+        });
+        assert!(outcome.is_err(), "the panic reaches the caller");
+        // The barrier is fit for the next run.
+        run(&barrier, vec![(); 3], &|_, ()| barrier.wait());
+    }
+}
