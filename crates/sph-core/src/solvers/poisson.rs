@@ -517,11 +517,23 @@ fn prolong(f: &mut Level, first: usize, cx: &[f32], cw: usize) {
     {
         let (xf, inv, fw) = (&f.x, &f.inv_diag, f.w);
         f.for_rows(&mut x, |j, out| {
-            let k0 = j * fw + 1;
-            let parents = &cx[((first + j - 1) / 2 + 1) * cw + 1..];
-            for (i, o) in out.iter_mut().enumerate() {
-                let k = k0 + i;
-                *o = xf[k] + if inv[k] > 0.0 { parents[i / 2] } else { 0.0 };
+            let (k0, n) = (j * fw + 1, out.len());
+            let (xf, inv) = (&xf[k0..k0 + n], &inv[k0..k0 + n]);
+            let parents = &cx[((first + j - 1) / 2 + 1) * cw + 1..][..n.div_ceil(2)];
+            let add = |x: f32, d: f32, p: f32| x + if d > 0.0 { p } else { 0.0 };
+            // Two children a parent, in pairs (which vectorises), then an odd
+            // last cell.
+            for (((o, x), d), &p) in out
+                .chunks_exact_mut(2)
+                .zip(xf.chunks_exact(2))
+                .zip(inv.chunks_exact(2))
+                .zip(parents)
+            {
+                o[0] = add(x[0], d[0], p);
+                o[1] = add(x[1], d[1], p);
+            }
+            if n % 2 == 1 {
+                out[n - 1] = add(xf[n - 1], inv[n - 1], parents[n / 2]);
             }
         });
     }
@@ -844,13 +856,27 @@ fn inner_dots<'a>(out: &'a mut Vec<f64>, w: usize, ny: usize, a: &[f32], b: &[f3
     out.clear();
     out.extend((1..=ny).map(|j| {
         let (lo, hi) = (j * w, (j + 1) * w);
-        a[lo..hi]
-            .iter()
-            .zip(&b[lo..hi])
-            .map(|(x, y)| *x as f64 * *y as f64)
-            .sum::<f64>()
+        row_dot(&a[lo..hi], &b[lo..hi])
     }));
     out
+}
+
+/// Σ a·b in f64 along one row, in eight running sums (cell i into sum i mod
+/// 8) added in a fixed order at the end: the same bits on every machine and
+/// thread, without the one long chain of dependent additions.
+fn row_dot(a: &[f32], b: &[f32]) -> f64 {
+    let mut sums = [0.0f64; 8];
+    let (a8, b8) = (a.chunks_exact(8), b.chunks_exact(8));
+    let (ra, rb) = (a8.remainder(), b8.remainder());
+    for (x, y) in a8.zip(b8) {
+        for k in 0..8 {
+            sums[k] += x[k] as f64 * y[k] as f64;
+        }
+    }
+    for (k, (x, y)) in ra.iter().zip(rb).enumerate() {
+        sums[k] += *x as f64 * *y as f64;
+    }
+    ((sums[0] + sums[4]) + (sums[2] + sums[6])) + ((sums[1] + sums[5]) + (sums[3] + sums[7]))
 }
 
 /// Largest magnitude over the inner rows.
