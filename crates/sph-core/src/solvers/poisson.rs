@@ -11,9 +11,9 @@
 //! Every level is stored with a border of empty cells, so the stencil loops
 //! run branch-free over whole rows (and vectorise): an empty cell has zero
 //! diagonal and zero couplings, so it neither changes nor is changed.
-//! Every pass is a gather over rows; dot products are summed per row and then
-//! in row order, so the result is the same bit for bit for any number of
-//! threads.
+//! Every pass is a gather over rows; dot products are summed per row (in
+//! eight running sums, added in a fixed order) and then in row order, so the
+//! result is the same bit for bit for any number of threads.
 //!
 //! A large solve runs on a team of threads ([`Poisson::set_team`],
 //! `team.rs`): each member owns a strip of rows of the finest levels, with
