@@ -313,12 +313,17 @@ impl CaptureLink {
         }
     }
 
+    /// The backend of the source the show is on.
+    fn active(&self) -> &Backend {
+        match &self.fallback {
+            Some(f) if self.on_fallback => f,
+            _ => &self.primary,
+        }
+    }
+
     /// Name of the source the show is on.
     pub fn source_name(&self) -> &str {
-        match &self.fallback {
-            Some(f) if self.on_fallback => f.name(),
-            _ => self.primary.name(),
-        }
+        self.active().name()
     }
 
     /// Time capture spent on its last frame [ms] (on its own thread in
@@ -345,10 +350,7 @@ impl CaptureLink {
     /// tests and tools that must see every frame, frame for frame; the show
     /// never waits. False when the time ran out.
     pub fn wait_for_answer(&self, timeout: Duration) -> bool {
-        match &self.fallback {
-            Some(f) if self.on_fallback => f.wait_for_answer(timeout),
-            _ => self.primary.wait_for_answer(timeout),
-        }
+        self.active().wait_for_answer(timeout)
     }
 
     /// Asks for the frame at show time `time` and returns the newest good

@@ -484,18 +484,14 @@ impl Flip {
         let (du, dv) = (&mut self.du, &mut self.dv);
         // (Side by side beat the two solves one after the other, each on a
         // team, by 1.6x at 50,000 particles settled.)
-        let team = if drift {
-            1
-        } else {
-            rayon::current_num_threads()
-        };
-        poisson.set_team(team);
         let (pressure, drifted) = if drift {
+            poisson.set_team(1);
             rayon::join(
                 || faces.project(poisson, rhs, phi, (u, v), pressure_limits),
                 || Some(faces.project(drift_poisson, drift_rhs, psi, (du, dv), drift_limits)),
             )
         } else {
+            poisson.set_team(rayon::current_num_threads());
             (
                 faces.project(poisson, rhs, phi, (u, v), pressure_limits),
                 None,

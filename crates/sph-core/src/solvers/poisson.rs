@@ -476,15 +476,7 @@ fn v_cycle(levels: &mut [Level], l: usize) {
     }
     levels[l].smooth(SWEEPS, true);
     levels[l].residual();
-    {
-        let (fine, coarse) = levels.split_at_mut(l + 1);
-        let c = &mut coarse[0];
-        let cw = c.w;
-        restrict(&fine[l], c.nx, |cj, ci, s| {
-            let k = (cj + 1) * cw + ci + 1;
-            c.b[k] = if c.inv_diag[k] > 0.0 { s } else { 0.0 };
-        });
-    }
+    restrict_into(levels, l);
     v_cycle(levels, l + 1);
     let (fine, coarse) = levels.split_at_mut(l + 1);
     prolong(&mut fine[l], 0, &coarse[0].x, coarse[0].w);
@@ -507,6 +499,18 @@ fn restrict(f: &Level, cnx: usize, mut put: impl FnMut(usize, usize, f32)) {
             );
         }
     }
+}
+
+/// [`restrict`] from `levels[l]` into `levels[l + 1]`'s right-hand side, zero
+/// off the coarse fluid.
+fn restrict_into(levels: &mut [Level], l: usize) {
+    let (fine, coarse) = levels.split_at_mut(l + 1);
+    let c = &mut coarse[0];
+    let cw = c.w;
+    restrict(&fine[l], c.nx, |cj, ci, s| {
+        let k = (cj + 1) * cw + ci + 1;
+        c.b[k] = if c.inv_diag[k] > 0.0 { s } else { 0.0 };
+    });
 }
 
 /// Adds the coarse correction `cx` (a padded level of row stride `cw`) to
@@ -582,7 +586,7 @@ struct Exchange {
 impl Exchange {
     /// Mailboxes and a barrier for `members`.
     fn make(&mut self, members: usize) {
-        if self.barrier.members() == members && self.edges.len() == members {
+        if self.edges.len() == members {
             return;
         }
         fn each<T: Default>(members: usize) -> Vec<T> {
@@ -787,27 +791,14 @@ impl Strip {
             self.levels[l].smooth(COARSEST_SWEEPS, true);
             return;
         }
+        smooth_in_team(&mut self.levels[l], m, SWEEPS, true);
         {
             let f = &mut self.levels[l];
-            let (w, ny) = (f.w, f.ny);
-            f.sweep_from_zero();
-            for _ in 1..SWEEPS {
-                m.swap_edges(&mut f.x, w, ny);
-                f.sweep();
-            }
-            m.swap_edges(&mut f.x, w, ny);
+            m.swap_edges(&mut f.x, f.w, f.ny);
             f.residual();
         }
         if l + 1 < self.levels.len() {
-            {
-                let (fine, rest) = self.levels.split_at_mut(l + 1);
-                let c = &mut rest[0];
-                let cw = c.w;
-                restrict(&fine[l], c.nx, |cj, ci, s| {
-                    let k = (cj + 1) * cw + ci + 1;
-                    c.b[k] = if c.inv_diag[k] > 0.0 { s } else { 0.0 };
-                });
-            }
+            restrict_into(&mut self.levels, l);
             self.v_cycle(m, coarse, l + 1);
             // Strips start at even rows: the coarse strip's rows are the
             // parents of the fine strip's.
@@ -841,12 +832,21 @@ impl Strip {
             let first = self.firsts[l];
             prolong(&mut self.levels[l], first, &read(&m.ex.correction), cnx + 2);
         }
-        let f = &mut self.levels[l];
-        let (w, ny) = (f.w, f.ny);
-        for _ in 0..SWEEPS {
-            m.swap_edges(&mut f.x, w, ny);
-            f.sweep();
-        }
+        smooth_in_team(&mut self.levels[l], m, SWEEPS, false);
+    }
+}
+
+/// [`Level::smooth`] on a strip: the halo rows of x are refreshed from the
+/// neighbours before each sweep that reads them.
+fn smooth_in_team(f: &mut Level, m: &mut Member, sweeps: usize, from_zero: bool) {
+    let mut left = sweeps;
+    if from_zero {
+        f.sweep_from_zero();
+        left -= 1;
+    }
+    for _ in 0..left {
+        m.swap_edges(&mut f.x, f.w, f.ny);
+        f.sweep();
     }
 }
 
