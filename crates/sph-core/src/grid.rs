@@ -8,6 +8,7 @@
 use glam::Vec2;
 use rayon::prelude::*;
 use std::ops::Range;
+use wide::{f32x8, i32x8};
 
 /// Cell index of every particle and the sorted order.
 #[derive(Clone, Debug, Default)]
@@ -32,6 +33,9 @@ pub struct Grid {
     /// What the parallel sort keeps between builds.
     scratch: SortScratch,
 }
+
+/// Positions one task of the cell computation takes.
+const CELL_CHUNK: usize = 4096;
 
 /// Input positions whose lowest and highest cell the sort notes, so that each
 /// of its tasks reads only the blocks that hold particles of its cells.
@@ -66,10 +70,9 @@ impl Grid {
         let inv = 1.0 / cell_size;
         self.cell_of.resize(pos.len(), 0);
         self.cell_of
-            .par_iter_mut()
-            .zip(pos.par_iter())
-            .with_min_len(4096)
-            .for_each(|(c, p)| *c = cell_index(p.x, p.y, inv, nx, ny));
+            .par_chunks_mut(CELL_CHUNK)
+            .zip(pos.par_chunks(CELL_CHUNK))
+            .for_each(|(c, p)| cells_of(|i| (p[i].x, p[i].y), c, inv, nx, ny));
         self.sort_into_cells();
         self.rank.resize(pos.len(), 0);
         for (k, &i) in self.order.iter().enumerate() {
@@ -86,10 +89,9 @@ impl Grid {
         let inv = 1.0 / cell_size;
         self.cell_of.resize(x.len(), 0);
         self.cell_of
-            .par_iter_mut()
-            .zip(x.par_iter().zip(y.par_iter()))
-            .with_min_len(4096)
-            .for_each(|(c, (x, y))| *c = cell_index(*x, *y, inv, nx, ny));
+            .par_chunks_mut(CELL_CHUNK)
+            .zip(x.par_chunks(CELL_CHUNK).zip(y.par_chunks(CELL_CHUNK)))
+            .for_each(|(c, (x, y))| cells_of(|i| (x[i], y[i]), c, inv, nx, ny));
         self.sort_into_cells();
         self.rank.clear();
     }
@@ -258,14 +260,38 @@ impl Grid {
     }
 }
 
-/// The cell of a point; `as usize` saturates, so negative and NaN
-/// coordinates land in the first column or row, and points beyond the far
-/// edges in the last.
+/// The cell of a point. `as i32` saturates and takes NaN to 0, so negative
+/// and NaN coordinates land in the first column or row, and points beyond
+/// the far edges in the last.
 #[inline]
 fn cell_index(x: f32, y: f32, inv: f32, nx: usize, ny: usize) -> u32 {
-    let cx = ((x * inv) as usize).min(nx - 1);
-    let cy = ((y * inv) as usize).min(ny - 1);
-    (cy * nx + cx) as u32
+    let cx = ((x * inv) as i32).clamp(0, nx as i32 - 1);
+    let cy = ((y * inv) as i32).clamp(0, ny as i32 - 1);
+    (cy * nx as i32 + cx) as u32
+}
+
+/// [`cell_index`] of the points `point(i)` into `out[i]`, eight at a time
+/// (the compiler leaves the saturating conversion scalar): `trunc_int`
+/// saturates and takes NaN to 0 as `as i32` does, so both give the same cell.
+#[inline]
+fn cells_of(point: impl Fn(usize) -> (f32, f32), out: &mut [u32], inv: f32, nx: usize, ny: usize) {
+    let zero = i32x8::splat(0);
+    let (last_x, last_y) = (i32x8::splat(nx as i32 - 1), i32x8::splat(ny as i32 - 1));
+    let (inv8, nx8) = (f32x8::splat(inv), i32x8::splat(nx as i32));
+    let whole = out.len() - out.len() % 8;
+    for (k, o) in out[..whole].chunks_exact_mut(8).enumerate() {
+        let points: [(f32, f32); 8] = std::array::from_fn(|l| point(8 * k + l));
+        let column = |v: [f32; 8], last| (f32x8::from(v) * inv8).trunc_int().max(zero).min(last);
+        let cx = column(points.map(|p| p.0), last_x);
+        let cy = column(points.map(|p| p.1), last_y);
+        for (o, c) in o.iter_mut().zip((cy * nx8 + cx).to_array()) {
+            *o = c as u32;
+        }
+    }
+    for (i, o) in out.iter_mut().enumerate().skip(whole) {
+        let (x, y) = point(i);
+        *o = cell_index(x, y, inv, nx, ny);
+    }
 }
 
 /// Calls `f(c, run)` for each run of consecutive input positions whose cell

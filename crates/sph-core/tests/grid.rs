@@ -95,6 +95,51 @@ fn a_tank_not_a_multiple_of_the_cell_size_and_outside_points() {
     assert_eq!(grid_pairs(&pos, 0.305, 0.2, 0.02), brute_force(&pos, 0.02));
 }
 
+/// Points outside the tank, NaN and infinite coordinates land in the border
+/// cells, the same ones for both builders (`build_cells_xy` converts eight
+/// coordinates at a time, `build_cells` one), in the vector part and in the
+/// tail.
+#[test]
+fn outside_nan_and_infinite_points_land_in_border_cells_in_both_builders() {
+    let (nx, ny, cell) = (15, 10, 0.02);
+    let odd = [
+        f32::NAN,
+        f32::INFINITY,
+        f32::NEG_INFINITY,
+        -0.5,
+        -1e-9,
+        0.0,
+        0.299_999,
+        0.3,
+        0.31,
+        1e12,
+        -1e12,
+        0.1,
+        0.019_999,
+    ];
+    let pos: Vec<Vec2> = odd
+        .iter()
+        .flat_map(|&x| odd.iter().map(move |&y| Vec2::new(x, y)))
+        .collect();
+    // The cell as `as usize` (saturating, NaN to 0) and a clamp give it.
+    let expected = |p: &Vec2| {
+        let cx = ((p.x / cell) as usize).min(nx - 1);
+        let cy = ((p.y / cell) as usize).min(ny - 1);
+        (cy * nx + cx) as u32
+    };
+    let mut vectors = Grid::default();
+    vectors.build_cells(&pos, nx, ny, cell);
+    let x: Vec<f32> = pos.iter().map(|p| p.x).collect();
+    let y: Vec<f32> = pos.iter().map(|p| p.y).collect();
+    let mut columns = Grid::default();
+    columns.build_cells_xy(&x, &y, nx, ny, cell);
+    for (i, p) in pos.iter().enumerate() {
+        assert_eq!(vectors.cell_of[i], expected(p), "build_cells at {p}");
+        assert_eq!(columns.cell_of[i], expected(p), "build_cells_xy at {p}");
+    }
+    assert_eq!(columns.order, vectors.order);
+}
+
 /// The sort splits large inputs among as many tasks as there are threads,
 /// each for its own range of cells: on any number of threads it gives the
 /// order of a plain stable sort by cell, for points in no order and for
