@@ -1,7 +1,8 @@
-//! Two threads against one, frame by frame: every solver frame is stepped
+//! Two threads against one, frame by frame: solver frames are stepped
 //! alternately in a one-thread and a two-thread rayon pool (in pairs, which
-//! pool goes first alternating), so both halves of a pair see the same state
-//! of the machine and nearly the same state of the water. A machine whose
+//! pool goes first alternating; each timed frame follows an untimed one on
+//! its pool), so both halves of a pair see the same state of the machine and
+//! nearly the same state of the water. A machine whose
 //! speed drifts by tens of percent within a minute (shared hosts do) then
 //! still gives a steady ratio: the median of the pairs' ratios. Each stage's
 //! time comes from the solver's own counters, so the per-pass split is of the
@@ -91,7 +92,12 @@ struct Sample {
     stages: Vec<(&'static str, Duration)>,
 }
 
+/// One timed frame on `pool`, after an untimed one on the same pool: frames
+/// follow each other on one pool in the exhibition, and a pool that sat idle
+/// through the other pool's frame would otherwise pay for waking its threads
+/// (on a virtual machine, the host's idle cores too) in the timed frame.
 fn step(pool: &rayon::ThreadPool, solver: &mut Solver, case: &mut Case) -> Sample {
+    pool.install(|| solver.step_frame(&mut case.particles, &case.params, FRAME));
     solver.counters.reset();
     let t = Instant::now();
     pool.install(|| solver.step_frame(&mut case.particles, &case.params, FRAME));
