@@ -19,8 +19,9 @@ use crate::solvers;
 /// force-based solver (WCSPH) calls [`Coupling::add_accelerations`] each
 /// substep; a solver that takes substeps far longer than a spring's period
 /// (FLIP) calls [`Coupling::advance`] instead, which sub-cycles the same
-/// forces inside the substep. `()` couples nothing.
-pub trait Coupling {
+/// forces inside the substep. `()` couples nothing. (`Send`: a frame runs
+/// on a thread of the rayon pool, see [`Solver::step_frame_around`].)
+pub trait Coupling: Send {
     /// Whether there is anything to couple now. A solver that keeps the
     /// particles in its own order between substeps writes them back to
     /// `particles` before [`Self::add_accelerations`] only when this is true.
@@ -169,14 +170,16 @@ impl Solver {
             self.method = method_for(params.solver);
         }
         let solid = solid.filter(|s| !s.is_empty());
-        let report = self.method.step_frame(
-            particles,
-            params,
-            frame_dt,
-            coupling,
-            solid,
-            &mut self.counters,
-        );
+        let (method, counters) = (&mut self.method, &mut self.counters);
+        // The whole frame runs on a thread of the rayon pool (at once where
+        // the caller is one). Called from another thread, each of the
+        // frame's parallel loops would be sent to the pool and waited for
+        // on its own, which costs a wake-up of a worker and of the caller
+        // each time: tens of microseconds on a virtual machine, several
+        // times a substep.
+        let report = rayon::scope(|_| {
+            method.step_frame(particles, params, frame_dt, coupling, solid, counters)
+        });
         self.counters.frames += 1;
         report
     }

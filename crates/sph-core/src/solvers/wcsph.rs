@@ -248,23 +248,35 @@ impl Wcsph {
         self.sorted.id.len()
     }
 
-    /// Copies `particles` into the solver's columns, in index order; the
-    /// first substep's sort puts them into cell order.
+    /// Copies `particles` into the solver's columns, in the order of the
+    /// last load's last sort where there are as many particles as then (most
+    /// often the same ones, moved a frame on), else in index order. The first
+    /// substep's sort puts them into cell order: from the last order it finds
+    /// them nearly sorted, as every later substep does, instead of scattered
+    /// (water that has mixed for a while has its indices all over the tank).
+    /// Any order sorts into the same cells; only the order within a cell,
+    /// and so the last bits of the sums, depends on it.
     pub fn load(&mut self, particles: &Particles) {
         let n = particles.len();
+        let keep_order = self.sorted.id.len() == n;
         self.sorted.resize(n);
         self.broken.clear();
         let c = &mut self.sorted;
+        if !keep_order {
+            for (k, id) in c.id.iter_mut().enumerate() {
+                *id = k as u32;
+            }
+        }
         let (pos, vel) = (&particles.pos, &particles.vel);
         c.x[..n]
             .par_iter_mut()
             .zip(c.y[..n].par_iter_mut())
             .zip(c.vx[..n].par_iter_mut().zip(c.vy[..n].par_iter_mut()))
-            .zip(c.id.par_iter_mut())
-            .enumerate()
+            .zip(c.id.par_iter())
             .with_min_len(4096)
-            .for_each(|(i, (((x, y), (vx, vy)), id))| {
-                (*x, *y, *vx, *vy, *id) = (pos[i].x, pos[i].y, vel[i].x, vel[i].y, i as u32);
+            .for_each(|(((x, y), (vx, vy)), &i)| {
+                let i = i as usize;
+                (*x, *y, *vx, *vy) = (pos[i].x, pos[i].y, vel[i].x, vel[i].y);
             });
     }
 
