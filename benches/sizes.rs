@@ -1,0 +1,98 @@
+//! Cost per particle from one body to a full tank: WCSPH dam breaks of
+//! 6,144 (one body), 25,000, 100,000 and 400,000 particles, each stepped a
+//! few frames in turn, round after round, from the main thread as the app
+//! steps them (on rayon's global pool: `RAYON_NUM_THREADS` sets its size).
+//! Taking the sizes in turn gives each the same conditions on a machine whose
+//! speed drifts; sizes timed one after the other (criterion's groups) do not.
+//! It prints each size's median particle-substeps per second and its cost
+//! per particle against the largest size's.
+//!
+//! `cargo bench --bench sizes` (about half a minute after the build);
+//! `RUTSUBO_BENCH_QUICK=1` for fewer rounds.
+
+use sph_core::{Params, Particles, Solver, scenario};
+use std::time::Instant;
+
+const FRAME: f32 = 1.0 / 60.0;
+const SIZES: [usize; 4] = [6144, 25_000, 100_000, 400_000];
+
+struct Case {
+    n: usize,
+    params: Params,
+    particles: Particles,
+    solver: Solver,
+    /// Particle-substeps per second of each round.
+    rates: Vec<f64>,
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    match v.len() {
+        0 => f64::NAN,
+        n if n % 2 == 1 => v[n / 2],
+        n => 0.5 * (v[n / 2 - 1] + v[n / 2]),
+    }
+}
+
+fn main() {
+    // `cargo bench` passes criterion-style flags (`--bench`); a filter that
+    // does not name this bench skips it.
+    let args: Vec<String> = std::env::args()
+        .skip(1)
+        .filter(|a| !a.starts_with("--"))
+        .collect();
+    if !args.is_empty() && !args.iter().any(|a| "sizes".contains(a.as_str())) {
+        return;
+    }
+    let quick = std::env::var_os("RUTSUBO_BENCH_QUICK").is_some();
+    let rounds = if quick { 5 } else { 21 };
+    let mut cases: Vec<Case> = SIZES
+        .iter()
+        .map(|&n| {
+            let mut params = Params::paper_wcsph();
+            let mut particles = scenario::dam_break_with(&mut params, n);
+            let mut solver = Solver::for_params(&params);
+            // Let the column start to fall: a moving, not a resting, state.
+            for _ in 0..10 {
+                solver.step_frame(&mut particles, &params, FRAME);
+            }
+            Case {
+                n,
+                params,
+                particles,
+                solver,
+                rates: Vec::new(),
+            }
+        })
+        .collect();
+    for _ in 0..rounds {
+        for case in &mut cases {
+            // About 0.1-0.3 s of work a round for every size.
+            let frames = (600_000 / case.n).clamp(1, 20);
+            case.solver.counters.reset();
+            let t = Instant::now();
+            for _ in 0..frames {
+                case.solver
+                    .step_frame(&mut case.particles, &case.params, FRAME);
+            }
+            let seconds = t.elapsed().as_secs_f64();
+            let substeps = case.solver.counters.substeps as f64;
+            case.rates.push(case.n as f64 * substeps / seconds);
+        }
+    }
+    eprintln!(
+        "sizes: WCSPH dam break on {} threads, {rounds} rounds: median particle-substeps/s, cost per particle against {}",
+        rayon::current_num_threads(),
+        SIZES[SIZES.len() - 1],
+    );
+    let largest = median(cases[cases.len() - 1].rates.clone());
+    for case in &cases {
+        let rate = median(case.rates.clone());
+        eprintln!(
+            "  {:>7} particles  {:>6.2} M/s  {:.2}x",
+            case.n,
+            rate / 1e6,
+            largest / rate
+        );
+    }
+}
