@@ -332,19 +332,26 @@ impl Wcsph {
             .build_cells_xy(&self.sorted.x[..n], &self.sorted.y[..n], nx, ny, h);
         self.spare.resize(n);
         let (from, to, order) = (&self.sorted, &mut self.spare, &self.grid.order);
-        let (state, ids) = to.par_state_chunks(n);
-        state.zip(ids.par_chunks_mut(CHUNK)).enumerate().for_each(
-            |(chunk, (((x, y), (vx, vy)), id))| {
-                let k0 = chunk * CHUNK;
-                for (k, ((((x, y), vx), vy), id)) in
-                    x.iter_mut().zip(y).zip(vx).zip(vy).zip(id).enumerate()
-                {
-                    let j = order[k0 + k] as usize;
-                    (*x, *y, *vx, *vy, *id) =
-                        (from.x[j], from.y[j], from.vx[j], from.vy[j], from.id[j]);
-                }
-            },
+        // Five columns of one length: one bounds check covers all five reads.
+        let (fx, fy, fvx, fvy, fid) = (
+            &from.x[..n],
+            &from.y[..n],
+            &from.vx[..n],
+            &from.vy[..n],
+            &from.id[..n],
         );
+        let (state, ids) = to.par_state_chunks(n);
+        state
+            .zip(ids.par_chunks_mut(CHUNK))
+            .zip(order[..n].par_chunks(CHUNK))
+            .for_each(|((((x, y), (vx, vy)), id), order)| {
+                for (((((x, y), vx), vy), id), &j) in
+                    x.iter_mut().zip(y).zip(vx).zip(vy).zip(id).zip(order)
+                {
+                    let j = j as usize;
+                    (*x, *y, *vx, *vy, *id) = (fx[j], fy[j], fvx[j], fvy[j], fid[j]);
+                }
+            });
         std::mem::swap(&mut self.sorted, &mut self.spare);
     }
 
