@@ -37,6 +37,9 @@ pub struct Grid {
 /// Positions one task of the cell computation takes.
 const CELL_CHUNK: usize = 4096;
 
+/// The fewest particles whose ranks one task writes.
+const RANK_SHARE: usize = 16_384;
+
 /// Input positions whose lowest and highest cell the sort notes, so that each
 /// of its tasks reads only the blocks that hold particles of its cells.
 const BLOCK: usize = 2048;
@@ -75,9 +78,25 @@ impl Grid {
             .for_each(|(c, p)| cells_of(|i| (p[i].x, p[i].y), c, inv, nx, ny));
         self.sort_into_cells();
         self.rank.resize(pos.len(), 0);
-        for (k, &i) in self.order.iter().enumerate() {
-            self.rank[i as usize] = k as u32;
-        }
+        // The inverse of `order`, one range of particles per thread: each
+        // reads all of `order` and writes the ranks of its own particles
+        // only (reading is cheap next to the scattered writes).
+        let order = &self.order;
+        let share = pos
+            .len()
+            .div_ceil(rayon::current_num_threads())
+            .max(RANK_SHARE);
+        self.rank
+            .par_chunks_mut(share)
+            .enumerate()
+            .for_each(|(t, rank)| {
+                let first = t * share;
+                for (k, &i) in order.iter().enumerate() {
+                    if let Some(r) = rank.get_mut((i as usize).wrapping_sub(first)) {
+                        *r = k as u32;
+                    }
+                }
+            });
     }
 
     /// [`Self::build_cells`] for positions held as two columns, `x[i]` and

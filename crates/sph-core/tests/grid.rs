@@ -176,18 +176,26 @@ fn the_parallel_sort_is_a_stable_sort_on_any_number_of_threads() {
         let mut expected: Vec<u32> = (0..pos.len() as u32).collect();
         expected.sort_by_key(|&i| reference.cell_of[i as usize]);
         assert_eq!(reference.order, expected, "one thread");
+        for (k, &i) in reference.order.iter().enumerate() {
+            assert_eq!(reference.rank[i as usize], k as u32, "rank inverts order");
+        }
         for threads in [2, 3, 7] {
             let mut grid = Grid::default();
+            let mut vectors = Grid::default();
             let x: Vec<f32> = pos.iter().map(|p| p.x).collect();
             let y: Vec<f32> = pos.iter().map(|p| p.y).collect();
-            rayon::ThreadPoolBuilder::new()
+            let pool = rayon::ThreadPoolBuilder::new()
                 .num_threads(threads)
                 .build()
-                .unwrap()
-                .install(|| grid.build_cells_xy(&x, &y, nx, ny, cell));
+                .unwrap();
+            pool.install(|| grid.build_cells_xy(&x, &y, nx, ny, cell));
             assert_eq!(grid.order, expected, "{threads} threads");
             assert_eq!(grid.cell_start, reference.cell_start, "{threads} threads");
             assert_eq!(grid.sorted_cell, reference.sorted_cell, "{threads} threads");
+            // The ranks are written by one task per range of particles.
+            pool.install(|| vectors.build_cells(&pos, nx, ny, cell));
+            assert_eq!(vectors.order, expected, "{threads} threads");
+            assert_eq!(vectors.rank, reference.rank, "{threads} threads");
         }
     }
 }
