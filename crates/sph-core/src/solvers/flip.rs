@@ -45,6 +45,26 @@ const CONTRACT_DEAD_BAND: f32 = 0.03;
 /// water beside the shadow is its hydrostatic one to 0.1%.
 const SOLID_LEAK: f32 = 1e-3;
 
+/// Faces or cells one task of a pass over the whole grid takes.
+const FACE_CHUNK: usize = 8192;
+
+/// Copies the face velocities `vel` into `old` and adds `dv` to those of
+/// faces with particle weight, in one parallel pass.
+fn keep_and_accelerate(vel: &mut [f32], old: &mut Vec<f32>, weight: &[f32], dv: f32) {
+    old.resize(vel.len(), 0.0);
+    vel.par_chunks_mut(FACE_CHUNK)
+        .zip(old.par_chunks_mut(FACE_CHUNK))
+        .zip(weight.par_chunks(FACE_CHUNK))
+        .for_each(|((vel, old), weight)| {
+            for ((v, o), w) in vel.iter_mut().zip(old).zip(weight) {
+                *o = *v;
+                if *w > 0.0 {
+                    *v += dv;
+                }
+            }
+        });
+}
+
 /// The FLIP solver's scratch: the particle grid, the MAC grid and the
 /// pressure of the last substep (the next solve's first guess).
 #[derive(Debug, Default)]
@@ -359,9 +379,16 @@ impl Flip {
                 }
             });
         let start = &self.grid.cell_start;
-        self.fluid.clear();
+        self.fluid.resize(nx * ny, false);
         self.fluid
-            .extend((0..nx * ny).map(|c| start[c + 1] > start[c]));
+            .par_chunks_mut(FACE_CHUNK)
+            .enumerate()
+            .for_each(|(t, fluid)| {
+                let c0 = t * FACE_CHUNK;
+                for (c, f) in fluid.iter_mut().enumerate() {
+                    *f = start[c0 + c + 1] > start[c0 + c];
+                }
+            });
     }
 
     /// Keeps the transferred velocities for the FLIP update, adds gravity,
@@ -369,19 +396,9 @@ impl Flip {
     /// particles' wall pass, see [`Poisson::setup`]).
     fn body_forces(&mut self, params: &Params, dt: f32) {
         let (nx, ny) = (self.nx, self.ny);
-        self.u_old.clone_from(&self.u);
-        self.v_old.clone_from(&self.v);
         let g = params.gravity * dt;
-        for (u, w) in self.u.iter_mut().zip(&self.wu) {
-            if *w > 0.0 {
-                *u += g.x;
-            }
-        }
-        for (v, w) in self.v.iter_mut().zip(&self.wv) {
-            if *w > 0.0 {
-                *v += g.y;
-            }
-        }
+        keep_and_accelerate(&mut self.u, &mut self.u_old, &self.wu, g.x);
+        keep_and_accelerate(&mut self.v, &mut self.v_old, &self.wv, g.y);
         for j in 0..ny {
             self.u[j * (nx + 1)] = 0.0;
             self.u[j * (nx + 1) + nx] = 0.0;
