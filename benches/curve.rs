@@ -13,7 +13,10 @@
 //! where, with the counts at which the full frame falls to 60, 30 and 10 fps.
 //! `RUTSUBO_BENCH_QUICK=1` measures fewer counts and frames.
 
+mod common;
+
 use capture::{CaptureError, Frame, FrameSource};
+use common::{filter_words, median, names};
 use plotters::prelude::*;
 use render::{Gpu, Offscreen};
 use rutsubo::{CaptureMode, Config, Show, SpawnPolicy};
@@ -60,16 +63,6 @@ type Rate = fn(&Point) -> f64;
 
 /// Frame size of the rendered picture (a projector's 720p).
 const SIZE: (u32, u32) = (1280, 720);
-
-fn median(v: &mut [f64]) -> f64 {
-    v.sort_by(f64::total_cmp);
-    let n = v.len();
-    if n % 2 == 1 {
-        v[n / 2]
-    } else {
-        0.5 * (v[n / 2 - 1] + v[n / 2])
-    }
-}
 
 fn measure(solver: (&'static str, Params), n: usize, gpu: Option<&Gpu>, quick: bool) -> Point {
     let mut config = Config {
@@ -312,13 +305,7 @@ fn draw(path: &std::path::Path, points: &[Point], machine: &str) -> Result<(), S
 }
 
 fn main() {
-    // `cargo bench` passes criterion-style flags (`--bench`); a filter that
-    // does not name this bench skips it.
-    let args: Vec<String> = std::env::args()
-        .skip(1)
-        .filter(|a| !a.starts_with("--"))
-        .collect();
-    if !args.is_empty() && !args.iter().any(|a| "curve".contains(a.as_str())) {
+    if !names(&filter_words(), "curve") {
         return;
     }
     let quick = std::env::var_os("RUTSUBO_BENCH_QUICK").is_some();

@@ -10,6 +10,9 @@
 //! `cargo bench --bench sizes` (about half a minute after the build);
 //! `RUTSUBO_BENCH_QUICK=1` for fewer rounds.
 
+mod common;
+
+use common::{filter_words, median, names};
 use sph_core::{Params, Particles, Solver, scenario};
 use std::time::Instant;
 
@@ -25,23 +28,8 @@ struct Case {
     rates: Vec<f64>,
 }
 
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(f64::total_cmp);
-    match v.len() {
-        0 => f64::NAN,
-        n if n % 2 == 1 => v[n / 2],
-        n => 0.5 * (v[n / 2 - 1] + v[n / 2]),
-    }
-}
-
 fn main() {
-    // `cargo bench` passes criterion-style flags (`--bench`); a filter that
-    // does not name this bench skips it.
-    let args: Vec<String> = std::env::args()
-        .skip(1)
-        .filter(|a| !a.starts_with("--"))
-        .collect();
-    if !args.is_empty() && !args.iter().any(|a| "sizes".contains(a.as_str())) {
+    if !names(&filter_words(), "sizes") {
         return;
     }
     let quick = std::env::var_os("RUTSUBO_BENCH_QUICK").is_some();
@@ -85,9 +73,9 @@ fn main() {
         rayon::current_num_threads(),
         SIZES[SIZES.len() - 1],
     );
-    let largest = median(cases[cases.len() - 1].rates.clone());
+    let largest = median(&mut cases[cases.len() - 1].rates.clone());
     for case in &cases {
-        let rate = median(case.rates.clone());
+        let rate = median(&mut case.rates.clone());
         eprintln!(
             "  {:>7} particles  {:>6.2} M/s  {:.2}x",
             case.n,

@@ -16,6 +16,9 @@
 //! 1.3 m deep at 50,000 and 400,000, and FLIP's dam break in its flow at
 //! 50,000.
 
+mod common;
+
+use common::{filter_words, median, names};
 use sph_core::{Params, Particles, Solver, scenario};
 use std::time::{Duration, Instant};
 
@@ -107,22 +110,13 @@ fn step(pool: &rayon::ThreadPool, solver: &mut Solver, case: &mut Case) -> Sampl
     }
 }
 
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(f64::total_cmp);
-    match v.len() {
-        0 => f64::NAN,
-        n if n % 2 == 1 => v[n / 2],
-        n => 0.5 * (v[n / 2 - 1] + v[n / 2]),
-    }
-}
-
 fn ms(d: Duration) -> f64 {
     d.as_secs_f64() * 1e3
 }
 
 /// Prints one row: the two medians and the median of the pairs' ratios.
 fn row(label: &str, one: &[f64], two: &[f64]) {
-    let ratios: Vec<f64> = one
+    let mut ratios: Vec<f64> = one
         .iter()
         .zip(two)
         .filter(|(_, b)| **b > 0.0)
@@ -133,9 +127,9 @@ fn row(label: &str, one: &[f64], two: &[f64]) {
     });
     eprintln!(
         "  {label:<11} {:>9.3} ms {:>9.3} ms   {:>5.2}x  (pairs {lo:.2}-{hi:.2}x)",
-        median(one.to_vec()),
-        median(two.to_vec()),
-        median(ratios),
+        median(&mut one.to_vec()),
+        median(&mut two.to_vec()),
+        median(&mut ratios),
     );
 }
 
@@ -180,7 +174,7 @@ fn run(case: &mut Case, pools: &[rayon::ThreadPool; 2]) {
         };
         row(name, &column(0, &stage), &column(1, &stage));
     }
-    let frames_two = median(column(1, &|s| s.frame.as_secs_f64()));
+    let frames_two = median(&mut column(1, &|s| s.frame.as_secs_f64()));
     eprintln!(
         "  {:.2e} particle-substeps/s on 2 threads (median frame)",
         n as f64 * substeps as f64 / (2 * case.pairs) as f64 / frames_two
@@ -188,16 +182,12 @@ fn run(case: &mut Case, pools: &[rayon::ThreadPool; 2]) {
 }
 
 fn main() {
-    // `cargo bench` passes criterion-style flags (`--bench`); a filter that
-    // does not name this bench skips it.
-    let args: Vec<String> = std::env::args()
-        .skip(1)
-        .filter(|a| !a.starts_with("--"))
-        .collect();
     // A filter names this bench (all cases) or words of case names
-    // (`cargo bench --bench threads -- flip`).
-    let all = args.is_empty() || args.iter().any(|a| "threads".contains(a.as_str()));
-    let wanted = |name: &str| all || args.iter().any(|a| name.contains(a.as_str()));
+    // (`cargo bench --bench threads -- flip`); one naming another bench
+    // skips it.
+    let words = filter_words();
+    let all = names(&words, "threads");
+    let wanted = |name: &str| all || names(&words, name);
     let quick = std::env::var_os("RUTSUBO_BENCH_QUICK").is_some();
     let pool = |n| {
         rayon::ThreadPoolBuilder::new()
