@@ -13,7 +13,20 @@ use criterion::{BatchSize, BenchmarkId, Criterion, Throughput, criterion_group, 
 use sph_core::solvers::wcsph::Wcsph;
 use sph_core::{Counters, Coupling, Method, Params, Particles, Vec2, scenario};
 use springs::{SpringParams, Springs};
-use std::time::Duration;
+use std::time::{Duration, Instant};
+
+/// Times `iters` calls of `pass` on a thread of rayon's pool, as a frame
+/// runs its passes (`Solver::step_frame_around`): called from criterion's
+/// thread, each call would also be handed to the pool and waited for.
+fn in_pool(iters: u64, mut pass: impl FnMut() + Send) -> Duration {
+    rayon::scope(|_| {
+        let t = Instant::now();
+        for _ in 0..iters {
+            pass();
+        }
+        t.elapsed()
+    })
+}
 
 fn quick() -> bool {
     std::env::var_os("RUTSUBO_BENCH_QUICK").is_some()
@@ -89,26 +102,30 @@ fn solver_stages(c: &mut Criterion) {
         let mut g = group(c, "stage_grid");
         g.throughput(Throughput::Elements(n as u64));
         g.bench_with_input(id.clone(), &n, |b, _| {
-            b.iter(|| s.solver.neighbour_stage(&s.params))
+            b.iter_custom(|iters| in_pool(iters, || s.solver.neighbour_stage(&s.params)))
         });
         g.finish();
         let mut g = group(c, "stage_density");
         g.throughput(Throughput::Elements(n as u64));
         g.bench_with_input(id.clone(), &n, |b, _| {
-            b.iter(|| s.solver.density_stage(&s.params, s.mass))
+            b.iter_custom(|iters| in_pool(iters, || s.solver.density_stage(&s.params, s.mass)))
         });
         g.finish();
         let mut g = group(c, "stage_forces");
         g.throughput(Throughput::Elements(n as u64));
         g.bench_with_input(id.clone(), &n, |b, _| {
-            b.iter(|| s.solver.force_stage(&s.params, s.mass))
+            b.iter_custom(|iters| in_pool(iters, || s.solver.force_stage(&s.params, s.mass)))
         });
         g.finish();
         let mut g = group(c, "stage_springs");
         g.throughput(Throughput::Elements(n as u64));
         let mut acc = vec![Vec2::ZERO; n];
         g.bench_with_input(id.clone(), &n, |b, _| {
-            b.iter(|| s.springs.add_accelerations(&s.particles, s.mass, &mut acc))
+            b.iter_custom(|iters| {
+                in_pool(iters, || {
+                    s.springs.add_accelerations(&s.particles, s.mass, &mut acc)
+                })
+            })
         });
         g.finish();
         // Integration moves the particles: each run starts from the same state.
@@ -174,13 +191,13 @@ fn pair_passes(c: &mut Criterion) {
         let mut g = group(c, "passes_density_pairs");
         g.throughput(Throughput::Elements(pairs));
         g.bench_with_input(id.clone(), &n, |b, _| {
-            b.iter(|| s.solver.density_stage(&s.params, s.mass))
+            b.iter_custom(|iters| in_pool(iters, || s.solver.density_stage(&s.params, s.mass)))
         });
         g.finish();
         let mut g = group(c, "passes_force_pairs");
         g.throughput(Throughput::Elements(pairs));
         g.bench_with_input(id, &n, |b, _| {
-            b.iter(|| s.solver.force_stage(&s.params, s.mass))
+            b.iter_custom(|iters| in_pool(iters, || s.solver.force_stage(&s.params, s.mass)))
         });
         g.finish();
     }
