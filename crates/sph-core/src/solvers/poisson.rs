@@ -23,6 +23,7 @@
 //! The coarse levels run on member 0 while the others wait.
 
 use super::team::{self, read, write};
+use rayon::prelude::*;
 use std::sync::{Mutex, RwLock};
 
 /// Jacobi damping of the smoother.
@@ -60,6 +61,52 @@ struct Level {
     x: Vec<f32>,
     b: Vec<f32>,
     tmp: Vec<f32>,
+}
+
+/// Values one task of [`Level::resize_in_parallel`] zeroes.
+const ZERO_CHUNK: usize = 16_384;
+
+/// Row `j` of the finest level's matrix (see [`Poisson::setup`]): its
+/// diagonal, 1 / diagonal and couplings, from the fluid flags and the faces'
+/// coefficients; the row slices are the padded level's row `j + 1`.
+fn setup_row(
+    j: usize,
+    (nx, ny): (usize, usize),
+    (fluid, cu, cv): (&[bool], &[f32], &[f32]),
+    (diag_row, inv_row, cx_row, cy_row): (&mut [f32], &mut [f32], &mut [f32], &mut [f32]),
+) {
+    for i in 0..nx {
+        let f = j * nx + i;
+        if !fluid[f] {
+            continue;
+        }
+        let c = i + 1;
+        let (left, right) = (cu[j * (nx + 1) + i], cu[j * (nx + 1) + i + 1]);
+        let (below, above) = (cv[j * nx + i], cv[(j + 1) * nx + i]);
+        // Each face to a neighbour inside the grid adds to the diagonal, and
+        // so does the open top; a wall (the other borders) adds nothing.
+        let mut diag = above;
+        if i > 0 {
+            diag += left;
+        }
+        if i + 1 < nx {
+            diag += right;
+        }
+        if j > 0 {
+            diag += below;
+        }
+        // A cell closed on every side (a solid around it) is coupled to
+        // nothing; it keeps a unit row.
+        let diag = if diag > 0.0 { diag } else { 1.0 };
+        diag_row[c] = diag;
+        inv_row[c] = 1.0 / diag;
+        if i + 1 < nx && fluid[f + 1] {
+            cx_row[c] = right;
+        }
+        if j + 1 < ny && fluid[f + nx] {
+            cy_row[c] = above;
+        }
+    }
 }
 
 /// The five-point stencil of one level, borrowed for row kernels.
@@ -114,6 +161,27 @@ impl Level {
         ] {
             v.clear();
             v.resize(n, 0.0);
+        }
+    }
+
+    /// [`Self::resize`] with the zeroing spread over rayon's threads (the
+    /// finest level's arrays, megabytes in a large tank).
+    fn resize_in_parallel(&mut self, nx: usize, ny: usize) {
+        self.nx = nx;
+        self.ny = ny;
+        self.w = nx + 2;
+        let n = (nx + 2) * (ny + 2);
+        for v in [
+            &mut self.diag,
+            &mut self.inv_diag,
+            &mut self.cx,
+            &mut self.cy,
+            &mut self.x,
+            &mut self.b,
+            &mut self.tmp,
+        ] {
+            v.resize(n, 0.0);
+            v.par_chunks_mut(ZERO_CHUNK).for_each(|c| c.fill(0.0));
         }
     }
 
@@ -270,43 +338,27 @@ impl Poisson {
             self.levels.push(Level::default());
         }
         let l0 = &mut self.levels[0];
-        l0.resize(nx, ny);
+        l0.resize_in_parallel(nx, ny);
         let w = l0.w;
-        for j in 0..ny {
-            for i in 0..nx {
-                let f = j * nx + i;
-                if !fluid[f] {
-                    continue;
-                }
-                let c = (j + 1) * w + i + 1;
-                let (left, right) = (cu[j * (nx + 1) + i], cu[j * (nx + 1) + i + 1]);
-                let (below, above) = (cv[j * nx + i], cv[(j + 1) * nx + i]);
-                // Each face to a neighbour inside the grid adds to the
-                // diagonal, and so does the open top; a wall (the other
-                // borders) adds nothing.
-                let mut diag = above;
-                if i > 0 {
-                    diag += left;
-                }
-                if i + 1 < nx {
-                    diag += right;
-                }
-                if j > 0 {
-                    diag += below;
-                }
-                // A cell closed on every side (a solid around it) is
-                // coupled to nothing; it keeps a unit row.
-                let diag = if diag > 0.0 { diag } else { 1.0 };
-                l0.diag[c] = diag;
-                l0.inv_diag[c] = 1.0 / diag;
-                if i + 1 < nx && fluid[f + 1] {
-                    l0.cx[c] = right;
-                }
-                if j + 1 < ny && fluid[f + nx] {
-                    l0.cy[c] = above;
-                }
-            }
-        }
+        // Row j of the grid is row j + 1 of the padded level: one task a
+        // row.
+        let rows = w..(ny + 1) * w;
+        let Level {
+            diag,
+            inv_diag,
+            cx,
+            cy,
+            ..
+        } = l0;
+        let (diag, inv_diag) = (&mut diag[rows.clone()], &mut inv_diag[rows.clone()]);
+        let (cx, cy) = (&mut cx[rows.clone()], &mut cy[rows]);
+        diag.par_chunks_mut(w)
+            .zip(inv_diag.par_chunks_mut(w))
+            .zip(cx.par_chunks_mut(w).zip(cy.par_chunks_mut(w)))
+            .enumerate()
+            .for_each(|(j, ((diag, inv_diag), (cx, cy)))| {
+                setup_row(j, (nx, ny), (fluid, cu, cv), (diag, inv_diag, cx, cy));
+            });
         let mut depth = 1;
         while {
             let last = &self.levels[depth - 1];
