@@ -297,10 +297,10 @@ fn cells_of(point: impl Fn(usize) -> (f32, f32), out: &mut [u32], inv: f32, nx: 
     let zero = i32x8::splat(0);
     let (last_x, last_y) = (i32x8::splat(nx as i32 - 1), i32x8::splat(ny as i32 - 1));
     let (inv8, nx8) = (f32x8::splat(inv), i32x8::splat(nx as i32));
+    let column = |v: [f32; 8], last| (f32x8::from(v) * inv8).trunc_int().max(zero).min(last);
     let whole = out.len() - out.len() % 8;
     for (k, o) in out[..whole].chunks_exact_mut(8).enumerate() {
         let points: [(f32, f32); 8] = std::array::from_fn(|l| point(8 * k + l));
-        let column = |v: [f32; 8], last| (f32x8::from(v) * inv8).trunc_int().max(zero).min(last);
         let cx = column(points.map(|p| p.0), last_x);
         let cy = column(points.map(|p| p.1), last_y);
         for (o, c) in o.iter_mut().zip((cy * nx8 + cx).to_array()) {

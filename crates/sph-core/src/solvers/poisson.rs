@@ -145,20 +145,10 @@ impl Stencil<'_> {
 }
 
 impl Level {
+    /// Sizes the level for `nx` x `ny` cells, every array zeroed.
     fn resize(&mut self, nx: usize, ny: usize) {
-        self.nx = nx;
-        self.ny = ny;
-        self.w = nx + 2;
-        let n = (nx + 2) * (ny + 2);
-        for v in [
-            &mut self.diag,
-            &mut self.inv_diag,
-            &mut self.cx,
-            &mut self.cy,
-            &mut self.x,
-            &mut self.b,
-            &mut self.tmp,
-        ] {
+        let n = self.set_shape(nx, ny);
+        for v in self.arrays() {
             v.clear();
             v.resize(n, 0.0);
         }
@@ -167,11 +157,24 @@ impl Level {
     /// [`Self::resize`] with the zeroing spread over rayon's threads (the
     /// finest level's arrays, megabytes in a large tank).
     fn resize_in_parallel(&mut self, nx: usize, ny: usize) {
+        let n = self.set_shape(nx, ny);
+        for v in self.arrays() {
+            v.resize(n, 0.0);
+            v.par_chunks_mut(ZERO_CHUNK).for_each(|c| c.fill(0.0));
+        }
+    }
+
+    /// Sets the size; returns the padded level's length.
+    fn set_shape(&mut self, nx: usize, ny: usize) -> usize {
         self.nx = nx;
         self.ny = ny;
         self.w = nx + 2;
-        let n = (nx + 2) * (ny + 2);
-        for v in [
+        (nx + 2) * (ny + 2)
+    }
+
+    /// Every array of the level, matrix and work alike.
+    fn arrays(&mut self) -> [&mut Vec<f32>; 7] {
+        [
             &mut self.diag,
             &mut self.inv_diag,
             &mut self.cx,
@@ -179,10 +182,7 @@ impl Level {
             &mut self.x,
             &mut self.b,
             &mut self.tmp,
-        ] {
-            v.resize(n, 0.0);
-            v.par_chunks_mut(ZERO_CHUNK).for_each(|c| c.fill(0.0));
-        }
+        ]
     }
 
     fn cells(&self) -> usize {
