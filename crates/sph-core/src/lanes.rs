@@ -40,6 +40,25 @@ pub(crate) fn lane_sum(v: Lanes) -> f32 {
     v.reduce_add()
 }
 
+/// The lane sums of four vectors at once, in a fixed order (so the same
+/// bits on every run): with AVX, neighbouring lanes are added across the four
+/// vectors together, three whole-vector additions where one vector at a
+/// time takes three each.
+#[inline(always)]
+pub(crate) fn lane_sums(v: [Lanes; 4]) -> [f32; 4] {
+    #[cfg(target_feature = "avx512f")]
+    let v = v.map(|v| {
+        let [lo, hi]: [wide::f32x8; 2] = bytemuck::cast(v);
+        lo + hi
+    });
+    #[cfg(target_feature = "avx")]
+    {
+        avx::sums(v)
+    }
+    #[cfg(not(target_feature = "avx"))]
+    v.map(|v| v.reduce_add())
+}
+
 /// The larger of `a` and `b` lane by lane, for operands that are never NaN
 /// (one instruction; `wide`'s `f32x16::max` adds a NaN check).
 #[inline(always)]
@@ -93,6 +112,74 @@ mod avx512 {
                 transmute::<f32x16, __m512>(a),
                 transmute::<f32x16, __m512>(b),
             ))
+        }
+    }
+}
+
+/// The AVX instructions for [`lane_sums`] (`wide` 0.8 has no horizontal
+/// addition of two vectors).
+#[cfg(target_feature = "avx")]
+#[allow(unsafe_code)]
+mod avx {
+    use core::arch::x86_64::{
+        __m128, __m256, _mm_add_ps, _mm256_castps256_ps128, _mm256_extractf128_ps, _mm256_hadd_ps,
+    };
+    use std::mem::transmute;
+    use wide::f32x8;
+
+    // SAFETY: this module is compiled only when the whole build enables avx
+    // (the cfg above), so the instructions exist on the machine that runs
+    // it; `f32x8` is eight f32 in 32 aligned bytes, as `__m256` is, four f32
+    // are 16 bytes as `__m128` is, and every bit pattern is a valid value of
+    // each.
+    #[inline(always)]
+    pub(super) fn sums(v: [f32x8; 4]) -> [f32; 4] {
+        // [a0+a1, a2+a3, b0+b1, b2+b3 | a4+a5, ...], then [Σa0..3, Σb0..3,
+        // Σc0..3, Σd0..3 | Σa4..7, ...]: the halves added give the four sums.
+        unsafe {
+            let [a, b, c, d] = v.map(|v| transmute::<f32x8, __m256>(v));
+            let quarters = _mm256_hadd_ps(_mm256_hadd_ps(a, b), _mm256_hadd_ps(c, d));
+            let low = _mm256_castps256_ps128(quarters);
+            let high = _mm256_extractf128_ps::<1>(quarters);
+            transmute::<__m128, [f32; 4]>(_mm_add_ps(low, high))
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The four sums at once are the four lane sums, to rounding (they add
+    /// in another order), for vectors of mixed signs and sizes.
+    #[test]
+    fn four_sums_at_once_are_the_lane_sums() {
+        let mut seed = 0x9e37_79b9_7f4a_7c15u64;
+        let mut next = move || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            ((seed >> 40) as f32 / (1u64 << 24) as f32 - 0.5) * 10f32.powi((seed % 5) as i32)
+        };
+        for _ in 0..200 {
+            let v: [Lanes; 4] = std::array::from_fn(|_| {
+                Lanes::from(std::array::from_fn::<f32, LANES, _>(|_| next()))
+            });
+            let got = lane_sums(v);
+            for (k, v) in v.iter().enumerate() {
+                let lanes = v.to_array();
+                let exact: f64 = lanes.iter().map(|&x| x as f64).sum();
+                let size: f64 = lanes.iter().map(|&x| (x as f64).abs()).sum();
+                // Each of the LANES - 1 additions rounds by half an ulp of
+                // at most the sum of magnitudes.
+                let bound = size * f32::EPSILON as f64 * LANES as f64;
+                assert!(
+                    (got[k] as f64 - exact).abs() <= bound,
+                    "sum {k}: {} against {exact} (bound {bound:e})",
+                    got[k]
+                );
+                assert!((lane_sum(*v) as f64 - exact).abs() <= bound);
+            }
         }
     }
 }

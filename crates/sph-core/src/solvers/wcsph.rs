@@ -345,11 +345,23 @@ impl Wcsph {
             .zip(ids.par_chunks_mut(CHUNK))
             .zip(order[..n].par_chunks(CHUNK))
             .for_each(|((((x, y), (vx, vy)), id), order)| {
-                for (((((x, y), vx), vy), id), &j) in
-                    x.iter_mut().zip(y).zip(vx).zip(vy).zip(id).zip(order)
-                {
-                    let j = j as usize;
-                    (*x, *y, *vx, *vy, *id) = (fx[j], fy[j], fvx[j], fvy[j], fid[j]);
+                // Most particles keep their place beside the same others: the
+                // order is mostly runs of consecutive positions, each copied
+                // whole.
+                let mut k = 0;
+                while k < order.len() {
+                    let j = order[k] as usize;
+                    let mut len = 1;
+                    while k + len < order.len() && order[k + len] as usize == j + len {
+                        len += 1;
+                    }
+                    let (to, from) = (k..k + len, j..j + len);
+                    x[to.clone()].copy_from_slice(&fx[from.clone()]);
+                    y[to.clone()].copy_from_slice(&fy[from.clone()]);
+                    vx[to.clone()].copy_from_slice(&fvx[from.clone()]);
+                    vy[to.clone()].copy_from_slice(&fvy[from.clone()]);
+                    id[to].copy_from_slice(&fid[from]);
+                    k += len;
                 }
             });
         std::mem::swap(&mut self.sorted, &mut self.spare);
@@ -723,7 +735,18 @@ impl GroupSums for DensityKernel<'_> {
                 acc[q] = (w * w).mul_add(w, acc[q]); // eq. (6)
             }
         });
-        acc.map(lanes::lane_sum)
+        // Four sums at once where there are four.
+        let mut sums = [0.0; P];
+        for (out, acc) in sums.chunks_mut(4).zip(acc.chunks(4)) {
+            if let &[a, b, c, d] = acc {
+                out.copy_from_slice(&lanes::lane_sums([a, b, c, d]));
+            } else {
+                for (out, a) in out.iter_mut().zip(acc) {
+                    *out = lanes::lane_sum(*a);
+                }
+            }
+        }
+        sums
     }
 }
 
@@ -776,7 +799,7 @@ impl GroupSums for ForceKernel<'_> {
                 *fvy = visc.mul_add(vyj - vyi[q], *fvy);
             }
         });
-        acc.map(|a| a.map(lanes::lane_sum))
+        acc.map(lanes::lane_sums)
     }
 }
 
