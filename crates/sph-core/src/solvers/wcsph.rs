@@ -780,6 +780,7 @@ impl GroupSums for ForceKernel<'_> {
             let yj = lanes::load(&c.y, j);
             let (vxj, vyj) = (lanes::load(&c.vx, j), lanes::load(&c.vy, j));
             let (pj, inv_j) = (lanes::load(sp, j), lanes::load(sinv, j));
+            let pj_inv = pj * inv_j;
             for q in 0..P {
                 let dx = xi[q] - xj;
                 let dy = yi[q] - yj;
@@ -789,7 +790,7 @@ impl GroupSums for ForceKernel<'_> {
                 let t = lanes::max_of(r2.mul_neg_add(inv_r, h), zero); // h - r
                 // eq. (4): m (p_j ± p_i) / ρ_j |∇W| along r_i - r_j (the
                 // factors without t first: they wait on fewer results).
-                let press = (pj + pi[q]) * inv_j * inv_r * (t * t);
+                let press = pi[q].mul_add(inv_j, pj_inv) * inv_r * (t * t);
                 let [fpx, fpy, fvx, fvy] = &mut acc[q];
                 *fpx = press.mul_add(dx, *fpx);
                 *fpy = press.mul_add(dy, *fpy);
