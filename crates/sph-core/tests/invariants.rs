@@ -133,27 +133,10 @@ fn settle(params: &Params, particles: &mut Particles, seconds: f32) -> Solver {
     solver
 }
 
-#[test]
-fn settled_tank_is_hydrostatic() {
-    let mut params = Params::paper_wcsph();
-    params.tank = sph_core::Tank {
-        width: 0.6,
-        height: 0.6,
-    };
-    let mut particles = scenario::settled_tank(&params, 0.4);
-    settle(&params, &mut particles, 4.0);
-    let n = particles.len() as f64;
-    let mean = particles.density().iter().map(|&d| d as f64).sum::<f64>() / n;
-    let err = mean / params.rest_density as f64 - 1.0;
-    // Weak compressibility: g·depth/k ≈ 1.5·0.4/50 = 1.2% at the bottom.
-    assert!(
-        err.abs() < 0.03,
-        "mean density {mean:.1} is {:.2}% off rest",
-        err * 100.0
-    );
-
-    // Pressure against depth: least-squares slope over the interior (away
-    // from the free surface layer, where pressure is clamped to zero).
+/// Least-squares slope of pressure against depth [Pa/m] over the interior
+/// of a tank (away from the walls and from the free surface layer, where
+/// pressure is clamped to zero).
+fn pressure_slope(particles: &Particles) -> f64 {
     let surface = particles.pos().iter().map(|p| p.y).fold(0.0f32, f32::max);
     let (mut sx, mut sy, mut sxx, mut sxy, mut m) = (0.0, 0.0, 0.0, 0.0, 0.0);
     for (p, &pr) in particles.pos().iter().zip(particles.pressure()) {
@@ -166,7 +149,42 @@ fn settled_tank_is_hydrostatic() {
             m += 1.0;
         }
     }
-    let slope = (m * sxy - sx * sy) / (m * sxx - sx * sx);
+    (m * sxy - sx * sy) / (m * sxx - sx * sx)
+}
+
+#[test]
+fn settled_tank_is_hydrostatic() {
+    let mut params = Params::paper_wcsph();
+    params.tank = sph_core::Tank {
+        width: 0.6,
+        height: 0.6,
+    };
+    let mut particles = scenario::settled_tank(&params, 0.4);
+    let mut solver = settle(&params, &mut particles, 3.5);
+    let n = particles.len() as f64;
+    let mean = particles.density().iter().map(|&d| d as f64).sum::<f64>() / n;
+    let err = mean / params.rest_density as f64 - 1.0;
+    // Weak compressibility: g·depth/k ≈ 1.5·0.4/50 = 1.2% at the bottom.
+    assert!(
+        err.abs() < 0.03,
+        "mean density {mean:.1} is {:.2}% off rest",
+        err * 100.0
+    );
+
+    // Pressure against depth, averaged over ten instants of the last half
+    // second. The slope at one instant swings between about 1,100 and 2,600
+    // Pa/m with a period of about a quarter second (the tank's leftover
+    // pressure oscillation), so one instant sat near either bound depending
+    // on the last bits of the sums; the average over two periods was
+    // 1,743-1,777 Pa/m across three builds that differ in those bits.
+    let samples = 10;
+    let mut slope = 0.0;
+    for _ in 0..samples {
+        for _ in 0..3 {
+            solver.step_frame(&mut particles, &params, FRAME);
+        }
+        slope += pressure_slope(&particles) / samples as f64;
+    }
     let expected = params.rest_density as f64 * -params.gravity.y as f64;
     // With h = 2 spacings (~12 neighbours) the SPH gradient sum falls short of
     // the exact gradient by ~10% on a lattice and more in a disordered
