@@ -4,6 +4,13 @@
 //! steps them (on rayon's global pool: `RAYON_NUM_THREADS` sets its size).
 //! Taking the sizes in turn gives each the same conditions on a machine whose
 //! speed drifts; sizes timed one after the other (criterion's groups) do not.
+//! Each size steps a number of frames that takes it through the same stage
+//! of its collapse: a taller column falls more slowly (its time scale goes
+//! as the square root of its height, and the height as the square root of
+//! the count), so a size steps frames in proportion to the fourth root of
+//! its count. (Stepping every size for the same time instead left the
+//! smallest sloshing long after the largest had begun to fall: 1.36x against
+//! 1.30x for 6,144 in back-to-back runs.)
 //! It prints each size's median particle-substeps per second and its cost
 //! per particle against the largest size's.
 //!
@@ -41,7 +48,7 @@ fn main() {
             let mut particles = scenario::dam_break_with(&mut params, n);
             let mut solver = Solver::for_params(&params);
             // Let the column start to fall: a moving, not a resting, state.
-            for _ in 0..10 {
+            for _ in 0..stage_frames(n, 10) {
                 solver.step_frame(&mut particles, &params, FRAME);
             }
             Case {
@@ -55,8 +62,7 @@ fn main() {
         .collect();
     for _ in 0..rounds {
         for case in &mut cases {
-            // About 0.1-0.3 s of work a round for every size.
-            let frames = (600_000 / case.n).clamp(1, 20);
+            let frames = stage_frames(case.n, 4);
             case.solver.counters.reset();
             let t = Instant::now();
             for _ in 0..frames {
@@ -83,4 +89,12 @@ fn main() {
             largest / rate
         );
     }
+}
+
+/// Frames that take a dam break of `n` particles as far through its collapse
+/// as `at_largest` frames take the largest size's.
+fn stage_frames(n: usize, at_largest: usize) -> usize {
+    let largest = SIZES[SIZES.len() - 1] as f64;
+    let frames = at_largest as f64 * (n as f64 / largest).powf(0.25);
+    (frames.round() as usize).max(1)
 }
