@@ -48,6 +48,13 @@ const SOLID_LEAK: f32 = 1e-3;
 /// Faces or cells one task of a pass over the whole grid takes.
 const FACE_CHUNK: usize = 8192;
 
+/// The most rows one task of the transfer to the grid takes. Its cost is in
+/// the particles, which may all lie in a few rows (water spread over the
+/// floor): rayon cuts a range into about twice as many pieces as threads
+/// and cuts further only pieces not yet begun, so without a cap one task
+/// could hold all the water while the other threads sat idle.
+const P2G_ROWS: usize = 4;
+
 /// Copies the face velocities `vel` into `old` and adds `dv` to those of
 /// faces with particle weight, in one parallel pass.
 fn keep_and_accelerate(vel: &mut [f32], old: &mut Vec<f32>, weight: &[f32], dv: f32) {
@@ -289,6 +296,7 @@ impl Flip {
                     .zip(self.cu.par_chunks_mut(nx + 1)),
             )
             .enumerate()
+            .with_max_len(P2G_ROWS)
             .for_each(|(j, ((u, wu), (fill, cu)))| {
                 u.fill(0.0);
                 wu.fill(0.0);
@@ -344,6 +352,7 @@ impl Flip {
             .par_chunks_mut(nx)
             .zip(self.wv.par_chunks_mut(nx).zip(self.cv.par_chunks_mut(nx)))
             .enumerate()
+            .with_max_len(P2G_ROWS)
             .for_each(|(j, (v, (wv, cv)))| {
                 v.fill(0.0);
                 wv.fill(0.0);
