@@ -8,8 +8,9 @@
 //! in cell order: each substep sorts that copy again (it is nearly in order,
 //! so the sort streams), the neighbour loops read each cell's candidates
 //! straight from it as three contiguous runs, a whole vector at a time
-//! (sixteen lanes with AVX-512, eight without: `lanes.rs`), and every other
-//! pass streams over it too. The particles are written back once a frame, or
+//! (sixteen lanes with AVX-512, eight without: `lanes.rs`; with eight, a
+//! run's last vector is filled with the next run's first candidates), and
+//! every other pass streams over it too. The particles are written back once a frame, or
 //! before the coupling where it is active.
 
 use glam::Vec2;
@@ -36,6 +37,11 @@ const STREAM_LANES: usize = 8;
 /// square stays finite: the neighbour loops put the lanes of a vector that lie
 /// past the end of a run there, so those lanes need no mask.
 const FAR: f32 = 1.0e6;
+
+/// Whether the neighbour loops fill a run's last vector with the next run's
+/// first candidates: with eight lanes a run of about twelve leaves a vector
+/// a third full; with sixteen, one vector holds a whole run.
+const JOIN_RUNS: bool = LANES < 16;
 
 /// Particles one task of a parallel pass takes.
 const CHUNK: usize = 512;
@@ -722,19 +728,15 @@ impl GroupSums for DensityKernel<'_> {
     #[inline(always)]
     fn sums<const P: usize>(&self, runs: &[Range<usize>; 3], first: usize) -> [f32; P] {
         let (c, h2) = (self.c, self.h2);
-        let xi: [Lanes; P] = std::array::from_fn(|q| Lanes::splat(c.x[first + q]));
-        let yi: [Lanes; P] = std::array::from_fn(|q| Lanes::splat(c.y[first + q]));
-        let zero = Lanes::splat(0.0);
-        let mut acc = [zero; P];
-        for_each_window(&c.x, runs, |j, xj| {
-            let yj = lanes::load(&c.y, j);
-            for q in 0..P {
-                let dx = xi[q] - xj;
-                let dy = yi[q] - yj;
-                let w = lanes::max_of(dx.mul_neg_add(dx, dy.mul_neg_add(dy, h2)), zero);
-                acc[q] = (w * w).mul_add(w, acc[q]); // eq. (6)
-            }
-        });
+        let mut visit = DensityVisit {
+            y: &c.y,
+            xi: std::array::from_fn(|q| Lanes::splat(c.x[first + q])),
+            yi: std::array::from_fn(|q| Lanes::splat(c.y[first + q])),
+            h2,
+            acc: [Lanes::splat(0.0); P],
+        };
+        for_each_window(&c.x, runs, &mut visit);
+        let acc = visit.acc;
         // Four sums at once where there are four.
         let mut sums = [0.0; P];
         for (out, acc) in sums.chunks_mut(4).zip(acc.chunks(4)) {
@@ -747,6 +749,29 @@ impl GroupSums for DensityKernel<'_> {
             }
         }
         sums
+    }
+}
+
+/// The density loop over one vector of candidates, for `P` particles.
+struct DensityVisit<'a, const P: usize> {
+    y: &'a [f32],
+    xi: [Lanes; P],
+    yi: [Lanes; P],
+    h2: Lanes,
+    acc: [Lanes; P],
+}
+
+impl<const P: usize> Visit for DensityVisit<'_, P> {
+    #[inline(always)]
+    fn visit<C: Candidates>(&mut self, at: C, xj: Lanes) {
+        let (h2, zero) = (self.h2, Lanes::splat(0.0));
+        let yj = at.load(self.y);
+        for q in 0..P {
+            let dx = self.xi[q] - xj;
+            let dy = self.yi[q] - yj;
+            let w = lanes::max_of(dx.mul_neg_add(dx, dy.mul_neg_add(dy, h2)), zero);
+            self.acc[q] = (w * w).mul_add(w, self.acc[q]); // eq. (6)
+        }
     }
 }
 
@@ -767,63 +792,165 @@ impl GroupSums for ForceKernel<'_> {
     /// without their constants.
     #[inline(always)]
     fn sums<const P: usize>(&self, runs: &[Range<usize>; 3], first: usize) -> [[f32; 4]; P] {
-        let (c, sp, sinv) = (self.c, self.sp, self.sinv);
-        let (h, r_min2) = (self.h, self.r_min2);
-        let xi: [Lanes; P] = std::array::from_fn(|q| Lanes::splat(c.x[first + q]));
-        let yi: [Lanes; P] = std::array::from_fn(|q| Lanes::splat(c.y[first + q]));
-        let vxi: [Lanes; P] = std::array::from_fn(|q| Lanes::splat(c.vx[first + q]));
-        let vyi: [Lanes; P] = std::array::from_fn(|q| Lanes::splat(c.vy[first + q]));
-        let pi: [Lanes; P] = std::array::from_fn(|q| Lanes::splat(self.sign * sp[first + q]));
-        let zero = Lanes::splat(0.0);
-        let mut acc = [[zero; 4]; P];
-        for_each_window(&c.x, runs, |j, xj| {
-            let yj = lanes::load(&c.y, j);
-            let (vxj, vyj) = (lanes::load(&c.vx, j), lanes::load(&c.vy, j));
-            let (pj, inv_j) = (lanes::load(sp, j), lanes::load(sinv, j));
-            let pj_inv = pj * inv_j;
-            for q in 0..P {
-                let dx = xi[q] - xj;
-                let dy = yi[q] - yj;
-                // r_min² keeps r > 0 for the pair itself, which contributes 0.
-                let r2 = dx.mul_add(dx, dy.mul_add(dy, r_min2));
-                let inv_r = lanes::inverse_sqrt(r2);
-                let t = lanes::max_of(r2.mul_neg_add(inv_r, h), zero); // h - r
-                // eq. (4): m (p_j ± p_i) / ρ_j |∇W| along r_i - r_j (the
-                // factors without t first: they wait on fewer results).
-                let press = pi[q].mul_add(inv_j, pj_inv) * inv_r * (t * t);
-                let [fpx, fpy, fvx, fvy] = &mut acc[q];
-                *fpx = press.mul_add(dx, *fpx);
-                *fpy = press.mul_add(dy, *fpy);
-                // eq. (5): μ m (v_j - v_i) / ρ_j ∇²W.
-                let visc = inv_j * t;
-                *fvx = visc.mul_add(vxj - vxi[q], *fvx);
-                *fvy = visc.mul_add(vyj - vyi[q], *fvy);
-            }
-        });
+        let (c, sp) = (self.c, self.sp);
+        let at = |col: &[f32], q: usize| Lanes::splat(col[first + q]);
+        let mut visit = ForceVisit {
+            c,
+            sp,
+            sinv: self.sinv,
+            h: self.h,
+            r_min2: self.r_min2,
+            xi: std::array::from_fn(|q| at(&c.x, q)),
+            yi: std::array::from_fn(|q| at(&c.y, q)),
+            vxi: std::array::from_fn(|q| at(&c.vx, q)),
+            vyi: std::array::from_fn(|q| at(&c.vy, q)),
+            pi: std::array::from_fn(|q| Lanes::splat(self.sign * sp[first + q])),
+            acc: [[Lanes::splat(0.0); 4]; P],
+        };
+        for_each_window(&c.x, runs, &mut visit);
+        let acc = visit.acc;
         acc.map(lanes::lane_sums)
     }
 }
 
-/// Calls `f(j, xj)` for each vector of candidates in `runs` (a cell's
-/// [`Grid::neighbour_ranges`]): the candidates are `j..j + LANES` in cell
-/// order and `xj` their x from `x`, except that the lanes past the end of a
-/// run (the last vector of each reaches past it) are moved [`FAR`] away, so
-/// they are no one's neighbour.
+/// The force loop over one vector of candidates, for `P` particles.
+struct ForceVisit<'a, const P: usize> {
+    c: &'a Columns,
+    sp: &'a [f32],
+    sinv: &'a [f32],
+    h: Lanes,
+    r_min2: Lanes,
+    xi: [Lanes; P],
+    yi: [Lanes; P],
+    vxi: [Lanes; P],
+    vyi: [Lanes; P],
+    /// sign * p_i.
+    pi: [Lanes; P],
+    acc: [[Lanes; 4]; P],
+}
+
+impl<const P: usize> Visit for ForceVisit<'_, P> {
+    #[inline(always)]
+    fn visit<C: Candidates>(&mut self, at: C, xj: Lanes) {
+        let (c, zero) = (self.c, Lanes::splat(0.0));
+        let (h, r_min2) = (self.h, self.r_min2);
+        let yj = at.load(&c.y);
+        let (vxj, vyj) = (at.load(&c.vx), at.load(&c.vy));
+        let (pj, inv_j) = (at.load(self.sp), at.load(self.sinv));
+        let pj_inv = pj * inv_j;
+        for q in 0..P {
+            let dx = self.xi[q] - xj;
+            let dy = self.yi[q] - yj;
+            // r_min² keeps r > 0 for the pair itself, which contributes 0.
+            let r2 = dx.mul_add(dx, dy.mul_add(dy, r_min2));
+            let inv_r = lanes::inverse_sqrt(r2);
+            let t = lanes::max_of(r2.mul_neg_add(inv_r, h), zero); // h - r
+            // eq. (4): m (p_j ± p_i) / ρ_j |∇W| along r_i - r_j (the
+            // factors without t first: they wait on fewer results).
+            let press = self.pi[q].mul_add(inv_j, pj_inv) * inv_r * (t * t);
+            let [fpx, fpy, fvx, fvy] = &mut self.acc[q];
+            *fpx = press.mul_add(dx, *fpx);
+            *fpy = press.mul_add(dy, *fpy);
+            // eq. (5): μ m (v_j - v_i) / ρ_j ∇²W.
+            let visc = inv_j * t;
+            *fvx = visc.mul_add(vxj - self.vxi[q], *fvx);
+            *fvy = visc.mul_add(vyj - self.vyi[q], *fvy);
+        }
+    }
+}
+
+/// Where a vector of candidates comes from.
+trait Candidates: Copy {
+    /// The candidates' values of `col` (a padded column in cell order).
+    fn load(&self, col: &[f32]) -> Lanes;
+}
+
+/// The candidates `j..j + LANES`, all from one run.
+#[derive(Clone, Copy)]
+struct InRun(usize);
+
+impl Candidates for InRun {
+    #[inline(always)]
+    fn load(&self, col: &[f32]) -> Lanes {
+        lanes::load(col, self.0)
+    }
+}
+
+/// The last candidates of one run and the first of the next in one vector:
+/// the lanes of `low` from `a + lane`, the others from `b + lane`.
+#[derive(Clone, Copy)]
+struct Joined {
+    a: usize,
+    b: usize,
+    low: Lanes,
+}
+
+impl Candidates for Joined {
+    #[inline(always)]
+    fn load(&self, col: &[f32]) -> Lanes {
+        self.low
+            .blend(lanes::load(col, self.a), lanes::load(col, self.b))
+    }
+}
+
+/// A neighbour loop's body, called for each vector of candidates.
+trait Visit {
+    /// One vector of candidates: `at` says where they are, `xj` is their x.
+    fn visit<C: Candidates>(&mut self, at: C, xj: Lanes);
+}
+
+/// Calls `v` for each vector of candidates in `runs` (a cell's
+/// [`Grid::neighbour_ranges`]), with their x from `x`, in cell order. The
+/// lanes past the end of the candidates are moved [`FAR`] away, so they are
+/// no one's neighbour. Where the build's vectors are eight lanes
+/// ([`JOIN_RUNS`]), the last, partial vector of a run is filled with the
+/// first candidates of the next: a run holds about twelve particles, so three
+/// runs take five vectors instead of six.
 #[inline(always)]
-fn for_each_window(x: &[f32], runs: &[Range<usize>; 3], mut f: impl FnMut(usize, Lanes)) {
+fn for_each_window(x: &[f32], runs: &[Range<usize>; 3], v: &mut impl Visit) {
     let lane = lanes::lane_index();
     let far = Lanes::splat(FAR);
+    let below = |limit: usize| lane.simd_lt(Lanes::splat(limit as f32));
+    // A run's last candidates, fewer than a vector, not yet visited.
+    let mut tail: Option<(usize, usize)> = None;
     for run in runs.iter().cloned() {
-        let mut j = run.start;
-        while j < run.end {
-            let left = run.end - j;
-            let mut xj = lanes::load(x, j);
-            if left < LANES {
-                xj = lane.simd_lt(Lanes::splat(left as f32)).blend(xj, far);
+        let (mut j, end) = (run.start, run.end);
+        if j == end {
+            continue;
+        }
+        if let Some((a, m)) = tail.take() {
+            if j >= m {
+                // Lane k >= m takes position j + k - m.
+                let b = j - m;
+                let at = Joined {
+                    a,
+                    b,
+                    low: below(m),
+                };
+                let mut xj = at.load(x);
+                if end - b < LANES {
+                    xj = below(end - b).blend(xj, far);
+                }
+                v.visit(at, xj);
+                j = (b + LANES).min(end);
+            } else {
+                v.visit(InRun(a), below(m).blend(lanes::load(x, a), far));
             }
-            f(j, xj);
+        }
+        while end - j >= LANES {
+            v.visit(InRun(j), lanes::load(x, j));
             j += LANES;
         }
+        if j < end {
+            if JOIN_RUNS {
+                tail = Some((j, end - j));
+            } else {
+                v.visit(InRun(j), below(end - j).blend(lanes::load(x, j), far));
+            }
+        }
+    }
+    if let Some((a, m)) = tail {
+        v.visit(InRun(a), below(m).blend(lanes::load(x, a), far));
     }
 }
 
@@ -841,6 +968,56 @@ mod tests {
     /// The same value, or both not a number (whose payload is not promised).
     fn same(a: f32, b: f32) -> bool {
         a.to_bits() == b.to_bits() || (a.is_nan() && b.is_nan())
+    }
+
+    /// The neighbour loops' vectors visit every candidate of a cell's runs
+    /// exactly once, with its own x, and only lanes moved [`FAR`] away
+    /// besides: runs empty, short, a vector long and longer, joined or not.
+    #[test]
+    fn windows_visit_each_candidate_once() {
+        struct Seen<'a> {
+            index: &'a [f32],
+            found: Vec<usize>,
+            x: &'a [f32],
+        }
+        impl Visit for Seen<'_> {
+            fn visit<C: Candidates>(&mut self, at: C, xj: Lanes) {
+                let (k, xs) = (at.load(self.index).to_array(), xj.to_array());
+                for (k, x) in k.iter().zip(xs) {
+                    if x != FAR {
+                        let k = *k as usize;
+                        assert_eq!(x, self.x[k], "lane of position {k} has another's x");
+                        self.found.push(k);
+                    }
+                }
+            }
+        }
+        let n = 200;
+        let index: Vec<f32> = (0..n + LANES).map(|k| k as f32).collect();
+        let x: Vec<f32> = (0..n + LANES).map(|k| 0.001 * k as f32).collect();
+        let lengths = [0, 1, 3, LANES - 1, LANES, LANES + 1, 12, 2 * LANES + 3];
+        for &a in &lengths {
+            for &b in &lengths {
+                for &c in &lengths {
+                    for start in [0, 1, 40] {
+                        let r0 = start..start + a;
+                        let r1 = r0.end + 5..r0.end + 5 + b;
+                        let r2 = r1.end + 17..r1.end + 17 + c;
+                        let runs = [r0, r1, r2];
+                        let mut seen = Seen {
+                            index: &index,
+                            found: Vec::new(),
+                            x: &x,
+                        };
+                        for_each_window(&x, &runs, &mut seen);
+                        let want: Vec<usize> = runs.iter().cloned().flatten().collect();
+                        let mut got = seen.found;
+                        got.sort_unstable();
+                        assert_eq!(got, want, "runs {runs:?}");
+                    }
+                }
+            }
+        }
     }
 
     /// The eight-lane step gives the one-particle step's bits lane by lane,
