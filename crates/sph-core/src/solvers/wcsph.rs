@@ -10,8 +10,8 @@
 //! straight from it as three contiguous runs, a whole vector at a time
 //! (sixteen lanes with AVX-512, eight without: `lanes.rs`; with eight, a
 //! run's last vector is filled with the next run's first candidates), and
-//! every other pass streams over it too. The particles are written back once a frame, or
-//! before the coupling where it is active.
+//! every other pass streams over it too. The particles are written back once
+//! a frame, or before the coupling where it is active.
 
 use glam::Vec2;
 use rayon::prelude::*;
@@ -355,19 +355,15 @@ impl Wcsph {
                 // order is mostly runs of consecutive positions, each copied
                 // whole.
                 let mut k = 0;
-                while k < order.len() {
-                    let j = order[k] as usize;
-                    let mut len = 1;
-                    while k + len < order.len() && order[k + len] as usize == j + len {
-                        len += 1;
-                    }
-                    let (to, from) = (k..k + len, j..j + len);
+                for run in order.chunk_by(|&a, &b| b == a + 1) {
+                    let (to, j) = (k..k + run.len(), run[0] as usize);
+                    let from = j..j + run.len();
                     x[to.clone()].copy_from_slice(&fx[from.clone()]);
                     y[to.clone()].copy_from_slice(&fy[from.clone()]);
                     vx[to.clone()].copy_from_slice(&fvx[from.clone()]);
                     vy[to.clone()].copy_from_slice(&fvy[from.clone()]);
                     id[to].copy_from_slice(&fid[from]);
-                    k += len;
+                    k += run.len();
                 }
             });
         std::mem::swap(&mut self.sorted, &mut self.spare);
@@ -813,7 +809,9 @@ impl GroupSums for ForceKernel<'_> {
     }
 }
 
-/// The force loop over one vector of candidates, for `P` particles.
+/// The force loop over one vector of candidates, for `P` particles. It
+/// holds the kernel's columns and constants itself: read through a
+/// reference to the [`ForceKernel`], the loop ran 10% slower (AVX2).
 struct ForceVisit<'a, const P: usize> {
     c: &'a Columns,
     sp: &'a [f32],
@@ -911,6 +909,8 @@ fn for_each_window(x: &[f32], runs: &[Range<usize>; 3], v: &mut impl Visit) {
     let lane = lanes::lane_index();
     let far = Lanes::splat(FAR);
     let below = |limit: usize| lane.simd_lt(Lanes::splat(limit as f32));
+    // The vector from `j` with only its first `left` lanes real.
+    let partial = |j: usize, left: usize| below(left).blend(lanes::load(x, j), far);
     // A run's last candidates, fewer than a vector, not yet visited.
     let mut tail: Option<(usize, usize)> = None;
     for run in runs.iter().cloned() {
@@ -934,7 +934,7 @@ fn for_each_window(x: &[f32], runs: &[Range<usize>; 3], v: &mut impl Visit) {
                 v.visit(at, xj);
                 j = (b + LANES).min(end);
             } else {
-                v.visit(InRun(a), below(m).blend(lanes::load(x, a), far));
+                v.visit(InRun(a), partial(a, m));
             }
         }
         while end - j >= LANES {
@@ -945,12 +945,12 @@ fn for_each_window(x: &[f32], runs: &[Range<usize>; 3], v: &mut impl Visit) {
             if JOIN_RUNS {
                 tail = Some((j, end - j));
             } else {
-                v.visit(InRun(j), below(end - j).blend(lanes::load(x, j), far));
+                v.visit(InRun(j), partial(j, end - j));
             }
         }
     }
     if let Some((a, m)) = tail {
-        v.visit(InRun(a), below(m).blend(lanes::load(x, a), far));
+        v.visit(InRun(a), partial(a, m));
     }
 }
 
