@@ -8,7 +8,7 @@
 use glam::Vec2;
 use rayon::prelude::*;
 use std::ops::Range;
-use wide::{f32x8, i32x8};
+use wide::{CmpEq, f32x8, i32x8};
 
 /// Cell index of every particle and the sorted order.
 #[derive(Clone, Debug, Default)]
@@ -139,15 +139,26 @@ impl Grid {
         }));
         // Cut the cells where the input, in a solver that keeps it nearly in
         // cell order, cuts evenly (any cut gives the same result).
+        // Only the cells from the lowest occupied to the highest are counted
+        // and placed; those below start at 0 and those above at n (in a tank
+        // mostly air, most cells: their starts are a fill, not a running sum).
+        let (lowest, highest) = sc
+            .blocks
+            .iter()
+            .fold((u32::MAX, 0), |(lo, hi), b| (lo.min(b.0), hi.max(b.1)));
+        let occupied = if n == 0 { 0..0 } else { lowest..highest + 1 };
         let tasks = rayon::current_num_threads().clamp(1, 16).min(n / BLOCK + 1);
         sc.splits.clear();
-        sc.splits.push(0);
+        sc.splits.push(occupied.start);
         for t in 1..tasks {
             let at = cell_of[t * n / tasks].max(sc.splits[t - 1]);
             sc.splits.push(at);
         }
-        sc.splits.push(cells as u32);
+        sc.splits.push(occupied.end);
         self.cell_start.resize(cells + 1, 0);
+        let (first, last) = (occupied.start as usize, occupied.end as usize);
+        self.cell_start[..first].fill(0);
+        self.cell_start[last..].fill(n as u32);
         sc.offsets.clear();
         sc.offsets.resize(tasks + 1, 0);
         // Count each task's cells, as starts within the task.
@@ -166,7 +177,7 @@ impl Grid {
         };
         for_each_task(
             0..tasks,
-            (&mut self.cell_start[..cells], &mut sc.offsets[1..]),
+            (&mut self.cell_start[first..last], &mut sc.offsets[1..]),
             &|(starts, totals): (&mut [u32], &mut [u32]), first, mid| {
                 let (s0, s1) = starts.split_at_mut((splits[mid] - splits[first]) as usize);
                 let (t0, t1) = totals.split_at_mut(mid - first);
@@ -177,7 +188,6 @@ impl Grid {
         for t in 0..tasks {
             sc.offsets[t + 1] += sc.offsets[t];
         }
-        self.cell_start[cells] = n as u32;
         // Place each task's particles.
         self.order.resize(n, 0);
         self.sorted_cell.resize(n, 0);
@@ -203,8 +213,8 @@ impl Grid {
         for_each_task(
             0..tasks,
             Parts {
-                starts: &mut self.cell_start[..cells],
-                cursor: &mut sc.cursor,
+                starts: &mut self.cell_start[first..last],
+                cursor: &mut sc.cursor[..last - first],
                 order: &mut self.order,
                 cells: &mut self.sorted_cell,
             },
@@ -317,7 +327,10 @@ fn cells_of(point: impl Fn(usize) -> (f32, f32), out: &mut [u32], inv: f32, nx: 
 /// `c` lies in `cells`, in input order, reading only the blocks of [`BLOCK`]
 /// positions that can hold such cells. (Particles of one cell often follow
 /// each other, always in a solver that keeps them in cell order: runs are
-/// counted and placed at once.)
+/// counted and placed at once.) The runs' ends are found 64 positions at a
+/// time ([`run_starts`]), not by a loop that stops at each: in water that
+/// moves fast the runs are short, and each such stop was a mispredicted
+/// branch.
 #[inline]
 fn for_each_run(
     cell_of: &[u32],
@@ -329,19 +342,53 @@ fn for_each_run(
         if hi < cells.start || lo >= cells.end {
             continue;
         }
-        let end = ((b + 1) * BLOCK).min(cell_of.len());
-        let mut i = b * BLOCK;
-        while i < end {
-            let c = cell_of[i];
-            let start = i;
-            while i < end && cell_of[i] == c {
-                i += 1;
-            }
+        let (begin, end) = (b * BLOCK, ((b + 1) * BLOCK).min(cell_of.len()));
+        let mut run = |from: usize, to: usize| {
+            let c = cell_of[from];
             if cells.contains(&c) {
-                f(c, start..i);
+                f(c, from..to);
             }
+        };
+        let mut start = begin;
+        let mut word = begin + 1;
+        while word < end {
+            let word_end = (word + 64).min(end);
+            let mut starts = run_starts(cell_of, word..word_end);
+            while starts != 0 {
+                let next = word + starts.trailing_zeros() as usize;
+                run(start, next);
+                start = next;
+                starts &= starts - 1;
+            }
+            word = word_end;
+        }
+        run(start, end);
+    }
+}
+
+/// Which of the positions `span` (at most 64, the first not 0) begin a new
+/// run: bit `k` is set where `cell_of[span.start + k]` differs from the
+/// cell before it. Eight comparisons at a time.
+#[inline]
+fn run_starts(cell_of: &[u32], span: Range<usize>) -> u64 {
+    let eight = |at: usize| -> i32x8 {
+        let v: [u32; 8] = cell_of[at..at + 8].try_into().expect("eight cells");
+        bytemuck::cast(v)
+    };
+    let (p, end) = (span.start, span.end);
+    let mut bits = 0u64;
+    let mut q = p;
+    while q + 8 <= end {
+        let same = eight(q).simd_eq(eight(q - 1)).to_bitmask();
+        bits |= u64::from(!same & 0xff) << (q - p);
+        q += 8;
+    }
+    for q in q..end {
+        if cell_of[q] != cell_of[q - 1] {
+            bits |= 1 << (q - p);
         }
     }
+    bits
 }
 
 /// Calls `f(t, share)` for the tasks `tasks` in parallel (by halves, with

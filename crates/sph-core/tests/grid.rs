@@ -166,7 +166,12 @@ fn the_parallel_sort_is_a_stable_sort_on_any_number_of_threads() {
         let j = (k + 300).min(nearly.len() - 1);
         nearly.swap(k, j);
     }
-    for pos in [scattered, nearly] {
+    // A body in mid-air: the lowest and the highest cells are empty.
+    let floating: Vec<Vec2> = nearly
+        .iter()
+        .map(|p| Vec2::new(p.x, p.y + 0.3 * h))
+        .collect();
+    for pos in [scattered, nearly, floating] {
         let mut reference = Grid::default();
         rayon::ThreadPoolBuilder::new()
             .num_threads(1)
@@ -176,6 +181,15 @@ fn the_parallel_sort_is_a_stable_sort_on_any_number_of_threads() {
         let mut expected: Vec<u32> = (0..pos.len() as u32).collect();
         expected.sort_by_key(|&i| reference.cell_of[i as usize]);
         assert_eq!(reference.order, expected, "one thread");
+        // Each cell starts after the points of all cells before it.
+        let mut starts = vec![0u32; nx * ny + 1];
+        for &c in &reference.cell_of {
+            starts[c as usize + 1] += 1;
+        }
+        for c in 0..nx * ny {
+            starts[c + 1] += starts[c];
+        }
+        assert_eq!(reference.cell_start, starts, "cell starts");
         for (k, &i) in reference.order.iter().enumerate() {
             assert_eq!(reference.rank[i as usize], k as u32, "rank inverts order");
         }

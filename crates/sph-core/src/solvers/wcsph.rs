@@ -125,6 +125,25 @@ impl Columns {
     }
 }
 
+/// The longest run [`copy_run`] copies as one fixed-length move (the f32
+/// columns are padded by at least this many).
+const SHORT_RUN: usize = 8;
+
+/// Copies the run `from[j..j + len]` to `to[k..]`. A run of up to
+/// [`SHORT_RUN`] (most of them while the water moves fast) is copied as
+/// one fixed-length move, not a call to `memmove`, where `to` has room: the
+/// values it writes past the run's end are the next run's place, and the
+/// next run, copied after it, writes them again (a run that ends `to` has
+/// no room, and is copied exactly, as is one too near the end of `from`).
+#[inline(always)]
+fn copy_run<T: Copy>(to: &mut [T], k: usize, from: &[T], j: usize, len: usize) {
+    if len <= SHORT_RUN && k + SHORT_RUN <= to.len() && j + SHORT_RUN <= from.len() {
+        to[k..k + SHORT_RUN].copy_from_slice(&from[j..j + SHORT_RUN]);
+    } else {
+        to[k..k + len].copy_from_slice(&from[j..j + len]);
+    }
+}
+
 /// Resizes `col` to `n` values plus a vector of zeros.
 fn pad_to(col: &mut Vec<f32>, n: usize) {
     col.resize(n + LANES, 0.0);
@@ -340,10 +359,10 @@ impl Wcsph {
         let (from, to, order) = (&self.sorted, &mut self.spare, &self.grid.order);
         // Five columns of one length: one bounds check covers all five reads.
         let (fx, fy, fvx, fvy, fid) = (
-            &from.x[..n],
-            &from.y[..n],
-            &from.vx[..n],
-            &from.vy[..n],
+            &from.x[..n + SHORT_RUN],
+            &from.y[..n + SHORT_RUN],
+            &from.vx[..n + SHORT_RUN],
+            &from.vy[..n + SHORT_RUN],
             &from.id[..n],
         );
         let (state, ids) = to.par_state_chunks(n);
@@ -356,14 +375,13 @@ impl Wcsph {
                 // whole.
                 let mut k = 0;
                 for run in order.chunk_by(|&a, &b| b == a + 1) {
-                    let (to, j) = (k..k + run.len(), run[0] as usize);
-                    let from = j..j + run.len();
-                    x[to.clone()].copy_from_slice(&fx[from.clone()]);
-                    y[to.clone()].copy_from_slice(&fy[from.clone()]);
-                    vx[to.clone()].copy_from_slice(&fvx[from.clone()]);
-                    vy[to.clone()].copy_from_slice(&fvy[from.clone()]);
-                    id[to].copy_from_slice(&fid[from]);
-                    k += run.len();
+                    let (j, len) = (run[0] as usize, run.len());
+                    copy_run(x, k, fx, j, len);
+                    copy_run(y, k, fy, j, len);
+                    copy_run(vx, k, fvx, j, len);
+                    copy_run(vy, k, fvy, j, len);
+                    copy_run(id, k, fid, j, len);
+                    k += len;
                 }
             });
         std::mem::swap(&mut self.sorted, &mut self.spare);
@@ -1018,6 +1036,34 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// Runs of every length, copied one after another as the permutation
+    /// copies them, leave exactly the runs' values in place: what a short
+    /// run's move writes past its end is written again by the next run.
+    #[test]
+    fn runs_copied_in_order_give_the_gathered_values() {
+        let from: Vec<u32> = (0..300).map(|k| 1000 + k).collect();
+        let lengths = [1, 2, 3, 7, 8, 9, 16, 1, 5, 12, 4, 1, 1, 30];
+        let mut order = Vec::new();
+        let mut start = 40;
+        for (r, &len) in lengths.iter().enumerate() {
+            // Runs from all over the source, the last ending at its end.
+            start = if r + 1 == lengths.len() {
+                from.len() - len
+            } else {
+                (start * 7 + 13) % 250
+            };
+            order.extend(start..start + len);
+        }
+        let mut to = vec![0; order.len()];
+        let mut k = 0;
+        for run in order.chunk_by(|&a, &b| b == a + 1) {
+            copy_run(&mut to, k, &from, run[0], run.len());
+            k += run.len();
+        }
+        let want: Vec<u32> = order.iter().map(|&j| from[j]).collect();
+        assert_eq!(to, want);
     }
 
     /// The eight-lane step gives the one-particle step's bits lane by lane,
