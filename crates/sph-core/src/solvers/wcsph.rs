@@ -423,16 +423,18 @@ impl Wcsph {
                 // the rest as a stream over it.
                 let mut sums = [0.0; CHUNK];
                 sums_into(&kernel, grid, k0..k0 + len, &mut sums[..len]);
-                for (o, sum) in sums[..len].iter().enumerate() {
-                    let i = k0 + o;
-                    let mut r = scale * sum; // eq. (2)
+                for (o, (r, sum)) in rho.iter_mut().zip(&sums[..len]).enumerate() {
+                    *r = scale * sum; // eq. (2)
                     if let Some(walls) = walls {
-                        r += walls.density(c.x[i], c.y[i], w, h);
+                        *r += walls.density(c.x[k0 + o], c.y[k0 + o], w, h);
                     }
+                }
+                // Apart from the walls' branches, so that the compiler
+                // vectorises it (the division was a tenth of the stage).
+                for ((p, inv), &r) in p.iter_mut().zip(inv.iter_mut()).zip(&*rho) {
                     let pressure = k * (r - rho0); // eq. (3)
-                    rho[o] = r;
-                    p[o] = if clamp { pressure.max(0.0) } else { pressure };
-                    inv[o] = 1.0 / r;
+                    *p = if clamp { pressure.max(0.0) } else { pressure };
+                    *inv = 1.0 / r;
                 }
             });
     }
