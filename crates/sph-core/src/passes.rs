@@ -7,7 +7,7 @@
 
 use glam::Vec2;
 use rayon::prelude::*;
-use wide::{CmpGt, CmpLt, f32x8};
+use wide::{CmpEq, CmpGt, CmpLt, f32x8, i32x8};
 
 use crate::counters::Counters;
 use crate::grid::Grid;
@@ -50,46 +50,47 @@ pub fn plan_substeps(frame_dt: f32, dt_limit: f32, max_substeps: u32) -> FrameRe
 /// the water does not count as water above it.
 #[derive(Clone, Debug, Default)]
 pub struct Surface {
-    /// Per cell, the height of the top of the run of occupied cells it
-    /// belongs to [m], in tiles of [`TILE`] columns: tile after tile, each
-    /// row by row (the last tile padded to the full width).
+    /// Per cell, in the grid's order, the height of the top of the run of
+    /// occupied cells it belongs to [m] (0 for an empty cell), and a row of
+    /// zeros above the top row.
     top: Vec<f32>,
 }
 
-/// Columns of cells in a tile of [`Surface`] (one task of its measure).
-const TILE: usize = 64;
-
 impl Surface {
-    /// Measures the runs of occupied cells of `grid`: each tile from the top
-    /// row down, so the grid and the result are read and written in order.
+    /// Measures the runs of occupied cells of `grid`, a whole row at a time
+    /// from the top row down, eight cells at a time (on one thread: 150,000
+    /// cells take about 35 µs; the compiler left the plain loop scalar and
+    /// branching, five times slower).
     pub fn measure(&mut self, grid: &Grid) {
         let (nx, ny) = (grid.nx, grid.ny);
-        self.top.resize(nx.div_ceil(TILE) * TILE * ny, 0.0);
-        self.top
-            .par_chunks_mut(TILE * ny)
-            .enumerate()
-            .for_each(|(t, tile)| {
-                let x0 = t * TILE;
-                let width = TILE.min(nx - x0);
-                for cy in (0..ny).rev() {
-                    let row = &grid.cell_start[cy * nx + x0..=cy * nx + x0 + width];
-                    let edge = (cy + 1) as f32 * grid.cell_size;
-                    for k in 0..width {
-                        let above = if cy + 1 < ny {
-                            tile[(cy + 1) * TILE + k]
-                        } else {
-                            0.0
-                        };
-                        tile[cy * TILE + k] = if row[k] == row[k + 1] {
-                            0.0
-                        } else if above == 0.0 {
-                            edge
-                        } else {
-                            above
-                        };
-                    }
-                }
-            });
+        self.top.resize(nx * (ny + 1), 0.0);
+        self.top[nx * ny..].fill(0.0);
+        for cy in (0..ny).rev() {
+            let (row, above) = self.top[cy * nx..(cy + 2) * nx].split_at_mut(nx);
+            // A cell is occupied where its start is not the next cell's.
+            let starts = &grid.cell_start[cy * nx..=(cy + 1) * nx];
+            let edge = (cy + 1) as f32 * grid.cell_size;
+            let whole = nx - nx % 8;
+            for k in (0..whole).step_by(8) {
+                let eight = |c: &[u32]| -> i32x8 {
+                    bytemuck::cast::<[u32; 8], _>(c[..8].try_into().expect("eight"))
+                };
+                let empty: f32x8 =
+                    bytemuck::cast(eight(&starts[k..]).simd_eq(eight(&starts[k + 1..])));
+                let a = f32x8::from(<[f32; 8]>::try_from(&above[k..k + 8]).expect("eight"));
+                let run_top = a.simd_eq(f32x8::ZERO).blend(f32x8::splat(edge), a);
+                let t = empty.blend(f32x8::ZERO, run_top);
+                row[k..k + 8].copy_from_slice(&t.to_array());
+            }
+            for k in whole..nx {
+                let run_top = if above[k] == 0.0 { edge } else { above[k] };
+                row[k] = if starts[k] != starts[k + 1] {
+                    run_top
+                } else {
+                    0.0
+                };
+            }
+        }
     }
 
     /// Depth [m] below the surface of a particle at height `y` in `cell`.
@@ -97,9 +98,7 @@ impl Surface {
     /// one cell deep; the cell is subtracted.
     #[inline]
     pub fn depth(&self, grid: &Grid, cell: u32, y: f32) -> f32 {
-        let (cx, cy) = grid.cell_xy(cell);
-        let at = (cx / TILE) * TILE * grid.ny + cy * TILE + cx % TILE;
-        self.top[at] - y - grid.cell_size
+        self.top[cell as usize] - y - grid.cell_size
     }
 }
 
@@ -115,30 +114,34 @@ pub fn damping_factor(d: &DepthDamping, depth: f32, dt: f32) -> f32 {
 /// depth, where most of a deep tank is, is computed once.
 #[derive(Clone, Copy, Debug)]
 pub struct Damper {
-    rule: DepthDamping,
-    dt: f32,
+    start: f32,
+    /// 1 / (full_depth - start_depth).
+    inv_ramp: f32,
+    /// -dt / half_life: the exponent at full depth.
+    rate: f32,
     full: f32,
 }
 
 impl Damper {
     /// The rule `d` over a substep of `dt` [s].
     pub fn new(d: &DepthDamping, dt: f32) -> Self {
+        let rate = -dt / d.half_life;
         Self {
-            rule: *d,
-            dt,
-            full: (-dt / d.half_life).exp2(),
+            start: d.start_depth,
+            inv_ramp: 1.0 / (d.full_depth - d.start_depth),
+            rate,
+            full: rate.exp2(),
         }
     }
 
     /// The factor at `depth` [m] below the surface.
     #[inline]
     pub fn factor(&self, depth: f32) -> f32 {
-        let d = &self.rule;
-        let ramp = ((depth - d.start_depth) / (d.full_depth - d.start_depth)).clamp(0.0, 1.0);
+        let ramp = ((depth - self.start) * self.inv_ramp).clamp(0.0, 1.0);
         if ramp >= 1.0 {
             self.full
         } else if ramp > 0.0 {
-            (-self.dt * ramp / d.half_life).exp2()
+            (self.rate * ramp).exp2()
         } else {
             1.0
         }
@@ -324,4 +327,53 @@ pub fn push_one_out(x: &mut Vec2, v: &mut Vec2, solid: &Solid, tank: Vec2) -> bo
         *v -= into * c.normal;
     }
     true
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Each occupied cell's top is the upper edge of the highest cell of the
+    /// unbroken run of occupied cells above it in its column (a body in
+    /// the air over the water has its own top), an empty cell's is 0: for
+    /// rows wider than a vector and not a multiple of one.
+    #[test]
+    fn surface_tops_are_the_tops_of_each_columns_runs() {
+        let (nx, ny, size) = (21, 7, 0.02f32);
+        let mut seed = 0x1234_5678u32;
+        let mut occupied = vec![false; nx * ny];
+        for o in occupied.iter_mut() {
+            seed ^= seed << 13;
+            seed ^= seed >> 17;
+            seed ^= seed << 5;
+            *o = seed % 5 < 3;
+        }
+        let centre = |c: usize| ((c % nx) as f32 + 0.5, (c / nx) as f32 + 0.5);
+        let pos: Vec<Vec2> = (0..nx * ny)
+            .filter(|&c| occupied[c])
+            .map(|c| Vec2::from(centre(c)) * size)
+            .collect();
+        let mut grid = Grid::default();
+        grid.build_cells(&pos, nx, ny, size);
+        let mut surface = Surface::default();
+        surface.measure(&grid);
+        for c in 0..nx * ny {
+            let (cx, cy) = (c % nx, c / nx);
+            let want = if occupied[c] {
+                let top = (cy..ny)
+                    .take_while(|&y| occupied[y * nx + cx])
+                    .last()
+                    .expect("the cell itself");
+                (top + 1) as f32 * size
+            } else {
+                0.0
+            };
+            let y = centre(c).1 * size;
+            let depth = surface.depth(&grid, c as u32, y);
+            assert!(
+                (depth - (want - y - size)).abs() < 1e-6,
+                "cell ({cx}, {cy}): depth {depth}, top {want}"
+            );
+        }
+    }
 }

@@ -548,18 +548,13 @@ impl Wcsph {
             .map(|(chunk, ((x, y), (vx, vy)))| {
                 let (k0, len) = (chunk * CHUNK, x.len());
                 // The scalar part first, into the chunk's own buffer: the
-                // damping factor (the surface looked up once per cell, not per
-                // particle).
+                // damping factor.
                 let (a_x, a_y) = (&ax[k0..k0 + len], &ay[k0..k0 + len]);
                 let mut factor = [1.0; CHUNK];
                 if damping.enabled {
-                    let mut top = (u32::MAX, 0.0);
-                    for o in 0..len {
-                        let cell = grid.sorted_cell[k0 + o];
-                        if cell != top.0 {
-                            top = (cell, surface.depth(grid, cell, 0.0));
-                        }
-                        factor[o] = damper.factor(top.1 - y[o]);
+                    let cells = &grid.sorted_cell[k0..k0 + len];
+                    for ((f, &cell), &y) in factor.iter_mut().zip(cells).zip(&*y) {
+                        *f = damper.factor(surface.depth(grid, cell, y));
                     }
                 }
                 // Then the stream proper, eight particles at a time.
