@@ -117,9 +117,25 @@ pub struct Damper {
     start: f32,
     /// 1 / (full_depth - start_depth).
     inv_ramp: f32,
-    /// -dt / half_life: the exponent at full depth.
+    /// -dt / half_life: the exponent (of 2) at full depth.
     rate: f32,
+    /// Whether the ramp's exponentials are all [`SMALL_EXP`]'s.
+    small: bool,
     full: f32,
+}
+
+/// Arguments of e^u no larger than this take [`exp_small`].
+const SMALL_EXP: f32 = 0.125;
+
+/// e^u for |u| <= [`SMALL_EXP`], by its Taylor series to u^5: the first term
+/// left out is below 6e-9 of the result, under f32's rounding. Several
+/// times cheaper than the library's exponential, which was most of depth
+/// damping's cost (a substep's exponent is about -0.01 for WCSPH, -0.17 at
+/// most for FLIP at the default half-life: times ln 2, within the bound).
+#[inline]
+fn exp_small(u: f32) -> f32 {
+    let c = [1.0 / 120.0, 1.0 / 24.0, 1.0 / 6.0, 0.5, 1.0, 1.0];
+    c.iter().fold(0.0, |acc, &c| acc.mul_add(u, c))
 }
 
 impl Damper {
@@ -130,6 +146,7 @@ impl Damper {
             start: d.start_depth,
             inv_ramp: 1.0 / (d.full_depth - d.start_depth),
             rate,
+            small: (rate * std::f32::consts::LN_2).abs() <= SMALL_EXP,
             full: rate.exp2(),
         }
     }
@@ -141,7 +158,11 @@ impl Damper {
         if ramp >= 1.0 {
             self.full
         } else if ramp > 0.0 {
-            (self.rate * ramp).exp2()
+            if self.small {
+                exp_small(self.rate * ramp * std::f32::consts::LN_2)
+            } else {
+                (self.rate * ramp).exp2()
+            }
         } else {
             1.0
         }
@@ -332,6 +353,41 @@ pub fn push_one_out(x: &mut Vec2, v: &mut Vec2, solid: &Solid, tank: Vec2) -> bo
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The short series is the exponential to f32's rounding over all its
+    /// range, and the damping factor on the ramp is libm's to rounding.
+    #[test]
+    fn the_small_exponential_is_the_exponential() {
+        for k in -1000..=1000 {
+            let u = SMALL_EXP * k as f32 / 1000.0;
+            let (got, want) = (exp_small(u) as f64, (u as f64).exp());
+            assert!(
+                (got - want).abs() <= 2.0 * f32::EPSILON as f64 * want,
+                "e^{u}: {got} against {want}"
+            );
+        }
+        let d = DepthDamping::default();
+        for dt in [1.0 / 1200.0, 1.0 / 60.0] {
+            let damper = Damper::new(&d, dt);
+            assert!(damper.small, "dt {dt}");
+            for k in 1..100 {
+                let ramp = k as f32 / 100.0;
+                let depth = d.start_depth + ramp * (d.full_depth - d.start_depth);
+                let want = (-(dt as f64) / d.half_life as f64 * ramp as f64).exp2();
+                let got = damper.factor(depth) as f64;
+                assert!(
+                    (got - want).abs() < 4e-7,
+                    "dt {dt}, ramp {ramp}: {got} against {want}"
+                );
+            }
+        }
+        // A half-life far shorter than the substep takes the library's.
+        let short = DepthDamping {
+            half_life: 1e-4,
+            ..d
+        };
+        assert!(!Damper::new(&short, 0.01).small);
+    }
 
     /// Each occupied cell's top is the upper edge of the highest cell of the
     /// unbroken run of occupied cells above it in its column (a body in
