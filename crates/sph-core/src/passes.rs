@@ -119,6 +119,8 @@ pub struct Damper {
     inv_ramp: f32,
     /// -dt / half_life: the exponent (of 2) at full depth.
     rate: f32,
+    /// The same times ln 2: the exponent of e.
+    rate_e: f32,
     /// Whether the ramp's exponentials are all [`SMALL_EXP`]'s.
     small: bool,
     full: f32,
@@ -146,6 +148,7 @@ impl Damper {
             start: d.start_depth,
             inv_ramp: 1.0 / (d.full_depth - d.start_depth),
             rate,
+            rate_e: rate * std::f32::consts::LN_2,
             small: (rate * std::f32::consts::LN_2).abs() <= SMALL_EXP,
             full: rate.exp2(),
         }
@@ -159,7 +162,7 @@ impl Damper {
             self.full
         } else if ramp > 0.0 {
             if self.small {
-                exp_small(self.rate * ramp * std::f32::consts::LN_2)
+                exp_small(self.rate_e * ramp)
             } else {
                 (self.rate * ramp).exp2()
             }
