@@ -206,9 +206,13 @@ impl Grid {
                 for (slot, i) in parts.order[k..k + len].iter_mut().zip(run) {
                     *slot = i as u32;
                 }
-                parts.cells[k..k + len].fill(c);
                 *next += len as u32;
             });
+            // Each position's cell, read through the order in one stream
+            // (filled run by run, a short run cost a call to `memset`).
+            for (cell, &i) in parts.cells.iter_mut().zip(&*parts.order) {
+                *cell = cell_of[i as usize];
+            }
         };
         for_each_task(
             0..tasks,
