@@ -137,16 +137,16 @@ impl Grid {
             b.iter()
                 .fold((u32::MAX, 0), |(lo, hi), &c| (lo.min(c), hi.max(c)))
         }));
-        // Cut the cells where the input, in a solver that keeps it nearly in
-        // cell order, cuts evenly (any cut gives the same result).
         // Only the cells from the lowest occupied to the highest are counted
-        // and placed; those below start at 0 and those above at n (in a tank
-        // mostly air, most cells: their starts are a fill, not a running sum).
+        // and placed; the starts of those below are 0 and of those above n,
+        // a fill (in a tank that is mostly air, most of its cells).
         let (lowest, highest) = sc
             .blocks
             .iter()
             .fold((u32::MAX, 0), |(lo, hi), b| (lo.min(b.0), hi.max(b.1)));
         let occupied = if n == 0 { 0..0 } else { lowest..highest + 1 };
+        // Cut those cells where the input, in a solver that keeps it nearly
+        // in cell order, cuts evenly (any cut gives the same result).
         let tasks = rayon::current_num_threads().clamp(1, 16).min(n / BLOCK + 1);
         sc.splits.clear();
         sc.splits.push(occupied.start);

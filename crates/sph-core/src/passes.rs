@@ -65,22 +65,26 @@ impl Surface {
         let (nx, ny) = (grid.nx, grid.ny);
         self.top.resize(nx * (ny + 1), 0.0);
         self.top[nx * ny..].fill(0.0);
+        let cells = |c: &[u32], k: usize| -> i32x8 {
+            bytemuck::cast::<[u32; 8], _>(c[k..k + 8].try_into().expect("eight cells"))
+        };
+        let tops = |t: &[f32], k: usize| {
+            f32x8::from(<[f32; 8]>::try_from(&t[k..k + 8]).expect("eight cells"))
+        };
         for cy in (0..ny).rev() {
             let (row, above) = self.top[cy * nx..(cy + 2) * nx].split_at_mut(nx);
-            // A cell is occupied where its start is not the next cell's.
+            // A cell is empty where its start is the next cell's; an occupied
+            // one takes the top of the cell above, or its own upper edge
+            // where that one is empty.
             let starts = &grid.cell_start[cy * nx..=(cy + 1) * nx];
             let edge = (cy + 1) as f32 * grid.cell_size;
             let whole = nx - nx % 8;
             for k in (0..whole).step_by(8) {
-                let eight = |c: &[u32]| -> i32x8 {
-                    bytemuck::cast::<[u32; 8], _>(c[..8].try_into().expect("eight"))
-                };
-                let empty: f32x8 =
-                    bytemuck::cast(eight(&starts[k..]).simd_eq(eight(&starts[k + 1..])));
-                let a = f32x8::from(<[f32; 8]>::try_from(&above[k..k + 8]).expect("eight"));
-                let run_top = a.simd_eq(f32x8::ZERO).blend(f32x8::splat(edge), a);
-                let t = empty.blend(f32x8::ZERO, run_top);
-                row[k..k + 8].copy_from_slice(&t.to_array());
+                let empty: f32x8 = bytemuck::cast(cells(starts, k).simd_eq(cells(starts, k + 1)));
+                let up = tops(above, k);
+                let run_top = up.simd_eq(f32x8::ZERO).blend(f32x8::splat(edge), up);
+                let top = empty.blend(f32x8::ZERO, run_top);
+                row[k..k + 8].copy_from_slice(&top.to_array());
             }
             for k in whole..nx {
                 let run_top = if above[k] == 0.0 { edge } else { above[k] };

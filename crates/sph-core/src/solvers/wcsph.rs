@@ -128,6 +128,7 @@ impl Columns {
 /// The longest run [`copy_run`] copies as one fixed-length move (the f32
 /// columns are padded by at least this many).
 const SHORT_RUN: usize = 8;
+const _: () = assert!(LANES >= SHORT_RUN, "the padding holds a short run's move");
 
 /// Copies the run `from[j..j + len]` to `to[k..]`. A run of up to
 /// [`SHORT_RUN`] (most of them while the water moves fast) is copied as
@@ -357,7 +358,8 @@ impl Wcsph {
             .build_cells_xy(&self.sorted.x[..n], &self.sorted.y[..n], nx, ny, h);
         self.spare.resize(n);
         let (from, to, order) = (&self.sorted, &mut self.spare, &self.grid.order);
-        // Five columns of one length: one bounds check covers all five reads.
+        // The state columns with their padding (a short run's move may read
+        // past the last particle); the indices have none.
         let (fx, fy, fvx, fvy, fid) = (
             &from.x[..n + SHORT_RUN],
             &from.y[..n + SHORT_RUN],
