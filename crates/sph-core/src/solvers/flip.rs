@@ -622,6 +622,7 @@ impl Flip {
         let (du, dv) = (&self.du, &self.dv);
         let (sx, sy, svx, svy) = (&self.sx, &self.sy, &self.svx, &self.svy);
         let (grid, surface) = (&self.grid, &self.surface);
+        let damper = passes::Damper::new(&damping, dt);
         self.new_pos
             .par_iter_mut()
             .zip(self.new_vel.par_iter_mut())
@@ -638,7 +639,7 @@ impl Flip {
                 let mut vel = alpha * flip + (1.0 - alpha) * pic;
                 if damping.enabled {
                     let depth = surface.depth(grid, grid.sorted_cell[k], y);
-                    vel *= passes::damping_factor(&damping, depth, dt);
+                    vel *= damper.factor(depth);
                 }
                 let (ddx, ddy) = (su.sample(du, nx + 1), sv.sample(dv, nx));
                 *v_new = vel;
