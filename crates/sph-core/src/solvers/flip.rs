@@ -17,16 +17,19 @@
 
 use glam::Vec2;
 use rayon::prelude::*;
+use std::ops::Range;
 use std::time::Instant;
 
 use super::poisson::{Poisson, SolveReport};
 use crate::counters::Counters;
 use crate::grid::Grid;
+use crate::lanes::{self, LANES, Lanes};
 use crate::params::Params;
 use crate::particles::Particles;
 use crate::passes::{self, Surface};
 use crate::solid::Solid;
 use crate::solver::{Coupling, FrameReport, Method};
+use wide::{CmpGt, CmpLe, CmpLt};
 
 /// Most excess density (as a fraction of rest) drift compensation answers at
 /// once, so a body spawned into water spreads out over a few substeps.
@@ -685,9 +688,9 @@ impl Flip {
         let n = particles.len();
         let order = &self.grid.order;
         let pos = &particles.pos;
-        self.sx
+        self.sx[..n]
             .par_iter_mut()
-            .zip(self.sy.par_iter_mut())
+            .zip(self.sy[..n].par_iter_mut())
             .enumerate()
             .with_min_len(4096)
             .for_each(|(k, (x, y))| {
@@ -695,9 +698,13 @@ impl Flip {
                 *x = p.x;
                 *y = p.y;
             });
-        let r0 = params.particle_spacing;
-        let r0_2 = r0 * r0;
-        let half = 0.5 * strength;
+        // A vector's worth past the last particle, far from every one, so
+        // the loop below reads whole vectors (the next sort trims it).
+        for col in [&mut self.sx, &mut self.sy] {
+            col.truncate(n);
+            col.resize(n + LANES, SEPARATION_FAR);
+        }
+        let rule = Separation::new(params.particle_spacing, strength);
         self.shift.resize(n, Vec2::ZERO);
         let (sx, sy, grid) = (&self.sx, &self.sy, &self.grid);
         self.shift
@@ -705,27 +712,10 @@ impl Flip {
             .enumerate()
             .with_min_len(1024)
             .for_each(|(k, out)| {
-                let (xi, yi) = (sx[k], sy[k]);
-                let (mut px, mut py) = (0.0f32, 0.0f32);
-                for range in grid.neighbour_ranges(grid.sorted_cell[k]) {
-                    for j in range {
-                        let dx = xi - sx[j];
-                        let dy = yi - sy[j];
-                        let r2 = dx * dx + dy * dy;
-                        if r2 < r0_2 && j != k {
-                            if r2 > 1e-12 * r0_2 {
-                                let r = r2.sqrt();
-                                let f = half * (r0 - r) / r;
-                                px += f * dx;
-                                py += f * dy;
-                            } else {
-                                // Coincident: part them along x, by sorted order.
-                                px += if k < j { half * r0 } else { -half * r0 };
-                            }
-                        }
-                    }
-                }
-                *out = Vec2::new(px, py);
+                let runs = grid.neighbour_ranges(grid.sorted_cell[k]);
+                *out = rule
+                    .push_lanes(sx, sy, k, &runs)
+                    .unwrap_or_else(|| rule.push_one(sx, sy, k, &runs));
             });
         let (rank, shift) = (&self.grid.rank, &self.shift);
         particles
@@ -734,6 +724,104 @@ impl Flip {
             .enumerate()
             .with_min_len(4096)
             .for_each(|(i, x)| *x += shift[rank[i] as usize]);
+    }
+}
+
+/// Where the separation loop puts the lanes past the last particle [m]:
+/// farther from any particle than the separation radius.
+const SEPARATION_FAR: f32 = 1.0e6;
+
+/// Particle separation's rule: two particles nearer than the spacing `r0`
+/// are each pushed apart by half of `strength` times their overlap.
+struct Separation {
+    r0: f32,
+    r0_2: f32,
+    half: f32,
+}
+
+impl Separation {
+    fn new(r0: f32, strength: f32) -> Self {
+        Self {
+            r0,
+            r0_2: r0 * r0,
+            half: 0.5 * strength,
+        }
+    }
+
+    /// The push on sorted position `k` from the candidates `runs`, one
+    /// candidate at a time: the reference, and the rule for coincident
+    /// particles (parted along x, by sorted order).
+    fn push_one(&self, sx: &[f32], sy: &[f32], k: usize, runs: &[Range<usize>; 3]) -> Vec2 {
+        let (xi, yi) = (sx[k], sy[k]);
+        let (mut px, mut py) = (0.0f32, 0.0f32);
+        for j in runs.iter().cloned().flatten() {
+            let dx = xi - sx[j];
+            let dy = yi - sy[j];
+            let r2 = dx * dx + dy * dy;
+            if r2 < self.r0_2 && j != k {
+                if r2 > 1e-12 * self.r0_2 {
+                    let r = r2.sqrt();
+                    let f = self.half * (self.r0 - r) / r;
+                    px += f * dx;
+                    py += f * dy;
+                } else {
+                    px += if k < j {
+                        self.half * self.r0
+                    } else {
+                        -self.half * self.r0
+                    };
+                }
+            }
+        }
+        Vec2::new(px, py)
+    }
+
+    /// [`Self::push_one`] a whole vector of candidates at a time (the
+    /// overlap from the hardware's 1/r, to about 2e-7), or `None` where a
+    /// candidate other than the particle itself coincides with it (the
+    /// caller then takes `push_one`). `sx` and `sy` hold [`LANES`] values
+    /// past the last particle, all [`SEPARATION_FAR`].
+    fn push_lanes(
+        &self,
+        sx: &[f32],
+        sy: &[f32],
+        k: usize,
+        runs: &[Range<usize>; 3],
+    ) -> Option<Vec2> {
+        let (xi, yi) = (Lanes::splat(sx[k]), Lanes::splat(sy[k]));
+        let (r0, r0_2, tiny) = (
+            Lanes::splat(self.r0),
+            Lanes::splat(self.r0_2),
+            Lanes::splat(1e-12 * self.r0_2),
+        );
+        let (far, lane) = (Lanes::splat(SEPARATION_FAR), lanes::lane_index());
+        let (mut px, mut py) = (Lanes::splat(0.0), Lanes::splat(0.0));
+        // Candidates at the particle's own place, lane by lane: itself, and
+        // any other.
+        let (one, zero) = (Lanes::splat(1.0), Lanes::splat(0.0));
+        let mut coincident = zero;
+        for run in runs {
+            for j in run.clone().step_by(LANES) {
+                let mut xj = lanes::load(sx, j);
+                if run.end - j < LANES {
+                    xj = lane
+                        .simd_lt(Lanes::splat((run.end - j) as f32))
+                        .blend(xj, far);
+                }
+                let dx = xi - xj;
+                let dy = yi - lanes::load(sy, j);
+                let r2 = dx.mul_add(dx, dy * dy);
+                coincident += r2.simd_le(tiny).blend(one, zero);
+                let near = r2.simd_lt(r0_2) & r2.simd_gt(tiny);
+                // half (r0 - r) / r = half (r0 / r - 1).
+                let f = (r0 * lanes::inverse_sqrt(r2.max(tiny)) - one) * Lanes::splat(self.half);
+                let f = near.blend(f, zero);
+                px = f.mul_add(dx, px);
+                py = f.mul_add(dy, py);
+            }
+        }
+        (lanes::lane_sum(coincident) == 1.0)
+            .then(|| Vec2::new(lanes::lane_sum(px), lanes::lane_sum(py)))
     }
 }
 
@@ -894,5 +982,70 @@ fn across(f: f32, n: usize) -> (usize, usize, f32) {
         (n - 1, n - 1, 0.0)
     } else {
         (i as usize, i as usize + 1, t)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The vectorised separation pushes as the one-candidate-at-a-time
+    /// reference does (to the hardware 1/r's rounding, a few 1e-7 of the
+    /// push), over runs of every length against a vector, and hands a
+    /// particle with a coincident neighbour back to the reference.
+    #[test]
+    fn separation_in_vectors_is_the_reference() {
+        let (r0, strength) = (0.01f32, 0.3);
+        let rule = Separation::new(r0, strength);
+        let mut seed = 0x9e37_79b9u32;
+        let mut unit = move || {
+            seed ^= seed << 13;
+            seed ^= seed >> 17;
+            seed ^= seed << 5;
+            (seed >> 8) as f32 / (1 << 24) as f32
+        };
+        let n = 120;
+        let mut sx: Vec<f32> = (0..n).map(|_| 0.05 + 0.03 * unit()).collect();
+        let mut sy: Vec<f32> = (0..n).map(|_| 0.05 + 0.03 * unit()).collect();
+        // Two particles at one place.
+        (sx[40], sy[40]) = (sx[41], sy[41]);
+        for col in [&mut sx, &mut sy] {
+            col.resize(n + LANES, SEPARATION_FAR);
+        }
+        let (mut checked, mut handed_back) = (0, 0);
+        for k in 0..n {
+            // Three disjoint runs, the first holding the particle itself.
+            for (before, after, second, third) in
+                [(0, 3, 9, 1), (1, 8, 17, 0), (5, 25, 0, 12), (7, 1, 8, 7)]
+            {
+                let first = k.saturating_sub(before)..(k + 1 + after).min(n);
+                let second = (first.end + 2).min(n)..(first.end + 2 + second).min(n);
+                let third = (second.end + 3).min(n)..(second.end + 3 + third).min(n);
+                let runs = [first, second, third];
+                let want = rule.push_one(&sx, &sy, k, &runs);
+                match rule.push_lanes(&sx, &sy, k, &runs) {
+                    Some(got) => {
+                        let scale = strength * r0 * 30.0;
+                        assert!(
+                            (got - want).length() <= 1e-6 * scale,
+                            "particle {k}, runs {runs:?}: {got} against {want}"
+                        );
+                        checked += 1;
+                    }
+                    None => {
+                        let both = runs.iter().any(|r| r.contains(&40) && r.contains(&41));
+                        assert!(
+                            (k == 40 || k == 41) && both,
+                            "particle {k} handed back without a coincident neighbour"
+                        );
+                        handed_back += 1;
+                    }
+                }
+            }
+        }
+        assert!(
+            checked > 400 && handed_back > 0,
+            "{checked} compared, {handed_back} handed back"
+        );
     }
 }
