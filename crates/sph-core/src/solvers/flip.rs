@@ -707,15 +707,23 @@ impl Flip {
         let rule = Separation::new(params.particle_spacing, strength);
         self.shift.resize(n, Vec2::ZERO);
         let (sx, sy, grid) = (&self.sx, &self.sy, &self.grid);
+        const SEPARATION_CHUNK: usize = 1024;
         self.shift
-            .par_iter_mut()
+            .par_chunks_mut(SEPARATION_CHUNK)
             .enumerate()
-            .with_min_len(1024)
-            .for_each(|(k, out)| {
-                let runs = grid.neighbour_ranges(grid.sorted_cell[k]);
-                *out = rule
-                    .push_lanes(sx, sy, k, &runs)
-                    .unwrap_or_else(|| rule.push_one(sx, sy, k, &runs));
+            .for_each(|(chunk, out)| {
+                // A cell's candidate runs found once for all its particles.
+                let mut runs = (u32::MAX, [0..0, 0..0, 0..0]);
+                for (o, out) in out.iter_mut().enumerate() {
+                    let k = chunk * SEPARATION_CHUNK + o;
+                    let cell = grid.sorted_cell[k];
+                    if cell != runs.0 {
+                        runs = (cell, grid.neighbour_ranges(cell));
+                    }
+                    *out = rule
+                        .push_lanes(sx, sy, k, &runs.1)
+                        .unwrap_or_else(|| rule.push_one(sx, sy, k, &runs.1));
+                }
             });
         let (rank, shift) = (&self.grid.rank, &self.shift);
         particles
