@@ -59,6 +59,18 @@ pub(crate) fn lane_sums(v: [Lanes; 4]) -> [f32; 4] {
     v.map(|v| v.reduce_add())
 }
 
+/// Bit `k` set where lane `k` of the comparison result `mask` is true.
+#[inline(always)]
+pub(crate) fn lane_mask(mask: Lanes) -> u32 {
+    #[cfg(target_feature = "avx512f")]
+    {
+        let [lo, hi]: [wide::f32x8; 2] = bytemuck::cast(mask);
+        lo.to_bitmask() | hi.to_bitmask() << 8
+    }
+    #[cfg(not(target_feature = "avx512f"))]
+    mask.to_bitmask()
+}
+
 /// The larger of `a` and `b` lane by lane, for operands that are never NaN
 /// (one instruction; `wide`'s `f32x16::max` adds a NaN check).
 #[inline(always)]

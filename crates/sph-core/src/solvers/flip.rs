@@ -784,11 +784,13 @@ impl Separation {
         Vec2::new(px, py)
     }
 
-    /// [`Self::push_one`] a whole vector of candidates at a time (the
-    /// overlap from the hardware's 1/r, to about 2e-7), or `None` where a
-    /// candidate other than the particle itself coincides with it (the
-    /// caller then takes `push_one`). `sx` and `sy` hold [`LANES`] values
-    /// past the last particle, all [`SEPARATION_FAR`].
+    /// [`Self::push_one`] a whole vector of candidates at a time, to the
+    /// same bits: the same operations on each pair (a square root and a
+    /// division, exact in every lane), and the pushes of the pairs nearer
+    /// than `r0` added in the same order. `None` where a candidate other than
+    /// the particle itself coincides with it (the caller then takes
+    /// `push_one`). `sx` and `sy` hold [`LANES`] values past the last
+    /// particle, all [`SEPARATION_FAR`].
     fn push_lanes(
         &self,
         sx: &[f32],
@@ -802,12 +804,14 @@ impl Separation {
             Lanes::splat(self.r0_2),
             Lanes::splat(1e-12 * self.r0_2),
         );
-        let (far, lane) = (Lanes::splat(SEPARATION_FAR), lanes::lane_index());
-        let (mut px, mut py) = (Lanes::splat(0.0), Lanes::splat(0.0));
-        // Candidates at the particle's own place, lane by lane: itself, and
-        // any other.
-        let (one, zero) = (Lanes::splat(1.0), Lanes::splat(0.0));
-        let mut coincident = zero;
+        let (far, lane, half) = (
+            Lanes::splat(SEPARATION_FAR),
+            lanes::lane_index(),
+            Lanes::splat(self.half),
+        );
+        let (mut px, mut py) = (0.0f32, 0.0f32);
+        // Candidates at the particle's own place: itself, and any other.
+        let mut coincident = 0;
         for run in runs {
             for j in run.clone().step_by(LANES) {
                 let mut xj = lanes::load(sx, j);
@@ -818,18 +822,24 @@ impl Separation {
                 }
                 let dx = xi - xj;
                 let dy = yi - lanes::load(sy, j);
-                let r2 = dx.mul_add(dx, dy * dy);
-                coincident += r2.simd_le(tiny).blend(one, zero);
-                let near = r2.simd_lt(r0_2) & r2.simd_gt(tiny);
-                // half (r0 - r) / r = half (r0 / r - 1).
-                let f = (r0 * lanes::inverse_sqrt(r2.max(tiny)) - one) * Lanes::splat(self.half);
-                let f = near.blend(f, zero);
-                px = f.mul_add(dx, px);
-                py = f.mul_add(dy, py);
+                let r2 = dx * dx + dy * dy;
+                coincident += lanes::lane_mask(r2.simd_le(tiny)).count_ones();
+                let mut near = lanes::lane_mask(r2.simd_lt(r0_2) & r2.simd_gt(tiny));
+                if near == 0 {
+                    continue;
+                }
+                let r = r2.sqrt();
+                let f = half * (r0 - r) / r;
+                let (fx, fy) = ((f * dx).to_array(), (f * dy).to_array());
+                while near != 0 {
+                    let l = near.trailing_zeros() as usize;
+                    px += fx[l];
+                    py += fy[l];
+                    near &= near - 1;
+                }
             }
         }
-        (lanes::lane_sum(coincident) == 1.0)
-            .then(|| Vec2::new(lanes::lane_sum(px), lanes::lane_sum(py)))
+        (coincident == 1).then_some(Vec2::new(px, py))
     }
 }
 
@@ -998,9 +1008,9 @@ mod tests {
     use super::*;
 
     /// The vectorised separation pushes as the one-candidate-at-a-time
-    /// reference does (to the hardware 1/r's rounding, a few 1e-7 of the
-    /// push), over runs of every length against a vector, and hands a
-    /// particle with a coincident neighbour back to the reference.
+    /// reference does, to the bit, over runs of every length against a
+    /// vector, and hands a particle with a coincident neighbour back to the
+    /// reference.
     #[test]
     fn separation_in_vectors_is_the_reference() {
         let (r0, strength) = (0.01f32, 0.3);
@@ -1033,9 +1043,9 @@ mod tests {
                 let want = rule.push_one(&sx, &sy, k, &runs);
                 match rule.push_lanes(&sx, &sy, k, &runs) {
                     Some(got) => {
-                        let scale = strength * r0 * 30.0;
                         assert!(
-                            (got - want).length() <= 1e-6 * scale,
+                            got.x.to_bits() == want.x.to_bits()
+                                && got.y.to_bits() == want.y.to_bits(),
                             "particle {k}, runs {runs:?}: {got} against {want}"
                         );
                         checked += 1;
