@@ -707,7 +707,6 @@ impl Flip {
         let rule = Separation::new(params.particle_spacing, strength);
         self.shift.resize(n, Vec2::ZERO);
         let (sx, sy, grid) = (&self.sx, &self.sy, &self.grid);
-        const SEPARATION_CHUNK: usize = 1024;
         self.shift
             .par_chunks_mut(SEPARATION_CHUNK)
             .enumerate()
@@ -738,6 +737,9 @@ impl Flip {
 /// Where the separation loop puts the lanes past the last particle [m]:
 /// farther from any particle than the separation radius.
 const SEPARATION_FAR: f32 = 1.0e6;
+
+/// Particles one task of the separation loop takes.
+const SEPARATION_CHUNK: usize = 1024;
 
 /// Particle separation's rule: two particles nearer than the spacing `r0`
 /// are each pushed apart by half of `strength` times their overlap.
