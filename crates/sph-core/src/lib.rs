@@ -32,6 +32,7 @@ pub mod solid;
 pub mod solver;
 pub mod solvers;
 pub mod walls;
+mod windows;
 
 pub use counters::Counters;
 pub use glam::Vec2;

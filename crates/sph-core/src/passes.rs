@@ -125,8 +125,6 @@ pub struct Damper {
     rate: f32,
     /// The same times ln 2: the exponent of e.
     rate_e: f32,
-    /// Whether the ramp's exponentials are all [`SMALL_EXP`]'s.
-    small: bool,
     full: f32,
 }
 
@@ -153,9 +151,15 @@ impl Damper {
             inv_ramp: 1.0 / (d.full_depth - d.start_depth),
             rate,
             rate_e: rate * std::f32::consts::LN_2,
-            small: (rate * std::f32::consts::LN_2).abs() <= SMALL_EXP,
             full: rate.exp2(),
         }
+    }
+
+    /// Whether the ramp's exponentials are all within [`SMALL_EXP`], so
+    /// [`exp_small`] gives them.
+    #[inline]
+    fn series(&self) -> bool {
+        self.rate_e.abs() <= SMALL_EXP
     }
 
     /// The factor at `depth` [m] below the surface.
@@ -165,7 +169,7 @@ impl Damper {
         if ramp >= 1.0 {
             self.full
         } else if ramp > 0.0 {
-            if self.small {
+            if self.series() {
                 exp_small(self.rate_e * ramp)
             } else {
                 (self.rate * ramp).exp2()
@@ -174,32 +178,6 @@ impl Damper {
             1.0
         }
     }
-}
-
-/// Applies depth damping over `dt` to every particle sorted into `grid`.
-pub fn damp_deep_particles(
-    particles: &mut Particles,
-    params: &Params,
-    grid: &Grid,
-    surface: &mut Surface,
-    dt: f32,
-) {
-    let d = params.depth_damping;
-    if !d.enabled {
-        return;
-    }
-    surface.measure(grid);
-    let (surface, damper) = (&*surface, Damper::new(&d, dt));
-    particles
-        .vel
-        .par_iter_mut()
-        .zip(particles.pos.par_iter())
-        .enumerate()
-        .with_min_len(2048)
-        .for_each(|(i, (v, x))| {
-            let depth = surface.depth(grid, grid.cell_of[i], x.y);
-            *v *= damper.factor(depth);
-        });
 }
 
 /// Walls (section 2.5.1) and the divergence guard: speeds above `max_speed`
@@ -376,7 +354,7 @@ mod tests {
         let d = DepthDamping::default();
         for dt in [1.0 / 1200.0, 1.0 / 60.0] {
             let damper = Damper::new(&d, dt);
-            assert!(damper.small, "dt {dt}");
+            assert!(damper.series(), "dt {dt}");
             for k in 1..100 {
                 let ramp = k as f32 / 100.0;
                 let depth = d.start_depth + ramp * (d.full_depth - d.start_depth);
@@ -393,7 +371,7 @@ mod tests {
             half_life: 1e-4,
             ..d
         };
-        assert!(!Damper::new(&short, 0.01).small);
+        assert!(!Damper::new(&short, 0.01).series());
     }
 
     /// Each occupied cell's top is the upper edge of the highest cell of the

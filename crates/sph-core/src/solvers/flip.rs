@@ -29,6 +29,7 @@ use crate::particles::Particles;
 use crate::passes::{self, Surface};
 use crate::solid::Solid;
 use crate::solver::{Coupling, FrameReport, Method};
+use crate::windows::{Candidates, Visit, for_each_window};
 use wide::{CmpGt, CmpLe, CmpLt};
 
 /// Most excess density (as a fraction of rest) drift compensation answers at
@@ -698,11 +699,11 @@ impl Flip {
                 *x = p.x;
                 *y = p.y;
             });
-        // A vector's worth past the last particle, far from every one, so
-        // the loop below reads whole vectors (the next sort trims it).
+        // A vector's worth past the last particle, so the loop below reads
+        // whole vectors (the next sort trims it).
         for col in [&mut self.sx, &mut self.sy] {
             col.truncate(n);
-            col.resize(n + LANES, SEPARATION_FAR);
+            col.resize(n + LANES, 0.0);
         }
         let rule = Separation::new(params.particle_spacing, strength);
         self.shift.resize(n, Vec2::ZERO);
@@ -733,10 +734,6 @@ impl Flip {
             .for_each(|(i, x)| *x += shift[rank[i] as usize]);
     }
 }
-
-/// Where the separation loop puts the lanes past the last particle [m]:
-/// farther from any particle than the separation radius.
-const SEPARATION_FAR: f32 = 1.0e6;
 
 /// Particles one task of the separation loop takes.
 const SEPARATION_CHUNK: usize = 1024;
@@ -786,13 +783,13 @@ impl Separation {
         Vec2::new(px, py)
     }
 
-    /// [`Self::push_one`] a whole vector of candidates at a time, to the
-    /// same bits: the same operations on each pair (a square root and a
-    /// division, exact in every lane), and the pushes of the pairs nearer
-    /// than `r0` added in the same order. `None` where a candidate other than
-    /// the particle itself coincides with it (the caller then takes
-    /// `push_one`). `sx` and `sy` hold [`LANES`] values past the last
-    /// particle, all [`SEPARATION_FAR`].
+    /// [`Self::push_one`] a whole vector of candidates at a time
+    /// ([`for_each_window`]), to the same bits: the same operations on each
+    /// pair (a square root and a division, exact in every lane), and the
+    /// pushes of the pairs nearer than `r0` added in candidate order. `None`
+    /// where a candidate other than the particle itself coincides with it
+    /// (the caller then takes `push_one`). `sx` and `sy` are padded by
+    /// [`LANES`] values.
     fn push_lanes(
         &self,
         sx: &[f32],
@@ -800,48 +797,57 @@ impl Separation {
         k: usize,
         runs: &[Range<usize>; 3],
     ) -> Option<Vec2> {
-        let (xi, yi) = (Lanes::splat(sx[k]), Lanes::splat(sy[k]));
-        let (r0, r0_2, tiny) = (
-            Lanes::splat(self.r0),
-            Lanes::splat(self.r0_2),
-            Lanes::splat(1e-12 * self.r0_2),
-        );
-        let (far, lane, half) = (
-            Lanes::splat(SEPARATION_FAR),
-            lanes::lane_index(),
-            Lanes::splat(self.half),
-        );
-        let (mut px, mut py) = (0.0f32, 0.0f32);
-        // Candidates at the particle's own place: itself, and any other.
-        let mut coincident = 0;
-        for run in runs {
-            for j in run.clone().step_by(LANES) {
-                let mut xj = lanes::load(sx, j);
-                if run.end - j < LANES {
-                    xj = lane
-                        .simd_lt(Lanes::splat((run.end - j) as f32))
-                        .blend(xj, far);
-                }
-                let dx = xi - xj;
-                let dy = yi - lanes::load(sy, j);
-                let r2 = dx * dx + dy * dy;
-                coincident += lanes::lane_mask(r2.simd_le(tiny)).count_ones();
-                let mut near = lanes::lane_mask(r2.simd_lt(r0_2) & r2.simd_gt(tiny));
-                if near == 0 {
-                    continue;
-                }
-                let r = r2.sqrt();
-                let f = half * (r0 - r) / r;
-                let (fx, fy) = ((f * dx).to_array(), (f * dy).to_array());
-                while near != 0 {
-                    let l = near.trailing_zeros() as usize;
-                    px += fx[l];
-                    py += fy[l];
-                    near &= near - 1;
-                }
-            }
+        let mut visit = SeparationVisit {
+            y: sy,
+            xi: Lanes::splat(sx[k]),
+            yi: Lanes::splat(sy[k]),
+            r0: Lanes::splat(self.r0),
+            r0_2: Lanes::splat(self.r0_2),
+            tiny: Lanes::splat(1e-12 * self.r0_2),
+            half: Lanes::splat(self.half),
+            push: Vec2::ZERO,
+            coincident: 0,
+        };
+        for_each_window(sx, runs, &mut visit);
+        (visit.coincident == 1).then_some(visit.push)
+    }
+}
+
+/// [`Separation::push_lanes`]'s loop over one vector of candidates.
+struct SeparationVisit<'a> {
+    y: &'a [f32],
+    xi: Lanes,
+    yi: Lanes,
+    r0: Lanes,
+    r0_2: Lanes,
+    /// Squared distances at or below this are coincident.
+    tiny: Lanes,
+    half: Lanes,
+    push: Vec2,
+    /// Candidates at the particle's own place: itself, and any other.
+    coincident: u32,
+}
+
+impl Visit for SeparationVisit<'_> {
+    #[inline(always)]
+    fn visit<C: Candidates>(&mut self, at: C, xj: Lanes) {
+        let dx = self.xi - xj;
+        let dy = self.yi - at.load(self.y);
+        let r2 = dx * dx + dy * dy;
+        self.coincident += lanes::lane_mask(r2.simd_le(self.tiny)).count_ones();
+        let mut near = lanes::lane_mask(r2.simd_lt(self.r0_2) & r2.simd_gt(self.tiny));
+        if near == 0 {
+            return;
         }
-        (coincident == 1).then_some(Vec2::new(px, py))
+        let r = r2.sqrt();
+        let f = self.half * (self.r0 - r) / r;
+        let (fx, fy) = ((f * dx).to_array(), (f * dy).to_array());
+        while near != 0 {
+            let l = near.trailing_zeros() as usize;
+            self.push.x += fx[l];
+            self.push.y += fy[l];
+            near &= near - 1;
+        }
     }
 }
 
@@ -1030,7 +1036,7 @@ mod tests {
         // Two particles at one place.
         (sx[40], sy[40]) = (sx[41], sy[41]);
         for col in [&mut sx, &mut sy] {
-            col.resize(n + LANES, SEPARATION_FAR);
+            col.resize(n + LANES, 0.0);
         }
         let (mut checked, mut handed_back) = (0, 0);
         for k in 0..n {

@@ -17,7 +17,7 @@ use glam::Vec2;
 use rayon::prelude::*;
 use std::ops::Range;
 use std::time::Instant;
-use wide::{CmpLt, f32x8};
+use wide::f32x8;
 
 use crate::counters::Counters;
 use crate::grid::Grid;
@@ -29,19 +29,10 @@ use crate::passes::{self, Surface};
 use crate::solid::Solid;
 use crate::solver::{Coupling, FrameReport, Method};
 use crate::walls::WallTable;
+use crate::windows::{Candidates, Visit, for_each_window};
 
 /// Particles the integration stream steps at once (`f32x8`).
 const STREAM_LANES: usize = 8;
-
-/// A coordinate [m] farther from any particle than the support radius, whose
-/// square stays finite: the neighbour loops put the lanes of a vector that lie
-/// past the end of a run there, so those lanes need no mask.
-const FAR: f32 = 1.0e6;
-
-/// Whether the neighbour loops fill a run's last vector with the next run's
-/// first candidates: with eight lanes a run of about twelve leaves a vector
-/// a third full; with sixteen, one vector holds a whole run.
-const JOIN_RUNS: bool = LANES < 16;
 
 /// Particles one task of a parallel pass takes.
 const CHUNK: usize = 512;
@@ -874,103 +865,6 @@ impl<const P: usize> Visit for ForceVisit<'_, P> {
     }
 }
 
-/// Where a vector of candidates comes from.
-trait Candidates: Copy {
-    /// The candidates' values of `col` (a padded column in cell order).
-    fn load(&self, col: &[f32]) -> Lanes;
-}
-
-/// The candidates `j..j + LANES`, all from one run.
-#[derive(Clone, Copy)]
-struct InRun(usize);
-
-impl Candidates for InRun {
-    #[inline(always)]
-    fn load(&self, col: &[f32]) -> Lanes {
-        lanes::load(col, self.0)
-    }
-}
-
-/// The last candidates of one run and the first of the next in one vector:
-/// the lanes of `low` from `a + lane`, the others from `b + lane`.
-#[derive(Clone, Copy)]
-struct Joined {
-    a: usize,
-    b: usize,
-    low: Lanes,
-}
-
-impl Candidates for Joined {
-    #[inline(always)]
-    fn load(&self, col: &[f32]) -> Lanes {
-        self.low
-            .blend(lanes::load(col, self.a), lanes::load(col, self.b))
-    }
-}
-
-/// A neighbour loop's body, called for each vector of candidates.
-trait Visit {
-    /// One vector of candidates: `at` says where they are, `xj` is their x.
-    fn visit<C: Candidates>(&mut self, at: C, xj: Lanes);
-}
-
-/// Calls `v` for each vector of candidates in `runs` (a cell's
-/// [`Grid::neighbour_ranges`]), with their x from `x`, in cell order. The
-/// lanes past the end of the candidates are moved [`FAR`] away, so they are
-/// no one's neighbour. Where the build's vectors are eight lanes
-/// ([`JOIN_RUNS`]), the last, partial vector of a run is filled with the
-/// first candidates of the next: a run holds about twelve particles, so three
-/// runs take five vectors instead of six.
-#[inline(always)]
-fn for_each_window(x: &[f32], runs: &[Range<usize>; 3], v: &mut impl Visit) {
-    let lane = lanes::lane_index();
-    let far = Lanes::splat(FAR);
-    let below = |limit: usize| lane.simd_lt(Lanes::splat(limit as f32));
-    // The vector from `j` with only its first `left` lanes real.
-    let partial = |j: usize, left: usize| below(left).blend(lanes::load(x, j), far);
-    // A run's last candidates, fewer than a vector, not yet visited.
-    let mut tail: Option<(usize, usize)> = None;
-    for run in runs.iter().cloned() {
-        let (mut j, end) = (run.start, run.end);
-        if j == end {
-            continue;
-        }
-        if let Some((a, m)) = tail.take() {
-            if j >= m {
-                // Lane k >= m takes position j + k - m.
-                let b = j - m;
-                let at = Joined {
-                    a,
-                    b,
-                    low: below(m),
-                };
-                let mut xj = at.load(x);
-                if end - b < LANES {
-                    xj = below(end - b).blend(xj, far);
-                }
-                v.visit(at, xj);
-                j = (b + LANES).min(end);
-            } else {
-                v.visit(InRun(a), partial(a, m));
-            }
-        }
-        while end - j >= LANES {
-            v.visit(InRun(j), lanes::load(x, j));
-            j += LANES;
-        }
-        if j < end {
-            if JOIN_RUNS {
-                tail = Some((j, end - j));
-            } else {
-                v.visit(InRun(j), partial(j, end - j));
-            }
-        }
-    }
-    if let Some((a, m)) = tail {
-        v.visit(InRun(a), partial(a, m));
-    }
-}
-
 /// The eight values of `col` (of length [`STREAM_LANES`]) as a vector.
 #[inline(always)]
 fn eight(col: &[f32]) -> f32x8 {
@@ -985,56 +879,6 @@ mod tests {
     /// The same value, or both not a number (whose payload is not promised).
     fn same(a: f32, b: f32) -> bool {
         a.to_bits() == b.to_bits() || (a.is_nan() && b.is_nan())
-    }
-
-    /// The neighbour loops' vectors visit every candidate of a cell's runs
-    /// exactly once, with its own x, and only lanes moved [`FAR`] away
-    /// besides: runs empty, short, a vector long and longer, joined or not.
-    #[test]
-    fn windows_visit_each_candidate_once() {
-        struct Seen<'a> {
-            index: &'a [f32],
-            found: Vec<usize>,
-            x: &'a [f32],
-        }
-        impl Visit for Seen<'_> {
-            fn visit<C: Candidates>(&mut self, at: C, xj: Lanes) {
-                let (k, xs) = (at.load(self.index).to_array(), xj.to_array());
-                for (k, x) in k.iter().zip(xs) {
-                    if x != FAR {
-                        let k = *k as usize;
-                        assert_eq!(x, self.x[k], "lane of position {k} has another's x");
-                        self.found.push(k);
-                    }
-                }
-            }
-        }
-        let n = 200;
-        let index: Vec<f32> = (0..n + LANES).map(|k| k as f32).collect();
-        let x: Vec<f32> = (0..n + LANES).map(|k| 0.001 * k as f32).collect();
-        let lengths = [0, 1, 3, LANES - 1, LANES, LANES + 1, 12, 2 * LANES + 3];
-        for &a in &lengths {
-            for &b in &lengths {
-                for &c in &lengths {
-                    for start in [0, 1, 40] {
-                        let r0 = start..start + a;
-                        let r1 = r0.end + 5..r0.end + 5 + b;
-                        let r2 = r1.end + 17..r1.end + 17 + c;
-                        let runs = [r0, r1, r2];
-                        let mut seen = Seen {
-                            index: &index,
-                            found: Vec::new(),
-                            x: &x,
-                        };
-                        for_each_window(&x, &runs, &mut seen);
-                        let want: Vec<usize> = runs.iter().cloned().flatten().collect();
-                        let mut got = seen.found;
-                        got.sort_unstable();
-                        assert_eq!(got, want, "runs {runs:?}");
-                    }
-                }
-            }
-        }
     }
 
     /// Runs of every length, copied one after another as the permutation
