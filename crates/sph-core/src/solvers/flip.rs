@@ -20,7 +20,7 @@ use rayon::prelude::*;
 use std::ops::Range;
 use std::time::Instant;
 
-use super::poisson::{Poisson, SolveReport};
+use super::poisson::{Poisson, SolveReport, Workspace};
 use crate::counters::Counters;
 use crate::grid::Grid;
 use crate::lanes::{self, LANES, Lanes};
@@ -84,9 +84,10 @@ pub struct Flip {
     pub grid: Grid,
     surface: Surface,
     poisson: Poisson,
-    /// A second solver on the same matrix, for the drift solve, which runs
-    /// beside the pressure solve.
-    drift_poisson: Poisson,
+    /// What the pressure solve works in, and the drift solve, which runs on
+    /// the same matrix beside it.
+    pressure_work: Workspace,
+    drift_work: Workspace,
     nx: usize,
     ny: usize,
     dx: f32,
@@ -484,9 +485,6 @@ impl Flip {
         self.poisson.setup(nx, ny, &self.fluid, &self.cu, &self.cv);
         self.no_drift();
         let drift = last && self.drift_rhs(params);
-        if drift {
-            self.drift_poisson.copy_matrix_from(&self.poisson);
-        }
         let pressure_limits = (
             params.flip.pressure_tolerance * dx * dx / dt,
             params.flip.max_iterations,
@@ -507,23 +505,33 @@ impl Flip {
         // The two solves share the matrix and nothing else. With both to do
         // they run side by side, one thread each; a single solve runs on a
         // team of every thread (see `Poisson::set_team`).
-        let (poisson, rhs, phi) = (&mut self.poisson, &self.rhs, &mut self.phi);
+        let (poisson, rhs, phi) = (&self.poisson, &self.rhs, &mut self.phi);
         let (u, v) = (&mut self.u, &mut self.v);
-        let (drift_poisson, drift_rhs, psi) =
-            (&mut self.drift_poisson, &self.drift_rhs, &mut self.psi);
+        let (pressure_work, drift_work) = (&mut self.pressure_work, &mut self.drift_work);
+        let (drift_rhs, psi) = (&self.drift_rhs, &mut self.psi);
         let (du, dv) = (&mut self.du, &mut self.dv);
         // (Side by side beat the two solves one after the other, each on a
         // team, by 1.6x at 50,000 particles settled.)
         let (pressure, drifted) = if drift {
-            poisson.set_team(1);
+            pressure_work.set_team(1);
             rayon::join(
-                || faces.project(poisson, rhs, phi, (u, v), pressure_limits),
-                || Some(faces.project(drift_poisson, drift_rhs, psi, (du, dv), drift_limits)),
+                || faces.project(poisson, pressure_work, rhs, phi, (u, v), pressure_limits),
+                || {
+                    let faces_out = (&mut du[..], &mut dv[..]);
+                    Some(faces.project(
+                        poisson,
+                        drift_work,
+                        drift_rhs,
+                        psi,
+                        faces_out,
+                        drift_limits,
+                    ))
+                },
             )
         } else {
-            poisson.set_team(rayon::current_num_threads());
+            pressure_work.set_team(rayon::current_num_threads());
             (
-                faces.project(poisson, rhs, phi, (u, v), pressure_limits),
+                faces.project(poisson, pressure_work, rhs, phi, (u, v), pressure_limits),
                 None,
             )
         };
@@ -889,18 +897,19 @@ struct Faces<'a> {
 }
 
 impl Faces<'_> {
-    /// Solves the matrix `poisson` was set up with for the potential `x`
-    /// (warm-started) against `rhs`, to `(tolerance, max_iterations)`, counts
+    /// Solves the matrix `poisson` was set up with, in `work`, for the
+    /// potential `x` (warm-started) against `rhs`, to `(tolerance, max_iterations)`, counts
     /// the iterations, and subtracts the potential's gradient from `faces`.
     fn project(
         &self,
-        poisson: &mut Poisson,
+        poisson: &Poisson,
+        work: &mut Workspace,
         rhs: &[f32],
         x: &mut [f32],
         faces: (&mut [f32], &mut [f32]),
         (tolerance, max_iterations): (f32, u32),
     ) -> SolveReport {
-        let report = poisson.solve(rhs, x, tolerance, max_iterations);
+        let report = poisson.solve(work, rhs, x, tolerance, max_iterations);
         sanitize(x);
         self.subtract_gradient(faces.0, faces.1, x);
         report

@@ -15,7 +15,15 @@
 //! eight running sums, added in a fixed order) and then in row order, so the
 //! result is the same bit for bit for any number of threads.
 //!
-//! A large solve runs on a team of threads ([`Poisson::set_team`],
+//! The matrix ([`Poisson`]) and what a solve works in ([`Workspace`]) are
+//! apart: a solve only reads the matrix, so two solves on one matrix run side
+//! by side, each in its own workspace, and a team's members read their rows
+//! of it where it lies. Setting up a matrix of an unchanged shape writes
+//! every inner cell and nothing else; the borders stay the zeros they were
+//! made with, and so do the work vectors', which a solve writes before it
+//! reads.
+//!
+//! A large solve runs on a team of threads ([`Workspace::set_team`],
 //! `team.rs`): each member owns a strip of rows of the finest levels, with
 //! halo rows copied from its neighbours, and the members meet at a spinning
 //! barrier between passes (a fork-join per pass cost more than it saved:
@@ -35,8 +43,10 @@ const COARSEST_SWEEPS: usize = 40;
 /// A finest level with fewer cells than this is solved on one thread (at
 /// 20,000 cells, a team of two gained less than two solves side by side).
 const TEAM_CELLS: usize = 16_384;
+/// A level with fewer cells than this is set up on one thread.
+const PARALLEL_SETUP_CELLS: usize = 8192;
 
-/// Most members of a team solve ([`Poisson::set_team`]).
+/// Most members of a team solve ([`Workspace::set_team`]).
 const MAX_TEAM: usize = 8;
 /// Fewest rows a member of a team owns on each level it shares.
 const MIN_STRIP_ROWS: usize = 8;
@@ -44,10 +54,10 @@ const MIN_STRIP_ROWS: usize = 8;
 /// (a sweep of theirs takes about as long as a meeting at the barrier).
 const SPLIT_CELLS: usize = 2048;
 
-/// One level: a symmetric 5-point stencil on `nx` x `ny` cells stored with a
-/// one-cell border (row stride `w = nx + 2`), and its work vectors.
+/// One level's matrix: a symmetric 5-point stencil on `nx` x `ny` cells
+/// stored with a one-cell border (row stride `w = nx + 2`).
 #[derive(Debug, Default)]
-struct Level {
+struct Matrix {
     nx: usize,
     ny: usize,
     w: usize,
@@ -58,29 +68,100 @@ struct Level {
     cx: Vec<f32>,
     /// Coupling of cell c with c + w.
     cy: Vec<f32>,
-    x: Vec<f32>,
-    b: Vec<f32>,
-    tmp: Vec<f32>,
 }
 
-/// Values one task of [`Level::resize_in_parallel`] zeroes.
-const ZERO_CHUNK: usize = 16_384;
+impl Matrix {
+    /// Sizes the matrix for `nx` x `ny` cells, zeroed, unless it has that
+    /// shape already (then it is left as it is).
+    fn shape(&mut self, nx: usize, ny: usize) {
+        if (self.nx, self.ny, self.w) == (nx, ny, nx + 2) {
+            return;
+        }
+        (self.nx, self.ny, self.w) = (nx, ny, nx + 2);
+        for v in [
+            &mut self.diag,
+            &mut self.inv_diag,
+            &mut self.cx,
+            &mut self.cy,
+        ] {
+            v.clear();
+            v.resize((nx + 2) * (ny + 2), 0.0);
+        }
+    }
+
+    fn cells(&self) -> usize {
+        self.nx * self.ny
+    }
+
+    /// Inner rows `lo..hi` (counted from 0) with the padded row on each side,
+    /// as a level of their own.
+    fn rows(&self, lo: usize, hi: usize) -> Rows<'_> {
+        let span = lo * self.w..(hi + 2) * self.w;
+        Rows {
+            nx: self.nx,
+            ny: hi - lo,
+            w: self.w,
+            diag: &self.diag[span.clone()],
+            inv_diag: &self.inv_diag[span.clone()],
+            cx: &self.cx[span.clone()],
+            cy: &self.cy[span],
+        }
+    }
+
+    /// Every row.
+    fn all(&self) -> Rows<'_> {
+        self.rows(0, self.ny)
+    }
+
+    /// Runs `f(j, row)` for every inner row `j` (from 0), `row` being its
+    /// padded row of each array, on rayon's threads when the level is large.
+    fn fill_rows(&mut self, f: impl Fn(usize, RowOut) + Sync) {
+        let (w, ny, small) = (self.w, self.ny, self.cells() < PARALLEL_SETUP_CELLS);
+        let rows = w..(ny + 1) * w;
+        let (diag, inv_diag) = (
+            &mut self.diag[rows.clone()],
+            &mut self.inv_diag[rows.clone()],
+        );
+        let (cx, cy) = (&mut self.cx[rows.clone()], &mut self.cy[rows]);
+        let each = |(j, ((diag, inv_diag), (cx, cy)))| f(j, (diag, inv_diag, cx, cy));
+        if small {
+            diag.chunks_mut(w)
+                .zip(inv_diag.chunks_mut(w))
+                .zip(cx.chunks_mut(w).zip(cy.chunks_mut(w)))
+                .enumerate()
+                .for_each(each);
+        } else {
+            diag.par_chunks_mut(w)
+                .zip(inv_diag.par_chunks_mut(w))
+                .zip(cx.par_chunks_mut(w).zip(cy.par_chunks_mut(w)))
+                .enumerate()
+                .for_each(each);
+        }
+    }
+}
+
+/// One padded row of a matrix being set up: diagonal, 1 / diagonal, cx, cy.
+type RowOut<'a> = (&'a mut [f32], &'a mut [f32], &'a mut [f32], &'a mut [f32]);
 
 /// Row `j` of the finest level's matrix (see [`Poisson::setup`]): its
 /// diagonal, 1 / diagonal and couplings, from the fluid flags and the faces'
-/// coefficients; the row slices are the padded level's row `j + 1`.
+/// coefficients, every inner cell written (zero off the fluid).
 fn setup_row(
     j: usize,
     (nx, ny): (usize, usize),
     (fluid, cu, cv): (&[bool], &[f32], &[f32]),
-    (diag_row, inv_row, cx_row, cy_row): (&mut [f32], &mut [f32], &mut [f32], &mut [f32]),
+    (diag_row, inv_row, cx_row, cy_row): RowOut,
 ) {
     for i in 0..nx {
         let f = j * nx + i;
+        let c = i + 1;
         if !fluid[f] {
+            diag_row[c] = 0.0;
+            inv_row[c] = 0.0;
+            cx_row[c] = 0.0;
+            cy_row[c] = 0.0;
             continue;
         }
-        let c = i + 1;
         let (left, right) = (cu[j * (nx + 1) + i], cu[j * (nx + 1) + i + 1]);
         let (below, above) = (cv[j * nx + i], cv[(j + 1) * nx + i]);
         // Each face to a neighbour inside the grid adds to the diagonal, and
@@ -100,26 +181,33 @@ fn setup_row(
         let diag = if diag > 0.0 { diag } else { 1.0 };
         diag_row[c] = diag;
         inv_row[c] = 1.0 / diag;
-        if i + 1 < nx && fluid[f + 1] {
-            cx_row[c] = right;
-        }
-        if j + 1 < ny && fluid[f + nx] {
-            cy_row[c] = above;
-        }
+        cx_row[c] = if i + 1 < nx && fluid[f + 1] {
+            right
+        } else {
+            0.0
+        };
+        cy_row[c] = if j + 1 < ny && fluid[f + nx] {
+            above
+        } else {
+            0.0
+        };
     }
 }
 
-/// The five-point stencil of one level, borrowed for row kernels.
+/// Rows of one level's matrix, borrowed: `ny` inner rows between two padded
+/// rows (a whole level, or a team member's strip between its halo rows).
 #[derive(Clone, Copy)]
-struct Stencil<'a> {
+struct Rows<'a> {
+    nx: usize,
+    ny: usize,
+    w: usize,
     diag: &'a [f32],
+    inv_diag: &'a [f32],
     cx: &'a [f32],
     cy: &'a [f32],
-    w: usize,
-    nx: usize,
 }
 
-impl Stencil<'_> {
+impl Rows<'_> {
     /// `out[i] = f(i, (A x)_i)` along inner row `j`; every slice is cut to
     /// the row's length first, so the loop has no bounds checks and
     /// vectorises.
@@ -142,62 +230,6 @@ impl Stencil<'_> {
             out[i] = f(i, ax);
         }
     }
-}
-
-impl Level {
-    /// Sizes the level for `nx` x `ny` cells, every array zeroed.
-    fn resize(&mut self, nx: usize, ny: usize) {
-        let n = self.set_shape(nx, ny);
-        for v in self.arrays() {
-            v.clear();
-            v.resize(n, 0.0);
-        }
-    }
-
-    /// [`Self::resize`] with the zeroing spread over rayon's threads (the
-    /// finest level's arrays, megabytes in a large tank).
-    fn resize_in_parallel(&mut self, nx: usize, ny: usize) {
-        let n = self.set_shape(nx, ny);
-        for v in self.arrays() {
-            v.resize(n, 0.0);
-            v.par_chunks_mut(ZERO_CHUNK).for_each(|c| c.fill(0.0));
-        }
-    }
-
-    /// Sets the size; returns the padded level's length.
-    fn set_shape(&mut self, nx: usize, ny: usize) -> usize {
-        self.nx = nx;
-        self.ny = ny;
-        self.w = nx + 2;
-        (nx + 2) * (ny + 2)
-    }
-
-    /// Every array of the level, matrix and work alike.
-    fn arrays(&mut self) -> [&mut Vec<f32>; 7] {
-        [
-            &mut self.diag,
-            &mut self.inv_diag,
-            &mut self.cx,
-            &mut self.cy,
-            &mut self.x,
-            &mut self.b,
-            &mut self.tmp,
-        ]
-    }
-
-    fn cells(&self) -> usize {
-        self.nx * self.ny
-    }
-
-    fn stencil(&self) -> Stencil<'_> {
-        Stencil {
-            diag: &self.diag,
-            cx: &self.cx,
-            cy: &self.cy,
-            w: self.w,
-            nx: self.nx,
-        }
-    }
 
     /// Runs `f(j, row)` for every inner row `j`, `row` being the row's
     /// inner cells of `out`.
@@ -208,73 +240,96 @@ impl Level {
         }
     }
 
+    /// Length of a vector over these rows and their padded ones.
+    fn len(&self) -> usize {
+        (self.ny + 2) * self.w
+    }
+}
+
+/// The work vectors of one level, or of a strip of it, over its padded rows.
+#[derive(Debug, Default)]
+struct Work {
+    /// The rows' stride and count they were sized for.
+    shape: (usize, usize),
+    x: Vec<f32>,
+    b: Vec<f32>,
+    tmp: Vec<f32>,
+}
+
+impl Work {
+    /// Sizes the vectors for `a`'s rows, zeroed, unless they fit already.
+    /// Returns whether they were zeroed.
+    fn fit(&mut self, a: Rows) -> bool {
+        if self.shape == (a.w, a.ny) {
+            return false;
+        }
+        self.shape = (a.w, a.ny);
+        for v in [&mut self.x, &mut self.b, &mut self.tmp] {
+            v.clear();
+            v.resize(a.len(), 0.0);
+        }
+        true
+    }
+
     /// `sweeps` damped Jacobi sweeps on `x` against `b`; from zero when
     /// `from_zero` (the first sweep is then ω D⁻¹ b).
-    fn smooth(&mut self, sweeps: usize, from_zero: bool) {
+    fn smooth(&mut self, a: Rows, sweeps: usize, from_zero: bool) {
         let mut left = sweeps;
         if from_zero {
-            self.sweep_from_zero();
+            self.sweep_from_zero(a);
             left -= 1;
         }
         for _ in 0..left {
-            self.sweep();
+            self.sweep(a);
         }
     }
 
     /// The first sweep from zero: x = ω D⁻¹ b.
-    fn sweep_from_zero(&mut self) {
-        let mut x = std::mem::take(&mut self.x);
-        let (b, inv, w) = (&self.b, &self.inv_diag, self.w);
-        self.for_rows(&mut x, |j, out| {
+    fn sweep_from_zero(&mut self, a: Rows) {
+        let (b, inv, w) = (&self.b, a.inv_diag, a.w);
+        a.for_rows(&mut self.x, |j, out| {
             let c = j * w + 1;
             let (b, inv) = (&b[c..c + out.len()], &inv[c..c + out.len()]);
             for i in 0..out.len() {
                 out[i] = OMEGA * b[i] * inv[i];
             }
         });
-        self.x = x;
     }
 
     /// One damped Jacobi sweep on x (through tmp, which keeps the old x).
-    fn sweep(&mut self) {
-        let mut tmp = std::mem::take(&mut self.tmp);
-        {
-            let (b, inv, st, w) = (&self.b, &self.inv_diag, self.stencil(), self.w);
-            let xr = &self.x;
-            self.for_rows(&mut tmp, |j, out| {
-                let c = j * w + 1;
-                let n = out.len();
-                let (b, inv, xc) = (&b[c..c + n], &inv[c..c + n], &xr[c..c + n]);
-                st.row(xr, j, out, |i, ax| xc[i] + OMEGA * (b[i] - ax) * inv[i]);
-            });
-        }
-        self.tmp = std::mem::replace(&mut self.x, tmp);
+    fn sweep(&mut self, a: Rows) {
+        let (b, inv, w) = (&self.b, a.inv_diag, a.w);
+        let xr = &self.x;
+        a.for_rows(&mut self.tmp, |j, out| {
+            let c = j * w + 1;
+            let n = out.len();
+            let (b, inv, xc) = (&b[c..c + n], &inv[c..c + n], &xr[c..c + n]);
+            a.row(xr, j, out, |i, ax| xc[i] + OMEGA * (b[i] - ax) * inv[i]);
+        });
+        std::mem::swap(&mut self.x, &mut self.tmp);
     }
 
     /// tmp = b - A x.
-    fn residual(&mut self) {
-        let mut tmp = std::mem::take(&mut self.tmp);
-        {
-            let (b, x, st, w) = (&self.b, &self.x, self.stencil(), self.w);
-            self.for_rows(&mut tmp, |j, out| {
-                let c = j * w + 1;
-                let b = &b[c..c + out.len()];
-                st.row(x, j, out, |i, ax| b[i] - ax);
-            });
-        }
-        self.tmp = tmp;
+    fn residual(&mut self, a: Rows) {
+        let (b, x, w) = (&self.b, &self.x, a.w);
+        a.for_rows(&mut self.tmp, |j, out| {
+            let c = j * w + 1;
+            let b = &b[c..c + out.len()];
+            a.row(x, j, out, |i, ax| b[i] - ax);
+        });
     }
 }
 
 /// Coarse level of `fine` by 2x2 aggregation: the Galerkin product PᵀAP for
 /// piecewise-constant prolongation P. Children beyond an odd edge fall on
 /// the border, whose zeros make them count for nothing.
-fn coarsen(fine: &Level, coarse: &mut Level) {
-    coarse.resize(fine.nx.div_ceil(2), fine.ny.div_ceil(2));
-    let (fw, cw) = (fine.w, coarse.w);
-    for cj in 0..coarse.ny {
-        for ci in 0..coarse.nx {
-            let c = (cj + 1) * cw + ci + 1;
+fn coarsen(fine: &Matrix, coarse: &mut Matrix) {
+    coarse.shape(fine.nx.div_ceil(2), fine.ny.div_ceil(2));
+    let (cnx, cny) = (coarse.nx, coarse.ny);
+    let fw = fine.w;
+    coarse.fill_rows(|cj, (diag_row, inv_row, cx_row, cy_row)| {
+        for ci in 0..cnx {
+            let c = ci + 1;
             // Padded index of the lower-left child.
             let f = (2 * cj + 1) * fw + 2 * ci + 1;
             let kids = [f, f + 1, f + fw, f + fw + 1];
@@ -283,20 +338,18 @@ fn coarsen(fine: &Level, coarse: &mut Level) {
             diag -= 2.0 * (fine.cx[f] + fine.cx[f + fw] + fine.cy[f] + fine.cy[f + 1]);
             // Rounding must not leave a tiny positive diagonal on an empty cell.
             let diag = if diag > 1e-6 { diag } else { 0.0 };
-            coarse.diag[c] = diag;
-            coarse.inv_diag[c] = if diag > 0.0 { 1.0 / diag } else { 0.0 };
-            coarse.cx[c] = fine.cx[f + 1] + fine.cx[f + fw + 1];
-            coarse.cy[c] = fine.cy[f + fw] + fine.cy[f + fw + 1];
+            diag_row[c] = diag;
+            inv_row[c] = if diag > 0.0 { 1.0 / diag } else { 0.0 };
+            cx_row[c] = fine.cx[f + 1] + fine.cx[f + fw + 1];
+            cy_row[c] = fine.cy[f + fw] + fine.cy[f + fw + 1];
         }
-    }
-    // A coupling to a cell past the edge must stay zero: the right column's
-    // cx and the top row's cy reach the border.
-    for cj in 1..=coarse.ny {
-        coarse.cx[cj * cw + coarse.nx] = 0.0;
-    }
-    for ci in 1..=coarse.nx {
-        coarse.cy[coarse.ny * cw + ci] = 0.0;
-    }
+        // A coupling to a cell past the edge must stay zero: the right
+        // column's cx and the top row's cy reach the border.
+        cx_row[cnx] = 0.0;
+        if cj + 1 == cny {
+            cy_row[1..=cnx].fill(0.0);
+        }
+    });
 }
 
 /// How a solve ended.
@@ -310,20 +363,11 @@ pub struct SolveReport {
     pub residual: f32,
 }
 
-/// Multigrid-preconditioned CG for the pressure of a MAC grid.
+/// The matrix of the pressure Poisson equation of a MAC grid, and its coarse
+/// levels; [`Self::solve`] solves it in a [`Workspace`].
 #[derive(Debug, Default)]
 pub struct Poisson {
-    levels: Vec<Level>,
-    /// Threads a solve may use ([`Self::set_team`]).
-    team: usize,
-    /// The finest levels cut into one strip per member of the team (one
-    /// strip for a solve on one thread), and what the members share; the
-    /// strips hold a copy of the matrix set up `strips_of`.
-    strips: Vec<Strip>,
-    exchange: Exchange,
-    /// Counts matrix setups, so that strips know when they are stale.
-    matrix: u64,
-    strips_of: u64,
+    levels: Vec<Matrix>,
 }
 
 impl Poisson {
@@ -335,79 +379,36 @@ impl Poisson {
     /// coefficients, 1 / density over the rest density.
     pub fn setup(&mut self, nx: usize, ny: usize, fluid: &[bool], cu: &[f32], cv: &[f32]) {
         if self.levels.is_empty() {
-            self.levels.push(Level::default());
+            self.levels.push(Matrix::default());
         }
         let l0 = &mut self.levels[0];
-        l0.resize_in_parallel(nx, ny);
-        let w = l0.w;
-        // Row j of the grid is row j + 1 of the padded level: one task a
-        // row.
-        let rows = w..(ny + 1) * w;
-        let Level {
-            diag,
-            inv_diag,
-            cx,
-            cy,
-            ..
-        } = l0;
-        let (diag, inv_diag) = (&mut diag[rows.clone()], &mut inv_diag[rows.clone()]);
-        let (cx, cy) = (&mut cx[rows.clone()], &mut cy[rows]);
-        diag.par_chunks_mut(w)
-            .zip(inv_diag.par_chunks_mut(w))
-            .zip(cx.par_chunks_mut(w).zip(cy.par_chunks_mut(w)))
-            .enumerate()
-            .for_each(|(j, ((diag, inv_diag), (cx, cy)))| {
-                setup_row(j, (nx, ny), (fluid, cu, cv), (diag, inv_diag, cx, cy));
-            });
+        l0.shape(nx, ny);
+        l0.fill_rows(|j, row| setup_row(j, (nx, ny), (fluid, cu, cv), row));
         let mut depth = 1;
         while {
             let last = &self.levels[depth - 1];
             (last.nx > 4 || last.ny > 4) && depth < 16
         } {
             if self.levels.len() <= depth {
-                self.levels.push(Level::default());
+                self.levels.push(Matrix::default());
             }
             let (fine, coarse) = self.levels.split_at_mut(depth);
             coarsen(&fine[depth - 1], &mut coarse[0]);
             depth += 1;
         }
         self.levels.truncate(depth);
-        self.matrix += 1;
     }
 
-    /// Makes this solver's matrix the one `other` was [`Self::setup`] with,
-    /// so that a second right-hand side can be
-    /// solved on the same matrix at the same time (on another thread).
-    pub fn copy_matrix_from(&mut self, other: &Poisson) {
-        self.matrix += 1;
-        self.levels.resize_with(other.levels.len(), Level::default);
-        for (mine, theirs) in self.levels.iter_mut().zip(&other.levels) {
-            mine.resize(theirs.nx, theirs.ny);
-            mine.diag.copy_from_slice(&theirs.diag);
-            mine.inv_diag.copy_from_slice(&theirs.inv_diag);
-            mine.cx.copy_from_slice(&theirs.cx);
-            mine.cy.copy_from_slice(&theirs.cy);
-        }
-    }
-
-    /// Lets the solves that follow use up to `threads` threads as a team
-    /// (1, the default: the calling thread alone). A team shares level 0 by
-    /// rows and meets at a spinning barrier between passes; its result is the
-    /// same bit for bit as one thread's.
-    pub fn set_team(&mut self, threads: usize) {
-        self.team = threads;
-    }
-
-    /// Members for a solve on the matrix set up: one unless a team is allowed
-    /// and level 0 is large enough to share.
-    fn members(&self) -> usize {
+    /// Members for a solve allowed `team` threads on the matrix set up: one
+    /// unless level 0 is large enough to share.
+    fn members(&self, team: usize) -> usize {
         let Some(l0) = self.levels.first() else {
             return 1;
         };
-        if self.team <= 1 || self.levels.len() < 2 || l0.cells() < TEAM_CELLS {
+        if team <= 1 || self.levels.len() < 2 || l0.cells() < TEAM_CELLS {
             return 1;
         }
-        self.team.min(MAX_TEAM).min(l0.ny / MIN_STRIP_ROWS).max(1)
+        team.min(MAX_TEAM).min(l0.ny / MIN_STRIP_ROWS).max(1)
     }
 
     /// Levels a team of `members` shares: level 0 and the next ones while
@@ -424,18 +425,84 @@ impl Poisson {
         split
     }
 
-    /// Cuts the shared levels into `members` strips of whole rows, with a
-    /// copy of the matrix over each strip's rows and its two halo rows.
+    /// Solves A x = b (both row-major, unpadded) in `work` from the guess in
+    /// `x` (warm start) until no cell's residual exceeds `tolerance` or
+    /// `max_iterations` are spent. Cells outside the fluid get x = 0.
+    ///
+    /// On a team, member 0 runs on this thread and each other on a thread of
+    /// its own, each on its strips; member 0 also runs the coarse levels.
+    pub fn solve(
+        &self,
+        work: &mut Workspace,
+        b: &[f32],
+        x: &mut [f32],
+        tolerance: f32,
+        max_iterations: u32,
+    ) -> SolveReport {
+        let limits = (tolerance, max_iterations);
+        let members = self.members(work.team);
+        let split = self.split_levels(members);
+        work.fit(&self.levels, members, split);
+        let levels = &self.levels[..];
+        let nx = levels[0].nx;
+        let mut coarse = Some(&mut work.coarse[..]);
+        let mut rest = x;
+        let mut parts = Vec::with_capacity(members);
+        for strip in work.strips.iter_mut() {
+            let rows = strip.rows[0].1 - strip.rows[0].0;
+            let (mine, others) = std::mem::take(&mut rest).split_at_mut(rows * nx);
+            rest = others;
+            parts.push((strip, coarse.take(), mine));
+        }
+        let report = Mutex::new(SolveReport::default());
+        let ex = &work.exchange;
+        team::run(&ex.barrier, parts, &|id, (strip, coarse, xs)| {
+            let mut member = Member { id, ex, phase: 0 };
+            let r = strip.solve(&mut member, levels, coarse, b, xs, limits);
+            if id == 0 {
+                *report.lock().unwrap_or_else(|e| e.into_inner()) = r;
+            }
+        });
+        report.into_inner().unwrap_or_else(|e| e.into_inner())
+    }
+}
+
+/// What one solve works in: each member's strip and the coarse levels' work
+/// vectors. It keeps them from solve to solve, cut afresh only when the grid's
+/// shape or the team changes; two workspaces solve on one matrix at once.
+#[derive(Debug, Default)]
+pub struct Workspace {
+    /// Threads a solve may use ([`Self::set_team`]).
+    team: usize,
+    /// The finest levels cut into one strip per member of the team (one
+    /// strip for a solve on one thread).
+    strips: Vec<Strip>,
+    /// Work vectors of the levels the strips do not share (member 0's).
+    coarse: Vec<Work>,
+    exchange: Exchange,
+}
+
+impl Workspace {
+    /// Lets the solves that follow use up to `threads` threads as a team
+    /// (1, the default: the calling thread alone). A team shares level 0 by
+    /// rows and meets at a spinning barrier between passes; its result is the
+    /// same bit for bit as one thread's.
+    pub fn set_team(&mut self, threads: usize) {
+        self.team = threads;
+    }
+
+    /// Cuts the first `split` levels into `members` strips of whole rows
+    /// unless they are cut so already, and fits the coarse levels' vectors.
     /// Level 0 is cut at multiples of 2^split rows, so that on every shared
     /// level a strip starts at an even row and each coarse row's two fine
     /// rows lie in one strip.
-    fn cut_strips(&mut self, members: usize) {
+    fn fit(&mut self, levels: &[Matrix], members: usize, split: usize) {
         self.exchange.make(members);
-        if self.strips.len() == members && self.strips_of == self.matrix {
-            return;
+        self.coarse.resize_with(levels.len() - split, Work::default);
+        for (w, m) in self.coarse.iter_mut().zip(&levels[split..]) {
+            w.fit(m.all());
         }
-        let split = self.split_levels(members);
-        let ny0 = self.levels[0].ny;
+        let ny0 = levels[0].ny;
         let align = 1 << split;
         let cut = |s: usize| {
             if s == members {
@@ -447,132 +514,86 @@ impl Poisson {
         self.strips.resize_with(members, Strip::default);
         self.exchange.firsts.clear();
         for (s, strip) in self.strips.iter_mut().enumerate() {
-            strip.firsts.clear();
-            strip.levels.resize_with(split, Level::default);
-            for (l, (mine, whole)) in strip.levels.iter_mut().zip(&self.levels).enumerate() {
+            strip.rows.clear();
+            strip.work.resize_with(split, Work::default);
+            for (l, (work, whole)) in strip.work.iter_mut().zip(levels).enumerate() {
                 let lo = cut(s) >> l;
                 let hi = if s + 1 == members {
                     whole.ny
                 } else {
                     cut(s + 1) >> l
                 };
-                strip.firsts.push(lo);
-                mine.resize(whole.nx, hi - lo);
-                // Padded rows lo (the halo below) to hi + 1 (the halo above).
-                let rows = lo * whole.w..(hi + 2) * whole.w;
-                mine.diag.copy_from_slice(&whole.diag[rows.clone()]);
-                mine.inv_diag.copy_from_slice(&whole.inv_diag[rows.clone()]);
-                mine.cx.copy_from_slice(&whole.cx[rows.clone()]);
-                mine.cy.copy_from_slice(&whole.cy[rows]);
+                strip.rows.push((lo, hi));
+                work.fit(whole.rows(lo, hi));
             }
-            self.exchange.firsts.push(strip.firsts[split - 1]);
-            let n = strip.levels[0].diag.len();
-            for v in [
-                &mut strip.x,
-                &mut strip.r,
-                &mut strip.z,
-                &mut strip.p,
-                &mut strip.q,
-            ] {
-                v.clear();
-                v.resize(n, 0.0);
+            self.exchange.firsts.push(strip.rows[split - 1].0);
+            let a0 = levels[0].rows(strip.rows[0].0, strip.rows[0].1);
+            if strip.shape != (a0.w, a0.ny) {
+                strip.shape = (a0.w, a0.ny);
+                for v in [
+                    &mut strip.x,
+                    &mut strip.r,
+                    &mut strip.z,
+                    &mut strip.p,
+                    &mut strip.q,
+                ] {
+                    v.clear();
+                    v.resize(a0.len(), 0.0);
+                }
             }
         }
-        self.strips_of = self.matrix;
-    }
-
-    /// Solves A x = b (both row-major, unpadded) from the guess in `x` (warm
-    /// start) until no cell's residual exceeds `tolerance` or
-    /// `max_iterations` are spent. Cells outside the fluid get x = 0.
-    ///
-    /// On a team, member 0 runs on this thread and each other on a thread of
-    /// its own, each on its strips; member 0 also runs the coarse levels.
-    pub fn solve(
-        &mut self,
-        b: &[f32],
-        x: &mut [f32],
-        tolerance: f32,
-        max_iterations: u32,
-    ) -> SolveReport {
-        let limits = (tolerance, max_iterations);
-        let members = self.members();
-        self.cut_strips(members);
-        let nx = self.levels[0].nx;
-        let split = self.strips[0].levels.len();
-        let mut coarse = Some(&mut self.levels[split..]);
-        let mut rest = x;
-        let mut parts = Vec::with_capacity(members);
-        for strip in self.strips.iter_mut() {
-            let (mine, others) = std::mem::take(&mut rest).split_at_mut(strip.levels[0].ny * nx);
-            rest = others;
-            parts.push((strip, coarse.take(), mine));
-        }
-        let report = Mutex::new(SolveReport::default());
-        let ex = &self.exchange;
-        team::run(&ex.barrier, parts, &|id, (strip, coarse, xs)| {
-            let mut member = Member { id, ex, phase: 0 };
-            let r = strip.solve(&mut member, coarse, b, xs, limits);
-            if id == 0 {
-                *report.lock().unwrap_or_else(|e| e.into_inner()) = r;
-            }
-        });
-        report.into_inner().unwrap_or_else(|e| e.into_inner())
     }
 }
 
-/// One V-cycle from zero on `levels[l..]`, against `levels[l].b`.
-fn v_cycle(levels: &mut [Level], l: usize) {
+/// One V-cycle from zero on `levels[l..]` (in `work[l..]`), against
+/// `work[l].b`.
+fn v_cycle(levels: &[Matrix], work: &mut [Work], l: usize) {
+    let a = levels[l].all();
     if l + 1 == levels.len() {
-        levels[l].smooth(COARSEST_SWEEPS, true);
+        work[l].smooth(a, COARSEST_SWEEPS, true);
         return;
     }
-    levels[l].smooth(SWEEPS, true);
-    levels[l].residual();
-    restrict_into(levels, l);
-    v_cycle(levels, l + 1);
-    let (fine, coarse) = levels.split_at_mut(l + 1);
-    prolong(&mut fine[l], 0, &coarse[0].x, coarse[0].w);
-    fine[l].smooth(SWEEPS, false);
+    work[l].smooth(a, SWEEPS, true);
+    work[l].residual(a);
+    let (fine, coarse) = work.split_at_mut(l + 1);
+    restrict_into(a, &fine[l], levels[l + 1].all(), &mut coarse[0]);
+    v_cycle(levels, work, l + 1);
+    let (fine, coarse) = work.split_at_mut(l + 1);
+    prolong(a, &mut fine[l], 0, &coarse[0].x, levels[l + 1].w);
+    work[l].smooth(a, SWEEPS, false);
 }
 
-/// The residual in `f.tmp` summed over each 2x2 aggregate: `put(cj, ci, sum)`
-/// for the coarse rows over `f`'s rows (its first row must be even) and the
-/// `cnx` coarse columns. Children beyond an odd edge lie on the border
-/// (zeros).
-fn restrict(f: &Level, cnx: usize, mut put: impl FnMut(usize, usize, f32)) {
-    let fw = f.w;
-    for cj in 0..f.ny.div_ceil(2) {
+/// The residual `tmp` of the rows `a` summed over each 2x2 aggregate:
+/// `put(cj, ci, sum)` for the coarse rows over `a`'s rows (its first row
+/// must be even) and the `cnx` coarse columns. Children beyond an odd edge
+/// lie on the border (zeros).
+fn restrict(a: Rows, tmp: &[f32], cnx: usize, mut put: impl FnMut(usize, usize, f32)) {
+    let fw = a.w;
+    for cj in 0..a.ny.div_ceil(2) {
         for ci in 0..cnx {
             let o = (2 * cj + 1) * fw + 2 * ci + 1;
-            put(
-                cj,
-                ci,
-                f.tmp[o] + f.tmp[o + 1] + f.tmp[o + fw] + f.tmp[o + fw + 1],
-            );
+            put(cj, ci, tmp[o] + tmp[o + 1] + tmp[o + fw] + tmp[o + fw + 1]);
         }
     }
 }
 
-/// [`restrict`] from `levels[l]` into `levels[l + 1]`'s right-hand side, zero
-/// off the coarse fluid.
-fn restrict_into(levels: &mut [Level], l: usize) {
-    let (fine, coarse) = levels.split_at_mut(l + 1);
-    let c = &mut coarse[0];
-    let cw = c.w;
-    restrict(&fine[l], c.nx, |cj, ci, s| {
+/// [`restrict`] from rows `fa` (worked in `fine`) into the right-hand side
+/// of the coarse rows `ca` (worked in `coarse`), zero off the coarse fluid.
+fn restrict_into(fa: Rows, fine: &Work, ca: Rows, coarse: &mut Work) {
+    let cw = ca.w;
+    restrict(fa, &fine.tmp, ca.nx, |cj, ci, s| {
         let k = (cj + 1) * cw + ci + 1;
-        c.b[k] = if c.inv_diag[k] > 0.0 { s } else { 0.0 };
+        coarse.b[k] = if ca.inv_diag[k] > 0.0 { s } else { 0.0 };
     });
 }
 
 /// Adds the coarse correction `cx` (a padded level of row stride `cw`) to
-/// `f.x`, each cell its parent's value; `f`'s rows start at fine row
-/// `first` of the whole level. The old x is left in `f.tmp`.
-fn prolong(f: &mut Level, first: usize, cx: &[f32], cw: usize) {
-    let mut x = std::mem::take(&mut f.tmp);
+/// `f.x` over the rows `a`, each cell its parent's value; `a`'s rows start
+/// at fine row `first` of the whole level. The old x is left in `f.tmp`.
+fn prolong(a: Rows, f: &mut Work, first: usize, cx: &[f32], cw: usize) {
     {
-        let (xf, inv, fw) = (&f.x, &f.inv_diag, f.w);
-        f.for_rows(&mut x, |j, out| {
+        let (xf, inv, fw) = (&f.x, a.inv_diag, a.w);
+        a.for_rows(&mut f.tmp, |j, out| {
             let (k0, n) = (j * fw + 1, out.len());
             let (xf, inv) = (&xf[k0..k0 + n], &inv[k0..k0 + n]);
             let parents = &cx[((first + j - 1) / 2 + 1) * cw + 1..][..n.div_ceil(2)];
@@ -593,19 +614,21 @@ fn prolong(f: &mut Level, first: usize, cx: &[f32], cw: usize) {
             }
         });
     }
-    f.tmp = std::mem::replace(&mut f.x, x);
+    std::mem::swap(&mut f.x, &mut f.tmp);
 }
 
 /// The rows of each shared level that one member of a team owns, rows
-/// `firsts[l]..firsts[l] + levels[l].ny` of level `l` (inner rows, counted
-/// from 0), each as a padded level of its own: between a halo row below and
-/// one above, which hold copies of the neighbouring strips' edge rows (the
-/// border's zeros at the grid's edges), with the matrix's couplings into
-/// them. The work vectors of CG are over level 0's rows.
+/// `rows[l].0..rows[l].1` of level `l` (inner rows, counted from 0), read
+/// from the whole level's matrix between a halo row below and one above.
+/// The halo rows of its work vectors hold copies of the neighbouring strips'
+/// edge rows (the border's zeros at the grid's edges). The work vectors of
+/// CG are over level 0's rows.
 #[derive(Debug, Default)]
 struct Strip {
-    firsts: Vec<usize>,
-    levels: Vec<Level>,
+    rows: Vec<(usize, usize)>,
+    work: Vec<Work>,
+    /// Level 0's stride and the strip's rows, which CG's vectors fit.
+    shape: (usize, usize),
     x: Vec<f32>,
     r: Vec<f32>,
     z: Vec<f32>,
@@ -726,29 +749,38 @@ impl Member<'_> {
 }
 
 impl Strip {
-    /// This member's side of [`Poisson::solve`]: its rows of `b` and of the
-    /// guess and result `xs` (which holds only its rows); member 0 brings
-    /// the `coarse` levels.
+    /// Level `l`'s matrix over this strip's rows and its halo rows.
+    fn matrix<'a>(&self, levels: &'a [Matrix], l: usize) -> Rows<'a> {
+        let (lo, hi) = self.rows[l];
+        levels[l].rows(lo, hi)
+    }
+
+    /// This member's side of [`Poisson::solve`] on `levels`: its rows of `b`
+    /// and of the guess and result `xs` (which holds only its rows); member 0
+    /// brings the work vectors of the `coarse` levels.
     fn solve(
         &mut self,
         m: &mut Member,
-        coarse: Option<&mut [Level]>,
+        levels: &[Matrix],
+        coarse: Option<&mut [Work]>,
         b: &[f32],
         xs: &mut [f32],
         limits: (f32, u32),
     ) -> SolveReport {
-        let l0 = &mut self.levels[0];
-        let (nx, ny, w) = (l0.nx, l0.ny, l0.w);
+        let a = self.matrix(levels, 0);
+        let (nx, ny, w) = (a.nx, a.ny, a.w);
+        let first = self.rows[0].0;
+        let l0 = &mut self.work[0];
         for jl in 0..ny {
             let row = (jl + 1) * w + 1;
-            let bs = &b[(self.firsts[0] + jl) * nx..][..nx];
+            let bs = &b[(first + jl) * nx..][..nx];
             for i in 0..nx {
-                let on = (l0.inv_diag[row + i] > 0.0) as u32 as f32;
+                let on = (a.inv_diag[row + i] > 0.0) as u32 as f32;
                 self.x[row + i] = xs[jl * nx + i] * on;
                 l0.tmp[row + i] = bs[i] * on;
             }
         }
-        let report = self.cg(m, coarse, limits);
+        let report = self.cg(m, levels, coarse, limits);
         for (jl, out) in xs.chunks_mut(nx).enumerate() {
             let row = (jl + 1) * w + 1;
             out.copy_from_slice(&self.x[row..row + nx]);
@@ -760,18 +792,19 @@ impl Strip {
     fn cg(
         &mut self,
         m: &mut Member,
-        mut coarse: Option<&mut [Level]>,
+        levels: &[Matrix],
+        mut coarse: Option<&mut [Work]>,
         (tolerance, max_iterations): (f32, u32),
     ) -> SolveReport {
-        let (ny, w) = (self.levels[0].ny, self.levels[0].w);
+        let a = self.matrix(levels, 0);
+        let (ny, w) = (a.ny, a.w);
         m.swap_edges(&mut self.x, w, ny);
         {
-            let l = &self.levels[0];
-            let (b, xr, st) = (&l.tmp, &self.x, l.stencil());
-            l.for_rows(&mut self.r, |j, out| {
+            let (b, xr) = (&self.work[0].tmp, &self.x);
+            a.for_rows(&mut self.r, |j, out| {
                 let c = j * w + 1;
                 let b = &b[c..c + out.len()];
-                st.row(xr, j, out, |i, ax| b[i] - ax);
+                a.row(xr, j, out, |i, ax| b[i] - ax);
             });
         }
         let mut residual = m.max(inner_max_abs(&self.r, w, ny));
@@ -782,15 +815,14 @@ impl Strip {
                 residual,
             };
         }
-        self.precondition(m, coarse.as_deref_mut());
+        self.precondition(m, levels, coarse.as_deref_mut());
         self.p.copy_from_slice(&self.z);
         let mut rz = m.total(inner_dots(&mut self.row_sums, w, ny, &self.r, &self.z));
         for k in 1..=max_iterations {
             m.swap_edges(&mut self.p, w, ny);
             {
-                let l = &self.levels[0];
-                let (p, st) = (&self.p, l.stencil());
-                l.for_rows(&mut self.q, |j, out| st.row(p, j, out, |_, ax| ax));
+                let p = &self.p;
+                a.for_rows(&mut self.q, |j, out| a.row(p, j, out, |_, ax| ax));
             }
             let pq = m.total(inner_dots(&mut self.row_sums, w, ny, &self.p, &self.q));
             if pq <= 0.0 || !pq.is_finite() {
@@ -811,7 +843,7 @@ impl Strip {
                     residual,
                 };
             }
-            self.precondition(m, coarse.as_deref_mut());
+            self.precondition(m, levels, coarse.as_deref_mut());
             let rz_new = m.total(inner_dots(&mut self.row_sums, w, ny, &self.r, &self.z));
             let beta = (rz_new / rz) as f32;
             rz = rz_new;
@@ -829,76 +861,91 @@ impl Strip {
 
     /// z = M⁻¹ r by the team: one V-cycle from zero, the shared levels on
     /// the strips, the others on member 0 while the rest wait.
-    fn precondition(&mut self, m: &mut Member, coarse: Option<&mut [Level]>) {
-        self.levels[0].b.copy_from_slice(&self.r);
-        self.v_cycle(m, coarse, 0);
-        self.z.copy_from_slice(&self.levels[0].x);
+    fn precondition(&mut self, m: &mut Member, levels: &[Matrix], coarse: Option<&mut [Work]>) {
+        self.work[0].b.copy_from_slice(&self.r);
+        self.v_cycle(m, levels, coarse, 0);
+        self.z.copy_from_slice(&self.work[0].x);
     }
 
     /// [`v_cycle`] from shared level `l` on.
-    fn v_cycle(&mut self, m: &mut Member, coarse: Option<&mut [Level]>, l: usize) {
-        if coarse.as_ref().is_some_and(|c| c.is_empty()) && l + 1 == self.levels.len() {
+    fn v_cycle(
+        &mut self,
+        m: &mut Member,
+        levels: &[Matrix],
+        coarse: Option<&mut [Work]>,
+        l: usize,
+    ) {
+        let a = self.matrix(levels, l);
+        let shared = self.work.len();
+        if coarse.as_ref().is_some_and(|c| c.is_empty()) && l + 1 == shared {
             // A grid of a few cells: its one level is the coarsest (and the
             // team has one member).
-            self.levels[l].smooth(COARSEST_SWEEPS, true);
+            self.work[l].smooth(a, COARSEST_SWEEPS, true);
             return;
         }
-        smooth_in_team(&mut self.levels[l], m, SWEEPS, true);
+        smooth_in_team(a, &mut self.work[l], m, SWEEPS, true);
         {
-            let f = &mut self.levels[l];
-            m.swap_edges(&mut f.x, f.w, f.ny);
-            f.residual();
+            let f = &mut self.work[l];
+            m.swap_edges(&mut f.x, a.w, a.ny);
+            f.residual(a);
         }
-        if l + 1 < self.levels.len() {
-            restrict_into(&mut self.levels, l);
-            self.v_cycle(m, coarse, l + 1);
+        if l + 1 < shared {
+            let ca = self.matrix(levels, l + 1);
+            let (fine, rest) = self.work.split_at_mut(l + 1);
+            restrict_into(a, &fine[l], ca, &mut rest[0]);
+            self.v_cycle(m, levels, coarse, l + 1);
             // Strips start at even rows: the coarse strip's rows are the
             // parents of the fine strip's.
-            let (fine, rest) = self.levels.split_at_mut(l + 1);
-            prolong(&mut fine[l], 0, &rest[0].x, rest[0].w);
+            let (fine, rest) = self.work.split_at_mut(l + 1);
+            prolong(a, &mut fine[l], 0, &rest[0].x, ca.w);
         } else {
-            let f = &self.levels[l];
-            let cnx = f.nx.div_ceil(2);
+            let cnx = a.nx.div_ceil(2);
             {
                 let mut out = write(&m.ex.restricted[m.id]);
                 out.clear();
-                restrict(f, cnx, |_, _, s| out.push(s));
+                restrict(a, &self.work[l].tmp, cnx, |_, _, s| out.push(s));
             }
             m.ex.barrier.wait();
             if let Some(coarse) = coarse {
-                let c = &mut coarse[0];
-                let cw = c.w;
+                let (below, c) = (&levels[shared..], &mut coarse[0]);
+                let (ca, cw) = (&below[0], below[0].w);
                 for (slot, &lo) in m.ex.restricted.iter().zip(&m.ex.firsts) {
                     for (k, &s) in read(slot).iter().enumerate() {
                         let (cj, ci) = (lo / 2 + k / cnx, k % cnx);
                         let kk = (cj + 1) * cw + ci + 1;
-                        c.b[kk] = if c.inv_diag[kk] > 0.0 { s } else { 0.0 };
+                        c.b[kk] = if ca.inv_diag[kk] > 0.0 { s } else { 0.0 };
                     }
                 }
-                v_cycle(coarse, 0);
+                v_cycle(below, coarse, 0);
                 let mut out = write(&m.ex.correction);
                 out.clear();
                 out.extend_from_slice(&coarse[0].x);
             }
             m.ex.barrier.wait();
-            let first = self.firsts[l];
-            prolong(&mut self.levels[l], first, &read(&m.ex.correction), cnx + 2);
+            let first = self.rows[l].0;
+            prolong(
+                a,
+                &mut self.work[l],
+                first,
+                &read(&m.ex.correction),
+                cnx + 2,
+            );
         }
-        smooth_in_team(&mut self.levels[l], m, SWEEPS, false);
+        smooth_in_team(a, &mut self.work[l], m, SWEEPS, false);
     }
 }
 
-/// [`Level::smooth`] on a strip: the halo rows of x are refreshed from the
+/// [`Work::smooth`] on a strip: the halo rows of x are refreshed from the
 /// neighbours before each sweep that reads them.
-fn smooth_in_team(f: &mut Level, m: &mut Member, sweeps: usize, from_zero: bool) {
+fn smooth_in_team(a: Rows, f: &mut Work, m: &mut Member, sweeps: usize, from_zero: bool) {
     let mut left = sweeps;
     if from_zero {
-        f.sweep_from_zero();
+        f.sweep_from_zero(a);
         left -= 1;
     }
     for _ in 0..left {
-        m.swap_edges(&mut f.x, f.w, f.ny);
-        f.sweep();
+        m.swap_edges(&mut f.x, a.w, a.ny);
+        f.sweep(a);
     }
 }
 
@@ -979,23 +1026,41 @@ mod tests {
         (fluid, cu, cv, rhs)
     }
 
+    /// Solves `problem` from the guess `guess` everywhere on a team of `team`
+    /// in `work` on `poisson`, twice (the second reuses the strips and
+    /// mailboxes); returns the members, the levels shared, both reports and
+    /// the potential.
+    fn solve_twice(
+        poisson: &mut Poisson,
+        work: &mut Workspace,
+        (nx, ny): (usize, usize),
+        (fluid, cu, cv, rhs): &Problem,
+        team: usize,
+        guess: f32,
+    ) -> (usize, usize, (SolveReport, SolveReport), Vec<f32>) {
+        poisson.setup(nx, ny, fluid, cu, cv);
+        work.set_team(team);
+        let mut x = vec![guess; nx * ny];
+        let first = poisson.solve(work, rhs, &mut x, 1e-4, 200);
+        x.iter_mut().for_each(|v| *v *= 0.5);
+        let second = poisson.solve(work, rhs, &mut x, 1e-6, 200);
+        let members = poisson.members(team);
+        (members, poisson.split_levels(members), (first, second), x)
+    }
+
+    fn same_bits(a: &[f32], b: &[f32]) -> bool {
+        a.len() == b.len() && a.iter().zip(b).all(|(a, b)| a.to_bits() == b.to_bits())
+    }
+
     #[test]
     fn a_team_solves_to_the_same_bits_as_one_thread() {
         // Teams that share two levels (180 x 120) and three (330 x 210).
         for ((nx, ny), teams, split) in [((180, 120), &[2, 3, 7][..], 2), ((330, 210), &[2, 3], 3)]
         {
-            let (fluid, cu, cv, rhs) = problem(nx, ny);
+            let p = problem(nx, ny);
             let solve = |team: usize, guess: f32| {
-                let mut poisson = Poisson::default();
-                poisson.setup(nx, ny, &fluid, &cu, &cv);
-                poisson.set_team(team);
-                let mut x = vec![guess; nx * ny];
-                // Twice: the second solve reuses the strips and mailboxes.
-                let first = poisson.solve(&rhs, &mut x, 1e-4, 200);
-                x.iter_mut().for_each(|v| *v *= 0.5);
-                let second = poisson.solve(&rhs, &mut x, 1e-6, 200);
-                let members = poisson.members();
-                (members, poisson.split_levels(members), (first, second), x)
+                let (mut poisson, mut work) = (Poisson::default(), Workspace::default());
+                solve_twice(&mut poisson, &mut work, (nx, ny), &p, team, guess)
             };
             for guess in [0.0, 0.3] {
                 let (members, _, (first, second), alone) = solve(1, guess);
@@ -1007,16 +1072,89 @@ mod tests {
                     assert_eq!(members, team, "{nx}x{ny} is large enough for {team}");
                     assert_eq!(shared, split, "{nx}x{ny}, team of {team}: levels shared");
                     assert_eq!(reports, (first, second), "{nx}x{ny}, team of {team}");
-                    let same = x
-                        .iter()
-                        .zip(&alone)
-                        .all(|(a, b)| a.to_bits() == b.to_bits());
                     assert!(
-                        same,
+                        same_bits(&x, &alone),
                         "{nx}x{ny}, team of {team}: not one thread's potential"
                     );
                 }
             }
         }
+    }
+
+    #[test]
+    fn a_matrix_set_up_again_solves_as_a_fresh_one() {
+        // Setting up keeps the arrays of an unchanged shape and writes only
+        // inner cells; nothing of the last matrix or solve may leak into the
+        // next. The second problem has other fluid cells (a lower surface, no
+        // hole), the third another shape.
+        let (nx, ny) = (180, 120);
+        let a = problem(nx, ny);
+        let mut b = problem(nx, ny);
+        for (c, f) in b.0.iter_mut().enumerate() {
+            *f = (c / nx) < ny / 2;
+            if !*f {
+                b.3[c] = 0.0;
+            }
+        }
+        let (cnx, cny) = (150, 130);
+        let c = problem(cnx, cny);
+        for team in [1, 2, 3] {
+            let (mut poisson, mut work) = (Poisson::default(), Workspace::default());
+            for (shape, p) in [
+                ((nx, ny), &a),
+                ((nx, ny), &b),
+                ((cnx, cny), &c),
+                ((nx, ny), &a),
+            ] {
+                let again = solve_twice(&mut poisson, &mut work, shape, p, team, 0.3);
+                let (mut fresh_poisson, mut fresh_work) =
+                    (Poisson::default(), Workspace::default());
+                let fresh = solve_twice(&mut fresh_poisson, &mut fresh_work, shape, p, team, 0.3);
+                assert!(again.2.0.converged && again.2.1.converged, "{:?}", again.2);
+                assert_eq!(again.2, fresh.2, "{shape:?}, team of {team}: reports");
+                assert!(
+                    same_bits(&again.3, &fresh.3),
+                    "{shape:?}, team of {team}: the potential differs from a fresh solver's"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn two_workspaces_solve_one_matrix_side_by_side() {
+        let (nx, ny) = (180, 120);
+        let (fluid, cu, cv, rhs) = problem(nx, ny);
+        let other: Vec<f32> = rhs.iter().map(|b| 0.5 - b * b).collect();
+        let other: Vec<f32> = other
+            .iter()
+            .zip(&fluid)
+            .map(|(b, &f)| if f { *b } else { 0.0 })
+            .collect();
+        let mut poisson = Poisson::default();
+        poisson.setup(nx, ny, &fluid, &cu, &cv);
+        let alone = |rhs: &[f32]| {
+            let mut work = Workspace::default();
+            work.set_team(2);
+            let mut x = vec![0.0; nx * ny];
+            let report = poisson.solve(&mut work, rhs, &mut x, 1e-5, 200);
+            (report, x)
+        };
+        let (first, second) = (alone(&rhs), alone(&other));
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(2)
+            .build()
+            .unwrap();
+        let (mut wa, mut wb) = (Workspace::default(), Workspace::default());
+        let (mut xa, mut xb) = (vec![0.0; nx * ny], vec![0.0; nx * ny]);
+        let (ra, rb) = pool.install(|| {
+            rayon::join(
+                || poisson.solve(&mut wa, &rhs, &mut xa, 1e-5, 200),
+                || poisson.solve(&mut wb, &other, &mut xb, 1e-5, 200),
+            )
+        });
+        assert!(ra.converged && rb.converged, "{ra:?} {rb:?}");
+        assert_eq!((ra, rb), (first.0, second.0));
+        assert!(same_bits(&xa, &first.1) && same_bits(&xb, &second.1));
+        assert!(!same_bits(&xa, &xb), "the two right-hand sides differ");
     }
 }
