@@ -4,11 +4,15 @@
 //! costs tens of microseconds on a shared machine, a pass of the pressure
 //! solve at 50,000 cells about a hundred.
 //!
-//! Members other than the first run on scoped threads started for the one
-//! computation (a few tens of microseconds, once per solve), not on the rayon
-//! pool: a member must never wait at the barrier for a partner that a busy
-//! pool has not started. What members share goes through mailboxes they lock
-//! once a phase, never inside a loop over cells.
+//! The first member runs on the calling thread. Each other is offered to the
+//! rayon pool, whose threads are most often still awake from the pass before
+//! and take it within microseconds; one that no pool thread has taken after
+//! [`PICKUP`] runs on a thread started for it, since a member must never
+//! wait at the barrier for a partner that a busy pool has not started. (A
+//! thread started for every solve, as before, was taken up 184 µs after the
+//! call, median, on a 2-core virtual machine: a tenth of a team solve at
+//! 63,000 cells.) What members share goes through mailboxes they lock once a
+//! phase, never inside a loop over cells.
 
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::{Condvar, Mutex, RwLock, RwLockReadGuard, RwLockWriteGuard};
@@ -124,33 +128,61 @@ impl Drop for PoisonOnPanic<'_> {
     }
 }
 
+/// How long the first member waits for the pool to take the others before
+/// it starts threads for them: a pool thread asleep wakes in a few hundred
+/// microseconds at worst, so only a pool busy with other work is passed by.
+const PICKUP: Duration = Duration::from_millis(1);
+
 /// Runs `f(member, part)` for every part at once: the first on the calling
-/// thread, each other on a scoped thread of its own. `barrier` must be made
-/// for as many members as there are parts. Returns when all have finished;
-/// a member's panic reaches the caller.
+/// thread, each other on a rayon pool thread or, when none takes it within
+/// [`PICKUP`], on a thread of its own. `barrier` must be made for as many
+/// members as there are parts. Returns when all have finished; a member's
+/// panic reaches the caller.
 pub fn run<P: Send>(barrier: &Barrier, parts: Vec<P>, f: &(impl Fn(usize, P) + Sync)) {
     assert_eq!(barrier.members(), parts.len().max(1), "one part per member");
     barrier.reset();
-    std::thread::scope(|scope| {
-        let mut parts = parts.into_iter().enumerate();
-        let first = parts.next();
-        for (member, part) in parts {
-            let started = std::thread::Builder::new()
-                .name("pressure-team".into())
-                .spawn_scoped(scope, move || {
-                    let _poison = PoisonOnPanic(barrier);
-                    f(member, part)
-                });
-            if let Err(e) = started {
-                // The others would wait for this member for ever.
-                barrier.poisoned.store(true, Ordering::Relaxed);
-                panic!("cannot start a team thread: {e}");
+    let mut parts = parts.into_iter();
+    let first = parts.next();
+    // Each other member's part, taken once: by a pool thread or a started one.
+    let others: Vec<Mutex<Option<P>>> = parts.map(|p| Mutex::new(Some(p))).collect();
+    let take =
+        |k: usize| -> Option<P> { others[k].lock().unwrap_or_else(|e| e.into_inner()).take() };
+    let member = |k: usize, part: P| {
+        let _poison = PoisonOnPanic(barrier);
+        f(k + 1, part)
+    };
+    let waiting = AtomicUsize::new(others.len());
+    rayon::in_place_scope(|pool| {
+        for k in 0..others.len() {
+            let (take, member, waiting) = (&take, &member, &waiting);
+            pool.spawn(move |_| {
+                if let Some(part) = take(k) {
+                    waiting.fetch_sub(1, Ordering::SeqCst);
+                    member(k, part);
+                }
+            });
+        }
+        let start = Instant::now();
+        while waiting.load(Ordering::SeqCst) > 0 && start.elapsed() < PICKUP {
+            std::hint::spin_loop();
+        }
+        std::thread::scope(|scope| {
+            for k in 0..others.len() {
+                let Some(part) = take(k) else { continue };
+                let started = std::thread::Builder::new()
+                    .name("team-member".into())
+                    .spawn_scoped(scope, move || member(k, part));
+                if let Err(e) = started {
+                    // The others would wait for this member for ever.
+                    barrier.poisoned.store(true, Ordering::Relaxed);
+                    panic!("cannot start a team thread: {e}");
+                }
             }
-        }
-        if let Some((member, part)) = first {
-            let _poison = PoisonOnPanic(barrier);
-            f(member, part);
-        }
+            if let Some(part) = first {
+                let _poison = PoisonOnPanic(barrier);
+                f(0, part);
+            }
+        });
     });
 }
 
@@ -186,6 +218,54 @@ mod tests {
             }
         });
         assert_eq!(count.load(Ordering::SeqCst), 600);
+    }
+
+    #[test]
+    fn a_team_runs_while_every_other_pool_thread_is_busy() {
+        // One of the two pool threads is held until the team has finished:
+        // the other member must run on a thread started for it.
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(2)
+            .build()
+            .unwrap();
+        let (held, release, gave_up) = (
+            AtomicBool::new(false),
+            AtomicBool::new(false),
+            AtomicBool::new(false),
+        );
+        pool.in_place_scope(|s| {
+            s.spawn(|_| {
+                held.store(true, Ordering::SeqCst);
+                let start = Instant::now();
+                while !release.load(Ordering::SeqCst) {
+                    if start.elapsed() > Duration::from_secs(10) {
+                        gave_up.store(true, Ordering::SeqCst);
+                        break;
+                    }
+                    std::thread::sleep(Duration::from_micros(100));
+                }
+            });
+            while !held.load(Ordering::SeqCst) {
+                std::thread::yield_now();
+            }
+            let barrier = Barrier::new(2);
+            let count = AtomicUsize::new(0);
+            pool.install(|| {
+                run(&barrier, vec![(); 2], &|_, ()| {
+                    for _ in 0..50 {
+                        count.fetch_add(1, Ordering::SeqCst);
+                        barrier.wait();
+                    }
+                })
+            });
+            assert_eq!(count.load(Ordering::SeqCst), 100);
+            // The held thread was still held, so the team did not need it.
+            assert!(
+                !gave_up.load(Ordering::SeqCst),
+                "the team waited for the pool"
+            );
+            release.store(true, Ordering::SeqCst);
+        });
     }
 
     #[test]
