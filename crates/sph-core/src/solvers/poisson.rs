@@ -15,13 +15,17 @@
 //! eight running sums, added in a fixed order) and then in row order, so the
 //! result is the same bit for bit for any number of threads.
 //!
+//! The levels hold the grid's rows up to its highest fluid cell only: the
+//! air above has pressure 0 and nothing to solve (in a tank two-thirds full
+//! that is a third of the work), and the result is the same bit for bit.
+//!
 //! The matrix ([`Poisson`]) and what a solve works in ([`Workspace`]) are
 //! apart: a solve only reads the matrix, so two solves on one matrix run side
 //! by side, each in its own workspace, and a team's members read their rows
-//! of it where it lies. Setting up a matrix of an unchanged shape writes
-//! every inner cell and nothing else; the borders stay the zeros they were
-//! made with, and so do the work vectors', which a solve writes before it
-//! reads.
+//! of it where it lies. A setup writes every inner cell of the matrix, and a
+//! solve every inner cell of a work vector before it reads it; so when the
+//! row count changes (the water's top moved) the arrays keep their rows, and
+//! only the padded rows on the grid's border are zeroed again (`refit`).
 //!
 //! A large solve runs on a team of threads ([`Workspace::set_team`],
 //! `team.rs`): each member owns a strip of rows of the finest levels, with
@@ -71,10 +75,13 @@ struct Matrix {
 }
 
 impl Matrix {
-    /// Sizes the matrix for `nx` x `ny` cells, zeroed, unless it has that
-    /// shape already (then it is left as it is).
+    /// Sizes the matrix for `nx` x `ny` cells, unless it has that shape
+    /// already. A new row stride zeroes every array; a new row count of the
+    /// same stride keeps the rows below and zeroes the top border row, since
+    /// a setup writes every inner cell and nothing else.
     fn shape(&mut self, nx: usize, ny: usize) {
-        if (self.nx, self.ny, self.w) == (nx, ny, nx + 2) {
+        let (old_w, old_ny) = (self.w, self.ny);
+        if (old_w, old_ny, self.nx) == (nx + 2, ny, nx) {
             return;
         }
         (self.nx, self.ny, self.w) = (nx, ny, nx + 2);
@@ -84,8 +91,7 @@ impl Matrix {
             &mut self.cx,
             &mut self.cy,
         ] {
-            v.clear();
-            v.resize((nx + 2) * (ny + 2), 0.0);
+            refit(v, old_w, (nx + 2, ny), (true, true));
         }
     }
 
@@ -142,6 +148,26 @@ impl Matrix {
 
 /// One padded row of a matrix being set up: diagonal, 1 / diagonal, cx, cy.
 type RowOut<'a> = (&'a mut [f32], &'a mut [f32], &'a mut [f32], &'a mut [f32]);
+
+/// Sizes `v`, a padded array of row stride `old_w`, for `ny` inner rows of
+/// stride `w`: all zeros when the stride changed; otherwise the rows it had
+/// are kept, those added are zeros, and the `edges` (the bottom padded row,
+/// the top one) are zeroed. Those are the only cells that must be zero: the
+/// columns of the border are never written, and every inner cell is written
+/// before it is read.
+fn refit(v: &mut Vec<f32>, old_w: usize, (w, ny): (usize, usize), (bottom, top): (bool, bool)) {
+    let len = (ny + 2) * w;
+    if old_w != w {
+        v.clear();
+    }
+    v.resize(len, 0.0);
+    if bottom {
+        v[..w].fill(0.0);
+    }
+    if top {
+        v[len - w..].fill(0.0);
+    }
+}
 
 /// Row `j` of the finest level's matrix (see [`Poisson::setup`]): its
 /// diagonal, 1 / diagonal and couplings, from the fluid flags and the faces'
@@ -239,36 +265,27 @@ impl Rows<'_> {
             f(1 + k, &mut o[1..w - 1]);
         }
     }
-
-    /// Length of a vector over these rows and their padded ones.
-    fn len(&self) -> usize {
-        (self.ny + 2) * self.w
-    }
 }
 
 /// The work vectors of one level, or of a strip of it, over its padded rows.
 #[derive(Debug, Default)]
 struct Work {
-    /// The rows' stride and count they were sized for.
-    shape: (usize, usize),
+    /// The row stride the vectors were sized for.
+    w: usize,
     x: Vec<f32>,
     b: Vec<f32>,
     tmp: Vec<f32>,
 }
 
 impl Work {
-    /// Sizes the vectors for `a`'s rows, zeroed, unless they fit already.
-    /// Returns whether they were zeroed.
-    fn fit(&mut self, a: Rows) -> bool {
-        if self.shape == (a.w, a.ny) {
-            return false;
-        }
-        self.shape = (a.w, a.ny);
+    /// Sizes the vectors for `a`'s rows (see [`refit`]) and zeroes the
+    /// padded rows that lie on the grid's border: `edges` (the bottom, the
+    /// top). Every other padded row is a halo row, filled before it is read.
+    fn fit(&mut self, a: Rows, edges: (bool, bool)) {
         for v in [&mut self.x, &mut self.b, &mut self.tmp] {
-            v.clear();
-            v.resize(a.len(), 0.0);
+            refit(v, self.w, (a.w, a.ny), edges);
         }
-        true
+        self.w = a.w;
     }
 
     /// `sweeps` damped Jacobi sweeps on `x` against `b`; from zero when
@@ -367,6 +384,8 @@ pub struct SolveReport {
 /// levels; [`Self::solve`] solves it in a [`Workspace`].
 #[derive(Debug, Default)]
 pub struct Poisson {
+    /// Level 0 over the grid's rows up to its highest fluid cell, then
+    /// each coarser level.
     levels: Vec<Matrix>,
 }
 
@@ -381,19 +400,26 @@ impl Poisson {
         if self.levels.is_empty() {
             self.levels.push(Matrix::default());
         }
+        // The rows above the highest fluid cell are air, whose pressure is
+        // 0: the levels hold only the rows up to it. Their coarse levels are
+        // the whole grid's without its empty rows, and there are as many as
+        // the whole grid's, so the result is the same bit for bit.
+        let rows = fluid
+            .chunks(nx)
+            .rposition(|row| row.contains(&true))
+            .map_or(1, |j| j + 1);
         let l0 = &mut self.levels[0];
-        l0.shape(nx, ny);
+        l0.shape(nx, rows);
         l0.fill_rows(|j, row| setup_row(j, (nx, ny), (fluid, cu, cv), row));
+        let (mut whole_nx, mut whole_ny) = (nx, ny);
         let mut depth = 1;
-        while {
-            let last = &self.levels[depth - 1];
-            (last.nx > 4 || last.ny > 4) && depth < 16
-        } {
+        while (whole_nx > 4 || whole_ny > 4) && depth < 16 {
             if self.levels.len() <= depth {
                 self.levels.push(Matrix::default());
             }
             let (fine, coarse) = self.levels.split_at_mut(depth);
             coarsen(&fine[depth - 1], &mut coarse[0]);
+            (whole_nx, whole_ny) = (whole_nx.div_ceil(2), whole_ny.div_ceil(2));
             depth += 1;
         }
         self.levels.truncate(depth);
@@ -446,7 +472,8 @@ impl Poisson {
         let levels = &self.levels[..];
         let nx = levels[0].nx;
         let mut coarse = Some(&mut work.coarse[..]);
-        let mut rest = x;
+        let (mut rest, air) = x.split_at_mut(levels[0].ny * nx);
+        air.fill(0.0);
         let mut parts = Vec::with_capacity(members);
         for strip in work.strips.iter_mut() {
             let rows = strip.rows[0].1 - strip.rows[0].0;
@@ -500,7 +527,7 @@ impl Workspace {
         self.exchange.make(members);
         self.coarse.resize_with(levels.len() - split, Work::default);
         for (w, m) in self.coarse.iter_mut().zip(&levels[split..]) {
-            w.fit(m.all());
+            w.fit(m.all(), (true, true));
         }
         let ny0 = levels[0].ny;
         let align = 1 << split;
@@ -524,23 +551,21 @@ impl Workspace {
                     cut(s + 1) >> l
                 };
                 strip.rows.push((lo, hi));
-                work.fit(whole.rows(lo, hi));
+                work.fit(whole.rows(lo, hi), (lo == 0, hi == whole.ny));
             }
             self.exchange.firsts.push(strip.rows[split - 1].0);
-            let a0 = levels[0].rows(strip.rows[0].0, strip.rows[0].1);
-            if strip.shape != (a0.w, a0.ny) {
-                strip.shape = (a0.w, a0.ny);
-                for v in [
-                    &mut strip.x,
-                    &mut strip.r,
-                    &mut strip.z,
-                    &mut strip.p,
-                    &mut strip.q,
-                ] {
-                    v.clear();
-                    v.resize(a0.len(), 0.0);
-                }
+            let (lo, hi) = strip.rows[0];
+            let a0 = levels[0].rows(lo, hi);
+            for v in [
+                &mut strip.x,
+                &mut strip.r,
+                &mut strip.z,
+                &mut strip.p,
+                &mut strip.q,
+            ] {
+                refit(v, strip.w, (a0.w, a0.ny), (lo == 0, hi == levels[0].ny));
             }
+            strip.w = a0.w;
         }
     }
 }
@@ -627,8 +652,8 @@ fn prolong(a: Rows, f: &mut Work, first: usize, cx: &[f32], cw: usize) {
 struct Strip {
     rows: Vec<(usize, usize)>,
     work: Vec<Work>,
-    /// Level 0's stride and the strip's rows, which CG's vectors fit.
-    shape: (usize, usize),
+    /// Level 0's row stride, which CG's vectors were sized for.
+    w: usize,
     x: Vec<f32>,
     r: Vec<f32>,
     z: Vec<f32>,
@@ -1054,9 +1079,13 @@ mod tests {
 
     #[test]
     fn a_team_solves_to_the_same_bits_as_one_thread() {
-        // Teams that share two levels (180 x 120) and three (330 x 210).
-        for ((nx, ny), teams, split) in [((180, 120), &[2, 3, 7][..], 2), ((330, 210), &[2, 3], 3)]
-        {
+        // Teams that share one level, two and three. (The water's surface is
+        // at about 0.82 of the height, and the levels stop there.)
+        let cases = [
+            ((180, 120), &[(2, 2), (3, 2), (7, 1)][..]),
+            ((330, 210), &[(2, 3), (3, 3)][..]),
+        ];
+        for ((nx, ny), teams) in cases {
             let p = problem(nx, ny);
             let solve = |team: usize, guess: f32| {
                 let (mut poisson, mut work) = (Poisson::default(), Workspace::default());
@@ -1067,7 +1096,7 @@ mod tests {
                 assert_eq!(members, 1);
                 assert!(first.converged && second.converged, "{first:?} {second:?}");
                 assert!(first.iterations >= 3, "the solve iterates: {first:?}");
-                for &team in teams {
+                for &(team, split) in teams {
                     let (members, shared, reports, x) = solve(team, guess);
                     assert_eq!(members, team, "{nx}x{ny} is large enough for {team}");
                     assert_eq!(shared, split, "{nx}x{ny}, team of {team}: levels shared");
@@ -1077,6 +1106,73 @@ mod tests {
                         "{nx}x{ny}, team of {team}: not one thread's potential"
                     );
                 }
+            }
+        }
+    }
+
+    /// Largest |b - A x| over the fluid cells, A built cell by cell from the
+    /// rule [`Poisson::setup`] states (a reference for the solver's levels),
+    /// and the largest sum of the magnitudes of a row's terms (the scale of
+    /// f32's rounding in the solver's products).
+    fn residual_of(
+        (nx, ny): (usize, usize),
+        (fluid, cu, cv, rhs): &Problem,
+        x: &[f32],
+    ) -> (f32, f32) {
+        let (mut worst, mut scale) = (0.0f64, 0.0f64);
+        for j in 0..ny {
+            for i in 0..nx {
+                let c = j * nx + i;
+                if !fluid[c] {
+                    assert_eq!(x[c], 0.0, "air cell ({i}, {j}) has a potential");
+                    continue;
+                }
+                let faces = [
+                    (i > 0, cu[j * (nx + 1) + i], c.wrapping_sub(1)),
+                    (i + 1 < nx, cu[j * (nx + 1) + i + 1], c + 1),
+                    (j > 0, cv[j * nx + i], c.wrapping_sub(nx)),
+                    (true, cv[(j + 1) * nx + i], c + nx),
+                ];
+                let (mut ax, mut size) = (0.0f64, 0.0f64);
+                for (inside, k, n) in faces {
+                    if inside {
+                        ax += k as f64 * x[c] as f64;
+                        size += (k * x[c]).abs() as f64;
+                        if n < nx * ny && fluid[n] {
+                            ax -= k as f64 * x[n] as f64;
+                            size += (k * x[n]).abs() as f64;
+                        }
+                    }
+                }
+                worst = worst.max((rhs[c] as f64 - ax).abs());
+                scale = scale.max(size);
+            }
+        }
+        (worst as f32, scale as f32)
+    }
+
+    #[test]
+    fn the_potential_solves_the_grids_equations() {
+        // The levels stop at the highest fluid cell: a drop of water alone
+        // near the lid, and the water below it, must both be solved.
+        let (nx, ny) = (180, 120);
+        let plain = problem(nx, ny);
+        let mut drop = problem(nx, ny);
+        let top = (ny - 3) * nx + 40;
+        drop.0[top] = true;
+        drop.3[top] = 0.4;
+        for team in [1, 2] {
+            for p in [&plain, &drop] {
+                let (mut poisson, mut work) = (Poisson::default(), Workspace::default());
+                let (_, _, (first, second), x) =
+                    solve_twice(&mut poisson, &mut work, (nx, ny), p, team, 0.0);
+                assert!(first.converged && second.converged);
+                // The solver meets its tolerance (1e-6) on CG's residual,
+                // updated in f32; the true residual also holds the rounding
+                // of the products, a few ulp of the largest row's terms.
+                let (worst, scale) = residual_of((nx, ny), p, &x);
+                let bound = 1e-6 + 16.0 * f32::EPSILON * scale;
+                assert!(worst < bound, "team of {team}: residual {worst} > {bound}");
             }
         }
     }
