@@ -137,6 +137,8 @@ pub struct Springs {
     local_offsets: Vec<u32>,
     local_adj: Vec<(u32, f32)>,
     local_pos: Vec<Vec2>,
+    /// The positions of the next sub-cycle.
+    next_pos: Vec<Vec2>,
     local_vel: Vec<Vec2>,
 }
 
@@ -383,22 +385,22 @@ impl Coupling for Springs {
         self.local_vel
             .extend(self.linked.iter().map(|&i| vel[i as usize]));
         let (offsets, adj) = (&self.local_offsets, &self.local_adj);
+        // One pass a cycle: each particle's new velocity from this cycle's
+        // positions, and its next position, into a second buffer.
+        self.next_pos.resize(self.local_pos.len(), Vec2::ZERO);
         for _ in 0..cycles {
             let lp = &self.local_pos;
             self.local_vel
                 .par_iter_mut()
+                .zip(self.next_pos.par_iter_mut())
                 .enumerate()
                 .with_min_len(2048)
-                .for_each(|(k, v)| {
+                .for_each(|(k, (v, next))| {
                     let row = &adj[offsets[k] as usize..offsets[k + 1] as usize];
                     *v += spring_force(lp, k, row, kh);
+                    *next = lp[k] + *v * h;
                 });
-            let lv = &self.local_vel;
-            self.local_pos
-                .par_iter_mut()
-                .zip(lv.par_iter())
-                .with_min_len(2048)
-                .for_each(|(p, v)| *p += *v * h);
+            std::mem::swap(&mut self.local_pos, &mut self.next_pos);
         }
         let (pos, vel) = particles.pos_vel_mut();
         for (k, &i) in self.linked.iter().enumerate() {
