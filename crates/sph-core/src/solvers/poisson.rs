@@ -405,7 +405,7 @@ impl Poisson {
         // the whole grid's without its empty rows, and there are as many as
         // the whole grid's, so the result is the same bit for bit.
         let rows = fluid
-            .chunks(nx)
+            .chunks(nx.max(1))
             .rposition(|row| row.contains(&true))
             .map_or(1, |j| j + 1);
         let l0 = &mut self.levels[0];
