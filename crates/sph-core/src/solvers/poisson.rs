@@ -36,6 +36,7 @@
 
 use super::team::{self, read, write};
 use rayon::prelude::*;
+use std::ops::Range;
 use std::sync::{Mutex, RwLock};
 
 /// Jacobi damping of the smoother.
@@ -858,9 +859,14 @@ impl Strip {
                 };
             }
             let alpha = (rz / pq) as f32;
-            axpy(&mut self.x, alpha, &self.p);
-            axpy(&mut self.r, -alpha, &self.q);
-            residual = m.max(inner_max_abs(&self.r, w, ny));
+            let inner = w..(ny + 1) * w;
+            residual = m.max(step(
+                &mut self.x,
+                &mut self.r,
+                (&self.p, &self.q),
+                alpha,
+                inner,
+            ));
             if residual <= tolerance {
                 return SolveReport {
                     iterations: k,
@@ -887,9 +893,13 @@ impl Strip {
     /// z = M⁻¹ r by the team: one V-cycle from zero, the shared levels on
     /// the strips, the others on member 0 while the rest wait.
     fn precondition(&mut self, m: &mut Member, levels: &[Matrix], coarse: Option<&mut [Work]>) {
-        self.work[0].b.copy_from_slice(&self.r);
+        // r is level 0's right-hand side for the cycle, which only reads it;
+        // the cycle's x becomes z, and z's old buffer the next cycle's x
+        // (every buffer's border rows are zero).
+        std::mem::swap(&mut self.work[0].b, &mut self.r);
         self.v_cycle(m, levels, coarse, 0);
-        self.z.copy_from_slice(&self.work[0].x);
+        std::mem::swap(&mut self.work[0].b, &mut self.r);
+        std::mem::swap(&mut self.z, &mut self.work[0].x);
     }
 
     /// [`v_cycle`] from shared level `l` on.
@@ -1008,9 +1018,49 @@ fn inner_max_abs(v: &[f32], w: usize, ny: usize) -> f32 {
     v[w..(ny + 1) * w].iter().fold(0.0, |m, x| m.max(x.abs()))
 }
 
-/// y += a x.
-fn axpy(y: &mut [f32], a: f32, x: &[f32]) {
-    y.iter_mut().zip(x).for_each(|(y, x)| *y += a * x);
+/// CG's step in one pass: x += α p and r += -α q, and the largest |r| over
+/// the cells `inner` (the inner rows; the padded rows around them are
+/// stepped too, but not measured).
+fn step(
+    x: &mut [f32],
+    r: &mut [f32],
+    (p, q): (&[f32], &[f32]),
+    alpha: f32,
+    inner: Range<usize>,
+) -> f32 {
+    let pass = |x: &mut [f32], r: &mut [f32], p: &[f32], q: &[f32]| {
+        for ((x, r), (p, q)) in x.iter_mut().zip(r.iter_mut()).zip(p.iter().zip(q)) {
+            *x += alpha * p;
+            *r += -alpha * q;
+        }
+    };
+    let (lo, hi) = (inner.start, inner.end);
+    pass(&mut x[..lo], &mut r[..lo], &p[..lo], &q[..lo]);
+    pass(&mut x[hi..], &mut r[hi..], &p[hi..], &q[hi..]);
+    // Eight cells at a time, each into its own running maximum (the
+    // maximum is exact, so the order does not matter): no chain of
+    // dependent comparisons.
+    let mut largest = [0.0f32; 8];
+    let (x, r, p, q) = (&mut x[lo..hi], &mut r[lo..hi], &p[lo..hi], &q[lo..hi]);
+    let mut x8 = x.chunks_exact_mut(8);
+    let mut r8 = r.chunks_exact_mut(8);
+    for ((x, r), (p, q)) in (&mut x8)
+        .zip(&mut r8)
+        .zip(p.chunks_exact(8).zip(q.chunks_exact(8)))
+    {
+        for k in 0..8 {
+            x[k] += alpha * p[k];
+            r[k] += -alpha * q[k];
+            largest[k] = largest[k].max(r[k].abs());
+        }
+    }
+    let tail = hi - lo - x8.into_remainder().len();
+    for k in tail..hi - lo {
+        x[k] += alpha * p[k];
+        r[k] += -alpha * q[k];
+        largest[0] = largest[0].max(r[k].abs());
+    }
+    largest.iter().fold(0.0, |m, &l| m.max(l))
 }
 
 #[cfg(test)]
