@@ -589,28 +589,42 @@ fn v_cycle(levels: &[Matrix], work: &mut [Work], l: usize) {
     work[l].smooth(a, SWEEPS, false);
 }
 
-/// The residual `tmp` of the rows `a` summed over each 2x2 aggregate:
-/// `put(cj, ci, sum)` for the coarse rows over `a`'s rows (its first row
-/// must be even) and the `cnx` coarse columns. Children beyond an odd edge
-/// lie on the border (zeros).
-fn restrict(a: Rows, tmp: &[f32], cnx: usize, mut put: impl FnMut(usize, usize, f32)) {
-    let fw = a.w;
-    for cj in 0..a.ny.div_ceil(2) {
-        for ci in 0..cnx {
-            let o = (2 * cj + 1) * fw + 2 * ci + 1;
-            put(cj, ci, tmp[o] + tmp[o + 1] + tmp[o + fw] + tmp[o + fw + 1]);
-        }
+/// The residual `tmp` of the rows `a` summed over each 2x2 aggregate of
+/// coarse row `cj` (counted within `a`, whose first row must be even), into
+/// `out`, one sum per coarse column. Children beyond an odd edge lie on the
+/// border (zeros).
+fn restrict_row(a: Rows, tmp: &[f32], cj: usize, out: &mut [f32]) {
+    let (fw, n) = (a.w, 2 * out.len());
+    let below = &tmp[(2 * cj + 1) * fw + 1..][..n];
+    let above = &tmp[(2 * cj + 2) * fw + 1..][..n];
+    for ((s, b), t) in out
+        .iter_mut()
+        .zip(below.chunks_exact(2))
+        .zip(above.chunks_exact(2))
+    {
+        *s = b[0] + b[1] + t[0] + t[1];
     }
 }
 
-/// [`restrict`] from rows `fa` (worked in `fine`) into the right-hand side
-/// of the coarse rows `ca` (worked in `coarse`), zero off the coarse fluid.
+/// Zero where the coarse rows `ca` hold no fluid: `b` is inner row `cj`'s
+/// cells of a vector over them.
+fn keep_fluid(ca: Rows, cj: usize, b: &mut [f32]) {
+    let inv = &ca.inv_diag[(cj + 1) * ca.w + 1..][..b.len()];
+    for (b, &d) in b.iter_mut().zip(inv) {
+        *b = if d > 0.0 { *b } else { 0.0 };
+    }
+}
+
+/// [`restrict_row`] from rows `fa` (worked in `fine`) into the right-hand
+/// side of the coarse rows `ca` (worked in `coarse`), zero off the coarse
+/// fluid.
 fn restrict_into(fa: Rows, fine: &Work, ca: Rows, coarse: &mut Work) {
-    let cw = ca.w;
-    restrict(fa, &fine.tmp, ca.nx, |cj, ci, s| {
-        let k = (cj + 1) * cw + ci + 1;
-        coarse.b[k] = if ca.inv_diag[k] > 0.0 { s } else { 0.0 };
-    });
+    let (cw, cnx) = (ca.w, ca.nx);
+    for cj in 0..fa.ny.div_ceil(2) {
+        let b = &mut coarse.b[(cj + 1) * cw + 1..][..cnx];
+        restrict_row(fa, &fine.tmp, cj, b);
+        keep_fluid(ca, cj, b);
+    }
 }
 
 /// Adds the coarse correction `cx` (a padded level of row stride `cw`) to
@@ -938,17 +952,22 @@ impl Strip {
             {
                 let mut out = write(&m.ex.restricted[m.id]);
                 out.clear();
-                restrict(a, &self.work[l].tmp, cnx, |_, _, s| out.push(s));
+                out.resize(a.ny.div_ceil(2) * cnx, 0.0);
+                for (cj, row) in out.chunks_exact_mut(cnx.max(1)).enumerate() {
+                    restrict_row(a, &self.work[l].tmp, cj, row);
+                }
             }
             m.ex.barrier.wait();
             if let Some(coarse) = coarse {
                 let (below, c) = (&levels[shared..], &mut coarse[0]);
                 let (ca, cw) = (&below[0], below[0].w);
+                let whole = ca.all();
                 for (slot, &lo) in m.ex.restricted.iter().zip(&m.ex.firsts) {
-                    for (k, &s) in read(slot).iter().enumerate() {
-                        let (cj, ci) = (lo / 2 + k / cnx, k % cnx);
-                        let kk = (cj + 1) * cw + ci + 1;
-                        c.b[kk] = if ca.inv_diag[kk] > 0.0 { s } else { 0.0 };
+                    for (r, sums) in read(slot).chunks_exact(cnx.max(1)).enumerate() {
+                        let cj = lo / 2 + r;
+                        let b = &mut c.b[(cj + 1) * cw + 1..][..cnx];
+                        b.copy_from_slice(sums);
+                        keep_fluid(whole, cj, b);
                     }
                 }
                 v_cycle(below, coarse, 0);
