@@ -38,6 +38,7 @@ use super::team::{self, read, write};
 use rayon::prelude::*;
 use std::ops::Range;
 use std::sync::{Mutex, RwLock};
+use wide::{CmpGt, f32x8};
 
 /// Jacobi damping of the smoother.
 const OMEGA: f32 = 0.8;
@@ -172,52 +173,105 @@ fn refit(v: &mut Vec<f32>, old_w: usize, (w, ny): (usize, usize), (bottom, top):
 
 /// Row `j` of the finest level's matrix (see [`Poisson::setup`]): its
 /// diagonal, 1 / diagonal and couplings, from the fluid flags and the faces'
-/// coefficients, every inner cell written (zero off the fluid).
+/// coefficients, every inner cell written (zero off the fluid). The columns
+/// between the side walls go through one loop of selects, which vectorises;
+/// the two at the walls through the same rule with their walls.
 fn setup_row(
     j: usize,
     (nx, ny): (usize, usize),
     (fluid, cu, cv): (&[bool], &[f32], &[f32]),
     (diag_row, inv_row, cx_row, cy_row): RowOut,
 ) {
-    for i in 0..nx {
-        let f = j * nx + i;
-        let c = i + 1;
-        if !fluid[f] {
-            diag_row[c] = 0.0;
-            inv_row[c] = 0.0;
-            cx_row[c] = 0.0;
-            cy_row[c] = 0.0;
-            continue;
-        }
-        let (left, right) = (cu[j * (nx + 1) + i], cu[j * (nx + 1) + i + 1]);
-        let (below, above) = (cv[j * nx + i], cv[(j + 1) * nx + i]);
-        // Each face to a neighbour inside the grid adds to the diagonal, and
-        // so does the open top; a wall (the other borders) adds nothing.
-        let mut diag = above;
-        if i > 0 {
-            diag += left;
-        }
-        if i + 1 < nx {
-            diag += right;
-        }
-        if j > 0 {
-            diag += below;
-        }
-        // A cell closed on every side (a solid around it) is coupled to
-        // nothing; it keeps a unit row.
+    let here = &fluid[j * nx..][..nx];
+    // The row above's flags (none above the top row: the open air, and
+    // `here` stands in, masked).
+    let (up, has_up) = if j + 1 < ny {
+        (&fluid[(j + 1) * nx..][..nx], true)
+    } else {
+        (here, false)
+    };
+    let faces = &cu[j * (nx + 1)..][..nx + 1];
+    let (below, above) = (&cv[j * nx..][..nx], &cv[(j + 1) * nx..][..nx]);
+    let floor = j == 0;
+    // Cell i, given whether a wall is on its left and on its right. Each
+    // face to a neighbour inside the grid adds to the diagonal, and so does
+    // the open top; a wall (the other borders) adds nothing (adding 0 leaves
+    // the sum's bits: the coefficients are positive). A cell closed on every
+    // side (a solid around it) is coupled to nothing; it keeps a unit row.
+    let cell = |i: usize, wall_left: bool, wall_right: bool, right_fluid: bool| {
+        let left = if wall_left { 0.0 } else { faces[i] };
+        let right = if wall_right { 0.0 } else { faces[i + 1] };
+        let under = if floor { 0.0 } else { below[i] };
+        let diag = above[i] + left + right + under;
         let diag = if diag > 0.0 { diag } else { 1.0 };
-        diag_row[c] = diag;
-        inv_row[c] = 1.0 / diag;
-        cx_row[c] = if i + 1 < nx && fluid[f + 1] {
-            right
-        } else {
-            0.0
+        let on = here[i];
+        (
+            if on { diag } else { 0.0 },
+            if on { 1.0 / diag } else { 0.0 },
+            if on && right_fluid { faces[i + 1] } else { 0.0 },
+            if on && has_up && up[i] { above[i] } else { 0.0 },
+        )
+    };
+    let out = (
+        &mut diag_row[1..=nx],
+        &mut inv_row[1..=nx],
+        &mut cx_row[1..=nx],
+        &mut cy_row[1..=nx],
+    );
+    if nx > 2 {
+        // The same rule between the walls, eight cells at a time (the same
+        // operations in each lane, so the same bits as one at a time).
+        let m = nx - 2;
+        let (d, inv) = (&mut out.0[1..][..m], &mut out.1[1..][..m]);
+        let (cx, cy) = (&mut out.2[1..][..m], &mut out.3[1..][..m]);
+        let (on, next, over) = (&here[1..][..m], &here[2..][..m], &up[1..][..m]);
+        let (left, right) = (&faces[1..][..m], &faces[2..][..m]);
+        let (under, top) = (&below[1..][..m], &above[1..][..m]);
+        let eight = |v: &[f32], k: usize| f32x8::new(v[k..k + 8].try_into().expect("eight"));
+        let flags = |v: &[bool], k: usize| {
+            let f: [f32; 8] = std::array::from_fn(|l| f32::from(u8::from(v[k + l])));
+            f32x8::new(f).simd_gt(f32x8::ZERO)
         };
-        cy_row[c] = if j + 1 < ny && fluid[f + nx] {
-            above
+        let (zero, one) = (f32x8::ZERO, f32x8::ONE);
+        let up_mask = if has_up {
+            one.simd_gt(zero)
         } else {
-            0.0
+            zero.simd_gt(zero)
         };
+        let mut k = 0;
+        while k + 8 <= m {
+            let u = if floor { zero } else { eight(under, k) };
+            let (t, r) = (eight(top, k), eight(right, k));
+            let diag = t + eight(left, k) + r + u;
+            let diag = diag.simd_gt(zero).blend(diag, one);
+            let here = flags(on, k);
+            let put = |out: &mut [f32], mask: f32x8, v: f32x8| {
+                out[k..k + 8].copy_from_slice(&mask.blend(v, zero).to_array());
+            };
+            put(d, here, diag);
+            put(inv, here, one / diag);
+            put(cx, here & flags(next, k), r);
+            put(cy, here & up_mask & flags(over, k), t);
+            k += 8;
+        }
+        for i in k..m {
+            let u = if floor { 0.0 } else { under[i] };
+            let diag = top[i] + left[i] + right[i] + u;
+            let diag = if diag > 0.0 { diag } else { 1.0 };
+            d[i] = if on[i] { diag } else { 0.0 };
+            inv[i] = if on[i] { 1.0 / diag } else { 0.0 };
+            cx[i] = if on[i] && next[i] { right[i] } else { 0.0 };
+            cy[i] = if on[i] && has_up && over[i] {
+                top[i]
+            } else {
+                0.0
+            };
+        }
+    }
+    for i in [0, nx - 1] {
+        let right_fluid = i + 1 < nx && here[i + 1];
+        let (d, inv, cx, cy) = cell(i, i == 0, i + 1 == nx, right_fluid);
+        (out.0[i], out.1[i], out.2[i], out.3[i]) = (d, inv, cx, cy);
     }
 }
 
@@ -1223,13 +1277,25 @@ mod tests {
     #[test]
     fn the_potential_solves_the_grids_equations() {
         // The levels stop at the highest fluid cell: a drop of water alone
-        // near the lid, and the water below it, must both be solved.
+        // near the lid, and the water below it, must both be solved. Narrow
+        // grids: rows of one and two cells (walls on both sides of one
+        // cell), and of a vector's width plus a remainder between the walls.
         let (nx, ny) = (180, 120);
         let plain = problem(nx, ny);
         let mut drop = problem(nx, ny);
         let top = (ny - 3) * nx + 40;
         drop.0[top] = true;
         drop.3[top] = 0.4;
+        for (nx, ny) in [(1, 12), (2, 12), (3, 40), (13, 40)] {
+            let p = problem(nx, ny);
+            let (mut poisson, mut work) = (Poisson::default(), Workspace::default());
+            let (_, _, (first, second), x) =
+                solve_twice(&mut poisson, &mut work, (nx, ny), &p, 1, 0.0);
+            assert!(first.converged && second.converged, "{nx}x{ny}");
+            let (worst, scale) = residual_of((nx, ny), &p, &x);
+            let bound = 1e-6 + 16.0 * f32::EPSILON * scale;
+            assert!(worst < bound, "{nx}x{ny}: residual {worst} > {bound}");
+        }
         for team in [1, 2] {
             for p in [&plain, &drop] {
                 let (mut poisson, mut work) = (Poisson::default(), Workspace::default());
