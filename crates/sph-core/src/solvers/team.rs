@@ -6,7 +6,7 @@
 //!
 //! The first member runs on the calling thread. Each other is offered to the
 //! rayon pool, whose threads are most often still awake from the pass before
-//! and take it within microseconds; one that no pool thread has taken after
+//! and take it within tens of microseconds; one that no pool thread has taken after
 //! [`PICKUP`] runs on a thread started for it, since a member must never
 //! wait at the barrier for a partner that a busy pool has not started. (A
 //! thread started for every solve, as before, was taken up 184 µs after the
@@ -129,9 +129,11 @@ impl Drop for PoisonOnPanic<'_> {
 }
 
 /// How long the first member waits for the pool to take the others before
-/// it starts threads for them: a pool thread asleep wakes in a few hundred
-/// microseconds at worst, so only a pool busy with other work is passed by.
-const PICKUP: Duration = Duration::from_millis(1);
+/// it starts threads for them. In the FLIP dam break the pool took them 15-65
+/// µs after the call (10th to 90th percentile), so this passes by only a pool
+/// busy with other work (the camera's conversion, say), and bounds what that
+/// costs a solve.
+const PICKUP: Duration = Duration::from_micros(500);
 
 /// Runs `f(member, part)` for every part at once: the first on the calling
 /// thread, each other on a rayon pool thread or, when none takes it within
