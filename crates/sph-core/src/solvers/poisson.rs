@@ -400,26 +400,38 @@ fn coarsen(fine: &Matrix, coarse: &mut Matrix) {
     let (cnx, cny) = (coarse.nx, coarse.ny);
     let fw = fine.w;
     coarse.fill_rows(|cj, (diag_row, inv_row, cx_row, cy_row)| {
-        for ci in 0..cnx {
-            let c = ci + 1;
-            // Padded index of the lower-left child.
-            let f = (2 * cj + 1) * fw + 2 * ci + 1;
-            let kids = [f, f + 1, f + fw, f + fw + 1];
-            let mut diag: f32 = kids.iter().map(|&k| fine.diag[k]).sum();
+        // The two fine rows under coarse row cj, from their first inner
+        // cell: each coarse cell's children are a pair in each. Every slice
+        // is cut to the loop's length first, so the loop vectorises.
+        fn rows(v: &[f32], fw: usize, cj: usize, n: usize) -> (&[f32], &[f32]) {
+            let (lo, hi) = ((2 * cj + 1) * fw + 1, (2 * cj + 2) * fw + 1);
+            (&v[lo..][..n], &v[hi..][..n])
+        }
+        let n = 2 * cnx;
+        let (d0, d1) = rows(&fine.diag, fw, cj, n);
+        let (x0, x1) = rows(&fine.cx, fw, cj, n);
+        let (y0, y1) = rows(&fine.cy, fw, cj, n);
+        let (diag_row, inv_row) = (&mut diag_row[1..=cnx], &mut inv_row[1..=cnx]);
+        let (cx_row, cy_row) = (&mut cx_row[1..=cnx], &mut cy_row[1..=cnx]);
+        for c in 0..cnx {
+            let (a, b) = (2 * c, 2 * c + 1);
+            let diag = d0[a] + d0[b] + d1[a] + d1[b];
             // Links inside the aggregate cancel on both ends.
-            diag -= 2.0 * (fine.cx[f] + fine.cx[f + fw] + fine.cy[f] + fine.cy[f + 1]);
+            let diag = diag - 2.0 * (x0[a] + x1[a] + y0[a] + y0[b]);
             // Rounding must not leave a tiny positive diagonal on an empty cell.
             let diag = if diag > 1e-6 { diag } else { 0.0 };
             diag_row[c] = diag;
             inv_row[c] = if diag > 0.0 { 1.0 / diag } else { 0.0 };
-            cx_row[c] = fine.cx[f + 1] + fine.cx[f + fw + 1];
-            cy_row[c] = fine.cy[f + fw] + fine.cy[f + fw + 1];
+            cx_row[c] = x0[b] + x1[b];
+            cy_row[c] = y1[a] + y1[b];
         }
         // A coupling to a cell past the edge must stay zero: the right
         // column's cx and the top row's cy reach the border.
-        cx_row[cnx] = 0.0;
+        if let Some(last) = cx_row.last_mut() {
+            *last = 0.0;
+        }
         if cj + 1 == cny {
-            cy_row[1..=cnx].fill(0.0);
+            cy_row.fill(0.0);
         }
     });
 }
