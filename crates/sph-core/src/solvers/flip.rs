@@ -573,38 +573,50 @@ impl Flip {
         let rest_fill = (dx / params.particle_spacing).powi(2);
         {
             let (fill, fluid) = (&self.fill, &self.fluid);
+            // Outward displacement flux [m] times dx, of a cell whose fill is
+            // `fill`: contraction answers only what lies beyond a dead band
+            // (acting on both sides of rest at once makes neighbouring cells
+            // trade particles for ever), and only in a cell `surrounded` by
+            // water. Selects, not branches, so that the rows vectorise.
+            let scale = dx * dx * kappa;
+            let rule = |on: bool, fill: f32, surrounded: bool| {
+                let excess = fill / rest_fill - 1.0;
+                let excess = if excess >= 0.0 {
+                    excess.min(MAX_EXCESS)
+                } else if surrounded {
+                    (excess + CONTRACT_DEAD_BAND).clamp(-MAX_EXCESS, 0.0)
+                } else {
+                    0.0
+                };
+                if on { scale * excess } else { 0.0 }
+            };
             self.drift_rhs.resize(nx * ny, 0.0);
             self.drift_rhs
                 .par_chunks_mut(nx)
                 .enumerate()
                 .for_each(|(j, row)| {
-                    for (i, b) in row.iter_mut().enumerate() {
-                        let c = j * nx + i;
-                        if !fluid[c] {
-                            *b = 0.0;
-                            continue;
+                    let (on, fill) = (&fluid[j * nx..][..nx], &fill[j * nx..][..nx]);
+                    if j == 0 || j + 1 == ny || nx < 3 {
+                        // Every cell of the row touches a wall.
+                        for (b, (&on, &fill)) in row.iter_mut().zip(on.iter().zip(fill)) {
+                            *b = rule(on, fill, false);
                         }
-                        let surrounded = i > 0
-                            && i + 1 < nx
-                            && j > 0
-                            && j + 1 < ny
-                            && fluid[c - 1]
-                            && fluid[c + 1]
-                            && fluid[c - nx]
-                            && fluid[c + nx];
-                        // Contraction answers only what lies beyond a dead
-                        // band: acting on both sides of rest at once makes
-                        // neighbouring cells trade particles for ever.
-                        let excess = fill[c] / rest_fill - 1.0;
-                        let excess = if excess >= 0.0 {
-                            excess.min(MAX_EXCESS)
-                        } else if surrounded {
-                            (excess + CONTRACT_DEAD_BAND).clamp(-MAX_EXCESS, 0.0)
-                        } else {
-                            0.0
-                        };
-                        // Outward displacement flux [m] times dx.
-                        *b = dx * dx * kappa * excess;
+                        return;
+                    }
+                    row[0] = rule(on[0], fill[0], false);
+                    row[nx - 1] = rule(on[nx - 1], fill[nx - 1], false);
+                    // The cells between the walls, every slice cut to the
+                    // loop's length first.
+                    let m = nx - 2;
+                    let (below, above) = (
+                        &fluid[(j - 1) * nx + 1..][..m],
+                        &fluid[(j + 1) * nx + 1..][..m],
+                    );
+                    let (left, right) = (&on[..m], &on[2..][..m]);
+                    let (out, here, fill) = (&mut row[1..][..m], &on[1..][..m], &fill[1..][..m]);
+                    for i in 0..m {
+                        let surrounded = left[i] & right[i] & below[i] & above[i];
+                        out[i] = rule(here[i], fill[i], surrounded);
                     }
                 });
         }
