@@ -535,17 +535,12 @@ impl Flip {
                 None,
             )
         };
+        let ((pressure, (u_max, v_max)), drifted) = (pressure, drifted.map(|d| d.0));
         for report in std::iter::once(pressure).chain(drifted) {
             counters.pressure_iterations += report.iterations as u64;
             counters.pressure_unconverged += !report.converged as u64;
         }
-        let max_abs = |f: &[f32]| {
-            f.par_iter()
-                .with_min_len(4096)
-                .map(|x| x.abs())
-                .reduce(|| 0.0, f32::max)
-        };
-        self.grid_speed = max_abs(&self.u).hypot(max_abs(&self.v));
+        self.grid_speed = u_max.hypot(v_max);
     }
 
     /// Zero displacement (substeps before a frame's last).
@@ -911,7 +906,8 @@ struct Faces<'a> {
 impl Faces<'_> {
     /// Solves the matrix `poisson` was set up with, in `work`, for the
     /// potential `x` (warm-started) against `rhs`, to `(tolerance, max_iterations)`, counts
-    /// the iterations, and subtracts the potential's gradient from `faces`.
+    /// the iterations, and subtracts the potential's gradient from `faces`;
+    /// returns the solve's report and the faces' largest speeds after it.
     fn project(
         &self,
         poisson: &Poisson,
@@ -920,44 +916,56 @@ impl Faces<'_> {
         x: &mut [f32],
         faces: (&mut [f32], &mut [f32]),
         (tolerance, max_iterations): (f32, u32),
-    ) -> SolveReport {
+    ) -> (SolveReport, (f32, f32)) {
         let report = poisson.solve(work, rhs, x, tolerance, max_iterations);
         sanitize(x);
-        self.subtract_gradient(faces.0, faces.1, x);
-        report
+        (report, self.subtract_gradient(faces.0, faces.1, x))
     }
 
     /// Subtracts the gradient of the cell potential `phi` (zero outside the
     /// fluid and in the open air above the grid), over each face's density,
     /// from the faces next to fluid. Side walls and the floor keep their zero.
-    fn subtract_gradient(&self, u: &mut [f32], v: &mut [f32], phi: &[f32]) {
+    /// Returns the largest |u| and |v| after it. One parallel pass over the
+    /// rows, u's row j beside v's (v has one row more, the open top).
+    fn subtract_gradient(&self, u: &mut [f32], v: &mut [f32], phi: &[f32]) -> (f32, f32) {
         let (nx, ny, fluid, cu, cv) = (self.nx, self.ny, self.fluid, self.cu, self.cv);
         let solid = |c: usize| self.solid.get(c).copied().unwrap_or(false);
         let inv = 1.0 / self.dx;
-        u.par_chunks_mut(nx + 1).enumerate().for_each(|(j, row)| {
-            for i in 1..nx {
-                let (l, r) = (j * nx + i - 1, j * nx + i);
-                if (fluid[l] || fluid[r]) && !solid(l) && !solid(r) {
-                    row[i] -= (phi[r] - phi[l]) * inv * cu[j * (nx + 1) + i];
+        let largest = |row: &[f32]| row.iter().fold(0.0f32, |m, x| m.max(x.abs()));
+        let u_rows = u
+            .par_chunks_mut(nx + 1)
+            .map(Some)
+            .chain(rayon::iter::once(None));
+        v.par_chunks_mut(nx)
+            .zip(u_rows)
+            .enumerate()
+            .map(|(j, (v_row, u_row))| {
+                let mut u_max = 0.0;
+                if let Some(row) = u_row {
+                    for i in 1..nx {
+                        let (l, r) = (j * nx + i - 1, j * nx + i);
+                        if (fluid[l] || fluid[r]) && !solid(l) && !solid(r) {
+                            row[i] -= (phi[r] - phi[l]) * inv * cu[j * (nx + 1) + i];
+                        }
+                    }
+                    u_max = largest(row);
                 }
-            }
-        });
-        v.par_chunks_mut(nx).enumerate().for_each(|(j, row)| {
-            if j == 0 {
-                return;
-            }
-            for (i, v) in row.iter_mut().enumerate() {
-                let b = (j - 1) * nx + i;
-                let (fluid_t, phi_t, solid_t) = if j < ny {
-                    (fluid[j * nx + i], phi[j * nx + i], solid(j * nx + i))
-                } else {
-                    (false, 0.0, false)
-                };
-                if (fluid[b] || fluid_t) && !solid(b) && !solid_t {
-                    *v -= (phi_t - phi[b]) * inv * cv[j * nx + i];
+                if j > 0 {
+                    for (i, v) in v_row.iter_mut().enumerate() {
+                        let b = (j - 1) * nx + i;
+                        let (fluid_t, phi_t, solid_t) = if j < ny {
+                            (fluid[j * nx + i], phi[j * nx + i], solid(j * nx + i))
+                        } else {
+                            (false, 0.0, false)
+                        };
+                        if (fluid[b] || fluid_t) && !solid(b) && !solid_t {
+                            *v -= (phi_t - phi[b]) * inv * cv[j * nx + i];
+                        }
+                    }
                 }
-            }
-        });
+                (u_max, largest(v_row))
+            })
+            .reduce(|| (0.0, 0.0), |a, b| (a.0.max(b.0), a.1.max(b.1)))
     }
 }
 
