@@ -241,8 +241,8 @@ impl Flip {
         counters.lap("walls", t);
     }
 
-    /// Counting sort into pressure cells; positions and velocities copied
-    /// into cell order.
+    /// Counting sort into pressure cells; positions, velocities and density
+    /// ratios copied into cell order in one pass.
     fn sort(&mut self, particles: &Particles, params: &Params) {
         self.grid
             .build_cells(&particles.pos, self.nx, self.ny, self.dx);
@@ -250,29 +250,23 @@ impl Flip {
         for v in [&mut self.sx, &mut self.sy, &mut self.svx, &mut self.svy] {
             v.resize(n, 0.0);
         }
+        self.srho.resize(n, 1.0);
         let order = &self.grid.order;
-        let (pos, vel) = (&particles.pos, &particles.vel);
+        let (pos, vel, kind) = (&particles.pos, &particles.vel, &particles.kind);
         self.sx
             .par_iter_mut()
             .zip(self.sy.par_iter_mut())
             .zip(self.svx.par_iter_mut().zip(self.svy.par_iter_mut()))
+            .zip(self.srho.par_iter_mut())
             .enumerate()
             .with_min_len(4096)
-            .for_each(|(k, ((x, y), (vx, vy)))| {
+            .for_each(|(k, (((x, y), (vx, vy)), rho))| {
                 let i = order[k] as usize;
                 *x = pos[i].x;
                 *y = pos[i].y;
                 *vx = vel[i].x;
                 *vy = vel[i].y;
-            });
-        self.srho.resize(n, 1.0);
-        let kind = &particles.kind;
-        self.srho
-            .par_iter_mut()
-            .enumerate()
-            .with_min_len(4096)
-            .for_each(|(k, r)| {
-                *r = params.material(kind[order[k] as usize]).density_ratio;
+                *rho = params.material(kind[i]).density_ratio;
             });
     }
 
@@ -288,21 +282,28 @@ impl Flip {
         self.fill.resize(nx * ny, 0.0);
         self.cu.resize((nx + 1) * ny, 1.0);
         self.cv.resize(nx * (ny + 1), 1.0);
+        self.fluid.resize(nx * ny, false);
         let start = &self.grid.cell_start;
         let (sx, sy, svx, svy, srho) = (&self.sx, &self.sy, &self.svx, &self.svy, &self.srho);
         // u faces (x = i dx, y = (j + ½) dx) and cell centres share the
-        // vertical weights.
+        // vertical weights; a row of cells is fluid where it holds a
+        // particle.
         self.u
             .par_chunks_mut(nx + 1)
             .zip(self.wu.par_chunks_mut(nx + 1))
             .zip(
                 self.fill
                     .par_chunks_mut(nx)
-                    .zip(self.cu.par_chunks_mut(nx + 1)),
+                    .zip(self.cu.par_chunks_mut(nx + 1))
+                    .zip(self.fluid.par_chunks_mut(nx)),
             )
             .enumerate()
             .with_max_len(P2G_ROWS)
-            .for_each(|(j, ((u, wu), (fill, cu)))| {
+            .for_each(|(j, ((u, wu), ((fill, cu), fluid)))| {
+                let starts = &start[j * nx..=(j + 1) * nx];
+                for (f, s) in fluid.iter_mut().zip(starts.windows(2)) {
+                    *f = s[1] > s[0];
+                }
                 u.fill(0.0);
                 wu.fill(0.0);
                 fill.fill(0.0);
@@ -390,17 +391,6 @@ impl Flip {
                     } else {
                         *c = 1.0;
                     }
-                }
-            });
-        let start = &self.grid.cell_start;
-        self.fluid.resize(nx * ny, false);
-        self.fluid
-            .par_chunks_mut(FACE_CHUNK)
-            .enumerate()
-            .for_each(|(t, fluid)| {
-                let c0 = t * FACE_CHUNK;
-                for (c, f) in fluid.iter_mut().enumerate() {
-                    *f = start[c0 + c + 1] > start[c0 + c];
                 }
             });
     }
@@ -664,29 +654,29 @@ impl Flip {
                 *v_new = vel;
                 *x_new = Vec2::new(x, y) + vel * dt + Vec2::new(ddx, ddy);
             });
+        // Back in particle order, with each particle's density and pressure
+        // from its cell, in one pass.
         let rank = &self.grid.rank;
         let (new_pos, new_vel) = (&self.new_pos, &self.new_vel);
-        particles
-            .pos
-            .par_iter_mut()
-            .zip(particles.vel.par_iter_mut())
-            .enumerate()
-            .with_min_len(4096)
-            .for_each(|(i, (x, v))| {
-                let k = rank[i] as usize;
-                *x = new_pos[k];
-                *v = new_vel[k];
-            });
         let rest_fill = (dx / params.particle_spacing).powi(2);
         let (rho0, to_pressure) = (params.rest_density, params.rest_density / dt);
         let (fill, phi, cell_of) = (&self.fill, &self.phi, &self.grid.cell_of);
         particles
-            .density
+            .pos
             .par_iter_mut()
-            .zip(particles.pressure.par_iter_mut())
+            .zip(particles.vel.par_iter_mut())
+            .zip(
+                particles
+                    .density
+                    .par_iter_mut()
+                    .zip(particles.pressure.par_iter_mut()),
+            )
             .enumerate()
             .with_min_len(4096)
-            .for_each(|(i, (rho, p))| {
+            .for_each(|(i, ((x, v), (rho, p)))| {
+                let k = rank[i] as usize;
+                *x = new_pos[k];
+                *v = new_vel[k];
                 let c = cell_of[i] as usize;
                 *rho = rho0 * fill[c] / rest_fill;
                 *p = phi[c] * to_pressure;
