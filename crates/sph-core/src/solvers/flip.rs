@@ -494,14 +494,15 @@ impl Flip {
         };
         // The two solves share the matrix and nothing else. With both to do
         // they run side by side, one thread each; a single solve runs on a
-        // team of every thread (see `Poisson::set_team`).
+        // team of every thread (see `Workspace::set_team`).
         let (poisson, rhs, phi) = (&self.poisson, &self.rhs, &mut self.phi);
         let (u, v) = (&mut self.u, &mut self.v);
         let (pressure_work, drift_work) = (&mut self.pressure_work, &mut self.drift_work);
         let (drift_rhs, psi) = (&self.drift_rhs, &mut self.psi);
         let (du, dv) = (&mut self.du, &mut self.dv);
         // (Side by side beat the two solves one after the other, each on a
-        // team, by 1.6x at 50,000 particles settled.)
+        // team, by 1.6x at 50,000 particles settled, and by 12% in the dam
+        // break's flow once they shared the matrix.)
         let (pressure, drifted) = if drift {
             pressure_work.set_team(1);
             rayon::join(
