@@ -80,7 +80,11 @@ impl Grid {
         self.rank.resize(pos.len(), 0);
         // The inverse of `order`, one range of particles per thread: each
         // reads all of `order` and writes the ranks of its own particles
-        // only (reading is cheap next to the scattered writes).
+        // only (reading is cheap next to the scattered writes). Without a
+        // branch: a particle of another range is written to the range's last
+        // slot, which gets its own rank at the end. (A branch, taken for
+        // half of a shuffled order on two threads, cost 216 against 47 us a
+        // task at 50,000 particles.)
         let order = &self.order;
         let share = pos
             .len()
@@ -90,12 +94,14 @@ impl Grid {
             .par_chunks_mut(share)
             .enumerate()
             .for_each(|(t, rank)| {
-                let first = t * share;
+                let (first, last) = (t * share, rank.len() - 1);
+                let mut last_rank = rank[last];
                 for (k, &i) in order.iter().enumerate() {
-                    if let Some(r) = rank.get_mut((i as usize).wrapping_sub(first)) {
-                        *r = k as u32;
-                    }
+                    let at = (i as usize).wrapping_sub(first);
+                    rank[at.min(last)] = k as u32;
+                    last_rank = if at == last { k as u32 } else { last_rank };
                 }
+                rank[last] = last_rank;
             });
     }
 
