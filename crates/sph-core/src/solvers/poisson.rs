@@ -16,8 +16,8 @@
 //! result is the same bit for bit for any number of threads.
 //!
 //! The levels hold the grid's rows up to its highest fluid cell only: the
-//! air above has pressure 0 and nothing to solve (in a tank two-thirds full
-//! that is a third of the work), and the result is the same bit for bit.
+//! air above has pressure 0 and nothing to solve (a tank two-thirds full
+//! saves a third of the work), and the result is the same bit for bit.
 //!
 //! The matrix ([`Poisson`]) and what a solve works in ([`Workspace`]) are
 //! apart: a solve only reads the matrix, so two solves on one matrix run side
