@@ -40,6 +40,10 @@ const CELL_CHUNK: usize = 4096;
 /// The fewest particles whose ranks one task writes.
 const RANK_SHARE: usize = 16_384;
 
+/// One input position in this many gives its cell to the sample that cuts
+/// an input out of cell order between the sort's tasks.
+const SAMPLE: usize = 64;
+
 /// Input positions whose lowest and highest cell the sort notes, so that each
 /// of its tasks reads only the blocks that hold particles of its cells.
 const BLOCK: usize = 2048;
@@ -51,6 +55,9 @@ const BLOCK: usize = 2048;
 struct SortScratch {
     /// Lowest and highest cell of each block of [`BLOCK`] input positions.
     blocks: Vec<(u32, u32)>,
+    /// The cells of every [`SAMPLE`]-th input position, sorted, when the
+    /// input is not nearly in cell order.
+    samples: Vec<u32>,
     splits: Vec<u32>,
     offsets: Vec<u32>,
     /// Each cell's next free sorted position while placing.
@@ -151,14 +158,30 @@ impl Grid {
             .iter()
             .fold((u32::MAX, 0), |(lo, hi), b| (lo.min(b.0), hi.max(b.1)));
         let occupied = if n == 0 { 0..0 } else { lowest..highest + 1 };
-        // Cut those cells where the input, in a solver that keeps it nearly
-        // in cell order, cuts evenly (any cut gives the same result).
+        // Cut those cells so that each task gets about as many positions
+        // (any cut gives the same result). Where the input is nearly in cell
+        // order (its blocks' spans add up to little more than the occupied
+        // range), it cuts evenly where it is cut evenly; otherwise (FLIP's
+        // particle order in a stirred tank) a sorted sample of its cells
+        // gives the cut.
         let tasks = rayon::current_num_threads().clamp(1, 16).min(n / BLOCK + 1);
+        let spans: u64 = sc.blocks.iter().map(|b| u64::from(b.1 - b.0)).sum();
+        let ordered =
+            spans <= 4 * u64::from(occupied.end - occupied.start) + sc.blocks.len() as u64;
+        sc.samples.clear();
+        if tasks > 1 && !ordered {
+            sc.samples.extend(cell_of.iter().step_by(SAMPLE));
+            sc.samples.sort_unstable();
+        }
         sc.splits.clear();
         sc.splits.push(occupied.start);
         for t in 1..tasks {
-            let at = cell_of[t * n / tasks].max(sc.splits[t - 1]);
-            sc.splits.push(at);
+            let at = if sc.samples.is_empty() {
+                cell_of[t * n / tasks]
+            } else {
+                sc.samples[t * sc.samples.len() / tasks]
+            };
+            sc.splits.push(at.max(sc.splits[t - 1]));
         }
         sc.splits.push(occupied.end);
         self.cell_start.resize(cells + 1, 0);
