@@ -165,11 +165,13 @@ impl Grid {
         // particle order in a stirred tank) a sorted sample of its cells
         // gives the cut.
         let tasks = rayon::current_num_threads().clamp(1, 16).min(n / BLOCK + 1);
-        let spans: u64 = sc.blocks.iter().map(|b| u64::from(b.1 - b.0)).sum();
-        let ordered =
-            spans <= 4 * u64::from(occupied.end - occupied.start) + sc.blocks.len() as u64;
+        let ordered = || {
+            let spans: u64 = sc.blocks.iter().map(|b| u64::from(b.1 - b.0)).sum();
+            spans <= 4 * u64::from(occupied.end - occupied.start) + sc.blocks.len() as u64
+        };
+        let unordered = tasks > 1 && !ordered();
         sc.samples.clear();
-        if tasks > 1 && !ordered {
+        if unordered {
             sc.samples.extend(cell_of.iter().step_by(SAMPLE));
             sc.samples.sort_unstable();
         }

@@ -254,18 +254,9 @@ fn setup_row(
             put(cy, here & up_mask & flags(over, k), t);
             k += 8;
         }
+        // The last few between the walls, one at a time by the same rule.
         for i in k..m {
-            let u = if floor { 0.0 } else { under[i] };
-            let diag = top[i] + left[i] + right[i] + u;
-            let diag = if diag > 0.0 { diag } else { 1.0 };
-            d[i] = if on[i] { diag } else { 0.0 };
-            inv[i] = if on[i] { 1.0 / diag } else { 0.0 };
-            cx[i] = if on[i] && next[i] { right[i] } else { 0.0 };
-            cy[i] = if on[i] && has_up && over[i] {
-                top[i]
-            } else {
-                0.0
-            };
+            (d[i], inv[i], cx[i], cy[i]) = cell(i + 1, false, false, next[i]);
         }
     }
     for i in [0, nx - 1] {
