@@ -59,6 +59,21 @@ pub(crate) fn lane_sums(v: [Lanes; 4]) -> [f32; 4] {
     v.map(|v| v.reduce_add())
 }
 
+/// `out[k]` = the lane sum of `acc[k]`, four vectors at a time
+/// ([`lane_sums`]) and the last one to three one at a time ([`lane_sum`]).
+#[inline(always)]
+pub(crate) fn lane_sums_into(acc: &[Lanes], out: &mut [f32]) {
+    for (out, acc) in out.chunks_mut(4).zip(acc.chunks(4)) {
+        if let &[a, b, c, d] = acc {
+            out.copy_from_slice(&lane_sums([a, b, c, d]));
+        } else {
+            for (out, a) in out.iter_mut().zip(acc) {
+                *out = lane_sum(*a);
+            }
+        }
+    }
+}
+
 /// Bit `k` set where lane `k` of the comparison result `mask` is true.
 #[inline(always)]
 pub(crate) fn lane_mask(mask: Lanes) -> u32 {

@@ -488,6 +488,8 @@ impl Wcsph {
             h,
             r_min2,
             sign,
+            press_scale: Lanes::splat(press_scale),
+            visc_scale: Lanes::splat(visc_scale),
         };
         self.ax
             .par_chunks_mut(CHUNK)
@@ -496,12 +498,11 @@ impl Wcsph {
             .for_each(|(chunk, (ax, ay))| {
                 let (k0, len) = (chunk * CHUNK, ax.len());
                 // As in the density stage: the sums into a buffer, then a stream.
-                let mut sums = [[0.0; 4]; CHUNK];
+                let mut sums = [[0.0; 2]; CHUNK];
                 sums_into(&kernel, grid, k0..k0 + len, &mut sums[..len]);
-                for (o, &[fpx, fpy, fvx, fvy]) in sums[..len].iter().enumerate() {
+                for (o, &f) in sums[..len].iter().enumerate() {
                     let i = k0 + o;
-                    let mut f =
-                        Vec2::new(fpx, fpy) * press_scale + Vec2::new(fvx, fvy) * visc_scale;
+                    let mut f = Vec2::from(f);
                     if let Some(walls) = walls {
                         f += Vec2::from(walls.push(c.x[i], c.y[i], w, th, sp[i]));
                     }
@@ -740,18 +741,8 @@ impl GroupSums for DensityKernel<'_> {
             acc: [Lanes::splat(0.0); P],
         };
         for_each_window(&c.x, runs, &mut visit);
-        let acc = visit.acc;
-        // Four sums at once where there are four.
         let mut sums = [0.0; P];
-        for (out, acc) in sums.chunks_mut(4).zip(acc.chunks(4)) {
-            if let &[a, b, c, d] = acc {
-                out.copy_from_slice(&lanes::lane_sums([a, b, c, d]));
-            } else {
-                for (out, a) in out.iter_mut().zip(acc) {
-                    *out = lanes::lane_sum(*a);
-                }
-            }
-        }
+        lanes::lane_sums_into(&visit.acc, &mut sums);
         sums
     }
 }
@@ -787,52 +778,63 @@ struct ForceKernel<'a> {
     h: Lanes,
     r_min2: Lanes,
     sign: f32,
+    press_scale: Lanes,
+    visc_scale: Lanes,
 }
 
 impl GroupSums for ForceKernel<'_> {
-    type Sum = [f32; 4];
+    type Sum = [f32; 2];
 
-    /// The sums over the candidates of eq. (4) (x, y) and eq. (5) (x, y),
-    /// without their constants.
+    /// The sums over the candidates of eq. (4) plus eq. (5), with their
+    /// constants: the force on the particle without its 1/ρ_i.
     #[inline(always)]
-    fn sums<const P: usize>(&self, runs: &[Range<usize>; 3], first: usize) -> [[f32; 4]; P] {
+    fn sums<const P: usize>(&self, runs: &[Range<usize>; 3], first: usize) -> [[f32; 2]; P] {
         let (c, sp) = (self.c, self.sp);
         let at = |col: &[f32], q: usize| Lanes::splat(col[first + q]);
+        let sign_scale = Lanes::splat(self.sign) * self.press_scale;
         let mut visit = ForceVisit {
             c,
             sp,
             sinv: self.sinv,
             h: self.h,
             r_min2: self.r_min2,
+            press_scale: self.press_scale,
+            visc_scale: self.visc_scale,
             xi: std::array::from_fn(|q| at(&c.x, q)),
             yi: std::array::from_fn(|q| at(&c.y, q)),
             vxi: std::array::from_fn(|q| at(&c.vx, q)),
             vyi: std::array::from_fn(|q| at(&c.vy, q)),
-            pi: std::array::from_fn(|q| Lanes::splat(self.sign * sp[first + q])),
-            acc: [[Lanes::splat(0.0); 4]; P],
+            pi: std::array::from_fn(|q| sign_scale * at(sp, q)),
+            acc: [[Lanes::splat(0.0); 2]; P],
         };
         for_each_window(&c.x, runs, &mut visit);
-        let acc = visit.acc;
-        acc.map(lanes::lane_sums)
+        let mut sums = [[0.0; 2]; P];
+        lanes::lane_sums_into(visit.acc.as_flattened(), sums.as_flattened_mut());
+        sums
     }
 }
 
 /// The force loop over one vector of candidates, for `P` particles. It
 /// holds the kernel's columns and constants itself: read through a
-/// reference to the [`ForceKernel`], the loop ran 10% slower (AVX2).
+/// reference to the [`ForceKernel`], the loop ran 10% slower (AVX2). The
+/// pressure and viscosity terms go into one sum per axis, their constants
+/// applied pair by pair: two sums a particle, not four, so four particles'
+/// sums stay in AVX2's sixteen registers.
 struct ForceVisit<'a, const P: usize> {
     c: &'a Columns,
     sp: &'a [f32],
     sinv: &'a [f32],
     h: Lanes,
     r_min2: Lanes,
+    press_scale: Lanes,
+    visc_scale: Lanes,
     xi: [Lanes; P],
     yi: [Lanes; P],
     vxi: [Lanes; P],
     vyi: [Lanes; P],
-    /// sign * p_i.
+    /// sign * p_i * the pressure constant.
     pi: [Lanes; P],
-    acc: [[Lanes; 4]; P],
+    acc: [[Lanes; 2]; P],
 }
 
 impl<const P: usize> Visit for ForceVisit<'_, P> {
@@ -843,7 +845,9 @@ impl<const P: usize> Visit for ForceVisit<'_, P> {
         let yj = at.load(&c.y);
         let (vxj, vyj) = (at.load(&c.vx), at.load(&c.vy));
         let (pj, inv_j) = (at.load(self.sp), at.load(self.sinv));
-        let pj_inv = pj * inv_j;
+        // The candidates' factors, shared by the P particles.
+        let pj_inv = pj * inv_j * self.press_scale;
+        let visc_j = inv_j * self.visc_scale;
         for q in 0..P {
             let dx = self.xi[q] - xj;
             let dy = self.yi[q] - yj;
@@ -854,13 +858,11 @@ impl<const P: usize> Visit for ForceVisit<'_, P> {
             // eq. (4): m (p_j ± p_i) / ρ_j |∇W| along r_i - r_j (the
             // factors without t first: they wait on fewer results).
             let press = self.pi[q].mul_add(inv_j, pj_inv) * inv_r * (t * t);
-            let [fpx, fpy, fvx, fvy] = &mut self.acc[q];
-            *fpx = press.mul_add(dx, *fpx);
-            *fpy = press.mul_add(dy, *fpy);
             // eq. (5): μ m (v_j - v_i) / ρ_j ∇²W.
-            let visc = inv_j * t;
-            *fvx = visc.mul_add(vxj - self.vxi[q], *fvx);
-            *fvy = visc.mul_add(vyj - self.vyi[q], *fvy);
+            let visc = visc_j * t;
+            let [fx, fy] = &mut self.acc[q];
+            *fx = visc.mul_add(vxj - self.vxi[q], press.mul_add(dx, *fx));
+            *fy = visc.mul_add(vyj - self.vyi[q], press.mul_add(dy, *fy));
         }
     }
 }
