@@ -30,6 +30,10 @@ pub struct Grid {
     /// Sorted position of each particle (the inverse of `order`); left
     /// empty by [`Grid::build_cells_xy`].
     pub rank: Vec<u32>,
+    /// [`Grid::build_cells_from_last_order`]'s input: the last build's
+    /// order, and the cell of each particle in it.
+    last_order: Vec<u32>,
+    last_order_cells: Vec<u32>,
     /// What the parallel sort keeps between builds.
     scratch: SortScratch,
 }
@@ -76,6 +80,46 @@ impl Grid {
     /// Sorts `pos` into `nx` x `ny` cells of size `cell_size` from the origin.
     /// Positions outside are clamped into the border cells.
     pub fn build_cells(&mut self, pos: &[Vec2], nx: usize, ny: usize, cell_size: f32) {
+        self.cells_by_index(pos, nx, ny, cell_size);
+        self.sort_into_cells(false);
+        self.ranks();
+    }
+
+    /// [`Self::build_cells`], except that within a cell the particles keep
+    /// the order of the last build where it sorted as many particles (and
+    /// their index order otherwise). A solver whose particles stay in index
+    /// order while it sorts them again every substep (FLIP) then gives the
+    /// sort an input nearly in cell order, however long its water has been
+    /// stirred: positions that keep their cell follow each other in runs,
+    /// as they do for a solver that keeps its particles in cell order.
+    /// The result is the same for any number of threads; it depends on the
+    /// positions and on the last build's order.
+    pub fn build_cells_from_last_order(
+        &mut self,
+        pos: &[Vec2],
+        nx: usize,
+        ny: usize,
+        cell_size: f32,
+    ) {
+        self.cells_by_index(pos, nx, ny, cell_size);
+        let n = pos.len();
+        let from_last = self.order.len() == n;
+        if from_last {
+            std::mem::swap(&mut self.order, &mut self.last_order);
+            self.last_order_cells.resize(n, 0);
+            let (cell_of, last) = (&self.cell_of, &self.last_order);
+            self.last_order_cells
+                .par_iter_mut()
+                .zip(last.par_iter())
+                .with_min_len(CELL_CHUNK)
+                .for_each(|(c, &i)| *c = cell_of[i as usize]);
+        }
+        self.sort_into_cells(from_last);
+        self.ranks();
+    }
+
+    /// Each particle's cell, by index, into `cell_of`.
+    fn cells_by_index(&mut self, pos: &[Vec2], nx: usize, ny: usize, cell_size: f32) {
         let (nx, ny) = self.set_shape(nx, ny, cell_size);
         let inv = 1.0 / cell_size;
         self.cell_of.resize(pos.len(), 0);
@@ -83,8 +127,12 @@ impl Grid {
             .par_chunks_mut(CELL_CHUNK)
             .zip(pos.par_chunks(CELL_CHUNK))
             .for_each(|(c, p)| cells_of(|i| (p[i].x, p[i].y), c, inv, nx, ny));
-        self.sort_into_cells();
-        self.rank.resize(pos.len(), 0);
+    }
+
+    /// `rank`, the inverse of `order`.
+    fn ranks(&mut self) {
+        let n = self.order.len();
+        self.rank.resize(n, 0);
         // The inverse of `order`, one range of particles per thread: each
         // reads all of `order` and writes the ranks of its own particles
         // only (reading is cheap next to the scattered writes). Without a
@@ -93,10 +141,7 @@ impl Grid {
         // half of a shuffled order on two threads, cost 216 against 47 us a
         // task at 50,000 particles.)
         let order = &self.order;
-        let share = pos
-            .len()
-            .div_ceil(rayon::current_num_threads())
-            .max(RANK_SHARE);
+        let share = n.div_ceil(rayon::current_num_threads()).max(RANK_SHARE);
         self.rank
             .par_chunks_mut(share)
             .enumerate()
@@ -124,7 +169,7 @@ impl Grid {
             .par_chunks_mut(CELL_CHUNK)
             .zip(x.par_chunks(CELL_CHUNK).zip(y.par_chunks(CELL_CHUNK)))
             .for_each(|(c, (x, y))| cells_of(|i| (x[i], y[i]), c, inv, nx, ny));
-        self.sort_into_cells();
+        self.sort_into_cells(false);
         self.rank.clear();
     }
 
@@ -140,11 +185,19 @@ impl Grid {
     /// `cell_start`, stable (within a cell particles keep their index order,
     /// so the sorted order depends only on the positions), on as many tasks
     /// as rayon has threads, each for its own range of cells: the result is
-    /// the same for any number of tasks.
-    fn sort_into_cells(&mut self) {
+    /// the same for any number of tasks. With `from_last`, the input is
+    /// `last_order` and its cells instead of the indices and `cell_of`, and
+    /// the order within a cell is `last_order`'s.
+    fn sort_into_cells(&mut self, from_last: bool) {
         let cells = self.nx * self.ny;
         let n = self.cell_of.len();
-        let (cell_of, sc) = (&self.cell_of, &mut self.scratch);
+        let (by_index, sc) = (&self.cell_of, &mut self.scratch);
+        // The input's cells, and the particle at each input position.
+        let (cell_of, labels) = if from_last {
+            (&self.last_order_cells, Some(&self.last_order))
+        } else {
+            (by_index, None)
+        };
         sc.blocks.clear();
         sc.blocks.par_extend(cell_of.par_chunks(BLOCK).map(|b| {
             b.iter()
@@ -234,15 +287,21 @@ impl Grid {
                 let next = &mut parts.cursor[(c - lo) as usize];
                 let k = (*next - first) as usize;
                 let len = run.len();
-                for (slot, i) in parts.order[k..k + len].iter_mut().zip(run) {
-                    *slot = i as u32;
+                let slots = &mut parts.order[k..k + len];
+                match labels {
+                    Some(labels) => slots.copy_from_slice(&labels[run]),
+                    None => {
+                        for (slot, i) in slots.iter_mut().zip(run) {
+                            *slot = i as u32;
+                        }
+                    }
                 }
                 *next += len as u32;
             });
             // Each position's cell, read through the order in one stream
             // (filled run by run, a short run cost a call to `memset`).
             for (cell, &i) in parts.cells.iter_mut().zip(&*parts.order) {
-                *cell = cell_of[i as usize];
+                *cell = by_index[i as usize];
             }
         };
         for_each_task(

@@ -213,3 +213,59 @@ fn the_parallel_sort_is_a_stable_sort_on_any_number_of_threads() {
         }
     }
 }
+
+/// Sorting from the last build's order: within a cell the particles keep
+/// that order, on any number of threads; the first build, and one after a
+/// build of another count, keep the index order.
+#[test]
+fn a_sort_from_the_last_order_is_a_stable_sort_of_that_order() {
+    let (nx, ny, cell) = (60, 40, 0.01f32);
+    let mut seed = 0x9e37_79b9_u32;
+    let mut unit = move || {
+        seed ^= seed << 13;
+        seed ^= seed >> 17;
+        seed ^= seed << 5;
+        (seed >> 8) as f32 / (1 << 24) as f32
+    };
+    // Water stirred for long: positions in no order, then moved by up to
+    // half a cell (many change cells), then some points outside.
+    let before: Vec<Vec2> = (0..20_000)
+        .map(|_| Vec2::new(unit() * 0.6, unit() * 0.25))
+        .collect();
+    let mut after: Vec<Vec2> = before
+        .iter()
+        .map(|p| *p + Vec2::new(unit() - 0.5, unit() - 0.5) * cell)
+        .collect();
+    after[7] = Vec2::new(-1.0, f32::NAN);
+    after[9] = Vec2::new(2.0, 1.0);
+    let mut plain = Grid::default();
+    plain.build_cells(&after, nx, ny, cell);
+    for threads in [1, 2, 3, 7] {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        let mut grid = Grid::default();
+        // Another count first: the index order.
+        pool.install(|| grid.build_cells_from_last_order(&before[..500], nx, ny, cell));
+        let mut first = Grid::default();
+        first.build_cells(&before[..500], nx, ny, cell);
+        assert_eq!(grid.order, first.order, "{threads} threads, first build");
+        pool.install(|| grid.build_cells_from_last_order(&before, nx, ny, cell));
+        let last = grid.order.clone();
+        pool.install(|| grid.build_cells_from_last_order(&after, nx, ny, cell));
+        let mut expected = last.clone();
+        expected.sort_by_key(|&i| plain.cell_of[i as usize]);
+        assert_eq!(grid.order, expected, "{threads} threads");
+        assert_eq!(grid.cell_of, plain.cell_of, "{threads} threads");
+        assert_eq!(grid.cell_start, plain.cell_start, "{threads} threads");
+        assert_eq!(grid.sorted_cell, plain.sorted_cell, "{threads} threads");
+        for (k, &i) in grid.order.iter().enumerate() {
+            assert_eq!(grid.rank[i as usize], k as u32, "rank inverts order");
+        }
+        assert_ne!(
+            grid.order, plain.order,
+            "the within-cell order is the last one's"
+        );
+    }
+}

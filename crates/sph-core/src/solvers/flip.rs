@@ -245,7 +245,7 @@ impl Flip {
     /// ratios copied into cell order in one pass.
     fn sort(&mut self, particles: &Particles, params: &Params) {
         self.grid
-            .build_cells(&particles.pos, self.nx, self.ny, self.dx);
+            .build_cells_from_last_order(&particles.pos, self.nx, self.ny, self.dx);
         let n = particles.len();
         for v in [&mut self.sx, &mut self.sy, &mut self.svx, &mut self.svy] {
             v.resize(n, 0.0);
