@@ -52,7 +52,7 @@ const SOLID_LEAK: f32 = 1e-3;
 /// Faces or cells one task of a pass over the whole grid takes.
 const FACE_CHUNK: usize = 8192;
 
-/// The most rows one task of the transfer to the grid takes. Its cost is in
+/// The rows one task of the transfer to the grid takes. Its cost is in
 /// the particles, which may all lie in a few rows (water spread over the
 /// floor): rayon cuts a range into about twice as many pieces as threads
 /// and cuts further only pieces not yet begun, so without a cap one task
@@ -271,7 +271,8 @@ impl Flip {
     }
 
     /// Particle velocities to the faces (bilinear weights, normalised), and
-    /// the particle weight at each cell centre. Each task gathers one row.
+    /// the particle weight at each cell centre. Each task gathers a band of
+    /// [`P2G_ROWS`] rows.
     fn particles_to_grid(&mut self) {
         let (nx, ny) = (self.nx, self.ny);
         let inv = 1.0 / self.dx;
@@ -285,22 +286,26 @@ impl Flip {
         self.fluid.resize(nx * ny, false);
         let start = &self.grid.cell_start;
         let (sx, sy, svx, svy, srho) = (&self.sx, &self.sy, &self.svx, &self.svy, &self.srho);
+        let rows = P2G_ROWS;
         // u faces (x = i dx, y = (j + ½) dx) and cell centres share the
         // vertical weights; a row of cells is fluid where it holds a
-        // particle.
+        // particle. A task takes a band of rows and each particle that
+        // reaches it once, adding to both rows of its stencil that lie in the
+        // band: each face still sums its particles in sorted order.
         self.u
-            .par_chunks_mut(nx + 1)
-            .zip(self.wu.par_chunks_mut(nx + 1))
+            .par_chunks_mut(rows * (nx + 1))
+            .zip(self.wu.par_chunks_mut(rows * (nx + 1)))
             .zip(
                 self.fill
-                    .par_chunks_mut(nx)
-                    .zip(self.cu.par_chunks_mut(nx + 1))
-                    .zip(self.fluid.par_chunks_mut(nx)),
+                    .par_chunks_mut(rows * nx)
+                    .zip(self.cu.par_chunks_mut(rows * (nx + 1)))
+                    .zip(self.fluid.par_chunks_mut(rows * nx)),
             )
             .enumerate()
-            .with_max_len(P2G_ROWS)
-            .for_each(|(j, ((u, wu), ((fill, cu), fluid)))| {
-                let starts = &start[j * nx..=(j + 1) * nx];
+            .with_max_len(1)
+            .for_each(|(band, ((u, wu), ((fill, cu), fluid)))| {
+                let r0 = band * rows;
+                let starts = &start[r0 * nx..=r0 * nx + fluid.len()];
                 for (f, s) in fluid.iter_mut().zip(starts.windows(2)) {
                     *f = s[1] > s[0];
                 }
@@ -308,90 +313,84 @@ impl Flip {
                 wu.fill(0.0);
                 fill.fill(0.0);
                 cu.fill(0.0);
-                let j = j as isize;
-                for k in row_span(start, nx, ny, j - 1, j + 1) {
+                let (r0, r1) = (r0 as isize, (r0 + fluid.len() / nx) as isize);
+                for k in row_span(start, nx, ny, r0 - 1, r1) {
                     let fy = sy[k] * inv - 0.5;
                     let j0 = fy.floor();
                     let ty = fy - j0;
                     let j0 = j0 as isize;
-                    let wy = if j0 == j {
-                        1.0 - ty
-                    } else if j0 + 1 == j {
-                        ty
-                    } else {
-                        continue;
-                    };
                     let (i0, tx) = split(sx[k] * inv, nx - 1);
-                    u[i0] += (1.0 - tx) * wy * svx[k];
-                    wu[i0] += (1.0 - tx) * wy;
-                    cu[i0] += (1.0 - tx) * wy * srho[k];
-                    u[i0 + 1] += tx * wy * svx[k];
-                    wu[i0 + 1] += tx * wy;
-                    cu[i0 + 1] += tx * wy * srho[k];
-                    // The weight a wall row or column would get folds back
-                    // onto the border, so cells at walls count as full.
-                    let wf = if (j == 0 && j0 == -1) || (j == ny as isize - 1 && j0 == j) {
-                        1.0
-                    } else {
-                        wy
-                    };
                     let fx = sx[k] * inv - 0.5;
                     let c0 = fx.floor();
                     let tc = fx - c0;
                     let c0 = c0 as isize;
-                    for (c, w) in [(c0, 1.0 - tc), (c0 + 1, tc)] {
-                        let c = c.clamp(0, nx as isize - 1) as usize;
-                        fill[c] += w * wf;
+                    for (j, wy) in [(j0, 1.0 - ty), (j0 + 1, ty)] {
+                        if j < r0 || j >= r1 {
+                            continue;
+                        }
+                        let at = (j - r0) as usize;
+                        let (face, cell) = (at * (nx + 1) + i0, at * nx);
+                        u[face] += (1.0 - tx) * wy * svx[k];
+                        wu[face] += (1.0 - tx) * wy;
+                        cu[face] += (1.0 - tx) * wy * srho[k];
+                        u[face + 1] += tx * wy * svx[k];
+                        wu[face + 1] += tx * wy;
+                        cu[face + 1] += tx * wy * srho[k];
+                        // The weight a wall row or column would get folds
+                        // back onto the border, so cells at walls count as
+                        // full.
+                        let wf = if (j == 0 && j0 == -1) || (j == ny as isize - 1 && j0 == j) {
+                            1.0
+                        } else {
+                            wy
+                        };
+                        for (c, w) in [(c0, 1.0 - tc), (c0 + 1, tc)] {
+                            let c = c.clamp(0, nx as isize - 1) as usize;
+                            fill[cell + c] += w * wf;
+                        }
                     }
                 }
-                for ((u, c), w) in u.iter_mut().zip(cu.iter_mut()).zip(wu.iter()) {
-                    if *w > 0.0 {
-                        *u /= *w;
-                        *c = *w / *c;
-                    } else {
-                        *c = 1.0;
-                    }
-                }
+                normalise(u, cu, wu);
             });
-        // v faces (x = (i + ½) dx, y = j dx).
+        // v faces (x = (i + ½) dx, y = j dx), ny + 1 rows, in bands as above.
         self.v
-            .par_chunks_mut(nx)
-            .zip(self.wv.par_chunks_mut(nx).zip(self.cv.par_chunks_mut(nx)))
+            .par_chunks_mut(rows * nx)
+            .zip(
+                self.wv
+                    .par_chunks_mut(rows * nx)
+                    .zip(self.cv.par_chunks_mut(rows * nx)),
+            )
             .enumerate()
-            .with_max_len(P2G_ROWS)
-            .for_each(|(j, (v, (wv, cv)))| {
+            .with_max_len(1)
+            .for_each(|(band, (v, (wv, cv)))| {
                 v.fill(0.0);
                 wv.fill(0.0);
                 cv.fill(0.0);
-                for k in row_span(start, nx, ny, j as isize - 1, j as isize) {
+                let r0 = (band * rows) as isize;
+                let r1 = r0 + (v.len() / nx) as isize;
+                for k in row_span(start, nx, ny, r0 - 1, r1 - 1) {
                     let (j0, ty) = split(sy[k] * inv, ny - 1);
-                    let wy = if j0 == j {
-                        1.0 - ty
-                    } else if j0 + 1 == j {
-                        ty
-                    } else {
-                        continue;
-                    };
+                    let j0 = j0 as isize;
                     let fx = sx[k] * inv - 0.5;
                     let i0 = fx.floor();
                     let tx = fx - i0;
                     let i0 = i0 as isize;
-                    for (i, w) in [(i0, 1.0 - tx), (i0 + 1, tx)] {
-                        if (0..nx as isize).contains(&i) {
-                            v[i as usize] += w * wy * svy[k];
-                            wv[i as usize] += w * wy;
-                            cv[i as usize] += w * wy * srho[k];
+                    for (j, wy) in [(j0, 1.0 - ty), (j0 + 1, ty)] {
+                        if j < r0 || j >= r1 {
+                            continue;
+                        }
+                        let row = (j - r0) as usize * nx;
+                        for (i, w) in [(i0, 1.0 - tx), (i0 + 1, tx)] {
+                            if (0..nx as isize).contains(&i) {
+                                let f = row + i as usize;
+                                v[f] += w * wy * svy[k];
+                                wv[f] += w * wy;
+                                cv[f] += w * wy * srho[k];
+                            }
                         }
                     }
                 }
-                for ((v, c), w) in v.iter_mut().zip(cv.iter_mut()).zip(wv.iter()) {
-                    if *w > 0.0 {
-                        *v /= *w;
-                        *c = *w / *c;
-                    } else {
-                        *c = 1.0;
-                    }
-                }
+                normalise(v, cv, wv);
             });
     }
 
@@ -853,6 +852,20 @@ impl Visit for SeparationVisit<'_> {
             self.push.x += fx[l];
             self.push.y += fy[l];
             near &= near - 1;
+        }
+    }
+}
+
+/// A transfer's sums made averages: each face's velocity sum `vel` divided
+/// by its weight `w`, and its density sum `c` turned into the face's
+/// coefficient, weight over density sum (1 where no particle reached it).
+fn normalise(vel: &mut [f32], c: &mut [f32], w: &[f32]) {
+    for ((vel, c), w) in vel.iter_mut().zip(c.iter_mut()).zip(w) {
+        if *w > 0.0 {
+            *vel /= *w;
+            *c = *w / *c;
+        } else {
+            *c = 1.0;
         }
     }
 }
