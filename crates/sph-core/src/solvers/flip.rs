@@ -30,7 +30,7 @@ use crate::passes::{self, Surface};
 use crate::solid::Solid;
 use crate::solver::{Coupling, FrameReport, Method};
 use crate::windows::{Candidates, Visit, for_each_window};
-use wide::{CmpGt, CmpLe, CmpLt};
+use wide::{CmpGt, CmpLe, CmpLt, f32x4};
 
 /// Most excess density (as a fraction of rest) drift compensation answers at
 /// once, so a body spawned into water spreads out over a few substeps.
@@ -122,6 +122,11 @@ pub struct Flip {
     psi: Vec<f32>,
     du: Vec<f32>,
     dv: Vec<f32>,
+    /// Each u face's velocity, its velocity before the projection and its
+    /// drift, side by side (and v's): the transfer back samples all three at
+    /// once, one load a corner.
+    u3: Vec<[f32; 4]>,
+    v3: Vec<[f32; 4]>,
     /// Largest face speed after the last projection [m/s].
     grid_speed: f32,
     new_pos: Vec<Vec2>,
@@ -627,8 +632,9 @@ impl Flip {
         let alpha = params.flip.flip_ratio;
         self.new_pos.resize(n, Vec2::ZERO);
         self.new_vel.resize(n, Vec2::ZERO);
-        let (u, u_old, v, v_old) = (&self.u, &self.u_old, &self.v, &self.v_old);
-        let (du, dv) = (&self.du, &self.dv);
+        interleave(&mut self.u3, [&self.u, &self.u_old, &self.du]);
+        interleave(&mut self.v3, [&self.v, &self.v_old, &self.dv]);
+        let (u3, v3) = (&self.u3, &self.v3);
         let (sx, sy, svx, svy) = (&self.sx, &self.sy, &self.svx, &self.svy);
         let (grid, surface) = (&self.grid, &self.surface);
         let damper = passes::Damper::new(&damping, dt);
@@ -641,8 +647,9 @@ impl Flip {
                 let (x, y) = (sx[k], sy[k]);
                 let su = Stencil::new(nx + 1, ny, x * inv, y * inv - 0.5, false);
                 let sv = Stencil::new(nx, ny + 1, x * inv - 0.5, y * inv, true);
-                let (ux, vy) = (su.sample(u, nx + 1), sv.sample(v, nx));
-                let (dux, dvy) = (ux - su.sample(u_old, nx + 1), vy - sv.sample(v_old, nx));
+                let [ux, ux_old, ddx, _] = su.sample3(u3, nx + 1);
+                let [vy, vy_old, ddy, _] = sv.sample3(v3, nx);
+                let (dux, dvy) = (ux - ux_old, vy - vy_old);
                 let pic = Vec2::new(ux, vy);
                 let flip = Vec2::new(svx[k] + dux, svy[k] + dvy);
                 let mut vel = alpha * flip + (1.0 - alpha) * pic;
@@ -650,7 +657,6 @@ impl Flip {
                     let depth = surface.depth(grid, grid.sorted_cell[k], y);
                     vel *= damper.factor(depth);
                 }
-                let (ddx, ddy) = (su.sample(du, nx + 1), sv.sample(dv, nx));
                 *v_new = vel;
                 *x_new = Vec2::new(x, y) + vel * dt + Vec2::new(ddx, ddy);
             });
@@ -1019,13 +1025,40 @@ impl Stencil {
         }
     }
 
+    /// [`Self::sample`] of three interleaved fields at once ([`interleave`]),
+    /// with the same operations on each, so the same bits.
     #[inline(always)]
+    fn sample3(&self, f: &[[f32; 4]], w: usize) -> [f32; 4] {
+        let (a, b) = (self.r0 * w, self.r1 * w);
+        let at = |i: usize| f32x4::from(f[i]);
+        let tx = f32x4::splat(self.tx);
+        let low = at(a + self.c0) + tx * (at(a + self.c1) - at(a + self.c0));
+        let high = at(b + self.c0) + tx * (at(b + self.c1) - at(b + self.c0));
+        (low + f32x4::splat(self.ty) * (high - low)).to_array()
+    }
+
+    /// One field's bilinear sample: the reference for [`Self::sample3`].
+    #[cfg(test)]
     fn sample(&self, f: &[f32], w: usize) -> f32 {
         let (a, b) = (self.r0 * w, self.r1 * w);
         let low = f[a + self.c0] + self.tx * (f[a + self.c1] - f[a + self.c0]);
         let high = f[b + self.c0] + self.tx * (f[b + self.c1] - f[b + self.c0]);
         low + self.ty * (high - low)
     }
+}
+
+/// `out[f]` = the three fields' values at `f` side by side (and a fourth
+/// lane, 0), in one parallel pass.
+fn interleave(out: &mut Vec<[f32; 4]>, [a, b, c]: [&[f32]; 3]) {
+    out.resize(a.len(), [0.0; 4]);
+    out.par_chunks_mut(FACE_CHUNK)
+        .enumerate()
+        .for_each(|(chunk, out)| {
+            let at = chunk * FACE_CHUNK;
+            for (f, o) in out.iter_mut().enumerate() {
+                *o = [a[at + f], b[at + f], c[at + f], 0.0];
+            }
+        });
 }
 
 /// The two indices and the weight of the second along a direction of `n`
@@ -1047,6 +1080,40 @@ fn across(f: f32, n: usize) -> (usize, usize, f32) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Three interleaved fields sampled at once give each field's own sample
+    /// to the bit, for stencils inside, on the border of and outside both
+    /// face grids.
+    #[test]
+    fn three_fields_sampled_at_once_are_each_sampled_alone() {
+        let (nx, ny) = (7, 5);
+        let mut seed = 0x2545_f491u32;
+        let mut unit = move || {
+            seed ^= seed << 13;
+            seed ^= seed >> 17;
+            seed ^= seed << 5;
+            (seed >> 8) as f32 / (1 << 24) as f32
+        };
+        for (w, h, normal_is_y) in [(nx + 1, ny, false), (nx, ny + 1, true)] {
+            let fields: [Vec<f32>; 3] =
+                std::array::from_fn(|_| (0..w * h).map(|_| unit() * 4.0 - 2.0).collect());
+            let mut three = Vec::new();
+            interleave(&mut three, [&fields[0], &fields[1], &fields[2]]);
+            for _ in 0..500 {
+                let (fx, fy) = (unit() * (w + 2) as f32 - 1.5, unit() * (h + 2) as f32 - 1.5);
+                let s = Stencil::new(w, h, fx, fy, normal_is_y);
+                let got = s.sample3(&three, w);
+                for (f, field) in fields.iter().enumerate() {
+                    let want = s.sample(field, w);
+                    assert_eq!(
+                        got[f].to_bits(),
+                        want.to_bits(),
+                        "field {f} at ({fx}, {fy})"
+                    );
+                }
+            }
+        }
+    }
 
     /// The vectorised separation pushes as the one-candidate-at-a-time
     /// reference does, to the bit, over runs of every length against a
