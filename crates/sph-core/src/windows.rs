@@ -2,11 +2,14 @@
 //! ([`Lanes`]) at a time, shared by the solvers' passes (WCSPH's density and
 //! forces, FLIP's particle separation): the candidates are a cell's three
 //! runs of sorted positions ([`crate::grid::Grid::neighbour_ranges`]), read
-//! in place from columns padded by [`LANES`] values, in cell order.
+//! in place from columns padded by [`LANES`] values, in cell order; and the
+//! walk over a range of sorted positions in groups of up to four particles
+//! of one cell ([`for_each_group`]), which share each vector loaded.
 
 use std::ops::Range;
 use wide::CmpLt;
 
+use crate::grid::Grid;
 use crate::lanes::{self, LANES, Lanes};
 
 /// A coordinate [m] farther from any particle than any radius a loop asks
@@ -116,6 +119,55 @@ pub(crate) fn for_each_window(x: &[f32], runs: &[Range<usize>; 3], v: &mut impl 
     }
     if let Some((a, m)) = tail {
         v.visit(InRun(a), partial(a, m));
+    }
+}
+
+/// Particles of one cell taken together by a neighbour loop: neighbouring
+/// positions share each vector of candidates they load.
+pub(crate) enum Group {
+    /// Positions `i..i + 4`.
+    Four(usize),
+    /// Positions `i` and `i + 1`.
+    Two(usize),
+    /// Position `i` alone.
+    One(usize),
+}
+
+/// Calls `f(runs, group)` over the sorted positions `range`, in order, in
+/// groups of particles of the same cell, with that cell's candidate runs.
+#[inline(always)]
+pub(crate) fn for_each_group(
+    grid: &Grid,
+    range: Range<usize>,
+    mut f: impl FnMut(&[Range<usize>; 3], Group),
+) {
+    let cells = &grid.sorted_cell;
+    // The cell, its column and row, its runs.
+    let mut runs = (u32::MAX, (grid.nx, 0), [0..0, 0..0, 0..0]);
+    let mut i = range.start;
+    while i < range.end {
+        let cell = cells[i];
+        if cell != runs.0 {
+            // Most often the next cell of the row (no division needed).
+            let (cx, cy) = runs.1;
+            let xy = if cell == runs.0.wrapping_add(1) && cx + 1 < grid.nx {
+                (cx + 1, cy)
+            } else {
+                grid.cell_xy(cell)
+            };
+            runs = (cell, xy, grid.neighbour_ranges_at(xy.0, xy.1));
+        }
+        // In cell order, the cell of `i + k` being `i`'s means all between are.
+        if i + 3 < range.end && cells[i + 3] == cell {
+            f(&runs.2, Group::Four(i));
+            i += 4;
+        } else if i + 1 < range.end && cells[i + 1] == cell {
+            f(&runs.2, Group::Two(i));
+            i += 2;
+        } else {
+            f(&runs.2, Group::One(i));
+            i += 1;
+        }
     }
 }
 

@@ -29,7 +29,7 @@ use crate::particles::Particles;
 use crate::passes::{self, Surface};
 use crate::solid::Solid;
 use crate::solver::{Coupling, FrameReport, Method};
-use crate::windows::{Candidates, Visit, for_each_window};
+use crate::windows::{Candidates, Group, Visit, for_each_group, for_each_window};
 use wide::{CmpGt, CmpLe, CmpLt, f32x4};
 
 /// Most excess density (as a fraction of rest) drift compensation answers at
@@ -723,18 +723,36 @@ impl Flip {
             .par_chunks_mut(SEPARATION_CHUNK)
             .enumerate()
             .for_each(|(chunk, out)| {
-                // A cell's candidate runs found once for all its particles.
-                let mut runs = (u32::MAX, [0..0, 0..0, 0..0]);
-                for (o, out) in out.iter_mut().enumerate() {
-                    let k = chunk * SEPARATION_CHUNK + o;
-                    let cell = grid.sorted_cell[k];
-                    if cell != runs.0 {
-                        runs = (cell, grid.neighbour_ranges(cell));
+                let k0 = chunk * SEPARATION_CHUNK;
+                let range = k0..k0 + out.len();
+                // The particles of a cell four, two or one at a time, each
+                // vector of candidates loaded once for all of them.
+                for_each_group(grid, range, |runs, group| {
+                    let mut put = |k: usize, push: Option<Vec2>| {
+                        out[k - k0] = push.unwrap_or_else(|| rule.push_one(sx, sy, k, runs));
+                    };
+                    match group {
+                        Group::Four(k) => {
+                            for (q, push) in rule
+                                .push_lanes::<4>(sx, sy, k, runs)
+                                .into_iter()
+                                .enumerate()
+                            {
+                                put(k + q, push);
+                            }
+                        }
+                        Group::Two(k) => {
+                            for (q, push) in rule
+                                .push_lanes::<2>(sx, sy, k, runs)
+                                .into_iter()
+                                .enumerate()
+                            {
+                                put(k + q, push);
+                            }
+                        }
+                        Group::One(k) => put(k, rule.push_lanes::<1>(sx, sy, k, runs)[0]),
                     }
-                    *out = rule
-                        .push_lanes(sx, sy, k, &runs.1)
-                        .unwrap_or_else(|| rule.push_one(sx, sy, k, &runs.1));
-                }
+                });
             });
         let (rank, shift) = (&self.grid.rank, &self.shift);
         particles
@@ -794,70 +812,75 @@ impl Separation {
         Vec2::new(px, py)
     }
 
-    /// [`Self::push_one`] a whole vector of candidates at a time
-    /// ([`for_each_window`]), to the same bits: the same operations on each
-    /// pair (a square root and a division, exact in every lane), and the
-    /// pushes of the pairs nearer than `r0` added in candidate order. `None`
-    /// where a candidate other than the particle itself coincides with it
-    /// (the caller then takes `push_one`). `sx` and `sy` are padded by
-    /// [`LANES`] values.
-    fn push_lanes(
+    /// [`Self::push_one`] for the `P` sorted positions from `first` (of one
+    /// cell), a whole vector of candidates at a time ([`for_each_window`]),
+    /// to the same bits: the same operations on each pair (a square root and
+    /// a division, exact in every lane), and each particle's pushes of the
+    /// pairs nearer than `r0` added in candidate order. `None` for a particle
+    /// that a candidate other than itself coincides with (the caller then
+    /// takes `push_one`). `sx` and `sy` are padded by [`LANES`] values.
+    fn push_lanes<const P: usize>(
         &self,
         sx: &[f32],
         sy: &[f32],
-        k: usize,
+        first: usize,
         runs: &[Range<usize>; 3],
-    ) -> Option<Vec2> {
+    ) -> [Option<Vec2>; P] {
         let mut visit = SeparationVisit {
             y: sy,
-            xi: Lanes::splat(sx[k]),
-            yi: Lanes::splat(sy[k]),
+            xi: std::array::from_fn(|q| Lanes::splat(sx[first + q])),
+            yi: std::array::from_fn(|q| Lanes::splat(sy[first + q])),
             r0: Lanes::splat(self.r0),
             r0_2: Lanes::splat(self.r0_2),
             tiny: Lanes::splat(1e-12 * self.r0_2),
             half: Lanes::splat(self.half),
-            push: Vec2::ZERO,
-            coincident: 0,
+            push: [Vec2::ZERO; P],
+            coincident: [0; P],
         };
         for_each_window(sx, runs, &mut visit);
-        (visit.coincident == 1).then_some(visit.push)
+        std::array::from_fn(|q| (visit.coincident[q] == 1).then_some(visit.push[q]))
     }
 }
 
-/// [`Separation::push_lanes`]'s loop over one vector of candidates.
-struct SeparationVisit<'a> {
+/// [`Separation::push_lanes`]'s loop over one vector of candidates, for `P`
+/// particles.
+struct SeparationVisit<'a, const P: usize> {
     y: &'a [f32],
-    xi: Lanes,
-    yi: Lanes,
+    xi: [Lanes; P],
+    yi: [Lanes; P],
     r0: Lanes,
     r0_2: Lanes,
     /// Squared distances at or below this are coincident.
     tiny: Lanes,
     half: Lanes,
-    push: Vec2,
-    /// Candidates at the particle's own place: itself, and any other.
-    coincident: u32,
+    push: [Vec2; P],
+    /// Candidates at each particle's own place: itself, and any other.
+    coincident: [u32; P],
 }
 
-impl Visit for SeparationVisit<'_> {
+impl<const P: usize> Visit for SeparationVisit<'_, P> {
     #[inline(always)]
     fn visit<C: Candidates>(&mut self, at: C, xj: Lanes) {
-        let dx = self.xi - xj;
-        let dy = self.yi - at.load(self.y);
-        let r2 = dx * dx + dy * dy;
-        self.coincident += lanes::lane_mask(r2.simd_le(self.tiny)).count_ones();
-        let mut near = lanes::lane_mask(r2.simd_lt(self.r0_2) & r2.simd_gt(self.tiny));
-        if near == 0 {
-            return;
-        }
-        let r = r2.sqrt();
-        let f = self.half * (self.r0 - r) / r;
-        let (fx, fy) = ((f * dx).to_array(), (f * dy).to_array());
-        while near != 0 {
-            let l = near.trailing_zeros() as usize;
-            self.push.x += fx[l];
-            self.push.y += fy[l];
-            near &= near - 1;
+        let yj = at.load(self.y);
+        for q in 0..P {
+            let dx = self.xi[q] - xj;
+            let dy = self.yi[q] - yj;
+            let r2 = dx * dx + dy * dy;
+            self.coincident[q] += lanes::lane_mask(r2.simd_le(self.tiny)).count_ones();
+            let mut near = lanes::lane_mask(r2.simd_lt(self.r0_2) & r2.simd_gt(self.tiny));
+            if near == 0 {
+                continue;
+            }
+            let r = r2.sqrt();
+            let f = self.half * (self.r0 - r) / r;
+            let (fx, fy) = ((f * dx).to_array(), (f * dy).to_array());
+            let push = &mut self.push[q];
+            while near != 0 {
+                let l = near.trailing_zeros() as usize;
+                push.x += fx[l];
+                push.y += fy[l];
+                near &= near - 1;
+            }
         }
     }
 }
@@ -1117,8 +1140,8 @@ mod tests {
 
     /// The vectorised separation pushes as the one-candidate-at-a-time
     /// reference does, to the bit, over runs of every length against a
-    /// vector, and hands a particle with a coincident neighbour back to the
-    /// reference.
+    /// vector, one particle or four at a time, and hands a particle with a
+    /// coincident neighbour back to the reference.
     #[test]
     fn separation_in_vectors_is_the_reference() {
         let (r0, strength) = (0.01f32, 0.3);
@@ -1148,29 +1171,39 @@ mod tests {
                 let second = (first.end + 2).min(n)..(first.end + 2 + second).min(n);
                 let third = (second.end + 3).min(n)..(second.end + 3 + third).min(n);
                 let runs = [first, second, third];
-                let want = rule.push_one(&sx, &sy, k, &runs);
-                match rule.push_lanes(&sx, &sy, k, &runs) {
-                    Some(got) => {
-                        assert!(
-                            got.x.to_bits() == want.x.to_bits()
-                                && got.y.to_bits() == want.y.to_bits(),
-                            "particle {k}, runs {runs:?}: {got} against {want}"
-                        );
-                        checked += 1;
+                let mut check = |k: usize, got: Option<Vec2>| {
+                    let want = rule.push_one(&sx, &sy, k, &runs);
+                    match got {
+                        Some(got) => {
+                            assert!(
+                                got.x.to_bits() == want.x.to_bits()
+                                    && got.y.to_bits() == want.y.to_bits(),
+                                "particle {k}, runs {runs:?}: {got} against {want}"
+                            );
+                            checked += 1;
+                        }
+                        None => {
+                            let both = runs.iter().any(|r| r.contains(&40) && r.contains(&41));
+                            assert!(
+                                (k == 40 || k == 41) && both,
+                                "particle {k} handed back without a coincident neighbour"
+                            );
+                            handed_back += 1;
+                        }
                     }
-                    None => {
-                        let both = runs.iter().any(|r| r.contains(&40) && r.contains(&41));
-                        assert!(
-                            (k == 40 || k == 41) && both,
-                            "particle {k} handed back without a coincident neighbour"
-                        );
-                        handed_back += 1;
+                };
+                check(k, rule.push_lanes::<1>(&sx, &sy, k, &runs)[0]);
+                // Four particles of one run at once, as a cell's go.
+                if runs[0].contains(&(k + 3)) {
+                    let four = rule.push_lanes::<4>(&sx, &sy, k, &runs);
+                    for (q, got) in four.into_iter().enumerate() {
+                        check(k + q, got);
                     }
                 }
             }
         }
         assert!(
-            checked > 400 && handed_back > 0,
+            checked > 1000 && handed_back > 0,
             "{checked} compared, {handed_back} handed back"
         );
     }

@@ -29,7 +29,7 @@ use crate::passes::{self, Surface};
 use crate::solid::Solid;
 use crate::solver::{Coupling, FrameReport, Method};
 use crate::walls::WallTable;
-use crate::windows::{Candidates, Visit, for_each_window};
+use crate::windows::{Candidates, Group, Visit, for_each_group, for_each_window};
 
 /// Particles the integration stream steps at once (`f32x8`).
 const STREAM_LANES: usize = 8;
@@ -605,17 +605,6 @@ impl Wcsph {
     }
 }
 
-/// Particles of one cell taken together by a neighbour loop: neighbouring
-/// positions share each vector of candidates they load.
-enum Group {
-    /// Positions `i..i + 4`.
-    Four(usize),
-    /// Positions `i` and `i + 1`.
-    Two(usize),
-    /// Position `i` alone.
-    One(usize),
-}
-
 /// A neighbour loop's sums for `P` particles of one cell at once, from
 /// sorted position `first`, over the cell's candidate `runs`.
 trait GroupSums {
@@ -633,40 +622,6 @@ fn sums_into<K: GroupSums>(kernel: &K, grid: &Grid, range: Range<usize>, out: &m
         Group::Two(i) => out[i - k0..i - k0 + 2].copy_from_slice(&kernel.sums::<2>(runs, i)),
         Group::One(i) => out[i - k0] = kernel.sums::<1>(runs, i)[0],
     });
-}
-
-/// Calls `f(runs, group)` over the sorted positions `range`, in order, in
-/// groups of particles of the same cell, with that cell's candidate runs.
-#[inline(always)]
-fn for_each_group(grid: &Grid, range: Range<usize>, mut f: impl FnMut(&[Range<usize>; 3], Group)) {
-    let cells = &grid.sorted_cell;
-    // The cell, its column and row, its runs.
-    let mut runs = (u32::MAX, (grid.nx, 0), [0..0, 0..0, 0..0]);
-    let mut i = range.start;
-    while i < range.end {
-        let cell = cells[i];
-        if cell != runs.0 {
-            // Most often the next cell of the row (no division needed).
-            let (cx, cy) = runs.1;
-            let xy = if cell == runs.0.wrapping_add(1) && cx + 1 < grid.nx {
-                (cx + 1, cy)
-            } else {
-                grid.cell_xy(cell)
-            };
-            runs = (cell, xy, grid.neighbour_ranges_at(xy.0, xy.1));
-        }
-        // In cell order, the cell of `i + k` being `i`'s means all between are.
-        if i + 3 < range.end && cells[i + 3] == cell {
-            f(&runs.2, Group::Four(i));
-            i += 4;
-        } else if i + 1 < range.end && cells[i + 1] == cell {
-            f(&runs.2, Group::Two(i));
-            i += 2;
-        } else {
-            f(&runs.2, Group::One(i));
-            i += 1;
-        }
-    }
 }
 
 /// One substep's semi-implicit Euler step with the walls and the guard
