@@ -1,10 +1,20 @@
 //! The tank: particles, jelly links and the solver, and the verbs that change
-//! them. Particles are added only by [`Tank::spawn`] (or [`Tank::load`]) and
-//! removed only by [`Tank::remove_marked`], the one place links follow the
-//! particles' new indices.
+//! them. Particles are added only by [`Tank::spawn`] (or [`Tank::load`]),
+//! removed only by [`Tank::remove_marked`] and put in another order only by
+//! [`Tank::reorder`], the two places links follow the particles' new
+//! indices.
 
+#[cfg(test)]
+use sph_core::Vec2;
 use sph_core::{Counters, FrameReport, Material, NewParticle, Params, Particles, Solid, Solver};
 use springs::{SpringParams, Springs};
+
+/// Frames between two reorders of the particles into the solver's cell
+/// order ([`Solver::reorder`]): about a second of the show. Water moves
+/// little in a second, so the order stays near cell order, and a reorder
+/// (every column and link rewritten, about a millisecond at 50,000
+/// particles) costs little against the frames it speeds up.
+const REORDER_EVERY: u64 = 60;
 
 /// Particles, their links and the solver that moves them.
 #[derive(Debug)]
@@ -12,6 +22,8 @@ pub struct Tank {
     particles: Particles,
     springs: Springs,
     solver: Solver,
+    /// Frames stepped, for [`REORDER_EVERY`].
+    frames: u64,
 }
 
 impl Tank {
@@ -22,6 +34,7 @@ impl Tank {
             particles: Particles::with_capacity(capacity),
             springs: Springs::new(springs),
             solver: Solver::for_params(sph),
+            frames: 0,
         }
     }
 
@@ -116,7 +129,19 @@ impl Tank {
                 .step_frame_around(&mut self.particles, sph, dt, &mut self.springs, solid);
         self.springs.tear(&self.particles);
         self.remove_marked();
+        self.frames += 1;
+        if self.frames.is_multiple_of(REORDER_EVERY) {
+            self.reorder();
+        }
         report
+    }
+
+    /// Puts the particles in the solver's last cell order, links following
+    /// (nothing happens where the solver has none for them).
+    pub fn reorder(&mut self) {
+        if let Some(remap) = self.solver.reorder(&mut self.particles) {
+            self.springs.remap(remap);
+        }
     }
 
     /// Empties the tank whatever state a panic left it in: particles, links
@@ -132,5 +157,51 @@ impl Tank {
     #[doc(hidden)]
     pub fn break_columns_for_drill(&mut self) {
         self.particles.break_columns_for_drill();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use sph_core::scenario;
+
+    /// A reorder moves every column and every link with the particles: each
+    /// link joins the same two particles (found by their positions) after
+    /// it as before, and a jelly body's particles are still jelly.
+    #[test]
+    fn links_follow_the_particles_into_cell_order() {
+        let mut sph = Params::default();
+        let (particles, body) = scenario::pool_with_falling_body(&mut sph, 3000);
+        let mut tank = Tank::new(&sph, SpringParams::default(), 4000);
+        let mut jelly = particles;
+        for k in jelly.kind_mut()[body].iter_mut() {
+            *k = Material::Jelly;
+        }
+        tank.load(jelly, &sph);
+        assert!(!tank.springs().links().is_empty(), "the body is linked");
+        for _ in 0..5 {
+            tank.step(&sph, 1.0 / 60.0, None);
+        }
+        let pos = tank.particles().pos().to_vec();
+        let kinds = tank.particles().kind().to_vec();
+        let ends = |t: &Tank| -> Vec<(Vec2, Vec2)> {
+            let p = t.particles().pos();
+            t.springs()
+                .links()
+                .iter()
+                .map(|l| (p[l.a as usize], p[l.b as usize]))
+                .collect()
+        };
+        let before = ends(&tank);
+        tank.reorder();
+        assert_ne!(tank.particles().pos(), &pos[..], "the order changed");
+        assert_eq!(ends(&tank), before, "every link joins the same particles");
+        for (k, p) in tank.particles().pos().iter().enumerate() {
+            let old = pos.iter().position(|q| q == p).expect("the same particles");
+            assert_eq!(tank.particles().kind()[k], kinds[old], "particle at {p}");
+        }
+        // And the tank steps on.
+        let report = tank.step(&sph, 1.0 / 60.0, None);
+        assert!(report.substeps >= 1);
     }
 }

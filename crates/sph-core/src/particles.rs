@@ -232,6 +232,34 @@ impl Particles {
         Some(&self.remap)
     }
 
+    /// Puts the particles in the order `order` (new index `k` is old
+    /// index `order[k]`), every column together, and returns the map from
+    /// old index to new so that links can follow. `None`, and nothing
+    /// changed, when `order` is not a permutation of the indices or when
+    /// removals are queued (they are applied first).
+    pub fn reorder(&mut self, order: &[u32]) -> Option<&[u32]> {
+        let n = self.len();
+        if order.len() != n || !self.pending.is_empty() {
+            return None;
+        }
+        self.remap.clear();
+        self.remap.resize(n, REMOVED);
+        for (k, &i) in order.iter().enumerate() {
+            match self.remap.get_mut(i as usize) {
+                Some(slot) if *slot == REMOVED => *slot = k as u32,
+                _ => return None,
+            }
+        }
+        permute(&mut self.pos, order);
+        permute(&mut self.vel, order);
+        permute(&mut self.color, order);
+        permute(&mut self.density, order);
+        permute(&mut self.pressure, order);
+        permute(&mut self.kind, order);
+        permute(&mut self.body, order);
+        Some(&self.remap)
+    }
+
     /// Total kinetic energy ½ m Σ |v|² for particle mass `mass` [J/m].
     pub fn kinetic_energy(&self, mass: f32) -> f64 {
         0.5 * mass as f64
@@ -250,6 +278,11 @@ impl Particles {
             .fold((0.0, 0.0), |(x, y), v| (x + v.x as f64, y + v.y as f64));
         [x * mass as f64, y * mass as f64]
     }
+}
+
+/// `v[k]` becomes the old `v[order[k]]` (`order` a permutation).
+fn permute<T: Copy>(v: &mut Vec<T>, order: &[u32]) {
+    *v = order.iter().map(|&i| v[i as usize]).collect();
 }
 
 /// Keeps the elements of `v` whose `doomed` flag is false, in order.

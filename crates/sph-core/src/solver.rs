@@ -85,6 +85,18 @@ pub trait Method: Debug + Send {
         solid: Option<&Solid>,
         counters: &mut Counters,
     ) -> FrameReport;
+
+    /// The particle indices in the order of the method's last sort into
+    /// cells, if it keeps one (see [`Solver::reorder`]).
+    fn cell_order(&self) -> Option<&[u32]> {
+        None
+    }
+
+    /// The particles were put in another order (`remap[old]` is the new
+    /// index): a method that keeps particle indices between frames follows.
+    fn reordered(&mut self, remap: &[u32]) {
+        let _ = remap;
+    }
 }
 
 /// The registration table: the method of each kind.
@@ -182,5 +194,18 @@ impl Solver {
         });
         self.counters.frames += 1;
         report
+    }
+
+    /// Puts `particles` in the order of the method's last sort into cells,
+    /// so that the next frames' gathers and write-backs run over memory
+    /// nearly in order. (The index order of water stirred for long is
+    /// random: FLIP's frame at 400,000 particles took twice as long.)
+    /// Returns the map from old index to new, for the links to follow, or
+    /// `None` and changes nothing where there is no such order (no frame
+    /// yet, a method that keeps none, or particles added or removed since).
+    pub fn reorder<'p>(&mut self, particles: &'p mut Particles) -> Option<&'p [u32]> {
+        let remap = particles.reorder(self.method.cell_order()?)?;
+        self.method.reordered(remap);
+        Some(remap)
     }
 }

@@ -396,3 +396,106 @@ fn every_solver_runs_every_scenario_inside_the_tank() {
         }
     }
 }
+
+/// Particles put in the solver's cell order move on exactly as they would
+/// have in their old order (each solver's next sort starts from its last
+/// order, which follows them to their new indices), for both solvers, in
+/// water whose index order was shuffled; a reorder that cannot apply
+/// (a queued removal, an order that is no permutation) changes nothing.
+#[test]
+fn particles_put_in_cell_order_move_on_as_before() {
+    for params in solvers() {
+        let kind = params.solver;
+        let spawned = scenario::dam_break(&params, 0.2, 0.2);
+        let n = spawned.len();
+        let mut index: Vec<usize> = (0..n).collect();
+        let mut seed = 0x2545_f491_4f6c_dd1du64;
+        for i in (1..n).rev() {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            index.swap(i, (seed % (i as u64 + 1)) as usize);
+        }
+        let mut stirred = Particles::default();
+        stirred.spawn_body(
+            index.iter().map(|&i| sph_core::NewParticle {
+                pos: spawned.pos()[i],
+                vel: spawned.vel()[i],
+                color: [i as f32 / n as f32, 0.0, 1.0],
+            }),
+            sph_core::Material::Water,
+            params.rest_density,
+        );
+        let mut solver = Solver::for_params(&params);
+        assert!(
+            solver.reorder(&mut stirred.clone()).is_none(),
+            "{kind:?}: no frame yet"
+        );
+        for _ in 0..10 {
+            solver.step_frame(&mut stirred, &params, FRAME);
+        }
+        let (mut kept, mut kept_solver) = (stirred.clone(), Solver::for_params(&params));
+        // The same history for the copy's solver.
+        let mut replay = Particles::default();
+        replay.spawn_body(
+            index.iter().map(|&i| sph_core::NewParticle {
+                pos: spawned.pos()[i],
+                vel: spawned.vel()[i],
+                color: [i as f32 / n as f32, 0.0, 1.0],
+            }),
+            sph_core::Material::Water,
+            params.rest_density,
+        );
+        for _ in 0..10 {
+            kept_solver.step_frame(&mut replay, &params, FRAME);
+        }
+        assert_eq!(replay.pos(), kept.pos(), "{kind:?}: the same history");
+        let remap = solver.reorder(&mut stirred).expect("an order").to_vec();
+        // Every column moved together: a particle keeps its colour.
+        for (old, &new) in remap.iter().enumerate() {
+            let new = new as usize;
+            assert_eq!(stirred.pos()[new], kept.pos()[old], "{kind:?}");
+            assert_eq!(stirred.color()[new], kept.color()[old], "{kind:?}");
+        }
+        // Neighbours in the tank are now mostly neighbours in memory.
+        let cell = 2.0 * params.support_radius;
+        let near = |p: &Particles| {
+            p.pos()
+                .windows(2)
+                .filter(|w| (w[0] - w[1]).length() < cell)
+                .count()
+        };
+        assert!(
+            near(&stirred) > 3 * near(&kept),
+            "{kind:?}: {} against {}",
+            near(&stirred),
+            near(&kept)
+        );
+        for _ in 0..10 {
+            solver.step_frame(&mut stirred, &params, FRAME);
+            kept_solver.step_frame(&mut kept, &params, FRAME);
+        }
+        for (old, &new) in remap.iter().enumerate() {
+            let (a, b) = (stirred.pos()[new as usize], kept.pos()[old]);
+            assert!(
+                a.x.to_bits() == b.x.to_bits() && a.y.to_bits() == b.y.to_bits(),
+                "{kind:?}: particle {old} at {b} went to {a} after the reorder"
+            );
+        }
+        // A reorder that cannot apply changes nothing.
+        let before = stirred.pos().to_vec();
+        assert!(stirred.reorder(&[0, 0]).is_none());
+        let mut twice: Vec<u32> = (0..n as u32).collect();
+        twice[1] = 0;
+        assert!(
+            stirred.reorder(&twice).is_none(),
+            "{kind:?}: not a permutation"
+        );
+        stirred.mark_removed(3);
+        assert!(
+            solver.reorder(&mut stirred).is_none(),
+            "{kind:?}: a removal queued"
+        );
+        assert_eq!(stirred.pos(), &before[..], "{kind:?}");
+    }
+}

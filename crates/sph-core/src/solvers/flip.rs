@@ -160,6 +160,18 @@ impl Method for Flip {
         }
         report
     }
+
+    fn cell_order(&self) -> Option<&[u32]> {
+        Some(&self.grid.order)
+    }
+
+    /// The next sort starts from the last order ([`Grid::build_cells_from_last_order`]),
+    /// which follows the particles to their new indices.
+    fn reordered(&mut self, remap: &[u32]) {
+        for i in &mut self.grid.order {
+            *i = remap[*i as usize];
+        }
+    }
 }
 
 impl Flip {

@@ -181,6 +181,18 @@ impl Method for Wcsph {
         self.store(particles);
         report
     }
+
+    fn cell_order(&self) -> Option<&[u32]> {
+        Some(&self.sorted.id)
+    }
+
+    /// The next load keeps the last sort's order ([`Self::load`]), which
+    /// follows the particles to their new indices.
+    fn reordered(&mut self, remap: &[u32]) {
+        for i in &mut self.sorted.id {
+            *i = remap[*i as usize];
+        }
+    }
 }
 
 impl Wcsph {
