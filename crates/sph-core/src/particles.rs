@@ -280,9 +280,12 @@ impl Particles {
     }
 }
 
-/// `v[k]` becomes the old `v[order[k]]` (`order` a permutation).
+/// `v[k]` becomes the old `v[order[k]]` (`order` a permutation); the room
+/// reserved beyond the particles stays.
 fn permute<T: Copy>(v: &mut Vec<T>, order: &[u32]) {
-    *v = order.iter().map(|&i| v[i as usize]).collect();
+    let mut moved = Vec::with_capacity(v.capacity());
+    moved.extend(order.iter().map(|&i| v[i as usize]));
+    *v = moved;
 }
 
 /// Keeps the elements of `v` whose `doomed` flag is false, in order.
