@@ -124,7 +124,8 @@ pub struct Flip {
     dv: Vec<f32>,
     /// Each u face's velocity, its velocity before the projection and its
     /// drift, side by side (and v's): the transfer back samples all three at
-    /// once, one load a corner.
+    /// once, one load a corner. The transfer to the grid sums a face's
+    /// velocity, weight and density in them first.
     u3: Vec<[f32; 4]>,
     v3: Vec<[f32; 4]>,
     /// Largest face speed after the last projection [m/s].
@@ -309,27 +310,31 @@ impl Flip {
         // particle. A task takes a band of rows and each particle that
         // reaches it once, adding to both rows of its stencil that lie in the
         // band: each face still sums its particles in sorted order.
+        // A face's three sums (velocity, weight, density) side by side, one
+        // vector added for all three (the same operations as three sums).
+        self.u3.resize((nx + 1) * ny, [0.0; 4]);
+        self.v3.resize(nx * (ny + 1), [0.0; 4]);
+        let u_faces = rows * (nx + 1);
         self.u
-            .par_chunks_mut(rows * (nx + 1))
-            .zip(self.wu.par_chunks_mut(rows * (nx + 1)))
+            .par_chunks_mut(u_faces)
+            .zip(self.wu.par_chunks_mut(u_faces))
             .zip(
                 self.fill
                     .par_chunks_mut(rows * nx)
-                    .zip(self.cu.par_chunks_mut(rows * (nx + 1)))
+                    .zip(self.cu.par_chunks_mut(u_faces))
                     .zip(self.fluid.par_chunks_mut(rows * nx)),
             )
+            .zip(self.u3.par_chunks_mut(u_faces))
             .enumerate()
             .with_max_len(1)
-            .for_each(|(band, ((u, wu), ((fill, cu), fluid)))| {
+            .for_each(|(band, (((u, wu), ((fill, cu), fluid)), sums))| {
                 let r0 = band * rows;
                 let starts = &start[r0 * nx..=r0 * nx + fluid.len()];
                 for (f, s) in fluid.iter_mut().zip(starts.windows(2)) {
                     *f = s[1] > s[0];
                 }
-                u.fill(0.0);
-                wu.fill(0.0);
+                sums.fill([0.0; 4]);
                 fill.fill(0.0);
-                cu.fill(0.0);
                 let (r0, r1) = (r0 as isize, (r0 + fluid.len() / nx) as isize);
                 for k in row_span(start, nx, ny, r0 - 1, r1) {
                     let fy = sy[k] * inv - 0.5;
@@ -347,12 +352,9 @@ impl Flip {
                         }
                         let at = (j - r0) as usize;
                         let (face, cell) = (at * (nx + 1) + i0, at * nx);
-                        u[face] += (1.0 - tx) * wy * svx[k];
-                        wu[face] += (1.0 - tx) * wy;
-                        cu[face] += (1.0 - tx) * wy * srho[k];
-                        u[face + 1] += tx * wy * svx[k];
-                        wu[face + 1] += tx * wy;
-                        cu[face + 1] += tx * wy * srho[k];
+                        let carried = f32x4::from([svx[k], 1.0, srho[k], 0.0]);
+                        add_weighted(&mut sums[face], (1.0 - tx) * wy, carried);
+                        add_weighted(&mut sums[face + 1], tx * wy, carried);
                         // The weight a wall row or column would get folds
                         // back onto the border, so cells at walls count as
                         // full.
@@ -367,7 +369,7 @@ impl Flip {
                         }
                     }
                 }
-                normalise(u, cu, wu);
+                normalise(sums, u, cu, wu);
             });
         // v faces (x = (i + ½) dx, y = j dx), ny + 1 rows, in bands as above.
         self.v
@@ -377,12 +379,11 @@ impl Flip {
                     .par_chunks_mut(rows * nx)
                     .zip(self.cv.par_chunks_mut(rows * nx)),
             )
+            .zip(self.v3.par_chunks_mut(rows * nx))
             .enumerate()
             .with_max_len(1)
-            .for_each(|(band, (v, (wv, cv)))| {
-                v.fill(0.0);
-                wv.fill(0.0);
-                cv.fill(0.0);
+            .for_each(|(band, ((v, (wv, cv)), sums))| {
+                sums.fill([0.0; 4]);
                 let r0 = (band * rows) as isize;
                 let r1 = r0 + (v.len() / nx) as isize;
                 for k in row_span(start, nx, ny, r0 - 1, r1 - 1) {
@@ -397,17 +398,15 @@ impl Flip {
                             continue;
                         }
                         let row = (j - r0) as usize * nx;
+                        let carried = f32x4::from([svy[k], 1.0, srho[k], 0.0]);
                         for (i, w) in [(i0, 1.0 - tx), (i0 + 1, tx)] {
                             if (0..nx as isize).contains(&i) {
-                                let f = row + i as usize;
-                                v[f] += w * wy * svy[k];
-                                wv[f] += w * wy;
-                                cv[f] += w * wy * srho[k];
+                                add_weighted(&mut sums[row + i as usize], w * wy, carried);
                             }
                         }
                     }
                 }
-                normalise(v, cv, wv);
+                normalise(sums, v, cv, wv);
             });
     }
 
@@ -897,14 +896,23 @@ impl<const P: usize> Visit for SeparationVisit<'_, P> {
     }
 }
 
-/// A transfer's sums made averages: each face's velocity sum `vel` divided
-/// by its weight `w`, and its density sum `c` turned into the face's
-/// coefficient, weight over density sum (1 where no particle reached it).
-fn normalise(vel: &mut [f32], c: &mut [f32], w: &[f32]) {
-    for ((vel, c), w) in vel.iter_mut().zip(c.iter_mut()).zip(w) {
-        if *w > 0.0 {
-            *vel /= *w;
-            *c = *w / *c;
+/// `sum` += `weight` times the `carried` values (velocity, 1 for the
+/// weight itself, density ratio): one product and one sum a lane, as three
+/// separate sums would take.
+#[inline(always)]
+fn add_weighted(sum: &mut [f32; 4], weight: f32, carried: f32x4) {
+    *sum = (f32x4::from(*sum) + f32x4::splat(weight) * carried).to_array();
+}
+
+/// A transfer's sums made averages: each face's velocity sum divided by its
+/// weight into `vel`, the weight into `w`, and the coefficient, weight over
+/// density sum, into `c` (1 where no particle reached the face).
+fn normalise(sums: &[[f32; 4]], vel: &mut [f32], c: &mut [f32], w: &mut [f32]) {
+    for (((&[s, weight, density, _], vel), c), w) in sums.iter().zip(vel).zip(c).zip(w) {
+        (*vel, *w) = (s, weight);
+        if weight > 0.0 {
+            *vel /= weight;
+            *c = weight / density;
         } else {
             *c = 1.0;
         }
