@@ -416,16 +416,20 @@ fn particles_put_in_cell_order_move_on_as_before() {
             seed ^= seed << 17;
             index.swap(i, (seed % (i as u64 + 1)) as usize);
         }
-        let mut stirred = Particles::default();
-        stirred.spawn_body(
-            index.iter().map(|&i| sph_core::NewParticle {
-                pos: spawned.pos()[i],
-                vel: spawned.vel()[i],
-                color: [i as f32 / n as f32, 0.0, 1.0],
-            }),
-            sph_core::Material::Water,
-            params.rest_density,
-        );
+        let stir = || {
+            let mut p = Particles::default();
+            p.spawn_body(
+                index.iter().map(|&i| sph_core::NewParticle {
+                    pos: spawned.pos()[i],
+                    vel: spawned.vel()[i],
+                    color: [i as f32 / n as f32, 0.0, 1.0],
+                }),
+                sph_core::Material::Water,
+                params.rest_density,
+            );
+            p
+        };
+        let mut stirred = stir();
         let mut solver = Solver::for_params(&params);
         assert!(
             solver.reorder(&mut stirred.clone()).is_none(),
@@ -436,16 +440,7 @@ fn particles_put_in_cell_order_move_on_as_before() {
         }
         let (mut kept, mut kept_solver) = (stirred.clone(), Solver::for_params(&params));
         // The same history for the copy's solver.
-        let mut replay = Particles::default();
-        replay.spawn_body(
-            index.iter().map(|&i| sph_core::NewParticle {
-                pos: spawned.pos()[i],
-                vel: spawned.vel()[i],
-                color: [i as f32 / n as f32, 0.0, 1.0],
-            }),
-            sph_core::Material::Water,
-            params.rest_density,
-        );
+        let mut replay = stir();
         for _ in 0..10 {
             kept_solver.step_frame(&mut replay, &params, FRAME);
         }

@@ -739,29 +739,16 @@ impl Flip {
                 // The particles of a cell four, two or one at a time, each
                 // vector of candidates loaded once for all of them.
                 for_each_group(grid, range, |runs, group| {
-                    let mut put = |k: usize, push: Option<Vec2>| {
-                        out[k - k0] = push.unwrap_or_else(|| rule.push_one(sx, sy, k, runs));
+                    // A particle handed back goes through the reference.
+                    let mut put = |first: usize, pushes: &[Option<Vec2>]| {
+                        for (k, push) in (first..).zip(pushes) {
+                            out[k - k0] = push.unwrap_or_else(|| rule.push_one(sx, sy, k, runs));
+                        }
                     };
                     match group {
-                        Group::Four(k) => {
-                            for (q, push) in rule
-                                .push_lanes::<4>(sx, sy, k, runs)
-                                .into_iter()
-                                .enumerate()
-                            {
-                                put(k + q, push);
-                            }
-                        }
-                        Group::Two(k) => {
-                            for (q, push) in rule
-                                .push_lanes::<2>(sx, sy, k, runs)
-                                .into_iter()
-                                .enumerate()
-                            {
-                                put(k + q, push);
-                            }
-                        }
-                        Group::One(k) => put(k, rule.push_lanes::<1>(sx, sy, k, runs)[0]),
+                        Group::Four(k) => put(k, &rule.push_lanes::<4>(sx, sy, k, runs)),
+                        Group::Two(k) => put(k, &rule.push_lanes::<2>(sx, sy, k, runs)),
+                        Group::One(k) => put(k, &rule.push_lanes::<1>(sx, sy, k, runs)),
                     }
                 });
             });
