@@ -13,13 +13,15 @@
 //! cases; `cargo bench --bench threads -- flip` runs the cases whose name
 //! holds `flip`. Cases: WCSPH's falling block at 100,000 (the `simulate --scenario
 //! block` scene) and its dam break at 6,144 (one body), FLIP's settled tank
-//! 1.3 m deep at 50,000 and 400,000, and FLIP's dam break in its flow at
-//! 50,000.
+//! 1.3 m deep at 50,000 and 400,000, the same tank at 50,000 stirred (its
+//! particles' index order shuffled, as in water that has mixed for long, and
+//! put in cell order every 60 frames as the show's tank does), and FLIP's
+//! dam break in its flow at 50,000.
 
 mod common;
 
 use common::{filter_words, median, names};
-use sph_core::{Params, Particles, Solver, scenario};
+use sph_core::{Material, NewParticle, Params, Particles, Solver, scenario};
 use std::time::{Duration, Instant};
 
 const FRAME: f32 = 1.0 / 60.0;
@@ -32,6 +34,37 @@ struct Case {
     warm_up: usize,
     /// Pairs of timed frames.
     pairs: usize,
+    /// Whether the particles are put in the solver's cell order every
+    /// [`REORDER_EVERY`] frames, untimed, as the show's tank does.
+    reorder: bool,
+}
+
+/// Frames between two reorders (the show's `tank::REORDER_EVERY`).
+const REORDER_EVERY: usize = 60;
+
+/// `particles` with their index order shuffled (from a fixed seed): water
+/// that has mixed for long holds its particles in no order.
+fn stirred(particles: &Particles, rest_density: f32) -> Particles {
+    let n = particles.len();
+    let mut index: Vec<usize> = (0..n).collect();
+    let mut seed = 0x2545_f491_4f6c_dd1du64;
+    for i in (1..n).rev() {
+        seed ^= seed << 13;
+        seed ^= seed >> 7;
+        seed ^= seed << 17;
+        index.swap(i, (seed % (i as u64 + 1)) as usize);
+    }
+    let mut out = Particles::default();
+    out.spawn_body(
+        index.iter().map(|&i| NewParticle {
+            pos: particles.pos()[i],
+            vel: particles.vel()[i],
+            color: particles.color()[i],
+        }),
+        Material::Water,
+        rest_density,
+    );
+    out
 }
 
 fn cases(quick: bool) -> Vec<Case> {
@@ -51,20 +84,25 @@ fn cases(quick: bool) -> Vec<Case> {
             particles,
             warm_up: 5,
             pairs,
+            reorder: false,
         }
     };
-    let flip_settled = |n: usize, pairs: usize| {
+    let flip_settled = |n: usize, pairs: usize, stir: bool| {
         let mut params = Params::default();
         let s = params.particle_spacing;
         params.tank.width = n as f32 * s * s / 1.3;
         params.tank.height = 1.5 * 1.3;
-        let particles = scenario::settled_tank_with(&mut params, n);
+        let mut particles = scenario::settled_tank_with(&mut params, n);
+        if stir {
+            particles = stirred(&particles, params.rest_density);
+        }
         Case {
-            name: format!("flip settled tank {n}"),
+            name: format!("flip {} tank {n}", if stir { "stirred" } else { "settled" }),
             params,
             particles,
             warm_up: 30,
             pairs,
+            reorder: stir,
         }
     };
     if quick {
@@ -73,10 +111,11 @@ fn cases(quick: bool) -> Vec<Case> {
         out.push(wcsph(100_000, true, 20));
     }
     out.push(wcsph(6144, false, scale(40)));
-    out.push(flip_settled(50_000, scale(40)));
+    out.push(flip_settled(50_000, scale(40), false));
     if !quick {
-        out.push(flip_settled(400_000, 16));
+        out.push(flip_settled(400_000, 16, false));
     }
+    out.push(flip_settled(50_000, scale(40), true));
     let mut params = Params::default();
     let particles = scenario::dam_break_with(&mut params, 50_000);
     out.push(Case {
@@ -85,6 +124,7 @@ fn cases(quick: bool) -> Vec<Case> {
         particles,
         warm_up: 10,
         pairs: scale(40),
+        reorder: false,
     });
     out
 }
@@ -140,9 +180,17 @@ fn run(case: &mut Case, pools: &[rayon::ThreadPool; 2]) {
     }
     let mut samples: [Vec<Sample>; 2] = [Vec::new(), Vec::new()];
     let mut substeps = 0;
+    let mut frames = 0;
     for pair in 0..case.pairs {
         let first = pair % 2;
         for p in [first, 1 - first] {
+            // The reorder between steps (of two frames each), untimed.
+            if case.reorder && frames % REORDER_EVERY == 0 {
+                solver
+                    .reorder(&mut case.particles)
+                    .expect("the solver's last order covers the tank");
+            }
+            frames += 2;
             let s = step(&pools[p], &mut solver, case);
             substeps += solver.counters.substeps;
             samples[p].push(s);
