@@ -45,22 +45,15 @@ const REORDER_EVERY: usize = 60;
 /// `particles` with their index order shuffled (from a fixed seed): water
 /// that has mixed for long holds its particles in no order.
 fn stirred(particles: &Particles, rest_density: f32) -> Particles {
-    let n = particles.len();
-    let mut index: Vec<usize> = (0..n).collect();
-    let mut seed = 0x2545_f491_4f6c_dd1du64;
-    for i in (1..n).rev() {
-        seed ^= seed << 13;
-        seed ^= seed >> 7;
-        seed ^= seed << 17;
-        index.swap(i, (seed % (i as u64 + 1)) as usize);
-    }
     let mut out = Particles::default();
     out.spawn_body(
-        index.iter().map(|&i| NewParticle {
-            pos: particles.pos()[i],
-            vel: particles.vel()[i],
-            color: particles.color()[i],
-        }),
+        scenario::stirred_order(particles.len(), 1)
+            .into_iter()
+            .map(|i| NewParticle {
+                pos: particles.pos()[i],
+                vel: particles.vel()[i],
+                color: particles.color()[i],
+            }),
         Material::Water,
         rest_density,
     );

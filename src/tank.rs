@@ -4,8 +4,6 @@
 //! [`Tank::reorder`], the two places links follow the particles' new
 //! indices.
 
-#[cfg(test)]
-use sph_core::Vec2;
 use sph_core::{Counters, FrameReport, Material, NewParticle, Params, Particles, Solid, Solver};
 use springs::{SpringParams, Springs};
 
@@ -163,7 +161,7 @@ impl Tank {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use sph_core::scenario;
+    use sph_core::{Vec2, scenario};
 
     /// A reorder moves every column and every link with the particles: each
     /// link joins the same two particles (found by their positions) after

@@ -250,6 +250,21 @@ pub fn collapse_box(params: &mut Params, n: usize) -> Particles {
     spawn(params, lattice(Vec2::splat(0.5 * s), cols, n, s), n)
 }
 
+/// A pseudo-random permutation of `0..n` (the same for the same `seed`):
+/// the index order of water that has mixed for long, for benches and tests
+/// of a stirred tank (spawn its particles in this order).
+pub fn stirred_order(n: usize, seed: u64) -> Vec<usize> {
+    let mut state = seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1;
+    let mut order: Vec<usize> = (0..n).collect();
+    for i in (1..n).rev() {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        order.swap(i, (state % (i as u64 + 1)) as usize);
+    }
+    order
+}
+
 /// Moves every particle by a pseudo-random offset of up to `amount` [m] in
 /// each direction (the same offsets for the same `seed`), for starting from
 /// a disordered state instead of a lattice.

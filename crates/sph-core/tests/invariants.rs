@@ -408,14 +408,7 @@ fn particles_put_in_cell_order_move_on_as_before() {
         let kind = params.solver;
         let spawned = scenario::dam_break(&params, 0.2, 0.2);
         let n = spawned.len();
-        let mut index: Vec<usize> = (0..n).collect();
-        let mut seed = 0x2545_f491_4f6c_dd1du64;
-        for i in (1..n).rev() {
-            seed ^= seed << 13;
-            seed ^= seed >> 7;
-            seed ^= seed << 17;
-            index.swap(i, (seed % (i as u64 + 1)) as usize);
-        }
+        let index = scenario::stirred_order(n, 1);
         let stir = || {
             let mut p = Particles::default();
             p.spawn_body(

@@ -346,13 +346,13 @@ impl Flip {
                     let c0 = fx.floor();
                     let tc = fx - c0;
                     let c0 = c0 as isize;
+                    let carried = f32x4::from([svx[k], 1.0, srho[k], 0.0]);
                     for (j, wy) in [(j0, 1.0 - ty), (j0 + 1, ty)] {
                         if j < r0 || j >= r1 {
                             continue;
                         }
                         let at = (j - r0) as usize;
                         let (face, cell) = (at * (nx + 1) + i0, at * nx);
-                        let carried = f32x4::from([svx[k], 1.0, srho[k], 0.0]);
                         add_weighted(&mut sums[face], (1.0 - tx) * wy, carried);
                         add_weighted(&mut sums[face + 1], tx * wy, carried);
                         // The weight a wall row or column would get folds
@@ -393,12 +393,12 @@ impl Flip {
                     let i0 = fx.floor();
                     let tx = fx - i0;
                     let i0 = i0 as isize;
+                    let carried = f32x4::from([svy[k], 1.0, srho[k], 0.0]);
                     for (j, wy) in [(j0, 1.0 - ty), (j0 + 1, ty)] {
                         if j < r0 || j >= r1 {
                             continue;
                         }
                         let row = (j - r0) as usize * nx;
-                        let carried = f32x4::from([svy[k], 1.0, srho[k], 0.0]);
                         for (i, w) in [(i0, 1.0 - tx), (i0 + 1, tx)] {
                             if (0..nx as isize).contains(&i) {
                                 add_weighted(&mut sums[row + i as usize], w * wy, carried);

@@ -499,8 +499,8 @@ impl Wcsph {
             sinv,
             h,
             r_min2,
-            sign,
             press_scale: Lanes::splat(press_scale),
+            pi_scale: Lanes::splat(sign) * Lanes::splat(press_scale),
             visc_scale: Lanes::splat(visc_scale),
         };
         self.ax
@@ -744,8 +744,9 @@ struct ForceKernel<'a> {
     sinv: &'a [f32],
     h: Lanes,
     r_min2: Lanes,
-    sign: f32,
     press_scale: Lanes,
+    /// `sign` (of the pressure form) times the pressure constant: p_i's.
+    pi_scale: Lanes,
     visc_scale: Lanes,
 }
 
@@ -758,7 +759,6 @@ impl GroupSums for ForceKernel<'_> {
     fn sums<const P: usize>(&self, runs: &[Range<usize>; 3], first: usize) -> [[f32; 2]; P] {
         let (c, sp) = (self.c, self.sp);
         let at = |col: &[f32], q: usize| Lanes::splat(col[first + q]);
-        let sign_scale = Lanes::splat(self.sign) * self.press_scale;
         let mut visit = ForceVisit {
             c,
             sp,
@@ -771,7 +771,7 @@ impl GroupSums for ForceKernel<'_> {
             yi: std::array::from_fn(|q| at(&c.y, q)),
             vxi: std::array::from_fn(|q| at(&c.vx, q)),
             vyi: std::array::from_fn(|q| at(&c.vy, q)),
-            pi: std::array::from_fn(|q| sign_scale * at(sp, q)),
+            pi: std::array::from_fn(|q| self.pi_scale * at(sp, q)),
             acc: [[Lanes::splat(0.0); 2]; P],
         };
         for_each_window(&c.x, runs, &mut visit);
