@@ -140,6 +140,17 @@ fn outside_nan_and_infinite_points_land_in_border_cells_in_both_builders() {
     assert_eq!(columns.order, vectors.order);
 }
 
+/// Uniform numbers in [0, 1) from a fixed `seed` (xorshift32): the same
+/// sequence on every run.
+fn uniform(mut seed: u32) -> impl FnMut() -> f32 {
+    move || {
+        seed ^= seed << 13;
+        seed ^= seed >> 17;
+        seed ^= seed << 5;
+        (seed >> 8) as f32 / (1 << 24) as f32
+    }
+}
+
 /// The sort splits large inputs among as many tasks as there are threads,
 /// each for its own range of cells: on any number of threads it gives the
 /// order of a plain stable sort by cell, for points in no order and for
@@ -148,13 +159,7 @@ fn outside_nan_and_infinite_points_land_in_border_cells_in_both_builders() {
 fn the_parallel_sort_is_a_stable_sort_on_any_number_of_threads() {
     let (w, h, cell) = (0.6f32, 0.4f32, 0.01f32);
     let (nx, ny) = (60, 40);
-    let mut seed = 0x2545_f491_u32;
-    let mut unit = move || {
-        seed ^= seed << 13;
-        seed ^= seed >> 17;
-        seed ^= seed << 5;
-        (seed >> 8) as f32 / (1 << 24) as f32
-    };
+    let mut unit = uniform(0x2545_f491);
     // Water in the lower half (most cells above stay empty), some outside.
     let scattered: Vec<Vec2> = (0..30_000)
         .map(|_| Vec2::new(unit() * w * 1.02 - 0.01, unit() * h * 0.5))
@@ -220,13 +225,7 @@ fn the_parallel_sort_is_a_stable_sort_on_any_number_of_threads() {
 #[test]
 fn a_sort_from_the_last_order_is_a_stable_sort_of_that_order() {
     let (nx, ny, cell) = (60, 40, 0.01f32);
-    let mut seed = 0x9e37_79b9_u32;
-    let mut unit = move || {
-        seed ^= seed << 13;
-        seed ^= seed >> 17;
-        seed ^= seed << 5;
-        (seed >> 8) as f32 / (1 << 24) as f32
-    };
+    let mut unit = uniform(0x9e37_79b9);
     // Water stirred for long: positions in no order, then moved by up to
     // half a cell (many change cells), then some points outside.
     let before: Vec<Vec2> = (0..20_000)

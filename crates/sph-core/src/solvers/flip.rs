@@ -1111,19 +1111,24 @@ fn across(f: f32, n: usize) -> (usize, usize, f32) {
 mod tests {
     use super::*;
 
+    /// Uniform numbers in [0, 1) from a fixed `seed` (xorshift32): the same
+    /// sequence on every run.
+    fn uniform(mut seed: u32) -> impl FnMut() -> f32 {
+        move || {
+            seed ^= seed << 13;
+            seed ^= seed >> 17;
+            seed ^= seed << 5;
+            (seed >> 8) as f32 / (1 << 24) as f32
+        }
+    }
+
     /// Three interleaved fields sampled at once give each field's own sample
     /// to the bit, for stencils inside, on the border of and outside both
     /// face grids.
     #[test]
     fn three_fields_sampled_at_once_are_each_sampled_alone() {
         let (nx, ny) = (7, 5);
-        let mut seed = 0x2545_f491u32;
-        let mut unit = move || {
-            seed ^= seed << 13;
-            seed ^= seed >> 17;
-            seed ^= seed << 5;
-            (seed >> 8) as f32 / (1 << 24) as f32
-        };
+        let mut unit = uniform(0x2545_f491);
         for (w, h, normal_is_y) in [(nx + 1, ny, false), (nx, ny + 1, true)] {
             let fields: [Vec<f32>; 3] =
                 std::array::from_fn(|_| (0..w * h).map(|_| unit() * 4.0 - 2.0).collect());
@@ -1153,13 +1158,7 @@ mod tests {
     fn separation_in_vectors_is_the_reference() {
         let (r0, strength) = (0.01f32, 0.3);
         let rule = Separation::new(r0, strength);
-        let mut seed = 0x9e37_79b9u32;
-        let mut unit = move || {
-            seed ^= seed << 13;
-            seed ^= seed >> 17;
-            seed ^= seed << 5;
-            (seed >> 8) as f32 / (1 << 24) as f32
-        };
+        let mut unit = uniform(0x9e37_79b9);
         let n = 120;
         let mut sx: Vec<f32> = (0..n).map(|_| 0.05 + 0.03 * unit()).collect();
         let mut sy: Vec<f32> = (0..n).map(|_| 0.05 + 0.03 * unit()).collect();
