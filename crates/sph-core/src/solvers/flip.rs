@@ -737,20 +737,27 @@ impl Flip {
                 let k0 = chunk * SEPARATION_CHUNK;
                 let range = k0..k0 + out.len();
                 // The particles of a cell four, two or one at a time, each
-                // vector of candidates loaded once for all of them.
-                for_each_group(grid, range, |runs, group| {
-                    // A particle handed back goes through the reference.
-                    let mut put = |first: usize, pushes: &[Option<Vec2>]| {
-                        for (k, push) in (first..).zip(pushes) {
-                            out[k - k0] = push.unwrap_or_else(|| rule.push_one(sx, sy, k, runs));
+                // vector of candidates loaded once for all of them (inlined
+                // into the walk, as WCSPH's loops are).
+                for_each_group(
+                    grid,
+                    range,
+                    #[inline(always)]
+                    |runs, group| {
+                        // A particle handed back goes through the reference.
+                        let mut put = |first: usize, pushes: &[Option<Vec2>]| {
+                            for (k, push) in (first..).zip(pushes) {
+                                out[k - k0] =
+                                    push.unwrap_or_else(|| rule.push_one(sx, sy, k, runs));
+                            }
+                        };
+                        match group {
+                            Group::Four(k) => put(k, &rule.push_lanes::<4>(sx, sy, k, runs)),
+                            Group::Two(k) => put(k, &rule.push_lanes::<2>(sx, sy, k, runs)),
+                            Group::One(k) => put(k, &rule.push_lanes::<1>(sx, sy, k, runs)),
                         }
-                    };
-                    match group {
-                        Group::Four(k) => put(k, &rule.push_lanes::<4>(sx, sy, k, runs)),
-                        Group::Two(k) => put(k, &rule.push_lanes::<2>(sx, sy, k, runs)),
-                        Group::One(k) => put(k, &rule.push_lanes::<1>(sx, sy, k, runs)),
-                    }
-                });
+                    },
+                );
             });
         let (rank, shift) = (&self.grid.rank, &self.shift);
         particles

@@ -625,15 +625,23 @@ trait GroupSums {
 }
 
 /// `kernel`'s sums for the sorted positions `range` into `out` (one per
-/// position), the particles of a cell four, two or one at a time.
+/// position), the particles of a cell four, two or one at a time. The
+/// group's closure is inlined into the walk: left as a call per group (the
+/// compiler's choice for a body this large), the density stage took 6-10%
+/// longer and the force stage 3-5%.
 #[inline(always)]
 fn sums_into<K: GroupSums>(kernel: &K, grid: &Grid, range: Range<usize>, out: &mut [K::Sum]) {
     let k0 = range.start;
-    for_each_group(grid, range, |runs, group| match group {
-        Group::Four(i) => out[i - k0..i - k0 + 4].copy_from_slice(&kernel.sums::<4>(runs, i)),
-        Group::Two(i) => out[i - k0..i - k0 + 2].copy_from_slice(&kernel.sums::<2>(runs, i)),
-        Group::One(i) => out[i - k0] = kernel.sums::<1>(runs, i)[0],
-    });
+    for_each_group(
+        grid,
+        range,
+        #[inline(always)]
+        |runs, group| match group {
+            Group::Four(i) => out[i - k0..i - k0 + 4].copy_from_slice(&kernel.sums::<4>(runs, i)),
+            Group::Two(i) => out[i - k0..i - k0 + 2].copy_from_slice(&kernel.sums::<2>(runs, i)),
+            Group::One(i) => out[i - k0] = kernel.sums::<1>(runs, i)[0],
+        },
+    );
 }
 
 /// One substep's semi-implicit Euler step with the walls and the guard
