@@ -3,10 +3,11 @@
 use crate::Config;
 use std::io::Write;
 use std::path::Path;
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 /// Runs the configured scenario for `seconds`, dumping every `dump_every`
-/// seconds (0 = only at the end) to `out/dump_NNNN.csv`. Returns the summary.
+/// seconds (0 = only at the end) to `out/dump_NNNN.csv`. Returns the summary:
+/// `wall_s` and the rates are the stepping's, `dump_s` the dumps' time.
 pub fn run(config: &Config, seconds: f32, dump_every: f32, out: &Path) -> Result<String, String> {
     std::fs::create_dir_all(out).map_err(|e| format!("{}: {e}", out.display()))?;
     let mut params = config.sph;
@@ -21,27 +22,36 @@ pub fn run(config: &Config, seconds: f32, dump_every: f32, out: &Path) -> Result
         frames
     };
     let mut dumps = 0;
-    let start = Instant::now();
+    // The solver's time alone: the dumps (shortest round-trip formatting
+    // of every value) are timed apart, so the rate does not depend on how
+    // often one asks for them.
+    let (mut stepping, mut dumping) = (Duration::ZERO, Duration::ZERO);
     for f in 1..=frames {
         if crate::quit_requested() {
             log::info!("simulate: quit requested after {} frames", f - 1);
             break;
         }
+        let start = Instant::now();
         solver.step_frame(&mut particles, &params, dt);
         particles.apply_removals();
+        stepping += start.elapsed();
         if f % every == 0 || f == frames {
+            let start = Instant::now();
             dump(&particles, &out.join(format!("dump_{dumps:04}.csv")))?;
+            dumping += start.elapsed();
             dumps += 1;
         }
     }
-    let wall = start.elapsed().as_secs_f64();
+    let wall = stepping.as_secs_f64();
     let c = &solver.counters;
     eprintln!("{c}");
     Ok(format!(
-        "summary: particles={} frames={frames} substeps={} wall_s={wall:.3} frames_per_s={:.2} particle_substeps_per_s={:.0}",
+        "summary: particles={} frames={} substeps={} wall_s={wall:.3} dump_s={:.3} frames_per_s={:.2} particle_substeps_per_s={:.0}",
         particles.len(),
+        c.frames,
         c.substeps,
-        frames as f64 / wall,
+        dumping.as_secs_f64(),
+        c.frames as f64 / wall,
         c.particle_substeps as f64 / wall
     ))
 }
