@@ -9,9 +9,15 @@
 //! give. Both are integrals over the half-plane beyond the wall that depend
 //! only on the distance to it, tabulated once per set of constants.
 
+use wide::{CmpLe, CmpLt, f32x8};
+
 use crate::kernels::Kernels;
 
 const SAMPLES: usize = 64;
+
+/// Particles the walls' passes test at once ([`WallTable::add_density`],
+/// [`WallTable::add_push`]).
+const BLOCK: usize = 8;
 
 /// Density and pressure-push profiles of a straight wall.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -96,6 +102,77 @@ impl WallTable {
         // Symmetric form with the wall at the particle's own pressure: p + p.
         [2.0 * p * fx, 2.0 * p * fy]
     }
+
+    /// `rho[k] +=` [`Self::density`] of the point `(x[k], y[k])` in a tank
+    /// `w` x `h`. A block of [`BLOCK`] points that all lie a support radius or
+    /// more from every wall gets exactly 0 from each wall and is skipped: in
+    /// a tank of any size most are, and the lookups, one point at a time,
+    /// were a fifth of the density stage.
+    pub fn add_density(&self, x: &[f32], y: &[f32], (w, h): (f32, f32), rho: &mut [f32]) {
+        let blocks = x
+            .chunks(BLOCK)
+            .zip(y.chunks(BLOCK))
+            .zip(rho.chunks_mut(BLOCK));
+        for ((x, y), rho) in blocks {
+            if self.any_near(x, y, (w, h)) {
+                for ((&x, &y), r) in x.iter().zip(y).zip(rho) {
+                    *r += self.density(x, y, w, h);
+                }
+            }
+        }
+    }
+
+    /// `force[k] +=` [`Self::push`] on the point `(x[k], y[k])` with pressure
+    /// `p[k]`, skipping as [`Self::add_density`] does a block far from every
+    /// wall whose pressures are all finite (each push is then ±0, which adds
+    /// nothing; a pressure that is not finite makes it NaN). The one
+    /// difference from adding every push: a force component that is exactly
+    /// -0.0 keeps its sign where adding +0.0 would make it +0.0, an equal
+    /// value (the force stage then adds gravity, which gives both the same
+    /// bits unless a component of gravity is itself -0.0).
+    pub fn add_push(
+        &self,
+        (x, y, p): (&[f32], &[f32], &[f32]),
+        (w, h): (f32, f32),
+        force: &mut [[f32; 2]],
+    ) {
+        let points = x.chunks(BLOCK).zip(y.chunks(BLOCK)).zip(p.chunks(BLOCK));
+        for (((x, y), p), force) in points.zip(force.chunks_mut(BLOCK)) {
+            if self.any_near(x, y, (w, h)) || !all_finite(p) {
+                for (((&x, &y), &p), f) in x.iter().zip(y).zip(p).zip(force) {
+                    let [px, py] = self.push(x, y, w, h, p);
+                    *f = [f[0] + px, f[1] + py];
+                }
+            }
+        }
+    }
+
+    /// Whether any of the points `(x[k], y[k])` (a block of [`BLOCK`]; true
+    /// for a shorter one) lies nearer than the support radius to a wall,
+    /// the test [`Self::lookup`] makes, eight points at once.
+    #[inline]
+    fn any_near(&self, x: &[f32], y: &[f32], (w, h): (f32, f32)) -> bool {
+        let (Ok(x), Ok(y)) = (<[f32; BLOCK]>::try_from(x), <[f32; BLOCK]>::try_from(y)) else {
+            return true;
+        };
+        let (x, y, r) = (f32x8::from(x), f32x8::from(y), f32x8::splat(self.h));
+        let near = x.simd_lt(r)
+            | (f32x8::splat(w) - x).simd_lt(r)
+            | y.simd_lt(r)
+            | (f32x8::splat(h) - y).simd_lt(r);
+        near.to_bitmask() != 0
+    }
+}
+
+/// Whether every value of `p` (a block of [`BLOCK`]; false for a shorter
+/// one) is finite.
+#[inline]
+fn all_finite(p: &[f32]) -> bool {
+    let Ok(p) = <[f32; BLOCK]>::try_from(p) else {
+        return false;
+    };
+    let p = f32x8::from(p);
+    p.abs().simd_le(f32x8::splat(f32::MAX)).to_bitmask() == 0xff
 }
 
 #[cfg(test)]
@@ -159,5 +236,75 @@ mod tests {
         assert!((fx2 - 2.0 * fx).abs() < 1e-3 * fx2, "linear in pressure");
         assert_eq!(t.push(p.support_radius, 0.5, w, h, 100.0), [0.0, 0.0]);
         assert_eq!(t.push(d, 0.5, w, h, 0.0), [0.0, 0.0]);
+    }
+
+    /// The block passes give the bits of the point-by-point functions (a
+    /// force that is exactly zero may keep the sign of zero it had, see
+    /// [`WallTable::add_push`]): in blocks all far from the walls (skipped),
+    /// blocks with one point near a wall or in a corner, a NaN position,
+    /// pressures negative, zero, infinite and NaN, forces of -0.0, and a
+    /// last block shorter than eight.
+    #[test]
+    fn the_block_passes_match_the_point_by_point_functions_bit_for_bit() {
+        let (t, p) = table();
+        let (w, h, r) = (1.0, 0.5, p.support_radius);
+        let n = 8 * 12 + 5;
+        let mut seed = 0x2545_f491_4f6c_dd1du64;
+        let mut next = move || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 40) as f32 / (1u64 << 24) as f32
+        };
+        // Interior points, then a few placed near the walls.
+        let mut x: Vec<f32> = (0..n).map(|_| 0.2 + 0.6 * next()).collect();
+        let mut y: Vec<f32> = (0..n).map(|_| 0.1 + 0.3 * next()).collect();
+        for (k, (px, py)) in [
+            (9, (0.3 * r, 0.25)),
+            (20, (w - 0.5 * r, 0.25)),
+            (35, (0.5, 0.9 * r)),
+            (44, (0.5, h - 0.1 * r)),
+            (53, (0.0, 0.0)),
+            (62, (f32::NAN, 0.25)),
+            (n - 2, (0.5 * r, 0.25)),
+        ] {
+            (x[k], y[k]) = (px, py);
+        }
+        let mut pressure: Vec<f32> = (0..n).map(|_| 2000.0 * next() - 500.0).collect();
+        for (k, v) in [(3, 0.0), (70, f32::INFINITY), (79, f32::NAN), (9, -0.0)] {
+            pressure[k] = v;
+        }
+        let rho0: Vec<f32> = (0..n).map(|_| 900.0 + 200.0 * next()).collect();
+        let force0: Vec<[f32; 2]> = (0..n)
+            .map(|k| {
+                if k % 5 == 0 {
+                    [-0.0, -0.0]
+                } else {
+                    [next() - 0.5, next()]
+                }
+            })
+            .collect();
+
+        let mut rho = rho0.clone();
+        t.add_density(&x, &y, (w, h), &mut rho);
+        let mut force = force0.clone();
+        t.add_push((&x, &y, &pressure), (w, h), &mut force);
+        for k in 0..n {
+            let want = rho0[k] + t.density(x[k], y[k], w, h);
+            assert_eq!(rho[k].to_bits(), want.to_bits(), "density of point {k}");
+            let [px, py] = t.push(x[k], y[k], w, h, pressure[k]);
+            let want = [force0[k][0] + px, force0[k][1] + py];
+            for a in 0..2 {
+                let same = force[k][a].to_bits() == want[a].to_bits()
+                    || (force[k][a] == 0.0 && want[a] == 0.0);
+                assert!(
+                    same,
+                    "push on point {k}, axis {a}: {:?} against {want:?}",
+                    force[k]
+                );
+            }
+        }
+        // The near points did get their walls.
+        assert!(rho[9] > rho0[9] && rho[53] > rho0[53] && force[20][0] != force0[20][0]);
     }
 }

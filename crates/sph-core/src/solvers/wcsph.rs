@@ -428,11 +428,12 @@ impl Wcsph {
                 // the rest as a stream over it.
                 let mut sums = [0.0; CHUNK];
                 sums_into(&kernel, grid, k0..k0 + len, &mut sums[..len]);
-                for (o, (r, sum)) in rho.iter_mut().zip(&sums[..len]).enumerate() {
+                for (r, sum) in rho.iter_mut().zip(&sums[..len]) {
                     *r = scale * sum; // eq. (2)
-                    if let Some(walls) = walls {
-                        *r += walls.density(c.x[k0 + o], c.y[k0 + o], w, h);
-                    }
+                }
+                if let Some(walls) = walls {
+                    let (x, y) = (&c.x[k0..k0 + len], &c.y[k0..k0 + len]);
+                    walls.add_density(x, y, (w, h), rho);
                 }
                 // Apart from the walls' branches, so that the compiler
                 // vectorises it (the division was a tenth of the stage).
@@ -512,14 +513,16 @@ impl Wcsph {
                 // As in the density stage: the sums into a buffer, then a stream.
                 let mut sums = [[0.0; 2]; CHUNK];
                 sums_into(&kernel, grid, k0..k0 + len, &mut sums[..len]);
-                for (o, &f) in sums[..len].iter().enumerate() {
-                    let i = k0 + o;
-                    let mut f = Vec2::from(f);
-                    if let Some(walls) = walls {
-                        f += Vec2::from(walls.push(c.x[i], c.y[i], w, th, sp[i]));
-                    }
-                    let a = f * sinv[i] + gravity;
-                    (ax[o], ay[o]) = (a.x, a.y);
+                let span = k0..k0 + len;
+                if let Some(walls) = walls {
+                    let points = (&c.x[span.clone()], &c.y[span.clone()], &sp[span.clone()]);
+                    walls.add_push(points, (w, th), &mut sums[..len]);
+                }
+                for ((ax, ay), (&f, &inv)) in
+                    ax.iter_mut().zip(ay).zip(sums.iter().zip(&sinv[span]))
+                {
+                    let a = Vec2::from(f) * inv + gravity;
+                    (*ax, *ay) = (a.x, a.y);
                 }
             });
     }
