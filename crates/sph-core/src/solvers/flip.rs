@@ -819,14 +819,11 @@ impl Separation {
 
     /// [`Self::push_one`] for the `P` sorted positions from `first` (of one
     /// cell), a whole vector of candidates at a time ([`for_each_window`]),
-    /// without a branch: each lane sums its own pushes, 1/r comes from the
-    /// hardware's estimate and a Newton step ([`lanes::inverse_sqrt`]), and
-    /// (r0 - r) / r is taken as r0 / r - 1. To rounding, not bit for bit:
-    /// the same for any thread count. (Summed in candidate order with an
-    /// exact square root and division, to push_one's bits, the loop took
-    /// a fifth of a settled tank's frame.) `None` for a particle that a
-    /// candidate other than itself coincides with (the caller then takes
-    /// `push_one`). `sx` and `sy` are padded by [`LANES`] values.
+    /// to the same bits: the same operations on each pair (a square root and
+    /// a division, exact in every lane), and each particle's pushes of the
+    /// pairs nearer than `r0` added in candidate order. `None` for a particle
+    /// that a candidate other than itself coincides with (the caller then
+    /// takes `push_one`). `sx` and `sy` are padded by [`LANES`] values.
     fn push_lanes<const P: usize>(
         &self,
         sx: &[f32],
@@ -842,13 +839,11 @@ impl Separation {
             r0_2: Lanes::splat(self.r0_2),
             tiny: Lanes::splat(1e-12 * self.r0_2),
             half: Lanes::splat(self.half),
-            push: [[Lanes::ZERO; 2]; P],
+            push: [Vec2::ZERO; P],
             coincident: [0; P],
         };
         for_each_window(sx, runs, &mut visit);
-        let mut push = [[0.0f32; 2]; P];
-        lanes::lane_sums_into(visit.push.as_flattened(), push.as_flattened_mut());
-        std::array::from_fn(|q| (visit.coincident[q] == 1).then_some(Vec2::from(push[q])))
+        std::array::from_fn(|q| (visit.coincident[q] == 1).then_some(visit.push[q]))
     }
 }
 
@@ -863,8 +858,7 @@ struct SeparationVisit<'a, const P: usize> {
     /// Squared distances at or below this are coincident.
     tiny: Lanes,
     half: Lanes,
-    /// Each particle's push, x and y, summed lane by lane.
-    push: [[Lanes; 2]; P],
+    push: [Vec2; P],
     /// Candidates at each particle's own place: itself, and any other.
     coincident: [u32; P],
 }
@@ -873,20 +867,25 @@ impl<const P: usize> Visit for SeparationVisit<'_, P> {
     #[inline(always)]
     fn visit<C: Candidates>(&mut self, at: C, xj: Lanes) {
         let yj = at.load(self.y);
-        let (one, zero) = (Lanes::splat(1.0), Lanes::splat(0.0));
         for q in 0..P {
             let dx = self.xi[q] - xj;
             let dy = self.yi[q] - yj;
-            let r2 = dx.mul_add(dx, dy * dy);
-            let coincident = r2.simd_le(self.tiny);
-            self.coincident[q] += lanes::lane_mask(coincident).count_ones();
-            // Nearer than r0 and not coincident (so r2 > tiny: 1/r is finite).
-            let near = r2.simd_lt(self.r0_2) & r2.simd_gt(self.tiny);
-            let inv_r = lanes::inverse_sqrt(lanes::max_of(r2, self.tiny));
-            let f = near.blend(self.half * self.r0.mul_sub(inv_r, one), zero);
-            let [px, py] = &mut self.push[q];
-            *px = f.mul_add(dx, *px);
-            *py = f.mul_add(dy, *py);
+            let r2 = dx * dx + dy * dy;
+            self.coincident[q] += lanes::lane_mask(r2.simd_le(self.tiny)).count_ones();
+            let mut near = lanes::lane_mask(r2.simd_lt(self.r0_2) & r2.simd_gt(self.tiny));
+            if near == 0 {
+                continue;
+            }
+            let r = r2.sqrt();
+            let f = self.half * (self.r0 - r) / r;
+            let (fx, fy) = ((f * dx).to_array(), (f * dy).to_array());
+            let push = &mut self.push[q];
+            while near != 0 {
+                let l = near.trailing_zeros() as usize;
+                push.x += fx[l];
+                push.y += fy[l];
+                near &= near - 1;
+            }
         }
     }
 }
@@ -1158,36 +1157,10 @@ mod tests {
         }
     }
 
-    /// How far the vector loop's push on sorted position `k` may lie from
-    /// [`Separation::push_one`]'s, per axis: its 1/r is within ~2e-7 of
-    /// the exact value ([`lanes::inverse_sqrt`]), which moves r0/r - 1 by
-    /// ~2e-7 r0/r and a pair's push by `half` times that times its offset;
-    /// and its sums round in another order, each within a few ulps of the
-    /// sum of magnitudes. Bounded at 5x both.
-    fn push_bound(
-        rule: &Separation,
-        sx: &[f32],
-        sy: &[f32],
-        k: usize,
-        runs: &[Range<usize>; 3],
-    ) -> Vec2 {
-        let (mut inverse, mut size) = (Vec2::ZERO, Vec2::ZERO);
-        for j in runs.iter().cloned().flatten() {
-            let d = Vec2::new(sx[k] - sx[j], sy[k] - sy[j]);
-            let r = d.length();
-            if j != k && r < rule.r0 && r > 0.0 {
-                let f = rule.half * (rule.r0 - r) / r;
-                inverse += rule.half * 2e-7 * rule.r0 / r * d.abs();
-                size += (f * d).abs();
-            }
-        }
-        5.0 * (inverse + 2.0 * LANES as f32 * f32::EPSILON * size)
-    }
-
     /// The vectorised separation pushes as the one-candidate-at-a-time
-    /// reference does, to rounding ([`push_bound`]), over runs of every
-    /// length against a vector, one particle or four at a time, and hands a
-    /// particle with a coincident neighbour back to the reference.
+    /// reference does, to the bit, over runs of every length against a
+    /// vector, one particle or four at a time, and hands a particle with a
+    /// coincident neighbour back to the reference.
     #[test]
     fn separation_in_vectors_is_the_reference() {
         let (r0, strength) = (0.01f32, 0.3);
@@ -1215,10 +1188,10 @@ mod tests {
                     let want = rule.push_one(&sx, &sy, k, &runs);
                     match got {
                         Some(got) => {
-                            let bound = push_bound(&rule, &sx, &sy, k, &runs);
                             assert!(
-                                (got - want).abs().cmple(bound).all(),
-                                "particle {k}, runs {runs:?}: {got} against {want} (bound {bound})"
+                                got.x.to_bits() == want.x.to_bits()
+                                    && got.y.to_bits() == want.y.to_bits(),
+                                "particle {k}, runs {runs:?}: {got} against {want}"
                             );
                             checked += 1;
                         }
