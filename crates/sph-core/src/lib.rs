@@ -34,6 +34,21 @@ pub mod solvers;
 pub mod walls;
 mod windows;
 
+/// What the crate's unit tests share.
+#[cfg(test)]
+mod testing {
+    /// Uniform numbers in [0, 1) from a fixed `seed` (xorshift32): the same
+    /// sequence on every run.
+    pub(crate) fn uniform(mut seed: u32) -> impl FnMut() -> f32 {
+        move || {
+            seed ^= seed << 13;
+            seed ^= seed >> 17;
+            seed ^= seed << 5;
+            (seed >> 8) as f32 / (1 << 24) as f32
+        }
+    }
+}
+
 pub use counters::Counters;
 pub use glam::Vec2;
 pub use grid::Grid;

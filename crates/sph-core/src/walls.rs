@@ -249,13 +249,7 @@ mod tests {
         let (t, p) = table();
         let (w, h, r) = (1.0, 0.5, p.support_radius);
         let n = 8 * 12 + 5;
-        let mut seed = 0x2545_f491_4f6c_dd1du64;
-        let mut next = move || {
-            seed ^= seed << 13;
-            seed ^= seed >> 7;
-            seed ^= seed << 17;
-            (seed >> 40) as f32 / (1u64 << 24) as f32
-        };
+        let mut next = crate::testing::uniform(0x2545_f491);
         // Interior points, then a few placed near the walls.
         let mut x: Vec<f32> = (0..n).map(|_| 0.2 + 0.6 * next()).collect();
         let mut y: Vec<f32> = (0..n).map(|_| 0.1 + 0.3 * next()).collect();

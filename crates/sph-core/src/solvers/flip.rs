@@ -1117,17 +1117,7 @@ fn across(f: f32, n: usize) -> (usize, usize, f32) {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    /// Uniform numbers in [0, 1) from a fixed `seed` (xorshift32): the same
-    /// sequence on every run.
-    fn uniform(mut seed: u32) -> impl FnMut() -> f32 {
-        move || {
-            seed ^= seed << 13;
-            seed ^= seed >> 17;
-            seed ^= seed << 5;
-            (seed >> 8) as f32 / (1 << 24) as f32
-        }
-    }
+    use crate::testing::uniform;
 
     /// Three interleaved fields sampled at once give each field's own sample
     /// to the bit, for stencils inside, on the border of and outside both
