@@ -34,6 +34,20 @@ pub mod solvers;
 pub mod walls;
 mod windows;
 
+pub use counters::Counters;
+pub use glam::Vec2;
+pub use grid::Grid;
+pub use kernels::{KernelNorm, Kernels};
+pub use material::MaterialProps;
+pub use params::{
+    DepthDamping, FlipParams, ParamError, Params, PressureForm, SolverKind, Tank, TimeStepping,
+    WcsphParams,
+};
+pub use particles::{Material, NewParticle, Particles, REMOVED};
+pub use scenario::{Scenario, ScenarioKind};
+pub use solid::{Contact, Solid};
+pub use solver::{Coupling, FrameReport, Method, Solver};
+
 /// What the crate's unit tests share.
 #[cfg(test)]
 mod testing {
@@ -48,17 +62,3 @@ mod testing {
         }
     }
 }
-
-pub use counters::Counters;
-pub use glam::Vec2;
-pub use grid::Grid;
-pub use kernels::{KernelNorm, Kernels};
-pub use material::MaterialProps;
-pub use params::{
-    DepthDamping, FlipParams, ParamError, Params, PressureForm, SolverKind, Tank, TimeStepping,
-    WcsphParams,
-};
-pub use particles::{Material, NewParticle, Particles, REMOVED};
-pub use scenario::{Scenario, ScenarioKind};
-pub use solid::{Contact, Solid};
-pub use solver::{Coupling, FrameReport, Method, Solver};
