@@ -32,7 +32,8 @@ pub struct WindowOptions {
 }
 
 /// Set, the window prints where the panel's touch switch and save button
-/// are (physical pixels), for the window test to click them.
+/// are (physical pixels), and how many edits the panel has applied, for the
+/// window test to click them and see that a click took.
 pub const PANEL_LAYOUT_ENV: &str = "RUTSUBO_PANEL_LAYOUT";
 
 /// What a window run did, printed when it ends.
@@ -105,6 +106,8 @@ struct App {
     panel_path: std::path::PathBuf,
     /// The panel's widget places, as last printed for the window test.
     panel_layout: Option<[(i32, i32); 2]>,
+    /// The panel's edits last printed for the window test.
+    panel_edits_shown: u64,
 }
 
 /// What the window records or plays.
@@ -155,6 +158,7 @@ pub fn run(
         panel: None,
         panel_path: options_path,
         panel_layout: None,
+        panel_edits_shown: 0,
     };
     event_loop.run_app(&mut app).map_err(|e| e.to_string())?;
     app.report.panel_edits = app.panel.as_ref().map_or(0, |p| p.applied);
@@ -297,6 +301,10 @@ impl App {
                         "panel: touch at {} {} save at {} {}",
                         now[0].0, now[0].1, now[1].0, now[1].1
                     );
+                }
+                if panel.applied > self.panel_edits_shown {
+                    self.panel_edits_shown = panel.applied;
+                    eprintln!("panel: edits {}", panel.applied);
                 }
             }
         }

@@ -37,12 +37,25 @@ for try in 1 2 3 4; do
   xdotool key --clearmodifiers t
   for i in $(seq 1 30); do grep -q 'panel: touch at' {err} && break 2; sleep 0.1; done
 done
-set -- $(grep 'panel: touch at' {err} | tail -1)
-tx=$4; ty=$5; sx=$8; sy=$9
-xdotool mousemove --window "$wid" "$tx" "$ty" click 1
-sleep 0.7
-xdotool mousemove --window "$wid" "$sx" "$sy" click 1
-sleep 0.7
+# The panel's first frames may still move its widgets (the window prints
+# each new layout): read the layout once it has settled, and again before
+# each try. A click lost on a slow machine is clicked again, but only once
+# no edit has shown within three seconds (a second click would undo it).
+sleep 0.5
+for try in 1 2 3; do
+  set -- $(grep 'panel: touch at' {err} | tail -1)
+  xdotool mousemove --window "$wid" "$4" "$5"
+  sleep 0.2
+  xdotool click 1
+  for i in $(seq 1 30); do grep -q 'panel: edits' {err} && break 2; sleep 0.1; done
+done
+for try in 1 2 3; do
+  set -- $(grep 'panel: touch at' {err} | tail -1)
+  xdotool mousemove --window "$wid" "$8" "$9"
+  sleep 0.2
+  xdotool click 1
+  for i in $(seq 1 30); do grep -q 'saved to' {err} && break 2; sleep 0.1; done
+done
 xdotool key --clearmodifiers q
 for i in $(seq 1 100); do kill -0 $pid 2>/dev/null || break; sleep 0.1; done
 if kill -0 $pid 2>/dev/null; then echo "still running"; kill -9 $pid; fi
