@@ -41,21 +41,20 @@ done
 # each new layout): read the layout once it has settled, and again before
 # each try. A click lost on a slow machine is clicked again, but only once
 # no edit has shown within three seconds (a second click would undo it).
+# click_until X_FIELD Y_FIELD PATTERN: clicks the widget at fields X_FIELD
+# and Y_FIELD of the last layout line until PATTERN shows.
+click_until() {{
+  for try in 1 2 3; do
+    at=$(grep 'panel: touch at' {err} | tail -1 | awk -v a="$1" -v b="$2" '{{print $a, $b}}')
+    xdotool mousemove --window "$wid" $at
+    sleep 0.2
+    xdotool click 1
+    for i in $(seq 1 30); do grep -q "$3" {err} && return; sleep 0.1; done
+  done
+}}
 sleep 0.5
-for try in 1 2 3; do
-  set -- $(grep 'panel: touch at' {err} | tail -1)
-  xdotool mousemove --window "$wid" "$4" "$5"
-  sleep 0.2
-  xdotool click 1
-  for i in $(seq 1 30); do grep -q 'panel: edits' {err} && break 2; sleep 0.1; done
-done
-for try in 1 2 3; do
-  set -- $(grep 'panel: touch at' {err} | tail -1)
-  xdotool mousemove --window "$wid" "$8" "$9"
-  sleep 0.2
-  xdotool click 1
-  for i in $(seq 1 30); do grep -q 'saved to' {err} && break 2; sleep 0.1; done
-done
+click_until 4 5 'panel: edits'
+click_until 8 9 'saved to'
 xdotool key --clearmodifiers q
 for i in $(seq 1 100); do kill -0 $pid 2>/dev/null || break; sleep 0.1; done
 if kill -0 $pid 2>/dev/null; then echo "still running"; kill -9 $pid; fi

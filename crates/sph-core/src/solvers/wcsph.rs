@@ -513,14 +513,12 @@ impl Wcsph {
                 // As in the density stage: the sums into a buffer, then a stream.
                 let mut sums = [[0.0; 2]; CHUNK];
                 sums_into(&kernel, grid, k0..k0 + len, &mut sums[..len]);
-                let span = k0..k0 + len;
                 if let Some(walls) = walls {
-                    let points = (&c.x[span.clone()], &c.y[span.clone()], &sp[span.clone()]);
+                    let points = (&c.x[k0..k0 + len], &c.y[k0..k0 + len], &sp[k0..k0 + len]);
                     walls.add_push(points, (w, th), &mut sums[..len]);
                 }
-                for ((ax, ay), (&f, &inv)) in
-                    ax.iter_mut().zip(ay).zip(sums.iter().zip(&sinv[span]))
-                {
+                let inv = &sinv[k0..k0 + len];
+                for ((ax, ay), (&f, &inv)) in ax.iter_mut().zip(ay).zip(sums.iter().zip(inv)) {
                     let a = Vec2::from(f) * inv + gravity;
                     (*ax, *ay) = (a.x, a.y);
                 }
