@@ -171,9 +171,105 @@ pub(crate) fn for_each_group(
     }
 }
 
+/// Calls `f(first, len, runs)` over the sorted positions `range`, in order,
+/// in groups `first..first + len` of up to `width` particles: as many whole
+/// cells of one row as fit (a cell with more than `width` particles is cut),
+/// with `runs`, the three runs of sorted positions that hold every
+/// candidate of any of them (the block of cells around theirs, one row of
+/// it per run). For the loops that take a group's particles as a vector's
+/// lanes and its candidates one at a time: whole cells keep the block
+/// small (two cells of about four particles read four cells a row, where
+/// eight positions from anywhere mostly span three cells and read five).
+#[inline(always)]
+pub(crate) fn for_each_row_group(
+    grid: &Grid,
+    range: Range<usize>,
+    width: usize,
+    mut f: impl FnMut(usize, usize, &[Range<usize>; 3]),
+) {
+    let (cells, start, nx, ny) = (&grid.sorted_cell, &grid.cell_start, grid.nx, grid.ny);
+    let end_of = |cell: usize| start[cell + 1] as usize;
+    let mut i = range.start;
+    while i < range.end {
+        let first_cell = cells[i] as usize;
+        let (cx, cy) = (first_cell % nx, first_cell / nx);
+        let limit = (i + width).min(range.end);
+        // The next cells of the row while they fit.
+        let (mut last, mut end) = (first_cell, end_of(first_cell).min(limit));
+        while last - cy * nx + 1 < nx && end < limit && end_of(last + 1) <= limit {
+            last += 1;
+            end = end_of(last);
+        }
+        let x0 = cx.saturating_sub(1);
+        let x1 = (last - cy * nx + 1).min(nx - 1);
+        let run = |y: usize| start[y * nx + x0] as usize..end_of(y * nx + x1);
+        let runs = [
+            if cy > 0 { run(cy - 1) } else { 0..0 },
+            run(cy),
+            if cy + 1 < ny { run(cy + 1) } else { 0..0 },
+        ];
+        f(i, end - i, &runs);
+        i = end;
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+    use glam::Vec2;
+
+    /// Row groups take each position of the range once, in order, within
+    /// one row of cells and at most `width` at a time, whole cells where
+    /// they fit, and their runs hold the 3x3 block of every member's cell:
+    /// a clustered cloud (some cells far fuller than `width`), ranges that
+    /// start and end inside cells.
+    #[test]
+    fn row_groups_cover_the_range_with_every_members_candidates() {
+        let (nx, ny, h) = (7, 5, 0.1);
+        let mut uniform = crate::testing::uniform(7);
+        let pos: Vec<Vec2> = (0..300)
+            .map(|k| {
+                let (u, v) = (uniform(), uniform());
+                // A third of them in one cell.
+                if k % 3 == 0 {
+                    Vec2::new(0.31 + 0.05 * u, 0.22 + 0.05 * v)
+                } else {
+                    Vec2::new(u * nx as f32 * h, v * ny as f32 * h)
+                }
+            })
+            .collect();
+        let mut grid = Grid::default();
+        grid.build_cells(&pos, nx, ny, h);
+        let n = pos.len();
+        for (range, width) in [(0..n, 8), (0..n, 16), (3..n - 5, 8), (100..101, 8)] {
+            let mut next = range.start;
+            let mut groups = 0;
+            for_each_row_group(&grid, range.clone(), width, |first, len, runs| {
+                groups += 1;
+                assert_eq!(first, next, "groups in order, none skipped");
+                assert!(len >= 1 && len <= width, "group of {len}");
+                next = first + len;
+                let cells = &grid.sorted_cell[first..next];
+                let row = cells[0] as usize / nx;
+                assert!(cells.iter().all(|&c| c as usize / nx == row), "one row");
+                // Whole cells unless the group is full or the range ends.
+                if len < width && next < range.end {
+                    let cut = grid.sorted_cell[next - 1] == grid.sorted_cell[next];
+                    assert!(!cut, "a cell cut though the group had room");
+                }
+                let candidates: Vec<usize> = runs.iter().cloned().flatten().collect();
+                for &c in cells {
+                    for block in grid.neighbour_ranges(c) {
+                        for k in block {
+                            assert!(candidates.contains(&k), "cell {c}: candidate {k} missing");
+                        }
+                    }
+                }
+            });
+            assert_eq!(next, range.end, "the whole range");
+            assert!(groups <= range.len(), "{groups} groups");
+        }
+    }
 
     /// The neighbour loops' vectors visit every candidate of a cell's runs
     /// exactly once, with its own x, and only lanes moved [`FAR`] away

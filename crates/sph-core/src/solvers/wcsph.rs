@@ -29,13 +29,30 @@ use crate::passes::{self, Surface};
 use crate::solid::Solid;
 use crate::solver::{Coupling, FrameReport, Method};
 use crate::walls::WallTable;
-use crate::windows::{Candidates, Group, Visit, for_each_group, for_each_window};
+use crate::windows::{
+    Candidates, Group, Visit, for_each_group, for_each_row_group, for_each_window,
+};
 
 /// Particles the integration stream steps at once (`f32x8`).
 const STREAM_LANES: usize = 8;
 
 /// Particles one task of a parallel pass takes.
 const CHUNK: usize = 512;
+
+/// Whether the density and force loops put a group's particles in a
+/// vector's lanes and take their candidates one at a time
+/// ([`for_each_row_group`]), rather than a cell's particles four at a time
+/// against a vector of candidates ([`for_each_group`]). With eight lanes
+/// (AVX2) the candidates in lanes leave four particles' sums and operands
+/// more than the sixteen registers hold, and each group ends in lane sums;
+/// the particles in lanes need two accumulators (the force loop) and
+/// evaluate about 46 candidates a particle against 40 lanes, and were
+/// faster: in one process, the two alternating call by call (falling block
+/// 100,000, 1 and 2 threads, real and paper gravity), density 1.06-1.12x
+/// and forces 1.14-1.19x. With sixteen lanes (AVX-512: 32 registers, one vector a run)
+/// a group would span about four cells and read six a row: the candidates
+/// stay in lanes there.
+const ROW_GROUPS: bool = LANES < 16;
 
 /// WCSPH scratch: the particles in cell order for the frame, and the grid
 /// that sorted them. World state lives in [`Particles`], passed in, and is
@@ -49,10 +66,8 @@ pub struct Wcsph {
     sorted: Columns,
     /// The order before the last sort; swapped with `sorted` by each sort.
     spare: Columns,
-    /// Density [kg/m²], pressure and 1/density, in cell order.
-    rho: Vec<f32>,
-    p: Vec<f32>,
-    inv_rho: Vec<f32>,
+    /// The density stage's results.
+    dens: Densities,
     /// Accelerations of the force stage, plus the coupling's [m/s²], in
     /// cell order.
     ax: Vec<f32>,
@@ -66,6 +81,21 @@ pub struct Wcsph {
     broken: Vec<u32>,
     walls: WallTable,
     surface: Surface,
+}
+
+/// The density stage's results, in cell order, each column padded as
+/// [`Columns`]' are.
+#[derive(Clone, Debug, Default)]
+struct Densities {
+    /// Density [kg/m²], pressure and 1/density.
+    rho: Vec<f32>,
+    p: Vec<f32>,
+    inv_rho: Vec<f32>,
+    /// Each particle's own factors in the force loop as a neighbour: p/ρ
+    /// times the pressure constant and 1/ρ times the viscosity constant
+    /// ([`ForceScales`]).
+    p_term: Vec<f32>,
+    visc_term: Vec<f32>,
 }
 
 /// Particle state in the solver's order, each column padded by a whole
@@ -327,7 +357,7 @@ impl Wcsph {
         for (k, &i) in self.sorted.id.iter().enumerate() {
             self.slot[i as usize] = k as u32;
         }
-        let (c, slot, rho, p) = (&self.sorted, &self.slot, &self.rho, &self.p);
+        let (c, slot, rho, p) = (&self.sorted, &self.slot, &self.dens.rho, &self.dens.p);
         particles
             .pos
             .par_iter_mut()
@@ -401,14 +431,20 @@ impl Wcsph {
                 .update(&kern, mass, params.particle_spacing, params.rest_density);
         }
         let n = self.len();
-        for col in [&mut self.rho, &mut self.p, &mut self.inv_rho] {
+        let d = &mut self.dens;
+        let columns = [
+            &mut d.rho,
+            &mut d.p,
+            &mut d.inv_rho,
+            &mut d.p_term,
+            &mut d.visc_term,
+        ];
+        for col in columns {
             pad_to(col, n);
         }
+        let scales = ForceScales::new(params, mass, &kern);
         let (grid, c) = (&self.grid, &self.sorted);
-        let kernel = DensityKernel {
-            c,
-            h2: Lanes::splat(kern.h2),
-        };
+        let kernel = DensityKernel::new(c, &kern);
         let scale = mass * kern.poly6_coef;
         let (k, rho0, clamp) = (
             params.wcsph.pressure_stiffness,
@@ -417,17 +453,21 @@ impl Wcsph {
         );
         let walls = params.wcsph.wall_compensation.then_some(&self.walls);
         let (w, h) = (params.tank.width, params.tank.height);
-        self.rho[..n]
+        let terms = d.p_term[..n]
             .par_chunks_mut(CHUNK)
-            .zip(self.p[..n].par_chunks_mut(CHUNK))
-            .zip(self.inv_rho[..n].par_chunks_mut(CHUNK))
+            .zip(d.visc_term[..n].par_chunks_mut(CHUNK));
+        d.rho[..n]
+            .par_chunks_mut(CHUNK)
+            .zip(d.p[..n].par_chunks_mut(CHUNK))
+            .zip(d.inv_rho[..n].par_chunks_mut(CHUNK))
+            .zip(terms)
             .enumerate()
-            .for_each(|(chunk, ((rho, p), inv))| {
+            .for_each(|(chunk, (((rho, p), inv), (p_term, visc_term)))| {
                 let (k0, len) = (chunk * CHUNK, rho.len());
                 // The neighbour sums first, into the chunk's own buffer, then
                 // the rest as a stream over it.
                 let mut sums = [0.0; CHUNK];
-                sums_into(&kernel, grid, k0..k0 + len, &mut sums[..len]);
+                kernel.sums_into(grid, k0..k0 + len, &mut sums[..len], ROW_GROUPS);
                 for (r, sum) in rho.iter_mut().zip(&sums[..len]) {
                     *r = scale * sum; // eq. (2)
                 }
@@ -441,6 +481,11 @@ impl Wcsph {
                     let pressure = k * (r - rho0); // eq. (3)
                     *p = if clamp { pressure.max(0.0) } else { pressure };
                     *inv = 1.0 / r;
+                }
+                let (pt, vt) = (p_term.iter_mut(), visc_term.iter_mut());
+                for ((pt, vt), (&p, &inv)) in pt.zip(vt).zip(p.iter().zip(&*inv)) {
+                    *pt = p * inv * scales.pressure;
+                    *vt = inv * scales.viscosity;
                 }
             });
     }
@@ -479,31 +524,11 @@ impl Wcsph {
         let n = self.len();
         self.ax.resize(n, 0.0);
         self.ay.resize(n, 0.0);
-        let (grid, c, sp, sinv) = (&self.grid, &self.sorted, &self.p, &self.inv_rho);
-        let h = Lanes::splat(kern.h);
-        let r_min2 = Lanes::splat((1e-6 * kern.h) * (1e-6 * kern.h));
-        // With p_j + sign * p_i this is the symmetric (+1) or difference (-1) form.
-        let sign = match params.wcsph.pressure_form {
-            PressureForm::Symmetric => 1.0,
-            PressureForm::Difference => -1.0,
-        };
-        // The signs of eq. (7) and of r_ij are folded into the use of r_i - r_j
-        // below; the printed 1/2 is dropped (see `PressureForm`).
-        let press_scale = mass * kern.spiky_coef;
-        let visc_scale = params.viscosity * mass * kern.visc_coef;
+        let (grid, c, sp, sinv) = (&self.grid, &self.sorted, &self.dens.p, &self.dens.inv_rho);
         let gravity = params.gravity;
         let walls = params.wcsph.wall_compensation.then_some(&self.walls);
         let (w, th) = (params.tank.width, params.tank.height);
-        let kernel = ForceKernel {
-            c,
-            sp,
-            sinv,
-            h,
-            r_min2,
-            press_scale: Lanes::splat(press_scale),
-            pi_scale: Lanes::splat(sign) * Lanes::splat(press_scale),
-            visc_scale: Lanes::splat(visc_scale),
-        };
+        let kernel = ForceKernel::new(c, &self.dens, params, mass, &kern);
         self.ax
             .par_chunks_mut(CHUNK)
             .zip(self.ay.par_chunks_mut(CHUNK))
@@ -512,7 +537,7 @@ impl Wcsph {
                 let (k0, len) = (chunk * CHUNK, ax.len());
                 // As in the density stage: the sums into a buffer, then a stream.
                 let mut sums = [[0.0; 2]; CHUNK];
-                sums_into(&kernel, grid, k0..k0 + len, &mut sums[..len]);
+                kernel.sums_into(grid, k0..k0 + len, &mut sums[..len], ROW_GROUPS);
                 if let Some(walls) = walls {
                     let points = (&c.x[k0..k0 + len], &c.y[k0..k0 + len], &sp[k0..k0 + len]);
                     walls.add_push(points, (w, th), &mut sums[..len]);
@@ -618,31 +643,75 @@ impl Wcsph {
     }
 }
 
-/// A neighbour loop's sums for `P` particles of one cell at once, from
-/// sorted position `first`, over the cell's candidate `runs`.
+/// A neighbour loop's sums, by either walk.
 trait GroupSums {
     type Sum: Copy;
+
+    /// The sums of `P` particles of one cell at once, from sorted position
+    /// `first`, over the cell's candidate `runs`, a vector of candidates at
+    /// a time.
     fn sums<const P: usize>(&self, runs: &[Range<usize>; 3], first: usize) -> [Self::Sum; P];
+
+    /// The sums of the [`LANES`] particles from sorted position `first`, one
+    /// a lane, over `runs` (a row group's, [`for_each_row_group`]) a
+    /// candidate at a time. The lanes past the group hold the next positions
+    /// or the columns' padding; their sums are not used.
+    fn row_sums(&self, runs: &[Range<usize>; 3], first: usize) -> [Self::Sum; LANES];
+
+    /// The sums for the sorted positions `range` into `out` (one per
+    /// position): in row groups where `rows` ([`ROW_GROUPS`]), else a
+    /// cell's particles four, two or one at a time. The group's closure is
+    /// inlined into the walk: left as a call per group (the compiler's
+    /// choice for a body this large), the density stage took 6-10% longer
+    /// and the force stage 3-5%.
+    #[inline(always)]
+    fn sums_into(&self, grid: &Grid, range: Range<usize>, out: &mut [Self::Sum], rows: bool)
+    where
+        Self: Sized,
+    {
+        let k0 = range.start;
+        if rows {
+            for_each_row_group(
+                grid,
+                range,
+                LANES,
+                #[inline(always)]
+                |first, len, runs| {
+                    let sums = self.row_sums(runs, first);
+                    out[first - k0..first - k0 + len].copy_from_slice(&sums[..len]);
+                },
+            );
+            return;
+        }
+        for_each_group(
+            grid,
+            range,
+            #[inline(always)]
+            |runs, group| match group {
+                Group::Four(i) => out[i - k0..i - k0 + 4].copy_from_slice(&self.sums::<4>(runs, i)),
+                Group::Two(i) => out[i - k0..i - k0 + 2].copy_from_slice(&self.sums::<2>(runs, i)),
+                Group::One(i) => out[i - k0] = self.sums::<1>(runs, i)[0],
+            },
+        );
+    }
 }
 
-/// `kernel`'s sums for the sorted positions `range` into `out` (one per
-/// position), the particles of a cell four, two or one at a time. The
-/// group's closure is inlined into the walk: left as a call per group (the
-/// compiler's choice for a body this large), the density stage took 6-10%
-/// longer and the force stage 3-5%.
-#[inline(always)]
-fn sums_into<K: GroupSums>(kernel: &K, grid: &Grid, range: Range<usize>, out: &mut [K::Sum]) {
-    let k0 = range.start;
-    for_each_group(
-        grid,
-        range,
-        #[inline(always)]
-        |runs, group| match group {
-            Group::Four(i) => out[i - k0..i - k0 + 4].copy_from_slice(&kernel.sums::<4>(runs, i)),
-            Group::Two(i) => out[i - k0..i - k0 + 2].copy_from_slice(&kernel.sums::<2>(runs, i)),
-            Group::One(i) => out[i - k0] = kernel.sums::<1>(runs, i)[0],
-        },
-    );
+/// The constants of the force loop's two terms, eqs. (4) and (5): the
+/// signs of eq. (7) and of r_ij are folded into the loop's use of r_i - r_j,
+/// and the printed 1/2 is dropped (see `PressureForm`).
+#[derive(Clone, Copy)]
+struct ForceScales {
+    pressure: f32,
+    viscosity: f32,
+}
+
+impl ForceScales {
+    fn new(params: &Params, mass: f32, kern: &Kernels) -> Self {
+        Self {
+            pressure: mass * kern.spiky_coef,
+            viscosity: params.viscosity * mass * kern.visc_coef,
+        }
+    }
 }
 
 /// One substep's semi-implicit Euler step with the walls and the guard
@@ -701,6 +770,15 @@ struct DensityKernel<'a> {
     h2: Lanes,
 }
 
+impl<'a> DensityKernel<'a> {
+    fn new(c: &'a Columns, kern: &Kernels) -> Self {
+        Self {
+            c,
+            h2: Lanes::splat(kern.h2),
+        }
+    }
+}
+
 impl GroupSums for DensityKernel<'_> {
     type Sum = f32;
 
@@ -720,6 +798,36 @@ impl GroupSums for DensityKernel<'_> {
         let mut sums = [0.0; P];
         lanes::lane_sums_into(&visit.acc, &mut sums);
         sums
+    }
+
+    /// The same sums, the particles in lanes, into four sums a lane (one
+    /// sum would wait on each addition before the next).
+    #[inline(always)]
+    fn row_sums(&self, runs: &[Range<usize>; 3], first: usize) -> [f32; LANES] {
+        let c = self.c;
+        let (xi, yi) = (lanes::load(&c.x, first), lanes::load(&c.y, first));
+        let (h2, zero) = (self.h2, Lanes::splat(0.0));
+        let mut acc = [zero; 4];
+        let add = |acc: &mut Lanes, xj: f32, yj: f32| {
+            let dx = xi - Lanes::splat(xj);
+            let dy = yi - Lanes::splat(yj);
+            let w = lanes::max_of(dx.mul_neg_add(dx, dy.mul_neg_add(dy, h2)), zero);
+            *acc = (w * w).mul_add(w, *acc); // eq. (6)
+        };
+        for run in runs {
+            let xs = &c.x[run.clone()];
+            let ys = &c.y[run.clone()][..xs.len()];
+            let whole = xs.len() - xs.len() % 4;
+            for (x, y) in xs[..whole].chunks_exact(4).zip(ys[..whole].chunks_exact(4)) {
+                for q in 0..4 {
+                    add(&mut acc[q], x[q], y[q]);
+                }
+            }
+            for (q, (&x, &y)) in xs[whole..].iter().zip(&ys[whole..]).enumerate() {
+                add(&mut acc[q], x, y);
+            }
+        }
+        ((acc[0] + acc[1]) + (acc[2] + acc[3])).to_array()
     }
 }
 
@@ -746,20 +854,43 @@ impl<const P: usize> Visit for DensityVisit<'_, P> {
     }
 }
 
-/// What the force loop reads: the sorted columns and the kernel's constants.
+/// What the force loop reads: the sorted columns, each candidate's own
+/// factors (`p_term`, `visc_term`: the density stage's) and the kernel's
+/// constants.
 struct ForceKernel<'a> {
     c: &'a Columns,
     sp: &'a [f32],
     sinv: &'a [f32],
+    p_term: &'a [f32],
+    visc_term: &'a [f32],
     h: Lanes,
     r_min2: Lanes,
-    press_scale: Lanes,
     /// `sign` (of the pressure form) times the pressure constant: p_i's.
     pi_scale: Lanes,
-    visc_scale: Lanes,
 }
 
-impl GroupSums for ForceKernel<'_> {
+impl<'a> ForceKernel<'a> {
+    fn new(c: &'a Columns, d: &'a Densities, params: &Params, mass: f32, kern: &Kernels) -> Self {
+        // With p_j + sign * p_i this is the symmetric (+1) or difference (-1) form.
+        let sign = match params.wcsph.pressure_form {
+            PressureForm::Symmetric => 1.0,
+            PressureForm::Difference => -1.0,
+        };
+        let press_scale = ForceScales::new(params, mass, kern).pressure;
+        Self {
+            c,
+            sp: &d.p,
+            sinv: &d.inv_rho,
+            p_term: &d.p_term,
+            visc_term: &d.visc_term,
+            h: Lanes::splat(kern.h),
+            r_min2: Lanes::splat((1e-6 * kern.h) * (1e-6 * kern.h)),
+            pi_scale: Lanes::splat(sign) * Lanes::splat(press_scale),
+        }
+    }
+}
+
+impl<'a> GroupSums for ForceKernel<'a> {
     type Sum = [f32; 2];
 
     /// The sums over the candidates of eq. (4) plus eq. (5), with their
@@ -770,12 +901,11 @@ impl GroupSums for ForceKernel<'_> {
         let at = |col: &[f32], q: usize| Lanes::splat(col[first + q]);
         let mut visit = ForceVisit {
             c,
-            sp,
             sinv: self.sinv,
+            p_term: self.p_term,
+            visc_term: self.visc_term,
             h: self.h,
             r_min2: self.r_min2,
-            press_scale: self.press_scale,
-            visc_scale: self.visc_scale,
             xi: std::array::from_fn(|q| at(&c.x, q)),
             yi: std::array::from_fn(|q| at(&c.y, q)),
             vxi: std::array::from_fn(|q| at(&c.vx, q)),
@@ -788,6 +918,41 @@ impl GroupSums for ForceKernel<'_> {
         lanes::lane_sums_into(visit.acc.as_flattened(), sums.as_flattened_mut());
         sums
     }
+
+    /// The same sums, the particles in lanes: the same operations on each
+    /// pair, added in the candidates' order.
+    #[inline(always)]
+    fn row_sums(&self, runs: &[Range<usize>; 3], first: usize) -> [[f32; 2]; LANES] {
+        let c = self.c;
+        let at = |col: &[f32]| lanes::load(col, first);
+        let (xi, yi, vxi, vyi) = (at(&c.x), at(&c.y), at(&c.vx), at(&c.vy));
+        let pi = self.pi_scale * at(self.sp);
+        let (h, r_min2, zero) = (self.h, self.r_min2, Lanes::splat(0.0));
+        let (mut fx, mut fy) = (zero, zero);
+        for run in runs {
+            let xs = &c.x[run.clone()];
+            let m = xs.len();
+            // The same length as `xs`, so the loop's reads need no checks.
+            let col = |col: &'a [f32]| &col[run.start..run.start + m];
+            let (ys, vxs, vys) = (col(&c.y), col(&c.vx), col(&c.vy));
+            let (invs, p_terms, visc_terms) =
+                (col(self.sinv), col(self.p_term), col(self.visc_term));
+            for k in 0..m {
+                let inv_j = Lanes::splat(invs[k]);
+                let dx = xi - Lanes::splat(xs[k]);
+                let dy = yi - Lanes::splat(ys[k]);
+                let r2 = dx.mul_add(dx, dy.mul_add(dy, r_min2));
+                let inv_r = lanes::inverse_sqrt(r2);
+                let t = lanes::max_of(r2.mul_neg_add(inv_r, h), zero);
+                let press = pi.mul_add(inv_j, Lanes::splat(p_terms[k])) * inv_r * (t * t);
+                let visc = Lanes::splat(visc_terms[k]) * t;
+                fx = visc.mul_add(Lanes::splat(vxs[k]) - vxi, press.mul_add(dx, fx));
+                fy = visc.mul_add(Lanes::splat(vys[k]) - vyi, press.mul_add(dy, fy));
+            }
+        }
+        let (fx, fy) = (fx.to_array(), fy.to_array());
+        std::array::from_fn(|q| [fx[q], fy[q]])
+    }
 }
 
 /// The force loop over one vector of candidates, for `P` particles. It
@@ -798,12 +963,11 @@ impl GroupSums for ForceKernel<'_> {
 /// sums stay in AVX2's sixteen registers.
 struct ForceVisit<'a, const P: usize> {
     c: &'a Columns,
-    sp: &'a [f32],
     sinv: &'a [f32],
+    p_term: &'a [f32],
+    visc_term: &'a [f32],
     h: Lanes,
     r_min2: Lanes,
-    press_scale: Lanes,
-    visc_scale: Lanes,
     xi: [Lanes; P],
     yi: [Lanes; P],
     vxi: [Lanes; P],
@@ -820,10 +984,8 @@ impl<const P: usize> Visit for ForceVisit<'_, P> {
         let (h, r_min2) = (self.h, self.r_min2);
         let yj = at.load(&c.y);
         let (vxj, vyj) = (at.load(&c.vx), at.load(&c.vy));
-        let (pj, inv_j) = (at.load(self.sp), at.load(self.sinv));
-        // The candidates' factors, shared by the P particles.
-        let pj_inv = pj * inv_j * self.press_scale;
-        let visc_j = inv_j * self.visc_scale;
+        let inv_j = at.load(self.sinv);
+        let (pj_inv, visc_j) = (at.load(self.p_term), at.load(self.visc_term));
         for q in 0..P {
             let dx = self.xi[q] - xj;
             let dy = self.yi[q] - yj;
@@ -857,6 +1019,64 @@ mod tests {
     /// The same value, or both not a number (whose payload is not promised).
     fn same(a: f32, b: f32) -> bool {
         a.to_bits() == b.to_bits() || (a.is_nan() && b.is_nan())
+    }
+
+    /// The two walks of the neighbour loops ([`ROW_GROUPS`]) give the same
+    /// density and force sums to rounding (they add in other orders), each
+    /// particle's from its own candidates: a stirred, settling tank whose
+    /// cells hold from none to many particles, the walks over chunks of
+    /// positions as the stages take them. Whichever walk the build uses, the
+    /// reference test (`tests/reference.rs`) checks against a brute-force sum.
+    #[test]
+    fn both_walks_give_the_same_sums() {
+        let mut params = Params::paper_wcsph();
+        let mut particles = crate::scenario::dam_break_with(&mut params, 3000);
+        let mut solver = Wcsph::default();
+        let mut counters = Counters::default();
+        for _ in 0..20 {
+            solver.step_frame(
+                &mut particles,
+                &params,
+                1.0 / 60.0,
+                &mut (),
+                None,
+                &mut counters,
+            );
+        }
+        let mass = params.particle_mass();
+        let kern = Kernels::new(params.support_radius, params.kernel_norm);
+        solver.load(&particles);
+        solver.neighbour_stage(&params);
+        solver.density_stage(&params, mass);
+        let n = solver.len();
+        let by = |rows: bool| {
+            let density = DensityKernel::new(&solver.sorted, &kern);
+            let force = ForceKernel::new(&solver.sorted, &solver.dens, &params, mass, &kern);
+            let (mut d, mut f) = (vec![0.0; n], vec![[0.0; 2]; n]);
+            for k0 in (0..n).step_by(CHUNK) {
+                let k1 = (k0 + CHUNK).min(n);
+                density.sums_into(&solver.grid, k0..k1, &mut d[k0..k1], rows);
+                force.sums_into(&solver.grid, k0..k1, &mut f[k0..k1], rows);
+            }
+            (d, f)
+        };
+        let ((d_rows, f_rows), (d_cells, f_cells)) = (by(true), by(false));
+        let largest = d_cells.iter().fold(0.0f32, |a, &b| a.max(b));
+        let force_scale = f_cells.iter().fold(0.0f32, |a, f| a.max(f[0].hypot(f[1])));
+        assert!(largest > 0.0 && force_scale > 0.0);
+        for k in 0..n {
+            // Sums of ~12 terms of one sign (density) in another order: a
+            // few ulps of the sum. The force terms cancel: a few ulps of the
+            // largest force.
+            let (a, b) = (d_rows[k], d_cells[k]);
+            assert!(
+                (a - b).abs() <= 1e-5 * b.abs(),
+                "density {k}: {a} against {b}"
+            );
+            let (a, b) = (f_rows[k], f_cells[k]);
+            let off = (a[0] - b[0]).hypot(a[1] - b[1]);
+            assert!(off <= 1e-5 * force_scale, "force {k}: {a:?} against {b:?}");
+        }
     }
 
     /// Runs of every length, copied one after another as the permutation
