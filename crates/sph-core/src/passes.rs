@@ -54,24 +54,43 @@ pub struct Surface {
     /// occupied cells it belongs to [m] (0 for an empty cell), and a row of
     /// zeros above the top row.
     top: Vec<f32>,
+    /// The grid's columns and rows `top` was measured for.
+    shape: (usize, usize),
+    /// The rows the last measure wrote (the others are all 0).
+    rows: std::ops::Range<usize>,
 }
 
 impl Surface {
     /// Measures the runs of occupied cells of `grid`, a whole row at a time
     /// from the top row down, eight cells at a time (on one thread: 150,000
     /// cells take about 35 µs; the compiler left the plain loop scalar and
-    /// branching, five times slower).
+    /// branching, five times slower), and only the rows from the lowest
+    /// occupied cell's to the highest's (the first and last sorted cells):
+    /// the others are empty (in a tank of air above the water, most rows).
     pub fn measure(&mut self, grid: &Grid) {
         let (nx, ny) = (grid.nx, grid.ny);
-        self.top.resize(nx * (ny + 1), 0.0);
-        self.top[nx * ny..].fill(0.0);
+        if self.shape != (nx, ny) {
+            self.top.clear();
+            self.top.resize(nx * (ny + 1), 0.0);
+            (self.shape, self.rows) = ((nx, ny), 0..0);
+        }
+        let occupied = match (grid.sorted_cell.first(), grid.sorted_cell.last()) {
+            (Some(&low), Some(&high)) => low as usize / nx..high as usize / nx + 1,
+            _ => 0..0,
+        };
+        for cy in self.rows.clone() {
+            if !occupied.contains(&cy) {
+                self.top[cy * nx..(cy + 1) * nx].fill(0.0);
+            }
+        }
+        self.rows = occupied.clone();
         let cells = |c: &[u32], k: usize| -> i32x8 {
             bytemuck::cast::<[u32; 8], _>(c[k..k + 8].try_into().expect("eight cells"))
         };
         let tops = |t: &[f32], k: usize| {
             f32x8::from(<[f32; 8]>::try_from(&t[k..k + 8]).expect("eight cells"))
         };
-        for cy in (0..ny).rev() {
+        for cy in occupied.rev() {
             let (row, above) = self.top[cy * nx..(cy + 2) * nx].split_at_mut(nx);
             // A cell is empty where its start is the next cell's; an occupied
             // one takes the top of the cell above, or its own upper edge
@@ -383,11 +402,12 @@ mod tests {
         let (nx, ny, size) = (21, 7, 0.02f32);
         let mut seed = 0x1234_5678u32;
         let mut occupied = vec![false; nx * ny];
-        for o in occupied.iter_mut() {
+        // Water in rows 1 to 4 only, with holes.
+        for (c, o) in occupied.iter_mut().enumerate() {
             seed ^= seed << 13;
             seed ^= seed >> 17;
             seed ^= seed << 5;
-            *o = seed % 5 < 3;
+            *o = seed % 5 < 3 && (1..5).contains(&(c / nx));
         }
         let centre = |c: usize| ((c % nx) as f32 + 0.5, (c / nx) as f32 + 0.5);
         let pos: Vec<Vec2> = (0..nx * ny)
@@ -396,7 +416,18 @@ mod tests {
             .collect();
         let mut grid = Grid::default();
         grid.build_cells(&pos, nx, ny, size);
+        // The same surface measured before for water in other rows (all of
+        // them, then the top three), which it must forget.
         let mut surface = Surface::default();
+        for rows in [0..ny, ny - 3..ny] {
+            let other: Vec<Vec2> = (0..nx * ny)
+                .filter(|&c| rows.contains(&(c / nx)))
+                .map(|c| Vec2::from(centre(c)) * size)
+                .collect();
+            let mut before = Grid::default();
+            before.build_cells(&other, nx, ny, size);
+            surface.measure(&before);
+        }
         surface.measure(&grid);
         for c in 0..nx * ny {
             let (cx, cy) = (c % nx, c / nx);
