@@ -172,14 +172,16 @@ pub(crate) fn for_each_group(
 }
 
 /// Calls `f(first, len, runs)` over the sorted positions `range`, in order,
-/// in groups `first..first + len` of up to `width` particles: as many whole
-/// cells of one row as fit (a cell with more than `width` particles is cut),
-/// with `runs`, the three runs of sorted positions that hold every
-/// candidate of any of them (the block of cells around theirs, one row of
-/// it per run). For the loops that take a group's particles as a vector's
-/// lanes and its candidates one at a time: whole cells keep the block
-/// small (two cells of about four particles read four cells a row, where
-/// eight positions from anywhere mostly span three cells and read five).
+/// in groups `first..first + len` of up to `width` particles of at most two
+/// neighbouring cells of a row (the rest of the cell at `first`, then as
+/// much of the next cell as fits), with `runs`, the three runs of sorted
+/// positions that hold every candidate of any of them (the block of cells
+/// around theirs, one row of it per run). For the loops that take a group's
+/// particles as a vector's lanes and its candidates one at a time: two
+/// cells read four cells a row, where eight positions from anywhere mostly
+/// span three cells and read five. (Groups of as many whole cells as fit
+/// left more lanes empty and sometimes spanned three: the density stage took
+/// 3-6% longer with them, the force stage 1.5-3%.)
 #[inline(always)]
 pub(crate) fn for_each_row_group(
     grid: &Grid,
@@ -194,11 +196,11 @@ pub(crate) fn for_each_row_group(
         let first_cell = cells[i] as usize;
         let (cx, cy) = (first_cell % nx, first_cell / nx);
         let limit = (i + width).min(range.end);
-        // The next cells of the row while they fit.
+        // The next cell of the row, as much of it as fits, where it has any.
         let (mut last, mut end) = (first_cell, end_of(first_cell).min(limit));
-        while last - cy * nx + 1 < nx && end < limit && end_of(last + 1) <= limit {
+        if cx + 1 < nx && end < limit && end_of(first_cell + 1) > end {
             last += 1;
-            end = end_of(last);
+            end = end_of(last).min(limit);
         }
         let x0 = cx.saturating_sub(1);
         let x1 = (last - cy * nx + 1).min(nx - 1);
@@ -219,8 +221,9 @@ mod tests {
     use glam::Vec2;
 
     /// Row groups take each position of the range once, in order, within
-    /// one row of cells and at most `width` at a time, whole cells where
-    /// they fit, and their runs hold the 3x3 block of every member's cell:
+    /// one row of cells, at most `width` at a time and of at most two
+    /// neighbouring cells, filled from the second where it has room, and
+    /// their runs hold the 3x3 block of every member's cell:
     /// a clustered cloud (some cells far fuller than `width`), ranges that
     /// start and end inside cells.
     #[test]
@@ -252,10 +255,21 @@ mod tests {
                 let cells = &grid.sorted_cell[first..next];
                 let row = cells[0] as usize / nx;
                 assert!(cells.iter().all(|&c| c as usize / nx == row), "one row");
-                // Whole cells unless the group is full or the range ends.
+                let (a, b) = (cells[0], cells[len - 1]);
+                assert!(b == a || b == a + 1, "cells {a} to {b}");
+                // Short only where the range ends, or at the end of a
+                // second cell, or of a first cell the row's next one of
+                // which is empty or in another row.
                 if len < width && next < range.end {
-                    let cut = grid.sorted_cell[next - 1] == grid.sorted_cell[next];
-                    assert!(!cut, "a cell cut though the group had room");
+                    let following = grid.sorted_cell[next];
+                    assert_ne!(following, b, "a cell cut though the group had room");
+                    if b == a {
+                        assert!(
+                            following as usize / nx != row || following > a + 1,
+                            "room for cell {}",
+                            a + 1
+                        );
+                    }
                 }
                 let candidates: Vec<usize> = runs.iter().cloned().flatten().collect();
                 for &c in cells {
