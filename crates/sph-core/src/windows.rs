@@ -196,14 +196,14 @@ pub(crate) fn for_each_row_group(
         let first_cell = cells[i] as usize;
         let (cx, cy) = (first_cell % nx, first_cell / nx);
         let limit = (i + width).min(range.end);
-        // The next cell of the row, as much of it as fits, where it has any.
-        let (mut last, mut end) = (first_cell, end_of(first_cell).min(limit));
-        if cx + 1 < nx && end < limit && end_of(first_cell + 1) > end {
-            last += 1;
-            end = end_of(last).min(limit);
+        let mut end = end_of(first_cell).min(limit);
+        // The next cell of the row too, as much of it as fits, where it has any.
+        let two = cx + 1 < nx && end < limit && end_of(first_cell + 1) > end;
+        if two {
+            end = end_of(first_cell + 1).min(limit);
         }
         let x0 = cx.saturating_sub(1);
-        let x1 = (last - cy * nx + 1).min(nx - 1);
+        let x1 = (cx + 1 + usize::from(two)).min(nx - 1);
         let run = |y: usize| start[y * nx + x0] as usize..end_of(y * nx + x1);
         let runs = [
             if cy > 0 { run(cy - 1) } else { 0..0 },
@@ -246,9 +246,7 @@ mod tests {
         let n = pos.len();
         for (range, width) in [(0..n, 8), (0..n, 16), (3..n - 5, 8), (100..101, 8)] {
             let mut next = range.start;
-            let mut groups = 0;
             for_each_row_group(&grid, range.clone(), width, |first, len, runs| {
-                groups += 1;
                 assert_eq!(first, next, "groups in order, none skipped");
                 assert!(len >= 1 && len <= width, "group of {len}");
                 next = first + len;
@@ -281,7 +279,6 @@ mod tests {
                 }
             });
             assert_eq!(next, range.end, "the whole range");
-            assert!(groups <= range.len(), "{groups} groups");
         }
     }
 

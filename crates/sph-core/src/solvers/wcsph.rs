@@ -39,19 +39,20 @@ const STREAM_LANES: usize = 8;
 /// Particles one task of a parallel pass takes.
 const CHUNK: usize = 512;
 
-/// Whether the density and force loops put a group's particles in a
+/// Whether the density and force loops put a row group's particles in a
 /// vector's lanes and take their candidates one at a time
 /// ([`for_each_row_group`]), rather than a cell's particles four at a time
 /// against a vector of candidates ([`for_each_group`]). With eight lanes
-/// (AVX2) the candidates in lanes leave four particles' sums and operands
-/// more than the sixteen registers hold, and each group ends in lane sums;
-/// the particles in lanes need two accumulators (the force loop) and
-/// evaluate about 46 candidates a particle against 40 lanes, and were
-/// faster: in one process, the two alternating call by call (falling block
-/// 100,000, 1 and 2 threads, real and paper gravity), density 1.06-1.12x
-/// and forces 1.14-1.19x. With sixteen lanes (AVX-512: 32 registers, one vector a run)
-/// a group would span about four cells and read six a row: the candidates
-/// stay in lanes there.
+/// (AVX2), four particles' sums and operands do not fit the sixteen
+/// registers beside a vector of candidates, and each group ends in lane
+/// sums. With the particles in lanes a lane evaluates about 46 candidates
+/// instead of 40, but the loop keeps its operands and sums in registers: in
+/// one process, the two alternating call by call (falling block 100,000, 1
+/// and 2 threads, real and paper gravity), density 1.06-1.12x and forces
+/// 1.14-1.19x (with groups then of whole cells). With sixteen lanes
+/// (AVX-512: 32 registers, one vector a run) a group would span about four
+/// cells and read six a row, so the candidates stay in lanes there (not
+/// measured: no machine with AVX-512 was at hand).
 const ROW_GROUPS: bool = LANES < 16;
 
 /// WCSPH scratch: the particles in cell order for the frame, and the grid
