@@ -66,6 +66,9 @@ struct SortScratch {
     offsets: Vec<u32>,
     /// Each cell's next free sorted position while placing.
     cursor: Vec<u32>,
+    /// The last sort's cells, occupied cells and particles: outside those
+    /// cells its starts were 0 below and the count above.
+    filled: (usize, Range<usize>, usize),
 }
 
 impl Grid {
@@ -241,8 +244,20 @@ impl Grid {
         sc.splits.push(occupied.end);
         self.cell_start.resize(cells + 1, 0);
         let (first, last) = (occupied.start as usize, occupied.end as usize);
-        self.cell_start[..first].fill(0);
-        self.cell_start[last..].fill(n as u32);
+        // Below the occupied cells the starts are 0, from their end on n:
+        // written only where the last sort left something else (the cells
+        // it had occupied, or all where it sorted another shape or count).
+        let before = match &sc.filled {
+            (c, was, m) if (*c, *m) == (cells, n) => was.clone(),
+            _ => 0..cells + 1,
+        };
+        if before.start < first {
+            self.cell_start[before.start..first].fill(0);
+        }
+        if last < before.end {
+            self.cell_start[last..before.end].fill(n as u32);
+        }
+        sc.filled = (cells, first..last, n);
         sc.offsets.clear();
         sc.offsets.resize(tasks + 1, 0);
         // Count each task's cells, as starts within the task.

@@ -268,3 +268,43 @@ fn a_sort_from_the_last_order_is_a_stable_sort_of_that_order() {
         );
     }
 }
+
+/// One grid sorting one body after another gives each the starts a fresh
+/// grid gives it: the body moving up the tank, down, to one side, emptied,
+/// another count, another shape. (The sort writes the starts outside the
+/// occupied cells only where the last sort left them otherwise.)
+#[test]
+fn a_grid_used_again_gives_the_starts_of_a_fresh_one() {
+    let cell = 0.01f32;
+    let mut unit = uniform(0x5151_2323);
+    let body = |n: usize, (x0, y0): (f32, f32), unit: &mut dyn FnMut() -> f32| -> Vec<Vec2> {
+        (0..n)
+            .map(|_| Vec2::new(x0 + unit() * 0.1, y0 + unit() * 0.05))
+            .collect()
+    };
+    let mut grid = Grid::default();
+    let scenes = [
+        (3000, (0.1, 0.02), 60, 40),
+        (3000, (0.1, 0.3), 60, 40),
+        (3000, (0.4, 0.15), 60, 40),
+        (3000, (0.05, 0.01), 60, 40),
+        (0, (0.0, 0.0), 60, 40),
+        (3000, (0.3, 0.2), 60, 40),
+        (2000, (0.3, 0.1), 60, 40),
+        (2000, (0.2, 0.05), 40, 60),
+        (2000, (0.25, 0.3), 40, 60),
+    ];
+    for (k, &(n, at, nx, ny)) in scenes.iter().enumerate() {
+        let pos = body(n, at, &mut unit);
+        let (x, y): (Vec<f32>, Vec<f32>) = pos.iter().map(|p| (p.x, p.y)).unzip();
+        let mut fresh = Grid::default();
+        fresh.build_cells_xy(&x, &y, nx, ny, cell);
+        grid.build_cells_xy(&x, &y, nx, ny, cell);
+        assert_eq!(grid.cell_start, fresh.cell_start, "scene {k}: xy");
+        let mut fresh = Grid::default();
+        fresh.build_cells(&pos, nx, ny, cell);
+        grid.build_cells(&pos, nx, ny, cell);
+        assert_eq!(grid.cell_start, fresh.cell_start, "scene {k}");
+        assert_eq!(grid.order, fresh.order, "scene {k}");
+    }
+}
