@@ -478,15 +478,14 @@ impl Wcsph {
                 }
                 // Apart from the walls' branches, so that the compiler
                 // vectorises it (the division was a tenth of the stage).
-                for ((p, inv), &r) in p.iter_mut().zip(inv.iter_mut()).zip(&*rho) {
+                let terms = p_term.iter_mut().zip(visc_term.iter_mut());
+                let outs = p.iter_mut().zip(inv.iter_mut()).zip(terms);
+                for (((p, inv), (pt, vt)), &r) in outs.zip(&*rho) {
                     let pressure = k * (r - rho0); // eq. (3)
                     *p = if clamp { pressure.max(0.0) } else { pressure };
                     *inv = 1.0 / r;
-                }
-                let (pt, vt) = (p_term.iter_mut(), visc_term.iter_mut());
-                for ((pt, vt), (&p, &inv)) in pt.zip(vt).zip(p.iter().zip(&*inv)) {
-                    *pt = p * inv * scales.pressure;
-                    *vt = inv * scales.viscosity;
+                    *pt = *p * *inv * scales.pressure;
+                    *vt = *inv * scales.viscosity;
                 }
             });
     }
@@ -931,11 +930,10 @@ impl<'a> GroupSums for ForceKernel<'a> {
         let (h, r_min2, zero) = (self.h, self.r_min2, Lanes::splat(0.0));
         let (mut fx, mut fy) = (zero, zero);
         for run in runs {
-            let xs = &c.x[run.clone()];
-            let m = xs.len();
-            // The same length as `xs`, so the loop's reads need no checks.
+            let m = run.len();
+            // Each of length m, so the loop's reads need no checks.
             let col = |col: &'a [f32]| &col[run.start..run.start + m];
-            let (ys, vxs, vys) = (col(&c.y), col(&c.vx), col(&c.vy));
+            let (xs, ys, vxs, vys) = (col(&c.x), col(&c.y), col(&c.vx), col(&c.vy));
             let (invs, p_terms, visc_terms) =
                 (col(self.sinv), col(self.p_term), col(self.visc_term));
             for k in 0..m {
