@@ -1,12 +1,13 @@
 //! Two threads against one, frame by frame: solver frames are stepped
 //! alternately in a one-thread and a two-thread rayon pool (in pairs, which
-//! pool goes first alternating; each timed frame follows an untimed one on
-//! its pool), so both halves of a pair see the same state of the machine and
+//! pool goes first alternating; each timed frame follows untimed ones on its
+//! pool, [`LEAD_IN`]), so both halves of a pair see the same state of the machine and
 //! nearly the same state of the water. A machine whose
 //! speed drifts by tens of percent within a minute (shared hosts do) then
 //! still gives a steady ratio: the median of the pairs' ratios. Each stage's
 //! time comes from the solver's own counters, so the per-pass split is of the
-//! real frame.
+//! real frame. Cases whose frame fits the display's tick are also stepped
+//! as the exhibition paces them, a frame a tick (the `paced 60 Hz` row).
 //!
 //! `cargo bench --bench threads` (under a minute after the build);
 //! `RUTSUBO_BENCH_QUICK=1 cargo bench --bench threads` for fewer, smaller
@@ -128,19 +129,51 @@ struct Sample {
     stages: Vec<(&'static str, Duration)>,
 }
 
-/// One timed frame on `pool`, after an untimed one on the same pool: frames
-/// follow each other on one pool in the exhibition, and a pool that sat idle
-/// through the other pool's frame would otherwise pay for waking its threads
-/// (on a virtual machine, the host's idle cores too) in the timed frame.
-fn step(pool: &rayon::ThreadPool, solver: &mut Solver, case: &mut Case) -> Sample {
+/// Work a pool steps, untimed, before each timed frame. Frames follow each
+/// other on one pool in the exhibition, and a pool that sat idle through
+/// the other pool's frames pays for waking its threads at first. On a
+/// virtual machine the host also takes a while to give an idle virtual core
+/// its full share again: after ten frames of the one-thread pool, FLIP's
+/// settled 50,000 took 5.5, 7.0, 7.1, 6.6, 6.6, 5.9, 5.3, 5.1, 5.0 and then
+/// 4.8-5.0 ms a frame on two threads, steady from about 50 ms on (one lead-in
+/// frame, as this bench had, timed its second frame, and read 1.16-1.50x
+/// where steady frames read 1.80-1.83x, in back-to-back runs).
+const LEAD_IN: Duration = Duration::from_millis(60);
+
+/// One timed frame on `pool`, after untimed ones on the same pool for at
+/// least [`LEAD_IN`] (and at least one); also the frames stepped in all.
+fn step(pool: &rayon::ThreadPool, solver: &mut Solver, case: &mut Case) -> (Sample, usize) {
+    let lead_in = Instant::now();
+    let mut frames = 1;
     pool.install(|| solver.step_frame(&mut case.particles, &case.params, FRAME));
+    while lead_in.elapsed() < LEAD_IN {
+        pool.install(|| solver.step_frame(&mut case.particles, &case.params, FRAME));
+        frames += 1;
+    }
     solver.counters.reset();
     let t = Instant::now();
     pool.install(|| solver.step_frame(&mut case.particles, &case.params, FRAME));
-    Sample {
+    let sample = Sample {
         frame: t.elapsed(),
         stages: solver.counters.stages().to_vec(),
+    };
+    (sample, frames + 1)
+}
+
+/// A frame on `pool` as the exhibition steps it when the solver is faster
+/// than the display: each frame starts on the display's tick, so the pool's
+/// threads sit idle for the rest of the tick. Three such frames, the third
+/// timed.
+fn paced_step(pool: &rayon::ThreadPool, solver: &mut Solver, case: &mut Case) -> Duration {
+    let tick = Duration::from_secs_f32(FRAME);
+    let mut elapsed = Duration::ZERO;
+    for _ in 0..3 {
+        std::thread::sleep(tick.saturating_sub(elapsed));
+        let t = Instant::now();
+        pool.install(|| solver.step_frame(&mut case.particles, &case.params, FRAME));
+        elapsed = t.elapsed();
     }
+    elapsed
 }
 
 fn ms(d: Duration) -> f64 {
@@ -174,17 +207,19 @@ fn run(case: &mut Case, pools: &[rayon::ThreadPool; 2]) {
     let mut samples: [Vec<Sample>; 2] = [Vec::new(), Vec::new()];
     let mut substeps = 0;
     let mut frames = 0;
+    let mut next_reorder = 0;
     for pair in 0..case.pairs {
         let first = pair % 2;
         for p in [first, 1 - first] {
-            // The reorder between steps (of two frames each), untimed.
-            if case.reorder && frames % REORDER_EVERY == 0 {
+            // The reorder between steps, untimed.
+            if case.reorder && frames >= next_reorder {
                 solver
                     .reorder(&mut case.particles)
                     .expect("the solver's last order covers the tank");
+                next_reorder = frames + REORDER_EVERY;
             }
-            frames += 2;
-            let s = step(&pools[p], &mut solver, case);
+            let (s, stepped) = step(&pools[p], &mut solver, case);
+            frames += stepped;
             substeps += solver.counters.substeps;
             samples[p].push(s);
         }
@@ -220,6 +255,17 @@ fn run(case: &mut Case, pools: &[rayon::ThreadPool; 2]) {
         "  {:.2e} particle-substeps/s on 2 threads (median frame)",
         n as f64 * substeps as f64 / (2 * case.pairs) as f64 / frames_two
     );
+    // Frames that fit the display's tick, also as the exhibition paces them.
+    if frames_two < f64::from(FRAME) {
+        let mut paced: [Vec<f64>; 2] = [Vec::new(), Vec::new()];
+        for pair in 0..case.pairs {
+            let first = pair % 2;
+            for p in [first, 1 - first] {
+                paced[p].push(ms(paced_step(&pools[p], &mut solver, case)));
+            }
+        }
+        row("paced 60 Hz", &paced[0], &paced[1]);
+    }
 }
 
 fn main() {
