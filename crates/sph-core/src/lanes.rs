@@ -98,19 +98,23 @@ pub(crate) fn max_of(a: Lanes, b: Lanes) -> Lanes {
     a.fast_max(b)
 }
 
-/// 1/√x for positive finite `x`, far cheaper than a square root and a
-/// division: the hardware's estimate (14 bits with AVX-512, 12 with AVX)
-/// and one Newton step, within ~2e-7 of the exact value. (The estimate alone
-/// is not enough: with it a settled WCSPH tank stayed ~1,000x more agitated.
-/// It is the same for any thread count, but not specified bit for bit across
+/// 2/√x for positive finite `x`, far cheaper than a square root and a
+/// division: the hardware's estimate y of 1/√x (14 bits with AVX-512, 12
+/// with AVX) and one Newton step, y (3 - x y²), within ~2e-7 of the exact
+/// value. Twice 1/√x, because the step's usual form, y (1.5 - x y² / 2),
+/// takes one multiplication more; as the factor is a power of two, its
+/// results are exactly twice that form's, and a caller that folds 1/2 into
+/// its constants gets the same bits. (The estimate alone is not enough:
+/// with it a settled WCSPH tank stayed ~1,000x more agitated. It is the
+/// same for any thread count, but not specified bit for bit across
 /// processor makers.)
 #[inline(always)]
-pub(crate) fn inverse_sqrt(x: Lanes) -> Lanes {
+pub(crate) fn twice_inverse_sqrt(x: Lanes) -> Lanes {
     #[cfg(target_feature = "avx512f")]
     let y = avx512::rsqrt14(x);
     #[cfg(not(target_feature = "avx512f"))]
     let y = x.recip_sqrt();
-    y * (Lanes::splat(0.5) * x * y).mul_neg_add(y, Lanes::splat(1.5))
+    y * (x * y).mul_neg_add(y, Lanes::splat(3.0))
 }
 
 /// The two AVX-512 instructions `wide` 0.8 does not expose for `f32x16`

@@ -698,7 +698,11 @@ trait GroupSums {
 
 /// The constants of the force loop's two terms, eqs. (4) and (5): the
 /// signs of eq. (7) and of r_ij are folded into the loop's use of r_i - r_j,
-/// and the printed 1/2 is dropped (see `PressureForm`).
+/// and the printed 1/2 is dropped (see `PressureForm`). The loop works with
+/// 2/r and 2 (h - r) ([`lanes::twice_inverse_sqrt`]): the pressure term,
+/// (h - r)² / r, comes out 8 times too large and the viscosity term, h - r,
+/// twice, so the constants carry 1/8 and 1/2. Powers of two, they change no
+/// bit of the force.
 #[derive(Clone, Copy)]
 struct ForceScales {
     pressure: f32,
@@ -708,8 +712,8 @@ struct ForceScales {
 impl ForceScales {
     fn new(params: &Params, mass: f32, kern: &Kernels) -> Self {
         Self {
-            pressure: mass * kern.spiky_coef,
-            viscosity: params.viscosity * mass * kern.visc_coef,
+            pressure: mass * kern.spiky_coef / 8.0,
+            viscosity: params.viscosity * mass * kern.visc_coef / 2.0,
         }
     }
 }
@@ -863,7 +867,8 @@ struct ForceKernel<'a> {
     sinv: &'a [f32],
     p_term: &'a [f32],
     visc_term: &'a [f32],
-    h: Lanes,
+    /// Twice the support radius (see [`ForceScales`]).
+    h2: Lanes,
     r_min2: Lanes,
     /// `sign` (of the pressure form) times the pressure constant: p_i's.
     pi_scale: Lanes,
@@ -883,7 +888,7 @@ impl<'a> ForceKernel<'a> {
             sinv: &d.inv_rho,
             p_term: &d.p_term,
             visc_term: &d.visc_term,
-            h: Lanes::splat(kern.h),
+            h2: Lanes::splat(2.0 * kern.h),
             r_min2: Lanes::splat((1e-6 * kern.h) * (1e-6 * kern.h)),
             pi_scale: Lanes::splat(sign) * Lanes::splat(press_scale),
         }
@@ -904,7 +909,7 @@ impl<'a> GroupSums for ForceKernel<'a> {
             sinv: self.sinv,
             p_term: self.p_term,
             visc_term: self.visc_term,
-            h: self.h,
+            h2: self.h2,
             r_min2: self.r_min2,
             xi: std::array::from_fn(|q| at(&c.x, q)),
             yi: std::array::from_fn(|q| at(&c.y, q)),
@@ -927,7 +932,7 @@ impl<'a> GroupSums for ForceKernel<'a> {
         let at = |col: &[f32]| lanes::load(col, first);
         let (xi, yi, vxi, vyi) = (at(&c.x), at(&c.y), at(&c.vx), at(&c.vy));
         let pi = self.pi_scale * at(self.sp);
-        let (h, r_min2, zero) = (self.h, self.r_min2, Lanes::splat(0.0));
+        let (h2, r_min2, zero) = (self.h2, self.r_min2, Lanes::splat(0.0));
         let (mut fx, mut fy) = (zero, zero);
         for run in runs {
             let m = run.len();
@@ -941,8 +946,9 @@ impl<'a> GroupSums for ForceKernel<'a> {
                 let dx = xi - Lanes::splat(xs[k]);
                 let dy = yi - Lanes::splat(ys[k]);
                 let r2 = dx.mul_add(dx, dy.mul_add(dy, r_min2));
-                let inv_r = lanes::inverse_sqrt(r2);
-                let t = lanes::max_of(r2.mul_neg_add(inv_r, h), zero);
+                // Twice 1/r and twice h - r (see `ForceScales`).
+                let inv_r = lanes::twice_inverse_sqrt(r2);
+                let t = lanes::max_of(r2.mul_neg_add(inv_r, h2), zero);
                 let press = pi.mul_add(inv_j, Lanes::splat(p_terms[k])) * inv_r * (t * t);
                 let visc = Lanes::splat(visc_terms[k]) * t;
                 fx = visc.mul_add(Lanes::splat(vxs[k]) - vxi, press.mul_add(dx, fx));
@@ -965,7 +971,8 @@ struct ForceVisit<'a, const P: usize> {
     sinv: &'a [f32],
     p_term: &'a [f32],
     visc_term: &'a [f32],
-    h: Lanes,
+    /// Twice the support radius.
+    h2: Lanes,
     r_min2: Lanes,
     xi: [Lanes; P],
     yi: [Lanes; P],
@@ -980,7 +987,7 @@ impl<const P: usize> Visit for ForceVisit<'_, P> {
     #[inline(always)]
     fn visit<C: Candidates>(&mut self, at: C, xj: Lanes) {
         let (c, zero) = (self.c, Lanes::splat(0.0));
-        let (h, r_min2) = (self.h, self.r_min2);
+        let (h2, r_min2) = (self.h2, self.r_min2);
         let yj = at.load(&c.y);
         let (vxj, vyj) = (at.load(&c.vx), at.load(&c.vy));
         let inv_j = at.load(self.sinv);
@@ -990,8 +997,9 @@ impl<const P: usize> Visit for ForceVisit<'_, P> {
             let dy = self.yi[q] - yj;
             // r_min² keeps r > 0 for the pair itself, which contributes 0.
             let r2 = dx.mul_add(dx, dy.mul_add(dy, r_min2));
-            let inv_r = lanes::inverse_sqrt(r2);
-            let t = lanes::max_of(r2.mul_neg_add(inv_r, h), zero); // h - r
+            // Twice 1/r and twice h - r (see `ForceScales`).
+            let inv_r = lanes::twice_inverse_sqrt(r2);
+            let t = lanes::max_of(r2.mul_neg_add(inv_r, h2), zero);
             // eq. (4): m (p_j ± p_i) / ρ_j |∇W| along r_i - r_j (the
             // factors without t first: they wait on fewer results).
             let press = self.pi[q].mul_add(inv_j, pj_inv) * inv_r * (t * t);
