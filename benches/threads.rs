@@ -133,11 +133,12 @@ struct Sample {
 /// other on one pool in the exhibition, and a pool that sat idle through
 /// the other pool's frames pays for waking its threads at first. On a
 /// virtual machine the host also takes a while to give an idle virtual core
-/// its full share again: after ten frames of the one-thread pool, FLIP's
+/// its full share again: after 17 frames of the one-thread pool, FLIP's
 /// settled 50,000 took 5.5, 7.0, 7.1, 6.6, 6.6, 5.9, 5.3, 5.1, 5.0 and then
-/// 4.8-5.0 ms a frame on two threads, steady from about 50 ms on (one lead-in
-/// frame, as this bench had, timed its second frame, and read 1.16-1.50x
-/// where steady frames read 1.80-1.83x, in back-to-back runs).
+/// 4.8-5.0 ms a frame on two threads (means of 30 switches), steady from
+/// about 50 ms on. With one lead-in frame, as this bench had, the timed
+/// frame was the second, and the ratio read 1.16-1.50x where five lead-in
+/// frames gave 1.80-1.83x, in back-to-back runs.
 const LEAD_IN: Duration = Duration::from_millis(60);
 
 /// One timed frame on `pool`, after untimed ones on the same pool for at
