@@ -678,7 +678,16 @@ trait GroupSums {
                 #[inline(always)]
                 |first, len, runs| {
                     let sums = self.row_sums(runs, first);
-                    out[first - k0..first - k0 + len].copy_from_slice(&sums[..len]);
+                    // All the lanes' sums where `out` has room (the groups
+                    // after this one write over the rest): a fixed-size
+                    // move, not a call to `memcpy` for a few values a group
+                    // (3% of the density stage).
+                    let at = first - k0;
+                    if at + LANES <= out.len() {
+                        out[at..at + LANES].copy_from_slice(&sums);
+                    } else {
+                        out[at..at + len].copy_from_slice(&sums[..len]);
+                    }
                 },
             );
             return;
