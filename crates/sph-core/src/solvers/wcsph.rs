@@ -877,7 +877,7 @@ struct ForceKernel<'a> {
     p_term: &'a [f32],
     visc_term: &'a [f32],
     /// Twice the support radius (see [`ForceScales`]).
-    h2: Lanes,
+    two_h: Lanes,
     r_min2: Lanes,
     /// `sign` (of the pressure form) times the pressure constant: p_i's.
     pi_scale: Lanes,
@@ -897,7 +897,7 @@ impl<'a> ForceKernel<'a> {
             sinv: &d.inv_rho,
             p_term: &d.p_term,
             visc_term: &d.visc_term,
-            h2: Lanes::splat(2.0 * kern.h),
+            two_h: Lanes::splat(2.0 * kern.h),
             r_min2: Lanes::splat((1e-6 * kern.h) * (1e-6 * kern.h)),
             pi_scale: Lanes::splat(sign) * Lanes::splat(press_scale),
         }
@@ -918,7 +918,7 @@ impl<'a> GroupSums for ForceKernel<'a> {
             sinv: self.sinv,
             p_term: self.p_term,
             visc_term: self.visc_term,
-            h2: self.h2,
+            two_h: self.two_h,
             r_min2: self.r_min2,
             xi: std::array::from_fn(|q| at(&c.x, q)),
             yi: std::array::from_fn(|q| at(&c.y, q)),
@@ -941,7 +941,7 @@ impl<'a> GroupSums for ForceKernel<'a> {
         let at = |col: &[f32]| lanes::load(col, first);
         let (xi, yi, vxi, vyi) = (at(&c.x), at(&c.y), at(&c.vx), at(&c.vy));
         let pi = self.pi_scale * at(self.sp);
-        let (h2, r_min2, zero) = (self.h2, self.r_min2, Lanes::splat(0.0));
+        let (two_h, r_min2, zero) = (self.two_h, self.r_min2, Lanes::splat(0.0));
         let (mut fx, mut fy) = (zero, zero);
         for run in runs {
             let m = run.len();
@@ -957,7 +957,7 @@ impl<'a> GroupSums for ForceKernel<'a> {
                 let r2 = dx.mul_add(dx, dy.mul_add(dy, r_min2));
                 // Twice 1/r and twice h - r (see `ForceScales`).
                 let inv_r = lanes::twice_inverse_sqrt(r2);
-                let t = lanes::max_of(r2.mul_neg_add(inv_r, h2), zero);
+                let t = lanes::max_of(r2.mul_neg_add(inv_r, two_h), zero);
                 let press = pi.mul_add(inv_j, Lanes::splat(p_terms[k])) * inv_r * (t * t);
                 let visc = Lanes::splat(visc_terms[k]) * t;
                 fx = visc.mul_add(Lanes::splat(vxs[k]) - vxi, press.mul_add(dx, fx));
@@ -981,7 +981,7 @@ struct ForceVisit<'a, const P: usize> {
     p_term: &'a [f32],
     visc_term: &'a [f32],
     /// Twice the support radius.
-    h2: Lanes,
+    two_h: Lanes,
     r_min2: Lanes,
     xi: [Lanes; P],
     yi: [Lanes; P],
@@ -996,7 +996,7 @@ impl<const P: usize> Visit for ForceVisit<'_, P> {
     #[inline(always)]
     fn visit<C: Candidates>(&mut self, at: C, xj: Lanes) {
         let (c, zero) = (self.c, Lanes::splat(0.0));
-        let (h2, r_min2) = (self.h2, self.r_min2);
+        let (two_h, r_min2) = (self.two_h, self.r_min2);
         let yj = at.load(&c.y);
         let (vxj, vyj) = (at.load(&c.vx), at.load(&c.vy));
         let inv_j = at.load(self.sinv);
@@ -1008,7 +1008,7 @@ impl<const P: usize> Visit for ForceVisit<'_, P> {
             let r2 = dx.mul_add(dx, dy.mul_add(dy, r_min2));
             // Twice 1/r and twice h - r (see `ForceScales`).
             let inv_r = lanes::twice_inverse_sqrt(r2);
-            let t = lanes::max_of(r2.mul_neg_add(inv_r, h2), zero);
+            let t = lanes::max_of(r2.mul_neg_add(inv_r, two_h), zero);
             // eq. (4): m (p_j ± p_i) / ρ_j |∇W| along r_i - r_j (the
             // factors without t first: they wait on fewer results).
             let press = self.pi[q].mul_add(inv_j, pj_inv) * inv_r * (t * t);
