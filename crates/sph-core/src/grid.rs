@@ -360,9 +360,17 @@ impl Grid {
     /// division of [`Self::cell_xy`]).
     #[inline(always)]
     pub fn neighbour_ranges_at(&self, cx: usize, cy: usize) -> [Range<usize>; 3] {
+        self.neighbour_ranges_of_row(cx..cx + 1, cy)
+    }
+
+    /// The three runs of sorted positions that hold every candidate
+    /// neighbour of the cells of columns `columns` (not empty) in row `cy`:
+    /// the block of cells around them, one row of it per run.
+    #[inline(always)]
+    pub fn neighbour_ranges_of_row(&self, columns: Range<usize>, cy: usize) -> [Range<usize>; 3] {
         let (nx, ny) = (self.nx, self.ny);
-        let x0 = cx.saturating_sub(1);
-        let x1 = (cx + 1).min(nx - 1);
+        let x0 = columns.start.saturating_sub(1);
+        let x1 = columns.end.min(nx - 1);
         let start = &self.cell_start;
         let run = |y: usize| start[y * nx + x0] as usize..start[y * nx + x1 + 1] as usize;
         [

@@ -189,7 +189,7 @@ pub(crate) fn for_each_row_group(
     width: usize,
     mut f: impl FnMut(usize, usize, &[Range<usize>; 3]),
 ) {
-    let (cells, start, nx, ny) = (&grid.sorted_cell, &grid.cell_start, grid.nx, grid.ny);
+    let (cells, start, nx) = (&grid.sorted_cell, &grid.cell_start, grid.nx);
     let end_of = |cell: usize| start[cell + 1] as usize;
     let mut i = range.start;
     while i < range.end {
@@ -202,14 +202,7 @@ pub(crate) fn for_each_row_group(
         if two {
             end = end_of(first_cell + 1).min(limit);
         }
-        let x0 = cx.saturating_sub(1);
-        let x1 = (cx + 1 + usize::from(two)).min(nx - 1);
-        let run = |y: usize| start[y * nx + x0] as usize..end_of(y * nx + x1);
-        let runs = [
-            if cy > 0 { run(cy - 1) } else { 0..0 },
-            run(cy),
-            if cy + 1 < ny { run(cy + 1) } else { 0..0 },
-        ];
+        let runs = grid.neighbour_ranges_of_row(cx..cx + 1 + usize::from(two), cy);
         f(i, end - i, &runs);
         i = end;
     }
