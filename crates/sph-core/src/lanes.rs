@@ -1,18 +1,24 @@
-//! The vector the neighbour loops run on: sixteen lanes (`wide::f32x16`, one
-//! AVX-512 instruction each) where the build targets AVX-512, eight
-//! (`wide::f32x8`, AVX2) elsewhere, and the few operations the loops need
-//! that `wide` does not give at full speed for both.
+//! The vectors the neighbour loops run on: eight f32 lanes on every machine
+//! (the lanes' width fixes the order of every sum, so it is not left to the
+//! processor), and the two implementations of [`Lane`] that the selected
+//! path ([`crate::simd`]) picks between.
 //!
-//! Guarantee: the same inputs give the same bits on one build, whatever the
-//! thread count; the two widths agree to rounding, not bit for bit.
+//! Guarantee: both implementations give the same bits for the same inputs.
+//! Every operation is one IEEE-754 operation per lane, rounded once: sums,
+//! products, fused multiply-adds (fused in both), and a maximum; the one
+//! function that hardware would estimate, 1/√x, is computed from its bits by
+//! the same integer and float steps in both ([`Lane::twice_inverse_sqrt`]).
 
-#[cfg(not(target_feature = "avx512f"))]
+use std::ops::{Add, Mul, Sub};
+
+/// The vector of the candidate-in-lanes walk ([`crate::windows`]) and of the
+/// passes written for `wide` directly; its operations there are additions,
+/// products, divisions, square roots and comparisons, exact in every
+/// backend of `wide`, so they give the same bits on every build.
 pub(crate) use wide::f32x8 as Lanes;
-#[cfg(target_feature = "avx512f")]
-pub(crate) use wide::f32x16 as Lanes;
 
-/// Lanes of [`Lanes`]; columns the loops read are padded by this many.
-pub(crate) const LANES: usize = std::mem::size_of::<Lanes>() / std::mem::size_of::<f32>();
+/// Lanes of every vector; columns the loops read are padded by this many.
+pub(crate) const LANES: usize = 8;
 
 /// The vector `col[j..j + LANES]` (the columns are padded, so `j` may be any
 /// position of a particle).
@@ -28,152 +34,157 @@ pub(crate) fn lane_index() -> Lanes {
     Lanes::from(std::array::from_fn::<f32, LANES, _>(|k| k as f32))
 }
 
-/// Sums the lanes (in a fixed order, so the same bits on every run).
-#[inline(always)]
-pub(crate) fn lane_sum(v: Lanes) -> f32 {
-    #[cfg(target_feature = "avx512f")]
-    {
-        let [lo, hi]: [wide::f32x8; 2] = bytemuck::cast(v);
-        (lo + hi).reduce_add()
-    }
-    #[cfg(not(target_feature = "avx512f"))]
-    v.reduce_add()
-}
-
-/// The lane sums of four vectors at once, in a fixed order (so the same
-/// bits on every run): with AVX, neighbouring lanes are added across the four
-/// vectors together, three whole-vector additions where one vector at a
-/// time takes three each.
-#[inline(always)]
-pub(crate) fn lane_sums(v: [Lanes; 4]) -> [f32; 4] {
-    #[cfg(target_feature = "avx512f")]
-    let v = v.map(|v| {
-        let [lo, hi]: [wide::f32x8; 2] = bytemuck::cast(v);
-        lo + hi
-    });
-    #[cfg(target_feature = "avx")]
-    {
-        avx::sums(v)
-    }
-    #[cfg(not(target_feature = "avx"))]
-    v.map(|v| v.reduce_add())
-}
-
-/// `out[k]` = the lane sum of `acc[k]`, four vectors at a time
-/// ([`lane_sums`]) and the last one to three one at a time ([`lane_sum`]).
-#[inline(always)]
-pub(crate) fn lane_sums_into(acc: &[Lanes], out: &mut [f32]) {
-    for (out, acc) in out.chunks_mut(4).zip(acc.chunks(4)) {
-        if let &[a, b, c, d] = acc {
-            out.copy_from_slice(&lane_sums([a, b, c, d]));
-        } else {
-            for (out, a) in out.iter_mut().zip(acc) {
-                *out = lane_sum(*a);
-            }
-        }
-    }
-}
-
 /// Bit `k` set where lane `k` of the comparison result `mask` is true.
 #[inline(always)]
 pub(crate) fn lane_mask(mask: Lanes) -> u32 {
-    #[cfg(target_feature = "avx512f")]
-    {
-        let [lo, hi]: [wide::f32x8; 2] = bytemuck::cast(mask);
-        lo.to_bitmask() | hi.to_bitmask() << 8
-    }
-    #[cfg(not(target_feature = "avx512f"))]
     mask.to_bitmask()
 }
 
-/// The larger of `a` and `b` lane by lane, for operands that are never NaN
-/// (one instruction; `wide`'s `f32x16::max` adds a NaN check).
-#[inline(always)]
-pub(crate) fn max_of(a: Lanes, b: Lanes) -> Lanes {
-    #[cfg(target_feature = "avx512f")]
-    {
-        avx512::max(a, b)
-    }
-    #[cfg(not(target_feature = "avx512f"))]
-    a.fast_max(b)
-}
+/// The seed of [`Lane::twice_inverse_sqrt`]: `SEED - bits(x) / 2` read as a
+/// float is within 3.4% of 1/√x for positive finite `x` (Walczyk, Moroz and
+/// Cieśliński 2021, "Improving the accuracy of the fast inverse square root
+/// by modifying Newton-Raphson corrections", Entropy 23, 86: their InvSqrt3).
+const SEED: u32 = 0x5f1f_fff9;
+/// That paper's corrected first step, `y K1 (K2 - x y²)`: within 6.6e-4 of
+/// 1/√x from the seed.
+const K1: f32 = 0.703_952_25;
+const K2: f32 = 2.389_244_6;
 
-/// 2/√x for positive finite `x`, far cheaper than a square root and a
-/// division: the hardware's estimate y of 1/√x (14 bits with AVX-512, 12
-/// with AVX) and one Newton step, y (3 - x y²), within ~2e-7 of the exact
-/// value. Twice 1/√x, because the step's usual form, y (1.5 - x y² / 2),
-/// takes one multiplication more; as the factor is a power of two, its
-/// results are exactly twice that form's, and a caller that folds 1/2 into
-/// its constants gets the same bits. (The estimate alone is not enough:
-/// with it a settled WCSPH tank stayed ~1,000x more agitated. It is the
-/// same for any thread count, but not specified bit for bit across
-/// processor makers.)
-#[inline(always)]
-pub(crate) fn twice_inverse_sqrt(x: Lanes) -> Lanes {
-    #[cfg(target_feature = "avx512f")]
-    let y = avx512::rsqrt14(x);
-    #[cfg(not(target_feature = "avx512f"))]
-    let y = x.recip_sqrt();
-    y * (x * y).mul_neg_add(y, Lanes::splat(3.0))
-}
+/// Eight lanes of f32 as the WCSPH row loops use them.
+pub(crate) trait Lane:
+    Copy + Add<Output = Self> + Sub<Output = Self> + Mul<Output = Self>
+{
+    /// Every lane `v`.
+    fn splat(v: f32) -> Self;
+    /// The vector `col[j..j + LANES]`.
+    fn load(col: &[f32], j: usize) -> Self;
+    fn to_array(self) -> [f32; LANES];
+    /// `self * m + a`, rounded once.
+    fn mul_add(self, m: Self, a: Self) -> Self;
+    /// `a - self * m`, rounded once.
+    fn mul_neg_add(self, m: Self, a: Self) -> Self;
+    /// Lane by lane `self` where it is greater than `b`, else `b` (for
+    /// operands that are never NaN).
+    fn max_of(self, b: Self) -> Self;
+    /// Lane by lane the float whose bits are [`SEED`] minus half of `self`'s.
+    fn seed(self) -> Self;
 
-/// The two AVX-512 instructions `wide` 0.8 does not expose for `f32x16`
-/// (it computes 1/√x as a square root and a division, each ~10x dearer).
-#[cfg(target_feature = "avx512f")]
-#[allow(unsafe_code)]
-mod avx512 {
-    use core::arch::x86_64::{__m512, _mm512_max_ps, _mm512_rsqrt14_ps};
-    use std::mem::transmute;
-    use wide::f32x16;
-
-    // SAFETY (both functions): this module is compiled only when the whole
-    // build enables avx512f (the cfg above), so the instructions exist on
-    // the machine that runs it; `f32x16` is sixteen f32 in 64 aligned bytes,
-    // as `__m512` is, and every bit pattern is a valid value of both.
-
+    /// 2/√x for positive finite `x`, within 1.2e-6 of the exact value: the
+    /// seed, the paper's corrected step, and one Newton step in the form
+    /// y (3 - x y²), which gives twice 1/√x for one multiplication fewer
+    /// than y (1.5 - x y² / 2) (as the factor is a power of two, a caller
+    /// folds 1/2 into its constants and loses no bit). Far cheaper than a
+    /// square root and a division, and unlike the hardware's estimate of
+    /// 1/√x the same bits on every processor.
     #[inline(always)]
-    pub(super) fn rsqrt14(x: f32x16) -> f32x16 {
-        unsafe { transmute::<__m512, f32x16>(_mm512_rsqrt14_ps(transmute::<f32x16, __m512>(x))) }
-    }
-
-    #[inline(always)]
-    pub(super) fn max(a: f32x16, b: f32x16) -> f32x16 {
-        unsafe {
-            transmute::<__m512, f32x16>(_mm512_max_ps(
-                transmute::<f32x16, __m512>(a),
-                transmute::<f32x16, __m512>(b),
-            ))
-        }
+    fn twice_inverse_sqrt(self) -> Self {
+        let y = self.seed();
+        let y = (y * Self::splat(K1)) * (self * y).mul_neg_add(y, Self::splat(K2));
+        y * (self * y).mul_neg_add(y, Self::splat(3.0))
     }
 }
 
-/// The AVX instructions for [`lane_sums`] (`wide` 0.8 has no horizontal
-/// addition of two vectors).
-#[cfg(target_feature = "avx")]
-#[allow(unsafe_code)]
-mod avx {
-    use core::arch::x86_64::{
-        __m128, __m256, _mm_add_ps, _mm256_castps256_ps128, _mm256_extractf128_ps, _mm256_hadd_ps,
-    };
-    use std::mem::transmute;
-    use wide::f32x8;
+/// The scalar path's lanes: plain Rust, one lane at a time.
+#[derive(Clone, Copy, Debug)]
+#[repr(C, align(32))]
+pub(crate) struct Plain([f32; LANES]);
 
-    // SAFETY: this module is compiled only when the whole build enables avx
-    // (the cfg above), so the instructions exist on the machine that runs
-    // it; `f32x8` is eight f32 in 32 aligned bytes, as `__m256` is, four f32
-    // are 16 bytes as `__m128` is, and every bit pattern is a valid value of
-    // each.
+impl Plain {
     #[inline(always)]
-    pub(super) fn sums(v: [f32x8; 4]) -> [f32; 4] {
-        // [a0+a1, a2+a3, b0+b1, b2+b3 | a4+a5, ...], then [Σa0..3, Σb0..3,
-        // Σc0..3, Σd0..3 | Σa4..7, ...]: the halves added give the four sums.
-        unsafe {
-            let [a, b, c, d] = v.map(|v| transmute::<f32x8, __m256>(v));
-            let quarters = _mm256_hadd_ps(_mm256_hadd_ps(a, b), _mm256_hadd_ps(c, d));
-            let low = _mm256_castps256_ps128(quarters);
-            let high = _mm256_extractf128_ps::<1>(quarters);
-            transmute::<__m128, [f32; 4]>(_mm_add_ps(low, high))
-        }
+    fn zip(self, b: Self, f: impl Fn(f32, f32) -> f32) -> Self {
+        Plain(std::array::from_fn(|k| f(self.0[k], b.0[k])))
+    }
+}
+
+impl Add for Plain {
+    type Output = Self;
+    #[inline(always)]
+    fn add(self, b: Self) -> Self {
+        self.zip(b, |a, b| a + b)
+    }
+}
+
+impl Sub for Plain {
+    type Output = Self;
+    #[inline(always)]
+    fn sub(self, b: Self) -> Self {
+        self.zip(b, |a, b| a - b)
+    }
+}
+
+impl Mul for Plain {
+    type Output = Self;
+    #[inline(always)]
+    fn mul(self, b: Self) -> Self {
+        self.zip(b, |a, b| a * b)
+    }
+}
+
+impl Lane for Plain {
+    #[inline(always)]
+    fn splat(v: f32) -> Self {
+        Plain([v; LANES])
+    }
+    #[inline(always)]
+    fn load(col: &[f32], j: usize) -> Self {
+        Plain(col[j..j + LANES].try_into().expect("padded column"))
+    }
+    #[inline(always)]
+    fn to_array(self) -> [f32; LANES] {
+        self.0
+    }
+    #[inline(always)]
+    fn mul_add(self, m: Self, a: Self) -> Self {
+        Plain(std::array::from_fn(|k| self.0[k].mul_add(m.0[k], a.0[k])))
+    }
+    #[inline(always)]
+    fn mul_neg_add(self, m: Self, a: Self) -> Self {
+        Plain(std::array::from_fn(|k| (-self.0[k]).mul_add(m.0[k], a.0[k])))
+    }
+    #[inline(always)]
+    fn max_of(self, b: Self) -> Self {
+        self.zip(b, |a, b| if a > b { a } else { b })
+    }
+    #[inline(always)]
+    fn seed(self) -> Self {
+        Plain(self.0.map(|x| f32::from_bits(SEED.wrapping_sub(x.to_bits() >> 1))))
+    }
+}
+
+/// The AVX2 path's lanes: `wide`'s eight-lane vector, one AVX instruction an
+/// operation (the build targets AVX2 and FMA, so `wide` fuses its
+/// multiply-adds and `max` is `vmaxps`, which returns `b` unless `self` is
+/// greater, as [`Plain`] does).
+#[cfg(all(target_arch = "x86_64", target_feature = "avx2", target_feature = "fma"))]
+impl Lane for wide::f32x8 {
+    #[inline(always)]
+    fn splat(v: f32) -> Self {
+        wide::f32x8::splat(v)
+    }
+    #[inline(always)]
+    fn load(col: &[f32], j: usize) -> Self {
+        load(col, j)
+    }
+    #[inline(always)]
+    fn to_array(self) -> [f32; LANES] {
+        wide::f32x8::to_array(self)
+    }
+    #[inline(always)]
+    fn mul_add(self, m: Self, a: Self) -> Self {
+        wide::f32x8::mul_add(self, m, a)
+    }
+    #[inline(always)]
+    fn mul_neg_add(self, m: Self, a: Self) -> Self {
+        wide::f32x8::mul_neg_add(self, m, a)
+    }
+    #[inline(always)]
+    fn max_of(self, b: Self) -> Self {
+        self.fast_max(b)
+    }
+    #[inline(always)]
+    fn seed(self) -> Self {
+        let bits: wide::i32x8 = bytemuck::cast(self);
+        bytemuck::cast(wide::i32x8::splat(SEED as i32) - (bits >> 1))
     }
 }
 
@@ -181,35 +192,64 @@ mod avx {
 mod tests {
     use super::*;
 
-    /// The four sums at once are the four lane sums, to rounding (they add
-    /// in another order), for vectors of mixed signs and sizes.
+    /// 2/√x within its stated bound over every float of four binades (the
+    /// seed's error repeats every factor of four in x) and at the ends of
+    /// the range the force loop uses.
     #[test]
-    fn four_sums_at_once_are_the_lane_sums() {
+    fn twice_inverse_sqrt_is_within_its_bound() {
+        let mut worst = 0.0f64;
+        let mut check = |xs: [f32; LANES]| {
+            let got = Plain(xs).twice_inverse_sqrt().to_array();
+            for (x, y) in xs.iter().zip(got) {
+                let exact = 2.0 / (*x as f64).sqrt();
+                worst = worst.max(((y as f64 - exact) / exact).abs());
+            }
+        };
+        let (from, to) = (1.0f32.to_bits(), 16.0f32.to_bits());
+        let mut xs = [1.0f32; LANES];
+        for (k, bits) in (from..to).step_by(3).enumerate() {
+            xs[k % LANES] = f32::from_bits(bits);
+            if k % LANES == LANES - 1 {
+                check(xs);
+            }
+        }
+        check([1e-30, 1e-20, 1e-12, 1e-6, 0.01, 1e6, 1e20, 1e30]);
+        assert!(worst <= 1.2e-6, "worst relative error {worst:e}");
+    }
+
+    /// The AVX2 lanes give the scalar lanes' bits for every operation, on
+    /// values of mixed signs and sizes.
+    #[cfg(all(target_arch = "x86_64", target_feature = "avx2", target_feature = "fma"))]
+    #[test]
+    fn avx2_lanes_give_the_scalar_lanes_bits() {
+        use wide::f32x8;
         let mut seed = 0x9e37_79b9_7f4a_7c15u64;
         let mut next = move || {
             seed ^= seed << 13;
             seed ^= seed >> 7;
             seed ^= seed << 17;
-            ((seed >> 40) as f32 / (1u64 << 24) as f32 - 0.5) * 10f32.powi((seed % 5) as i32)
+            ((seed >> 40) as f32 / (1u64 << 24) as f32 - 0.5) * 10f32.powi((seed % 7) as i32 - 3)
         };
-        for _ in 0..200 {
-            let v: [Lanes; 4] = std::array::from_fn(|_| {
-                Lanes::from(std::array::from_fn::<f32, LANES, _>(|_| next()))
-            });
-            let got = lane_sums(v);
-            for (k, v) in v.iter().enumerate() {
-                let lanes = v.to_array();
-                let exact: f64 = lanes.iter().map(|&x| x as f64).sum();
-                let size: f64 = lanes.iter().map(|&x| (x as f64).abs()).sum();
-                // Each of the LANES - 1 additions rounds by half an ulp of
-                // at most the sum of magnitudes.
-                let bound = size * f32::EPSILON as f64 * LANES as f64;
-                assert!(
-                    (got[k] as f64 - exact).abs() <= bound,
-                    "sum {k}: {} against {exact} (bound {bound:e})",
-                    got[k]
-                );
-                assert!((lane_sum(*v) as f64 - exact).abs() <= bound);
+        let bits = |v: [f32; LANES]| v.map(f32::to_bits);
+        for _ in 0..2000 {
+            let [a, b, c]: [[f32; LANES]; 3] =
+                std::array::from_fn(|_| std::array::from_fn(|_| next()));
+            let (pa, pb, pc) = (Plain(a), Plain(b), Plain(c));
+            let (wa, wb, wc) = (f32x8::from(a), f32x8::from(b), f32x8::from(c));
+            let pairs: [([f32; LANES], [f32; LANES]); 7] = [
+                ((pa + pb).0, Lane::to_array(wa + wb)),
+                ((pa - pb).0, Lane::to_array(wa - wb)),
+                ((pa * pb).0, Lane::to_array(wa * wb)),
+                (pa.mul_add(pb, pc).0, Lane::to_array(Lane::mul_add(wa, wb, wc))),
+                (pa.mul_neg_add(pb, pc).0, Lane::to_array(Lane::mul_neg_add(wa, wb, wc))),
+                (pa.max_of(pb).0, Lane::to_array(wa.max_of(wb))),
+                (
+                    (pa * pa).twice_inverse_sqrt().0,
+                    Lane::to_array((wa * wa).twice_inverse_sqrt()),
+                ),
+            ];
+            for (k, (p, w)) in pairs.into_iter().enumerate() {
+                assert_eq!(bits(p), bits(w), "operation {k} on {a:?}, {b:?}, {c:?}");
             }
         }
     }

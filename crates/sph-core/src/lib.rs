@@ -28,6 +28,7 @@ pub mod params;
 pub mod particles;
 pub mod passes;
 pub mod scenario;
+pub mod simd;
 pub mod solid;
 pub mod solver;
 pub mod solvers;

@@ -1,10 +1,12 @@
-//! The neighbour loops' walk over a cell's candidates, a whole vector
-//! ([`Lanes`]) at a time, shared by the solvers' passes (WCSPH's density and
-//! forces, FLIP's particle separation): the candidates are a cell's three
-//! runs of sorted positions ([`crate::grid::Grid::neighbour_ranges`]), read
-//! in place from columns padded by [`LANES`] values, in cell order; and the
-//! walk over a range of sorted positions in groups of up to four particles
-//! of one cell ([`for_each_group`]), which share each vector loaded.
+//! The neighbour loops' walks. FLIP's particle separation takes a cell's
+//! candidates a whole vector ([`Lanes`]) at a time: the candidates are a
+//! cell's three runs of sorted positions
+//! ([`crate::grid::Grid::neighbour_ranges`]), read in place from columns
+//! padded by [`LANES`] values, in cell order ([`for_each_window`]), for
+//! groups of up to four particles of one cell ([`for_each_group`]), which
+//! share each vector loaded. WCSPH's density and force loops take a row
+//! group's particles as a vector's lanes and their candidates one at a time
+//! ([`for_each_row_group`]).
 
 use std::ops::Range;
 use wide::CmpLt;
@@ -16,11 +18,6 @@ use crate::lanes::{self, LANES, Lanes};
 /// about, whose square stays finite: the lanes of a vector that lie past the
 /// end of the candidates are put there, so those lanes need no mask.
 const FAR: f32 = 1.0e6;
-
-/// Whether the neighbour loops fill a run's last vector with the next run's
-/// first candidates: with eight lanes a run of about twelve leaves a vector
-/// a third full; with sixteen, one vector holds a whole run.
-const JOIN_RUNS: bool = LANES < 16;
 
 /// Where a vector of candidates comes from.
 pub(crate) trait Candidates: Copy {
@@ -68,8 +65,7 @@ pub(crate) trait Visit {
 /// vectors one after another and their real lanes in turn hold the
 /// candidates in the order of a plain loop over `runs`. The
 /// lanes past the end of the candidates are moved [`FAR`] away, so they are
-/// no one's neighbour. Where the build's vectors are eight lanes
-/// ([`JOIN_RUNS`]), the last, partial vector of a run is filled with the
+/// no one's neighbour. The last, partial vector of a run is filled with the
 /// first candidates of the next: a run holds about twelve particles, so three
 /// runs take five vectors instead of six.
 #[inline(always)]
@@ -110,11 +106,7 @@ pub(crate) fn for_each_window(x: &[f32], runs: &[Range<usize>; 3], v: &mut impl 
             j += LANES;
         }
         if j < end {
-            if JOIN_RUNS {
-                tail = Some((j, end - j));
-            } else {
-                v.visit(InRun(j), partial(j, end - j));
-            }
+            tail = Some((j, end - j));
         }
     }
     if let Some((a, m)) = tail {

@@ -730,6 +730,9 @@ impl Flip {
         let rule = Separation::new(params.particle_spacing, strength);
         self.shift.resize(n, Vec2::ZERO);
         let (sx, sy, grid) = (&self.sx, &self.sy, &self.grid);
+        // The scalar path takes each particle through the reference, which
+        // the vectors match to the bit.
+        let scalar = crate::simd::selected() == crate::simd::Path::Scalar;
         self.shift
             .par_chunks_mut(SEPARATION_CHUNK)
             .enumerate()
@@ -744,7 +747,8 @@ impl Flip {
                     range,
                     #[inline(always)]
                     |runs, group| {
-                        // A particle handed back goes through the reference.
+                        // A particle handed back goes through the reference,
+                        // as every particle does on the scalar path.
                         let mut put = |first: usize, pushes: &[Option<Vec2>]| {
                             for (k, push) in (first..).zip(pushes) {
                                 out[k - k0] =
@@ -752,6 +756,9 @@ impl Flip {
                             }
                         };
                         match group {
+                            Group::Four(k) if scalar => put(k, &[None; 4]),
+                            Group::Two(k) if scalar => put(k, &[None; 2]),
+                            Group::One(k) if scalar => put(k, &[None]),
                             Group::Four(k) => put(k, &rule.push_lanes::<4>(sx, sy, k, runs)),
                             Group::Two(k) => put(k, &rule.push_lanes::<2>(sx, sy, k, runs)),
                             Group::One(k) => put(k, &rule.push_lanes::<1>(sx, sy, k, runs)),

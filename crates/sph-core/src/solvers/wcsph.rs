@@ -7,10 +7,9 @@
 //! threads. For a whole frame the solver keeps its own copy of the particles
 //! in cell order: each substep sorts that copy again (it is nearly in order,
 //! so the sort streams), the neighbour loops read each cell's candidates
-//! straight from it as three contiguous runs, a whole vector at a time
-//! (sixteen lanes with AVX-512, eight without: `lanes.rs`; with eight, a
-//! run's last vector is filled with the next run's first candidates), and
-//! every other pass streams over it too. The particles are written back once
+//! straight from it as three contiguous runs, eight particles at a time in
+//! the lanes of one vector (`lanes.rs`, on the path `simd.rs` selects: every
+//! path gives the same bits), and every other pass streams over it too. The particles are written back once
 //! a frame, or before the coupling where it is active.
 
 use glam::Vec2;
@@ -22,38 +21,21 @@ use wide::f32x8;
 use crate::counters::Counters;
 use crate::grid::Grid;
 use crate::kernels::Kernels;
-use crate::lanes::{self, LANES, Lanes};
+use crate::lanes::{LANES, Lane, Plain};
 use crate::params::{Params, PressureForm};
 use crate::particles::Particles;
 use crate::passes::{self, Surface};
 use crate::solid::Solid;
 use crate::solver::{Coupling, FrameReport, Method};
 use crate::walls::WallTable;
-use crate::windows::{
-    Candidates, Group, Visit, for_each_group, for_each_row_group, for_each_window,
-};
+use crate::simd;
+use crate::windows::for_each_row_group;
 
 /// Particles the integration stream steps at once (`f32x8`).
 const STREAM_LANES: usize = 8;
 
 /// Particles one task of a parallel pass takes.
 const CHUNK: usize = 512;
-
-/// Whether the density and force loops put a row group's particles in a
-/// vector's lanes and take their candidates one at a time
-/// ([`for_each_row_group`]), rather than a cell's particles four at a time
-/// against a vector of candidates ([`for_each_group`]). With eight lanes
-/// (AVX2), four particles' sums and operands do not fit the sixteen
-/// registers beside a vector of candidates, and each group ends in lane
-/// sums. With the particles in lanes a lane evaluates about 46 candidates
-/// instead of 40, but the loop keeps its operands and sums in registers: in
-/// one process, the two alternating call by call (falling block 100,000, 1
-/// and 2 threads, real and paper gravity), density 1.06-1.12x and forces
-/// 1.14-1.19x (with groups then of whole cells). With sixteen lanes
-/// (AVX-512: 32 registers, one vector a run) a group would span about four
-/// cells and read six a row, so the candidates stay in lanes there (not
-/// measured: no machine with AVX-512 was at hand).
-const ROW_GROUPS: bool = LANES < 16;
 
 /// WCSPH scratch: the particles in cell order for the frame, and the grid
 /// that sorted them. World state lives in [`Particles`], passed in, and is
@@ -468,7 +450,7 @@ impl Wcsph {
                 // The neighbour sums first, into the chunk's own buffer, then
                 // the rest as a stream over it.
                 let mut sums = [0.0; CHUNK];
-                kernel.sums_into(grid, k0..k0 + len, &mut sums[..len], ROW_GROUPS);
+                kernel.sums_into(grid, k0..k0 + len, &mut sums[..len]);
                 for (r, sum) in rho.iter_mut().zip(&sums[..len]) {
                     *r = scale * sum; // eq. (2)
                 }
@@ -537,7 +519,7 @@ impl Wcsph {
                 let (k0, len) = (chunk * CHUNK, ax.len());
                 // As in the density stage: the sums into a buffer, then a stream.
                 let mut sums = [[0.0; 2]; CHUNK];
-                kernel.sums_into(grid, k0..k0 + len, &mut sums[..len], ROW_GROUPS);
+                kernel.sums_into(grid, k0..k0 + len, &mut sums[..len]);
                 if let Some(walls) = walls {
                     let points = (&c.x[k0..k0 + len], &c.y[k0..k0 + len], &sp[k0..k0 + len]);
                     walls.add_push(points, (w, th), &mut sums[..len]);
@@ -643,63 +625,66 @@ impl Wcsph {
     }
 }
 
-/// A neighbour loop's sums, by either walk.
-trait GroupSums {
+/// A neighbour loop's sums over row groups ([`for_each_row_group`]): the
+/// particles in lanes, their candidates one at a time, rather than a cell's
+/// particles four at a time against a vector of candidates (as FLIP's
+/// separation walks). With eight lanes, four particles' sums and operands do
+/// not fit AVX2's sixteen registers beside a vector of candidates, and each
+/// group would end in lane sums; with the particles in lanes a lane
+/// evaluates about 46 candidates instead of 40, but the loop keeps its
+/// operands and sums in registers: density 1.06-1.12x and forces 1.14-1.19x
+/// faster, measured in one process with the two alternating call by call.
+trait RowSums {
     type Sum: Copy;
 
-    /// The sums of `P` particles of one cell at once, from sorted position
-    /// `first`, over the cell's candidate `runs`, a vector of candidates at
-    /// a time.
-    fn sums<const P: usize>(&self, runs: &[Range<usize>; 3], first: usize) -> [Self::Sum; P];
-
     /// The sums of the [`LANES`] particles from sorted position `first`, one
-    /// a lane, over `runs` (a row group's, [`for_each_row_group`]) a
-    /// candidate at a time. The lanes past the group hold the next positions
-    /// or the columns' padding; their sums are not used.
-    fn row_sums(&self, runs: &[Range<usize>; 3], first: usize) -> [Self::Sum; LANES];
+    /// a lane, over `runs` (a row group's) a candidate at a time, in lanes
+    /// `L`. The lanes past the group hold the next positions or the columns'
+    /// padding; their sums are not used.
+    fn row_sums<L: Lane>(&self, runs: &[Range<usize>; 3], first: usize) -> [Self::Sum; LANES];
 
     /// The sums for the sorted positions `range` into `out` (one per
-    /// position): in row groups where `rows` ([`ROW_GROUPS`]), else a
-    /// cell's particles four, two or one at a time. The group's closure is
-    /// inlined into the walk: left as a call per group (the compiler's
-    /// choice for a body this large), the density stage took 6-10% longer
-    /// and the force stage 3-5%.
+    /// position), on the selected path ([`simd::selected`]): both give the
+    /// same bits.
     #[inline(always)]
-    fn sums_into(&self, grid: &Grid, range: Range<usize>, out: &mut [Self::Sum], rows: bool)
+    fn sums_into(&self, grid: &Grid, range: Range<usize>, out: &mut [Self::Sum])
+    where
+        Self: Sized,
+    {
+        match simd::selected() {
+            #[cfg(all(target_arch = "x86_64", target_feature = "avx2", target_feature = "fma"))]
+            simd::Path::Avx2 => self.sums_into_with::<wide::f32x8>(grid, range, out),
+            _ => self.sums_into_with::<Plain>(grid, range, out),
+        }
+    }
+
+    /// [`Self::sums_into`] in lanes `L`. The group's closure is inlined into
+    /// the walk: left as a call per group (the compiler's choice for a body
+    /// this large), the density stage took 6-10% longer and the force stage
+    /// 3-5%.
+    #[inline(always)]
+    fn sums_into_with<L: Lane>(&self, grid: &Grid, range: Range<usize>, out: &mut [Self::Sum])
     where
         Self: Sized,
     {
         let k0 = range.start;
-        if rows {
-            for_each_row_group(
-                grid,
-                range,
-                LANES,
-                #[inline(always)]
-                |first, len, runs| {
-                    let sums = self.row_sums(runs, first);
-                    // All the lanes' sums where `out` has room (the groups
-                    // after this one write over the rest): a fixed-size
-                    // move, not a call to `memcpy` for a few values a group
-                    // (3% of the density stage).
-                    let at = first - k0;
-                    if at + LANES <= out.len() {
-                        out[at..at + LANES].copy_from_slice(&sums);
-                    } else {
-                        out[at..at + len].copy_from_slice(&sums[..len]);
-                    }
-                },
-            );
-            return;
-        }
-        for_each_group(
+        for_each_row_group(
             grid,
             range,
+            LANES,
             #[inline(always)]
-            |runs, group| match group {
-                Group::Four(i) => out[i - k0..i - k0 + 4].copy_from_slice(&self.sums::<4>(runs, i)),
-                Group::Two(i) => out[i - k0..i - k0 + 2].copy_from_slice(&self.sums::<2>(runs, i)),
-                Group::One(i) => out[i - k0] = self.sums::<1>(runs, i)[0],
+            |first, len, runs| {
+                let sums = self.row_sums::<L>(runs, first);
+                // All the lanes' sums where `out` has room (the groups after
+                // this one write over the rest): a fixed-size move, not a
+                // call to `memcpy` for a few values a group (3% of the
+                // density stage).
+                let at = first - k0;
+                if at + LANES <= out.len() {
+                    out[at..at + LANES].copy_from_slice(&sums);
+                } else {
+                    out[at..at + len].copy_from_slice(&sums[..len]);
+                }
             },
         );
     }
@@ -708,7 +693,7 @@ trait GroupSums {
 /// The constants of the force loop's two terms, eqs. (4) and (5): the
 /// signs of eq. (7) and of r_ij are folded into the loop's use of r_i - r_j,
 /// and the printed 1/2 is dropped (see `PressureForm`). The loop works with
-/// 2/r and 2 (h - r) ([`lanes::twice_inverse_sqrt`]): the pressure term,
+/// 2/r and 2 (h - r) ([`Lane::twice_inverse_sqrt`]): the pressure term,
 /// (h - r)² / r, comes out 8 times too large and the viscosity term, h - r,
 /// twice, so the constants carry 1/8 and 1/2. Powers of two, they change no
 /// bit of the force.
@@ -780,51 +765,31 @@ impl Integrator {
 /// What the density loop reads: the sorted columns and h².
 struct DensityKernel<'a> {
     c: &'a Columns,
-    h2: Lanes,
+    h2: f32,
 }
 
 impl<'a> DensityKernel<'a> {
     fn new(c: &'a Columns, kern: &Kernels) -> Self {
-        Self {
-            c,
-            h2: Lanes::splat(kern.h2),
-        }
+        Self { c, h2: kern.h2 }
     }
 }
 
-impl GroupSums for DensityKernel<'_> {
+impl RowSums for DensityKernel<'_> {
     type Sum = f32;
 
     /// Σ_j (h² - r²)³ over the candidates (eqs. 2 and 6 without their
-    /// constant).
+    /// constant), into four sums a lane (one sum would wait on each addition
+    /// before the next).
     #[inline(always)]
-    fn sums<const P: usize>(&self, runs: &[Range<usize>; 3], first: usize) -> [f32; P] {
-        let (c, h2) = (self.c, self.h2);
-        let mut visit = DensityVisit {
-            y: &c.y,
-            xi: std::array::from_fn(|q| Lanes::splat(c.x[first + q])),
-            yi: std::array::from_fn(|q| Lanes::splat(c.y[first + q])),
-            h2,
-            acc: [Lanes::splat(0.0); P],
-        };
-        for_each_window(&c.x, runs, &mut visit);
-        let mut sums = [0.0; P];
-        lanes::lane_sums_into(&visit.acc, &mut sums);
-        sums
-    }
-
-    /// The same sums, the particles in lanes, into four sums a lane (one
-    /// sum would wait on each addition before the next).
-    #[inline(always)]
-    fn row_sums(&self, runs: &[Range<usize>; 3], first: usize) -> [f32; LANES] {
+    fn row_sums<L: Lane>(&self, runs: &[Range<usize>; 3], first: usize) -> [f32; LANES] {
         let c = self.c;
-        let (xi, yi) = (lanes::load(&c.x, first), lanes::load(&c.y, first));
-        let (h2, zero) = (self.h2, Lanes::splat(0.0));
+        let (xi, yi) = (L::load(&c.x, first), L::load(&c.y, first));
+        let (h2, zero) = (L::splat(self.h2), L::splat(0.0));
         let mut acc = [zero; 4];
-        let add = |acc: &mut Lanes, xj: f32, yj: f32| {
-            let dx = xi - Lanes::splat(xj);
-            let dy = yi - Lanes::splat(yj);
-            let w = lanes::max_of(dx.mul_neg_add(dx, dy.mul_neg_add(dy, h2)), zero);
+        let add = |acc: &mut L, xj: f32, yj: f32| {
+            let dx = xi - L::splat(xj);
+            let dy = yi - L::splat(yj);
+            let w = dx.mul_neg_add(dx, dy.mul_neg_add(dy, h2)).max_of(zero);
             *acc = (w * w).mul_add(w, *acc); // eq. (6)
         };
         for run in runs {
@@ -844,29 +809,6 @@ impl GroupSums for DensityKernel<'_> {
     }
 }
 
-/// The density loop over one vector of candidates, for `P` particles.
-struct DensityVisit<'a, const P: usize> {
-    y: &'a [f32],
-    xi: [Lanes; P],
-    yi: [Lanes; P],
-    h2: Lanes,
-    acc: [Lanes; P],
-}
-
-impl<const P: usize> Visit for DensityVisit<'_, P> {
-    #[inline(always)]
-    fn visit<C: Candidates>(&mut self, at: C, xj: Lanes) {
-        let (h2, zero) = (self.h2, Lanes::splat(0.0));
-        let yj = at.load(self.y);
-        for q in 0..P {
-            let dx = self.xi[q] - xj;
-            let dy = self.yi[q] - yj;
-            let w = lanes::max_of(dx.mul_neg_add(dx, dy.mul_neg_add(dy, h2)), zero);
-            self.acc[q] = (w * w).mul_add(w, self.acc[q]); // eq. (6)
-        }
-    }
-}
-
 /// What the force loop reads: the sorted columns, each candidate's own
 /// factors (`p_term`, `visc_term`: the density stage's) and the kernel's
 /// constants.
@@ -877,10 +819,10 @@ struct ForceKernel<'a> {
     p_term: &'a [f32],
     visc_term: &'a [f32],
     /// Twice the support radius (see [`ForceScales`]).
-    two_h: Lanes,
-    r_min2: Lanes,
+    two_h: f32,
+    r_min2: f32,
     /// `sign` (of the pressure form) times the pressure constant: p_i's.
-    pi_scale: Lanes,
+    pi_scale: f32,
 }
 
 impl<'a> ForceKernel<'a> {
@@ -897,51 +839,27 @@ impl<'a> ForceKernel<'a> {
             sinv: &d.inv_rho,
             p_term: &d.p_term,
             visc_term: &d.visc_term,
-            two_h: Lanes::splat(2.0 * kern.h),
-            r_min2: Lanes::splat((1e-6 * kern.h) * (1e-6 * kern.h)),
-            pi_scale: Lanes::splat(sign) * Lanes::splat(press_scale),
+            two_h: 2.0 * kern.h,
+            r_min2: (1e-6 * kern.h) * (1e-6 * kern.h),
+            pi_scale: sign * press_scale,
         }
     }
 }
 
-impl<'a> GroupSums for ForceKernel<'a> {
+impl<'a> RowSums for ForceKernel<'a> {
     type Sum = [f32; 2];
 
     /// The sums over the candidates of eq. (4) plus eq. (5), with their
-    /// constants: the force on the particle without its 1/ρ_i.
+    /// constants: the force on the particle without its 1/ρ_i, each pair's
+    /// terms added in the candidates' order. The pressure and viscosity
+    /// terms go into one sum per axis, their constants applied pair by pair.
     #[inline(always)]
-    fn sums<const P: usize>(&self, runs: &[Range<usize>; 3], first: usize) -> [[f32; 2]; P] {
-        let (c, sp) = (self.c, self.sp);
-        let at = |col: &[f32], q: usize| Lanes::splat(col[first + q]);
-        let mut visit = ForceVisit {
-            c,
-            sinv: self.sinv,
-            p_term: self.p_term,
-            visc_term: self.visc_term,
-            two_h: self.two_h,
-            r_min2: self.r_min2,
-            xi: std::array::from_fn(|q| at(&c.x, q)),
-            yi: std::array::from_fn(|q| at(&c.y, q)),
-            vxi: std::array::from_fn(|q| at(&c.vx, q)),
-            vyi: std::array::from_fn(|q| at(&c.vy, q)),
-            pi: std::array::from_fn(|q| self.pi_scale * at(sp, q)),
-            acc: [[Lanes::splat(0.0); 2]; P],
-        };
-        for_each_window(&c.x, runs, &mut visit);
-        let mut sums = [[0.0; 2]; P];
-        lanes::lane_sums_into(visit.acc.as_flattened(), sums.as_flattened_mut());
-        sums
-    }
-
-    /// The same sums, the particles in lanes: the same operations on each
-    /// pair, added in the candidates' order.
-    #[inline(always)]
-    fn row_sums(&self, runs: &[Range<usize>; 3], first: usize) -> [[f32; 2]; LANES] {
+    fn row_sums<L: Lane>(&self, runs: &[Range<usize>; 3], first: usize) -> [[f32; 2]; LANES] {
         let c = self.c;
-        let at = |col: &[f32]| lanes::load(col, first);
+        let at = |col: &[f32]| L::load(col, first);
         let (xi, yi, vxi, vyi) = (at(&c.x), at(&c.y), at(&c.vx), at(&c.vy));
-        let pi = self.pi_scale * at(self.sp);
-        let (two_h, r_min2, zero) = (self.two_h, self.r_min2, Lanes::splat(0.0));
+        let pi = L::splat(self.pi_scale) * at(self.sp);
+        let (two_h, r_min2, zero) = (L::splat(self.two_h), L::splat(self.r_min2), L::splat(0.0));
         let (mut fx, mut fy) = (zero, zero);
         for run in runs {
             let m = run.len();
@@ -951,73 +869,24 @@ impl<'a> GroupSums for ForceKernel<'a> {
             let (invs, p_terms, visc_terms) =
                 (col(self.sinv), col(self.p_term), col(self.visc_term));
             for k in 0..m {
-                let inv_j = Lanes::splat(invs[k]);
-                let dx = xi - Lanes::splat(xs[k]);
-                let dy = yi - Lanes::splat(ys[k]);
+                let inv_j = L::splat(invs[k]);
+                let dx = xi - L::splat(xs[k]);
+                let dy = yi - L::splat(ys[k]);
+                // r_min² keeps r > 0 for the pair itself, which contributes 0.
                 let r2 = dx.mul_add(dx, dy.mul_add(dy, r_min2));
                 // Twice 1/r and twice h - r (see `ForceScales`).
-                let inv_r = lanes::twice_inverse_sqrt(r2);
-                let t = lanes::max_of(r2.mul_neg_add(inv_r, two_h), zero);
-                let press = pi.mul_add(inv_j, Lanes::splat(p_terms[k])) * inv_r * (t * t);
-                let visc = Lanes::splat(visc_terms[k]) * t;
-                fx = visc.mul_add(Lanes::splat(vxs[k]) - vxi, press.mul_add(dx, fx));
-                fy = visc.mul_add(Lanes::splat(vys[k]) - vyi, press.mul_add(dy, fy));
+                let inv_r = r2.twice_inverse_sqrt();
+                let t = r2.mul_neg_add(inv_r, two_h).max_of(zero);
+                // eq. (4): m (p_j ± p_i) / ρ_j |∇W| along r_i - r_j.
+                let press = pi.mul_add(inv_j, L::splat(p_terms[k])) * inv_r * (t * t);
+                // eq. (5): μ m (v_j - v_i) / ρ_j ∇²W.
+                let visc = L::splat(visc_terms[k]) * t;
+                fx = visc.mul_add(L::splat(vxs[k]) - vxi, press.mul_add(dx, fx));
+                fy = visc.mul_add(L::splat(vys[k]) - vyi, press.mul_add(dy, fy));
             }
         }
         let (fx, fy) = (fx.to_array(), fy.to_array());
         std::array::from_fn(|q| [fx[q], fy[q]])
-    }
-}
-
-/// The force loop over one vector of candidates, for `P` particles. It
-/// holds the kernel's columns and constants itself: read through a
-/// reference to the [`ForceKernel`], the loop ran 10% slower (AVX2). The
-/// pressure and viscosity terms go into one sum per axis, their constants
-/// applied pair by pair: two sums a particle, not four, so four particles'
-/// sums stay in AVX2's sixteen registers.
-struct ForceVisit<'a, const P: usize> {
-    c: &'a Columns,
-    sinv: &'a [f32],
-    p_term: &'a [f32],
-    visc_term: &'a [f32],
-    /// Twice the support radius.
-    two_h: Lanes,
-    r_min2: Lanes,
-    xi: [Lanes; P],
-    yi: [Lanes; P],
-    vxi: [Lanes; P],
-    vyi: [Lanes; P],
-    /// sign * p_i * the pressure constant.
-    pi: [Lanes; P],
-    acc: [[Lanes; 2]; P],
-}
-
-impl<const P: usize> Visit for ForceVisit<'_, P> {
-    #[inline(always)]
-    fn visit<C: Candidates>(&mut self, at: C, xj: Lanes) {
-        let (c, zero) = (self.c, Lanes::splat(0.0));
-        let (two_h, r_min2) = (self.two_h, self.r_min2);
-        let yj = at.load(&c.y);
-        let (vxj, vyj) = (at.load(&c.vx), at.load(&c.vy));
-        let inv_j = at.load(self.sinv);
-        let (pj_inv, visc_j) = (at.load(self.p_term), at.load(self.visc_term));
-        for q in 0..P {
-            let dx = self.xi[q] - xj;
-            let dy = self.yi[q] - yj;
-            // r_min² keeps r > 0 for the pair itself, which contributes 0.
-            let r2 = dx.mul_add(dx, dy.mul_add(dy, r_min2));
-            // Twice 1/r and twice h - r (see `ForceScales`).
-            let inv_r = lanes::twice_inverse_sqrt(r2);
-            let t = lanes::max_of(r2.mul_neg_add(inv_r, two_h), zero);
-            // eq. (4): m (p_j ± p_i) / ρ_j |∇W| along r_i - r_j (the
-            // factors without t first: they wait on fewer results).
-            let press = self.pi[q].mul_add(inv_j, pj_inv) * inv_r * (t * t);
-            // eq. (5): μ m (v_j - v_i) / ρ_j ∇²W.
-            let visc = visc_j * t;
-            let [fx, fy] = &mut self.acc[q];
-            *fx = visc.mul_add(vxj - self.vxi[q], press.mul_add(dx, *fx));
-            *fy = visc.mul_add(vyj - self.vyi[q], press.mul_add(dy, *fy));
-        }
     }
 }
 
@@ -1037,14 +906,14 @@ mod tests {
         a.to_bits() == b.to_bits() || (a.is_nan() && b.is_nan())
     }
 
-    /// The two walks of the neighbour loops ([`ROW_GROUPS`]) give the same
-    /// density and force sums to rounding (they add in other orders), each
-    /// particle's from its own candidates: a stirred, settling tank whose
-    /// cells hold from none to many particles, the walks over chunks of
-    /// positions as the stages take them. Whichever walk the build uses, the
-    /// reference test (`tests/reference.rs`) checks against a brute-force sum.
+    /// The scalar and the AVX2 lanes give the same density and force sums
+    /// bit for bit, each particle's from its own candidates: a stirred,
+    /// settling tank whose cells hold from none to many particles, over
+    /// chunks of positions as the stages take them. (`tests/reference.rs`
+    /// checks the sums against a brute-force sum.)
+    #[cfg(all(target_arch = "x86_64", target_feature = "avx2", target_feature = "fma"))]
     #[test]
-    fn both_walks_give_the_same_sums() {
+    fn both_paths_give_the_same_sums_bit_for_bit() {
         let mut params = Params::paper_wcsph();
         let mut particles = crate::scenario::dam_break_with(&mut params, 3000);
         let mut solver = Wcsph::default();
@@ -1060,38 +929,29 @@ mod tests {
             );
         }
         let mass = params.particle_mass();
-        let kern = Kernels::new(params.support_radius, params.kernel_norm);
         solver.load(&particles);
         solver.neighbour_stage(&params);
         solver.density_stage(&params, mass);
         let n = solver.len();
-        let by = |rows: bool| {
+        fn by<L: Lane>(solver: &Wcsph, params: &Params, mass: f32) -> (Vec<f32>, Vec<[f32; 2]>) {
+            let kern = Kernels::new(params.support_radius, params.kernel_norm);
             let density = DensityKernel::new(&solver.sorted, &kern);
-            let force = ForceKernel::new(&solver.sorted, &solver.dens, &params, mass, &kern);
+            let force = ForceKernel::new(&solver.sorted, &solver.dens, params, mass, &kern);
+            let n = solver.len();
             let (mut d, mut f) = (vec![0.0; n], vec![[0.0; 2]; n]);
             for k0 in (0..n).step_by(CHUNK) {
                 let k1 = (k0 + CHUNK).min(n);
-                density.sums_into(&solver.grid, k0..k1, &mut d[k0..k1], rows);
-                force.sums_into(&solver.grid, k0..k1, &mut f[k0..k1], rows);
+                density.sums_into_with::<L>(&solver.grid, k0..k1, &mut d[k0..k1]);
+                force.sums_into_with::<L>(&solver.grid, k0..k1, &mut f[k0..k1]);
             }
             (d, f)
-        };
-        let ((d_rows, f_rows), (d_cells, f_cells)) = (by(true), by(false));
-        let largest = d_cells.iter().fold(0.0f32, |a, &b| a.max(b));
-        let force_scale = f_cells.iter().fold(0.0f32, |a, f| a.max(f[0].hypot(f[1])));
-        assert!(largest > 0.0 && force_scale > 0.0);
+        }
+        let (d_plain, f_plain) = by::<Plain>(&solver, &params, mass);
+        let (d_avx, f_avx) = by::<wide::f32x8>(&solver, &params, mass);
+        assert!(d_plain.iter().any(|&d| d > 0.0) && f_plain.iter().any(|f| f[0] != 0.0));
         for k in 0..n {
-            // Sums of ~12 terms of one sign (density) in another order: a
-            // few ulps of the sum. The force terms cancel: a few ulps of the
-            // largest force.
-            let (a, b) = (d_rows[k], d_cells[k]);
-            assert!(
-                (a - b).abs() <= 1e-5 * b.abs(),
-                "density {k}: {a} against {b}"
-            );
-            let (a, b) = (f_rows[k], f_cells[k]);
-            let off = (a[0] - b[0]).hypot(a[1] - b[1]);
-            assert!(off <= 1e-5 * force_scale, "force {k}: {a:?} against {b:?}");
+            assert_eq!(d_plain[k].to_bits(), d_avx[k].to_bits(), "density {k}");
+            assert_eq!(f_plain[k].map(f32::to_bits), f_avx[k].map(f32::to_bits), "force {k}");
         }
     }
 
