@@ -337,6 +337,18 @@ fn replay(cli: &Cli, dir: &std::path::Path) -> Result<(), String> {
 }
 
 fn main() -> ExitCode {
+    // First: on a processor older than the build's target, the rest of the
+    // program may use instructions it lacks.
+    match sph_core::simd::init() {
+        Ok(path) if path != sph_core::simd::Path::best() => {
+            eprintln!("rutsubo: vector path {path} ({})", sph_core::simd::ENV);
+        }
+        Ok(_) => {}
+        Err(e) => {
+            eprintln!("rutsubo: {e}");
+            return ExitCode::FAILURE;
+        }
+    }
     env_logger::Builder::from_env(env_logger::Env::default().default_filter_or("warn")).init();
     // Ctrl-C (and SIGTERM) ask the loops to finish their frame and exit with 0.
     if let Err(e) = ctrlc::set_handler(rutsubo::request_quit) {

@@ -6,7 +6,7 @@
 //! and the divergence guard are shared passes (`passes.rs`).
 //!
 //! Guarantees: every pass is a gather, so a step gives the same bits for any
-//! number of threads; particles never leave the tank; a particle that turns
+//! number of threads, and on any processor and vector path ([`simd`]); particles never leave the tank; a particle that turns
 //! non-finite is parked and queued for removal instead of spreading NaN.
 //!
 //! ```
