@@ -5,11 +5,12 @@
 //!
 //! Guarantee: both implementations give the same bits for the same inputs.
 //! Every operation is one IEEE-754 operation per lane, rounded once: sums,
-//! products, fused multiply-adds (fused in both), and a maximum; the one
-//! function that hardware would estimate, 1/√x, is computed from its bits by
-//! the same integer and float steps in both ([`Lane::twice_inverse_sqrt`]).
+//! products, quotients, square roots, fused multiply-adds (fused in both),
+//! and a maximum; 1/√x is a square root and a division, not the hardware's
+//! estimate, whose bits differ between processor makers
+//! ([`Lane::twice_inverse_sqrt`]).
 
-use std::ops::{Add, Mul, Sub};
+use std::ops::{Add, Div, Mul, Sub};
 
 /// The vector of the candidate-in-lanes walk ([`crate::windows`]) and of the
 /// passes written for `wide` directly; its operations there are additions,
@@ -40,19 +41,9 @@ pub(crate) fn lane_mask(mask: Lanes) -> u32 {
     mask.to_bitmask()
 }
 
-/// The seed of [`Lane::twice_inverse_sqrt`]: `SEED - bits(x) / 2` read as a
-/// float is within 3.4% of 1/√x for positive finite `x` (Walczyk, Moroz and
-/// Cieśliński 2021, "Improving the accuracy of the fast inverse square root
-/// by modifying Newton-Raphson corrections", Entropy 23, 86: their InvSqrt3).
-const SEED: u32 = 0x5f1f_fff9;
-/// That paper's corrected first step, `y K1 (K2 - x y²)`: within 6.6e-4 of
-/// 1/√x from the seed.
-const K1: f32 = 0.703_952_25;
-const K2: f32 = 2.389_244_6;
-
 /// Eight lanes of f32 as the WCSPH row loops use them.
 pub(crate) trait Lane:
-    Copy + Add<Output = Self> + Sub<Output = Self> + Mul<Output = Self>
+    Copy + Add<Output = Self> + Sub<Output = Self> + Mul<Output = Self> + Div<Output = Self>
 {
     /// Every lane `v`.
     fn splat(v: f32) -> Self;
@@ -66,21 +57,18 @@ pub(crate) trait Lane:
     /// Lane by lane `self` where it is greater than `b`, else `b` (for
     /// operands that are never NaN).
     fn max_of(self, b: Self) -> Self;
-    /// Lane by lane the float whose bits are [`SEED`] minus half of `self`'s.
-    fn seed(self) -> Self;
+    /// The square root, correctly rounded.
+    fn sqrt(self) -> Self;
 
-    /// 2/√x for positive finite `x`, within 1.2e-6 of the exact value: the
-    /// seed, the paper's corrected step, and one Newton step in the form
-    /// y (3 - x y²), which gives twice 1/√x for one multiplication fewer
-    /// than y (1.5 - x y² / 2) (as the factor is a power of two, a caller
-    /// folds 1/2 into its constants and loses no bit). Far cheaper than a
-    /// square root and a division, and unlike the hardware's estimate of
-    /// 1/√x the same bits on every processor.
+    /// 2/√x for positive finite `x`, each of the two operations correctly
+    /// rounded, so the same bits on every processor (the hardware's estimate
+    /// of 1/√x is not). Twice 1/√x, because the force loop works with 2/r
+    /// and 2 (h - r): its constants carry the powers of two. (A square root
+    /// and a division took as long as the estimate and its Newton step in a
+    /// loop shaped like the force loop's, and fewer instructions.)
     #[inline(always)]
     fn twice_inverse_sqrt(self) -> Self {
-        let y = self.seed();
-        let y = (y * Self::splat(K1)) * (self * y).mul_neg_add(y, Self::splat(K2));
-        y * (self * y).mul_neg_add(y, Self::splat(3.0))
+        Self::splat(2.0) / self.sqrt()
     }
 }
 
@@ -120,6 +108,14 @@ impl Mul for Plain {
     }
 }
 
+impl Div for Plain {
+    type Output = Self;
+    #[inline(always)]
+    fn div(self, b: Self) -> Self {
+        self.zip(b, |a, b| a / b)
+    }
+}
+
 impl Lane for Plain {
     #[inline(always)]
     fn splat(v: f32) -> Self {
@@ -146,8 +142,8 @@ impl Lane for Plain {
         self.zip(b, |a, b| if a > b { a } else { b })
     }
     #[inline(always)]
-    fn seed(self) -> Self {
-        Plain(self.0.map(|x| f32::from_bits(SEED.wrapping_sub(x.to_bits() >> 1))))
+    fn sqrt(self) -> Self {
+        Plain(self.0.map(f32::sqrt))
     }
 }
 
@@ -182,9 +178,8 @@ impl Lane for wide::f32x8 {
         self.fast_max(b)
     }
     #[inline(always)]
-    fn seed(self) -> Self {
-        let bits: wide::i32x8 = bytemuck::cast(self);
-        bytemuck::cast(wide::i32x8::splat(SEED as i32) - (bits >> 1))
+    fn sqrt(self) -> Self {
+        wide::f32x8::sqrt(self)
     }
 }
 
@@ -192,9 +187,8 @@ impl Lane for wide::f32x8 {
 mod tests {
     use super::*;
 
-    /// 2/√x within its stated bound over every float of four binades (the
-    /// seed's error repeats every factor of four in x) and at the ends of
-    /// the range the force loop uses.
+    /// 2/√x within two roundings (about 1.2e-7) over floats of four binades
+    /// and at the ends of the range the force loop uses.
     #[test]
     fn twice_inverse_sqrt_is_within_its_bound() {
         let mut worst = 0.0f64;
@@ -214,7 +208,7 @@ mod tests {
             }
         }
         check([1e-30, 1e-20, 1e-12, 1e-6, 0.01, 1e6, 1e20, 1e30]);
-        assert!(worst <= 1.2e-6, "worst relative error {worst:e}");
+        assert!(worst <= 1.2e-7, "worst relative error {worst:e}");
     }
 
     /// The AVX2 lanes give the scalar lanes' bits for every operation, on
@@ -236,10 +230,11 @@ mod tests {
                 std::array::from_fn(|_| std::array::from_fn(|_| next()));
             let (pa, pb, pc) = (Plain(a), Plain(b), Plain(c));
             let (wa, wb, wc) = (f32x8::from(a), f32x8::from(b), f32x8::from(c));
-            let pairs: [([f32; LANES], [f32; LANES]); 7] = [
+            let pairs: [([f32; LANES], [f32; LANES]); 8] = [
                 ((pa + pb).0, Lane::to_array(wa + wb)),
                 ((pa - pb).0, Lane::to_array(wa - wb)),
                 ((pa * pb).0, Lane::to_array(wa * wb)),
+                ((pa / pb).0, Lane::to_array(wa / wb)),
                 (pa.mul_add(pb, pc).0, Lane::to_array(Lane::mul_add(wa, wb, wc))),
                 (pa.mul_neg_add(pb, pc).0, Lane::to_array(Lane::mul_neg_add(wa, wb, wc))),
                 (pa.max_of(pb).0, Lane::to_array(wa.max_of(wb))),
