@@ -337,8 +337,16 @@ fn replay(cli: &Cli, dir: &std::path::Path) -> Result<(), String> {
 }
 
 fn main() -> ExitCode {
-    // First: on a processor older than the build's target, the rest of the
-    // program may use instructions it lacks.
+    // First, and alone: on a processor older than the build's target the
+    // rest of the program may use instructions it lacks.
+    if !sph_core::simd::cpu_supported() {
+        sph_core::simd::refuse_old_cpu();
+    }
+    run_main()
+}
+
+#[inline(never)]
+fn run_main() -> ExitCode {
     match sph_core::simd::init() {
         Ok(path) if path != sph_core::simd::Path::best() => {
             eprintln!("rutsubo: vector path {path} ({})", sph_core::simd::ENV);

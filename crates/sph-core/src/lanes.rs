@@ -135,7 +135,9 @@ impl Lane for Plain {
     }
     #[inline(always)]
     fn mul_neg_add(self, m: Self, a: Self) -> Self {
-        Plain(std::array::from_fn(|k| (-self.0[k]).mul_add(m.0[k], a.0[k])))
+        Plain(std::array::from_fn(|k| {
+            (-self.0[k]).mul_add(m.0[k], a.0[k])
+        }))
     }
     #[inline(always)]
     fn max_of(self, b: Self) -> Self {
@@ -151,7 +153,11 @@ impl Lane for Plain {
 /// operation (the build targets AVX2 and FMA, so `wide` fuses its
 /// multiply-adds and `max` is `vmaxps`, which returns `b` unless `self` is
 /// greater, as [`Plain`] does).
-#[cfg(all(target_arch = "x86_64", target_feature = "avx2", target_feature = "fma"))]
+#[cfg(all(
+    target_arch = "x86_64",
+    target_feature = "avx2",
+    target_feature = "fma"
+))]
 impl Lane for wide::f32x8 {
     #[inline(always)]
     fn splat(v: f32) -> Self {
@@ -213,7 +219,11 @@ mod tests {
 
     /// The AVX2 lanes give the scalar lanes' bits for every operation, on
     /// values of mixed signs and sizes.
-    #[cfg(all(target_arch = "x86_64", target_feature = "avx2", target_feature = "fma"))]
+    #[cfg(all(
+        target_arch = "x86_64",
+        target_feature = "avx2",
+        target_feature = "fma"
+    ))]
     #[test]
     fn avx2_lanes_give_the_scalar_lanes_bits() {
         use wide::f32x8;
@@ -235,8 +245,14 @@ mod tests {
                 ((pa - pb).0, Lane::to_array(wa - wb)),
                 ((pa * pb).0, Lane::to_array(wa * wb)),
                 ((pa / pb).0, Lane::to_array(wa / wb)),
-                (pa.mul_add(pb, pc).0, Lane::to_array(Lane::mul_add(wa, wb, wc))),
-                (pa.mul_neg_add(pb, pc).0, Lane::to_array(Lane::mul_neg_add(wa, wb, wc))),
+                (
+                    pa.mul_add(pb, pc).0,
+                    Lane::to_array(Lane::mul_add(wa, wb, wc)),
+                ),
+                (
+                    pa.mul_neg_add(pb, pc).0,
+                    Lane::to_array(Lane::mul_neg_add(wa, wb, wc)),
+                ),
                 (pa.max_of(pb).0, Lane::to_array(wa.max_of(wb))),
                 (
                     (pa * pa).twice_inverse_sqrt().0,

@@ -48,7 +48,9 @@ impl Path {
 
     /// The path used unless [`ENV`] says otherwise: the fastest compiled.
     pub fn best() -> Path {
-        *Self::compiled().last().expect("the scalar path is always compiled")
+        *Self::compiled()
+            .last()
+            .expect("the scalar path is always compiled")
     }
 
     /// The name [`ENV`] takes.
@@ -106,31 +108,62 @@ pub fn from_env() -> Result<Path, String> {
     }
 }
 
+/// What a build for x86-64-v3 says on a processor without AVX2 and FMA.
+pub const OLD_CPU: &str = "this build needs a processor with AVX2 and FMA (x86-64-v3: Intel \
+    Haswell (2013), AMD Excavator (2015) or later), and this one lacks them. Build one for any \
+    x86-64 processor (the same results, more slowly): \
+    RUSTFLAGS=\"-C target-cpu=x86-64\" cargo build --release";
+
 /// Whether this processor runs this build: a build for x86-64-v3 needs AVX2
-/// and FMA, and says so on a processor without them (call it first thing:
-/// the rest of the program may use those instructions anywhere).
-pub fn check_cpu() -> Result<(), String> {
-    #[cfg(all(target_arch = "x86_64", target_feature = "avx2", target_feature = "fma"))]
+/// and FMA. It asks the processor itself (`cpuid`): the standard library's
+/// `is_x86_feature_detected!` answers yes, without asking, for every
+/// feature the build targets.
+#[inline(never)]
+pub fn cpu_supported() -> bool {
+    #[cfg(all(
+        target_arch = "x86_64",
+        target_feature = "avx2",
+        target_feature = "fma"
+    ))]
     {
-        let missing: Vec<&str> = [
-            ("avx", std::arch::is_x86_feature_detected!("avx")),
-            ("avx2", std::arch::is_x86_feature_detected!("avx2")),
-            ("fma", std::arch::is_x86_feature_detected!("fma")),
-        ]
-        .into_iter()
-        .filter_map(|(name, present)| (!present).then_some(name))
-        .collect();
-        if !missing.is_empty() {
-            return Err(format!(
-                "this build needs a processor with AVX2 and FMA (x86-64-v3: Intel Haswell \
-                 (2013), AMD Excavator (2015) or later); this one lacks {}. Build one for \
-                 any x86-64 processor (the same results, more slowly): \
-                 RUSTFLAGS=\"-C target-cpu=x86-64\" cargo build --release",
-                missing.join(", ")
-            ));
-        }
+        use std::arch::x86_64::{__cpuid, __cpuid_count};
+        let bit = |word: u32, k: u32| word >> k & 1 == 1;
+        let leaf1 = __cpuid(1);
+        // AVX and FMA (leaf 1, ECX bits 28 and 12), the system saving the
+        // vector registers (OSXSAVE, bit 27), AVX2 (leaf 7, EBX bit 5).
+        let avx_fma = bit(leaf1.ecx, 28) && bit(leaf1.ecx, 12) && bit(leaf1.ecx, 27);
+        avx_fma && __cpuid(0).eax >= 7 && bit(__cpuid_count(7, 0).ebx, 5)
     }
-    Ok(())
+    #[cfg(not(all(
+        target_arch = "x86_64",
+        target_feature = "avx2",
+        target_feature = "fma"
+    )))]
+    true
+}
+
+/// Writes `rutsubo: ` and [`OLD_CPU`] to standard error and exits with status 1. A program
+/// calls [`cpu_supported`] and this first thing, from a `main` that does
+/// nothing else: the rest of the program, even the handling of an error
+/// value, may use instructions an old processor lacks.
+#[cold]
+#[inline(never)]
+pub fn refuse_old_cpu() -> ! {
+    use std::io::Write;
+    let mut err = std::io::stderr();
+    let _ = err.write_all(b"rutsubo: ");
+    let _ = err.write_all(OLD_CPU.as_bytes());
+    let _ = err.write_all(b"\n");
+    std::process::exit(1)
+}
+
+/// [`cpu_supported`] as a result, [`OLD_CPU`] its error.
+pub fn check_cpu() -> Result<(), &'static str> {
+    if cpu_supported() {
+        Ok(())
+    } else {
+        Err(OLD_CPU)
+    }
 }
 
 static SELECTED: OnceLock<Path> = OnceLock::new();
@@ -167,7 +200,10 @@ mod tests {
             assert_eq!(p.name().parse::<Path>(), Ok(*p));
         }
         let e = "neon".parse::<Path>().unwrap_err();
-        assert!(e.contains("RUTSUBO_SIMD=\"neon\"") && e.contains("scalar"), "{e}");
+        assert!(
+            e.contains("RUTSUBO_SIMD=\"neon\"") && e.contains("scalar"),
+            "{e}"
+        );
         let e = "avx512".parse::<Path>().unwrap_err();
         assert!(e.contains("no AVX-512 path"), "{e}");
         assert_eq!(Path::best() == Path::Avx2, HAS_AVX2);

@@ -25,10 +25,10 @@ use crate::lanes::{LANES, Lane, Plain};
 use crate::params::{Params, PressureForm};
 use crate::particles::Particles;
 use crate::passes::{self, Surface};
+use crate::simd;
 use crate::solid::Solid;
 use crate::solver::{Coupling, FrameReport, Method};
 use crate::walls::WallTable;
-use crate::simd;
 use crate::windows::for_each_row_group;
 
 /// Particles the integration stream steps at once (`f32x8`).
@@ -652,7 +652,11 @@ trait RowSums {
         Self: Sized,
     {
         match simd::selected() {
-            #[cfg(all(target_arch = "x86_64", target_feature = "avx2", target_feature = "fma"))]
+            #[cfg(all(
+                target_arch = "x86_64",
+                target_feature = "avx2",
+                target_feature = "fma"
+            ))]
             simd::Path::Avx2 => self.sums_into_with::<wide::f32x8>(grid, range, out),
             _ => self.sums_into_with::<Plain>(grid, range, out),
         }
@@ -911,7 +915,11 @@ mod tests {
     /// settling tank whose cells hold from none to many particles, over
     /// chunks of positions as the stages take them. (`tests/reference.rs`
     /// checks the sums against a brute-force sum.)
-    #[cfg(all(target_arch = "x86_64", target_feature = "avx2", target_feature = "fma"))]
+    #[cfg(all(
+        target_arch = "x86_64",
+        target_feature = "avx2",
+        target_feature = "fma"
+    ))]
     #[test]
     fn both_paths_give_the_same_sums_bit_for_bit() {
         let mut params = Params::paper_wcsph();
@@ -951,7 +959,11 @@ mod tests {
         assert!(d_plain.iter().any(|&d| d > 0.0) && f_plain.iter().any(|f| f[0] != 0.0));
         for k in 0..n {
             assert_eq!(d_plain[k].to_bits(), d_avx[k].to_bits(), "density {k}");
-            assert_eq!(f_plain[k].map(f32::to_bits), f_avx[k].map(f32::to_bits), "force {k}");
+            assert_eq!(
+                f_plain[k].map(f32::to_bits),
+                f_avx[k].map(f32::to_bits),
+                "force {k}"
+            );
         }
     }
 
