@@ -12,6 +12,7 @@ pub mod panic;
 pub mod placement;
 pub mod policy;
 pub mod record;
+pub mod reference;
 pub mod simulate;
 pub mod soak;
 pub mod tank;

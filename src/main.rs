@@ -89,7 +89,8 @@ struct Cli {
     /// Run the window drill (resizes, minimise, surface loss) and report.
     #[arg(long, hide = true)]
     drill: bool,
-    /// Print the effective config as TOML and exit.
+    /// Print the effective config as TOML, each key with its meaning, unit
+    /// and allowed values as comments, and exit.
     #[arg(long)]
     print_config: bool,
     #[command(subcommand)]
@@ -199,7 +200,7 @@ fn run(cli: Cli) -> Result<(), String> {
         return Ok(());
     }
     if cli.print_config {
-        print!("{}", config.to_toml());
+        print!("{}", rutsubo::reference::annotate(&config.to_toml()));
         return Ok(());
     }
     if let Some(Command::Simulate {
