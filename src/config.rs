@@ -275,6 +275,11 @@ impl Config {
                     .clone()
                     .try_into()
                     .map_err(|e| ConfigError(format!("{}: {e}", p.display())))?;
+                // The file's own values, named with the file (a bad --set
+                // below is named with --set).
+                config
+                    .validate()
+                    .map_err(|e| ConfigError(format!("{}: {e}", p.display())))?;
                 toml::Table::try_from(config).map_err(|e| ConfigError(e.to_string()))?
             }
             None => {
@@ -382,6 +387,11 @@ fn apply_set(table: &mut toml::Table, set: &str) -> Result<(), ConfigError> {
         .split_once('=')
         .ok_or_else(|| ConfigError(format!("--set {set:?}: expected key=value")))?;
     let key = key.trim();
+    if key.split('.').any(str::is_empty) {
+        return Err(ConfigError(format!(
+            "--set {set:?}: expected key=value with a dotted key, e.g. show.mode=\"water\""
+        )));
+    }
     let value: toml::Value = toml::from_str::<toml::Table>(&format!("v = {raw}"))
         .ok()
         .and_then(|mut t| t.remove("v"))

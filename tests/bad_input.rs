@@ -78,8 +78,11 @@ proptest! {
             Ok(_) => {}
             Err(e) => {
                 let msg = e.to_string();
+                // The key's last part where there is one, else the whole
+                // text quoted back.
                 let key = text.split_once('=').map_or(text.as_str(), |(k, _)| k).trim();
-                let named = msg.contains(key.rsplit('.').next().unwrap_or(key))
+                let field = key.rsplit('.').next().unwrap_or(key);
+                let named = (!field.is_empty() && msg.contains(field))
                     || msg.contains(&format!("{text:?}"));
                 prop_assert!(named, "{text:?} gave {msg:?}");
             }
@@ -104,8 +107,10 @@ proptest! {
         std::fs::remove_file(&file).unwrap();
         if let Err(e) = result {
             let msg = e.to_string();
-            let names = msg.contains(&file.display().to_string()) || msg.contains(field);
-            prop_assert!(names, "{text:?} gave {msg:?}");
+            prop_assert!(
+                msg.contains(&file.display().to_string()),
+                "{text:?} gave {msg:?} (field {field})"
+            );
         }
     }
 }
