@@ -87,7 +87,7 @@ fn every_documented_key_is_one_the_config_takes() {
             continue;
         };
         let set = format!("{}={value}", d.key);
-        let config = Config::load(None, &[set.clone()]);
+        let config = Config::load(None, std::slice::from_ref(&set));
         assert!(config.is_ok(), "{set}: {:?}", config.err());
     }
 }
