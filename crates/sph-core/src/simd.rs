@@ -3,7 +3,8 @@
 //!
 //! On x86-64 the workspace builds for x86-64-v3 (AVX2 and FMA, Intel Haswell
 //! of 2013 and AMD Excavator of 2015 on: `.cargo/config.toml`); a binary
-//! built that way checks the processor at start ([`check_cpu`]). Two paths
+//! built that way checks the processor at start ([`cpu_supported`],
+//! [`refuse_old_cpu`]). Two paths
 //! exist in such a build: `avx2`, the loops written for eight-lane AVX2
 //! vectors (the default), and `scalar`, the same loops lane by lane in plain
 //! Rust, which is also the only path of a build for an older x86-64 or for
@@ -142,10 +143,10 @@ pub fn cpu_supported() -> bool {
     true
 }
 
-/// Writes `rutsubo: ` and [`OLD_CPU`] to standard error and exits with status 1. A program
-/// calls [`cpu_supported`] and this first thing, from a `main` that does
-/// nothing else: the rest of the program, even the handling of an error
-/// value, may use instructions an old processor lacks.
+/// Writes `rutsubo: ` and [`OLD_CPU`] to standard error and exits with
+/// status 1. A program calls [`cpu_supported`] and this first thing, from a
+/// `main` that does nothing else: the rest of the program, even the handling
+/// of an error value, may use instructions an old processor lacks.
 #[cold]
 #[inline(never)]
 pub fn refuse_old_cpu() -> ! {
