@@ -434,6 +434,28 @@ pub const KEYS: &[KeyDoc] = &[
     ),
 ];
 
+/// Every leaf key of `config` as it prints, dotted (`show.mode`), in print
+/// order: the keys the reference documents.
+pub fn config_keys(config: &crate::Config) -> Vec<String> {
+    fn walk(prefix: &str, table: &toml::Table, out: &mut Vec<String>) {
+        for (name, value) in table {
+            let key = if prefix.is_empty() {
+                name.clone()
+            } else {
+                format!("{prefix}.{name}")
+            };
+            match value {
+                toml::Value::Table(inner) => walk(&key, inner, out),
+                _ => out.push(key),
+            }
+        }
+    }
+    let table: toml::Table = toml::from_str(&config.to_toml()).unwrap_or_default();
+    let mut out = Vec::new();
+    walk("", &table, &mut out);
+    out
+}
+
 /// The entry for `key`.
 pub fn doc(key: &str) -> Option<&'static KeyDoc> {
     KEYS.iter().find(|d| d.key == key)

@@ -7,23 +7,7 @@ use rutsubo::Config;
 
 /// Every leaf key of the default configuration, as `section.key` paths.
 fn keys() -> Vec<String> {
-    fn walk(prefix: &str, t: &toml::Table, out: &mut Vec<String>) {
-        for (k, v) in t {
-            let path = if prefix.is_empty() {
-                k.clone()
-            } else {
-                format!("{prefix}.{k}")
-            };
-            match v {
-                toml::Value::Table(inner) => walk(&path, inner, out),
-                _ => out.push(path),
-            }
-        }
-    }
-    let table: toml::Table = toml::from_str(&Config::default().to_toml()).unwrap();
-    let mut out = Vec::new();
-    walk("", &table, &mut out);
-    out
+    rutsubo::reference::config_keys(&Config::default())
 }
 
 /// Values a person might type, or mistype.

@@ -4,39 +4,15 @@
 //! back as the config it printed.
 
 use rutsubo::Config;
-use rutsubo::reference::{KEYS, annotate};
+use rutsubo::reference::{KEYS, annotate, config_keys};
 use std::collections::BTreeSet;
-
-/// The dotted keys of a TOML table: a table's keys, not its tables.
-fn keys(table: &toml::Table, prefix: &str, out: &mut BTreeSet<String>) {
-    for (name, value) in table {
-        let key = if prefix.is_empty() {
-            name.clone()
-        } else {
-            format!("{prefix}.{name}")
-        };
-        match value {
-            toml::Value::Table(t) => keys(t, &key, out),
-            _ => {
-                out.insert(key);
-            }
-        }
-    }
-}
-
-fn config_keys(config: &Config) -> BTreeSet<String> {
-    let table: toml::Table = toml::from_str(&config.to_toml()).unwrap();
-    let mut out = BTreeSet::new();
-    keys(&table, "", &mut out);
-    out
-}
 
 #[test]
 fn every_key_of_the_config_is_documented() {
     let documented: BTreeSet<String> = KEYS.iter().map(|d| d.key.to_string()).collect();
     let missing: Vec<_> = config_keys(&Config::default())
-        .difference(&documented)
-        .cloned()
+        .into_iter()
+        .filter(|k| !documented.contains(k))
         .collect();
     assert!(
         missing.is_empty(),
