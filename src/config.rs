@@ -271,6 +271,13 @@ impl Config {
                     .map_err(|e| ConfigError(format!("{}: {e}", p.display())))?;
                 let table: toml::Table = toml::from_str(&text)
                     .map_err(|e| ConfigError(format!("{}: {e}", p.display())))?;
+                if let Some(key) = first_moved_key(&table) {
+                    return Err(ConfigError(format!(
+                        "{}: unknown key `{key}`{}",
+                        p.display(),
+                        moved(key)
+                    )));
+                }
                 let config: Config = table
                     .clone()
                     .try_into()
@@ -366,18 +373,37 @@ fn same_kind(old: &toml::Value, new: toml::Value) -> Result<toml::Value, &'stati
     }
 }
 
-/// Where a key of an earlier version lives now (the solver seam split
-/// `[sph]`), as a hint after "unknown key".
+/// Keys of an earlier version that live elsewhere now (the solver seam
+/// split `[sph]`).
+const MOVED_KEYS: [&str; 5] = [
+    "sph.pressure_stiffness",
+    "sph.clamp_negative_pressure",
+    "sph.pressure_form",
+    "sph.wall_compensation",
+    "sph.time_stepping.cfl",
+];
+
+/// Where a key of an earlier version lives now, as a hint after "unknown
+/// key".
 fn moved(key: &str) -> String {
     let now = match key {
-        "sph.pressure_stiffness"
-        | "sph.clamp_negative_pressure"
-        | "sph.pressure_form"
-        | "sph.wall_compensation" => key.replacen("sph.", "sph.wcsph.", 1),
         "sph.time_stepping.cfl" => "sph.wcsph.cfl (sound) or sph.flip.cfl (flow)".into(),
+        _ if MOVED_KEYS.contains(&key) => key.replacen("sph.", "sph.wcsph.", 1),
         _ => return String::new(),
     };
     format!(" (moved to {now})")
+}
+
+/// The first key of [`MOVED_KEYS`] that `table` (a config file) sets.
+fn first_moved_key(table: &toml::Table) -> Option<&'static str> {
+    MOVED_KEYS.into_iter().find(|key| {
+        let mut parts = key.split('.');
+        let mut at = table.get(parts.next().unwrap_or_default());
+        for part in parts {
+            at = at.and_then(|v| v.as_table()).and_then(|t| t.get(part));
+        }
+        at.is_some()
+    })
 }
 
 /// Applies one `a.b.c=value` to the table. The value is read as TOML (a

@@ -354,17 +354,106 @@ fn walking(t: f64) -> Option<f64> {
     (t >= 0.5).then(|| 4.0 + 12.0 * ((t - 2.0) / 2.0).clamp(0.0, 1.0))
 }
 
-#[test]
-fn a_moving_block_pushes_a_body_of_jelly_across_the_tank() {
-    // At a walking pace and at 1.2 m/s, faster than half the block's width
-    // a frame (what it sweeps over, it must push ahead, not let through).
-    // At 1.2 m/s the blow tears the jelly (60 Hz springs carry a push at a
-    // few m/s), so only the walking body must stay whole.
-    push_jelly(walking, 150, true);
-    push_jelly(sideways, 60, false);
+/// The pool `depth` deep with a 12 x 8 cm jelly body (density 1, water's)
+/// on the floor from `x0` [m] in place of the water there, and no water
+/// where the shadow stands (placed by a frame on the empty tank). The
+/// body's columns stand where the pool's would for `x0` a whole number of
+/// spacings plus a half, and a fraction of a spacing off that elsewhere, as
+/// a spawned body lands among the water. Returns the number of links.
+fn jelly_on_the_floor(show: &mut Show, depth: f32, x0: f32) -> usize {
+    let sph = show.config().sph;
+    let s = sph.particle_spacing;
+    let mut pool = scenario::settled_tank(&sph, depth);
+    show.frame(0.0);
+    let shadow = show.shadow().map(|_| extent(show));
+    // The body's 12 x 8 lattice points and half a spacing around them.
+    let (x1, y1) = (x0 + 11.5 * s, 8.0 * s);
+    for i in 0..pool.len() {
+        let p = pool.pos()[i];
+        let in_body = p.x > x0 - 0.5 * s && p.x < x1 && p.y < y1;
+        let in_shadow = shadow.is_some_and(|(lo, hi)| (lo..hi).contains(&p.x));
+        if in_body || in_shadow {
+            pool.mark_removed(i);
+        }
+    }
+    pool.apply_removals();
+    let jelly = scenario::lattice(sph_core::Vec2::new(x0, 0.5 * s), 12, 96, s);
+    pool.spawn_body(jelly, sph_core::Material::Jelly, sph.rest_density);
+    show.load_scene(pool);
+    show.tank().springs().links().len()
 }
 
-fn push_jelly(pace: fn(f64) -> Option<f64>, frames: u32, whole: bool) {
+/// Centre of the jelly particles [m].
+fn jelly_centre(show: &Show) -> sph_core::Vec2 {
+    let p = show.particles();
+    let (sum, n) = (0..p.len())
+        .filter(|&i| p.kind()[i] == sph_core::Material::Jelly)
+        .fold((sph_core::Vec2::ZERO, 0), |(sum, n), i| {
+            (sum + p.pos()[i], n + 1)
+        });
+    sum / n as f32
+}
+
+#[test]
+fn a_neutral_jelly_body_stays_where_it_was_placed() {
+    // Alone in a still pool and 2 cm beside a still block (column 13, x =
+    // 0.77..0.83 m), each at three placements: on the pool's columns, and a
+    // quarter and half a spacing off them. Over 10 s its centre moves less
+    // than 1 cm: the body has water's density, so nothing lifts or sinks
+    // it, and the pool is at rest. (With the springs meeting the pressure
+    // solve once a frame, it rose 4 to 18 cm and the pool stirred at 8 cm/s.)
+    let cases: [(fn(f64) -> Option<f64>, &str, f32); 2] = [
+        (nobody, "alone", 0.5),
+        (stands, "beside a still block", 0.63),
+    ];
+    for (who, name, x0) in cases {
+        for off in [0.0, 0.0025, 0.005] {
+            let mut show = show(
+                SolverKind::Flip,
+                0.25,
+                Block {
+                    left: who,
+                    width: 6,
+                    height: 40,
+                },
+            );
+            jelly_on_the_floor(&mut show, 0.25, x0 + off);
+            let start = jelly_centre(&show);
+            let mut worst = sph_core::Vec2::ZERO;
+            for _ in 0..10 {
+                run(&mut show, 60);
+                let d = (jelly_centre(&show) - start).abs();
+                worst = worst.max(d);
+            }
+            eprintln!(
+                "{name}, x0 = {:.4} m: moved {:.1} mm across, {:.1} mm up or down at most; pool at {:.2} mm/s",
+                x0 + off,
+                worst.x * 1e3,
+                worst.y * 1e3,
+                mean_speed(&show) * 1e3
+            );
+            assert!(
+                worst.length() < 0.01,
+                "{name}, x0 = {} m: the body moved {worst} m",
+                x0 + off
+            );
+        }
+    }
+}
+
+/// How a push of a jelly body went: its centre's move [m], the fraction of
+/// its particles left behind the block, the fraction of its links kept.
+#[derive(Debug)]
+struct Push {
+    moved: f32,
+    behind: f32,
+    kept: f32,
+}
+
+/// A 12 x 8 cm jelly body on the floor from `x0`, ahead of a block that
+/// stands at x = 0.32 m and moves on at `pace` from 2 s; `frames` after it
+/// set off.
+fn push_jelly(pace: fn(f64) -> Option<f64>, x0: f32, frames: u32) -> Push {
     let mut show = show(
         SolverKind::Flip,
         0.25,
@@ -374,56 +463,54 @@ fn push_jelly(pace: fn(f64) -> Option<f64>, frames: u32, whole: bool) {
             height: 40,
         },
     );
-    // A 12 x 8 cm jelly body on the floor ahead of the block, in place of
-    // the water there.
-    let sph = show.config().sph;
-    let s = sph.particle_spacing;
-    let mut pool = scenario::settled_tank(&sph, 0.25);
-    let (x0, x1, y1) = (0.5, 0.62, 0.08);
-    for i in 0..pool.len() {
-        let p = pool.pos()[i];
-        if p.x > x0 - 0.5 * s && p.x < x1 + 0.5 * s && p.y < y1 + 0.5 * s {
-            pool.mark_removed(i);
-        }
-    }
-    pool.apply_removals();
-    let jelly = scenario::lattice(sph_core::Vec2::new(x0, 0.5 * s), 12, 96, s);
-    pool.spawn_body(jelly, sph_core::Material::Jelly, sph.rest_density);
-    show.load_scene(pool);
-    let links = show.tank().springs().links().len();
+    let links = jelly_on_the_floor(&mut show, 0.25, x0);
     assert!(links > 200, "{links} links");
-    let jelly_x = |show: &Show| {
-        let p = show.particles();
-        let xs: Vec<f32> = (0..p.len())
-            .filter(|&i| p.kind()[i] == sph_core::Material::Jelly)
-            .map(|i| p.pos()[i].x)
-            .collect();
-        xs.iter().sum::<f32>() / xs.len() as f32
-    };
     run(&mut show, 120);
-    let before = jelly_x(&show);
-    // The block moves from x = 0.32 m to 0.92 m from 2 s on.
+    let before = jelly_centre(&show).x;
     run(&mut show, frames);
-    let after = jelly_x(&show);
-    let kept = show.tank().springs().links().len();
-    eprintln!("jelly centre {before:.3} -> {after:.3} m, links {links} -> {kept}");
-    assert!(after > before + 0.2, "jelly centre {before} -> {after}");
-    // It was pushed, not swept over: at most a tenth of it is behind the
-    // block (torn-off bits the wave throws over the block's top; before
-    // the push went ahead, the body's centre ended 9 cm behind its start).
+    let moved = jelly_centre(&show).x - before;
     let (lo, _) = extent(&show);
     let p = show.particles();
-    let jelly = (0..p.len()).filter(|&i| p.kind()[i] == sph_core::Material::Jelly);
-    let behind = jelly.clone().filter(|&i| p.pos()[i].x < lo).count();
-    let total = jelly.count();
-    assert!(
-        behind * 10 <= total,
-        "{behind} of {total} jelly particles behind the block"
-    );
-    if whole {
-        assert!(
-            kept * 10 >= links * 8,
-            "the body tore apart: {kept} of {links} links"
-        );
+    let jelly: Vec<usize> = (0..p.len())
+        .filter(|&i| p.kind()[i] == sph_core::Material::Jelly)
+        .collect();
+    let behind = jelly.iter().filter(|&&i| p.pos()[i].x < lo).count();
+    Push {
+        moved,
+        behind: behind as f32 / jelly.len() as f32,
+        kept: show.tank().springs().links().len() as f32 / links as f32,
+    }
+}
+
+#[test]
+fn a_moving_block_pushes_a_body_of_jelly_across_the_tank() {
+    // At a walking pace (12 columns over 2 s) and at 1.2 m/s, faster than
+    // half the block's width a frame (what it sweeps over, it must push
+    // ahead, not let through). Where a body ends up after a blow is chaotic:
+    // the test is an ensemble of six placements across one spacing, and five
+    // of six must pass. A pass: the centre moved at least 20 cm (the block
+    // moves 60 cm; pushed bodies move 53 to 75 cm), at most a tenth of the
+    // particles are behind the block (torn-off bits a wave throws over its
+    // top; a body swept over ends 9 cm behind its start), and at the walking
+    // pace 80% of the links kept (all were, in every placement measured; at
+    // 1.2 m/s the blow tears the jelly, as 60 Hz springs carry a push of a
+    // few m/s, and 16 to 27% were kept).
+    let s = 0.01;
+    for (pace, name, frames, whole) in [
+        (walking as fn(f64) -> Option<f64>, "walking", 150, true),
+        (sideways, "at 1.2 m/s", 60, false),
+    ] {
+        let mut passed = 0;
+        for k in 0..6 {
+            let x0 = 0.48 + s * k as f32 / 6.0;
+            let push = push_jelly(pace, x0, frames);
+            let ok = push.moved > 0.2 && push.behind <= 0.1 && (!whole || push.kept >= 0.8);
+            eprintln!(
+                "{name}, x0 = {x0:.4} m: {push:?}{}",
+                if ok { "" } else { " FAILED" }
+            );
+            passed += ok as u32;
+        }
+        assert!(passed >= 5, "{name}: {passed} of 6 placements passed");
     }
 }

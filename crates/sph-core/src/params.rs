@@ -61,9 +61,12 @@ pub struct DepthDamping {
 }
 
 impl Default for DepthDamping {
+    /// Off: FLIP's deep water is at rest without it (0.07 mm/s in a tank
+    /// 1.3 m deep); the paper's WCSPH set-up ([`Params::paper_wcsph`])
+    /// switches it on.
     fn default() -> Self {
         Self {
-            enabled: true,
+            enabled: false,
             start_depth: 0.4,
             full_depth: 0.8,
             half_life: 0.1,
@@ -243,11 +246,15 @@ impl Default for Params {
 
 impl Params {
     /// The paper's set-up as earlier versions ran it: WCSPH with the slow-motion
-    /// gravity its speed of sound can afford.
+    /// gravity its speed of sound can afford, damped deep under the surface.
     pub fn paper_wcsph() -> Self {
         Self {
             solver: SolverKind::Wcsph,
             gravity: Vec2::new(0.0, -1.5),
+            depth_damping: DepthDamping {
+                enabled: true,
+                ..DepthDamping::default()
+            },
             ..Self::default()
         }
     }

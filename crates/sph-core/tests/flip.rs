@@ -13,9 +13,11 @@ const FRAME: f32 = 1.0 / 60.0;
 
 /// A tank 0.4 m wide filled 1.3 m deep (5,200 particles at 1 cm), started
 /// disordered (every particle moved by up to a quarter spacing), as water
-/// poured in is never a lattice.
+/// poured in is never a lattice. Depth damping is off: FLIP's rest must not
+/// lean on it.
 fn deep_tank() -> (Params, Particles) {
     let mut params = Params::default();
+    params.depth_damping.enabled = false;
     assert_eq!(params.solver, SolverKind::Flip);
     assert_eq!(params.gravity.y, -9.81);
     let s = params.particle_spacing;
@@ -50,6 +52,10 @@ fn a_deep_tank_at_real_gravity_is_incompressible_and_stays_at_rest() {
     assert_eq!(particles.len(), n);
     // 1 mm/s is a hundredth of a particle spacing a frame: invisible.
     let worst = speeds.iter().copied().fold(0.0, f32::max);
+    eprintln!(
+        "mean speed per second: worst {worst:.2e} m/s, first {:.2e}, last {:.2e}",
+        speeds[0], speeds[49]
+    );
     assert!(
         worst < 1e-3,
         "mean speed rose to {worst:.2e} m/s: {speeds:?}"

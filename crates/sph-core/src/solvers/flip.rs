@@ -41,13 +41,26 @@ const MAX_EXCESS: f32 = 0.5;
 const CONTRACT_DEAD_BAND: f32 = 0.03;
 
 /// Coefficient of a face a moving solid closes, against 1 for an open one,
-/// in the pressure matrix only (the face itself keeps the solid's velocity).
-/// Not 0: water a shadow encloses (between arm and body, between legs on the
-/// floor) would make a pressure problem with no air, singular and, as the
-/// shadow squeezes it, without a solution; the weak tie to zero pressure
-/// keeps every such pocket solvable. Small, so that the pressure of open
-/// water beside the shadow is its hydrostatic one to 0.1%.
+/// in the pressure matrix only (the face itself keeps the solid's velocity),
+/// where the water behind it has no way to the air. Such a pocket (between
+/// arm and body, between legs on the floor) would make a pressure problem
+/// with no air, singular and, as the shadow squeezes it, without a solution;
+/// the weak tie to zero pressure keeps it solvable. Water open to the air
+/// gets closed faces (0): a tie there would let the hydrostatic pressure
+/// push a current into the shadow (0.5 mm/s at 25 cm depth, which carried a
+/// jelly body 8 mm towards a still block in 10 s).
 const SOLID_LEAK: f32 = 1e-3;
+
+/// Largest phase [rad] a coupling's fastest mode may turn through in one
+/// substep. The couplings sub-cycle their own forces ([`Coupling::advance`]),
+/// but they meet the pressure solve once a substep, and that meeting feeds
+/// energy into a jelly body pressed against water when the substep is long
+/// against its springs' period. At 60 Hz links (bound 4 ω₀ with eight links
+/// a particle) a neutral body beside the water rose 12 cm and the pool
+/// stirred at 5 cm/s with one substep a frame (25 rad); with two (12.6 rad)
+/// it crept; with three (8.4 rad), and at every link frequency from 20 to
+/// 240 Hz under this bound, it stayed at rest for 20 s.
+const COUPLED_PHASE: f32 = 8.5;
 
 /// Faces or cells one task of a pass over the whole grid takes.
 const FACE_CHUNK: usize = 8192;
@@ -113,6 +126,10 @@ pub struct Flip {
     fluid: Vec<bool>,
     /// Cells whose centre lies inside a moving solid (this substep).
     solid_cell: Vec<bool>,
+    /// Cells with a way to the air, and the flood's stack that finds them
+    /// ([`Self::tie_pockets`]).
+    open: Vec<bool>,
+    flood: Vec<u32>,
     rhs: Vec<f32>,
     drift_rhs: Vec<f32>,
     /// Pressure times dt / ρ₀ [m²/s] per cell.
@@ -147,7 +164,8 @@ impl Method for Flip {
     ) -> FrameReport {
         passes::walls_and_guard(particles, params, counters);
         self.fit_grid(params);
-        let report = self.plan_frame(particles, params, frame_dt);
+        let omega = coupling.max_angular_frequency(params.particle_mass());
+        let report = self.plan_frame(particles, params, frame_dt, omega);
         for k in 0..report.substeps {
             let last = k + 1 == report.substeps;
             self.substep(
@@ -195,8 +213,16 @@ impl Flip {
     }
 
     /// Substeps for a frame: no particle moves more than `flip.cfl` cells,
-    /// counting what gravity adds over the frame.
-    pub fn plan_frame(&self, particles: &Particles, params: &Params, frame_dt: f32) -> FrameReport {
+    /// counting what gravity adds over the frame, and a coupling whose
+    /// fastest mode is `omega` [rad/s] turns at most [`COUPLED_PHASE`] in a
+    /// substep.
+    pub fn plan_frame(
+        &self,
+        particles: &Particles,
+        params: &Params,
+        frame_dt: f32,
+        omega: f32,
+    ) -> FrameReport {
         // The grid's speed of the last substep, where there is one: a few
         // particles of a splash outrun the flow, and moving them more than a
         // cell a substep does no harm, while the flow itself must not.
@@ -206,11 +232,14 @@ impl Flip {
             passes::max_speed(particles, params)
         };
         let v = flow + params.gravity.length() * frame_dt;
-        let limit = if v > 0.0 {
+        let mut limit = if v > 0.0 {
             params.flip.cfl * self.dx / v
         } else {
             frame_dt
         };
+        if omega > 0.0 {
+            limit = limit.min(COUPLED_PHASE / omega);
+        }
         passes::plan_substeps(frame_dt, limit, params.time_stepping.max_substeps)
     }
 
@@ -426,8 +455,9 @@ impl Flip {
     }
 
     /// Makes the cells whose centre lies inside `solid` walls that move: no
-    /// fluid there, and each face next to one all but closed (coefficient
-    /// [`SOLID_LEAK`]) with the solid's velocity across it.
+    /// fluid there, and each face next to one closed, with the solid's
+    /// velocity across it; the faces of pockets of water the solid shuts
+    /// off from the air are all but closed instead ([`SOLID_LEAK`]).
     fn close_solid_faces(&mut self, solid: &Solid) {
         let (nx, ny, dx) = (self.nx, self.ny, self.dx);
         self.solid_cell.clear();
@@ -444,7 +474,7 @@ impl Flip {
                 if inside[j * nx + i - 1] || inside[j * nx + i] {
                     let face = Vec2::new(i as f32, j as f32 + 0.5) * dx;
                     self.u[j * (nx + 1) + i] = solid.velocity(face).x;
-                    self.cu[j * (nx + 1) + i] = SOLID_LEAK;
+                    self.cu[j * (nx + 1) + i] = 0.0;
                 }
             }
         }
@@ -454,7 +484,67 @@ impl Flip {
                 if above || inside[(j - 1) * nx + i] {
                     let face = Vec2::new(i as f32 + 0.5, j as f32) * dx;
                     self.v[j * nx + i] = solid.velocity(face).y;
+                    self.cv[j * nx + i] = 0.0;
+                }
+            }
+        }
+        self.tie_pockets();
+    }
+
+    /// Finds the fluid cells with no way to the air through open faces
+    /// (flooding from the air cells and the open top), and gives the faces
+    /// between such a pocket and the solid [`SOLID_LEAK`].
+    fn tie_pockets(&mut self) {
+        let (nx, ny) = (self.nx, self.ny);
+        let (fluid, solid) = (&self.fluid, &self.solid_cell);
+        let open = &mut self.open;
+        open.clear();
+        open.resize(nx * ny, false);
+        let stack = &mut self.flood;
+        stack.clear();
+        for c in 0..nx * ny {
+            let air = !fluid[c] && !solid[c];
+            let top = c / nx == ny - 1 && fluid[c] && self.cv[ny * nx + c % nx] > 0.0;
+            if air || top {
+                open[c] = true;
+                stack.push(c as u32);
+            }
+        }
+        // Neighbours of cell c through faces whose coefficient is not 0.
+        let (cu, cv) = (&self.cu, &self.cv);
+        while let Some(c) = stack.pop() {
+            let c = c as usize;
+            let (i, j) = (c % nx, c / nx);
+            let steps = [
+                (i > 0).then(|| (c - 1, cu[j * (nx + 1) + i])),
+                (i + 1 < nx).then(|| (c + 1, cu[j * (nx + 1) + i + 1])),
+                (j > 0).then(|| (c - nx, cv[j * nx + i])),
+                (j + 1 < ny).then(|| (c + nx, cv[(j + 1) * nx + i])),
+            ];
+            for (n, coefficient) in steps.into_iter().flatten() {
+                if coefficient > 0.0 && fluid[n] && !open[n] {
+                    open[n] = true;
+                    stack.push(n as u32);
+                }
+            }
+        }
+        for j in 0..ny {
+            for i in 0..nx {
+                let c = j * nx + i;
+                if !fluid[c] || open[c] {
+                    continue;
+                }
+                if i > 0 && solid[c - 1] {
+                    self.cu[j * (nx + 1) + i] = SOLID_LEAK;
+                }
+                if i + 1 < nx && solid[c + 1] {
+                    self.cu[j * (nx + 1) + i + 1] = SOLID_LEAK;
+                }
+                if j > 0 && solid[c - nx] {
                     self.cv[j * nx + i] = SOLID_LEAK;
+                }
+                if j + 1 < ny && solid[c + nx] {
+                    self.cv[(j + 1) * nx + i] = SOLID_LEAK;
                 }
             }
         }
