@@ -16,7 +16,7 @@ const H: u32 = 240;
 /// A dark block `width` columns wide, standing on the frame's bottom edge and
 /// `height` rows tall, its left column moving as `left(t)` says (`None`: no one).
 struct Block {
-    left: fn(f64) -> Option<f64>,
+    left: Pace,
     width: u32,
     height: u32,
 }
@@ -104,6 +104,9 @@ fn check(show: &Show) {
         );
     }
 }
+
+/// Where the block's left column is at time t (`None`: no one there).
+type Pace = fn(f64) -> Option<f64>;
 
 /// Shadow's x extent in the tank [m].
 fn extent(show: &Show) -> (f32, f32) {
@@ -402,7 +405,7 @@ fn a_neutral_jelly_body_stays_where_it_was_placed() {
     // than 1 cm: the body has water's density, so nothing lifts or sinks
     // it, and the pool is at rest. (With the springs meeting the pressure
     // solve once a frame, it rose 4 to 18 cm and the pool stirred at 8 cm/s.)
-    let cases: [(fn(f64) -> Option<f64>, &str, f32); 2] = [
+    let cases: [(Pace, &str, f32); 2] = [
         (nobody, "alone", 0.5),
         (stands, "beside a still block", 0.63),
     ];
@@ -453,7 +456,7 @@ struct Push {
 /// A 12 x 8 cm jelly body on the floor from `x0`, ahead of a block that
 /// stands at x = 0.32 m and moves on at `pace` from 2 s; `frames` after it
 /// set off.
-fn push_jelly(pace: fn(f64) -> Option<f64>, x0: f32, frames: u32) -> Push {
+fn push_jelly(pace: Pace, x0: f32, frames: u32) -> Push {
     let mut show = show(
         SolverKind::Flip,
         0.25,
@@ -497,7 +500,7 @@ fn a_moving_block_pushes_a_body_of_jelly_across_the_tank() {
     // few m/s, and 16 to 27% were kept).
     let s = 0.01;
     for (pace, name, frames, whole) in [
-        (walking as fn(f64) -> Option<f64>, "walking", 150, true),
+        (walking as Pace, "walking", 150, true),
         (sideways, "at 1.2 m/s", 60, false),
     ] {
         let mut passed = 0;
