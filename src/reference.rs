@@ -1,6 +1,6 @@
 //! The config reference: every key's meaning, unit and allowed values, which
 //! `rutsubo --print-config` writes as TOML comments above each key and its
-//! default. `tests/config_reference.rs` fails when this table and the
+//! default. `tests/config/config_reference.rs` fails when this table and the
 //! config's keys disagree.
 
 /// One key of the config file.

@@ -31,10 +31,18 @@ pub struct WindowOptions {
     pub panel: bool,
 }
 
-/// Set, the window prints where the panel's touch switch and save button
-/// are (physical pixels), and how many edits the panel has applied, for the
-/// window test to click them and see that a click took.
+/// Set, the window prints to stderr what the window test waits on instead of
+/// waiting a set time: `window: presenting` after the first frame shown,
+/// `window: focused` when it gets the keyboard,
+/// where the panel's touch switch and save button are (physical pixels) at
+/// each change, `panel: settled ...` once they have stayed put for
+/// [`SETTLED_FRAMES`] frames, `panel: pointer at X Y` as the pointer moves,
+/// and how many edits the panel has applied.
 pub const PANEL_LAYOUT_ENV: &str = "RUTSUBO_PANEL_LAYOUT";
+
+/// Frames the panel's layout stays the same before the test hook calls it
+/// settled ([`PANEL_LAYOUT_ENV`]).
+const SETTLED_FRAMES: u32 = 10;
 
 /// What a window run did, printed when it ends.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -104,8 +112,10 @@ struct App {
     panel: Option<Panel>,
     /// Where the panel saves.
     panel_path: std::path::PathBuf,
-    /// The panel's widget places, as last printed for the window test.
+    /// The panel's widget places, as last printed for the window test, and
+    /// for how many frames they have stayed there.
     panel_layout: Option<[(i32, i32); 2]>,
+    panel_layout_frames: u32,
     /// The panel's edits last printed for the window test.
     panel_edits_shown: u64,
 }
@@ -158,6 +168,7 @@ pub fn run(
         panel: None,
         panel_path: options_path,
         panel_layout: None,
+        panel_layout_frames: 0,
         panel_edits_shown: 0,
     };
     event_loop.run_app(&mut app).map_err(|e| e.to_string())?;
@@ -295,12 +306,18 @@ impl App {
                 && let Some([a, b]) = panel.layout()
             {
                 let now = [(a.0 as i32, a.1 as i32), (b.0 as i32, b.1 as i32)];
+                let places = format!(
+                    "touch at {} {} save at {} {}",
+                    now[0].0, now[0].1, now[1].0, now[1].1
+                );
                 if self.panel_layout != Some(now) {
                     self.panel_layout = Some(now);
-                    eprintln!(
-                        "panel: touch at {} {} save at {} {}",
-                        now[0].0, now[0].1, now[1].0, now[1].1
-                    );
+                    self.panel_layout_frames = 0;
+                    eprintln!("panel: {places}");
+                }
+                self.panel_layout_frames += 1;
+                if self.panel_layout_frames == SETTLED_FRAMES {
+                    eprintln!("panel: settled {places}");
                 }
                 if panel.applied > self.panel_edits_shown {
                     self.panel_edits_shown = panel.applied;
@@ -325,6 +342,9 @@ impl App {
         }
         self.render_ms = t0.elapsed().as_secs_f32() * 1e3;
         if shown {
+            if self.report.presented == 0 && std::env::var_os(PANEL_LAYOUT_ENV).is_some() {
+                eprintln!("window: presenting");
+            }
             self.report.presented += 1;
             self.report.last_presented = self.report.frames;
         }
@@ -471,6 +491,17 @@ impl ApplicationHandler for App {
                 ..
             } => self.key(event_loop, &logical_key),
             WindowEvent::RedrawRequested => self.redraw(event_loop),
+            WindowEvent::Focused(true) if std::env::var_os(PANEL_LAYOUT_ENV).is_some() => {
+                eprintln!("window: focused");
+            }
+            WindowEvent::CursorMoved { position, .. }
+                if std::env::var_os(PANEL_LAYOUT_ENV).is_some() =>
+            {
+                eprintln!(
+                    "panel: pointer at {} {}",
+                    position.x as i32, position.y as i32
+                );
+            }
             _ => {}
         }
     }

@@ -59,8 +59,6 @@ enum Act {
     ZeroSized,
     /// A frame whose buffer does not match its size.
     Garbage,
-    /// Blocks the caller for this long [s], then a good frame.
-    Block(f64),
     /// A bug in the source.
     Panic,
 }
@@ -108,10 +106,6 @@ impl FrameSource for Scripted {
                 height: 480,
                 rgb: vec![7; 1234],
             })),
-            Act::Block(s) => {
-                std::thread::sleep(Duration::from_secs_f64(s));
-                Ok(Some(scene(320, 480)))
-            }
             Act::Panic => panic!("scripted source bug"),
         }
     }
@@ -208,30 +202,74 @@ fn a_silent_source_falls_back_to_the_demo_and_comes_back() {
     assert_eq!(told(who, "frames are back"), 1);
 }
 
+/// Good frames, `at` of them: then it tells the test it is stuck
+/// (`stuck`) and blocks inside `frame_at` until the test lets it go
+/// (`release`), or a minute passes (then `late` is set: the frame loop
+/// waited for it); then good frames again.
+struct Gate {
+    at: u32,
+    delivered: u32,
+    stuck: std::sync::mpsc::Sender<()>,
+    release: std::sync::mpsc::Receiver<()>,
+    late: std::sync::Arc<std::sync::atomic::AtomicBool>,
+    done: bool,
+}
+
+impl FrameSource for Gate {
+    fn name(&self) -> String {
+        "drill-blocking".into()
+    }
+    fn frame_at(&mut self, _time: f64) -> Result<Option<Frame>, CaptureError> {
+        if self.delivered == self.at && !self.done {
+            self.done = true;
+            let _ = self.stuck.send(());
+            if self.release.recv_timeout(Duration::from_secs(60)).is_err() {
+                self.late.store(true, std::sync::atomic::Ordering::SeqCst);
+            }
+        }
+        self.delivered += 1;
+        Ok(Some(scene(320, 480)))
+    }
+}
+
 #[test]
 fn a_blocking_source_does_not_stall_the_frame_loop() {
     init_log();
     let mut config = Config::default();
     config.show.spawn_interval = 0.5;
-    let source = scripted(
-        "drill-blocking",
-        &[(0.0, Act::Good), (0.5, Act::Block(3.0)), (0.6, Act::Good)],
-    );
-    let mut show = Show::new(config, source, None, CaptureMode::Thread);
+    let (stuck_tx, stuck) = std::sync::mpsc::channel();
+    let (release, release_rx) = std::sync::mpsc::channel();
+    let late = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let source = Gate {
+        at: 30,
+        delivered: 0,
+        stuck: stuck_tx,
+        release: release_rx,
+        late: late.clone(),
+        done: false,
+    };
+    let mut show = Show::new(config, Box::new(source), None, CaptureMode::Thread);
     let start = Instant::now();
-    let mut slowest = Duration::ZERO;
-    let mut frames = 0;
-    // Four seconds of wall time: the source blocks for three of them.
-    while start.elapsed() < Duration::from_secs(4) {
-        let t0 = Instant::now();
-        show.frame(start.elapsed().as_secs_f64());
-        slowest = slowest.max(t0.elapsed());
-        frames += 1;
+    let wall = |start: Instant| start.elapsed().as_secs_f64();
+    // Frames until the source is stuck inside the camera call.
+    while stuck.try_recv().is_err() {
+        show.frame(wall(start));
+        assert!(
+            start.elapsed() < Duration::from_secs(60),
+            "the source never ran"
+        );
     }
-    // A stalled loop would wait 3 s in one frame; a frame of this show takes
-    // milliseconds, so 1 s leaves room for any machine's noise.
-    assert!(slowest < Duration::from_secs(1), "a frame took {slowest:?}");
-    assert!(frames > 40, "only {frames} frames in 4 s");
+    // Two seconds of frames while it stays stuck: a loop that waited for
+    // the source would get through none of them before the source gave up.
+    let time = show.time();
+    while show.time() < time + 2.0 {
+        show.frame(wall(start));
+    }
+    release.send(()).expect("the source is still waiting");
+    assert!(
+        !late.load(std::sync::atomic::Ordering::SeqCst),
+        "the frame loop waited for the source"
+    );
     assert!(show.spawns() >= 1, "the body from before the block spawned");
 }
 
@@ -370,7 +408,7 @@ fn interrupt(args: &[&str], after: Duration) -> (std::process::ExitStatus, Strin
 }
 
 #[test]
-fn ctrl_c_ends_headless_runs_and_soaks_cleanly_with_code_0() {
+fn ctrl_c_ends_a_soak_cleanly_with_code_0() {
     let (status, out) = interrupt(
         &["soak", "--minutes", "600", "--render-every", "0"],
         Duration::from_secs(3),
@@ -384,8 +422,15 @@ fn ctrl_c_ends_headless_runs_and_soaks_cleanly_with_code_0() {
         line.contains("panics=0") && line.contains("nan=0"),
         "{line}"
     );
+}
+
+#[test]
+#[cfg_attr(
+    rutsubo_no_gpu,
+    ignore = "needs a graphics driver (Debian: mesa-vulkan-drivers, libvulkan1)"
+)]
+fn ctrl_c_ends_a_headless_run_cleanly_with_code_0() {
     let dir = std::env::temp_dir().join(format!("rutsubo-ctrlc-{}", std::process::id()));
-    let gpu_required = std::env::var_os(render::REQUIRE_GPU_ENV).is_some();
     let (status, out) = interrupt(
         &[
             "--source",
@@ -404,9 +449,6 @@ fn ctrl_c_ends_headless_runs_and_soaks_cleanly_with_code_0() {
         Duration::from_secs(3),
     );
     let _ = std::fs::remove_dir_all(&dir);
-    if !gpu_required && !status.success() && out.is_empty() {
-        return eprintln!("skipping the headless half: no adapter");
-    }
     assert!(status.success(), "headless exited with {status:?}: {out}");
     assert!(out.starts_with("wrote "), "{out}");
 }

@@ -2,24 +2,15 @@
 //! pixels at centres, background far away, hexagon area, a golden image,
 //! a growing instance buffer and resized targets.
 
-use render::{Gpu, Offscreen, ParticleInstance, REQUIRE_GPU_ENV, ViewStyle, layout_text};
+use render::{Gpu, Offscreen, ParticleInstance, ViewStyle, layout_text};
 use std::path::Path;
 
-/// The GPU, or `None` (test skipped) when there is none and CI did not ask for one.
-fn gpu() -> Option<Gpu> {
-    match Gpu::headless() {
-        Ok(g) => {
-            eprintln!("adapter: {}", g.adapter_name());
-            Some(g)
-        }
-        Err(e) if std::env::var_os(REQUIRE_GPU_ENV).is_some() => {
-            panic!("{REQUIRE_GPU_ENV} is set but: {e}")
-        }
-        Err(e) => {
-            eprintln!("skipping: {e}");
-            None
-        }
-    }
+/// The GPU: the build found a driver (see the workspace's `build.rs`), or
+/// these tests would be ignored.
+fn gpu() -> Gpu {
+    let gpu = Gpu::headless().unwrap_or_else(|e| panic!("no adapter: {e}"));
+    eprintln!("adapter: {}", gpu.adapter_name());
+    gpu
 }
 
 const STYLE: ViewStyle = ViewStyle {
@@ -34,8 +25,12 @@ fn px(img: &image::RgbaImage, x: u32, y: u32) -> [u8; 4] {
 }
 
 #[test]
+#[cfg_attr(
+    rutsubo_no_gpu,
+    ignore = "needs a graphics driver (Debian: mesa-vulkan-drivers, libvulkan1)"
+)]
 fn known_particles_land_where_and_as_big_as_they_should() {
-    let Some(gpu) = gpu() else { return };
+    let gpu = gpu();
     let mut pipe = Offscreen::pipeline(&gpu);
     let target = Offscreen::new(&gpu, 400, 300);
     // Tank 4 x 3 m on 400 x 300 px: 100 px per metre, y up.
@@ -79,8 +74,12 @@ fn known_particles_land_where_and_as_big_as_they_should() {
 }
 
 #[test]
+#[cfg_attr(
+    rutsubo_no_gpu,
+    ignore = "needs a graphics driver (Debian: mesa-vulkan-drivers, libvulkan1)"
+)]
 fn the_tank_is_letterboxed() {
-    let Some(gpu) = gpu() else { return };
+    let gpu = gpu();
     let mut pipe = Offscreen::pipeline(&gpu);
     // A square tank in a wide target: margins left and right.
     let img = Offscreen::new(&gpu, 300, 100)
@@ -113,8 +112,12 @@ fn scene() -> Vec<ParticleInstance> {
 }
 
 #[test]
+#[cfg_attr(
+    rutsubo_no_gpu,
+    ignore = "needs a graphics driver (Debian: mesa-vulkan-drivers, libvulkan1)"
+)]
 fn golden_image() {
-    let Some(gpu) = gpu() else { return };
+    let gpu = gpu();
     let mut pipe = Offscreen::pipeline(&gpu);
     let style = ViewStyle::default();
     let img = Offscreen::new(&gpu, 320, 240)
@@ -158,8 +161,12 @@ fn golden_image() {
 }
 
 #[test]
+#[cfg_attr(
+    rutsubo_no_gpu,
+    ignore = "needs a graphics driver (Debian: mesa-vulkan-drivers, libvulkan1)"
+)]
 fn a_growing_buffer_and_resized_targets_render_correctly() {
-    let Some(gpu) = gpu() else { return };
+    let gpu = gpu();
     let mut pipe = Offscreen::pipeline(&gpu);
     let one = [ParticleInstance {
         pos: [0.5, 0.5],
@@ -208,8 +215,12 @@ fn a_growing_buffer_and_resized_targets_render_correctly() {
 }
 
 #[test]
+#[cfg_attr(
+    rutsubo_no_gpu,
+    ignore = "needs a graphics driver (Debian: mesa-vulkan-drivers, libvulkan1)"
+)]
 fn the_overlay_draws_readable_text_on_a_translucent_box() {
-    let Some(gpu) = gpu() else { return };
+    let gpu = gpu();
     let mut pipe = Offscreen::pipeline(&gpu);
     let mut overlay = Offscreen::overlay(&gpu);
     let target = Offscreen::new(&gpu, 200, 100);

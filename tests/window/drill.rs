@@ -3,16 +3,16 @@
 //! zero size, lost surface, grown again), quits with code 0 on Q, Escape
 //! and after `--frames`, and without a display says to use `--headless`.
 
-mod common;
-
-use common::{quit_by, report, under_xvfb};
+use crate::common::{quit_by, report, under_xvfb};
 use std::process::Command;
 
 #[test]
+#[cfg_attr(
+    rutsubo_no_xvfb,
+    ignore = "needs xvfb-run (Debian: xvfb, xauth) and a graphics driver"
+)]
 fn the_window_survives_the_drill_and_quits_cleanly() {
-    let Some(out) = under_xvfb(&["--source", "demo", "--frames", "200", "--drill"]) else {
-        return;
-    };
+    let out = under_xvfb(&["--source", "demo", "--frames", "200", "--drill"]);
     assert!(
         out.status.success(),
         "exit {:?}: {}",
@@ -52,12 +52,16 @@ fn without_a_display_the_message_suggests_headless() {
 }
 
 #[test]
+#[cfg_attr(
+    rutsubo_no_xdotool,
+    ignore = "needs xdotool, xvfb-run and a graphics driver"
+)]
 fn q_and_escape_quit_with_code_0() {
     for action in [
         "xdotool key --clearmodifiers q",
         "xdotool key --clearmodifiers Escape",
     ] {
-        let Some(out) = quit_by(action) else { return };
+        let out = quit_by(action);
         let stdout = String::from_utf8_lossy(&out.stdout);
         assert!(
             out.status.success() && !stdout.contains("still running"),

@@ -13,29 +13,16 @@ fn demo_show(config: Config) -> Show {
     )
 }
 
-#[test]
-fn headless_demo_piles_coloured_particles_at_the_bottom() {
-    let gpu_required = std::env::var_os(render::REQUIRE_GPU_ENV).is_some();
+/// The demo's first seven seconds with a visitor spawned every 1.5 s.
+fn demo_config() -> Config {
     let mut config = Config::default();
     config.show.spawn_interval = 1.5;
-    let mut show = demo_show(config);
-    let out = std::env::temp_dir().join(format!("rutsubo-e2e-{}", std::process::id()));
-    let written = match rutsubo::headless::run(
-        &mut show,
-        420,
-        140,
-        &out,
-        (384, 256),
-        rutsubo::headless::Driver::Live {
-            osc: None,
-            recorder: None,
-        },
-    ) {
-        Ok(w) => w,
-        Err(e) if !gpu_required && e.contains("adapter") => return eprintln!("skipping: {e}"),
-        Err(e) => panic!("{e}"),
-    };
-    assert_eq!(written.len(), 3);
+    config
+}
+
+/// After 420 frames of the demo: bodies spawned, every particle finite
+/// and inside the tank.
+fn check_pile(show: &Show) {
     assert!(show.spawns() >= 2, "{} spawns", show.spawns());
     let n = show.particles().len();
     assert!(n > 1000, "{n} particles");
@@ -45,6 +32,49 @@ fn headless_demo_piles_coloured_particles_at_the_bottom() {
         && p.x <= w
         && p.y >= 0.0
         && p.y <= h));
+}
+
+#[test]
+fn the_demo_piles_its_visitors_at_the_bottom() {
+    let mut show = demo_show(demo_config());
+    for f in 0..420 {
+        show.frame(f as f64 / 60.0);
+    }
+    check_pile(&show);
+    // The tank is 2.56 m tall: its bottom tenth holds the pile, and holds
+    // more than three times a band of the same height halfway up (bodies
+    // still falling through it).
+    let ys = show.particles().pos().iter().map(|p| p.y);
+    let bottom = ys.clone().filter(|y| *y < 0.26).count();
+    let middle = ys.filter(|y| (1.30..1.56).contains(y)).count();
+    assert!(
+        bottom > 3 * middle,
+        "bottom {bottom} vs middle {middle} particles: nothing piled up"
+    );
+}
+
+#[test]
+#[cfg_attr(
+    rutsubo_no_gpu,
+    ignore = "needs a graphics driver (Debian: mesa-vulkan-drivers, libvulkan1)"
+)]
+fn headless_demo_draws_coloured_particles_at_the_bottom() {
+    let mut show = demo_show(demo_config());
+    let out = std::env::temp_dir().join(format!("rutsubo-e2e-{}", std::process::id()));
+    let written = rutsubo::headless::run(
+        &mut show,
+        420,
+        140,
+        &out,
+        (384, 256),
+        rutsubo::headless::Driver::Live {
+            osc: None,
+            recorder: None,
+        },
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(written.len(), 3);
+    check_pile(&show);
     let img = image::open(written.last().unwrap()).unwrap().to_rgb8();
     let bg = show
         .config()

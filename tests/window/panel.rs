@@ -1,25 +1,16 @@
 //! The tuning panel under a real X server (Xvfb) with real X input
 //! (xdotool): T opens it, a click on a switch changes the running show, a
 //! click on "save" writes the config file, and the keys of the show still
-//! work. Skipped where Xvfb or xdotool is missing, unless CI requires all.
+//! work.
 
-mod common;
-
-use common::{report, under_xvfb_script};
+use crate::common::{report, under_xvfb_script};
 
 #[test]
+#[cfg_attr(
+    rutsubo_no_xdotool,
+    ignore = "needs xdotool, xvfb-run and a graphics driver"
+)]
 fn a_click_on_the_panel_changes_the_show_and_save_writes_the_file() {
-    if std::process::Command::new("xdotool")
-        .arg("version")
-        .output()
-        .is_err()
-    {
-        assert!(
-            std::env::var_os(render::REQUIRE_GPU_ENV).is_none(),
-            "xdotool is required"
-        );
-        return eprintln!("skipping: xdotool is not installed");
-    }
     let dir = std::env::temp_dir().join(format!("rutsubo-panel-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let cfg = dir.join("show.toml");
@@ -30,31 +21,34 @@ fn a_click_on_the_panel_changes_the_show_and_save_writes_the_file() {
     let script = format!(
         r#"RUTSUBO_PANEL_LAYOUT=1 {exe} --source demo --config {cfg} 2>{err} & pid=$!
 wid=$(xdotool search --sync --name '^Rutsubo' | head -1)
-sleep 2
-xdotool windowfocus --sync "$wid"
-# T opens the panel; a press lost while the window starts is pressed again.
-for try in 1 2 3 4; do
-  xdotool key --clearmodifiers t
-  for i in $(seq 1 30); do grep -q 'panel: touch at' {err} && break 2; sleep 0.1; done
-done
-# The panel's first frames may still move its widgets (the window prints
-# each new layout): read the layout once it has settled, and again before
-# each try. A click lost on a slow machine is clicked again, but only once
-# no edit has shown within three seconds (a second click would undo it).
-# click_until X_FIELD Y_FIELD PATTERN: clicks the widget at fields X_FIELD
-# and Y_FIELD of the last layout line until PATTERN shows.
-click_until() {{
-  for try in 1 2 3; do
-    at=$(grep 'panel: touch at' {err} | tail -1 | awk -v a="$1" -v b="$2" '{{print $a, $b}}')
-    xdotool mousemove --window "$wid" $at
-    sleep 0.2
-    xdotool click 1
-    for i in $(seq 1 30); do grep -q "$3" {err} && return; sleep 0.1; done
-  done
+# wait_for PATTERN: until the show has printed it (or 60 s have passed).
+wait_for() {{
+  for i in $(seq 1 600); do grep -q "$1" {err} && return 0; sleep 0.1; done
+  echo "never saw: $1"; return 1
 }}
-sleep 0.5
-click_until 4 5 'panel: edits'
-click_until 8 9 'saved to'
+wait_for 'window: presenting'
+xdotool windowfocus --sync "$wid"
+wait_for 'window: focused'
+# T opens the panel (pressed again only if no layout came in 20 s); its
+# widgets may still move in its first frames, so their places are read
+# once they have stayed put.
+for try in 1 2; do
+  xdotool key --clearmodifiers t
+  for i in $(seq 1 200); do grep -q 'panel: touch at' {err} && break 2; sleep 0.1; done
+done
+wait_for 'panel: settled'
+# click SKIP PATTERN: moves the pointer onto the widget whose x and y come
+# after the first SKIP words of the settled layout line, waits until the
+# show has seen the pointer there, clicks once and waits for PATTERN.
+click() {{
+  at=$(grep 'panel: settled' {err} | tail -1 | cut -d' ' -f$(($1 + 1))-$(($1 + 2)))
+  xdotool mousemove --window "$wid" $at
+  wait_for "panel: pointer at $at\$"
+  xdotool click 1
+  wait_for "$2"
+}}
+click 4 'panel: edits'
+click 8 'saved to'
 xdotool key --clearmodifiers q
 for i in $(seq 1 100); do kill -0 $pid 2>/dev/null || break; sleep 0.1; done
 if kill -0 $pid 2>/dev/null; then echo "still running"; kill -9 $pid; fi
@@ -64,9 +58,7 @@ cat {err} >&2"#,
         cfg = cfg.display(),
         err = err.display(),
     );
-    let Some(out) = under_xvfb_script(&script) else {
-        return;
-    };
+    let out = under_xvfb_script(&script);
     let stdout = String::from_utf8_lossy(&out.stdout);
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(

@@ -99,8 +99,11 @@ fn flip_dumps_are_the_same_on_every_path() {
 /// A show of water and jelly bodies with touch on, recorded under one path,
 /// replays to the same last picture under every other.
 #[test]
+#[cfg_attr(
+    rutsubo_no_gpu,
+    ignore = "needs a graphics driver (Debian: mesa-vulkan-drivers, libvulkan1)"
+)]
 fn a_recording_replays_the_same_under_every_path() {
-    let gpu_required = std::env::var_os(render::REQUIRE_GPU_ENV).is_some();
     let base = scratch("replay");
     let rec = base.join("rec");
     let live = base.join("live");
@@ -137,9 +140,6 @@ fn a_recording_replays_the_same_under_every_path() {
             .output()
             .unwrap();
         let text = String::from_utf8_lossy(&out.stderr).to_string();
-        if !out.status.success() && !gpu_required && text.contains("adapter") {
-            return eprintln!("skipping: no GPU adapter: {text}");
-        }
         assert!(out.status.success(), "{text}");
         let want = std::fs::read(live.join(last)).unwrap();
         for &path in Path::compiled() {

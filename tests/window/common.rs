@@ -1,47 +1,36 @@
 //! Helpers for the tests that run the real window under Xvfb.
 
-#![allow(dead_code)]
-
 use std::process::{Command, Output};
 
 /// Xvfb's screen for every window test.
 const SCREEN: &str = "-screen 0 1280x720x24";
 
-/// Whether `tool` runs (probed with `arg`). Where it does not, the test is
-/// skipped, unless CI asked for everything (then it fails).
-fn have(tool: &str, arg: &str) -> bool {
-    if Command::new(tool).arg(arg).output().is_ok() {
-        return true;
+/// Checks that `tool` runs (probed with `arg`): the build found it (see
+/// `build.rs`), or these tests would be ignored.
+fn have(tool: &str, arg: &str) {
+    if let Err(e) = Command::new(tool).arg(arg).output() {
+        panic!("{tool} does not run ({e}); the build found it or CI requires it");
     }
-    assert!(
-        std::env::var_os(render::REQUIRE_GPU_ENV).is_none(),
-        "{} is set but {tool} is not installed",
-        render::REQUIRE_GPU_ENV
-    );
-    eprintln!("skipping: {tool} is not installed");
-    false
 }
 
-/// Runs the binary with `args` under `xvfb-run`, or `None` (skipped).
-pub fn under_xvfb(args: &[&str]) -> Option<Output> {
-    have("xvfb-run", "--help").then(|| {
-        Command::new("xvfb-run")
-            .args(["-a", "-s", SCREEN])
-            .arg(env!("CARGO_BIN_EXE_rutsubo"))
-            .args(args)
-            .output()
-            .expect("xvfb-run runs")
-    })
+/// Runs the binary with `args` under `xvfb-run`.
+pub fn under_xvfb(args: &[&str]) -> Output {
+    have("xvfb-run", "--help");
+    Command::new("xvfb-run")
+        .args(["-a", "-s", SCREEN])
+        .arg(env!("CARGO_BIN_EXE_rutsubo"))
+        .args(args)
+        .output()
+        .expect("xvfb-run runs")
 }
 
-/// Runs a bash `script` under `xvfb-run`, or `None` (skipped).
-pub fn under_xvfb_script(script: &str) -> Option<Output> {
-    have("xvfb-run", "--help").then(|| {
-        Command::new("xvfb-run")
-            .args(["-a", "-s", SCREEN, "bash", "-c", script])
-            .output()
-            .expect("xvfb-run runs")
-    })
+/// Runs a bash `script` under `xvfb-run`.
+pub fn under_xvfb_script(script: &str) -> Output {
+    have("xvfb-run", "--help");
+    Command::new("xvfb-run")
+        .args(["-a", "-s", SCREEN, "bash", "-c", script])
+        .output()
+        .expect("xvfb-run runs")
 }
 
 /// The `window: key=value ...` report line as numbers.
@@ -66,10 +55,8 @@ pub fn report(out: &Output) -> std::collections::HashMap<String, u64> {
 /// Runs the show under Xvfb and drives it with xdotool (real X input
 /// events): `action` is the xdotool command line that should end it, with
 /// `WID` standing for the window.
-pub fn quit_by(action: &str) -> Option<Output> {
-    if !have("xdotool", "version") {
-        return None;
-    }
+pub fn quit_by(action: &str) -> Output {
+    have("xdotool", "version");
     let script = format!(
         r#"{exe} --source demo & pid=$!
 wid=$(xdotool search --sync --name '^Rutsubo' | head -1)

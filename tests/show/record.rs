@@ -133,8 +133,11 @@ fn a_cut_recording_ends_at_its_last_whole_frame_and_garbage_is_named() {
 }
 
 #[test]
+#[cfg_attr(
+    rutsubo_no_gpu,
+    ignore = "needs a graphics driver (Debian: mesa-vulkan-drivers, libvulkan1)"
+)]
 fn the_command_line_records_and_replays_a_headless_show() {
-    let gpu_required = std::env::var_os(render::REQUIRE_GPU_ENV).is_some();
     let base = std::env::temp_dir().join(format!("rutsubo-cli-rec-{}", std::process::id()));
     let (rec, live_png, replay_png) = (base.join("rec"), base.join("live"), base.join("replay"));
     let exe = env!("CARGO_BIN_EXE_rutsubo");
@@ -163,9 +166,6 @@ fn the_command_line_records_and_replays_a_headless_show() {
         "--record",
         rec.to_str().unwrap(),
     ]);
-    if !ok && !gpu_required && text.contains("adapter") {
-        return eprintln!("skipping: {text}");
-    }
     assert!(ok, "{text}");
     let (ok, text) = run(&[
         "--replay",

@@ -32,6 +32,10 @@ fn a_headless_size_beyond_any_texture_is_refused_naming_size() {
 }
 
 #[test]
+#[cfg_attr(
+    rutsubo_no_gpu,
+    ignore = "needs a graphics driver (Debian: mesa-vulkan-drivers, libvulkan1)"
+)]
 fn a_headless_size_the_device_cannot_read_back_is_refused_naming_size() {
     // 16384 x 16384 passes the flag's own bounds but needs a 1 GB readback
     // buffer, more than wgpu's default limit.
@@ -46,10 +50,6 @@ fn a_headless_size_the_device_cannot_read_back_is_refused_naming_size() {
         dir.to_str().unwrap(),
     ]);
     assert!(!ok, "a 16384x16384 readback was accepted");
-    if err.contains("no graphics adapter") && std::env::var_os(render::REQUIRE_GPU_ENV).is_none() {
-        eprintln!("skipped: no adapter ({err})");
-        return;
-    }
     assert!(
         err.contains("--size") && err.contains("16384x16384"),
         "{err}"

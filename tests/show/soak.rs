@@ -7,6 +7,10 @@ use std::collections::HashMap;
 use std::process::Command;
 
 #[test]
+#[cfg_attr(
+    rutsubo_no_gpu,
+    ignore = "needs a graphics driver (Debian: mesa-vulkan-drivers, libvulkan1)"
+)]
 fn one_minute_of_show_stays_finite_contained_and_flat_in_memory() {
     let out = Command::new(env!("CARGO_BIN_EXE_rutsubo"))
         .args(["soak", "--minutes", "1", "--render-every", "30"])

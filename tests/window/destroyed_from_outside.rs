@@ -4,13 +4,13 @@
 //! show down. Rendering panics are now caught, the window is dropped, and the
 //! `Destroyed` event ends the show cleanly with code 0.
 
-mod common;
-
 #[test]
+#[cfg_attr(
+    rutsubo_no_xdotool,
+    ignore = "needs xdotool, xvfb-run and a graphics driver"
+)]
 fn a_window_destroyed_from_outside_ends_the_show_with_code_0() {
-    let Some(out) = common::quit_by("xdotool windowclose WID") else {
-        return;
-    };
+    let out = crate::common::quit_by("xdotool windowclose WID");
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(
         out.status.success() && !stdout.contains("still running"),
@@ -18,6 +18,6 @@ fn a_window_destroyed_from_outside_ends_the_show_with_code_0() {
         out.status,
         String::from_utf8_lossy(&out.stderr)
     );
-    let r = common::report(&out);
+    let r = crate::common::report(&out);
     assert!(r["frames"] > 0 && r["gpu_errors"] == 0, "{r:?}");
 }

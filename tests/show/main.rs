@@ -1,0 +1,8 @@
+//! The show end to end: the real loop on the demo and on scripted cameras,
+//! touch, OSC, record and replay, a one-minute soak.
+
+mod app;
+mod osc;
+mod record;
+mod soak;
+mod touch;
