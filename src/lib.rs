@@ -130,7 +130,7 @@ fn open_camera(r: &CameraRequest) -> Result<(Box<dyn capture::FrameSource>, bool
         fps: r.fps,
     };
     let which = r.name.clone().unwrap_or_else(|| r.index.to_string());
-    capture::camera::CameraSource::start(cfg)
+    capture::camera::start(cfg)
         .map(|c| (Box::new(c) as Box<dyn capture::FrameSource>, true))
         .map_err(|e| format!("camera {which} unavailable ({e})"))
 }

@@ -1,18 +1,15 @@
-//! A live camera through nokhwa, captured on its own thread. The caller only
-//! ever sees the newest frame; a camera that errors or disappears is
-//! reported, its last frame kept, and reopened every second.
+//! A live camera through nokhwa, captured on its own thread by the device
+//! loop ([`crate::device`]): the camera is one [`Device`], opened and reopened
+//! by a [`CameraOpener`].
 
 use crate::decode::{Packed, mjpeg_to_rgb, packed_to_rgb, yuyv_to_rgb};
-use crate::{CaptureError, Frame, FrameSource};
+use crate::device::{Device, DeviceSource, Opener};
+use crate::{CaptureError, Frame};
 use nokhwa::Buffer;
 use nokhwa::pixel_format::RgbFormat;
 use nokhwa::utils::{
     CameraFormat, CameraIndex, FrameFormat, RequestedFormat, RequestedFormatType, Resolution,
 };
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::{Arc, Mutex};
-use std::thread::JoinHandle;
-use std::time::Duration;
 
 /// Which camera and how.
 #[derive(Clone, Debug, PartialEq)]
@@ -53,30 +50,6 @@ pub fn buffer_to_frame(buf: &Buffer) -> Result<Frame, CaptureError> {
         FrameFormat::GRAY => packed_to_rgb(buf.buffer(), w, h, Packed::Gray),
         // NV12: the luma plane alone is a faithful grey picture.
         FrameFormat::NV12 => packed_to_rgb(buf.buffer(), w, h, Packed::Gray),
-    }
-}
-
-#[derive(Default)]
-struct Shared {
-    latest: Option<(u64, Frame)>,
-    error: Option<String>,
-}
-
-/// A camera running on its own thread.
-pub struct CameraSource {
-    name: String,
-    shared: Arc<Mutex<Shared>>,
-    stop: Arc<AtomicBool>,
-    thread: Option<JoinHandle<()>>,
-    seen: u64,
-    reported: Option<String>,
-}
-
-impl std::fmt::Debug for CameraSource {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("CameraSource")
-            .field("name", &self.name)
-            .finish()
     }
 }
 
@@ -168,114 +141,32 @@ pub fn list() -> Result<Vec<CameraListing>, CaptureError> {
         .collect())
 }
 
-impl CameraSource {
-    /// Opens the camera (an error if it cannot be opened now) and starts
-    /// the capture thread, which reopens it after failures.
-    pub fn start(cfg: CameraConfig) -> Result<Self, CaptureError> {
-        let shared = Arc::new(Mutex::new(Shared::default()));
-        let stop = Arc::new(AtomicBool::new(false));
-        let (s, st) = (shared.clone(), stop.clone());
-        // nokhwa's camera is not `Send`: it is opened on the thread that uses it.
-        let (tx, rx) = std::sync::mpsc::channel();
-        let thread = std::thread::Builder::new()
-            .name("camera".into())
-            .spawn(move || match open(&cfg) {
-                Ok(cam) => {
-                    let _ = tx.send(Ok(cam.info().human_name()));
-                    capture_loop(cam, cfg, s, st);
-                }
-                Err(e) => {
-                    let _ = tx.send(Err(e));
-                }
-            })
-            .map_err(|e| CaptureError::Camera(e.to_string()))?;
-        let name = match rx.recv_timeout(Duration::from_secs(10)) {
-            Ok(Ok(name)) => format!("camera {name}"),
-            Ok(Err(e)) => return Err(e),
-            Err(_) => {
-                stop.store(true, Ordering::Relaxed);
-                return Err(CaptureError::Camera(
-                    "camera did not open within 10 s".into(),
-                ));
-            }
-        };
-        Ok(Self {
-            name,
-            shared,
-            stop,
-            thread: Some(thread),
-            seen: 0,
-            reported: None,
-        })
+/// Opens the camera `CameraConfig` names, at the nearest format it offers.
+#[derive(Clone, Debug)]
+pub struct CameraOpener(pub CameraConfig);
+
+impl Opener for CameraOpener {
+    type Device = nokhwa::Camera;
+
+    fn open(&mut self) -> Result<(String, nokhwa::Camera), CaptureError> {
+        let cam = open(&self.0)?;
+        Ok((format!("camera {}", cam.info().human_name()), cam))
     }
 }
 
-fn capture_loop(
-    mut cam: nokhwa::Camera,
-    cfg: CameraConfig,
-    shared: Arc<Mutex<Shared>>,
-    stop: Arc<AtomicBool>,
-) {
-    let mut seq = 0u64;
-    while !stop.load(Ordering::Relaxed) {
-        let result = cam
-            .frame()
+impl Device for nokhwa::Camera {
+    fn frame(&mut self) -> Result<Frame, CaptureError> {
+        nokhwa::Camera::frame(self)
             .map_err(|e| CaptureError::Camera(e.to_string()))
-            .and_then(|b| buffer_to_frame(&b));
-        match result {
-            Ok(frame) => {
-                seq += 1;
-                let mut s = shared.lock().unwrap_or_else(|p| p.into_inner());
-                s.latest = Some((seq, frame));
-                s.error = None;
-            }
-            Err(e) => {
-                shared.lock().unwrap_or_else(|p| p.into_inner()).error = Some(e.to_string());
-                // A bad frame is followed by the next one at once; only a
-                // device error waits and reopens the camera.
-                if let Some(wait) = crate::retry_after(&e) {
-                    std::thread::sleep(wait);
-                    let _ = cam.stop_stream();
-                    if let Ok(c) = open(&cfg) {
-                        cam = c;
-                    }
-                }
-            }
-        }
-    }
-    let _ = cam.stop_stream();
-}
-
-impl FrameSource for CameraSource {
-    fn name(&self) -> String {
-        self.name.clone()
+            .and_then(|b| buffer_to_frame(&b))
     }
 
-    fn frame_at(&mut self, _time: f64) -> Result<Option<Frame>, CaptureError> {
-        let s = self.shared.lock().unwrap_or_else(|p| p.into_inner());
-        if let Some(e) = &s.error {
-            if self.reported.as_ref() != Some(e) {
-                self.reported = Some(e.clone());
-                return Err(CaptureError::Camera(e.clone()));
-            }
-        } else {
-            self.reported = None;
-        }
-        match &s.latest {
-            Some((seq, frame)) if *seq > self.seen => {
-                self.seen = *seq;
-                Ok(Some(frame.clone()))
-            }
-            _ => Ok(None),
-        }
+    fn stop(&mut self) {
+        let _ = self.stop_stream();
     }
 }
 
-impl Drop for CameraSource {
-    fn drop(&mut self) {
-        self.stop.store(true, Ordering::Relaxed);
-        if let Some(t) = self.thread.take() {
-            let _ = t.join();
-        }
-    }
+/// Opens the camera and starts its capture thread.
+pub fn start(cfg: CameraConfig) -> Result<DeviceSource, CaptureError> {
+    DeviceSource::start(CameraOpener(cfg))
 }

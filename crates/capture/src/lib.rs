@@ -7,6 +7,7 @@
 
 pub mod decode;
 pub mod demo;
+pub mod device;
 pub mod pixelize;
 pub mod sequence;
 
