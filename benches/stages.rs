@@ -119,11 +119,15 @@ fn solver_stages(c: &mut Criterion) {
         g.finish();
         let mut g = group(c, "stage_springs");
         g.throughput(Throughput::Elements(n as u64));
-        let mut acc = vec![Vec2::ZERO; n];
+        // The springs' accelerations, as WCSPH's substep takes them: the
+        // linked particles gathered, their accelerations computed.
+        s.springs.prepare(&s.particles);
+        let mut sub = sph_core::passes::SubCycle::default();
         g.bench_with_input(id.clone(), &n, |b, _| {
             b.iter_custom(|iters| {
                 in_pool(iters, || {
-                    s.springs.add_accelerations(&s.particles, s.mass, &mut acc)
+                    sub.gather(&s.springs, &s.particles);
+                    sub.accelerations(&s.springs, s.mass);
                 })
             })
         });

@@ -24,6 +24,7 @@ pub mod grid;
 pub mod kernels;
 mod lanes;
 pub mod material;
+pub mod method;
 pub mod params;
 pub mod particles;
 pub mod passes;
@@ -40,6 +41,7 @@ pub use glam::Vec2;
 pub use grid::Grid;
 pub use kernels::{KernelNorm, Kernels};
 pub use material::MaterialProps;
+pub use method::{Coupling, FrameReport, Method};
 pub use params::{
     DepthDamping, FlipParams, ParamError, Params, PressureForm, SolverKind, Tank, TimeStepping,
     WcsphParams,
@@ -47,7 +49,7 @@ pub use params::{
 pub use particles::{Material, NewParticle, Particles, REMOVED};
 pub use scenario::{Scenario, ScenarioKind};
 pub use solid::{Contact, Solid};
-pub use solver::{Coupling, FrameReport, Method, Solver};
+pub use solver::Solver;
 
 /// What the crate's unit tests share.
 #[cfg(test)]

@@ -1,6 +1,7 @@
 //! The passes every solver calls: the substep planner, depth damping
-//! (section 2.5.2), walls (section 2.5.1), the divergence guard and the
-//! push out of a moving solid.
+//! (section 2.5.2), walls (section 2.5.1), the divergence guard, the push
+//! out of a moving solid, and the coupling's particles gathered and
+//! sub-cycled ([`SubCycle`]).
 //!
 //! Each is a gather over particles or grid columns, so its result does not
 //! depend on the number of threads.
@@ -11,10 +12,10 @@ use wide::{CmpEq, CmpGt, CmpLt, f32x8, i32x8};
 
 use crate::counters::Counters;
 use crate::grid::Grid;
+use crate::method::{Coupling, FrameReport};
 use crate::params::{DepthDamping, Params};
 use crate::particles::Particles;
 use crate::solid::Solid;
-use crate::solver::FrameReport;
 
 /// Largest particle speed, capped at the guard's `max_speed` [m/s].
 pub fn max_speed(particles: &Particles, params: &Params) -> f32 {
@@ -24,6 +25,86 @@ pub fn max_speed(particles: &Particles, params: &Params) -> f32 {
         .map(|v| v.length())
         .reduce(|| 0.0, f32::max)
         .min(params.max_speed)
+}
+
+/// Phase [rad] a coupling's fastest mode turns through in one sub-cycle at
+/// most: symplectic Euler is stable below 2; with the springs' bound (itself
+/// about 1.4 times their lattice's fastest mode) a margin of about 1.9.
+const SUB_CYCLE_PHASE: f32 = 1.5;
+
+/// Most sub-cycles in one substep (a coupling stiffer than that gets
+/// longer sub-cycles than its bound asks for).
+const MAX_SUB_CYCLES: usize = 256;
+
+/// The particles a [`Coupling`] acts on, gathered out of the particles
+/// (positions, velocities, accelerations indexed like
+/// [`Coupling::coupled`]), for a solver to step them under its forces and
+/// write them back.
+#[derive(Clone, Debug, Default)]
+pub struct SubCycle {
+    /// Positions [m].
+    pub pos: Vec<Vec2>,
+    /// Velocities [m/s].
+    pub vel: Vec<Vec2>,
+    acc: Vec<Vec2>,
+    next: Vec<Vec2>,
+}
+
+impl SubCycle {
+    /// Gathers the coupled particles' positions and velocities from
+    /// `particles` (after [`Coupling::prepare`]).
+    pub fn gather(&mut self, coupling: &dyn Coupling, particles: &Particles) {
+        let index = coupling.coupled();
+        self.pos.clear();
+        self.pos
+            .extend(index.iter().map(|&i| particles.pos[i as usize]));
+        self.vel.clear();
+        self.vel
+            .extend(index.iter().map(|&i| particles.vel[i as usize]));
+    }
+
+    /// The coupling's accelerations at the gathered state [m/s²], indexed
+    /// like [`Coupling::coupled`].
+    pub fn accelerations(&mut self, coupling: &dyn Coupling, particle_mass: f32) -> &[Vec2] {
+        self.acc.resize(self.pos.len(), Vec2::ZERO);
+        coupling.accelerations(&self.pos, &self.vel, particle_mass, &mut self.acc);
+        &self.acc
+    }
+
+    /// Steps the gathered particles over `dt` under the coupling's forces
+    /// alone, in sub-cycles of symplectic Euler short enough for its fastest
+    /// mode: each sub-cycle the accelerations at this sub-cycle's positions,
+    /// the velocities, then the positions.
+    pub fn run(&mut self, coupling: &dyn Coupling, particle_mass: f32, dt: f32) {
+        if self.pos.is_empty() || dt <= 0.0 {
+            return;
+        }
+        let omega = coupling.max_angular_frequency(particle_mass);
+        let cycles = ((omega * dt / SUB_CYCLE_PHASE).ceil() as usize).clamp(1, MAX_SUB_CYCLES);
+        let h = dt / cycles as f32;
+        self.next.resize(self.pos.len(), Vec2::ZERO);
+        for _ in 0..cycles {
+            self.accelerations(coupling, particle_mass);
+            self.vel
+                .par_iter_mut()
+                .zip(self.next.par_iter_mut())
+                .zip(self.pos.par_iter().zip(&self.acc))
+                .with_min_len(2048)
+                .for_each(|((v, next), (x, a))| {
+                    *v += *a * h;
+                    *next = *x + *v * h;
+                });
+            std::mem::swap(&mut self.pos, &mut self.next);
+        }
+    }
+
+    /// Writes the gathered positions and velocities back into `particles`.
+    pub fn scatter(&self, coupling: &dyn Coupling, particles: &mut Particles) {
+        for (k, &i) in coupling.coupled().iter().enumerate() {
+            particles.pos[i as usize] = self.pos[k];
+            particles.vel[i as usize] = self.vel[k];
+        }
+    }
 }
 
 /// Cuts `frame_dt` into the fewest equal substeps no longer than `dt_limit`,

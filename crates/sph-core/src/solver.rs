@@ -1,103 +1,17 @@
 //! The solver seam: one [`Solver`] that the show, `rutsubo simulate`, the
 //! benches and the tests call, whatever method `Params::solver` names.
 //!
-//! A method is a [`Method`] in `solvers/`; adding one is a new file there and
-//! one line in [`method_for`]. Every method keeps the guarantees of the crate:
+//! A method is a [`Method`] (`method.rs`, the seam's traits) in `solvers/`;
+//! adding one is a new file there and one line in [`method_for`]. Every method keeps the guarantees of the crate:
 //! the same bits for any number of threads, no particle outside the tank, a
 //! non-finite particle parked and queued for removal.
 
-use glam::Vec2;
-use std::fmt::Debug;
-
 use crate::counters::Counters;
+use crate::method::{Coupling, FrameReport, Method};
 use crate::params::{Params, SolverKind};
 use crate::particles::Particles;
 use crate::solid::Solid;
 use crate::solvers;
-
-/// What couples other physics (the springs of jelly) to the fluid. A
-/// force-based solver (WCSPH) calls [`Coupling::add_accelerations`] each
-/// substep; a solver that takes substeps far longer than a spring's period
-/// (FLIP) calls [`Coupling::advance`] instead, which sub-cycles the same
-/// forces inside the substep. `()` couples nothing. (`Send`: a frame runs
-/// on a thread of the rayon pool, see [`Solver::step_frame_around`].)
-pub trait Coupling: Send {
-    /// Whether there is anything to couple now. A solver that keeps the
-    /// particles in its own order between substeps writes them back to
-    /// `particles` before [`Self::add_accelerations`] only when this is true.
-    fn is_active(&self) -> bool {
-        true
-    }
-
-    /// Adds accelerations [m/s²] to `acc`, indexed like `particles`. Called once
-    /// per substep, after `particles.density` and `pressure` were updated.
-    fn add_accelerations(&mut self, particles: &Particles, particle_mass: f32, acc: &mut [Vec2]) {
-        let _ = (particles, particle_mass, acc);
-    }
-
-    /// Highest angular frequency [rad/s] these forces can excite; a
-    /// force-based solver keeps its substep short enough to integrate it.
-    fn max_angular_frequency(&self, particle_mass: f32) -> f32 {
-        let _ = particle_mass;
-        0.0
-    }
-
-    /// Re-runs the last `dt` [s] of motion for the particles it couples
-    /// (of mass `particle_mass` [kg]), after a solver that takes long
-    /// substeps moved every particle with its velocity: springs sub-cycle
-    /// their forces over `dt`, starting from the solver's new velocities.
-    fn advance(&mut self, particles: &mut Particles, particle_mass: f32, dt: f32) {
-        let _ = (particles, particle_mass, dt);
-    }
-}
-
-impl Coupling for () {
-    fn is_active(&self) -> bool {
-        false
-    }
-}
-
-/// What one frame did.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub struct FrameReport {
-    /// Substeps taken.
-    pub substeps: u32,
-    /// Length of each substep [s].
-    pub dt: f32,
-    /// True when the stability limit wanted more than `max_substeps`.
-    pub capped: bool,
-}
-
-/// One way of advancing particles by a frame. Implementations hold only
-/// scratch; the world state comes in as arguments.
-pub trait Method: Debug + Send {
-    /// Advances `particles` by `frame_dt` seconds in as many substeps as the
-    /// method needs (up to `params.time_stepping.max_substeps`), with
-    /// `coupling` plugged in and around `solid` when there is one (every
-    /// substep ends with no particle inside it), timing its stages in
-    /// `counters`.
-    fn step_frame(
-        &mut self,
-        particles: &mut Particles,
-        params: &Params,
-        frame_dt: f32,
-        coupling: &mut dyn Coupling,
-        solid: Option<&Solid>,
-        counters: &mut Counters,
-    ) -> FrameReport;
-
-    /// The particle indices in the order of the method's last sort into
-    /// cells, if it keeps one (see [`Solver::reorder`]).
-    fn cell_order(&self) -> Option<&[u32]> {
-        None
-    }
-
-    /// The particles were put in another order (`remap[old]` is the new
-    /// index): a method that keeps particle indices between frames follows.
-    fn reordered(&mut self, remap: &[u32]) {
-        let _ = remap;
-    }
-}
 
 /// The registration table: the method of each kind.
 fn method_for(kind: SolverKind) -> Box<dyn Method> {

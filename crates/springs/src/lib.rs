@@ -1,8 +1,9 @@
 //! Jelly: spring links between the particles of one body (paper section 2.4,
-//! eq. 9). Springs plug into `sph-core`'s coupling hook: as eq. (9) forces
-//! for WCSPH, whose substeps are short enough to integrate them, and
-//! sub-cycled inside each substep for FLIP, whose substeps can be a whole
-//! frame. Jelly particles are fluid particles too, so
+//! eq. 9). Springs are an `sph-core` `Coupling`: the linked particles, their
+//! eq. (9) accelerations at the positions a solver gives, and the fastest
+//! mode of the network (Gershgorin); the solver integrates them as it
+//! integrates everything else (WCSPH each substep, FLIP in sub-cycles).
+//! Jelly particles are fluid particles too, so
 //! the solver's pressure makes jellies collide with each other and with water.
 //!
 //! Guarantees: forces are gathers over a per-particle adjacency (CSR), so a
@@ -136,14 +137,7 @@ pub struct Springs {
     linked: Vec<u32>,
     local_offsets: Vec<u32>,
     local_adj: Vec<(u32, f32)>,
-    local_pos: Vec<Vec2>,
-    /// The positions of the next sub-cycle.
-    next_pos: Vec<Vec2>,
-    local_vel: Vec<Vec2>,
 }
-
-/// Most force sub-cycles in one solver substep.
-const MAX_CYCLES: usize = 256;
 
 impl Springs {
     /// An empty network.
@@ -331,82 +325,33 @@ fn spring_force(pos: &[Vec2], i: usize, links: &[(u32, f32)], k: f32) -> Vec2 {
     f
 }
 
-/// The links in the solver's hook: eq. (9) forces, added or sub-cycled.
+/// The links as a coupling: eq. (9) accelerations of the linked particles,
+/// which the solver integrates (it knows nothing of springs). Gathers over a
+/// fixed list: the same bits for any thread count.
 impl Coupling for Springs {
-    fn is_active(&self) -> bool {
-        !self.links.is_empty()
+    fn prepare(&mut self, particles: &Particles) {
+        self.rebuild(particles.len());
     }
 
-    fn add_accelerations(&mut self, particles: &Particles, particle_mass: f32, acc: &mut [Vec2]) {
+    /// The particles with at least one link.
+    fn coupled(&self) -> &[u32] {
         if self.links.is_empty() {
-            return;
+            &[]
+        } else {
+            &self.linked
         }
-        self.rebuild(particles.len());
-        let k = self.params.stiffness.spring_constant(particle_mass);
-        let inv_m = 1.0 / particle_mass;
-        let (offsets, adj, pos) = (&self.offsets, &self.adj, particles.pos());
+    }
+
+    fn accelerations(&self, pos: &[Vec2], _vel: &[Vec2], particle_mass: f32, acc: &mut [Vec2]) {
+        let k_m = self.params.stiffness.spring_constant(particle_mass) / particle_mass;
+        let (offsets, adj) = (&self.local_offsets, &self.local_adj);
         acc.par_iter_mut()
             .enumerate()
-            .with_min_len(1024)
-            .for_each(|(i, a)| {
-                let row = &adj[offsets[i] as usize..offsets[i + 1] as usize];
-                if !row.is_empty() {
-                    *a += spring_force(pos, i, row, k) * inv_m;
-                }
+            .with_min_len(2048)
+            .for_each(|(k, a)| {
+                let row = &adj[offsets[k] as usize..offsets[k + 1] as usize];
+                *a = spring_force(pos, k, row, k_m);
             });
-    }
-
-    /// Sub-cycles eq. (9) over the substep for the linked particles:
-    /// back to where they were `dt` ago, then symplectic Euler in steps short
-    /// enough for the stiffest mode (ω h <= 1), starting from the solver's new
-    /// velocities. Gathers over a fixed list: the same bits for any thread
-    /// count.
-    fn advance(&mut self, particles: &mut Particles, particle_mass: f32, dt: f32) {
-        if self.links.is_empty() || dt <= 0.0 {
-            return;
-        }
-        self.rebuild(particles.len());
-        let omega = self.max_angular_frequency(particle_mass);
-        // ω h <= 1.5 with the Gershgorin ω, itself ~1.4x the lattice's
-        // fastest mode: a margin of about 1.9 on symplectic Euler's ω h < 2.
-        let cycles = ((omega * dt / 1.5).ceil() as usize).clamp(1, MAX_CYCLES);
-        let h = dt / cycles as f32;
-        let kh = self.params.stiffness.spring_constant(particle_mass) / particle_mass * h;
-        // The linked particles, back where they were `dt` ago, into
-        // contiguous buffers; links indexed within them.
-        let (pos, vel) = (particles.pos(), particles.vel());
-        self.local_pos.clear();
-        self.local_pos.extend(
-            self.linked
-                .iter()
-                .map(|&i| pos[i as usize] - vel[i as usize] * dt),
-        );
-        self.local_vel.clear();
-        self.local_vel
-            .extend(self.linked.iter().map(|&i| vel[i as usize]));
-        let (offsets, adj) = (&self.local_offsets, &self.local_adj);
-        // One pass a cycle: each particle's new velocity from this cycle's
-        // positions, and its next position, into a second buffer.
-        self.next_pos.resize(self.local_pos.len(), Vec2::ZERO);
-        for _ in 0..cycles {
-            let lp = &self.local_pos;
-            self.local_vel
-                .par_iter_mut()
-                .zip(self.next_pos.par_iter_mut())
-                .enumerate()
-                .with_min_len(2048)
-                .for_each(|(k, (v, next))| {
-                    let row = &adj[offsets[k] as usize..offsets[k + 1] as usize];
-                    *v += spring_force(lp, k, row, kh);
-                    *next = lp[k] + *v * h;
-                });
-            std::mem::swap(&mut self.local_pos, &mut self.next_pos);
-        }
-        let (pos, vel) = particles.pos_vel_mut();
-        for (k, &i) in self.linked.iter().enumerate() {
-            pos[i as usize] = self.local_pos[k];
-            vel[i as usize] = self.local_vel[k];
-        }
     }
 
     fn max_angular_frequency(&self, particle_mass: f32) -> f32 {

@@ -9,8 +9,8 @@
 //! drift compensation, a second solve on the same matrix, moves particles
 //! (positions only, no energy) out of cells holding more than at rest and into
 //! underfull cells inside the water; separation pushes apart particles closer
-//! than their spacing. Springs sub-cycle their forces inside each substep
-//! ([`Coupling::advance`]).
+//! than their spacing. A coupling's forces (the springs) are sub-cycled for
+//! its particles inside each substep ([`passes::SubCycle`]).
 //!
 //! Every pass is a gather that writes only its own slot (a grid row, a
 //! particle), so the result is the same bit for bit for any number of threads.
@@ -24,11 +24,11 @@ use super::poisson::{Poisson, SolveReport, Workspace};
 use crate::counters::Counters;
 use crate::grid::Grid;
 use crate::lanes::{self, LANES, Lanes};
+use crate::method::{Coupling, FrameReport, Method};
 use crate::params::Params;
 use crate::particles::Particles;
 use crate::passes::{self, Surface};
 use crate::solid::Solid;
-use crate::solver::{Coupling, FrameReport, Method};
 use crate::windows::{Candidates, Group, Visit, for_each_group, for_each_window};
 use wide::{CmpGt, CmpLe, CmpLt, f32x4};
 
@@ -52,8 +52,8 @@ const CONTRACT_DEAD_BAND: f32 = 0.03;
 const SOLID_LEAK: f32 = 1e-3;
 
 /// Largest phase [rad] a coupling's fastest mode may turn through in one
-/// substep. The couplings sub-cycle their own forces ([`Coupling::advance`]),
-/// but they meet the pressure solve once a substep, and that meeting feeds
+/// substep. A coupling's forces are sub-cycled ([`passes::SubCycle`]), but
+/// they meet the pressure solve once a substep, and that meeting feeds
 /// energy into a jelly body pressed against water when the substep is long
 /// against its springs' period. At 60 Hz links (bound 4 ω₀ with eight links
 /// a particle) a neutral body beside the water rose 12 cm and the pool
@@ -150,6 +150,8 @@ pub struct Flip {
     new_pos: Vec<Vec2>,
     new_vel: Vec<Vec2>,
     shift: Vec<Vec2>,
+    /// The coupling's particles, sub-cycled after the transfer.
+    coupled: passes::SubCycle,
 }
 
 impl Method for Flip {
@@ -275,7 +277,20 @@ impl Flip {
         let t = counters.lap("pressure", t);
         self.grid_to_particles(particles, params, dt);
         let t = counters.lap("g2p", t);
-        coupling.advance(particles, params.particle_mass(), dt);
+        coupling.prepare(particles);
+        if !coupling.coupled().is_empty() {
+            // The coupled particles' move over again, under the coupling's
+            // forces: from where the transfer started them (it moved every
+            // particle by its new velocity over dt, after the drift shift),
+            // with that velocity.
+            let (coupling, sub) = (&*coupling, &mut self.coupled);
+            sub.gather(coupling, particles);
+            for (x, v) in sub.pos.iter_mut().zip(&sub.vel) {
+                *x -= *v * dt;
+            }
+            sub.run(coupling, params.particle_mass(), dt);
+            sub.scatter(coupling, particles);
+        }
         let t = counters.lap("springs", t);
         if last {
             self.separate(particles, params);

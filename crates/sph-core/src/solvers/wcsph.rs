@@ -10,7 +10,7 @@
 //! straight from it as three contiguous runs, eight particles at a time in
 //! the lanes of one vector (`lanes.rs`, on the path `simd.rs` selects: every
 //! path gives the same bits), and every other pass streams over it too. The particles are written back once
-//! a frame, or before the coupling where it is active.
+//! a frame, or before the coupling where it acts on any.
 
 use glam::Vec2;
 use rayon::prelude::*;
@@ -22,12 +22,12 @@ use crate::counters::Counters;
 use crate::grid::Grid;
 use crate::kernels::Kernels;
 use crate::lanes::{LANES, Lane, Plain};
+use crate::method::{Coupling, FrameReport, Method};
 use crate::params::{Params, PressureForm};
 use crate::particles::Particles;
 use crate::passes::{self, Surface};
 use crate::simd;
 use crate::solid::Solid;
-use crate::solver::{Coupling, FrameReport, Method};
 use crate::walls::WallTable;
 use crate::windows::for_each_row_group;
 
@@ -58,6 +58,8 @@ pub struct Wcsph {
     /// The coupling's accelerations, by particle index, before they are
     /// added to `ax`, `ay`.
     extra: Vec<Vec2>,
+    /// The coupling's particles, gathered for its accelerations.
+    coupled: passes::SubCycle,
     /// Sorted position of each particle (by particle index), for writing back.
     slot: Vec<u32>,
     /// Particles found broken this frame, by particle index.
@@ -272,12 +274,18 @@ impl Wcsph {
         let t = counters.lap("density", t);
         self.force_stage(params, mass);
         let t = counters.lap("forces", t);
-        if coupling.is_active() {
-            // The coupling reads the particles by index: write them back.
+        coupling.prepare(particles);
+        if !coupling.coupled().is_empty() {
+            // The coupling's particles are gathered by index: write them back.
             self.store_state(particles);
+            let (coupling, sub) = (&*coupling, &mut self.coupled);
+            sub.gather(coupling, particles);
+            let acc = sub.accelerations(coupling, mass);
             self.extra.clear();
-            self.extra.resize(self.len(), Vec2::ZERO);
-            coupling.add_accelerations(particles, mass, &mut self.extra);
+            self.extra.resize(self.sorted.id.len(), Vec2::ZERO);
+            for (&i, a) in coupling.coupled().iter().zip(acc) {
+                self.extra[i as usize] = *a;
+            }
             self.add_extra_accelerations();
         }
         let t = counters.lap("springs", t);

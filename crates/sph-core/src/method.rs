@@ -1,0 +1,93 @@
+//! The seam every method plugs into, a leaf of the crate: [`Method`] (one
+//! way of advancing particles by a frame), [`Coupling`] (other physics
+//! acting on the particles) and [`FrameReport`]. The registry that picks a
+//! method is [`crate::Solver`]; the methods live in `solvers/`.
+
+use glam::Vec2;
+use std::fmt::Debug;
+
+use crate::counters::Counters;
+use crate::params::Params;
+use crate::particles::Particles;
+use crate::solid::Solid;
+
+/// Other physics acting on some of the particles (the springs of jelly):
+/// accelerations at positions and velocities the solver gives, and a bound
+/// on how fast they can make the particles oscillate. The solver owns the
+/// time stepping: WCSPH adds the accelerations to its forces each substep,
+/// FLIP sub-cycles them inside each substep ([`crate::passes::SubCycle`]);
+/// neither knows what the forces are. `()` couples nothing. (`Send`: a frame
+/// runs on a thread of the rayon pool, see [`crate::Solver::step_frame_around`].)
+pub trait Coupling: Send {
+    /// Brings the coupling up to date with `particles` (their indices move
+    /// when particles are added, removed or reordered), before a substep
+    /// reads [`Self::coupled`].
+    fn prepare(&mut self, particles: &Particles) {
+        let _ = particles;
+    }
+
+    /// The particles it acts on, as ascending indices into `particles`
+    /// (none: nothing to couple now).
+    fn coupled(&self) -> &[u32] {
+        &[]
+    }
+
+    /// Writes the accelerations [m/s²] of the coupled particles, for
+    /// particles of mass `particle_mass` [kg] at positions `pos` [m] with
+    /// velocities `vel` [m/s]: all three indexed like [`Self::coupled`].
+    fn accelerations(&self, pos: &[Vec2], vel: &[Vec2], particle_mass: f32, acc: &mut [Vec2]) {
+        let _ = (pos, vel, particle_mass);
+        acc.fill(Vec2::ZERO);
+    }
+
+    /// Highest angular frequency [rad/s] these forces can excite: a solver
+    /// keeps the steps in which it integrates them short against it.
+    fn max_angular_frequency(&self, particle_mass: f32) -> f32 {
+        let _ = particle_mass;
+        0.0
+    }
+}
+
+impl Coupling for () {}
+
+/// What one frame did.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct FrameReport {
+    /// Substeps taken.
+    pub substeps: u32,
+    /// Length of each substep [s].
+    pub dt: f32,
+    /// True when the stability limit wanted more than `max_substeps`.
+    pub capped: bool,
+}
+
+/// One way of advancing particles by a frame. Implementations hold only
+/// scratch; the world state comes in as arguments.
+pub trait Method: Debug + Send {
+    /// Advances `particles` by `frame_dt` seconds in as many substeps as the
+    /// method needs (up to `params.time_stepping.max_substeps`), with
+    /// `coupling` plugged in and around `solid` when there is one (every
+    /// substep ends with no particle inside it), timing its stages in
+    /// `counters`.
+    fn step_frame(
+        &mut self,
+        particles: &mut Particles,
+        params: &Params,
+        frame_dt: f32,
+        coupling: &mut dyn Coupling,
+        solid: Option<&Solid>,
+        counters: &mut Counters,
+    ) -> FrameReport;
+
+    /// The particle indices in the order of the method's last sort into
+    /// cells, if it keeps one (see [`Solver::reorder`]).
+    fn cell_order(&self) -> Option<&[u32]> {
+        None
+    }
+
+    /// The particles were put in another order (`remap[old]` is the new
+    /// index): a method that keeps particle indices between frames follows.
+    fn reordered(&mut self, remap: &[u32]) {
+        let _ = remap;
+    }
+}
