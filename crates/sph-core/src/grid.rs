@@ -10,26 +10,29 @@ use rayon::prelude::*;
 use std::ops::Range;
 use wide::{CmpEq, f32x8, i32x8};
 
-/// Cell index of every particle and the sorted order.
+/// Cell index of every particle and the sorted order. The fields are
+/// private: the next sort relies on what the last one left (which starts
+/// it filled, its order), so they are read through methods, and only
+/// [`Grid::follow`] edits them from outside.
 #[derive(Clone, Debug, Default)]
 pub struct Grid {
     /// Cell edge length [m] (the support radius).
-    pub cell_size: f32,
+    cell_size: f32,
     /// Cells along x.
-    pub nx: usize,
+    nx: usize,
     /// Cells along y.
-    pub ny: usize,
+    ny: usize,
     /// `cell_start[c]..cell_start[c + 1]` are the sorted positions of cell `c`.
-    pub cell_start: Vec<u32>,
+    cell_start: Vec<u32>,
     /// Particle index at each sorted position.
-    pub order: Vec<u32>,
+    order: Vec<u32>,
     /// Cell of each particle, by particle index.
-    pub cell_of: Vec<u32>,
+    cell_of: Vec<u32>,
     /// Cell of each sorted position.
-    pub sorted_cell: Vec<u32>,
+    sorted_cell: Vec<u32>,
     /// Sorted position of each particle (the inverse of `order`); left
     /// empty by [`Grid::build_cells_xy`].
-    pub rank: Vec<u32>,
+    rank: Vec<u32>,
     /// [`Grid::build_cells_from_last_order`]'s input: the last build's
     /// order, and the cell of each particle in it.
     last_order: Vec<u32>,
@@ -72,6 +75,57 @@ struct SortScratch {
 }
 
 impl Grid {
+    /// Cell edge length [m].
+    pub fn cell_size(&self) -> f32 {
+        self.cell_size
+    }
+
+    /// Cells along x.
+    pub fn nx(&self) -> usize {
+        self.nx
+    }
+
+    /// Cells along y.
+    pub fn ny(&self) -> usize {
+        self.ny
+    }
+
+    /// `cell_start()[c]..cell_start()[c + 1]` are the sorted positions of
+    /// cell `c`.
+    pub fn cell_start(&self) -> &[u32] {
+        &self.cell_start
+    }
+
+    /// Particle index at each sorted position.
+    pub fn order(&self) -> &[u32] {
+        &self.order
+    }
+
+    /// Cell of each particle, by particle index.
+    pub fn cell_of(&self) -> &[u32] {
+        &self.cell_of
+    }
+
+    /// Cell of each sorted position.
+    pub fn sorted_cell(&self) -> &[u32] {
+        &self.sorted_cell
+    }
+
+    /// Sorted position of each particle (the inverse of [`Self::order`]);
+    /// empty after [`Grid::build_cells_xy`].
+    pub fn rank(&self) -> &[u32] {
+        &self.rank
+    }
+
+    /// The particles were put in another order (`remap[old]` is the new
+    /// index): the last order follows them, so that the next
+    /// [`Grid::build_cells_from_last_order`] starts from it.
+    pub fn follow(&mut self, remap: &[u32]) {
+        for i in &mut self.order {
+            *i = remap[*i as usize];
+        }
+    }
+
     /// Sorts `pos` into cells of size `cell_size` covering `[0, width] x [0, height]`.
     /// Positions outside are clamped into the border cells.
     pub fn build(&mut self, pos: &[Vec2], width: f32, height: f32, cell_size: f32) {

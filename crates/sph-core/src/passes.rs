@@ -149,13 +149,13 @@ impl Surface {
     /// occupied cell's to the highest's (the first and last sorted cells):
     /// the others are empty (in a tank of air above the water, most rows).
     pub fn measure(&mut self, grid: &Grid) {
-        let (nx, ny) = (grid.nx, grid.ny);
+        let (nx, ny) = (grid.nx(), grid.ny());
         if self.shape != (nx, ny) {
             self.top.clear();
             self.top.resize(nx * (ny + 1), 0.0);
             (self.shape, self.rows) = ((nx, ny), 0..0);
         }
-        let occupied = match (grid.sorted_cell.first(), grid.sorted_cell.last()) {
+        let occupied = match (grid.sorted_cell().first(), grid.sorted_cell().last()) {
             (Some(&low), Some(&high)) => low as usize / nx..high as usize / nx + 1,
             _ => 0..0,
         };
@@ -176,8 +176,8 @@ impl Surface {
             // A cell is empty where its start is the next cell's; an occupied
             // one takes the top of the cell above, or its own upper edge
             // where that one is empty.
-            let starts = &grid.cell_start[cy * nx..=(cy + 1) * nx];
-            let edge = (cy + 1) as f32 * grid.cell_size;
+            let starts = &grid.cell_start()[cy * nx..=(cy + 1) * nx];
+            let edge = (cy + 1) as f32 * grid.cell_size();
             let whole = nx - nx % 8;
             for k in (0..whole).step_by(8) {
                 let empty: f32x8 = bytemuck::cast(cells(starts, k).simd_eq(cells(starts, k + 1)));
@@ -202,7 +202,7 @@ impl Surface {
     /// one cell deep; the cell is subtracted.
     #[inline]
     pub fn depth(&self, grid: &Grid, cell: u32, y: f32) -> f32 {
-        self.top[cell as usize] - y - grid.cell_size
+        self.top[cell as usize] - y - grid.cell_size()
     }
 }
 

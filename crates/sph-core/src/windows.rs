@@ -133,16 +133,16 @@ pub(crate) fn for_each_group(
     range: Range<usize>,
     mut f: impl FnMut(&[Range<usize>; 3], Group),
 ) {
-    let cells = &grid.sorted_cell;
+    let cells = grid.sorted_cell();
     // The cell, its column and row, its runs.
-    let mut runs = (u32::MAX, (grid.nx, 0), [0..0, 0..0, 0..0]);
+    let mut runs = (u32::MAX, (grid.nx(), 0), [0..0, 0..0, 0..0]);
     let mut i = range.start;
     while i < range.end {
         let cell = cells[i];
         if cell != runs.0 {
             // Most often the next cell of the row (no division needed).
             let (cx, cy) = runs.1;
-            let xy = if cell == runs.0.wrapping_add(1) && cx + 1 < grid.nx {
+            let xy = if cell == runs.0.wrapping_add(1) && cx + 1 < grid.nx() {
                 (cx + 1, cy)
             } else {
                 grid.cell_xy(cell)
@@ -181,7 +181,7 @@ pub(crate) fn for_each_row_group(
     width: usize,
     mut f: impl FnMut(usize, usize, &[Range<usize>; 3]),
 ) {
-    let (cells, start, nx) = (&grid.sorted_cell, &grid.cell_start, grid.nx);
+    let (cells, start, nx) = (grid.sorted_cell(), grid.cell_start(), grid.nx());
     let end_of = |cell: usize| start[cell + 1] as usize;
     let mut i = range.start;
     while i < range.end {
@@ -235,7 +235,7 @@ mod tests {
                 assert_eq!(first, next, "groups in order, none skipped");
                 assert!(len >= 1 && len <= width, "group of {len}");
                 next = first + len;
-                let cells = &grid.sorted_cell[first..next];
+                let cells = &grid.sorted_cell()[first..next];
                 let row = cells[0] as usize / nx;
                 assert!(cells.iter().all(|&c| c as usize / nx == row), "one row");
                 let (a, b) = (cells[0], cells[len - 1]);
@@ -244,7 +244,7 @@ mod tests {
                 // second cell, or of a first cell the row's next one of
                 // which is empty or in another row.
                 if len < width && next < range.end {
-                    let following = grid.sorted_cell[next];
+                    let following = grid.sorted_cell()[next];
                     assert_ne!(following, b, "a cell cut though the group had room");
                     if b == a {
                         assert!(

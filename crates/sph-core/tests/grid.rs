@@ -50,13 +50,13 @@ proptest! {
         let mut grid = Grid::default();
         grid.build(&pos, 0.1, 0.1, 0.02);
         let mut seen = vec![false; pos.len()];
-        for (k, &i) in grid.order.iter().enumerate() {
+        for (k, &i) in grid.order().iter().enumerate() {
             prop_assert!(!seen[i as usize]);
             seen[i as usize] = true;
-            prop_assert_eq!(grid.rank[i as usize] as usize, k);
-            prop_assert_eq!(grid.sorted_cell[k], grid.cell_of[i as usize]);
+            prop_assert_eq!(grid.rank()[i as usize] as usize, k);
+            prop_assert_eq!(grid.sorted_cell()[k], grid.cell_of()[i as usize]);
         }
-        prop_assert!(grid.sorted_cell.windows(2).all(|w| w[0] <= w[1]));
+        prop_assert!(grid.sorted_cell().windows(2).all(|w| w[0] <= w[1]));
     }
 
     /// The sort of points held as two columns (WCSPH's cell-ordered copy,
@@ -75,10 +75,10 @@ proptest! {
         let y: Vec<f32> = pos.iter().map(|p| p.y).collect();
         let mut columns = Grid::default();
         columns.build_cells_xy(&x, &y, nx, ny, 0.02);
-        prop_assert_eq!(&columns.order, &vectors.order);
-        prop_assert_eq!(&columns.cell_start, &vectors.cell_start);
-        prop_assert_eq!(&columns.sorted_cell, &vectors.sorted_cell);
-        prop_assert!(columns.rank.is_empty(), "build_cells_xy leaves rank empty");
+        prop_assert_eq!(&columns.order(), &vectors.order());
+        prop_assert_eq!(&columns.cell_start(), &vectors.cell_start());
+        prop_assert_eq!(&columns.sorted_cell(), &vectors.sorted_cell());
+        prop_assert!(columns.rank().is_empty(), "build_cells_xy leaves rank empty");
     }
 }
 
@@ -134,10 +134,10 @@ fn outside_nan_and_infinite_points_land_in_border_cells_in_both_builders() {
     let mut columns = Grid::default();
     columns.build_cells_xy(&x, &y, nx, ny, cell);
     for (i, p) in pos.iter().enumerate() {
-        assert_eq!(vectors.cell_of[i], expected(p), "build_cells at {p}");
-        assert_eq!(columns.cell_of[i], expected(p), "build_cells_xy at {p}");
+        assert_eq!(vectors.cell_of()[i], expected(p), "build_cells at {p}");
+        assert_eq!(columns.cell_of()[i], expected(p), "build_cells_xy at {p}");
     }
-    assert_eq!(columns.order, vectors.order);
+    assert_eq!(columns.order(), vectors.order());
 }
 
 /// Uniform numbers in [0, 1) from a fixed `seed` (xorshift32): the same
@@ -184,19 +184,19 @@ fn the_parallel_sort_is_a_stable_sort_on_any_number_of_threads() {
             .unwrap()
             .install(|| reference.build_cells(&pos, nx, ny, cell));
         let mut expected: Vec<u32> = (0..pos.len() as u32).collect();
-        expected.sort_by_key(|&i| reference.cell_of[i as usize]);
-        assert_eq!(reference.order, expected, "one thread");
+        expected.sort_by_key(|&i| reference.cell_of()[i as usize]);
+        assert_eq!(reference.order(), expected, "one thread");
         // Each cell starts after the points of all cells before it.
         let mut starts = vec![0u32; nx * ny + 1];
-        for &c in &reference.cell_of {
+        for &c in reference.cell_of() {
             starts[c as usize + 1] += 1;
         }
         for c in 0..nx * ny {
             starts[c + 1] += starts[c];
         }
-        assert_eq!(reference.cell_start, starts, "cell starts");
-        for (k, &i) in reference.order.iter().enumerate() {
-            assert_eq!(reference.rank[i as usize], k as u32, "rank inverts order");
+        assert_eq!(reference.cell_start(), starts, "cell starts");
+        for (k, &i) in reference.order().iter().enumerate() {
+            assert_eq!(reference.rank()[i as usize], k as u32, "rank inverts order");
         }
         for threads in [2, 3, 7] {
             let mut grid = Grid::default();
@@ -208,13 +208,21 @@ fn the_parallel_sort_is_a_stable_sort_on_any_number_of_threads() {
                 .build()
                 .unwrap();
             pool.install(|| grid.build_cells_xy(&x, &y, nx, ny, cell));
-            assert_eq!(grid.order, expected, "{threads} threads");
-            assert_eq!(grid.cell_start, reference.cell_start, "{threads} threads");
-            assert_eq!(grid.sorted_cell, reference.sorted_cell, "{threads} threads");
+            assert_eq!(grid.order(), expected, "{threads} threads");
+            assert_eq!(
+                grid.cell_start(),
+                reference.cell_start(),
+                "{threads} threads"
+            );
+            assert_eq!(
+                grid.sorted_cell(),
+                reference.sorted_cell(),
+                "{threads} threads"
+            );
             // The ranks are written by one task per range of particles.
             pool.install(|| vectors.build_cells(&pos, nx, ny, cell));
-            assert_eq!(vectors.order, expected, "{threads} threads");
-            assert_eq!(vectors.rank, reference.rank, "{threads} threads");
+            assert_eq!(vectors.order(), expected, "{threads} threads");
+            assert_eq!(vectors.rank(), reference.rank(), "{threads} threads");
         }
     }
 }
@@ -249,21 +257,26 @@ fn a_sort_from_the_last_order_is_a_stable_sort_of_that_order() {
         pool.install(|| grid.build_cells_from_last_order(&before[..500], nx, ny, cell));
         let mut first = Grid::default();
         first.build_cells(&before[..500], nx, ny, cell);
-        assert_eq!(grid.order, first.order, "{threads} threads, first build");
+        assert_eq!(
+            grid.order(),
+            first.order(),
+            "{threads} threads, first build"
+        );
         pool.install(|| grid.build_cells_from_last_order(&before, nx, ny, cell));
-        let last = grid.order.clone();
+        let last = grid.order().to_vec();
         pool.install(|| grid.build_cells_from_last_order(&after, nx, ny, cell));
         let mut expected = last.clone();
-        expected.sort_by_key(|&i| plain.cell_of[i as usize]);
-        assert_eq!(grid.order, expected, "{threads} threads");
-        assert_eq!(grid.cell_of, plain.cell_of, "{threads} threads");
-        assert_eq!(grid.cell_start, plain.cell_start, "{threads} threads");
-        assert_eq!(grid.sorted_cell, plain.sorted_cell, "{threads} threads");
-        for (k, &i) in grid.order.iter().enumerate() {
-            assert_eq!(grid.rank[i as usize], k as u32, "rank inverts order");
+        expected.sort_by_key(|&i| plain.cell_of()[i as usize]);
+        assert_eq!(grid.order(), expected, "{threads} threads");
+        assert_eq!(grid.cell_of(), plain.cell_of(), "{threads} threads");
+        assert_eq!(grid.cell_start(), plain.cell_start(), "{threads} threads");
+        assert_eq!(grid.sorted_cell(), plain.sorted_cell(), "{threads} threads");
+        for (k, &i) in grid.order().iter().enumerate() {
+            assert_eq!(grid.rank()[i as usize], k as u32, "rank inverts order");
         }
         assert_ne!(
-            grid.order, plain.order,
+            grid.order(),
+            plain.order(),
             "the within-cell order is the last one's"
         );
     }
@@ -300,11 +313,11 @@ fn a_grid_used_again_gives_the_starts_of_a_fresh_one() {
         let mut fresh = Grid::default();
         fresh.build_cells_xy(&x, &y, nx, ny, cell);
         grid.build_cells_xy(&x, &y, nx, ny, cell);
-        assert_eq!(grid.cell_start, fresh.cell_start, "scene {k}: xy");
+        assert_eq!(grid.cell_start(), fresh.cell_start(), "scene {k}: xy");
         let mut fresh = Grid::default();
         fresh.build_cells(&pos, nx, ny, cell);
         grid.build_cells(&pos, nx, ny, cell);
-        assert_eq!(grid.cell_start, fresh.cell_start, "scene {k}");
-        assert_eq!(grid.order, fresh.order, "scene {k}");
+        assert_eq!(grid.cell_start(), fresh.cell_start(), "scene {k}");
+        assert_eq!(grid.order(), fresh.order(), "scene {k}");
     }
 }

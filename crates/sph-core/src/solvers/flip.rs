@@ -183,15 +183,13 @@ impl Method for Flip {
     }
 
     fn cell_order(&self) -> Option<&[u32]> {
-        Some(&self.grid.order)
+        Some(self.grid.order())
     }
 
     /// The next sort starts from the last order ([`Grid::build_cells_from_last_order`]),
     /// which follows the particles to their new indices.
     fn reordered(&mut self, remap: &[u32]) {
-        for i in &mut self.grid.order {
-            *i = remap[*i as usize];
-        }
+        self.grid.follow(remap);
     }
 }
 
@@ -313,7 +311,7 @@ impl Flip {
             v.resize(n, 0.0);
         }
         self.srho.resize(n, 1.0);
-        let order = &self.grid.order;
+        let order = self.grid.order();
         let (pos, vel, kind) = (&particles.pos, &particles.vel, &particles.kind);
         self.sx
             .par_iter_mut()
@@ -346,7 +344,7 @@ impl Flip {
         self.cu.resize((nx + 1) * ny, 1.0);
         self.cv.resize(nx * (ny + 1), 1.0);
         self.fluid.resize(nx * ny, false);
-        let start = &self.grid.cell_start;
+        let start = self.grid.cell_start();
         let (sx, sy, svx, svy, srho) = (&self.sx, &self.sy, &self.svx, &self.svy, &self.srho);
         let rows = P2G_ROWS;
         // u faces (x = i dx, y = (j + ½) dx) and cell centres share the
@@ -770,7 +768,7 @@ impl Flip {
                 let flip = Vec2::new(svx[k] + dux, svy[k] + dvy);
                 let mut vel = alpha * flip + (1.0 - alpha) * pic;
                 if damping.enabled {
-                    let depth = surface.depth(grid, grid.sorted_cell[k], y);
+                    let depth = surface.depth(grid, grid.sorted_cell()[k], y);
                     vel *= damper.factor(depth);
                 }
                 *v_new = vel;
@@ -778,11 +776,11 @@ impl Flip {
             });
         // Back in particle order, with each particle's density and pressure
         // from its cell, in one pass.
-        let rank = &self.grid.rank;
+        let rank = self.grid.rank();
         let (new_pos, new_vel) = (&self.new_pos, &self.new_vel);
         let rest_fill = (dx / params.particle_spacing).powi(2);
         let (rho0, to_pressure) = (params.rest_density, params.rest_density / dt);
-        let (fill, phi, cell_of) = (&self.fill, &self.phi, &self.grid.cell_of);
+        let (fill, phi, cell_of) = (&self.fill, &self.phi, self.grid.cell_of());
         particles
             .pos
             .par_iter_mut()
@@ -814,7 +812,7 @@ impl Flip {
             return;
         }
         let n = particles.len();
-        let order = &self.grid.order;
+        let order = self.grid.order();
         let pos = &particles.pos;
         self.sx[..n]
             .par_iter_mut()
@@ -871,7 +869,7 @@ impl Flip {
                     },
                 );
             });
-        let (rank, shift) = (&self.grid.rank, &self.shift);
+        let (rank, shift) = (self.grid.rank(), &self.shift);
         particles
             .pos
             .par_iter_mut()

@@ -381,7 +381,7 @@ impl Wcsph {
         self.grid
             .build_cells_xy(&self.sorted.x[..n], &self.sorted.y[..n], nx, ny, h);
         self.spare.resize(n);
-        let (from, to, order) = (&self.sorted, &mut self.spare, &self.grid.order);
+        let (from, to, order) = (&self.sorted, &mut self.spare, self.grid.order());
         // The state columns with their padding (a short run's move may read
         // past the last particle); the indices have none.
         let (fx, fy, fvx, fvy, fid) = (
@@ -574,7 +574,7 @@ impl Wcsph {
                 let (a_x, a_y) = (&ax[k0..k0 + len], &ay[k0..k0 + len]);
                 let mut factor = [1.0; CHUNK];
                 if damping.enabled {
-                    let cells = &grid.sorted_cell[k0..k0 + len];
+                    let cells = &grid.sorted_cell()[k0..k0 + len];
                     for ((f, &cell), &y) in factor.iter_mut().zip(cells).zip(&*y) {
                         *f = damper.factor(surface.depth(grid, cell, y));
                     }
