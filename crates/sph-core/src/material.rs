@@ -1,7 +1,6 @@
 //! What each material does: the table the solvers and the tank read. A new
-//! material is a variant of [`Material`] and a row in [`Params::material`].
-
-use crate::params::Params;
+//! material is a variant of [`Material`] and a row in
+//! [`crate::Params::material`] (with the parameters, which set it).
 
 pub use crate::particles::Material;
 
@@ -15,25 +14,10 @@ pub struct MaterialProps {
     pub linked: bool,
 }
 
-impl Params {
-    /// The row of `material` in the material table.
-    pub fn material(&self, material: Material) -> MaterialProps {
-        match material {
-            Material::Water => MaterialProps {
-                density_ratio: 1.0,
-                linked: false,
-            },
-            Material::Jelly => MaterialProps {
-                density_ratio: self.jelly_density,
-                linked: true,
-            },
-        }
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::params::Params;
 
     #[test]
     fn jelly_is_linked_and_as_dense_as_its_setting_water_is_neither() {

@@ -7,6 +7,7 @@ use glam::Vec2;
 use serde::{Deserialize, Serialize};
 
 use crate::kernels::KernelNorm;
+use crate::material::{Material, MaterialProps};
 
 /// Which discretisation of the pressure force, eq. (4), the solver uses.
 ///
@@ -240,6 +241,22 @@ impl Default for Params {
             max_speed: 20.0,
             wcsph: WcsphParams::default(),
             flip: FlipParams::default(),
+        }
+    }
+}
+
+impl Params {
+    /// The row of `material` in the material table.
+    pub fn material(&self, material: Material) -> MaterialProps {
+        match material {
+            Material::Water => MaterialProps {
+                density_ratio: 1.0,
+                linked: false,
+            },
+            Material::Jelly => MaterialProps {
+                density_ratio: self.jelly_density,
+                linked: true,
+            },
         }
     }
 }
