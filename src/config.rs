@@ -374,29 +374,36 @@ fn same_kind(old: &toml::Value, new: toml::Value) -> Result<toml::Value, &'stati
 }
 
 /// Keys of an earlier version that live elsewhere now (the solver seam
-/// split `[sph]`).
-const MOVED_KEYS: [&str; 5] = [
-    "sph.pressure_stiffness",
-    "sph.clamp_negative_pressure",
-    "sph.pressure_form",
-    "sph.wall_compensation",
-    "sph.time_stepping.cfl",
+/// split `[sph]`; each method's own parameters are in its section), and
+/// where.
+const MOVED_KEYS: [(&str, &str); 7] = [
+    ("sph.pressure_stiffness", "sph.wcsph.pressure_stiffness"),
+    (
+        "sph.clamp_negative_pressure",
+        "sph.wcsph.clamp_negative_pressure",
+    ),
+    ("sph.pressure_form", "sph.wcsph.pressure_form"),
+    ("sph.wall_compensation", "sph.wcsph.wall_compensation"),
+    ("sph.viscosity", "sph.wcsph.viscosity"),
+    ("sph.jelly_density", "sph.flip.jelly_density"),
+    (
+        "sph.time_stepping.cfl",
+        "sph.wcsph.cfl (sound) or sph.flip.cfl (flow)",
+    ),
 ];
 
 /// Where a key of an earlier version lives now, as a hint after "unknown
 /// key".
 fn moved(key: &str) -> String {
-    let now = match key {
-        "sph.time_stepping.cfl" => "sph.wcsph.cfl (sound) or sph.flip.cfl (flow)".into(),
-        _ if MOVED_KEYS.contains(&key) => key.replacen("sph.", "sph.wcsph.", 1),
-        _ => return String::new(),
-    };
-    format!(" (moved to {now})")
+    MOVED_KEYS
+        .iter()
+        .find(|(old, _)| *old == key)
+        .map_or_else(String::new, |(_, now)| format!(" (moved to {now})"))
 }
 
 /// The first key of [`MOVED_KEYS`] that `table` (a config file) sets.
 fn first_moved_key(table: &toml::Table) -> Option<&'static str> {
-    MOVED_KEYS.into_iter().find(|key| {
+    MOVED_KEYS.into_iter().map(|(key, _)| key).find(|key| {
         let mut parts = key.split('.');
         let mut at = table.get(parts.next().unwrap_or_default());
         for part in parts {

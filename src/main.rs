@@ -27,7 +27,7 @@ struct Cli {
     /// TOML config file.
     #[arg(long, global = true)]
     config: Option<PathBuf>,
-    /// Override one config key: --set sph.viscosity=3.0 (repeatable).
+    /// Override one config key: --set sph.wcsph.viscosity=3.0 (repeatable).
     #[arg(long = "set", value_name = "KEY=VALUE", global = true)]
     sets: Vec<String>,
     /// Fullscreen on monitor --monitor.

@@ -247,7 +247,7 @@ fn widgets(ui: &mut egui::Ui, c: &mut Config) -> egui::Response {
             );
         }
         SolverKind::Wcsph => {
-            ui.add(egui::Slider::new(&mut c.sph.viscosity, 0.0..=20.0).text("viscosity"));
+            ui.add(egui::Slider::new(&mut c.sph.wcsph.viscosity, 0.0..=20.0).text("viscosity"));
             ui.add(
                 egui::Slider::new(&mut c.sph.wcsph.cfl, 0.05..=0.5)
                     .text("sound CFL (less: finer, slower)"),

@@ -58,12 +58,6 @@ pub const KEYS: &[KeyDoc] = &[
         "> 0",
     ),
     k(
-        "sph.viscosity",
-        "WCSPH's viscosity μ, eq. (5) (FLIP's is 1 - sph.flip.flip_ratio)",
-        "kg/s (2D)",
-        ">= 0",
-    ),
-    k(
         "sph.gravity",
         "body force per unit mass [x, y]; [0, -1.5] is the paper's slow motion",
         "m/s²",
@@ -80,12 +74,6 @@ pub const KEYS: &[KeyDoc] = &[
         "factor on the tangential velocity of a particle that hits a wall",
         "",
         "0 (sticks) ..= 1 (frictionless)",
-    ),
-    k(
-        "sph.jelly_density",
-        "density of jelly over water's (FLIP): above 1 a body sinks, below 1 it floats",
-        "",
-        "0.2 ..= 5",
     ),
     k(
         "sph.max_speed",
@@ -161,6 +149,12 @@ pub const KEYS: &[KeyDoc] = &[
         "(0, 1]",
     ),
     k(
+        "sph.wcsph.viscosity",
+        "viscosity μ, eq. (5) (FLIP's is 1 - sph.flip.flip_ratio)",
+        "kg/s (2D)",
+        ">= 0",
+    ),
+    k(
         "sph.flip.cell_size",
         "edge of a pressure grid cell",
         "particle spacings",
@@ -201,6 +195,12 @@ pub const KEYS: &[KeyDoc] = &[
         "fraction of the overlap of too-close particles removed a frame (0: off)",
         "",
         "0 ..= 1",
+    ),
+    k(
+        "sph.flip.jelly_density",
+        "density of jelly over water's: above 1 a body sinks, below 1 it floats",
+        "",
+        "0.2 ..= 5",
     ),
     k(
         "springs.link_radius",

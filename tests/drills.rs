@@ -329,7 +329,7 @@ fn diverging_simulation_is_contained(solver: SolverKind) {
     // gravity ten thousand times the Earth's.
     let mut wild = show.config().clone();
     wild.sph.wcsph.pressure_stiffness *= 1e6;
-    wild.sph.viscosity *= 1e4;
+    wild.sph.wcsph.viscosity *= 1e4;
     wild.sph.gravity *= 1e4;
     assert!(!show.apply_config(wild), "the tank is kept");
     let (w, h) = (show.config().sph.tank.width, show.config().sph.tank.height);

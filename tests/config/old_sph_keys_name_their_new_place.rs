@@ -1,4 +1,5 @@
-//! The solver seam moved WCSPH's keys into `[sph.wcsph]`; a config or
+//! The solver seam moved each method's keys into its section (`[sph.wcsph]`,
+//! `[sph.flip]`); a config or
 //! `--set` of an earlier version must say where a key went, not just that it
 //! is unknown.
 
@@ -25,6 +26,16 @@ fn a_moved_key_in_a_config_file_names_the_file_and_its_new_place() {
             "[sph]\npressure_stiffness = 80.0\n",
             "sph.pressure_stiffness",
             "moved to sph.wcsph.pressure_stiffness",
+        ),
+        (
+            "[sph]\nviscosity = 3.0\n",
+            "sph.viscosity",
+            "moved to sph.wcsph.viscosity",
+        ),
+        (
+            "[sph]\njelly_density = 1.4\n",
+            "sph.jelly_density",
+            "moved to sph.flip.jelly_density",
         ),
         (
             "[sph.time_stepping]\ncfl = 0.4\n",

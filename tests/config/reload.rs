@@ -21,7 +21,7 @@ fn write(path: &std::path::Path, text: &str, age: u64) {
 #[test]
 fn a_saved_config_reaches_the_running_show() {
     let path = std::env::temp_dir().join(format!("rutsubo-reload-{}.toml", std::process::id()));
-    write(&path, "[sph]\nviscosity = 2.0\n", 30);
+    write(&path, "[sph.wcsph]\nviscosity = 2.0\n", 30);
     let config = Config::load(Some(&path), &[]).unwrap();
     let mut show = Show::new(
         config,
@@ -40,14 +40,14 @@ fn a_saved_config_reaches_the_running_show() {
     // A softer look: applies without a clear, and the --set stays on top.
     write(
         &path,
-        "[sph]\nviscosity = 5.0\n[capture]\ncols = 32\nrows = 48\n",
+        "[sph.wcsph]\nviscosity = 5.0\n[capture]\ncols = 32\nrows = 48\n",
         20,
     );
     let c = watch.poll().expect("a change").expect("a good file");
     assert_eq!(c.show.spawn_interval, 1.0);
     assert!(!show.apply_config(c));
     show.frame(4.0);
-    assert_eq!(show.config().sph.viscosity, 5.0);
+    assert_eq!(show.config().sph.wcsph.viscosity, 5.0);
     assert!(show.particles().len() >= before, "nothing was cleared");
     // The capture grid follows from the next camera frame.
     for f in 241..300 {
@@ -56,14 +56,14 @@ fn a_saved_config_reaches_the_running_show() {
     assert_eq!((show.silhouette().cols, show.silhouette().rows), (32, 48));
 
     // A bad edit: refused, naming the key; the show keeps its config.
-    write(&path, "[sph]\nviscosity = -1.0\n", 10);
+    write(&path, "[sph.wcsph]\nviscosity = -1.0\n", 10);
     let e = watch
         .poll()
         .expect("a change")
         .expect_err("a bad value")
         .to_string();
-    assert!(e.contains("sph.viscosity"), "{e}");
-    assert_eq!(show.config().sph.viscosity, 5.0);
+    assert!(e.contains("sph.wcsph.viscosity"), "{e}");
+    assert_eq!(show.config().sph.wcsph.viscosity, 5.0);
 
     // A new tank: the particles in the old one cannot stay.
     write(&path, "[sph.tank]\nwidth = 2.0\nheight = 1.5\n", 0);

@@ -35,9 +35,9 @@ fn a_wrong_kind_inside_an_enum_table_names_the_key() {
 fn integers_are_accepted_where_floats_are_expected_also_in_vectors() {
     let c = Config::load(
         None,
-        &["sph.gravity=[0, -2]".into(), "sph.viscosity=3".into()],
+        &["sph.gravity=[0, -2]".into(), "sph.wcsph.viscosity=3".into()],
     )
     .expect("integers for floats");
     assert_eq!(c.sph.gravity.to_array(), [0.0, -2.0]);
-    assert_eq!(c.sph.viscosity, 3.0);
+    assert_eq!(c.sph.wcsph.viscosity, 3.0);
 }

@@ -126,10 +126,10 @@ fn every_default_round_trips_through_toml() {
 fn set_overrides_and_bad_keys_and_values_are_named() {
     let c = Config::load(
         None,
-        &["sph.viscosity=3".into(), "show.mode=\"water\"".into()],
+        &["sph.wcsph.viscosity=3".into(), "show.mode=\"water\"".into()],
     )
     .unwrap();
-    assert_eq!(c.sph.viscosity, 3.0);
+    assert_eq!(c.sph.wcsph.viscosity, 3.0);
     assert_eq!(c.show.mode, rutsubo::Mode::Water);
     let e = Config::load(None, &["sph.viscosty=3".into()])
         .unwrap_err()
@@ -240,7 +240,7 @@ fn simulate_writes_identical_csvs_for_any_thread_count() {
                 "--dump-every",
                 "0.25",
             ])
-            .args(["--set", "sph.viscosity=2.5", "--out"])
+            .args(["--set", "sph.wcsph.viscosity=2.5", "--out"])
             .arg(&out)
             .output()
             .unwrap();

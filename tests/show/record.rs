@@ -30,7 +30,7 @@ fn record(dir: &Path, frames: u32, cap_mb: u64) -> (Vec<u32>, u64, u64) {
             300 => {
                 let mut c = show.config().clone();
                 c.show.spawn_interval = 1.0;
-                c.sph.viscosity = 3.0;
+                c.sph.wcsph.viscosity = 3.0;
                 show.apply_config(c);
             }
             400 | 430 => show.toggle_pause(),

@@ -21,10 +21,8 @@ mod tests {
 
     #[test]
     fn jelly_is_linked_and_as_dense_as_its_setting_water_is_neither() {
-        let params = Params {
-            jelly_density: 1.4,
-            ..Params::default()
-        };
+        let mut params = Params::default();
+        params.flip.jelly_density = 1.4;
         assert_eq!(
             params.material(Material::Water),
             MaterialProps {

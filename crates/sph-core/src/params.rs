@@ -123,6 +123,9 @@ pub struct WcsphParams {
     /// Courant number: a substep lets sound travel at most this fraction of
     /// the support radius. Dimensionless.
     pub cfl: f32,
+    /// Dynamic viscosity μ of eq. (5) [kg/s in 2D]. (FLIP's viscosity is
+    /// its PIC share, `1 - flip.flip_ratio`.)
+    pub viscosity: f32,
 }
 
 impl Default for WcsphParams {
@@ -133,6 +136,7 @@ impl Default for WcsphParams {
             pressure_form: PressureForm::Symmetric,
             wall_compensation: true,
             cfl: 0.5,
+            viscosity: 2.0,
         }
     }
 }
@@ -160,6 +164,9 @@ pub struct FlipParams {
     /// Fraction of the overlap of two particles closer than their spacing
     /// removed per substep (keeps them evenly spread, no clumps). 0 is off.
     pub separation: f32,
+    /// Density of jelly over the rest density of water: above 1 a body
+    /// sinks, below 1 it floats. (WCSPH gives every particle the same mass.)
+    pub jelly_density: f32,
 }
 
 impl Default for FlipParams {
@@ -172,6 +179,7 @@ impl Default for FlipParams {
             max_iterations: 100,
             drift_compensation: 0.5,
             separation: 0.3,
+            jelly_density: 1.0,
         }
     }
 }
@@ -193,9 +201,6 @@ pub struct Params {
     pub support_radius: f32,
     /// Rest density ρ_0, the paper's "threshold density" [kg/m²].
     pub rest_density: f32,
-    /// Dynamic viscosity μ of eq. (5) [kg/s in 2D]. Read by WCSPH; FLIP's
-    /// viscosity is its PIC share, `1 - flip.flip_ratio`.
-    pub viscosity: f32,
     /// Body force per unit mass, eq. (1) [m/s²]. Real gravity by default;
     /// `[0, -1.5]` is the slow motion of earlier versions.
     pub gravity: Vec2,
@@ -206,10 +211,6 @@ pub struct Params {
     pub wall_friction: f32,
     /// Deep-water damping (section 2.5.2).
     pub depth_damping: DepthDamping,
-    /// Density of jelly over the rest density of water: above 1 a body
-    /// sinks, below 1 it floats. Read by FLIP; WCSPH gives every particle
-    /// the same mass.
-    pub jelly_density: f32,
     /// Substepping.
     pub time_stepping: TimeStepping,
     /// Divergence guard: speeds above this are clamped and counted [m/s].
@@ -231,12 +232,10 @@ impl Default for Params {
             particle_spacing: 0.01,
             support_radius: 0.02,
             rest_density: 1000.0,
-            viscosity: 2.0,
             gravity: Vec2::new(0.0, -9.81),
             kernel_norm: KernelNorm::TwoD,
             wall_friction: 0.5,
             depth_damping: DepthDamping::default(),
-            jelly_density: 1.0,
             time_stepping: TimeStepping::default(),
             max_speed: 20.0,
             wcsph: WcsphParams::default(),
@@ -254,7 +253,7 @@ impl Params {
                 linked: false,
             },
             Material::Jelly => MaterialProps {
-                density_ratio: self.jelly_density,
+                density_ratio: self.flip.jelly_density,
                 linked: true,
             },
         }
@@ -356,12 +355,6 @@ impl Params {
             p.rest_density > 0.0,
             "must be positive [kg/m²]",
         )?;
-        check(
-            "sph.viscosity",
-            p.viscosity,
-            p.viscosity >= 0.0,
-            "must be zero or positive [kg/s]",
-        )?;
         check("sph.gravity.x", p.gravity.x, true, "must be finite [m/s²]")?;
         check("sph.gravity.y", p.gravity.y, true, "must be finite [m/s²]")?;
         check(
@@ -389,12 +382,6 @@ impl Params {
             d.half_life > 0.0,
             "must be positive [s]",
         )?;
-        check(
-            "sph.jelly_density",
-            p.jelly_density,
-            (0.2..=5.0).contains(&p.jelly_density),
-            "must lie in 0.2..=5 (times the rest density of water)",
-        )?;
         let t = &p.time_stepping;
         check(
             "sph.time_stepping.max_substeps",
@@ -420,6 +407,12 @@ impl Params {
             w.cfl,
             w.cfl > 0.0 && w.cfl <= 1.0,
             "must lie in (0, 1]",
+        )?;
+        check(
+            "sph.wcsph.viscosity",
+            w.viscosity,
+            w.viscosity >= 0.0,
+            "must be zero or positive [kg/s]",
         )?;
         let f = &p.flip;
         check(
@@ -473,6 +466,12 @@ impl Params {
             f.separation,
             (0.0..=1.0).contains(&f.separation),
             "must lie in 0..=1",
+        )?;
+        check(
+            "sph.flip.jelly_density",
+            f.jelly_density,
+            (0.2..=5.0).contains(&f.jelly_density),
+            "must lie in 0.2..=5 (times the rest density of water)",
         )?;
         Ok(())
     }

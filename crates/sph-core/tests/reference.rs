@@ -84,7 +84,7 @@ fn vectorised_density_and_forces_match_a_brute_force_sum_of_the_kernels() {
 
     // eqs. (4)-(5) in the symmetric form (the printed 1/2 dropped, see
     // `PressureForm`), plus gravity.
-    let mu = params.viscosity as f64;
+    let mu = params.wcsph.viscosity as f64;
     let acc = wcsph.accelerations();
     let (mut worst, mut scale) = (0.0f64, 0.0f64);
     for i in 0..n {

@@ -341,7 +341,7 @@ fn overstretched_links_tear_and_are_counted() {
 /// middle of a pool 0.4 m deep ends up: the mean height of its particles [m].
 fn jelly_in_a_pool(density: f32) -> f32 {
     let mut params = Params::default();
-    params.jelly_density = density;
+    params.flip.jelly_density = density;
     params.tank.width = 0.5;
     params.tank.height = 0.7;
     let s = params.particle_spacing;

@@ -223,8 +223,8 @@ impl Wcsph {
         let h = params.support_radius;
         let v_max = passes::max_speed(particles, params);
         let mut dt = params.wcsph.cfl * h / (params.sound_speed() + v_max);
-        if params.viscosity > 0.0 {
-            let nu = params.viscosity / params.rest_density;
+        if params.wcsph.viscosity > 0.0 {
+            let nu = params.wcsph.viscosity / params.rest_density;
             dt = dt.min(0.125 * h * h / nu);
         }
         if omega > 0.0 {
@@ -719,7 +719,7 @@ impl ForceScales {
     fn new(params: &Params, mass: f32, kern: &Kernels) -> Self {
         Self {
             pressure: mass * kern.spiky_coef / 8.0,
-            viscosity: params.viscosity * mass * kern.visc_coef / 2.0,
+            viscosity: params.wcsph.viscosity * mass * kern.visc_coef / 2.0,
         }
     }
 }
