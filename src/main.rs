@@ -1,7 +1,7 @@
 //! Rutsubo's command line: the exhibition (default), headless rendering,
 //! `simulate`, and `--print-config`.
 
-use clap::{Parser, Subcommand};
+use clap::{CommandFactory, Parser, Subcommand};
 use rutsubo::{CaptureMode, Config, Show};
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -40,7 +40,11 @@ struct Cli {
     #[arg(long)]
     no_vsync: bool,
     /// Render without a window to PNG files.
-    #[arg(long, requires = "out")]
+    #[arg(
+        long,
+        requires = "out",
+        conflicts_with_all = ["fullscreen", "panel", "no_vsync", "drill"]
+    )]
     headless: bool,
     /// Frames to run: with --headless (default 600), or in the window, which
     /// then closes by itself.
@@ -74,7 +78,7 @@ struct Cli {
     #[arg(long)]
     panel: bool,
     /// List the cameras (index, name, formats) and exit.
-    #[arg(long)]
+    #[arg(long, exclusive = true)]
     list_cameras: bool,
     /// Camera resolution to ask for, e.g. 1280x720 (the nearest offered is
     /// used and logged).
@@ -91,7 +95,7 @@ struct Cli {
     drill: bool,
     /// Print the effective config as TOML, each key with its meaning, unit
     /// and allowed values as comments, and exit.
-    #[arg(long)]
+    #[arg(long, conflicts_with_all = ["headless", "record", "replay", "fullscreen", "panel"])]
     print_config: bool,
     #[command(subcommand)]
     command: Option<Command>,
@@ -127,6 +131,16 @@ enum Command {
         #[arg(long)]
         out: PathBuf,
     },
+}
+
+impl Command {
+    /// The subcommand as typed.
+    fn name(&self) -> &'static str {
+        match self {
+            Command::Soak { .. } => "soak",
+            Command::Simulate { .. } => "simulate",
+        }
+    }
 }
 
 /// `--mode` on the command line; the CLI's own type, so that the show's
@@ -363,7 +377,28 @@ fn run_main() -> ExitCode {
     if let Err(e) = ctrlc::set_handler(rutsubo::request_quit) {
         log::warn!("cannot install the Ctrl-C handler: {e}");
     }
-    match run(Cli::parse()) {
+    let cli = Cli::parse();
+    // A flag that ends the program at once (listing, printing) does not go
+    // with a mode of running it: refused as clap refuses conflicting flags.
+    if let Some(command) = &cli.command
+        && (cli.list_cameras || cli.print_config)
+    {
+        let flag = if cli.list_cameras {
+            "--list-cameras"
+        } else {
+            "--print-config"
+        };
+        Cli::command()
+            .error(
+                clap::error::ErrorKind::ArgumentConflict,
+                format!(
+                    "{flag} cannot be used with the subcommand '{}'",
+                    command.name()
+                ),
+            )
+            .exit();
+    }
+    match run(cli) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("rutsubo: {e}");
