@@ -111,7 +111,6 @@ pub fn open_source(
         let request = CameraRequest::parse(spec, (camera.0, camera.1), camera.2)?;
         return Ok(open_camera(&request).unwrap_or_else(|why| {
             log::warn!("{why}: running on the built-in demo source");
-            eprintln!("rutsubo: {why}: running on the built-in demo source");
             (demo(), false)
         }));
     }
