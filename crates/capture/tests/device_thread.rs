@@ -28,12 +28,14 @@ fn jpeg(grey: u8) -> Vec<u8> {
     out.into_inner()
 }
 
-/// Shared between the test and the fake: the script and the log of calls.
+/// Shared between the test and the fake: the script, the log of calls, and
+/// whether the test has seen the script's last picture.
 #[derive(Default)]
 struct Script {
     steps: Vec<Step>,
     next: usize,
     log: Vec<String>,
+    seen_last: bool,
 }
 
 struct Fake(Arc<Mutex<Script>>);
@@ -54,8 +56,13 @@ impl Device for Fake {
             Some(Step::Good(grey)) => capture::decode::mjpeg_to_rgb(&jpeg(grey)),
             Some(Step::Corrupt) => capture::decode::mjpeg_to_rgb(&[0xff, 0xd8, b'n', b'o', b't']),
             Some(Step::Gone) => Err(CaptureError::Camera("device disconnected".into())),
-            // After the script, a camera at 200 fps showing white.
+            // After the script, no new picture until the test has seen the
+            // last one (so it cannot be overwritten unseen), then a camera
+            // at 200 fps showing white.
             None => {
+                while !self.0.lock().unwrap().seen_last {
+                    std::thread::sleep(Duration::from_millis(1));
+                }
                 std::thread::sleep(Duration::from_millis(5));
                 capture::decode::mjpeg_to_rgb(&jpeg(255))
             }
@@ -77,17 +84,20 @@ impl Opener for FakeOpener {
     }
 }
 
-/// Starts the thread on `steps`, polls it as the show would until the script
-/// is played and a white frame (after it) has come; returns the device's log
+/// Starts the thread on `steps`, polls it as the show would until the
+/// script's last picture (grey `last`) has come; returns the device's log
 /// and what the polls saw (grey levels and errors).
-fn play(steps: &[Step]) -> (Vec<String>, Vec<String>) {
+fn play(steps: &[Step], last: u8) -> (Vec<String>, Vec<String>) {
     let script = Arc::new(Mutex::new(Script {
         steps: steps.to_vec(),
         ..Script::default()
     }));
     let mut source = DeviceSource::start(FakeOpener(script.clone())).expect("opens");
+    // Dropped before `source` (even when an assertion fails), so the fake
+    // stops waiting and the thread can be joined.
+    let _release = Release(script.clone());
     assert_eq!(source.name(), "fake camera");
-    let mut seen = Vec::new();
+    let mut seen: Vec<String> = Vec::new();
     let start = Instant::now();
     loop {
         assert!(
@@ -100,8 +110,7 @@ fn play(steps: &[Step]) -> (Vec<String>, Vec<String>) {
                 if seen.last() != Some(&format!("{grey}")) {
                     seen.push(format!("{grey}"));
                 }
-                let played = script.lock().unwrap().next == steps.len();
-                if played && grey > 250 {
+                if script.lock().unwrap().next == steps.len() && grey.abs_diff(last) < 8 {
                     break;
                 }
             }
@@ -109,14 +118,24 @@ fn play(steps: &[Step]) -> (Vec<String>, Vec<String>) {
             Err(e) => seen.push(format!("error: {e}")),
         }
     }
+    drop(_release);
     drop(source);
     let log = script.lock().unwrap().log.clone();
     (log, seen)
 }
 
+/// Tells the fake that the test has seen what it waited for.
+struct Release(Arc<Mutex<Script>>);
+
+impl Drop for Release {
+    fn drop(&mut self) {
+        self.0.lock().unwrap_or_else(|p| p.into_inner()).seen_last = true;
+    }
+}
+
 #[test]
 fn a_frame_that_does_not_decode_is_followed_by_the_next_at_once() {
-    let (log, seen) = play(&[Step::Good(40), Step::Corrupt, Step::Good(120)]);
+    let (log, seen) = play(&[Step::Good(40), Step::Corrupt, Step::Good(120)], 120);
     // Opened once; the corrupt frame is followed by the next call, with no
     // stop, wait or reopening between them.
     assert_eq!(
@@ -126,14 +145,19 @@ fn a_frame_that_does_not_decode_is_followed_by_the_next_at_once() {
     );
     assert_eq!(log.iter().filter(|l| *l == "open").count(), 1, "{log:?}");
     assert_eq!(log.last().map(String::as_str), Some("stop"), "{log:?}");
-    // The picture after it arrived (the one before may have been
-    // overwritten by a newer before the poll came: only the newest is kept).
-    assert!(seen.iter().any(|s| s == "120"), "{seen:?}");
+    // The picture after it arrived (the test waits for it; the one before
+    // may have been overwritten by it before a poll came: only the newest
+    // is kept).
+    assert!(
+        seen.iter()
+            .any(|s| s.parse::<u8>().is_ok_and(|g| g.abs_diff(120) < 8)),
+        "{seen:?}"
+    );
 }
 
 #[test]
 fn a_lost_device_is_told_once_and_reopened() {
-    let (log, seen) = play(&[Step::Good(40), Step::Gone, Step::Good(120)]);
+    let (log, seen) = play(&[Step::Good(40), Step::Gone, Step::Good(120)], 120);
     assert_eq!(
         log[..6],
         ["open", "Good(40)", "Gone", "stop", "open", "Good(120)"],
@@ -144,5 +168,4 @@ fn a_lost_device_is_told_once_and_reopened() {
         .filter(|s| s.contains("device disconnected"))
         .count();
     assert_eq!(told, 1, "told {told} times: {seen:?}");
-    assert!(seen.iter().any(|s| s == "120"), "{seen:?}");
 }
