@@ -223,6 +223,47 @@ mod tests {
     }
 
     #[test]
+    fn the_barrier_holds_under_random_delays_for_one_to_four_members() {
+        // Many short phases with delays drawn at random per member and phase
+        // (none, a spin, a yield, now and then a sleep long enough to put the
+        // others to sleep), for every team size up to four and over many runs
+        // on one barrier: after each meeting every member has counted the
+        // phase, and no member is a phase ahead before the next meeting.
+        for members in 1..=4 {
+            let barrier = Barrier::new(members);
+            for run_index in 0..5u32 {
+                let count = AtomicUsize::new(0);
+                let phases = 400;
+                run(&barrier, (0..members).collect(), &|member, _| {
+                    let seed = 1 + member as u32 * 7919 + run_index * 104_729 + members as u32;
+                    let mut draw = crate::testing::uniform(seed);
+                    for phase in 1..=phases {
+                        let r = draw();
+                        if r < 0.01 {
+                            std::thread::sleep(Duration::from_micros(200 + (r * 8e4) as u64));
+                        } else if r < 0.2 {
+                            std::thread::yield_now();
+                        } else if r < 0.5 {
+                            for _ in 0..(r * 2000.0) as u32 {
+                                std::hint::spin_loop();
+                            }
+                        }
+                        count.fetch_add(1, Ordering::SeqCst);
+                        barrier.wait();
+                        assert_eq!(
+                            count.load(Ordering::SeqCst),
+                            members * phase,
+                            "{members} members, run {run_index}, phase {phase}"
+                        );
+                        barrier.wait();
+                    }
+                });
+                assert_eq!(count.load(Ordering::SeqCst), members * phases);
+            }
+        }
+    }
+
+    #[test]
     fn a_team_runs_while_every_other_pool_thread_is_busy() {
         // One of the two pool threads is held until the team has finished:
         // the other member must run on a thread started for it.
