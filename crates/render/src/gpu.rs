@@ -92,12 +92,23 @@ impl Gpu {
         })
     }
 
-    /// An instance for offscreen use, backends from `WGPU_BACKEND` or all.
+    /// An instance for offscreen use, on the backends `WGPU_BACKEND` names,
+    /// else on the primary ones (Vulkan, Metal, DX12) and on OpenGL only
+    /// where none of them gives an adapter: probing OpenGL's EGL logs driver
+    /// errors even on a machine whose Vulkan works.
     pub fn headless() -> Result<Self, RenderError> {
-        Self::new(
-            wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env()),
-            None,
-        )
+        let instance = |backends: Option<wgpu::Backends>| {
+            let mut desc = wgpu::InstanceDescriptor::new_without_display_handle_from_env();
+            if let Some(backends) = backends {
+                desc.backends = backends;
+            }
+            wgpu::Instance::new(desc)
+        };
+        if std::env::var_os("WGPU_BACKEND").is_some() {
+            return Self::new(instance(None), None);
+        }
+        Self::new(instance(Some(wgpu::Backends::PRIMARY)), None)
+            .or_else(|_| Self::new(instance(Some(wgpu::Backends::all())), None))
     }
 
     /// Graphics errors reported by wgpu since the device was opened (logged,
