@@ -27,8 +27,13 @@ use crate::config::{Config, Mode};
 use crate::frame::Show;
 use crate::journal::Event;
 
-/// First bytes of `show.rec` once unpacked, with the format's version.
-const MAGIC: &[u8; 8] = b"RUTSREC1";
+/// First bytes of `show.rec` once unpacked, with the format's version:
+/// version 2 counts a frame's events in four bytes.
+const MAGIC: &[u8; 8] = b"RUTSREC2";
+
+/// Version 1, still played: a frame's events counted in one byte (it
+/// dropped events beyond 255 a frame).
+const MAGIC_V1: &[u8; 8] = b"RUTSREC1";
 
 /// Counts the bytes that reach the file (after compression).
 struct Counting<W> {
@@ -153,8 +158,7 @@ impl Drop for Recorder {
 
 fn encode_frame(b: &mut Vec<u8>, wall: f64, events: &[Event], sil: Option<&Silhouette>) {
     b.extend_from_slice(&wall.to_le_bytes());
-    let events = &events[..events.len().min(255)];
-    b.push(events.len() as u8);
+    b.extend_from_slice(&(events.len() as u32).to_le_bytes());
     for e in events {
         match e {
             Event::Spawn => b.push(0),
@@ -213,6 +217,8 @@ pub struct Replay {
     path: PathBuf,
     input: GzDecoder<BufReader<File>>,
     frames: u64,
+    /// Version 1: a frame's events counted in one byte.
+    narrow_counts: bool,
 }
 
 impl std::fmt::Debug for Replay {
@@ -236,7 +242,8 @@ impl Replay {
         input
             .read_exact(&mut magic)
             .map_err(|e| format!("--replay {}: {e}", path.display()))?;
-        if &magic != MAGIC {
+        let narrow_counts = &magic == MAGIC_V1;
+        if &magic != MAGIC && !narrow_counts {
             return Err(format!(
                 "--replay {}: not a Rutsubo recording (or another version)",
                 path.display()
@@ -248,6 +255,7 @@ impl Replay {
                 path,
                 input,
                 frames: 0,
+                narrow_counts,
             },
         ))
     }
@@ -296,8 +304,13 @@ impl Replay {
         let bad =
             |what: &str| std::io::Error::new(std::io::ErrorKind::InvalidData, what.to_string());
         let r = &mut self.input;
-        let n_events = read_u8(r)?;
-        let mut events = Vec::with_capacity(n_events as usize);
+        let n_events = if self.narrow_counts {
+            u32::from(read_u8(r)?)
+        } else {
+            read_u32(r)?
+        };
+        // Grown as events are read: a garbled count must not reserve gigabytes.
+        let mut events = Vec::with_capacity(n_events.min(64) as usize);
         for _ in 0..n_events {
             events.push(match read_u8(r)? {
                 0 => Event::Spawn,

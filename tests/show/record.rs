@@ -188,3 +188,68 @@ fn the_command_line_records_and_replays_a_headless_show() {
     );
     std::fs::remove_dir_all(&base).ok();
 }
+
+#[test]
+fn a_frame_with_more_than_255_events_replays_them_all() {
+    // A burst of 300 pause toggles (an OSC flood) before one frame: the
+    // recording keeps them all, so the replay ends running as the show did
+    // (the first format kept 255, an odd number: the replay stayed paused).
+    let dir = std::env::temp_dir().join(format!("rutsubo-burst-{}", std::process::id()));
+    std::fs::remove_dir_all(&dir).ok();
+    let config = Config::default();
+    let demo = Box::new(capture::DemoSource::default());
+    let mut show = Show::new(config.clone(), demo, None, CaptureMode::Inline);
+    show.keep_journal(true);
+    let mut rec = Recorder::start(&dir, &config, 64).unwrap();
+    for f in 0..3u32 {
+        if f == 1 {
+            for _ in 0..300 {
+                show.toggle_pause();
+            }
+        }
+        show.frame(f as f64 / 60.0);
+        rec.record(f as f64 / 60.0, &mut show);
+    }
+    rec.finish();
+    let live = show.time();
+    let (config, mut replay) = Replay::open(&dir).unwrap();
+    let mut again = Show::new(config, Box::new(NoCamera), None, CaptureMode::Inline);
+    while replay.step(&mut again).unwrap() {}
+    assert_eq!(replay.frames(), 3);
+    // 300 toggles leave the show running: all three frames stepped.
+    assert!((live - 3.0 / 60.0).abs() < 1e-6, "the show stopped: {live}");
+    assert_eq!(
+        again.time(),
+        live,
+        "the replay's clock: {} vs {live}",
+        again.time()
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn a_recording_of_the_first_format_still_plays() {
+    // Version 1 counted a frame's events in one byte. Two frames by hand:
+    // a pause before the first, nothing before the second; no silhouettes.
+    use std::io::Write;
+    let dir = std::env::temp_dir().join(format!("rutsubo-v1-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::write(dir.join("config.toml"), Config::default().to_toml()).unwrap();
+    let mut raw = b"RUTSREC1".to_vec();
+    for (wall, events) in [(0.0f64, &[3u8][..]), (1.0 / 60.0, &[][..])] {
+        raw.extend_from_slice(&wall.to_le_bytes());
+        raw.push(events.len() as u8);
+        raw.extend_from_slice(events);
+        raw.push(0);
+    }
+    let file = std::fs::File::create(dir.join("show.rec")).unwrap();
+    let mut gz = flate2::write::GzEncoder::new(file, flate2::Compression::default());
+    gz.write_all(&raw).unwrap();
+    gz.finish().unwrap();
+    let (config, mut replay) = Replay::open(&dir).unwrap();
+    let mut show = Show::new(config, Box::new(NoCamera), None, CaptureMode::Inline);
+    while replay.step(&mut show).unwrap() {}
+    assert_eq!(replay.frames(), 2);
+    assert_eq!(show.time(), 0.0, "paused before the first frame");
+    std::fs::remove_dir_all(&dir).ok();
+}
