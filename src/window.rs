@@ -112,6 +112,8 @@ struct App {
     panel: Option<Panel>,
     /// Where the panel saves.
     panel_path: std::path::PathBuf,
+    /// Whether the window test's lines are printed ([`PANEL_LAYOUT_ENV`]).
+    test_lines: bool,
     /// The panel's widget places, as last printed for the window test, and
     /// for how many frames they have stayed there.
     panel_layout: Option<[(i32, i32); 2]>,
@@ -168,6 +170,7 @@ pub fn run(
         panel: None,
         panel_path: options_path,
         panel_layout: None,
+        test_lines: std::env::var_os(PANEL_LAYOUT_ENV).is_some(),
         panel_layout_frames: 0,
         panel_edits_shown: 0,
     };
@@ -302,7 +305,7 @@ impl App {
             if !panel.is_open() {
                 self.panel_layout = None;
             }
-            if std::env::var_os(PANEL_LAYOUT_ENV).is_some()
+            if self.test_lines
                 && let Some([a, b]) = panel.layout()
             {
                 let now = [(a.0 as i32, a.1 as i32), (b.0 as i32, b.1 as i32)];
@@ -342,7 +345,7 @@ impl App {
         }
         self.render_ms = t0.elapsed().as_secs_f32() * 1e3;
         if shown {
-            if self.report.presented == 0 && std::env::var_os(PANEL_LAYOUT_ENV).is_some() {
+            if self.report.presented == 0 && self.test_lines {
                 eprintln!("window: presenting");
             }
             self.report.presented += 1;
@@ -491,12 +494,10 @@ impl ApplicationHandler for App {
                 ..
             } => self.key(event_loop, &logical_key),
             WindowEvent::RedrawRequested => self.redraw(event_loop),
-            WindowEvent::Focused(true) if std::env::var_os(PANEL_LAYOUT_ENV).is_some() => {
+            WindowEvent::Focused(true) if self.test_lines => {
                 eprintln!("window: focused");
             }
-            WindowEvent::CursorMoved { position, .. }
-                if std::env::var_os(PANEL_LAYOUT_ENV).is_some() =>
-            {
+            WindowEvent::CursorMoved { position, .. } if self.test_lines => {
                 eprintln!(
                     "panel: pointer at {} {}",
                     position.x as i32, position.y as i32

@@ -4,17 +4,10 @@
 //! allocate ~150 GB and aborted. Both are now refused with a message that
 //! names the flag or key, before anything is allocated.
 
-use std::process::Command;
-
+/// Whether the binary succeeded with `args`, and its stderr.
 fn rutsubo(args: &[&str]) -> (bool, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_rutsubo"))
-        .args(args)
-        .output()
-        .expect("run rutsubo");
-    (
-        out.status.success(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
+    let (code, err) = crate::run_binary(args);
+    (code == Some(0), err)
 }
 
 #[test]

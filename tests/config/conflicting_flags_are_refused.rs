@@ -2,19 +2,7 @@
 //! instead of one silently winning (`--list-cameras` over `simulate`,
 //! `--headless` ignoring `--fullscreen` and `--panel`).
 
-use std::process::Command;
-
-/// Runs the binary with `args`: its exit code and stderr.
-fn rutsubo(args: &[&str]) -> (Option<i32>, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_rutsubo"))
-        .args(args)
-        .output()
-        .expect("the binary runs");
-    (
-        out.status.code(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
-}
+use crate::run_binary as rutsubo;
 
 #[test]
 fn window_flags_with_headless_are_refused_by_name() {

@@ -2,6 +2,18 @@
 //! and file, the generated reference, moved keys, live reload, camera choice.
 //! (One test binary for all of them: each binary links the whole app.)
 
+/// Runs the binary with `args`: its exit code and its stderr.
+fn run_binary(args: &[&str]) -> (Option<i32>, String) {
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_rutsubo"))
+        .args(args)
+        .output()
+        .expect("the binary runs");
+    (
+        out.status.code(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
 mod bad_input;
 mod bad_sizes_are_refused;
 mod camera_choice;

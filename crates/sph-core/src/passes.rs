@@ -47,7 +47,6 @@ pub struct SubCycle {
     /// Velocities [m/s].
     pub vel: Vec<Vec2>,
     acc: Vec<Vec2>,
-    next: Vec<Vec2>,
 }
 
 impl SubCycle {
@@ -82,19 +81,19 @@ impl SubCycle {
         let omega = coupling.max_angular_frequency(particle_mass);
         let cycles = ((omega * dt / SUB_CYCLE_PHASE).ceil() as usize).clamp(1, MAX_SUB_CYCLES);
         let h = dt / cycles as f32;
-        self.next.resize(self.pos.len(), Vec2::ZERO);
         for _ in 0..cycles {
+            // All accelerations first, at this sub-cycle's positions; then
+            // each particle moves on its own.
             self.accelerations(coupling, particle_mass);
             self.vel
                 .par_iter_mut()
-                .zip(self.next.par_iter_mut())
-                .zip(self.pos.par_iter().zip(&self.acc))
+                .zip(self.pos.par_iter_mut())
+                .zip(&self.acc)
                 .with_min_len(2048)
-                .for_each(|((v, next), (x, a))| {
+                .for_each(|((v, x), a)| {
                     *v += *a * h;
-                    *next = *x + *v * h;
+                    *x += *v * h;
                 });
-            std::mem::swap(&mut self.pos, &mut self.next);
         }
     }
 

@@ -55,9 +55,6 @@ pub struct Wcsph {
     /// cell order.
     ax: Vec<f32>,
     ay: Vec<f32>,
-    /// The coupling's accelerations, by particle index, before they are
-    /// added to `ax`, `ay`.
-    extra: Vec<Vec2>,
     /// The coupling's particles, gathered for its accelerations.
     coupled: passes::SubCycle,
     /// Sorted position of each particle (by particle index), for writing back.
@@ -280,13 +277,14 @@ impl Wcsph {
             self.store_state(particles);
             let (coupling, sub) = (&*coupling, &mut self.coupled);
             sub.gather(coupling, particles);
+            // Added to the force stage's, at each particle's sorted
+            // position (`slot`, which the write-back just filled).
             let acc = sub.accelerations(coupling, mass);
-            self.extra.clear();
-            self.extra.resize(self.sorted.id.len(), Vec2::ZERO);
             for (&i, a) in coupling.coupled().iter().zip(acc) {
-                self.extra[i as usize] = *a;
+                let k = self.slot[i as usize] as usize;
+                self.ax[k] += a.x;
+                self.ay[k] += a.y;
             }
-            self.add_extra_accelerations();
         }
         let t = counters.lap("springs", t);
         self.integrate_stage(params, dt, solid, counters);
@@ -489,22 +487,6 @@ impl Wcsph {
             acc[i as usize] = Vec2::new(self.ax[k], self.ay[k]);
         }
         acc
-    }
-
-    /// Adds the coupling's accelerations (`extra`, by particle index) to the
-    /// force stage's (in sorted order), so integration reads one sum.
-    fn add_extra_accelerations(&mut self) {
-        let n = self.len();
-        let (extra, id) = (&self.extra, &self.sorted.id[..n]);
-        self.ax[..n]
-            .par_iter_mut()
-            .zip(&mut self.ay[..n])
-            .zip(id)
-            .with_min_len(CHUNK)
-            .for_each(|((ax, ay), &i)| {
-                let a = Vec2::new(*ax, *ay) + extra[i as usize];
-                (*ax, *ay) = (a.x, a.y);
-            });
     }
 
     /// Stage 3: pressure, viscosity and gravity, eqs. (4)-(5), as
