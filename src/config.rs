@@ -311,7 +311,9 @@ impl Config {
         self.springs
             .validate()
             .map_err(|e| ConfigError(e.to_string()))?;
-        self.capture.validate().map_err(ConfigError)?;
+        self.capture
+            .validate()
+            .map_err(|e| ConfigError(e.to_string()))?;
         self.show
             .validate()
             .map_err(|e| ConfigError(e.to_string()))?;

@@ -1,74 +1,51 @@
-//! Headless runs: the real loop, rendered offscreen, frames written as PNG.
+//! Headless runs: the show stepped by a [`Driver`], rendered offscreen, and
+//! frames written as PNG.
 
 use crate::Show;
+use crate::driver::{Driver, Step};
 use render::{Gpu, Offscreen};
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
-/// What drives a headless run, frame by frame.
-#[derive(Debug)]
-pub enum Driver<'a> {
-    /// The live show at a fake 60 fps clock (capture inline), with remote
-    /// control and a recording when asked for.
-    Live {
-        /// Remote control.
-        osc: Option<&'a mut crate::osc::Listener>,
-        /// The recording.
-        recorder: Option<&'a mut crate::record::Recorder>,
-    },
-    /// A recording played back.
-    Replay(&'a mut crate::record::Replay),
+/// Which frames a headless run writes, where, and how large.
+#[derive(Clone, Debug)]
+pub struct Output {
+    /// Folder the PNG files go to (created).
+    pub dir: PathBuf,
+    /// Every this many frames (and the last).
+    pub every: u32,
+    /// Image size [px].
+    pub size: (u32, u32),
 }
 
-impl Driver<'_> {
-    /// Steps frame `f`; false when there is nothing more to play.
-    fn step(&mut self, show: &mut Show, f: u32) -> Result<bool, String> {
-        match self {
-            Driver::Live { osc, recorder } => {
-                if let Some(osc) = osc.as_deref_mut() {
-                    osc.poll(show);
-                }
-                // A fake clock at the display rate: the show's reset rule
-                // measures the loop, not this machine's speed.
-                let wall = f as f64 / 60.0;
-                show.frame(wall);
-                if let Some(r) = recorder.as_deref_mut() {
-                    r.record(wall, show);
-                }
-                Ok(true)
-            }
-            Driver::Replay(replay) => replay.step(show),
-        }
-    }
-}
-
-/// Runs up to `frames` frames as `driver` says and writes every `every`-th
-/// frame (and the last) to `out` as `frame_NNNNN.png`. Returns the paths
-/// written.
+/// Runs up to `frames` frames as `driver` says and writes every
+/// `out.every`-th frame (and the last) to `out.dir` as `frame_NNNNN.png`.
+/// Returns the paths written.
 pub fn run(
     show: &mut Show,
-    frames: u32,
-    every: u32,
-    out: &Path,
-    size: (u32, u32),
-    mut driver: Driver<'_>,
-) -> Result<Vec<std::path::PathBuf>, String> {
-    std::fs::create_dir_all(out).map_err(|e| format!("{}: {e}", out.display()))?;
+    driver: &mut Driver,
+    frames: u64,
+    out: &Output,
+) -> Result<Vec<PathBuf>, String> {
+    let dir = &out.dir;
+    std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
     let gpu = Gpu::headless().map_err(|e| e.to_string())?;
     log::info!("headless rendering on {}", gpu.adapter_name());
     let mut pipeline = Offscreen::pipeline(&gpu);
-    let target = Offscreen::try_new(&gpu, size.0, size.1).map_err(|e| format!("--size: {e}"))?;
+    let target =
+        Offscreen::try_new(&gpu, out.size.0, out.size.1).map_err(|e| format!("--size: {e}"))?;
     let mut written = Vec::new();
-    let tank = [show.config().sph.tank.width, show.config().sph.tank.height];
-    for f in 0..frames {
+    let every = u64::from(out.every.max(1));
+    for f in 1..=frames {
         if crate::quit_requested() {
-            log::info!("quit requested after {f} frames");
+            log::info!("quit requested after {} frames", f - 1);
             break;
         }
-        let more = driver.step(show, f)?;
+        let more = driver.step(show)? == Step::Stepped;
         if !more {
-            log::info!("the recording ends after {f} frames");
+            log::info!("the recording ends after {} frames", f - 1);
         }
-        if (f + 1) % every.max(1) == 0 || f + 1 == frames || !more {
+        if f % every == 0 || f == frames || !more {
+            let tank = [show.config().sph.tank.width, show.config().sph.tank.height];
             let img = target
                 .render(
                     &gpu,
@@ -78,14 +55,18 @@ pub fn run(
                     show.instances(),
                 )
                 .map_err(|e| e.to_string())?;
-            let path = out.join(format!("frame_{:05}.png", f + 1));
-            img.save(&path)
-                .map_err(|e| format!("{}: {e}", path.display()))?;
-            written.push(path);
+            written.push(save(&img, dir, f)?);
         }
         if !more {
             break;
         }
     }
     Ok(written)
+}
+
+fn save(img: &image::RgbaImage, dir: &Path, frame: u64) -> Result<PathBuf, String> {
+    let path = dir.join(format!("frame_{frame:05}.png"));
+    img.save(&path)
+        .map_err(|e| format!("{}: {e}", path.display()))?;
+    Ok(path)
 }

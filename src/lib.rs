@@ -3,6 +3,7 @@
 
 pub mod capture_link;
 pub mod config;
+pub mod driver;
 pub mod frame;
 pub mod headless;
 pub mod journal;
@@ -142,7 +143,7 @@ fn open_camera(_r: &CameraRequest) -> Result<(Box<dyn capture::FrameSource>, boo
 #[cfg(not(feature = "camera"))]
 const NO_CAMERA: &str = "this build has no camera support (build with --features camera)";
 
-/// `--list-cameras`: each camera with its index, name and formats.
+/// `rutsubo list-cameras`: each camera with its index, name and formats.
 #[cfg(feature = "camera")]
 pub fn list_cameras() -> Result<String, String> {
     use std::fmt::Write;
@@ -167,7 +168,7 @@ pub fn list_cameras() -> Result<String, String> {
     Ok(out)
 }
 
-/// `--list-cameras` in a build without cameras: says so.
+/// `rutsubo list-cameras` in a build without cameras: says so.
 #[cfg(not(feature = "camera"))]
 pub fn list_cameras() -> Result<String, String> {
     Err(NO_CAMERA.into())

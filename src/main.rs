@@ -1,17 +1,55 @@
-//! Rutsubo's command line: the exhibition (default), headless rendering,
-//! `simulate`, and `--print-config`.
+//! Rutsubo's command line: the exhibition (no subcommand), and a
+//! subcommand for each other mode (`render`, `replay`, `soak`, `simulate`,
+//! `list-cameras`, `print-config`).
 
-use clap::{CommandFactory, Parser, Subcommand};
+use clap::{Args, CommandFactory, FromArgMatches, Parser, Subcommand};
+use rutsubo::driver::{Clock, Driver, Tape};
+use rutsubo::headless::Output;
+use rutsubo::window::WindowOptions;
 use rutsubo::{CaptureMode, Config, Show};
 use std::path::PathBuf;
 use std::process::ExitCode;
+use std::time::Duration;
 
 #[derive(Parser, Debug)]
 #[command(
     version,
-    about = "Visitors become water and jelly: real-time SPH media art"
+    about = "Visitors become water and jelly: real-time SPH media art",
+    long_about = "Visitors become water and jelly: real-time SPH media art.\n\n\
+        With no subcommand, runs the exhibition in a window (the options below); \
+        the subcommands run the other modes."
 )]
 struct Cli {
+    #[command(flatten)]
+    config: ConfigArgs,
+    #[command(flatten)]
+    show: ShowArgs,
+    #[command(flatten)]
+    window: WindowArgs,
+    /// Run the window drill (resizes, minimise, surface loss) and report.
+    #[arg(long, hide = true)]
+    drill: bool,
+    /// Open the tuning panel at start (T toggles it in the window).
+    #[arg(long)]
+    panel: bool,
+    #[command(subcommand)]
+    command: Option<Command>,
+}
+
+/// The configuration, for every mode.
+#[derive(Args, Debug)]
+struct ConfigArgs {
+    /// TOML config file.
+    #[arg(long, global = true)]
+    config: Option<PathBuf>,
+    /// Override one config key: --set sph.wcsph.viscosity=3.0 (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE", global = true)]
+    sets: Vec<String>,
+}
+
+/// The live show: where frames come from, what they become, the inputs.
+#[derive(Args, Debug)]
+struct ShowArgs {
     /// Frame source: `camera`, `camera:N`, `demo`, or a folder / GIF of frames.
     #[arg(long, default_value = "camera")]
     source: String,
@@ -24,62 +62,6 @@ struct Cli {
     /// Tank size in metres, e.g. 3.84x2.56 (overrides sph.tank).
     #[arg(long)]
     tank: Option<String>,
-    /// TOML config file.
-    #[arg(long, global = true)]
-    config: Option<PathBuf>,
-    /// Override one config key: --set sph.wcsph.viscosity=3.0 (repeatable).
-    #[arg(long = "set", value_name = "KEY=VALUE", global = true)]
-    sets: Vec<String>,
-    /// Fullscreen on monitor --monitor.
-    #[arg(long)]
-    fullscreen: bool,
-    /// Monitor index for --fullscreen.
-    #[arg(long, default_value_t = 0)]
-    monitor: usize,
-    /// Do not wait for vertical sync.
-    #[arg(long)]
-    no_vsync: bool,
-    /// Render without a window to PNG files.
-    #[arg(
-        long,
-        requires = "out",
-        conflicts_with_all = ["fullscreen", "panel", "no_vsync", "drill"]
-    )]
-    headless: bool,
-    /// Frames to run: with --headless (default 600), or in the window, which
-    /// then closes by itself.
-    #[arg(long)]
-    frames: Option<u32>,
-    /// Write every Nth frame with --headless.
-    #[arg(long, default_value_t = 1)]
-    every: u32,
-    /// Output folder for --headless.
-    #[arg(long)]
-    out: Option<PathBuf>,
-    /// Image size for --headless, e.g. 960x640.
-    #[arg(long, default_value = "960x640")]
-    size: String,
-    /// Remote control over OSC on this UDP address: PORT (on 127.0.0.1) or
-    /// HOST:PORT. Off unless given.
-    #[arg(long, value_name = "ADDR")]
-    osc: Option<String>,
-    /// Record the show into this folder (config + every silhouette taken,
-    /// compressed), to play it again with --replay.
-    #[arg(long, value_name = "DIR", conflicts_with = "replay")]
-    record: Option<PathBuf>,
-    /// Stop recording when the recording reaches this size [MB].
-    #[arg(long, default_value_t = 1024)]
-    record_max_mb: u64,
-    /// Play a recording made with --record (window, or --headless), frame
-    /// for frame as it was shown.
-    #[arg(long, value_name = "DIR")]
-    replay: Option<PathBuf>,
-    /// Open the tuning panel at start (T toggles it in the window).
-    #[arg(long)]
-    panel: bool,
-    /// List the cameras (index, name, formats) and exit.
-    #[arg(long, exclusive = true)]
-    list_cameras: bool,
     /// Camera resolution to ask for, e.g. 1280x720 (the nearest offered is
     /// used and logged).
     #[arg(long, default_value = "640x480")]
@@ -90,19 +72,75 @@ struct Cli {
     /// Frame rate of image sequences.
     #[arg(long, default_value_t = 30.0)]
     sequence_fps: f64,
-    /// Run the window drill (resizes, minimise, surface loss) and report.
-    #[arg(long, hide = true)]
-    drill: bool,
-    /// Print the effective config as TOML, each key with its meaning, unit
-    /// and allowed values as comments, and exit.
-    #[arg(long, conflicts_with_all = ["headless", "record", "replay", "fullscreen", "panel"])]
-    print_config: bool,
-    #[command(subcommand)]
-    command: Option<Command>,
+    /// Remote control over OSC on this UDP address: PORT (on 127.0.0.1) or
+    /// HOST:PORT. Off unless given.
+    #[arg(long, value_name = "ADDR")]
+    osc: Option<String>,
+    /// Record the show into this folder (config + every silhouette taken,
+    /// compressed), to play it again with `rutsubo replay DIR`.
+    #[arg(long, value_name = "DIR")]
+    record: Option<PathBuf>,
+    /// Stop recording when the recording reaches this size [MB].
+    #[arg(long, default_value_t = 1024)]
+    record_max_mb: u64,
+}
+
+/// The window: where and how it shows.
+#[derive(Args, Debug)]
+struct WindowArgs {
+    /// Fullscreen on monitor --monitor.
+    #[arg(long)]
+    fullscreen: bool,
+    /// Monitor index for --fullscreen.
+    #[arg(long, default_value_t = 0)]
+    monitor: usize,
+    /// Do not wait for vertical sync.
+    #[arg(long)]
+    no_vsync: bool,
+    /// Close the window by itself after this many frames.
+    #[arg(long)]
+    frames: Option<u32>,
+}
+
+/// Pictures written instead of shown.
+#[derive(Args, Debug)]
+struct OutArgs {
+    /// Write every Nth frame (and the last).
+    #[arg(long, default_value_t = 1)]
+    every: u32,
+    /// Image size, e.g. 960x640.
+    #[arg(long, default_value = "960x640")]
+    size: String,
 }
 
 #[derive(Subcommand, Debug)]
 enum Command {
+    /// Run the show without a window and write its frames as PNG files.
+    Render {
+        #[command(flatten)]
+        show: ShowArgs,
+        /// Frames to run.
+        #[arg(long, default_value_t = 600)]
+        frames: u32,
+        /// Output folder.
+        #[arg(long)]
+        out: PathBuf,
+        #[command(flatten)]
+        output: OutArgs,
+    },
+    /// Play a recording made with --record, frame for frame as it was
+    /// shown: in a window, or as PNG files with --out.
+    Replay {
+        /// The recording's folder.
+        recording: PathBuf,
+        /// Write the frames as PNG files into this folder instead of showing them.
+        #[arg(long, conflicts_with_all = ["fullscreen", "monitor", "no_vsync"])]
+        out: Option<PathBuf>,
+        #[command(flatten)]
+        window: WindowArgs,
+        #[command(flatten)]
+        output: OutArgs,
+    },
     /// Run the show headless as fast as possible for minutes of show time,
     /// checking it all along; prints one `soak:` line, fails on a problem.
     Soak {
@@ -131,17 +169,20 @@ enum Command {
         #[arg(long)]
         out: PathBuf,
     },
+    /// List the cameras (index, name, formats).
+    ListCameras,
+    /// Print the effective config as TOML, each key with its meaning, unit
+    /// and allowed values as comments.
+    PrintConfig,
 }
 
-impl Command {
-    /// The subcommand as typed.
-    fn name(&self) -> &'static str {
-        match self {
-            Command::Soak { .. } => "soak",
-            Command::Simulate { .. } => "simulate",
-        }
-    }
-}
+/// Flags that became subcommands, and what to type instead.
+const RETIRED_FLAGS: [(&str, &str); 4] = [
+    ("--headless", "rutsubo render --out DIR"),
+    ("--replay", "rutsubo replay DIR"),
+    ("--list-cameras", "rutsubo list-cameras"),
+    ("--print-config", "rutsubo print-config"),
+];
 
 /// `--mode` on the command line; the CLI's own type, so that the show's
 /// `Mode` carries no clap trait. Spelled as `show.mode` is.
@@ -166,6 +207,7 @@ fn pair<T: std::str::FromStr>(flag: &str, s: &str) -> Result<(T, T), String> {
 }
 
 /// `--size WxH`, each side 1..=16384 px (the device may allow less: the
+/// o/// `--size WxH`, each side 1..=16384 px (the device may allow less: the
 /// offscreen target checks its own limits before it is made).
 fn image_size(s: &str) -> Result<(u32, u32), String> {
     let (w, h): (u32, u32) = pair("--size", s)?;
@@ -177,177 +219,234 @@ fn image_size(s: &str) -> Result<(u32, u32), String> {
     Ok((w, h))
 }
 
-fn run(cli: Cli) -> Result<(), String> {
-    let mut sets = cli.sets.clone();
-    if let Some(mode) = cli.mode {
-        sets.push(format!(
-            "show.mode=\"{}\"",
-            format!("{mode:?}").to_lowercase()
-        ));
+/// The `--set` overrides the show's own flags stand for, after the user's.
+fn show_sets(show: &ShowArgs, sets: &mut Vec<String>) -> Result<(), String> {
+    if let Some(mode) = show.mode {
+        let name = format!("{mode:?}").to_lowercase();
+        sets.push(format!("show.mode=\"{name}\""));
     }
-    if let Some(g) = &cli.grid {
+    if let Some(g) = &show.grid {
         let (c, r): (u32, u32) = pair("--grid", g)?;
         sets.extend([format!("capture.cols={c}"), format!("capture.rows={r}")]);
     }
-    if let Some(t) = &cli.tank {
+    if let Some(t) = &show.tank {
         let (w, h): (f32, f32) = pair("--tank", t)?;
         sets.extend([
             format!("sph.tank.width={w:?}"),
             format!("sph.tank.height={h:?}"),
         ]);
     }
-    if let Some(Command::Simulate {
-        scenario: Some(s), ..
-    }) = &cli.command
-    {
-        sets.push(format!("scenario.kind=\"{s}\""));
-    }
-    if let Some(Command::Simulate {
-        particles: Some(n), ..
-    }) = &cli.command
-    {
-        sets.push(format!("scenario.particles={n}"));
-    }
-    let config = Config::load(cli.config.as_deref(), &sets).map_err(|e| e.to_string())?;
-    if cli.list_cameras {
-        print!("{}", rutsubo::list_cameras()?);
-        return Ok(());
-    }
-    if cli.print_config {
-        print!("{}", rutsubo::reference::annotate(&config.to_toml()));
-        return Ok(());
-    }
-    if let Some(Command::Simulate {
-        seconds,
-        dump_every,
-        out,
-        ..
-    }) = &cli.command
-    {
-        println!(
-            "{}",
-            rutsubo::simulate::run(&config, *seconds, *dump_every, out)?
-        );
-        return Ok(());
-    }
-    if let Some(Command::Soak {
-        minutes,
-        render_every,
-    }) = &cli.command
-    {
-        let options = rutsubo::soak::SoakOptions {
-            minutes: *minutes,
-            render_every: *render_every,
-            ..Default::default()
-        };
-        let report = rutsubo::soak::run(config, options)?;
-        println!("{report}");
-        let failures = report.failures();
-        return if failures.is_empty() {
-            Ok(())
-        } else {
-            Err(format!("soak failed: {}", failures.join("; ")))
-        };
-    }
-    if let Some(dir) = &cli.replay {
-        return replay(&cli, dir);
-    }
-    let mut recorder = match &cli.record {
-        Some(dir) => {
-            let r = rutsubo::record::Recorder::start(dir, &config, cli.record_max_mb)?;
-            eprintln!("rutsubo: recording into {}", dir.display());
-            Some(r)
+    Ok(())
+}
+
+fn run(cli: Cli) -> Result<(), String> {
+    let mut sets = cli.config.sets.clone();
+    let file = cli.config.config.as_deref();
+    match &cli.command {
+        None => show_sets(&cli.show, &mut sets)?,
+        Some(Command::Render { show, .. }) => show_sets(show, &mut sets)?,
+        Some(Command::Simulate {
+            scenario,
+            particles,
+            ..
+        }) => {
+            sets.extend(scenario.iter().map(|s| format!("scenario.kind=\"{s}\"")));
+            sets.extend(particles.iter().map(|n| format!("scenario.particles={n}")));
         }
-        None => None,
-    };
-    let mut osc = match &cli.osc {
-        Some(spec) => Some(rutsubo::osc::Listener::bind(rutsubo::osc::address(spec)?)?),
-        None => None,
-    };
-    if let Some(o) = &osc {
-        eprintln!("rutsubo: OSC on {}", o.local_addr());
+        _ => {}
     }
-    let (cw, ch) = pair::<u32>("--camera-size", &cli.camera_size)?;
-    let (source, live) =
-        rutsubo::open_source(&cli.source, cli.sequence_fps, (cw, ch, cli.camera_fps))?;
-    let fallback: Option<Box<dyn capture::FrameSource>> =
-        live.then(|| Box::new(capture::DemoSource::default()) as _);
-    if cli.headless {
-        let out = cli.out.expect("clap requires --out with --headless");
-        let size = image_size(&cli.size)?;
-        // Inline capture: a headless run is the same, frame for frame, every time.
-        let mut show = Show::new(config, source, fallback, CaptureMode::Inline);
-        show.keep_journal(recorder.is_some());
-        eprintln!("rutsubo: source: {}", show.source_name());
-        let frames = cli.frames.unwrap_or(600);
-        let driver = rutsubo::headless::Driver::Live {
-            osc: osc.as_mut(),
-            recorder: recorder.as_mut(),
+    let load = |sets: &[String]| Config::load(file, sets).map_err(|e| e.to_string());
+    match cli.command {
+        None => exhibition(&cli.show, &cli.window, cli.panel, cli.drill, file, &sets),
+        Some(Command::Render {
+            show,
+            frames,
+            out,
+            output,
+        }) => render(&show, load(&sets)?, frames, out, &output),
+        Some(Command::Replay {
+            recording,
+            out,
+            window,
+            output,
+        }) => replay(&recording, out, &window, &output),
+        Some(Command::Soak {
+            minutes,
+            render_every,
+        }) => {
+            let options = rutsubo::soak::SoakOptions {
+                minutes,
+                render_every,
+                ..Default::default()
+            };
+            let report = rutsubo::soak::run(load(&sets)?, options)?;
+            println!("{report}");
+            let failures = report.failures();
+            if failures.is_empty() {
+                Ok(())
+            } else {
+                Err(format!("soak failed: {}", failures.join("; ")))
+            }
+        }
+        Some(Command::Simulate {
+            seconds,
+            dump_every,
+            out,
+            ..
+        }) => {
+            let summary = rutsubo::simulate::run(&load(&sets)?, seconds, dump_every, &out)?;
+            println!("{summary}");
+            Ok(())
+        }
+        Some(Command::ListCameras) => {
+            print!("{}", rutsubo::list_cameras()?);
+            Ok(())
+        }
+        Some(Command::PrintConfig) => {
+            print!("{}", rutsubo::reference::annotate(&load(&sets)?.to_toml()));
+            Ok(())
+        }
+    }
+}
+
+/// The live show's source (with the demo to fall back on when a camera
+/// fails), remote control and recording, as `show` asks.
+struct Live {
+    source: Box<dyn capture::FrameSource>,
+    fallback: Option<Box<dyn capture::FrameSource>>,
+    osc: Option<rutsubo::osc::Listener>,
+    tape: Tape,
+}
+
+impl Live {
+    fn open(show: &ShowArgs, config: &Config) -> Result<Self, String> {
+        let tape = match &show.record {
+            Some(dir) => {
+                let r = rutsubo::record::Recorder::start(dir, config, show.record_max_mb)?;
+                eprintln!("rutsubo: recording into {}", dir.display());
+                Tape::Record(r)
+            }
+            None => Tape::None,
         };
-        let written = rutsubo::headless::run(&mut show, frames, cli.every, &out, size, driver)?;
-        println!(
-            "wrote {} frames to {} ({} particles at the end)",
-            written.len(),
-            out.display(),
-            show.particles().len()
-        );
-        return Ok(());
+        let osc = match &show.osc {
+            Some(spec) => Some(rutsubo::osc::Listener::bind(rutsubo::osc::address(spec)?)?),
+            None => None,
+        };
+        if let Some(o) = &osc {
+            eprintln!("rutsubo: OSC on {}", o.local_addr());
+        }
+        let (cw, ch) = pair::<u32>("--camera-size", &show.camera_size)?;
+        let (source, live) =
+            rutsubo::open_source(&show.source, show.sequence_fps, (cw, ch, show.camera_fps))?;
+        let fallback = live.then(|| Box::new(capture::DemoSource::default()) as _);
+        Ok(Self {
+            source,
+            fallback,
+            osc,
+            tape,
+        })
     }
-    let options = window_options(&cli, true);
-    let mut show = Show::new(config, source, fallback, CaptureMode::Thread);
-    show.keep_journal(recorder.is_some());
-    eprintln!("rutsubo: source: {}", show.source_name());
+
+    /// The show on this source, capture as `mode` says, and its driver.
+    fn start(self, config: Config, mode: CaptureMode, clock: Clock) -> (Show, Driver) {
+        let mut show = Show::new(config, self.source, self.fallback, mode);
+        show.keep_journal(matches!(self.tape, Tape::Record(_)));
+        eprintln!("rutsubo: source: {}", show.source_name());
+        let driver = Driver::new(clock).with_osc(self.osc).with_tape(self.tape);
+        (show, driver)
+    }
+}
+
+/// No subcommand: the exhibition, in a window.
+fn exhibition(
+    args: &ShowArgs,
+    window: &WindowArgs,
+    panel: bool,
+    drill: bool,
+    file: Option<&std::path::Path>,
+    sets: &[String],
+) -> Result<(), String> {
+    let config = Config::load(file, sets).map_err(|e| e.to_string())?;
+    let (show, driver) =
+        Live::open(args, &config)?.start(config, CaptureMode::Thread, Clock::real());
     // Saved edits of the config file reach the running show.
-    let watch = cli.config.as_deref().map(|path| {
-        rutsubo::config::ConfigWatch::new(path, &sets, std::time::Duration::from_secs(1))
-    });
-    let tape = recorder.map_or(rutsubo::window::Tape::None, rutsubo::window::Tape::Record);
-    let report = rutsubo::window::run(show, options, watch, osc, tape)?;
+    let watch =
+        file.map(|path| rutsubo::config::ConfigWatch::new(path, sets, Duration::from_secs(1)));
+    let options = window_options(window, panel, drill);
+    let report = rutsubo::window::run(show, options, driver.with_watch(watch))?;
     println!("{report}");
     Ok(())
 }
 
-/// The window's options from the command line; a replay (`live` false)
-/// runs no drill and starts with the panel closed.
-fn window_options(cli: &Cli, live: bool) -> rutsubo::window::WindowOptions {
-    rutsubo::window::WindowOptions {
-        fullscreen: cli.fullscreen,
-        monitor: cli.monitor,
-        vsync: !cli.no_vsync,
-        frames: cli.frames.map(u64::from),
-        drill: live && cli.drill,
-        panel: live && cli.panel,
+/// `render`: the live show, headless, at a fixed 60 fps clock with capture
+/// inline, so that it is the same frame for frame every time.
+fn render(
+    args: &ShowArgs,
+    config: Config,
+    frames: u32,
+    out: PathBuf,
+    output: &OutArgs,
+) -> Result<(), String> {
+    let output = headless_output(out, output)?;
+    let live = Live::open(args, &config)?;
+    let (mut show, mut driver) =
+        live.start(config, CaptureMode::Inline, Clock::Fixed { rate: 60.0 });
+    let written = rutsubo::headless::run(&mut show, &mut driver, u64::from(frames), &output)?;
+    println!(
+        "wrote {} frames to {} ({} particles at the end)",
+        written.len(),
+        output.dir.display(),
+        show.particles().len()
+    );
+    Ok(())
+}
+
+fn headless_output(dir: PathBuf, output: &OutArgs) -> Result<Output, String> {
+    Ok(Output {
+        dir,
+        every: output.every,
+        size: image_size(&output.size)?,
+    })
+}
+
+/// The window's options from the command line.
+fn window_options(window: &WindowArgs, panel: bool, drill: bool) -> WindowOptions {
+    WindowOptions {
+        fullscreen: window.fullscreen,
+        monitor: window.monitor,
+        vsync: !window.no_vsync,
+        frames: window.frames.map(u64::from),
+        drill,
+        panel,
     }
 }
 
-/// `--replay DIR`: the recording's config and frames, in a window or headless.
-fn replay(cli: &Cli, dir: &std::path::Path) -> Result<(), String> {
-    let (config, mut replay) = rutsubo::record::Replay::open(dir)?;
+/// `replay DIR`: the recording's config and frames, in a window or as PNGs.
+fn replay(
+    dir: &std::path::Path,
+    out: Option<PathBuf>,
+    window: &WindowArgs,
+    output: &OutArgs,
+) -> Result<(), String> {
+    let (config, replay) = rutsubo::record::Replay::open(dir)?;
     let source = Box::new(rutsubo::record::NoCamera);
-    if cli.headless {
-        let out = cli
-            .out
-            .clone()
-            .expect("clap requires --out with --headless");
-        let size = image_size(&cli.size)?;
-        let mut show = Show::new(config, source, None, CaptureMode::Inline);
-        let frames = cli.frames.unwrap_or(u32::MAX);
-        let driver = rutsubo::headless::Driver::Replay(&mut replay);
-        let written = rutsubo::headless::run(&mut show, frames, cli.every, &out, size, driver)?;
-        println!(
-            "replayed {} frames, wrote {} to {} ({} particles at the end)",
-            replay.frames(),
-            written.len(),
-            out.display(),
-            show.particles().len()
-        );
+    let mut show = Show::new(config, source, None, CaptureMode::Inline);
+    let mut driver = Driver::new(Clock::real()).with_tape(Tape::Replay(replay));
+    let Some(out) = out else {
+        let report = rutsubo::window::run(show, window_options(window, false, false), driver)?;
+        println!("{report}");
         return Ok(());
-    }
-    let options = window_options(cli, false);
-    let show = Show::new(config, source, None, CaptureMode::Inline);
-    let tape = rutsubo::window::Tape::Replay(replay);
-    let report = rutsubo::window::run(show, options, None, None, tape)?;
-    println!("{report}");
+    };
+    let output = headless_output(out, output)?;
+    let frames = window.frames.map_or(u64::MAX, u64::from);
+    let written = rutsubo::headless::run(&mut show, &mut driver, frames, &output)?;
+    println!(
+        "replayed {} frames, wrote {} to {} ({} particles at the end)",
+        driver.frames(),
+        written.len(),
+        output.dir.display(),
+        show.particles().len()
+    );
     Ok(())
 }
 
@@ -372,31 +471,17 @@ fn run_main() -> ExitCode {
             return ExitCode::FAILURE;
         }
     }
+    refuse_retired_flags();
+    let matches = Cli::command().get_matches();
+    refuse_exhibition_flags(&matches);
+    let cli = Cli::from_arg_matches(&matches).unwrap_or_else(|e| e.exit());
+    if needs_no_display(&cli) {
+        skip_display_probe();
+    }
     env_logger::Builder::from_env(env_logger::Env::default().default_filter_or("warn")).init();
     // Ctrl-C (and SIGTERM) ask the loops to finish their frame and exit with 0.
     if let Err(e) = ctrlc::set_handler(rutsubo::request_quit) {
         log::warn!("cannot install the Ctrl-C handler: {e}");
-    }
-    let cli = Cli::parse();
-    // A flag that ends the program at once (listing, printing) does not go
-    // with a mode of running it: refused as clap refuses conflicting flags.
-    if let Some(command) = &cli.command
-        && (cli.list_cameras || cli.print_config)
-    {
-        let flag = if cli.list_cameras {
-            "--list-cameras"
-        } else {
-            "--print-config"
-        };
-        Cli::command()
-            .error(
-                clap::error::ErrorKind::ArgumentConflict,
-                format!(
-                    "{flag} cannot be used with the subcommand '{}'",
-                    command.name()
-                ),
-            )
-            .exit();
     }
     match run(cli) {
         Ok(()) => ExitCode::SUCCESS,
@@ -404,5 +489,71 @@ fn run_main() -> ExitCode {
             eprintln!("rutsubo: {e}");
             ExitCode::FAILURE
         }
+    }
+}
+
+/// A flag that became a subcommand is refused with what to type instead
+/// (clap alone would only call it unknown).
+fn refuse_retired_flags() {
+    let args = std::env::args().skip(1).take_while(|a| a != "--");
+    for arg in args {
+        let flag = arg.split('=').next().unwrap_or_default();
+        if let Some((_, instead)) = RETIRED_FLAGS.iter().find(|(f, _)| *f == flag) {
+            Cli::command()
+                .error(
+                    clap::error::ErrorKind::UnknownArgument,
+                    format!("{flag} is now a subcommand: {instead}"),
+                )
+                .exit();
+        }
+    }
+}
+
+/// The exhibition's own flags (all but `--config` and `--set`) go with no
+/// subcommand: given with one, they are refused, naming both, instead of
+/// being ignored.
+fn refuse_exhibition_flags(matches: &clap::ArgMatches) {
+    let Some((name, _)) = matches.subcommand() else {
+        return;
+    };
+    let cli = Cli::command();
+    let given = cli
+        .get_arguments()
+        .filter(|a| !a.is_global_set())
+        .find(|a| {
+            matches.value_source(a.get_id().as_str())
+                == Some(clap::parser::ValueSource::CommandLine)
+        });
+    if let Some(arg) = given {
+        let flag = arg.get_long().unwrap_or_else(|| arg.get_id().as_str());
+        Cli::command()
+            .error(
+                clap::error::ErrorKind::ArgumentConflict,
+                format!("--{flag} goes with the exhibition (no subcommand), not with '{name}'"),
+            )
+            .exit();
+    }
+}
+
+/// Whether the mode draws nowhere or only offscreen.
+fn needs_no_display(cli: &Cli) -> bool {
+    match &cli.command {
+        None => false,
+        Some(Command::Replay { out, .. }) => out.is_some(),
+        Some(_) => true,
+    }
+}
+
+/// Mesa's Vulkan device-selection layer looks for a Wayland display to rank
+/// the adapters by, and with no `XDG_RUNTIME_DIR` prints an error each time
+/// it looks. A run that shows nothing has no display to rank by: the layer
+/// is switched off for it (`NODEVICE_SELECT`), unless the user set it.
+#[allow(unsafe_code)]
+fn skip_display_probe() {
+    if std::env::var_os("NODEVICE_SELECT").is_none() {
+        // SAFETY: called from main before any other thread exists (the
+        // logger and the Ctrl-C handler come after), so nothing reads the
+        // environment meanwhile.
+        unsafe { std::env::set_var("NODEVICE_SELECT", "1") };
     }
 }

@@ -1,5 +1,5 @@
 //! The config reference: every key's meaning, unit and allowed values, which
-//! `rutsubo --print-config` writes as TOML comments above each key and its
+//! `rutsubo print-config` writes as TOML comments above each key and its
 //! default. `tests/config/config_reference.rs` fails when this table and the
 //! config's keys disagree.
 
@@ -29,7 +29,7 @@ const fn k(
     }
 }
 
-/// Every key, in the order `--print-config` writes them. Keys of another
+/// Every key, in the order `rutsubo print-config` writes them. Keys of another
 /// variant than the default's (`springs.stiffness.spring_constant`) are
 /// listed too.
 pub const KEYS: &[KeyDoc] = &[
@@ -462,7 +462,7 @@ pub fn doc(key: &str) -> Option<&'static KeyDoc> {
 }
 
 /// `toml` (a config as `toml::to_string_pretty` writes it) with each key's
-/// entry as comments above it: what `--print-config` prints. A key without
+/// entry as comments above it: what `rutsubo print-config` prints. A key without
 /// an entry gets none (the reference's test fails on it).
 pub fn annotate(toml: &str) -> String {
     let mut out = String::from(

@@ -9,6 +9,7 @@
 //! and fails (see [`SoakReport::failures`]) on a non-finite or escaped
 //! particle, a panic, or resident memory that keeps growing.
 
+use crate::driver::{Clock, Driver};
 use crate::{CaptureMode, Config, Mode, Show};
 use render::{Gpu, Offscreen};
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -191,16 +192,15 @@ pub fn run(config: Config, options: SoakOptions) -> Result<SoakReport, String> {
         ..Default::default()
     };
     let start = Instant::now();
+    let mut driver = Driver::new(Clock::Real(start));
     for f in 0..frames {
         if crate::quit_requested() {
             log::info!("soak: quit requested after {f} frames");
             break;
         }
         show.set_mode(modes[(f / mode_frames) as usize % modes.len()]);
-        let wall = start.elapsed().as_secs_f64();
-        if show.frame_guarded(wall).is_err() {
-            log::error!("soak: frame {f} panicked");
-        }
+        // A frame that panics is logged, and counted by the hook.
+        driver.step(&mut show)?;
         report.frames += 1;
         let p = show.particles();
         report.max_particles = report.max_particles.max(p.len());

@@ -1,7 +1,7 @@
 //! The exhibition window: winit 0.30 event loop, keys, fullscreen, and a
 //! render path that survives minimising, zero sizes and lost surfaces.
 
-use crate::config::ConfigWatch;
+use crate::driver::{Driver, Step};
 use crate::panel::Panel;
 use crate::{Mode, Show};
 use render::{Gpu, ParticlePipeline, TextOverlay, UiLayer, WindowTarget};
@@ -92,7 +92,8 @@ struct App {
     show: Show,
     options: WindowOptions,
     target: Option<Target>,
-    start: Instant,
+    /// The clock, the inputs and the tape that step the show.
+    driver: Driver,
     overlay: bool,
     last_overlay: Option<Instant>,
     render_ms: f32,
@@ -100,14 +101,8 @@ struct App {
     error: Option<String>,
     /// When rendering panicked: the window is opened again at this time.
     reopen_at: Option<Instant>,
-    /// The config file, reloaded when it changes.
-    watch: Option<ConfigWatch>,
     /// A message for the overlay (config reloaded, or why not) and when it came.
     status: Option<(String, Instant)>,
-    /// Remote control, when `--osc` asked for it.
-    osc: Option<crate::osc::Listener>,
-    /// The recording (`--record`) or the recording played (`--replay`).
-    tape: Tape,
     /// The tuning panel (made with the window).
     panel: Option<Panel>,
     /// Where the panel saves.
@@ -122,53 +117,34 @@ struct App {
     panel_edits_shown: u64,
 }
 
-/// What the window records or plays.
-#[derive(Debug, Default)]
-pub enum Tape {
-    /// Neither.
-    #[default]
-    None,
-    /// Every frame recorded.
-    Record(crate::record::Recorder),
-    /// Every frame played from a recording, at the recorded times.
-    Replay(crate::record::Replay),
-}
-
-/// Runs the show in a window until quit (a key, closing the window, Ctrl-C,
-/// or `options.frames`), taking edits of the config file in `watch` as they
-/// are saved. An error when no display exists.
-pub fn run(
-    show: Show,
-    options: WindowOptions,
-    watch: Option<ConfigWatch>,
-    osc: Option<crate::osc::Listener>,
-    tape: Tape,
-) -> Result<WindowReport, String> {
+/// Runs the show in a window, stepped by `driver` (its clock, inputs and
+/// tape), until quit: a key, closing the window, Ctrl-C, `options.frames`,
+/// or the end of the recording played. An error when no display exists.
+pub fn run(show: Show, options: WindowOptions, driver: Driver) -> Result<WindowReport, String> {
     let event_loop = EventLoop::new().map_err(|e| {
-        format!("cannot open a window ({e}); with no display, use --headless --frames N --out DIR")
+        format!(
+            "cannot open a window ({e}); with no display, use `rutsubo render --frames N --out DIR`"
+        )
     })?;
     event_loop.set_control_flow(ControlFlow::Poll);
     // The panel saves into the config file the show was started with.
-    let options_path = watch
-        .as_ref()
-        .map_or_else(|| "rutsubo.toml".into(), |w| w.path().to_path_buf());
+    let panel_path = driver
+        .config_path()
+        .map_or_else(|| "rutsubo.toml".into(), |p| p.to_path_buf());
     let mut app = App {
         show,
         options,
         target: None,
-        start: Instant::now(),
+        driver,
         overlay: true,
         last_overlay: None,
         render_ms: 0.0,
         report: WindowReport::default(),
         error: None,
         reopen_at: None,
-        watch,
         status: None,
-        osc,
-        tape,
         panel: None,
-        panel_path: options_path,
+        panel_path,
         panel_layout: None,
         test_lines: std::env::var_os(PANEL_LAYOUT_ENV).is_some(),
         panel_layout_frames: 0,
@@ -229,31 +205,18 @@ impl App {
 impl App {
     /// One frame: step the show, draw it with the overlay, present.
     fn redraw(&mut self, event_loop: &ActiveEventLoop) {
-        let now = self.start.elapsed().as_secs_f64();
-        if let Some(osc) = &mut self.osc {
-            osc.poll(&mut self.show);
-        }
-        match &mut self.tape {
-            Tape::Replay(replay) => match replay.step(&mut self.show) {
-                Ok(true) => {}
-                Ok(false) => {
-                    log::warn!("the recording ends after {} frames", replay.frames());
-                    event_loop.exit();
-                }
-                Err(e) => {
-                    self.error = Some(e);
-                    event_loop.exit();
-                }
-            },
-            Tape::Record(recorder) => {
-                let _ = self.show.frame_guarded(now);
-                recorder.record(now, &mut self.show);
+        match self.driver.step(&mut self.show) {
+            Ok(Step::Stepped) => {}
+            Ok(Step::TapeEnded) => {
+                log::warn!("the recording ends after {} frames", self.driver.frames());
+                event_loop.exit();
             }
-            Tape::None => {
-                let _ = self.show.frame_guarded(now);
+            Err(e) => {
+                self.error = Some(e);
+                event_loop.exit();
             }
         }
-        self.report.frames += 1;
+        self.report.frames = self.driver.frames();
         // A window destroyed under us makes winit panic (X11 errors are
         // unwrapped); so may a driver. Drop the window and open a new one in a
         // second, unless the window was closed, which ends the show.
@@ -359,31 +322,10 @@ impl App {
     /// Takes the config file's new state, when it changed (or at once when
     /// `now`): a bad edit is logged and shown, and the show goes on as it was.
     fn reload(&mut self, now: bool) {
-        let Some(watch) = &mut self.watch else { return };
-        let result = if now {
-            Some(watch.load())
-        } else {
-            watch.poll()
-        };
-        let message = match result {
-            None => return,
-            Some(Ok(config)) => {
-                let cleared = self.show.apply_config(config);
-                let msg = format!(
-                    "config reloaded from {}{}",
-                    watch.path().display(),
-                    if cleared { " (new tank: cleared)" } else { "" }
-                );
-                log::warn!("{msg}");
-                msg
-            }
-            Some(Err(e)) => {
-                log::error!("{e}; keeping the running config");
-                format!("config not reloaded: {e}")
-            }
-        };
-        self.status = Some((message, Instant::now()));
-        self.last_overlay = None;
+        if let Some(message) = self.driver.reload(&mut self.show, now) {
+            self.status = Some((message, Instant::now()));
+            self.last_overlay = None;
+        }
     }
 
     /// Opens the window and its GPU side; failing that, ends the run with

@@ -433,14 +433,7 @@ fn ctrl_c_ends_a_headless_run_cleanly_with_code_0() {
     let dir = std::env::temp_dir().join(format!("rutsubo-ctrlc-{}", std::process::id()));
     let (status, out) = interrupt(
         &[
-            "--source",
-            "demo",
-            "--headless",
-            "--frames",
-            "1000000",
-            "--every",
-            "100000",
-            "--out",
+            "render", "--source", "demo", "--frames", "1000000", "--every", "100000", "--out",
         ]
         .iter()
         .copied()

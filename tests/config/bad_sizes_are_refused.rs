@@ -15,7 +15,7 @@ fn a_headless_size_beyond_any_texture_is_refused_naming_size() {
     let dir = std::env::temp_dir().join(format!("rutsubo-size-{}", std::process::id()));
     let dir = dir.to_str().unwrap();
     for size in ["100000x100000", "0x10", "4294967295x2"] {
-        let (ok, err) = rutsubo(&["--headless", "--frames", "1", "--size", size, "--out", dir]);
+        let (ok, err) = rutsubo(&["render", "--frames", "1", "--size", size, "--out", dir]);
         assert!(!ok, "--size {size} was accepted");
         assert!(
             err.contains("--size") && err.contains(size),
@@ -34,7 +34,7 @@ fn a_headless_size_the_device_cannot_read_back_is_refused_naming_size() {
     // buffer, more than wgpu's default limit.
     let dir = std::env::temp_dir().join(format!("rutsubo-size-dev-{}", std::process::id()));
     let (ok, err) = rutsubo(&[
-        "--headless",
+        "render",
         "--frames",
         "1",
         "--size",

@@ -1,5 +1,5 @@
 //! Camera choice on the command line: `--source camera[:N|:NAME]`,
-//! `--camera-size`, `--camera-fps`, `--list-cameras`. No camera here: the
+//! `--camera-size`, `--camera-fps`, `list-cameras`. No camera here: the
 //! parsing, the refusals and the fallback to the demo are what is checked.
 
 use rutsubo::CameraRequest;
@@ -35,11 +35,11 @@ fn the_command_line_refuses_bad_camera_formats_before_starting() {
     let exe = env!("CARGO_BIN_EXE_rutsubo");
     let out = Command::new(exe)
         .args([
+            "render",
             "--source",
             "camera",
             "--camera-size",
             "wide",
-            "--headless",
             "--out",
             "/nonexistent",
         ])
@@ -54,7 +54,7 @@ fn the_command_line_refuses_bad_camera_formats_before_starting() {
 #[test]
 fn listing_cameras_in_a_build_without_them_says_so() {
     let out = Command::new(env!("CARGO_BIN_EXE_rutsubo"))
-        .arg("--list-cameras")
+        .arg("list-cameras")
         .output()
         .unwrap();
     assert!(!out.status.success());

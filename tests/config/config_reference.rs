@@ -1,4 +1,4 @@
-//! The config reference (`rutsubo::reference`, printed by `--print-config`)
+//! The config reference (`rutsubo::reference`, printed by `rutsubo print-config`)
 //! and the config agree: every key the config has is documented, every
 //! documented key is one the config takes, and the annotated print reads
 //! back as the config it printed.
@@ -89,7 +89,7 @@ fn the_annotated_print_reads_back_as_the_config() {
 #[test]
 fn print_config_prints_the_reference() {
     let out = std::process::Command::new(env!("CARGO_BIN_EXE_rutsubo"))
-        .arg("--print-config")
+        .arg("print-config")
         .output()
         .unwrap();
     assert!(out.status.success());

@@ -112,11 +112,11 @@ fn a_recording_replays_the_same_under_every_path() {
         std::fs::remove_dir_all(&rec).ok();
         let record_path = Path::compiled()[0];
         let args = [
+            "render",
             "--source",
             "demo",
             "--mode",
             "mixed",
-            "--headless",
             "--frames",
             "180",
             "--every",
@@ -147,9 +147,8 @@ fn a_recording_replays_the_same_under_every_path() {
             let text = run(
                 path,
                 &[
-                    "--replay",
+                    "replay",
                     rec.to_str().unwrap(),
-                    "--headless",
                     "--every",
                     "180",
                     "--size",
@@ -177,7 +176,7 @@ fn a_path_that_is_not_there_is_refused_by_name() {
     ] {
         let out = Command::new(env!("CARGO_BIN_EXE_rutsubo"))
             .env(ENV, value)
-            .args(["--print-config"])
+            .args(["print-config"])
             .output()
             .unwrap();
         let text = String::from_utf8_lossy(&out.stderr);

@@ -2,6 +2,8 @@
 //! errors, the fps-based reset and the particle cap on a fake clock, and the
 //! simulate command's determinism across thread counts.
 
+use rutsubo::driver::{Clock, Driver};
+use rutsubo::headless::Output;
 use rutsubo::{CaptureMode, Config, Show};
 
 fn demo_show(config: Config) -> Show {
@@ -61,18 +63,14 @@ fn the_demo_piles_its_visitors_at_the_bottom() {
 fn headless_demo_draws_coloured_particles_at_the_bottom() {
     let mut show = demo_show(demo_config());
     let out = std::env::temp_dir().join(format!("rutsubo-e2e-{}", std::process::id()));
-    let written = rutsubo::headless::run(
-        &mut show,
-        420,
-        140,
-        &out,
-        (384, 256),
-        rutsubo::headless::Driver::Live {
-            osc: None,
-            recorder: None,
-        },
-    )
-    .unwrap_or_else(|e| panic!("{e}"));
+    let mut driver = Driver::new(Clock::Fixed { rate: 60.0 });
+    let output = Output {
+        dir: out.clone(),
+        every: 140,
+        size: (384, 256),
+    };
+    let written = rutsubo::headless::run(&mut show, &mut driver, 420, &output)
+        .unwrap_or_else(|e| panic!("{e}"));
     assert_eq!(written.len(), 3);
     check_pile(&show);
     let img = image::open(written.last().unwrap()).unwrap().to_rgb8();

@@ -150,9 +150,9 @@ fn the_command_line_records_and_replays_a_headless_show() {
         )
     };
     let (ok, text) = run(&[
+        "render",
         "--source",
         "demo",
-        "--headless",
         "--frames",
         "240",
         "--every",
@@ -168,9 +168,8 @@ fn the_command_line_records_and_replays_a_headless_show() {
     ]);
     assert!(ok, "{text}");
     let (ok, text) = run(&[
-        "--replay",
+        "replay",
         rec.to_str().unwrap(),
-        "--headless",
         "--every",
         "240",
         "--size",

@@ -1,7 +1,7 @@
 //! The real window under a real X server (Xvfb, installed by CI): the show
 //! opens, presents frames, survives the window drill (1 x 1, minimised,
 //! zero size, lost surface, grown again), quits with code 0 on Q, Escape
-//! and after `--frames`, and without a display says to use `--headless`.
+//! and after `--frames`, and without a display says to use `rutsubo render`.
 
 use crate::common::{quit_by, report, under_xvfb};
 use std::process::Command;
@@ -46,7 +46,7 @@ fn without_a_display_the_message_suggests_headless() {
     assert_eq!(out.status.code(), Some(1));
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(
-        stderr.contains("cannot open a window") && stderr.contains("--headless"),
+        stderr.contains("cannot open a window") && stderr.contains("rutsubo render"),
         "{stderr}"
     );
 }

@@ -106,7 +106,7 @@ pub struct CameraListing {
     /// Its name (what `--source camera:NAME` matches).
     pub name: String,
     /// The formats it offers, or why they could not be read.
-    pub formats: Result<Vec<String>, String>,
+    pub formats: Result<Vec<String>, CaptureError>,
 }
 
 /// The cameras the system offers, with their formats (each is opened
@@ -131,7 +131,7 @@ pub fn list() -> Result<Vec<CameraListing>, CaptureError> {
                 });
                 formats.iter().map(describe).collect()
             })
-            .map_err(|e| e.to_string());
+            .map_err(|e| CaptureError::Camera(e.to_string()));
             CameraListing {
                 index: info.index().to_string(),
                 name: info.human_name(),

@@ -15,7 +15,9 @@ pub mod sequence;
 pub mod camera;
 
 pub use demo::DemoSource;
-pub use pixelize::{Background, BackgroundMode, ObjectCell, PixelizeParams, Segmenter, Silhouette};
+pub use pixelize::{
+    Background, BackgroundMode, ObjectCell, ParamError, PixelizeParams, Segmenter, Silhouette,
+};
 pub use sequence::ImageSequence;
 
 use std::path::PathBuf;

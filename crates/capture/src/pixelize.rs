@@ -62,20 +62,35 @@ impl Default for PixelizeParams {
     }
 }
 
+/// A capture parameter with a value it cannot take.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+#[error("parameter `{key}` = {value}: {reason}")]
+pub struct ParamError {
+    /// The full dotted key as in the config file, e.g. `capture.cols`.
+    pub key: &'static str,
+    /// The offending value, as written.
+    pub value: String,
+    /// What the value must be.
+    pub reason: &'static str,
+}
+
 impl PixelizeParams {
     /// Checks every value; errors name the key and the allowed range.
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), ParamError> {
+        let bad = |key, value: String, reason| Err(ParamError { key, value, reason });
         if !(1..=1024).contains(&self.cols) {
-            return Err(format!(
-                "capture.cols = {}: must lie in 1..=1024",
-                self.cols
-            ));
+            return bad(
+                "capture.cols",
+                self.cols.to_string(),
+                "must lie in 1..=1024",
+            );
         }
         if !(1..=1024).contains(&self.rows) {
-            return Err(format!(
-                "capture.rows = {}: must lie in 1..=1024",
-                self.rows
-            ));
+            return bad(
+                "capture.rows",
+                self.rows.to_string(),
+                "must lie in 1..=1024",
+            );
         }
         for (key, v) in [
             ("capture.threshold", self.threshold),
@@ -83,14 +98,12 @@ impl PixelizeParams {
             ("capture.background_adapt_rate", self.background_adapt_rate),
         ] {
             if !(v.is_finite() && (0.0..=1.0).contains(&v)) {
-                return Err(format!("{key} = {v}: must lie in 0..=1"));
+                return bad(key, v.to_string(), "must lie in 0..=1");
             }
         }
         if self.min_neighbours > 8 {
-            return Err(format!(
-                "capture.min_neighbours = {}: must lie in 0..=8",
-                self.min_neighbours
-            ));
+            let value = self.min_neighbours.to_string();
+            return bad("capture.min_neighbours", value, "must lie in 0..=8");
         }
         Ok(())
     }

@@ -46,14 +46,11 @@ fn to_frame(img: image::DynamicImage) -> Frame {
 }
 
 /// Whether `f`'s header names a readable image (its pixels are not read).
-fn header_reads(f: &Path) -> Result<(), String> {
-    image::ImageReader::open(f)
-        .map_err(|e| e.to_string())?
-        .with_guessed_format()
-        .map_err(|e| e.to_string())?
-        .into_dimensions()
-        .map(|_| ())
-        .map_err(|e| e.to_string())
+fn header_reads(f: &Path) -> Result<(), image::ImageError> {
+    image::ImageReader::open(f)?
+        .with_guessed_format()?
+        .into_dimensions()?;
+    Ok(())
 }
 
 impl ImageSequence {

@@ -75,37 +75,70 @@ fn compiled_names() -> String {
     names.join(", ")
 }
 
+/// Why no vector path could be chosen: each message names [`ENV`], the
+/// value, and the paths this build has.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum SimdError {
+    /// AVX2 asked of a build compiled without it.
+    #[error(
+        "{ENV}=avx2: this build has no AVX2 path (it was compiled for a target \
+         without AVX2 and FMA); it has: {have}"
+    )]
+    NoAvx2 {
+        /// The paths this build has.
+        have: String,
+    },
+    /// AVX-512 asked for: there is none.
+    #[error(
+        "{ENV}=avx512: there is no AVX-512 path (the eight-lane AVX2 code runs on \
+         AVX-512 machines too, with the same bits); this build has: {have}"
+    )]
+    NoAvx512 {
+        /// The paths this build has.
+        have: String,
+    },
+    /// A name that is no path.
+    #[error("{ENV}={value:?}: not a vector path; this build has: {have}")]
+    Unknown {
+        /// What was asked for.
+        value: String,
+        /// The paths this build has.
+        have: String,
+    },
+    /// This processor cannot run this build.
+    #[error("{OLD_CPU}")]
+    OldCpu,
+}
+
 impl FromStr for Path {
-    type Err = String;
+    type Err = SimdError;
 
     /// A path this build holds, by name; an error that names the value and
     /// the paths there are otherwise.
-    fn from_str(s: &str) -> Result<Self, String> {
+    fn from_str(s: &str) -> Result<Self, SimdError> {
         let have = compiled_names();
         match s.trim().to_ascii_lowercase().as_str() {
             "scalar" => Ok(Path::Scalar),
             "avx2" if HAS_AVX2 => Ok(Path::Avx2),
-            "avx2" => Err(format!(
-                "{ENV}=avx2: this build has no AVX2 path (it was compiled for a target \
-                 without AVX2 and FMA); it has: {have}"
-            )),
-            "avx512" => Err(format!(
-                "{ENV}=avx512: there is no AVX-512 path (the eight-lane AVX2 code runs on \
-                 AVX-512 machines too, with the same bits); this build has: {have}"
-            )),
-            other => Err(format!(
-                "{ENV}={other:?}: not a vector path; this build has: {have}"
-            )),
+            "avx2" => Err(SimdError::NoAvx2 { have }),
+            "avx512" => Err(SimdError::NoAvx512 { have }),
+            other => Err(SimdError::Unknown {
+                value: other.to_string(),
+                have,
+            }),
         }
     }
 }
 
 /// The path [`ENV`] asks for, or [`Path::best`] where it is unset or empty.
-pub fn from_env() -> Result<Path, String> {
+pub fn from_env() -> Result<Path, SimdError> {
     match std::env::var(ENV) {
         Ok(v) if !v.trim().is_empty() => v.parse(),
         Ok(_) | Err(std::env::VarError::NotPresent) => Ok(Path::best()),
-        Err(std::env::VarError::NotUnicode(v)) => Err(format!("{ENV}={v:?}: not a vector path")),
+        Err(std::env::VarError::NotUnicode(v)) => Err(SimdError::Unknown {
+            value: v.to_string_lossy().into_owned(),
+            have: compiled_names(),
+        }),
     }
 }
 
@@ -158,12 +191,12 @@ pub fn refuse_old_cpu() -> ! {
     std::process::exit(1)
 }
 
-/// [`cpu_supported`] as a result, [`OLD_CPU`] its error.
-pub fn check_cpu() -> Result<(), &'static str> {
+/// [`cpu_supported`] as a result.
+pub fn check_cpu() -> Result<(), SimdError> {
     if cpu_supported() {
         Ok(())
     } else {
-        Err(OLD_CPU)
+        Err(SimdError::OldCpu)
     }
 }
 
@@ -171,7 +204,7 @@ static SELECTED: OnceLock<Path> = OnceLock::new();
 
 /// Checks the processor and fixes the path from [`ENV`] for the rest of the
 /// process (the first call decides). Returns the path in use.
-pub fn init() -> Result<Path, String> {
+pub fn init() -> Result<Path, SimdError> {
     check_cpu()?;
     let path = from_env()?;
     Ok(*SELECTED.get_or_init(|| path))
@@ -200,12 +233,12 @@ mod tests {
         for p in Path::compiled() {
             assert_eq!(p.name().parse::<Path>(), Ok(*p));
         }
-        let e = "neon".parse::<Path>().unwrap_err();
+        let e = "neon".parse::<Path>().unwrap_err().to_string();
         assert!(
             e.contains("RUTSUBO_SIMD=\"neon\"") && e.contains("scalar"),
             "{e}"
         );
-        let e = "avx512".parse::<Path>().unwrap_err();
+        let e = "avx512".parse::<Path>().unwrap_err().to_string();
         assert!(e.contains("no AVX-512 path"), "{e}");
         assert_eq!(Path::best() == Path::Avx2, HAS_AVX2);
     }
