@@ -5,7 +5,6 @@
 //! `render::UiLayer`.
 
 use capture::BackgroundMode;
-use sph_core::SolverKind;
 use springs::Stiffness;
 use std::path::PathBuf;
 use std::time::Instant;
@@ -230,29 +229,18 @@ fn widgets(ui: &mut egui::Ui, c: &mut Config) -> egui::Response {
             }
         });
     ui.separator();
+    // Each method says what it offers (sph_core's registry): a new solver
+    // appears here without a line of the panel changing.
     ui.horizontal(|ui| {
         ui.label("solver");
-        ui.radio_value(&mut c.sph.solver, SolverKind::Flip, "flip");
-        ui.radio_value(&mut c.sph.solver, SolverKind::Wcsph, "wcsph");
+        for method in sph_core::solver::REGISTRY {
+            ui.radio_value(&mut c.sph.solver, method.kind, method.name);
+        }
     });
-    match c.sph.solver {
-        SolverKind::Flip => {
-            ui.add(
-                egui::Slider::new(&mut c.sph.flip.flip_ratio, 0.0..=1.0)
-                    .text("FLIP ratio (less: more viscous)"),
-            );
-            ui.add(
-                egui::Slider::new(&mut c.sph.flip.cfl, 0.5..=5.0)
-                    .text("cells a substep (less: finer, slower)"),
-            );
-        }
-        SolverKind::Wcsph => {
-            ui.add(egui::Slider::new(&mut c.sph.wcsph.viscosity, 0.0..=20.0).text("viscosity"));
-            ui.add(
-                egui::Slider::new(&mut c.sph.wcsph.cfl, 0.05..=0.5)
-                    .text("sound CFL (less: finer, slower)"),
-            );
-        }
+    for control in sph_core::solver::registration(c.sph.solver).controls {
+        let (lo, hi) = control.range;
+        let value = (control.value)(&mut c.sph);
+        ui.add(egui::Slider::new(value, lo..=hi).text(control.label));
     }
     let mut g = -c.sph.gravity.y;
     if ui

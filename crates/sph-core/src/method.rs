@@ -1,7 +1,8 @@
 //! The seam every method plugs into, a leaf of the crate: [`Method`] (one
 //! way of advancing particles by a frame), [`Coupling`] (other physics
-//! acting on the particles) and [`FrameReport`]. The registry that picks a
-//! method is [`crate::Solver`]; the methods live in `solvers/`.
+//! acting on the particles), [`FrameReport`], and [`Control`] (a tunable a
+//! method offers the tuning panel). The registry that picks a method is
+//! `solver.rs`; the methods live in `solvers/`.
 
 use glam::Vec2;
 use std::fmt::Debug;
@@ -89,5 +90,29 @@ pub trait Method: Debug + Send {
     /// index): a method that keeps particle indices between frames follows.
     fn reordered(&mut self, remap: &[u32]) {
         let _ = remap;
+    }
+}
+
+/// One tunable a method offers the tuning panel, which draws it as a slider
+/// without knowing the method: the config key it edits, a label, the range
+/// offered (the config may allow more), and where the value lives.
+#[derive(Clone, Copy)]
+pub struct Control {
+    /// The full dotted key, e.g. `sph.flip.flip_ratio`.
+    pub key: &'static str,
+    /// What the slider says.
+    pub label: &'static str,
+    /// Lowest and highest value the slider offers.
+    pub range: (f32, f32),
+    /// The value in a configuration.
+    pub value: fn(&mut Params) -> &mut f32,
+}
+
+impl Debug for Control {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Control")
+            .field("key", &self.key)
+            .field("range", &self.range)
+            .finish_non_exhaustive()
     }
 }

@@ -2,23 +2,57 @@
 //! benches and the tests call, whatever method `Params::solver` names.
 //!
 //! A method is a [`Method`] (`method.rs`, the seam's traits) in `solvers/`;
-//! adding one is a new file there and one line in [`method_for`]. Every method keeps the guarantees of the crate:
+//! adding one is a new file there, its variant of [`SolverKind`] and its
+//! `[sph.<name>]` section in `params.rs`, and one line in [`REGISTRY`].
+//! Every method keeps the guarantees of the crate:
 //! the same bits for any number of threads, no particle outside the tank, a
 //! non-finite particle parked and queued for removal.
 
 use crate::counters::Counters;
-use crate::method::{Coupling, FrameReport, Method};
+use crate::method::{Control, Coupling, FrameReport, Method};
 use crate::params::{Params, SolverKind};
 use crate::particles::Particles;
 use crate::solid::Solid;
 use crate::solvers;
 
-/// The registration table: the method of each kind.
+/// A method's entry in the registry.
+#[derive(Clone, Copy, Debug)]
+pub struct Registration {
+    /// Its kind, what `sph.solver` names.
+    pub kind: SolverKind,
+    /// Its name as `sph.solver` spells it.
+    pub name: &'static str,
+    /// The tunables it offers the panel.
+    pub controls: &'static [Control],
+    make: fn() -> Box<dyn Method>,
+}
+
+/// Every method, one line each.
+pub const REGISTRY: &[Registration] = &[
+    Registration {
+        kind: SolverKind::Flip,
+        name: "flip",
+        controls: solvers::flip::CONTROLS,
+        make: || Box::new(solvers::flip::Flip::default()),
+    },
+    Registration {
+        kind: SolverKind::Wcsph,
+        name: "wcsph",
+        controls: solvers::wcsph::CONTROLS,
+        make: || Box::new(solvers::wcsph::Wcsph::default()),
+    },
+];
+
+/// The registry's entry for `kind`.
+pub fn registration(kind: SolverKind) -> &'static Registration {
+    REGISTRY
+        .iter()
+        .find(|r| r.kind == kind)
+        .expect("every SolverKind is registered (tested)")
+}
+
 fn method_for(kind: SolverKind) -> Box<dyn Method> {
-    match kind {
-        SolverKind::Wcsph => Box::new(solvers::wcsph::Wcsph::default()),
-        SolverKind::Flip => Box::new(solvers::flip::Flip::default()),
-    }
+    (registration(kind).make)()
 }
 
 /// The solver the rest of the program calls: a method chosen by
@@ -121,5 +155,32 @@ impl Solver {
         let remap = particles.reorder(self.method.cell_order()?)?;
         self.method.reordered(remap);
         Some(remap)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every kind has one entry, spelt as the config spells it, and its
+    /// controls edit keys of its own section.
+    #[test]
+    fn every_kind_is_registered_once_under_its_config_name() {
+        for kind in [SolverKind::Flip, SolverKind::Wcsph] {
+            let entries: Vec<_> = REGISTRY.iter().filter(|r| r.kind == kind).collect();
+            assert_eq!(entries.len(), 1, "{kind:?}");
+            let r = entries[0];
+            let spelt: String = toml::Value::try_from(kind).unwrap().try_into().unwrap();
+            assert_eq!(r.name, spelt);
+            let mut params = Params::default();
+            for c in r.controls {
+                assert!(c.key.starts_with(&format!("sph.{}.", r.name)), "{}", c.key);
+                assert!(c.range.0 < c.range.1, "{}", c.key);
+                *(c.value)(&mut params) = c.range.1;
+                params
+                    .validate()
+                    .unwrap_or_else(|e| panic!("{}: {e}", c.key));
+            }
+        }
     }
 }

@@ -24,7 +24,7 @@ use super::poisson::{Poisson, SolveReport, Workspace};
 use crate::counters::Counters;
 use crate::grid::Grid;
 use crate::lanes::{self, LANES, Lanes};
-use crate::method::{Coupling, FrameReport, Method};
+use crate::method::{Control, Coupling, FrameReport, Method};
 use crate::params::Params;
 use crate::particles::Particles;
 use crate::passes::{self, Surface};
@@ -61,6 +61,22 @@ const SOLID_LEAK: f32 = 1e-3;
 /// it crept; with three (8.4 rad), and at every link frequency from 20 to
 /// 240 Hz under this bound, it stayed at rest for 20 s.
 const COUPLED_PHASE: f32 = 8.5;
+
+/// What the tuning panel offers of FLIP.
+pub const CONTROLS: &[Control] = &[
+    Control {
+        key: "sph.flip.flip_ratio",
+        label: "FLIP ratio (less: more viscous)",
+        range: (0.0, 1.0),
+        value: |p| &mut p.flip.flip_ratio,
+    },
+    Control {
+        key: "sph.flip.cfl",
+        label: "cells a substep (less: finer, slower)",
+        range: (0.5, 5.0),
+        value: |p| &mut p.flip.cfl,
+    },
+];
 
 /// Faces or cells one task of a pass over the whole grid takes.
 const FACE_CHUNK: usize = 8192;

@@ -22,7 +22,7 @@ use crate::counters::Counters;
 use crate::grid::Grid;
 use crate::kernels::Kernels;
 use crate::lanes::{LANES, Lane, Plain};
-use crate::method::{Coupling, FrameReport, Method};
+use crate::method::{Control, Coupling, FrameReport, Method};
 use crate::params::{Params, PressureForm};
 use crate::particles::Particles;
 use crate::passes::{self, Surface};
@@ -30,6 +30,22 @@ use crate::simd;
 use crate::solid::Solid;
 use crate::walls::WallTable;
 use crate::windows::for_each_row_group;
+
+/// What the tuning panel offers of WCSPH.
+pub const CONTROLS: &[Control] = &[
+    Control {
+        key: "sph.wcsph.viscosity",
+        label: "viscosity",
+        range: (0.0, 20.0),
+        value: |p| &mut p.wcsph.viscosity,
+    },
+    Control {
+        key: "sph.wcsph.cfl",
+        label: "sound CFL (less: finer, slower)",
+        range: (0.05, 0.5),
+        value: |p| &mut p.wcsph.cfl,
+    },
+];
 
 /// Particles the integration stream steps at once (`f32x8`).
 const STREAM_LANES: usize = 8;
