@@ -35,6 +35,9 @@ pub enum SpawnPolicy {
     Key,
 }
 
+/// Most simulation threads `show.threads` takes.
+const MAX_THREADS: usize = 256;
+
 /// Parameters of the show.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -62,6 +65,9 @@ pub struct ShowParams {
     pub particle_radius: f32,
     /// The visitor's live shadow pushes the water (settings in `[touch]`).
     pub touch: bool,
+    /// Threads the simulation runs on, a pool of its own beside capture's
+    /// (0: one a core, or `RAYON_NUM_THREADS` where set).
+    pub threads: usize,
 }
 
 impl Default for ShowParams {
@@ -78,6 +84,7 @@ impl Default for ShowParams {
             source_timeout: 5.0,
             particle_radius: 0.62,
             touch: true,
+            threads: 0,
         }
     }
 }
@@ -133,6 +140,13 @@ impl ShowParams {
                 key: "show.particle_cap",
                 value: self.particle_cap.to_string(),
                 reason: "must lie in 1..=2000000",
+            });
+        }
+        if self.threads > MAX_THREADS {
+            return Err(ParamError {
+                key: "show.threads",
+                value: self.threads.to_string(),
+                reason: "must lie in 0..=256 (0: one a core)",
             });
         }
         Ok(())

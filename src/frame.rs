@@ -74,9 +74,11 @@ impl Show {
         let cap = config.show.particle_cap;
         let timeout = config.show.source_timeout;
         let file_capture = config.capture;
+        let mut tank = Tank::new(&config.sph, config.springs, cap + HEADROOM);
+        tank.set_threads(config.show.threads);
         Self {
             capture: CaptureLink::new(mode, source, fallback, config.capture, timeout),
-            tank: Tank::new(&config.sph, config.springs, cap + HEADROOM),
+            tank,
             policy: Policy::default(),
             touch: Touch::default(),
             silhouette: Silhouette::default(),
@@ -228,6 +230,7 @@ impl Show {
             self.capture.command(CaptureCommand::SetParams(new.capture));
         }
         self.tank.set_spring_params(new.springs);
+        self.tank.set_threads(new.show.threads);
         self.config = new;
         if structural {
             self.policy.request_clear("new tank or particle size");

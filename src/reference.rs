@@ -361,6 +361,12 @@ pub const KEYS: &[KeyDoc] = &[
         "true or false",
     ),
     k(
+        "show.threads",
+        "threads the simulation runs on, a pool of its own beside capture's (0: one a core, or RAYON_NUM_THREADS where set)",
+        "",
+        "0 ..= 256",
+    ),
+    k(
         "touch.strength",
         "how much of the shadow's speed the water takes (0: a still wall that only displaces)",
         "",

@@ -20,6 +20,8 @@ pub struct Tank {
     particles: Particles,
     springs: Springs,
     solver: Solver,
+    /// The threads the solver's own pool was given ([`Self::set_threads`]).
+    threads: Option<usize>,
     /// Frames stepped, for [`REORDER_EVERY`].
     frames: u64,
 }
@@ -32,7 +34,22 @@ impl Tank {
             particles: Particles::with_capacity(capacity),
             springs: Springs::new(springs),
             solver: Solver::for_params(sph),
+            threads: None,
             frames: 0,
+        }
+    }
+
+    /// Runs the solver on a pool of its own with `threads` workers (0: one
+    /// a core), when that is not already so. Where the system refuses the
+    /// threads, it says so once and the solver stays on the pool it had.
+    pub fn set_threads(&mut self, threads: usize) {
+        if self.threads == Some(threads) {
+            return;
+        }
+        self.threads = Some(threads);
+        match self.solver.use_own_pool(threads) {
+            Ok(()) => log::info!("simulation on {} threads", self.solver.threads()),
+            Err(e) => log::warn!("show.threads = {threads}: cannot start the threads ({e})"),
         }
     }
 
@@ -146,8 +163,12 @@ impl Tank {
     /// and solver scratch are rebuilt; the counters are kept.
     pub fn reset(&mut self, sph: &Params, springs: SpringParams, capacity: usize) {
         let counters = std::mem::take(&mut self.solver.counters);
+        let threads = self.threads;
         *self = Self::new(sph, springs, capacity);
         self.solver.counters = counters;
+        if let Some(threads) = threads {
+            self.set_threads(threads);
+        }
     }
 
     /// For the panic drill only: breaks the invariant every solver relies on

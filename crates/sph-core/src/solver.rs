@@ -62,6 +62,9 @@ fn method_for(kind: SolverKind) -> Box<dyn Method> {
 pub struct Solver {
     kind: SolverKind,
     method: Box<dyn Method>,
+    /// The pool the frames run on, when the solver has one of its own;
+    /// else the caller's (rayon's global pool outside any).
+    pool: Option<std::sync::Arc<rayon::ThreadPool>>,
     /// Stage timers and guard counts of every frame stepped.
     pub counters: Counters,
 }
@@ -78,6 +81,7 @@ impl Solver {
         Self {
             kind,
             method: method_for(kind),
+            pool: None,
             counters: Counters::default(),
         }
     }
@@ -90,6 +94,29 @@ impl Solver {
     /// The method in use.
     pub fn kind(&self) -> SolverKind {
         self.kind
+    }
+
+    /// Runs the frames on a pool of the solver's own with `threads` workers
+    /// (0: `RAYON_NUM_THREADS` where set, else one a core), so that other
+    /// rayon work of the program (capture's) and the solver's never wait
+    /// for each other's workers, and the pressure solve's team barrier
+    /// blocks none but the solver's own. The results are the same bits for
+    /// any number of threads. An error (and no change) when the system
+    /// refuses the threads.
+    pub fn use_own_pool(&mut self, threads: usize) -> Result<(), rayon::ThreadPoolBuildError> {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .thread_name(|i| format!("solver-{i}"))
+            .build()?;
+        self.pool = Some(std::sync::Arc::new(pool));
+        Ok(())
+    }
+
+    /// Threads a frame runs on.
+    pub fn threads(&self) -> usize {
+        self.pool
+            .as_ref()
+            .map_or_else(rayon::current_num_threads, |p| p.current_num_threads())
     }
 
     /// Advances `particles` by `frame_dt` seconds with nothing coupled.
@@ -131,15 +158,18 @@ impl Solver {
         }
         let solid = solid.filter(|s| !s.is_empty());
         let (method, counters) = (&mut self.method, &mut self.counters);
-        // The whole frame runs on a thread of the rayon pool (at once where
-        // the caller is one). Called from another thread, each of the
+        // The whole frame runs on a thread of the solver's pool, or of the
+        // caller's (at once where the caller is one of its threads). Called from another thread, each of the
         // frame's parallel loops would be sent to the pool and waited for
         // on its own, which costs a wake-up of a worker and of the caller
         // each time: tens of microseconds on a virtual machine, several
         // times a substep.
-        let report = rayon::scope(|_| {
-            method.step_frame(particles, params, frame_dt, coupling, solid, counters)
-        });
+        let mut frame =
+            || method.step_frame(particles, params, frame_dt, coupling, solid, counters);
+        let report = match &self.pool {
+            Some(pool) => pool.install(frame),
+            None => rayon::scope(move |_| frame()),
+        };
         self.counters.frames += 1;
         report
     }

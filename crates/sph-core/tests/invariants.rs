@@ -262,6 +262,20 @@ fn run_with_threads(defaults: Params, threads: usize) -> Particles {
     })
 }
 
+/// The solver on a pool of its own (what the show does), called from a
+/// thread outside any pool.
+fn run_on_own_pool(defaults: Params, threads: usize) -> Particles {
+    let mut params = defaults;
+    let mut particles = scenario::dam_break_with(&mut params, 3000);
+    let mut solver = Solver::for_params(&params);
+    solver.use_own_pool(threads).unwrap();
+    assert_eq!(solver.threads(), threads);
+    for _ in 0..30 {
+        solver.step_frame(&mut particles, &params, FRAME);
+    }
+    particles
+}
+
 #[test]
 fn one_and_two_threads_give_identical_bits() {
     for params in solvers() {
@@ -269,7 +283,8 @@ fn one_and_two_threads_give_identical_bits() {
         let a = run_with_threads(params, 1);
         let b = run_with_threads(params, 2);
         let c = run_with_threads(params, 3);
-        for (name, other) in [("2 threads", &b), ("3 threads", &c)] {
+        let own = run_on_own_pool(params, 3);
+        for (name, other) in [("2 threads", &b), ("3 threads", &c), ("own pool", &own)] {
             for i in 0..a.len() {
                 assert_eq!(
                     a.pos()[i].to_array().map(f32::to_bits),
