@@ -72,21 +72,225 @@ const FACE_CHUNK: usize = 8192;
 /// could hold all the water while the other threads sat idle.
 const P2G_ROWS: usize = 4;
 
-/// Copies the face velocities `vel` into `old` and adds `dv` to those of
-/// faces with particle weight, in one parallel pass.
-fn keep_and_accelerate(vel: &mut [f32], old: &mut Vec<f32>, weight: &[f32], dv: f32) {
-    old.resize(vel.len(), 0.0);
-    vel.par_chunks_mut(FACE_CHUNK)
-        .zip(old.par_chunks_mut(FACE_CHUNK))
-        .zip(weight.par_chunks(FACE_CHUNK))
-        .for_each(|((vel, old), weight)| {
-            for ((v, o), w) in vel.iter_mut().zip(old).zip(weight) {
-                *o = *v;
-                if *w > 0.0 {
-                    *v += dv;
+/// The MAC grid's shape: `nx` x `ny` square cells from the floor up, row by
+/// row, and where each cell and face lies in its grid's array. Cell (i, j)
+/// is centred at ((i + ½) dx, (j + ½) dx); u face (i, j), which carries x
+/// velocity, is the left side of cell (i, j), at (i dx, (j + ½) dx); v face
+/// (i, j), which carries y velocity, is its bottom, at ((i + ½) dx, j dx).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+struct Shape {
+    nx: usize,
+    ny: usize,
+}
+
+impl Shape {
+    /// Cells: nx x ny.
+    fn cells(self) -> usize {
+        self.nx * self.ny
+    }
+
+    /// u faces: (nx + 1) x ny, the side walls included.
+    fn u_faces(self) -> usize {
+        (self.nx + 1) * self.ny
+    }
+
+    /// v faces: nx x (ny + 1), the floor and the open top included.
+    fn v_faces(self) -> usize {
+        self.nx * (self.ny + 1)
+    }
+
+    /// Index of cell (i, j).
+    #[inline(always)]
+    fn cell(self, i: usize, j: usize) -> usize {
+        j * self.nx + i
+    }
+
+    /// Column and row of the cell at index `c`.
+    #[inline(always)]
+    fn cell_at(self, c: usize) -> (usize, usize) {
+        (c % self.nx, c / self.nx)
+    }
+
+    /// Index of u face (i, j).
+    #[inline(always)]
+    fn u(self, i: usize, j: usize) -> usize {
+        j * (self.nx + 1) + i
+    }
+
+    /// Index of v face (i, j).
+    #[inline(always)]
+    fn v(self, i: usize, j: usize) -> usize {
+        j * self.nx + i
+    }
+}
+
+/// The faces of one axis of the MAC grid (u or v, see [`Shape`]), each
+/// column indexed as [`Shape::u`] or [`Shape::v`] say.
+#[derive(Debug, Default)]
+struct Faces {
+    /// Velocity across the face [m/s].
+    vel: Vec<f32>,
+    /// Weight of the particles the transfer to the grid gathered at the
+    /// face (0: none reached it).
+    weight: Vec<f32>,
+    /// Velocity as the transfer to the grid left it, before gravity and the
+    /// projection [m/s]: FLIP's change is `vel - old`.
+    old: Vec<f32>,
+    /// The face's coefficient in the pressure matrix and gradient: 1 /
+    /// (density over rest) of the particles around it, 0 where a moving
+    /// solid closes it, [`SOLID_LEAK`] between the solid and a pocket.
+    coef: Vec<f32>,
+    /// Drift compensation's displacement across the face [m] (0 but in a
+    /// frame's last substep).
+    drift: Vec<f32>,
+    /// The transfer to the grid's sums: velocity times weight, weight,
+    /// density ratio times weight, and 0, side by side (one vector added
+    /// for all three).
+    sums: Vec<[f32; 4]>,
+    /// `vel`, `old` and `drift` side by side, and 0: the transfer back
+    /// samples all three at once, one load a corner.
+    samples: Vec<[f32; 4]>,
+}
+
+impl Faces {
+    /// Sizes what the transfer to the grid writes for `len` faces.
+    fn resize(&mut self, len: usize) {
+        self.vel.resize(len, 0.0);
+        self.weight.resize(len, 0.0);
+        self.coef.resize(len, 1.0);
+        self.sums.resize(len, [0.0; 4]);
+    }
+
+    /// Copies the velocities into `old` and adds `dv` to those of faces
+    /// with particle weight, in one parallel pass.
+    fn keep_and_accelerate(&mut self, dv: f32) {
+        self.old.resize(self.vel.len(), 0.0);
+        self.vel
+            .par_chunks_mut(FACE_CHUNK)
+            .zip(self.old.par_chunks_mut(FACE_CHUNK))
+            .zip(self.weight.par_chunks(FACE_CHUNK))
+            .for_each(|((vel, old), weight)| {
+                for ((v, o), w) in vel.iter_mut().zip(old).zip(weight) {
+                    *o = *v;
+                    if *w > 0.0 {
+                        *v += dv;
+                    }
                 }
-            }
-        });
+            });
+    }
+
+    /// Zero drift on `len` faces (substeps before a frame's last).
+    fn no_drift(&mut self, len: usize) {
+        self.drift.clear();
+        self.drift.resize(len, 0.0);
+    }
+
+    /// Fills [`Self::samples`] from the velocities and the drift.
+    fn pack_samples(&mut self) {
+        interleave(&mut self.samples, [&self.vel, &self.old, &self.drift]);
+    }
+}
+
+/// The MAC grid's cells (indexed as [`Shape::cell`] says).
+#[derive(Debug, Default)]
+struct Cells {
+    /// Particle weight gathered at each cell centre (a particle count).
+    fill: Vec<f32>,
+    /// Cells that hold a particle and lie outside a moving solid.
+    fluid: Vec<bool>,
+    /// Cells whose centre lies inside a moving solid (this substep; empty
+    /// without one).
+    solid: Vec<bool>,
+    /// Cells with a way to the air, and the flood's stack that finds them
+    /// ([`Flip::tie_pockets`]).
+    open: Vec<bool>,
+    flood: Vec<u32>,
+    /// The pressure solve's right-hand side: -dx times each fluid cell's
+    /// outflow [m²/s].
+    rhs: Vec<f32>,
+    /// The drift solve's: each cell's outward displacement flux times dx
+    /// [m²] ([`Flip::drift_rhs`]).
+    drift_rhs: Vec<f32>,
+    /// Pressure times dt / ρ₀ [m²/s].
+    phi: Vec<f32>,
+    /// Potential of the drift displacement [m²].
+    psi: Vec<f32>,
+}
+
+/// The particles in the grid's cell order (index: sorted position),
+/// gathered each substep; the transfer back writes their new state in
+/// place.
+#[derive(Debug, Default)]
+struct Sorted {
+    /// Position [m], padded by [`LANES`] zeros for separation's vectors.
+    x: Vec<f32>,
+    y: Vec<f32>,
+    /// Velocity [m/s].
+    vx: Vec<f32>,
+    vy: Vec<f32>,
+    /// Density over rest density (the particle's material).
+    density_ratio: Vec<f32>,
+}
+
+impl Sorted {
+    /// Positions, velocities and density ratios of `particles` in `order`,
+    /// in one pass.
+    fn gather(&mut self, particles: &Particles, params: &Params, order: &[u32]) {
+        let n = particles.len();
+        for col in [&mut self.x, &mut self.y] {
+            col.resize(n + LANES, 0.0);
+            col[n..].fill(0.0);
+        }
+        for col in [&mut self.vx, &mut self.vy] {
+            col.resize(n, 0.0);
+        }
+        self.density_ratio.resize(n, 1.0);
+        let (pos, vel, kind) = (&particles.pos, &particles.vel, &particles.kind);
+        self.x[..n]
+            .par_iter_mut()
+            .zip(self.y[..n].par_iter_mut())
+            .zip(self.vx.par_iter_mut().zip(self.vy.par_iter_mut()))
+            .zip(self.density_ratio.par_iter_mut())
+            .enumerate()
+            .with_min_len(4096)
+            .for_each(|(k, (((x, y), (vx, vy)), rho))| {
+                let i = order[k] as usize;
+                *x = pos[i].x;
+                *y = pos[i].y;
+                *vx = vel[i].x;
+                *vy = vel[i].y;
+                *rho = params.material(kind[i]).density_ratio;
+            });
+    }
+
+    /// Positions and velocities back into `particles`, particle `i` from
+    /// sorted position `rank[i]`, and each particle's density and pressure
+    /// as `density_pressure(i)` gives them, in one pass.
+    fn scatter(
+        &self,
+        particles: &mut Particles,
+        rank: &[u32],
+        density_pressure: impl Fn(usize) -> (f32, f32) + Sync,
+    ) {
+        particles
+            .pos
+            .par_iter_mut()
+            .zip(particles.vel.par_iter_mut())
+            .zip(
+                particles
+                    .density
+                    .par_iter_mut()
+                    .zip(particles.pressure.par_iter_mut()),
+            )
+            .enumerate()
+            .with_min_len(4096)
+            .for_each(|(i, ((x, v), (rho, p)))| {
+                let k = rank[i] as usize;
+                *x = Vec2::new(self.x[k], self.y[k]);
+                *v = Vec2::new(self.vx[k], self.vy[k]);
+                (*rho, *p) = density_pressure(i);
+            });
+    }
 }
 
 /// The FLIP solver's scratch: the particle grid, the MAC grid and the
@@ -95,65 +299,29 @@ fn keep_and_accelerate(vel: &mut [f32], old: &mut Vec<f32>, weight: &[f32], dv: 
 pub struct Flip {
     /// Particles sorted into pressure cells.
     pub grid: Grid,
+    sorted: Sorted,
+    /// The free surface, for depth damping.
     surface: Surface,
+    shape: Shape,
+    /// Cell edge [m].
+    dx: f32,
+    cells: Cells,
+    /// x velocity on the cells' sides.
+    u: Faces,
+    /// y velocity on the cells' tops and bottoms.
+    v: Faces,
+    /// The pressure matrix, and what the pressure solve works in and the
+    /// drift solve, which runs on the same matrix beside it.
     poisson: Poisson,
-    /// What the pressure solve works in, and the drift solve, which runs on
-    /// the same matrix beside it.
     pressure_work: Workspace,
     drift_work: Workspace,
-    nx: usize,
-    ny: usize,
-    dx: f32,
-    sx: Vec<f32>,
-    sy: Vec<f32>,
-    svx: Vec<f32>,
-    svy: Vec<f32>,
-    /// Density over rest density of each sorted particle (its material).
-    srho: Vec<f32>,
-    /// Each face's 1 / (density over rest), from the particles around it.
-    cu: Vec<f32>,
-    cv: Vec<f32>,
-    /// x velocity on vertical faces, (nx + 1) x ny, and its P2G weight.
-    u: Vec<f32>,
-    wu: Vec<f32>,
-    u_old: Vec<f32>,
-    /// y velocity on horizontal faces, nx x (ny + 1), and its P2G weight.
-    v: Vec<f32>,
-    wv: Vec<f32>,
-    v_old: Vec<f32>,
-    /// Particle weight gathered at each cell centre (a particle count).
-    fill: Vec<f32>,
-    fluid: Vec<bool>,
-    /// Cells whose centre lies inside a moving solid (this substep).
-    solid_cell: Vec<bool>,
-    /// Cells with a way to the air, and the flood's stack that finds them
-    /// ([`Self::tie_pockets`]).
-    open: Vec<bool>,
-    flood: Vec<u32>,
-    rhs: Vec<f32>,
-    drift_rhs: Vec<f32>,
-    /// Pressure times dt / ρ₀ [m²/s] per cell.
-    phi: Vec<f32>,
-    /// Potential of the drift displacement [m²] per cell, and the
-    /// displacement on the faces [m].
-    psi: Vec<f32>,
-    du: Vec<f32>,
-    dv: Vec<f32>,
-    /// Each u face's velocity, its velocity before the projection and its
-    /// drift, side by side (and v's): the transfer back samples all three at
-    /// once, one load a corner. The transfer to the grid sums a face's
-    /// velocity, weight and density in them first.
-    u3: Vec<[f32; 4]>,
-    v3: Vec<[f32; 4]>,
     /// Largest face speed after the last projection [m/s].
     grid_speed: f32,
-    new_pos: Vec<Vec2>,
-    new_vel: Vec<Vec2>,
+    /// Separation's push on each sorted particle [m].
     shift: Vec<Vec2>,
     /// The coupling's particles, sub-cycled after the transfer.
     coupled: passes::SubCycle,
 }
-
 impl Method for Flip {
     fn step_frame(
         &mut self,
@@ -201,14 +369,14 @@ impl Flip {
         let nx = ((params.tank.width / target).round() as usize).max(1);
         let dx = params.tank.width / nx as f32;
         let ny = ((params.tank.height / dx - 1e-3).ceil() as usize).max(1);
-        if (nx, ny, dx) != (self.nx, self.ny, self.dx) {
-            self.nx = nx;
-            self.ny = ny;
+        let shape = Shape { nx, ny };
+        if (shape, dx) != (self.shape, self.dx) {
+            self.shape = shape;
             self.dx = dx;
-            self.phi.clear();
-            self.phi.resize(nx * ny, 0.0);
-            self.psi.clear();
-            self.psi.resize(nx * ny, 0.0);
+            for potential in [&mut self.cells.phi, &mut self.cells.psi] {
+                potential.clear();
+                potential.resize(shape.cells(), 0.0);
+            }
         }
     }
 
@@ -226,7 +394,7 @@ impl Flip {
         // The grid's speed of the last substep, where there is one: a few
         // particles of a splash outrun the flow, and moving them more than a
         // cell a substep does no harm, while the flow itself must not.
-        let flow = if self.u.len() == (self.nx + 1) * self.ny && self.grid_speed > 0.0 {
+        let flow = if self.u.vel.len() == self.shape.u_faces() && self.grid_speed > 0.0 {
             self.grid_speed.min(passes::max_speed(particles, params))
         } else {
             passes::max_speed(particles, params)
@@ -268,7 +436,7 @@ impl Flip {
         self.body_forces(params, dt);
         match solid {
             Some(solid) => self.close_solid_faces(solid),
-            None => self.solid_cell.clear(),
+            None => self.cells.solid.clear(),
         }
         let t = counters.lap("p2g", t);
         self.project(params, dt, last, counters);
@@ -301,154 +469,94 @@ impl Flip {
         counters.lap("walls", t);
     }
 
-    /// Counting sort into pressure cells; positions, velocities and density
-    /// ratios copied into cell order in one pass.
+    /// Counting sort into pressure cells, and the particles gathered in
+    /// cell order.
     fn sort(&mut self, particles: &Particles, params: &Params) {
+        let Shape { nx, ny } = self.shape;
         self.grid
-            .build_cells_from_last_order(&particles.pos, self.nx, self.ny, self.dx);
-        let n = particles.len();
-        for v in [&mut self.sx, &mut self.sy, &mut self.svx, &mut self.svy] {
-            v.resize(n, 0.0);
-        }
-        self.srho.resize(n, 1.0);
-        let order = self.grid.order();
-        let (pos, vel, kind) = (&particles.pos, &particles.vel, &particles.kind);
-        self.sx
-            .par_iter_mut()
-            .zip(self.sy.par_iter_mut())
-            .zip(self.svx.par_iter_mut().zip(self.svy.par_iter_mut()))
-            .zip(self.srho.par_iter_mut())
-            .enumerate()
-            .with_min_len(4096)
-            .for_each(|(k, (((x, y), (vx, vy)), rho))| {
-                let i = order[k] as usize;
-                *x = pos[i].x;
-                *y = pos[i].y;
-                *vx = vel[i].x;
-                *vy = vel[i].y;
-                *rho = params.material(kind[i]).density_ratio;
-            });
+            .build_cells_from_last_order(&particles.pos, nx, ny, self.dx);
+        self.sorted.gather(particles, params, self.grid.order());
     }
 
     /// Particle velocities to the faces (bilinear weights, normalised), and
-    /// the particle weight at each cell centre. Each task gathers a band of
-    /// [`P2G_ROWS`] rows.
+    /// the particle weight at each cell centre.
     fn particles_to_grid(&mut self) {
-        let (nx, ny) = (self.nx, self.ny);
+        let shape = self.shape;
+        self.u.resize(shape.u_faces());
+        self.v.resize(shape.v_faces());
+        self.cells.fill.resize(shape.cells(), 0.0);
+        self.cells.fluid.resize(shape.cells(), false);
+        self.particles_to_u_faces();
+        self.particles_to_v_faces();
+    }
+
+    /// The transfer to the u faces (x = i dx, y = (j + ½) dx), whose rows
+    /// the cell centres share, so it gathers the cells' fill too; a row of
+    /// cells is fluid where it holds a particle. Each task takes a band of
+    /// [`P2G_ROWS`] rows and each particle that reaches it once, adding to
+    /// both rows of its stencil that lie in the band: each face still sums
+    /// its particles in sorted order.
+    fn particles_to_u_faces(&mut self) {
+        let shape = self.shape;
         let inv = 1.0 / self.dx;
-        self.u.resize((nx + 1) * ny, 0.0);
-        self.wu.resize((nx + 1) * ny, 0.0);
-        self.v.resize(nx * (ny + 1), 0.0);
-        self.wv.resize(nx * (ny + 1), 0.0);
-        self.fill.resize(nx * ny, 0.0);
-        self.cu.resize((nx + 1) * ny, 1.0);
-        self.cv.resize(nx * (ny + 1), 1.0);
-        self.fluid.resize(nx * ny, false);
-        let start = self.grid.cell_start();
-        let (sx, sy, svx, svy, srho) = (&self.sx, &self.sy, &self.svx, &self.svy, &self.srho);
-        let rows = P2G_ROWS;
-        // u faces (x = i dx, y = (j + ½) dx) and cell centres share the
-        // vertical weights; a row of cells is fluid where it holds a
-        // particle. A task takes a band of rows and each particle that
-        // reaches it once, adding to both rows of its stencil that lie in the
-        // band: each face still sums its particles in sorted order.
-        // A face's three sums (velocity, weight, density) side by side, one
-        // vector added for all three (the same operations as three sums).
-        self.u3.resize((nx + 1) * ny, [0.0; 4]);
-        self.v3.resize(nx * (ny + 1), [0.0; 4]);
-        let u_faces = rows * (nx + 1);
-        self.u
-            .par_chunks_mut(u_faces)
-            .zip(self.wu.par_chunks_mut(u_faces))
+        let (start, s) = (self.grid.cell_start(), &self.sorted);
+        let (u, cells) = (&mut self.u, &mut self.cells);
+        let (faces, band_cells) = (P2G_ROWS * (shape.nx + 1), P2G_ROWS * shape.nx);
+        u.vel
+            .par_chunks_mut(faces)
+            .zip(u.weight.par_chunks_mut(faces))
             .zip(
-                self.fill
-                    .par_chunks_mut(rows * nx)
-                    .zip(self.cu.par_chunks_mut(u_faces))
-                    .zip(self.fluid.par_chunks_mut(rows * nx)),
+                cells
+                    .fill
+                    .par_chunks_mut(band_cells)
+                    .zip(u.coef.par_chunks_mut(faces))
+                    .zip(cells.fluid.par_chunks_mut(band_cells)),
             )
-            .zip(self.u3.par_chunks_mut(u_faces))
+            .zip(u.sums.par_chunks_mut(faces))
             .enumerate()
             .with_max_len(1)
-            .for_each(|(band, (((u, wu), ((fill, cu), fluid)), sums))| {
-                let r0 = band * rows;
-                let starts = &start[r0 * nx..=r0 * nx + fluid.len()];
+            .for_each(|(band, (((vel, weight), ((fill, coef), fluid)), sums))| {
+                let r0 = band * P2G_ROWS;
+                let starts = &start[shape.cell(0, r0)..=shape.cell(0, r0) + fluid.len()];
                 for (f, s) in fluid.iter_mut().zip(starts.windows(2)) {
                     *f = s[1] > s[0];
                 }
                 sums.fill([0.0; 4]);
                 fill.fill(0.0);
-                let (r0, r1) = (r0 as isize, (r0 + fluid.len() / nx) as isize);
-                for k in row_span(start, nx, ny, r0 - 1, r1) {
-                    let fy = sy[k] * inv - 0.5;
-                    let j0 = fy.floor();
-                    let ty = fy - j0;
-                    let j0 = j0 as isize;
-                    let (i0, tx) = split(sx[k] * inv, nx - 1);
-                    let fx = sx[k] * inv - 0.5;
-                    let c0 = fx.floor();
-                    let tc = fx - c0;
-                    let c0 = c0 as isize;
-                    let carried = f32x4::from([svx[k], 1.0, srho[k], 0.0]);
-                    for (j, wy) in [(j0, 1.0 - ty), (j0 + 1, ty)] {
-                        if j < r0 || j >= r1 {
-                            continue;
-                        }
-                        let at = (j - r0) as usize;
-                        let (face, cell) = (at * (nx + 1) + i0, at * nx);
-                        add_weighted(&mut sums[face], (1.0 - tx) * wy, carried);
-                        add_weighted(&mut sums[face + 1], tx * wy, carried);
-                        // The weight a wall row or column would get folds
-                        // back onto the border, so cells at walls count as
-                        // full.
-                        let wf = if (j == 0 && j0 == -1) || (j == ny as isize - 1 && j0 == j) {
-                            1.0
-                        } else {
-                            wy
-                        };
-                        for (c, w) in [(c0, 1.0 - tc), (c0 + 1, tc)] {
-                            let c = c.clamp(0, nx as isize - 1) as usize;
-                            fill[cell + c] += w * wf;
-                        }
-                    }
+                let band = Band::new(shape, r0, fluid.len() / shape.nx);
+                for k in band.particles(start, -1, 1) {
+                    let carried = f32x4::from([s.vx[k], 1.0, s.density_ratio[k], 0.0]);
+                    band.add_to_u_faces(sums, fill, (s.x[k] * inv, s.y[k] * inv), carried);
                 }
-                normalise(sums, u, cu, wu);
+                normalise(sums, vel, coef, weight);
             });
-        // v faces (x = (i + ½) dx, y = j dx), ny + 1 rows, in bands as above.
-        self.v
-            .par_chunks_mut(rows * nx)
+    }
+
+    /// The transfer to the v faces (x = (i + ½) dx, y = j dx), ny + 1 rows,
+    /// in bands as [`Self::particles_to_u_faces`].
+    fn particles_to_v_faces(&mut self) {
+        let shape = self.shape;
+        let inv = 1.0 / self.dx;
+        let (start, s, v) = (self.grid.cell_start(), &self.sorted, &mut self.v);
+        let faces = P2G_ROWS * shape.nx;
+        v.vel
+            .par_chunks_mut(faces)
             .zip(
-                self.wv
-                    .par_chunks_mut(rows * nx)
-                    .zip(self.cv.par_chunks_mut(rows * nx)),
+                v.weight
+                    .par_chunks_mut(faces)
+                    .zip(v.coef.par_chunks_mut(faces)),
             )
-            .zip(self.v3.par_chunks_mut(rows * nx))
+            .zip(v.sums.par_chunks_mut(faces))
             .enumerate()
             .with_max_len(1)
-            .for_each(|(band, ((v, (wv, cv)), sums))| {
+            .for_each(|(band, ((vel, (weight, coef)), sums))| {
                 sums.fill([0.0; 4]);
-                let r0 = (band * rows) as isize;
-                let r1 = r0 + (v.len() / nx) as isize;
-                for k in row_span(start, nx, ny, r0 - 1, r1 - 1) {
-                    let (j0, ty) = split(sy[k] * inv, ny - 1);
-                    let j0 = j0 as isize;
-                    let fx = sx[k] * inv - 0.5;
-                    let i0 = fx.floor();
-                    let tx = fx - i0;
-                    let i0 = i0 as isize;
-                    let carried = f32x4::from([svy[k], 1.0, srho[k], 0.0]);
-                    for (j, wy) in [(j0, 1.0 - ty), (j0 + 1, ty)] {
-                        if j < r0 || j >= r1 {
-                            continue;
-                        }
-                        let row = (j - r0) as usize * nx;
-                        for (i, w) in [(i0, 1.0 - tx), (i0 + 1, tx)] {
-                            if (0..nx as isize).contains(&i) {
-                                add_weighted(&mut sums[row + i as usize], w * wy, carried);
-                            }
-                        }
-                    }
+                let band = Band::new(shape, band * P2G_ROWS, vel.len() / shape.nx);
+                for k in band.particles(start, -1, 0) {
+                    let carried = f32x4::from([s.vy[k], 1.0, s.density_ratio[k], 0.0]);
+                    band.add_to_v_faces(sums, (s.x[k] * inv, s.y[k] * inv), carried);
                 }
-                normalise(sums, v, cv, wv);
+                normalise(sums, vel, coef, weight);
             });
     }
 
@@ -456,15 +564,15 @@ impl Flip {
     /// and closes the side walls and the floor (the lid is left to the
     /// particles' wall pass, see [`Poisson::setup`]).
     fn body_forces(&mut self, params: &Params, dt: f32) {
-        let (nx, ny) = (self.nx, self.ny);
+        let shape = self.shape;
         let g = params.gravity * dt;
-        keep_and_accelerate(&mut self.u, &mut self.u_old, &self.wu, g.x);
-        keep_and_accelerate(&mut self.v, &mut self.v_old, &self.wv, g.y);
-        for j in 0..ny {
-            self.u[j * (nx + 1)] = 0.0;
-            self.u[j * (nx + 1) + nx] = 0.0;
+        self.u.keep_and_accelerate(g.x);
+        self.v.keep_and_accelerate(g.y);
+        for j in 0..shape.ny {
+            self.u.vel[shape.u(0, j)] = 0.0;
+            self.u.vel[shape.u(shape.nx, j)] = 0.0;
         }
-        self.v[..nx].fill(0.0);
+        self.v.vel[..shape.v(0, 1)].fill(0.0);
     }
 
     /// Makes the cells whose centre lies inside `solid` walls that move: no
@@ -472,32 +580,35 @@ impl Flip {
     /// velocity across it; the faces of pockets of water the solid shuts
     /// off from the air are all but closed instead ([`SOLID_LEAK`]).
     fn close_solid_faces(&mut self, solid: &Solid) {
-        let (nx, ny, dx) = (self.nx, self.ny, self.dx);
-        self.solid_cell.clear();
-        self.solid_cell.extend((0..nx * ny).map(|c| {
-            let centre = Vec2::new((c % nx) as f32 + 0.5, (c / nx) as f32 + 0.5) * dx;
+        let (shape, dx) = (self.shape, self.dx);
+        let (nx, ny) = (shape.nx, shape.ny);
+        let cells = &mut self.cells;
+        cells.solid.clear();
+        cells.solid.extend((0..shape.cells()).map(|c| {
+            let (i, j) = shape.cell_at(c);
+            let centre = Vec2::new(i as f32 + 0.5, j as f32 + 0.5) * dx;
             solid.distance(centre).is_some_and(|d| d < 0.0)
         }));
-        let inside = &self.solid_cell;
-        for (f, is_fluid) in self.fluid.iter_mut().enumerate() {
+        let inside = &cells.solid;
+        for (f, is_fluid) in cells.fluid.iter_mut().enumerate() {
             *is_fluid &= !inside[f];
         }
         for j in 0..ny {
             for i in 1..nx {
-                if inside[j * nx + i - 1] || inside[j * nx + i] {
+                if inside[shape.cell(i - 1, j)] || inside[shape.cell(i, j)] {
                     let face = Vec2::new(i as f32, j as f32 + 0.5) * dx;
-                    self.u[j * (nx + 1) + i] = solid.velocity(face).x;
-                    self.cu[j * (nx + 1) + i] = 0.0;
+                    self.u.vel[shape.u(i, j)] = solid.velocity(face).x;
+                    self.u.coef[shape.u(i, j)] = 0.0;
                 }
             }
         }
         for j in 1..=ny {
             for i in 0..nx {
-                let above = j < ny && inside[j * nx + i];
-                if above || inside[(j - 1) * nx + i] {
+                let above = j < ny && inside[shape.cell(i, j)];
+                if above || inside[shape.cell(i, j - 1)] {
                     let face = Vec2::new(i as f32 + 0.5, j as f32) * dx;
-                    self.v[j * nx + i] = solid.velocity(face).y;
-                    self.cv[j * nx + i] = 0.0;
+                    self.v.vel[shape.v(i, j)] = solid.velocity(face).y;
+                    self.v.coef[shape.v(i, j)] = 0.0;
                 }
             }
         }
@@ -508,31 +619,33 @@ impl Flip {
     /// (flooding from the air cells and the open top), and gives the faces
     /// between such a pocket and the solid [`SOLID_LEAK`].
     fn tie_pockets(&mut self) {
-        let (nx, ny) = (self.nx, self.ny);
-        let (fluid, solid) = (&self.fluid, &self.solid_cell);
-        let open = &mut self.open;
+        let shape = self.shape;
+        let (nx, ny) = (shape.nx, shape.ny);
+        let cells = &mut self.cells;
+        let (fluid, solid) = (&cells.fluid, &cells.solid);
+        let (u, v) = (&mut self.u.coef, &mut self.v.coef);
+        let open = &mut cells.open;
         open.clear();
-        open.resize(nx * ny, false);
-        let stack = &mut self.flood;
+        open.resize(shape.cells(), false);
+        let stack = &mut cells.flood;
         stack.clear();
-        for c in 0..nx * ny {
+        for c in 0..shape.cells() {
+            let (i, j) = shape.cell_at(c);
             let air = !fluid[c] && !solid[c];
-            let top = c / nx == ny - 1 && fluid[c] && self.cv[ny * nx + c % nx] > 0.0;
+            let top = j == ny - 1 && fluid[c] && v[shape.v(i, ny)] > 0.0;
             if air || top {
                 open[c] = true;
                 stack.push(c as u32);
             }
         }
-        // Neighbours of cell c through faces whose coefficient is not 0.
-        let (cu, cv) = (&self.cu, &self.cv);
+        // Neighbours of a cell through faces whose coefficient is not 0.
         while let Some(c) = stack.pop() {
-            let c = c as usize;
-            let (i, j) = (c % nx, c / nx);
+            let (i, j) = shape.cell_at(c as usize);
             let steps = [
-                (i > 0).then(|| (c - 1, cu[j * (nx + 1) + i])),
-                (i + 1 < nx).then(|| (c + 1, cu[j * (nx + 1) + i + 1])),
-                (j > 0).then(|| (c - nx, cv[j * nx + i])),
-                (j + 1 < ny).then(|| (c + nx, cv[(j + 1) * nx + i])),
+                (i > 0).then(|| (shape.cell(i - 1, j), u[shape.u(i, j)])),
+                (i + 1 < nx).then(|| (shape.cell(i + 1, j), u[shape.u(i + 1, j)])),
+                (j > 0).then(|| (shape.cell(i, j - 1), v[shape.v(i, j)])),
+                (j + 1 < ny).then(|| (shape.cell(i, j + 1), v[shape.v(i, j + 1)])),
             ];
             for (n, coefficient) in steps.into_iter().flatten() {
                 if coefficient > 0.0 && fluid[n] && !open[n] {
@@ -543,21 +656,21 @@ impl Flip {
         }
         for j in 0..ny {
             for i in 0..nx {
-                let c = j * nx + i;
+                let c = shape.cell(i, j);
                 if !fluid[c] || open[c] {
                     continue;
                 }
-                if i > 0 && solid[c - 1] {
-                    self.cu[j * (nx + 1) + i] = SOLID_LEAK;
+                if i > 0 && solid[shape.cell(i - 1, j)] {
+                    u[shape.u(i, j)] = SOLID_LEAK;
                 }
-                if i + 1 < nx && solid[c + 1] {
-                    self.cu[j * (nx + 1) + i + 1] = SOLID_LEAK;
+                if i + 1 < nx && solid[shape.cell(i + 1, j)] {
+                    u[shape.u(i + 1, j)] = SOLID_LEAK;
                 }
-                if j > 0 && solid[c - nx] {
-                    self.cv[j * nx + i] = SOLID_LEAK;
+                if j > 0 && solid[shape.cell(i, j - 1)] {
+                    v[shape.v(i, j)] = SOLID_LEAK;
                 }
-                if j + 1 < ny && solid[c + nx] {
-                    self.cv[(j + 1) * nx + i] = SOLID_LEAK;
+                if j + 1 < ny && solid[shape.cell(i, j + 1)] {
+                    v[shape.v(i, j + 1)] = SOLID_LEAK;
                 }
             }
         }
@@ -569,29 +682,12 @@ impl Flip {
     /// (position only; evening out the particles is not a matter of the time
     /// step, so once a frame does, as for separation).
     fn project(&mut self, params: &Params, dt: f32, last: bool, counters: &mut Counters) {
-        let (nx, ny, dx) = (self.nx, self.ny, self.dx);
-        self.rhs.resize(nx * ny, 0.0);
-        {
-            let (u, v, fluid) = (&self.u, &self.v, &self.fluid);
-            self.rhs
-                .par_chunks_mut(nx)
-                .enumerate()
-                .for_each(|(j, row)| {
-                    for (i, b) in row.iter_mut().enumerate() {
-                        let c = j * nx + i;
-                        *b = if fluid[c] {
-                            let outflow = u[j * (nx + 1) + i + 1] - u[j * (nx + 1) + i]
-                                + v[(j + 1) * nx + i]
-                                - v[j * nx + i];
-                            -dx * outflow
-                        } else {
-                            0.0
-                        };
-                    }
-                });
-        }
-        self.poisson.setup(nx, ny, &self.fluid, &self.cu, &self.cv);
-        self.no_drift();
+        let (shape, dx) = (self.shape, self.dx);
+        self.pressure_rhs();
+        let (fluid, u, v) = (&self.cells.fluid, &self.u.coef, &self.v.coef);
+        self.poisson.setup(shape.nx, shape.ny, fluid, u, v);
+        self.u.no_drift(shape.u_faces());
+        self.v.no_drift(shape.v_faces());
         let drift = last && self.drift_rhs(params);
         let pressure_limits = (
             params.flip.pressure_tolerance * dx * dx / dt,
@@ -601,48 +697,47 @@ impl Flip {
             params.flip.pressure_tolerance * dx * dx,
             params.flip.max_iterations,
         );
-        let faces = Faces {
-            cu: &self.cu,
-            cv: &self.cv,
-            fluid: &self.fluid,
-            solid: &self.solid_cell,
-            nx,
-            ny,
+        let projection = Projection {
+            u_coef: &self.u.coef,
+            v_coef: &self.v.coef,
+            fluid: &self.cells.fluid,
+            solid: &self.cells.solid,
+            shape,
             dx,
         };
         // The two solves share the matrix and nothing else. With both to do
         // they run side by side, one thread each; a single solve runs on a
         // team of every thread (see `Workspace::set_team`).
-        let (poisson, rhs, phi) = (&self.poisson, &self.rhs, &mut self.phi);
-        let (u, v) = (&mut self.u, &mut self.v);
+        let poisson = &self.poisson;
+        let (rhs, phi) = (&self.cells.rhs, &mut self.cells.phi);
+        let (drift_rhs, psi) = (&self.cells.drift_rhs, &mut self.cells.psi);
+        let (u, v) = (&mut self.u.vel, &mut self.v.vel);
+        let (du, dv) = (&mut self.u.drift, &mut self.v.drift);
         let (pressure_work, drift_work) = (&mut self.pressure_work, &mut self.drift_work);
-        let (drift_rhs, psi) = (&self.drift_rhs, &mut self.psi);
-        let (du, dv) = (&mut self.du, &mut self.dv);
         // (Side by side beat the two solves one after the other, each on a
         // team, by 1.6x at 50,000 particles settled, and by 12% in the dam
         // break's flow once they shared the matrix.)
         let (pressure, drifted) = if drift {
             pressure_work.set_team(1);
             rayon::join(
-                || faces.project(poisson, pressure_work, rhs, phi, (u, v), pressure_limits),
+                || projection.project(poisson, pressure_work, rhs, phi, (u, v), pressure_limits),
                 || {
-                    let faces_out = (&mut du[..], &mut dv[..]);
-                    Some(faces.project(
+                    let faces = (&mut du[..], &mut dv[..]);
+                    Some(projection.project(
                         poisson,
                         drift_work,
                         drift_rhs,
                         psi,
-                        faces_out,
+                        faces,
                         drift_limits,
                     ))
                 },
             )
         } else {
             pressure_work.set_team(rayon::current_num_threads());
-            (
-                faces.project(poisson, pressure_work, rhs, phi, (u, v), pressure_limits),
-                None,
-            )
+            let pressure =
+                projection.project(poisson, pressure_work, rhs, phi, (u, v), pressure_limits);
+            (pressure, None)
         };
         let ((pressure, (u_max, v_max)), drifted) = (pressure, drifted.map(|d| d.0));
         for report in std::iter::once(pressure).chain(drifted) {
@@ -652,13 +747,29 @@ impl Flip {
         self.grid_speed = u_max.hypot(v_max);
     }
 
-    /// Zero displacement (substeps before a frame's last).
-    fn no_drift(&mut self) {
-        let (nx, ny) = (self.nx, self.ny);
-        self.du.clear();
-        self.du.resize((nx + 1) * ny, 0.0);
-        self.dv.clear();
-        self.dv.resize(nx * (ny + 1), 0.0);
+    /// The pressure solve's right-hand side, -dx times each fluid cell's
+    /// outflow, a row a task.
+    fn pressure_rhs(&mut self) {
+        let (shape, dx) = (self.shape, self.dx);
+        let cells = &mut self.cells;
+        cells.rhs.resize(shape.cells(), 0.0);
+        let (u, v, fluid) = (&self.u.vel, &self.v.vel, &cells.fluid);
+        cells
+            .rhs
+            .par_chunks_mut(shape.nx)
+            .enumerate()
+            .for_each(|(j, row)| {
+                for (i, b) in row.iter_mut().enumerate() {
+                    *b = if fluid[shape.cell(i, j)] {
+                        let outflow = u[shape.u(i + 1, j)] - u[shape.u(i, j)]
+                            + v[shape.v(i, j + 1)]
+                            - v[shape.v(i, j)];
+                        -dx * outflow
+                    } else {
+                        0.0
+                    };
+                }
+            });
     }
 
     /// Drift compensation: the displacement field, a gradient on the faces,
@@ -669,138 +780,76 @@ impl Flip {
     /// This fills its right-hand side and says whether there is anything to
     /// solve; [`Self::project`] solves it beside the pressure.
     fn drift_rhs(&mut self, params: &Params) -> bool {
-        let (nx, ny, dx) = (self.nx, self.ny, self.dx);
+        let (shape, dx) = (self.shape, self.dx);
         let kappa = params.flip.drift_compensation;
         if kappa <= 0.0 {
             return false;
         }
-        let rest_fill = (dx / params.particle_spacing).powi(2);
-        {
-            let (fill, fluid) = (&self.fill, &self.fluid);
-            // Outward displacement flux [m] times dx, of a cell whose fill is
-            // `fill`: contraction answers only what lies beyond a dead band
-            // (acting on both sides of rest at once makes neighbouring cells
-            // trade particles for ever), and only in a cell `surrounded` by
-            // water. Selects, not branches, so that the rows vectorise.
-            let scale = dx * dx * kappa;
-            let rule = |on: bool, fill: f32, surrounded: bool| {
-                let excess = fill / rest_fill - 1.0;
-                let excess = if excess >= 0.0 {
-                    excess.min(MAX_EXCESS)
-                } else if surrounded {
-                    (excess + CONTRACT_DEAD_BAND).clamp(-MAX_EXCESS, 0.0)
-                } else {
-                    0.0
-                };
-                if on { scale * excess } else { 0.0 }
-            };
-            self.drift_rhs.resize(nx * ny, 0.0);
-            self.drift_rhs
-                .par_chunks_mut(nx)
-                .enumerate()
-                .for_each(|(j, row)| {
-                    let (on, fill) = (&fluid[j * nx..][..nx], &fill[j * nx..][..nx]);
-                    if j == 0 || j + 1 == ny || nx < 3 {
-                        // Every cell of the row touches a wall.
-                        for (b, (&on, &fill)) in row.iter_mut().zip(on.iter().zip(fill)) {
-                            *b = rule(on, fill, false);
-                        }
-                        return;
-                    }
-                    row[0] = rule(on[0], fill[0], false);
-                    row[nx - 1] = rule(on[nx - 1], fill[nx - 1], false);
-                    // The cells between the walls, every slice cut to the
-                    // loop's length first.
-                    let m = nx - 2;
-                    let (below, above) = (
-                        &fluid[(j - 1) * nx + 1..][..m],
-                        &fluid[(j + 1) * nx + 1..][..m],
-                    );
-                    let (left, right) = (&on[..m], &on[2..][..m]);
-                    let (out, here, fill) = (&mut row[1..][..m], &on[1..][..m], &fill[1..][..m]);
-                    for i in 0..m {
-                        let surrounded = left[i] & right[i] & below[i] & above[i];
-                        out[i] = rule(here[i], fill[i], surrounded);
-                    }
-                });
-        }
-        if self.drift_rhs.iter().all(|b| *b == 0.0) {
+        let rule = DriftRule {
+            rest_fill: (dx / params.particle_spacing).powi(2),
+            scale: dx * dx * kappa,
+        };
+        let cells = &mut self.cells;
+        let (fill, fluid) = (&cells.fill, &cells.fluid);
+        cells.drift_rhs.resize(shape.cells(), 0.0);
+        cells
+            .drift_rhs
+            .par_chunks_mut(shape.nx)
+            .enumerate()
+            .for_each(|(j, row)| rule.row(shape, j, fluid, fill, row));
+        if cells.drift_rhs.iter().all(|b| *b == 0.0) {
             // Every cell within its dead band (a tank at rest): no drift.
-            self.psi.fill(0.0);
+            cells.psi.fill(0.0);
             return false;
         }
         true
     }
 
     /// New particle velocities (FLIP change blended with the PIC velocity),
-    /// depth damping, and the move; density and pressure of each particle's
-    /// cell written for the dumps.
+    /// depth damping, and the move, in place in cell order; then the
+    /// particles written back, with the density and pressure of each
+    /// particle's cell for the dumps.
     fn grid_to_particles(&mut self, particles: &mut Particles, params: &Params, dt: f32) {
-        let (nx, ny, dx) = (self.nx, self.ny, self.dx);
-        let inv = 1.0 / dx;
-        let n = particles.len();
         let damping = params.depth_damping;
         if damping.enabled {
             self.surface.measure(&self.grid);
         }
-        let alpha = params.flip.flip_ratio;
-        self.new_pos.resize(n, Vec2::ZERO);
-        self.new_vel.resize(n, Vec2::ZERO);
-        interleave(&mut self.u3, [&self.u, &self.u_old, &self.du]);
-        interleave(&mut self.v3, [&self.v, &self.v_old, &self.dv]);
-        let (u3, v3) = (&self.u3, &self.v3);
-        let (sx, sy, svx, svy) = (&self.sx, &self.sy, &self.svx, &self.svy);
+        self.u.pack_samples();
+        self.v.pack_samples();
+        let transfer = GridToParticle {
+            u: &self.u.samples,
+            v: &self.v.samples,
+            shape: self.shape,
+            inv: 1.0 / self.dx,
+            alpha: params.flip.flip_ratio,
+        };
+        let n = particles.len();
         let (grid, surface) = (&self.grid, &self.surface);
         let damper = passes::Damper::new(&damping, dt);
-        self.new_pos
+        let s = &mut self.sorted;
+        s.x[..n]
             .par_iter_mut()
-            .zip(self.new_vel.par_iter_mut())
+            .zip(s.y[..n].par_iter_mut())
+            .zip(s.vx.par_iter_mut().zip(s.vy.par_iter_mut()))
             .enumerate()
             .with_min_len(2048)
-            .for_each(|(k, (x_new, v_new))| {
-                let (x, y) = (sx[k], sy[k]);
-                let su = Stencil::new(nx + 1, ny, x * inv, y * inv - 0.5, false);
-                let sv = Stencil::new(nx, ny + 1, x * inv - 0.5, y * inv, true);
-                let [ux, ux_old, ddx, _] = su.sample3(u3, nx + 1);
-                let [vy, vy_old, ddy, _] = sv.sample3(v3, nx);
-                let (dux, dvy) = (ux - ux_old, vy - vy_old);
-                let pic = Vec2::new(ux, vy);
-                let flip = Vec2::new(svx[k] + dux, svy[k] + dvy);
-                let mut vel = alpha * flip + (1.0 - alpha) * pic;
+            .for_each(|(k, ((x, y), (vx, vy)))| {
+                let pos = Vec2::new(*x, *y);
+                let (mut vel, drift) = transfer.particle(pos, Vec2::new(*vx, *vy));
                 if damping.enabled {
-                    let depth = surface.depth(grid, grid.sorted_cell()[k], y);
+                    let depth = surface.depth(grid, grid.sorted_cell()[k], pos.y);
                     vel *= damper.factor(depth);
                 }
-                *v_new = vel;
-                *x_new = Vec2::new(x, y) + vel * dt + Vec2::new(ddx, ddy);
+                let moved = pos + vel * dt + drift;
+                (*x, *y, *vx, *vy) = (moved.x, moved.y, vel.x, vel.y);
             });
-        // Back in particle order, with each particle's density and pressure
-        // from its cell, in one pass.
-        let rank = self.grid.rank();
-        let (new_pos, new_vel) = (&self.new_pos, &self.new_vel);
-        let rest_fill = (dx / params.particle_spacing).powi(2);
+        let rest_fill = (self.dx / params.particle_spacing).powi(2);
         let (rho0, to_pressure) = (params.rest_density, params.rest_density / dt);
-        let (fill, phi, cell_of) = (&self.fill, &self.phi, self.grid.cell_of());
-        particles
-            .pos
-            .par_iter_mut()
-            .zip(particles.vel.par_iter_mut())
-            .zip(
-                particles
-                    .density
-                    .par_iter_mut()
-                    .zip(particles.pressure.par_iter_mut()),
-            )
-            .enumerate()
-            .with_min_len(4096)
-            .for_each(|(i, ((x, v), (rho, p)))| {
-                let k = rank[i] as usize;
-                *x = new_pos[k];
-                *v = new_vel[k];
-                let c = cell_of[i] as usize;
-                *rho = rho0 * fill[c] / rest_fill;
-                *p = phi[c] * to_pressure;
-            });
+        let (fill, phi, cell_of) = (&self.cells.fill, &self.cells.phi, self.grid.cell_of());
+        self.sorted.scatter(particles, self.grid.rank(), |i| {
+            let c = cell_of[i] as usize;
+            (rho0 * fill[c] / rest_fill, phi[c] * to_pressure)
+        });
     }
 
     /// Pushes apart pairs closer than the particle spacing, each by
@@ -814,9 +863,11 @@ impl Flip {
         let n = particles.len();
         let order = self.grid.order();
         let pos = &particles.pos;
-        self.sx[..n]
+        // Over the cell order's positions, whose padding past the last
+        // particle lets the loop below read whole vectors.
+        self.sorted.x[..n]
             .par_iter_mut()
-            .zip(self.sy[..n].par_iter_mut())
+            .zip(self.sorted.y[..n].par_iter_mut())
             .enumerate()
             .with_min_len(4096)
             .for_each(|(k, (x, y))| {
@@ -824,51 +875,13 @@ impl Flip {
                 *x = p.x;
                 *y = p.y;
             });
-        // A vector's worth past the last particle, so the loop below reads
-        // whole vectors (the next sort trims it).
-        for col in [&mut self.sx, &mut self.sy] {
-            col.truncate(n);
-            col.resize(n + LANES, 0.0);
-        }
         let rule = Separation::new(params.particle_spacing, strength);
         self.shift.resize(n, Vec2::ZERO);
-        let (sx, sy, grid) = (&self.sx, &self.sy, &self.grid);
-        // The scalar path takes each particle through the reference, which
-        // the vectors match to the bit.
-        let scalar = crate::simd::selected() == crate::simd::Path::Scalar;
+        let (sx, sy, grid) = (&self.sorted.x, &self.sorted.y, &self.grid);
         self.shift
             .par_chunks_mut(SEPARATION_CHUNK)
             .enumerate()
-            .for_each(|(chunk, out)| {
-                let k0 = chunk * SEPARATION_CHUNK;
-                let range = k0..k0 + out.len();
-                // The particles of a cell four, two or one at a time, each
-                // vector of candidates loaded once for all of them (inlined
-                // into the walk, as WCSPH's loops are).
-                for_each_group(
-                    grid,
-                    range,
-                    #[inline(always)]
-                    |runs, group| {
-                        // A particle handed back goes through the reference,
-                        // as every particle does on the scalar path.
-                        let mut put = |first: usize, pushes: &[Option<Vec2>]| {
-                            for (k, push) in (first..).zip(pushes) {
-                                out[k - k0] =
-                                    push.unwrap_or_else(|| rule.push_one(sx, sy, k, runs));
-                            }
-                        };
-                        match group {
-                            Group::Four(k) if scalar => put(k, &[None; 4]),
-                            Group::Two(k) if scalar => put(k, &[None; 2]),
-                            Group::One(k) if scalar => put(k, &[None]),
-                            Group::Four(k) => put(k, &rule.push_lanes::<4>(sx, sy, k, runs)),
-                            Group::Two(k) => put(k, &rule.push_lanes::<2>(sx, sy, k, runs)),
-                            Group::One(k) => put(k, &rule.push_lanes::<1>(sx, sy, k, runs)),
-                        }
-                    },
-                );
-            });
+            .for_each(|(chunk, out)| rule.pushes(grid, sx, sy, chunk * SEPARATION_CHUNK, out));
         let (rank, shift) = (self.grid.rank(), &self.shift);
         particles
             .pos
@@ -879,6 +892,193 @@ impl Flip {
     }
 }
 
+/// The rows `r0..r1` of faces (and cells) that one task of the transfer to
+/// the grid sums, in a grid of `shape`.
+#[derive(Clone, Copy)]
+struct Band {
+    shape: Shape,
+    r0: isize,
+    r1: isize,
+}
+
+impl Band {
+    /// The `rows` rows from `r0`.
+    fn new(shape: Shape, r0: usize, rows: usize) -> Self {
+        Self {
+            shape,
+            r0: r0 as isize,
+            r1: (r0 + rows) as isize,
+        }
+    }
+
+    /// Sorted positions of the particles of the cell rows from the band's
+    /// first `+ below` to its last `+ above` (clamped to the grid), from
+    /// the counting sort's cell starts `start`.
+    fn particles(&self, start: &[u32], below: isize, above: isize) -> Range<usize> {
+        let ny = self.shape.ny as isize;
+        let first = (self.r0 + below).clamp(0, ny) as usize;
+        let end = (self.r1 + above).clamp(0, ny) as usize;
+        start[self.shape.cell(0, first)] as usize..start[self.shape.cell(0, end)] as usize
+    }
+
+    /// Adds a particle at grid coordinates `(gx, gy)` (position / dx)
+    /// carrying `carried` to the u faces of the band's rows (`sums`, the
+    /// band's own), and its weight to the cell centres' `fill`.
+    #[inline(always)]
+    fn add_to_u_faces(
+        &self,
+        sums: &mut [[f32; 4]],
+        fill: &mut [f32],
+        (gx, gy): (f32, f32),
+        carried: f32x4,
+    ) {
+        let (nx, ny) = (self.shape.nx, self.shape.ny as isize);
+        let fy = gy - 0.5;
+        let j0 = fy.floor();
+        let ty = fy - j0;
+        let j0 = j0 as isize;
+        let (i0, tx) = split(gx, nx - 1);
+        let fx = gx - 0.5;
+        let c0 = fx.floor();
+        let tc = fx - c0;
+        let c0 = c0 as isize;
+        for (j, wy) in [(j0, 1.0 - ty), (j0 + 1, ty)] {
+            if j < self.r0 || j >= self.r1 {
+                continue;
+            }
+            let at = (j - self.r0) as usize;
+            let face = self.shape.u(i0, at);
+            add_weighted(&mut sums[face], (1.0 - tx) * wy, carried);
+            add_weighted(&mut sums[face + 1], tx * wy, carried);
+            // The weight a wall row or column would get folds back onto the
+            // border, so cells at walls count as full.
+            let wf = if (j == 0 && j0 == -1) || (j == ny - 1 && j0 == j) {
+                1.0
+            } else {
+                wy
+            };
+            for (c, w) in [(c0, 1.0 - tc), (c0 + 1, tc)] {
+                let c = c.clamp(0, nx as isize - 1) as usize;
+                fill[self.shape.cell(c, at)] += w * wf;
+            }
+        }
+    }
+
+    /// Adds a particle at grid coordinates `(gx, gy)` carrying `carried`
+    /// to the v faces of the band's rows (`sums`, the band's own).
+    #[inline(always)]
+    fn add_to_v_faces(&self, sums: &mut [[f32; 4]], (gx, gy): (f32, f32), carried: f32x4) {
+        let nx = self.shape.nx;
+        let (j0, ty) = split(gy, self.shape.ny - 1);
+        let j0 = j0 as isize;
+        let fx = gx - 0.5;
+        let i0 = fx.floor();
+        let tx = fx - i0;
+        let i0 = i0 as isize;
+        for (j, wy) in [(j0, 1.0 - ty), (j0 + 1, ty)] {
+            if j < self.r0 || j >= self.r1 {
+                continue;
+            }
+            let at = (j - self.r0) as usize;
+            for (i, w) in [(i0, 1.0 - tx), (i0 + 1, tx)] {
+                if (0..nx as isize).contains(&i) {
+                    add_weighted(&mut sums[self.shape.v(i as usize, at)], w * wy, carried);
+                }
+            }
+        }
+    }
+}
+
+/// Drift compensation's rule for a cell: its outward displacement flux
+/// [m] times dx from its fill.
+struct DriftRule {
+    /// Particles a cell holds at rest.
+    rest_fill: f32,
+    /// dx² times `flip.drift_compensation`.
+    scale: f32,
+}
+
+impl DriftRule {
+    /// The flux of a cell (`on`: fluid) holding `fill`: contraction answers
+    /// only what lies beyond a dead band (acting on both sides of rest at
+    /// once makes neighbouring cells trade particles for ever), and only in
+    /// a cell `surrounded` by water. Selects, not branches, so that the rows
+    /// vectorise.
+    #[inline(always)]
+    fn flux(&self, on: bool, fill: f32, surrounded: bool) -> f32 {
+        let excess = fill / self.rest_fill - 1.0;
+        let excess = if excess >= 0.0 {
+            excess.min(MAX_EXCESS)
+        } else if surrounded {
+            (excess + CONTRACT_DEAD_BAND).clamp(-MAX_EXCESS, 0.0)
+        } else {
+            0.0
+        };
+        if on { self.scale * excess } else { 0.0 }
+    }
+
+    /// The fluxes of cell row `j` into `out`, from the cells' `fluid` flags
+    /// and `fill`.
+    fn row(&self, shape: Shape, j: usize, fluid: &[bool], fill: &[f32], out: &mut [f32]) {
+        let (nx, ny) = (shape.nx, shape.ny);
+        let (on, fill) = (
+            &fluid[shape.cell(0, j)..][..nx],
+            &fill[shape.cell(0, j)..][..nx],
+        );
+        if j == 0 || j + 1 == ny || nx < 3 {
+            // Every cell of the row touches a wall.
+            for (b, (&on, &fill)) in out.iter_mut().zip(on.iter().zip(fill)) {
+                *b = self.flux(on, fill, false);
+            }
+            return;
+        }
+        out[0] = self.flux(on[0], fill[0], false);
+        out[nx - 1] = self.flux(on[nx - 1], fill[nx - 1], false);
+        // The cells between the walls, every slice cut to the loop's length
+        // first.
+        let m = nx - 2;
+        let (below, above) = (
+            &fluid[shape.cell(1, j - 1)..][..m],
+            &fluid[shape.cell(1, j + 1)..][..m],
+        );
+        let (left, right) = (&on[..m], &on[2..][..m]);
+        let (out, here, fill) = (&mut out[1..][..m], &on[1..][..m], &fill[1..][..m]);
+        for i in 0..m {
+            let surrounded = left[i] & right[i] & below[i] & above[i];
+            out[i] = self.flux(here[i], fill[i], surrounded);
+        }
+    }
+}
+
+/// The transfer back to the particles: the faces' packed samples
+/// ([`Faces::samples`]) of a grid of `shape`, and the FLIP ratio.
+struct GridToParticle<'a> {
+    u: &'a [[f32; 4]],
+    v: &'a [[f32; 4]],
+    shape: Shape,
+    /// 1 / dx [1/m].
+    inv: f32,
+    alpha: f32,
+}
+
+impl GridToParticle<'_> {
+    /// A particle at `pos` with velocity `vel`: its new velocity, `alpha`
+    /// of the grid's change added to its own blended with the grid's
+    /// velocity there, and the drift displacement there [m].
+    #[inline(always)]
+    fn particle(&self, pos: Vec2, vel: Vec2) -> (Vec2, Vec2) {
+        let Shape { nx, ny } = self.shape;
+        let (x, y) = (pos.x * self.inv, pos.y * self.inv);
+        let su = Stencil::new(nx + 1, ny, x, y - 0.5, false);
+        let sv = Stencil::new(nx, ny + 1, x - 0.5, y, true);
+        let [ux, ux_old, drift_x, _] = su.sample3(self.u, nx + 1);
+        let [vy, vy_old, drift_y, _] = sv.sample3(self.v, nx);
+        let pic = Vec2::new(ux, vy);
+        let flip = Vec2::new(vel.x + (ux - ux_old), vel.y + (vy - vy_old));
+        let vel = self.alpha * flip + (1.0 - self.alpha) * pic;
+        (vel, Vec2::new(drift_x, drift_y))
+    }
+}
 /// Particles one task of the separation loop takes.
 const SEPARATION_CHUNK: usize = 1024;
 
@@ -897,6 +1097,36 @@ impl Separation {
             r0_2: r0 * r0,
             half: 0.5 * strength,
         }
+    }
+
+    /// The pushes on the sorted positions from `k0`, one into each of
+    /// `out`: the particles of a cell four, two or one at a time, each
+    /// vector of candidates loaded once for all of them (inlined into the
+    /// walk, as WCSPH's loops are). The scalar path takes each particle
+    /// through the reference ([`Self::push_one`]), which the vectors match
+    /// to the bit, as does a particle the vectors hand back.
+    fn pushes(&self, grid: &Grid, sx: &[f32], sy: &[f32], k0: usize, out: &mut [Vec2]) {
+        let scalar = crate::simd::selected() == crate::simd::Path::Scalar;
+        for_each_group(
+            grid,
+            k0..k0 + out.len(),
+            #[inline(always)]
+            |runs, group| {
+                let mut put = |first: usize, pushes: &[Option<Vec2>]| {
+                    for (k, push) in (first..).zip(pushes) {
+                        out[k - k0] = push.unwrap_or_else(|| self.push_one(sx, sy, k, runs));
+                    }
+                };
+                match group {
+                    Group::Four(k) if scalar => put(k, &[None; 4]),
+                    Group::Two(k) if scalar => put(k, &[None; 2]),
+                    Group::One(k) if scalar => put(k, &[None]),
+                    Group::Four(k) => put(k, &self.push_lanes::<4>(sx, sy, k, runs)),
+                    Group::Two(k) => put(k, &self.push_lanes::<2>(sx, sy, k, runs)),
+                    Group::One(k) => put(k, &self.push_lanes::<1>(sx, sy, k, runs)),
+                }
+            },
+        );
     }
 
     /// The push on sorted position `k` from the candidates `runs`, one
@@ -1023,20 +1253,6 @@ fn normalise(sums: &[[f32; 4]], vel: &mut [f32], c: &mut [f32], w: &mut [f32]) {
     }
 }
 
-/// Sorted positions of the particles of cell rows `first..=last` (clamped to
-/// the grid), from the counting sort's cell starts.
-fn row_span(
-    start: &[u32],
-    nx: usize,
-    ny: usize,
-    first: isize,
-    last: isize,
-) -> std::ops::Range<usize> {
-    let ny = ny as isize;
-    let (a, b) = (first.clamp(0, ny), (last + 1).clamp(0, ny));
-    start[a as usize * nx] as usize..start[b as usize * nx] as usize
-}
-
 /// Drops a non-finite solution (a non-finite velocity reached the solve):
 /// this substep gets no correction, the next solve no warm start, and the
 /// guard deals with the particles.
@@ -1048,19 +1264,18 @@ fn sanitize(x: &mut [f32]) {
 
 /// The face geometry of a projection: which cells hold fluid and each
 /// face's coefficient (1 / density over rest).
-struct Faces<'a> {
-    cu: &'a [f32],
-    cv: &'a [f32],
+struct Projection<'a> {
+    u_coef: &'a [f32],
+    v_coef: &'a [f32],
     fluid: &'a [bool],
     /// Cells inside a moving solid (empty without one): the faces next to
     /// them keep the solid's velocity.
     solid: &'a [bool],
-    nx: usize,
-    ny: usize,
+    shape: Shape,
     dx: f32,
 }
 
-impl Faces<'_> {
+impl Projection<'_> {
     /// Solves the matrix `poisson` was set up with, in `work`, for the
     /// potential `x` (warm-started) against `rhs`, to `(tolerance, max_iterations)`, counts
     /// the iterations, and subtracts the potential's gradient from `faces`;
@@ -1085,44 +1300,64 @@ impl Faces<'_> {
     /// Returns the largest |u| and |v| after it. One parallel pass over the
     /// rows, u's row j beside v's (v has one row more, the open top).
     fn subtract_gradient(&self, u: &mut [f32], v: &mut [f32], phi: &[f32]) -> (f32, f32) {
-        let (nx, ny, fluid, cu, cv) = (self.nx, self.ny, self.fluid, self.cu, self.cv);
-        let solid = |c: usize| self.solid.get(c).copied().unwrap_or(false);
-        let inv = 1.0 / self.dx;
         let largest = |row: &[f32]| row.iter().fold(0.0f32, |m, x| m.max(x.abs()));
         let u_rows = u
-            .par_chunks_mut(nx + 1)
+            .par_chunks_mut(self.shape.nx + 1)
             .map(Some)
             .chain(rayon::iter::once(None));
-        v.par_chunks_mut(nx)
+        v.par_chunks_mut(self.shape.nx)
             .zip(u_rows)
             .enumerate()
             .map(|(j, (v_row, u_row))| {
                 let mut u_max = 0.0;
                 if let Some(row) = u_row {
-                    for i in 1..nx {
-                        let (l, r) = (j * nx + i - 1, j * nx + i);
-                        if (fluid[l] || fluid[r]) && !solid(l) && !solid(r) {
-                            row[i] -= (phi[r] - phi[l]) * inv * cu[j * (nx + 1) + i];
-                        }
-                    }
+                    self.subtract_from_u_row(j, row, phi);
                     u_max = largest(row);
                 }
                 if j > 0 {
-                    for (i, v) in v_row.iter_mut().enumerate() {
-                        let b = (j - 1) * nx + i;
-                        let (fluid_t, phi_t, solid_t) = if j < ny {
-                            (fluid[j * nx + i], phi[j * nx + i], solid(j * nx + i))
-                        } else {
-                            (false, 0.0, false)
-                        };
-                        if (fluid[b] || fluid_t) && !solid(b) && !solid_t {
-                            *v -= (phi_t - phi[b]) * inv * cv[j * nx + i];
-                        }
-                    }
+                    self.subtract_from_v_row(j, v_row, phi);
                 }
                 (u_max, largest(v_row))
             })
             .reduce(|| (0.0, 0.0), |a, b| (a.0.max(b.0), a.1.max(b.1)))
+    }
+
+    /// Whether cell `c` lies inside the moving solid.
+    #[inline(always)]
+    fn solid(&self, c: usize) -> bool {
+        self.solid.get(c).copied().unwrap_or(false)
+    }
+
+    /// [`Self::subtract_gradient`] on the inner faces of u row `j`.
+    #[inline(always)]
+    fn subtract_from_u_row(&self, j: usize, row: &mut [f32], phi: &[f32]) {
+        let (shape, fluid, inv) = (self.shape, self.fluid, 1.0 / self.dx);
+        // The faces between cells i - 1 and i (the walls' are left alone).
+        for (i, u) in (1..shape.nx).zip(&mut row[1..]) {
+            let (l, r) = (shape.cell(i - 1, j), shape.cell(i, j));
+            if (fluid[l] || fluid[r]) && !self.solid(l) && !self.solid(r) {
+                *u -= (phi[r] - phi[l]) * inv * self.u_coef[shape.u(i, j)];
+            }
+        }
+    }
+
+    /// [`Self::subtract_gradient`] on v row `j` (0 < j <= ny; row ny is the
+    /// open top, with zero potential above it).
+    #[inline(always)]
+    fn subtract_from_v_row(&self, j: usize, row: &mut [f32], phi: &[f32]) {
+        let (shape, fluid, inv) = (self.shape, self.fluid, 1.0 / self.dx);
+        for (i, v) in row.iter_mut().enumerate() {
+            let b = shape.cell(i, j - 1);
+            let (fluid_t, phi_t, solid_t) = if j < shape.ny {
+                let t = shape.cell(i, j);
+                (fluid[t], phi[t], self.solid(t))
+            } else {
+                (false, 0.0, false)
+            };
+            if (fluid[b] || fluid_t) && !self.solid(b) && !solid_t {
+                *v -= (phi_t - phi[b]) * inv * self.v_coef[shape.v(i, j)];
+            }
+        }
     }
 }
 
