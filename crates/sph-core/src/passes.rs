@@ -1,7 +1,7 @@
 //! The passes every solver calls: the substep planner, depth damping
 //! (section 2.5.2), walls (section 2.5.1), the divergence guard, the push
-//! out of a moving solid, and the coupling's particles gathered and
-//! sub-cycled ([`SubCycle`]).
+//! out of a moving solid, the coupling's particles gathered and sub-cycled
+//! ([`SubCycle`]), and the particles' copy in cell order ([`CellOrdered`]).
 //!
 //! Each is a gather over particles or grid columns, so its result does not
 //! depend on the number of threads.
@@ -12,6 +12,7 @@ use wide::{CmpEq, CmpGt, CmpLt, f32x8, i32x8};
 
 use crate::counters::Counters;
 use crate::grid::Grid;
+use crate::lanes::LANES;
 use crate::method::{Coupling, FrameReport};
 use crate::params::{DepthDamping, Params};
 use crate::particles::Particles;
@@ -294,13 +295,127 @@ pub fn walls_and_guard(particles: &mut Particles, params: &Params, counters: &mu
         .reduce(|| (0, 0), |a, b| (a.0 + b.0, a.1 + b.1));
     counters.speed_clamped += clamped;
     if bad > 0 {
-        for i in 0..particles.len() {
-            if guard.park_if_broken(&mut particles.pos[i], &mut particles.vel[i]) {
-                particles.mark_removed(i);
-            }
+        let mut broken = Vec::new();
+        let states = particles.pos.iter_mut().zip(particles.vel.iter_mut());
+        let states = states.map(|(x, v)| [&mut x.x, &mut x.y, &mut v.x, &mut v.y]);
+        guard.park_broken(states, |i| broken.push(i));
+        for i in broken {
+            particles.mark_removed(i);
         }
         counters.diverged += bad;
     }
+}
+
+/// The particles in cell order as columns (index: sorted position), which
+/// a solver's passes stream over: gathered from [`Particles`] in an order
+/// (the grid's), scattered back, and parked by the guard where broken.
+#[derive(Clone, Debug, Default)]
+pub(crate) struct CellOrdered {
+    /// Position [m] and velocity [m/s], each padded by a vector of
+    /// [`LANES`] zeros, so that the neighbour loops may read a whole vector
+    /// past the last particle.
+    pub(crate) x: Vec<f32>,
+    pub(crate) y: Vec<f32>,
+    pub(crate) vx: Vec<f32>,
+    pub(crate) vy: Vec<f32>,
+    /// The particle index at each sorted position.
+    pub(crate) id: Vec<u32>,
+}
+
+impl CellOrdered {
+    /// Particles held.
+    pub(crate) fn len(&self) -> usize {
+        self.id.len()
+    }
+
+    /// Room for `n` particles, the padding zeroed.
+    pub(crate) fn resize(&mut self, n: usize) {
+        for col in [&mut self.x, &mut self.y, &mut self.vx, &mut self.vy] {
+            pad_to(col, n);
+        }
+        self.id.resize(n, 0);
+    }
+
+    /// Gathers the positions and velocities of `particles` in `order`.
+    pub(crate) fn gather_in(&mut self, particles: &Particles, order: &[u32]) {
+        self.id.clear();
+        self.id.extend_from_slice(order);
+        self.gather(particles);
+    }
+
+    /// Gathers the positions and velocities of `particles` in the order it
+    /// holds ([`Self::id`]), in one pass.
+    pub(crate) fn gather(&mut self, particles: &Particles) {
+        let n = self.len();
+        self.resize(n);
+        let (pos, vel) = (&particles.pos, &particles.vel);
+        self.x[..n]
+            .par_iter_mut()
+            .zip(self.y[..n].par_iter_mut())
+            .zip(self.vx[..n].par_iter_mut().zip(self.vy[..n].par_iter_mut()))
+            .zip(self.id.par_iter())
+            .with_min_len(4096)
+            .for_each(|(((x, y), (vx, vy)), &i)| {
+                let i = i as usize;
+                (*x, *y, *vx, *vy) = (pos[i].x, pos[i].y, vel[i].x, vel[i].y);
+            });
+    }
+
+    /// Positions and velocities back into `particles`, particle `i` from
+    /// sorted position `slot[i]`, and its density and pressure as
+    /// `density_pressure(i, slot[i])` gives them, in one pass.
+    pub(crate) fn scatter(
+        &self,
+        particles: &mut Particles,
+        slot: &[u32],
+        density_pressure: impl Fn(usize, usize) -> (f32, f32) + Sync,
+    ) {
+        particles
+            .pos
+            .par_iter_mut()
+            .zip(particles.vel.par_iter_mut())
+            .zip(
+                particles
+                    .density
+                    .par_iter_mut()
+                    .zip(particles.pressure.par_iter_mut()),
+            )
+            .enumerate()
+            .with_min_len(4096)
+            .for_each(|(i, ((x, v), (rho, p)))| {
+                let k = slot[i] as usize;
+                *x = Vec2::new(self.x[k], self.y[k]);
+                *v = Vec2::new(self.vx[k], self.vy[k]);
+                (*rho, *p) = density_pressure(i, k);
+            });
+    }
+
+    /// The sorted position of each particle (the inverse of [`Self::id`])
+    /// into `slot`.
+    pub(crate) fn slots(&self, slot: &mut Vec<u32>) {
+        slot.resize(self.len(), 0);
+        for (k, &i) in self.id.iter().enumerate() {
+            slot[i as usize] = k as u32;
+        }
+    }
+
+    /// Parks the broken (non-finite) particles ([`Guard::park_broken`]) and
+    /// adds their particle indices to `broken`, for the write-back to mark
+    /// them removed.
+    pub(crate) fn park_broken(&mut self, guard: &Guard, broken: &mut Vec<u32>) {
+        let n = self.len();
+        let states = self.x[..n].iter_mut().zip(&mut self.y[..n]);
+        let states = states.zip(self.vx[..n].iter_mut().zip(&mut self.vy[..n]));
+        let states = states.map(|((x, y), (vx, vy))| [x, y, vx, vy]);
+        let id = &self.id;
+        guard.park_broken(states, |k| broken.push(id[k]));
+    }
+}
+
+/// Resizes `col` to `n` values plus a vector of zeros.
+pub(crate) fn pad_to(col: &mut Vec<f32>, n: usize) {
+    col.resize(n + LANES, 0.0);
+    col[n..].fill(0.0);
 }
 
 /// The walls and the divergence guard for one particle at a time, for a
@@ -396,6 +511,24 @@ impl Guard {
         *x = Vec2::new(0.5 * self.width, self.height);
         *v = Vec2::ZERO;
         true
+    }
+
+    /// [`Self::park_if_broken`] for each particle of `states` (position
+    /// and velocity as coordinates: x, y, vx, vy); gives `broken` the place
+    /// in `states` of each one parked. The guard's one loop over broken
+    /// particles, for [`Particles`] and for a [`CellOrdered`] copy.
+    pub fn park_broken<'a>(
+        &self,
+        states: impl Iterator<Item = [&'a mut f32; 4]>,
+        mut broken: impl FnMut(usize),
+    ) {
+        for (k, [x, y, vx, vy]) in states.enumerate() {
+            let (mut pos, mut vel) = (Vec2::new(*x, *y), Vec2::new(*vx, *vy));
+            if self.park_if_broken(&mut pos, &mut vel) {
+                (*x, *y, *vx, *vy) = (pos.x, pos.y, vel.x, vel.y);
+                broken(k);
+            }
+        }
     }
 }
 

@@ -23,11 +23,11 @@ use std::time::Instant;
 use super::poisson::{Poisson, SolveReport, Workspace};
 use crate::counters::Counters;
 use crate::grid::Grid;
-use crate::lanes::{self, LANES, Lanes};
+use crate::lanes::{self, Lanes};
 use crate::method::{Coupling, FrameReport, Method};
 use crate::params::Params;
 use crate::particles::Particles;
-use crate::passes::{self, Surface};
+use crate::passes::{self, CellOrdered, Surface};
 use crate::solid::Solid;
 use crate::windows::{Candidates, Group, Visit, for_each_group, for_each_window};
 use wide::{CmpGt, CmpLe, CmpLt, f32x4};
@@ -217,89 +217,17 @@ struct Cells {
     psi: Vec<f32>,
 }
 
-/// The particles in the grid's cell order (index: sorted position),
-/// gathered each substep; the transfer back writes their new state in
-/// place.
-#[derive(Debug, Default)]
-struct Sorted {
-    /// Position [m], padded by [`LANES`] zeros for separation's vectors.
-    x: Vec<f32>,
-    y: Vec<f32>,
-    /// Velocity [m/s].
-    vx: Vec<f32>,
-    vy: Vec<f32>,
-    /// Density over rest density (the particle's material).
-    density_ratio: Vec<f32>,
-}
-
-impl Sorted {
-    /// Positions, velocities and density ratios of `particles` in `order`,
-    /// in one pass.
-    fn gather(&mut self, particles: &Particles, params: &Params, order: &[u32]) {
-        let n = particles.len();
-        for col in [&mut self.x, &mut self.y] {
-            col.resize(n + LANES, 0.0);
-            col[n..].fill(0.0);
-        }
-        for col in [&mut self.vx, &mut self.vy] {
-            col.resize(n, 0.0);
-        }
-        self.density_ratio.resize(n, 1.0);
-        let (pos, vel, kind) = (&particles.pos, &particles.vel, &particles.kind);
-        self.x[..n]
-            .par_iter_mut()
-            .zip(self.y[..n].par_iter_mut())
-            .zip(self.vx.par_iter_mut().zip(self.vy.par_iter_mut()))
-            .zip(self.density_ratio.par_iter_mut())
-            .enumerate()
-            .with_min_len(4096)
-            .for_each(|(k, (((x, y), (vx, vy)), rho))| {
-                let i = order[k] as usize;
-                *x = pos[i].x;
-                *y = pos[i].y;
-                *vx = vel[i].x;
-                *vy = vel[i].y;
-                *rho = params.material(kind[i]).density_ratio;
-            });
-    }
-
-    /// Positions and velocities back into `particles`, particle `i` from
-    /// sorted position `rank[i]`, and each particle's density and pressure
-    /// as `density_pressure(i)` gives them, in one pass.
-    fn scatter(
-        &self,
-        particles: &mut Particles,
-        rank: &[u32],
-        density_pressure: impl Fn(usize) -> (f32, f32) + Sync,
-    ) {
-        particles
-            .pos
-            .par_iter_mut()
-            .zip(particles.vel.par_iter_mut())
-            .zip(
-                particles
-                    .density
-                    .par_iter_mut()
-                    .zip(particles.pressure.par_iter_mut()),
-            )
-            .enumerate()
-            .with_min_len(4096)
-            .for_each(|(i, ((x, v), (rho, p)))| {
-                let k = rank[i] as usize;
-                *x = Vec2::new(self.x[k], self.y[k]);
-                *v = Vec2::new(self.vx[k], self.vy[k]);
-                (*rho, *p) = density_pressure(i);
-            });
-    }
-}
-
 /// The FLIP solver's scratch: the particle grid, the MAC grid and the
 /// pressure of the last substep (the next solve's first guess).
 #[derive(Debug, Default)]
 pub struct Flip {
     /// Particles sorted into pressure cells.
     pub grid: Grid,
-    sorted: Sorted,
+    /// The particles in the grid's order, gathered each substep; the
+    /// transfer back writes their new state into it in place.
+    sorted: CellOrdered,
+    /// Density over rest density of each sorted particle (its material).
+    density_ratio: Vec<f32>,
     /// The free surface, for depth damping.
     surface: Surface,
     shape: Shape,
@@ -475,7 +403,15 @@ impl Flip {
         let Shape { nx, ny } = self.shape;
         self.grid
             .build_cells_from_last_order(&particles.pos, nx, ny, self.dx);
-        self.sorted.gather(particles, params, self.grid.order());
+        let order = self.grid.order();
+        self.sorted.gather_in(particles, order);
+        self.density_ratio.resize(order.len(), 1.0);
+        let kind = &particles.kind;
+        self.density_ratio
+            .par_iter_mut()
+            .zip(order.par_iter())
+            .with_min_len(4096)
+            .for_each(|(rho, &i)| *rho = params.material(kind[i as usize]).density_ratio);
     }
 
     /// Particle velocities to the faces (bilinear weights, normalised), and
@@ -499,7 +435,7 @@ impl Flip {
     fn particles_to_u_faces(&mut self) {
         let shape = self.shape;
         let inv = 1.0 / self.dx;
-        let (start, s) = (self.grid.cell_start(), &self.sorted);
+        let (start, s, ratio) = (self.grid.cell_start(), &self.sorted, &self.density_ratio);
         let (u, cells) = (&mut self.u, &mut self.cells);
         let (faces, band_cells) = (P2G_ROWS * (shape.nx + 1), P2G_ROWS * shape.nx);
         u.vel
@@ -525,7 +461,7 @@ impl Flip {
                 fill.fill(0.0);
                 let band = Band::new(shape, r0, fluid.len() / shape.nx);
                 for k in band.particles(start, -1, 1) {
-                    let carried = f32x4::from([s.vx[k], 1.0, s.density_ratio[k], 0.0]);
+                    let carried = f32x4::from([s.vx[k], 1.0, ratio[k], 0.0]);
                     band.add_to_u_faces(sums, fill, (s.x[k] * inv, s.y[k] * inv), carried);
                 }
                 normalise(sums, vel, coef, weight);
@@ -537,7 +473,8 @@ impl Flip {
     fn particles_to_v_faces(&mut self) {
         let shape = self.shape;
         let inv = 1.0 / self.dx;
-        let (start, s, v) = (self.grid.cell_start(), &self.sorted, &mut self.v);
+        let (start, s, ratio) = (self.grid.cell_start(), &self.sorted, &self.density_ratio);
+        let v = &mut self.v;
         let faces = P2G_ROWS * shape.nx;
         v.vel
             .par_chunks_mut(faces)
@@ -553,7 +490,7 @@ impl Flip {
                 sums.fill([0.0; 4]);
                 let band = Band::new(shape, band * P2G_ROWS, vel.len() / shape.nx);
                 for k in band.particles(start, -1, 0) {
-                    let carried = f32x4::from([s.vy[k], 1.0, s.density_ratio[k], 0.0]);
+                    let carried = f32x4::from([s.vy[k], 1.0, ratio[k], 0.0]);
                     band.add_to_v_faces(sums, (s.x[k] * inv, s.y[k] * inv), carried);
                 }
                 normalise(sums, vel, coef, weight);
@@ -830,7 +767,7 @@ impl Flip {
         s.x[..n]
             .par_iter_mut()
             .zip(s.y[..n].par_iter_mut())
-            .zip(s.vx.par_iter_mut().zip(s.vy.par_iter_mut()))
+            .zip(s.vx[..n].par_iter_mut().zip(s.vy[..n].par_iter_mut()))
             .enumerate()
             .with_min_len(2048)
             .for_each(|(k, ((x, y), (vx, vy)))| {
@@ -846,7 +783,7 @@ impl Flip {
         let rest_fill = (self.dx / params.particle_spacing).powi(2);
         let (rho0, to_pressure) = (params.rest_density, params.rest_density / dt);
         let (fill, phi, cell_of) = (&self.cells.fill, &self.cells.phi, self.grid.cell_of());
-        self.sorted.scatter(particles, self.grid.rank(), |i| {
+        self.sorted.scatter(particles, self.grid.rank(), |i, _| {
             let c = cell_of[i] as usize;
             (rho0 * fill[c] / rest_fill, phi[c] * to_pressure)
         });
@@ -1163,7 +1100,7 @@ impl Separation {
     /// a division, exact in every lane), and each particle's pushes of the
     /// pairs nearer than `r0` added in candidate order. `None` for a particle
     /// that a candidate other than itself coincides with (the caller then
-    /// takes `push_one`). `sx` and `sy` are padded by [`LANES`] values.
+    /// takes `push_one`). `sx` and `sy` are padded by [`lanes::LANES`] values.
     fn push_lanes<const P: usize>(
         &self,
         sx: &[f32],
@@ -1462,6 +1399,7 @@ fn across(f: f32, n: usize) -> (usize, usize, f32) {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::lanes::LANES;
     use crate::testing::uniform;
 
     /// Three interleaved fields sampled at once give each field's own sample

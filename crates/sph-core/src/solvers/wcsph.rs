@@ -25,7 +25,7 @@ use crate::lanes::{LANES, Lane, Plain};
 use crate::method::{Coupling, FrameReport, Method};
 use crate::params::{Params, PressureForm};
 use crate::particles::Particles;
-use crate::passes::{self, Surface};
+use crate::passes::{self, CellOrdered, Surface, pad_to};
 use crate::simd;
 use crate::solid::Solid;
 use crate::walls::WallTable;
@@ -46,9 +46,9 @@ pub struct Wcsph {
     /// `order` maps to the copy's order before that sort, not to particles).
     grid: Grid,
     /// The particles in cell order (index = sorted position).
-    sorted: Columns,
+    sorted: CellOrdered,
     /// The order before the last sort; swapped with `sorted` by each sort.
-    spare: Columns,
+    spare: CellOrdered,
     /// The density stage's results.
     dens: Densities,
     /// Accelerations of the force stage, plus the coupling's [m/s²], in
@@ -66,7 +66,7 @@ pub struct Wcsph {
 }
 
 /// The density stage's results, in cell order, each column padded as
-/// [`Columns`]' are.
+/// [`CellOrdered`]'s are.
 #[derive(Clone, Debug, Default)]
 struct Densities {
     /// Density [kg/m²], pressure and 1/density.
@@ -80,52 +80,30 @@ struct Densities {
     visc_term: Vec<f32>,
 }
 
-/// Particle state in the solver's order, each column padded by a whole
-/// vector of zeros so the neighbour loops may read a full vector past the
-/// last particle.
-#[derive(Clone, Debug, Default)]
-struct Columns {
-    x: Vec<f32>,
-    y: Vec<f32>,
-    vx: Vec<f32>,
-    vy: Vec<f32>,
-    /// The particle index each position holds.
-    id: Vec<u32>,
-}
-
 /// Chunks of the four state columns, for one task of a parallel pass.
 type StateChunks<'a> = (
     (&'a mut [f32], &'a mut [f32]),
     (&'a mut [f32], &'a mut [f32]),
 );
 
-impl Columns {
-    /// The first `n` positions of x, y, vx and vy, in chunks of [`CHUNK`],
-    /// and the particle indices beside them.
-    fn par_state_chunks(
-        &mut self,
-        n: usize,
-    ) -> (
-        impl IndexedParallelIterator<Item = StateChunks<'_>>,
-        &mut [u32],
-    ) {
-        let state = self.x[..n]
-            .par_chunks_mut(CHUNK)
-            .zip(self.y[..n].par_chunks_mut(CHUNK))
-            .zip(
-                self.vx[..n]
-                    .par_chunks_mut(CHUNK)
-                    .zip(self.vy[..n].par_chunks_mut(CHUNK)),
-            );
-        (state, &mut self.id[..n])
-    }
-
-    fn resize(&mut self, n: usize) {
-        for col in [&mut self.x, &mut self.y, &mut self.vx, &mut self.vy] {
-            pad_to(col, n);
-        }
-        self.id.resize(n, 0);
-    }
+/// The first `n` positions of the copy's x, y, vx and vy, in chunks of
+/// [`CHUNK`], and the particle indices beside them.
+fn par_state_chunks(
+    c: &mut CellOrdered,
+    n: usize,
+) -> (
+    impl IndexedParallelIterator<Item = StateChunks<'_>>,
+    &mut [u32],
+) {
+    let state = c.x[..n]
+        .par_chunks_mut(CHUNK)
+        .zip(c.y[..n].par_chunks_mut(CHUNK))
+        .zip(
+            c.vx[..n]
+                .par_chunks_mut(CHUNK)
+                .zip(c.vy[..n].par_chunks_mut(CHUNK)),
+        );
+    (state, &mut c.id[..n])
 }
 
 /// The longest run [`copy_run`] copies as one fixed-length move (the f32
@@ -146,12 +124,6 @@ fn copy_run<T: Copy>(to: &mut [T], k: usize, from: &[T], j: usize, len: usize) {
     } else {
         to[k..k + len].copy_from_slice(&from[j..j + len]);
     }
-}
-
-/// Resizes `col` to `n` values plus a vector of zeros.
-fn pad_to(col: &mut Vec<f32>, n: usize) {
-    col.resize(n + LANES, 0.0);
-    col[n..].fill(0.0);
 }
 
 impl Method for Wcsph {
@@ -306,26 +278,12 @@ impl Wcsph {
     /// and so the last bits of the sums, depends on it.
     pub fn load(&mut self, particles: &Particles) {
         let n = particles.len();
-        let keep_order = self.sorted.id.len() == n;
-        self.sorted.resize(n);
-        self.broken.clear();
-        let c = &mut self.sorted;
-        if !keep_order {
-            for (k, id) in c.id.iter_mut().enumerate() {
-                *id = k as u32;
-            }
+        if self.sorted.len() != n {
+            self.sorted.id.clear();
+            self.sorted.id.extend(0..n as u32);
         }
-        let (pos, vel) = (&particles.pos, &particles.vel);
-        c.x[..n]
-            .par_iter_mut()
-            .zip(c.y[..n].par_iter_mut())
-            .zip(c.vx[..n].par_iter_mut().zip(c.vy[..n].par_iter_mut()))
-            .zip(c.id.par_iter())
-            .with_min_len(4096)
-            .for_each(|(((x, y), (vx, vy)), &i)| {
-                let i = i as usize;
-                (*x, *y, *vx, *vy) = (pos[i].x, pos[i].y, vel[i].x, vel[i].y);
-            });
+        self.broken.clear();
+        self.sorted.gather(particles);
     }
 
     /// Writes the loaded particles' state back to `particles` and marks the
@@ -340,32 +298,15 @@ impl Wcsph {
 
     /// Position, velocity, density and pressure back into `particles`.
     fn store_state(&mut self, particles: &mut Particles) {
-        let n = self.len();
-        debug_assert_eq!(n, particles.len(), "particles changed inside a frame");
-        self.slot.resize(n, 0);
-        for (k, &i) in self.sorted.id.iter().enumerate() {
-            self.slot[i as usize] = k as u32;
-        }
-        let (c, slot, rho, p) = (&self.sorted, &self.slot, &self.dens.rho, &self.dens.p);
-        particles
-            .pos
-            .par_iter_mut()
-            .zip(particles.vel.par_iter_mut())
-            .zip(
-                particles
-                    .density
-                    .par_iter_mut()
-                    .zip(particles.pressure.par_iter_mut()),
-            )
-            .enumerate()
-            .with_min_len(4096)
-            .for_each(|(i, ((x, v), (r, pr)))| {
-                let k = slot[i] as usize;
-                *x = Vec2::new(c.x[k], c.y[k]);
-                *v = Vec2::new(c.vx[k], c.vy[k]);
-                *r = rho[k];
-                *pr = p[k];
-            });
+        debug_assert_eq!(
+            self.len(),
+            particles.len(),
+            "particles changed inside a frame"
+        );
+        self.sorted.slots(&mut self.slot);
+        let (rho, p) = (&self.dens.rho, &self.dens.p);
+        self.sorted
+            .scatter(particles, &self.slot, |_, k| (rho[k], p[k]));
     }
 
     /// Stage 1: sorts the loaded particles into the grid again (stable, so
@@ -389,7 +330,7 @@ impl Wcsph {
             &from.vy[..n + SHORT_RUN],
             &from.id[..n],
         );
-        let (state, ids) = to.par_state_chunks(n);
+        let (state, ids) = par_state_chunks(to, n);
         state
             .zip(ids.par_chunks_mut(CHUNK))
             .zip(order[..n].par_chunks(CHUNK))
@@ -545,8 +486,7 @@ impl Wcsph {
         let tank = Vec2::new(params.tank.width, params.tank.height);
         let (ax, ay) = (&self.ax, &self.ay);
         let c = &mut self.sorted;
-        let (clamped, bad, touched) = c
-            .par_state_chunks(n)
+        let (clamped, bad, touched) = par_state_chunks(c, n)
             .0
             .enumerate()
             .map(|(chunk, ((x, y), (vx, vy)))| {
@@ -602,14 +542,7 @@ impl Wcsph {
         counters.speed_clamped += clamped;
         counters.touched += touched;
         if bad > 0 {
-            for k in 0..n {
-                let mut pos = Vec2::new(c.x[k], c.y[k]);
-                let mut vel = Vec2::new(c.vx[k], c.vy[k]);
-                if guard.park_if_broken(&mut pos, &mut vel) {
-                    (c.x[k], c.y[k], c.vx[k], c.vy[k]) = (pos.x, pos.y, vel.x, vel.y);
-                    self.broken.push(c.id[k]);
-                }
-            }
+            c.park_broken(&guard, &mut self.broken);
             counters.diverged += bad;
         }
     }
@@ -758,12 +691,12 @@ impl Integrator {
 
 /// What the density loop reads: the sorted columns and h².
 struct DensityKernel<'a> {
-    c: &'a Columns,
+    c: &'a CellOrdered,
     h2: f32,
 }
 
 impl<'a> DensityKernel<'a> {
-    fn new(c: &'a Columns, kern: &Kernels) -> Self {
+    fn new(c: &'a CellOrdered, kern: &Kernels) -> Self {
         Self { c, h2: kern.h2 }
     }
 }
@@ -807,7 +740,7 @@ impl RowSums for DensityKernel<'_> {
 /// factors (`p_term`, `visc_term`: the density stage's) and the kernel's
 /// constants.
 struct ForceKernel<'a> {
-    c: &'a Columns,
+    c: &'a CellOrdered,
     sp: &'a [f32],
     sinv: &'a [f32],
     p_term: &'a [f32],
@@ -820,7 +753,13 @@ struct ForceKernel<'a> {
 }
 
 impl<'a> ForceKernel<'a> {
-    fn new(c: &'a Columns, d: &'a Densities, params: &Params, mass: f32, kern: &Kernels) -> Self {
+    fn new(
+        c: &'a CellOrdered,
+        d: &'a Densities,
+        params: &Params,
+        mass: f32,
+        kern: &Kernels,
+    ) -> Self {
         // With p_j + sign * p_i this is the symmetric (+1) or difference (-1) form.
         let sign = match params.wcsph.pressure_form {
             PressureForm::Symmetric => 1.0,
