@@ -168,7 +168,7 @@ impl Show {
     }
 
     /// The live shadow touching the water, when there is one.
-    pub fn shadow(&self) -> Option<&sph_core::Solid> {
+    pub fn shadow(&self) -> Option<&sph_core::KinematicSolid> {
         self.touch.solid()
     }
 

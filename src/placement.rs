@@ -54,7 +54,7 @@ pub fn shadow_origin(sil: &Silhouette, sph: &Params, base: f32) -> Option<Vec2> 
 }
 
 /// The silhouette as a mask, row 0 at the bottom (the order of a
-/// [`sph_core::Solid`]), into `mask` (its allocation kept).
+/// [`sph_core::KinematicSolid`]), into `mask` (its allocation kept).
 pub fn shadow_mask(sil: &Silhouette, mask: &mut Vec<bool>) {
     let (cols, rows) = (sil.cols as usize, sil.rows as usize);
     mask.clear();

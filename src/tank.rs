@@ -4,7 +4,9 @@
 //! [`Tank::reorder`], the two places links follow the particles' new
 //! indices.
 
-use sph_core::{Counters, FrameReport, Material, NewParticle, Params, Particles, Solid, Solver};
+use sph_core::{
+    Counters, FrameReport, KinematicSolid, Material, NewParticle, Params, Particles, Solver,
+};
 use springs::{SpringParams, Springs};
 
 /// Frames between two reorders of the particles into the solver's cell
@@ -138,7 +140,7 @@ impl Tank {
     /// Advances the tank by `dt` seconds, around `solid` when there is one
     /// (a visitor's live shadow); over-stretched links tear and particles
     /// the divergence guard gave up on go, links with them.
-    pub fn step(&mut self, sph: &Params, dt: f32, solid: Option<&Solid>) -> FrameReport {
+    pub fn step(&mut self, sph: &Params, dt: f32, solid: Option<&KinematicSolid>) -> FrameReport {
         let report =
             self.solver
                 .step_frame_around(&mut self.particles, sph, dt, &mut self.springs, solid);

@@ -1,6 +1,6 @@
 //! Visitors touch the water: the newest silhouette, placed in the tank as a
 //! spawn would place it but standing on the floor ([`crate::placement`]),
-//! becomes a moving solid ([`sph_core::Solid`]) every solver flows around.
+//! becomes a moving solid ([`sph_core::KinematicSolid`]) every solver flows around.
 //!
 //! Its velocity comes from how the shadow's distance field changed since the
 //! previous silhouette: a surface moving with normal speed `vₙ` changes the
@@ -18,7 +18,7 @@
 
 use capture::Silhouette;
 use rayon::prelude::*;
-use sph_core::{Params, Solid, Vec2};
+use sph_core::{KinematicSolid, Params, Vec2};
 
 use crate::config::TouchParams;
 use crate::placement;
@@ -34,8 +34,8 @@ const BAND_CELLS: f32 = 3.0;
 /// The live shadow and its motion.
 #[derive(Debug, Default)]
 pub struct Touch {
-    now: Solid,
-    before: Solid,
+    now: KinematicSolid,
+    before: KinematicSolid,
     mask: Vec<bool>,
     vel: Vec<Vec2>,
     /// Show time of the silhouette `now` was made of [s].
@@ -44,7 +44,7 @@ pub struct Touch {
 
 impl Touch {
     /// The shadow as a solid, when there is one.
-    pub fn solid(&self) -> Option<&Solid> {
+    pub fn solid(&self) -> Option<&KinematicSolid> {
         (!self.now.is_empty()).then_some(&self.now)
     }
 
@@ -99,8 +99,8 @@ impl Touch {
 /// field changed since `before`, `dt` seconds earlier, into `vel` (one row
 /// per task: the same result for any number of threads).
 fn estimate_velocity(
-    now: &Solid,
-    before: &Solid,
+    now: &KinematicSolid,
+    before: &KinematicSolid,
     dt: f32,
     params: &TouchParams,
     vel: &mut Vec<Vec2>,
@@ -150,18 +150,18 @@ fn estimate_velocity(
 /// cells at a fixed offset everywhere.
 enum Earlier<'a> {
     Shifted {
-        before: &'a Solid,
+        before: &'a KinematicSolid,
         di: isize,
         dj: isize,
         fx: f32,
         fy: f32,
         far: f32,
     },
-    Other(&'a Solid, f32),
+    Other(&'a KinematicSolid, f32),
 }
 
 impl<'a> Earlier<'a> {
-    fn new(now: &Solid, before: &'a Solid, far: f32) -> Self {
+    fn new(now: &KinematicSolid, before: &'a KinematicSolid, far: f32) -> Self {
         let (c1, r1, cell1, o1) = now.layout();
         let (c0, r0, cell0, o0) = before.layout();
         if (c1, r1, cell1) != (c0, r0, cell0) {
@@ -180,7 +180,7 @@ impl<'a> Earlier<'a> {
     }
 
     /// Distance and velocity at cell (`i`, `j`) of `now`.
-    fn at(&self, now: &Solid, i: usize, j: usize) -> (f32, Vec2) {
+    fn at(&self, now: &KinematicSolid, i: usize, j: usize) -> (f32, Vec2) {
         match *self {
             Earlier::Other(before, far) => {
                 let x = now.cell_centre(i, j);

@@ -2,7 +2,7 @@
 //! particles) and the overlay's text.
 
 use render::{ParticleInstance, ViewStyle};
-use sph_core::{Particles, Solid, Vec2};
+use sph_core::{KinematicSolid, Particles, Vec2};
 
 use crate::config::{ShadowStyle, TouchParams};
 
@@ -26,7 +26,7 @@ pub fn push_particles(particles: &Particles, radius: f32, out: &mut Vec<Particle
 /// so they cover it): filled or outlined as `touch.shadow` says, in
 /// `touch.shadow_color` mixed over the background by `touch.shadow_opacity`.
 pub fn push_shadow(
-    solid: &Solid,
+    solid: &KinematicSolid,
     touch: &TouchParams,
     view: &ViewStyle,
     radius: f32,

@@ -48,7 +48,7 @@ pub use params::{
 };
 pub use particles::{Material, NewParticle, Particles, REMOVED};
 pub use scenario::{Scenario, ScenarioKind};
-pub use solid::{Contact, Solid};
+pub use solid::{Contact, KinematicSolid};
 pub use solver::Solver;
 
 /// What the crate's unit tests share.

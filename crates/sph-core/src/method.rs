@@ -10,7 +10,7 @@ use std::fmt::Debug;
 use crate::counters::Counters;
 use crate::params::Params;
 use crate::particles::Particles;
-use crate::solid::Solid;
+use crate::solid::KinematicSolid;
 
 /// Other physics acting on some of the particles (the springs of jelly):
 /// accelerations at positions and velocities the solver gives, and a bound
@@ -67,16 +67,18 @@ pub struct FrameReport {
 pub trait Method: Debug + Send {
     /// Advances `particles` by `frame_dt` seconds in as many substeps as the
     /// method needs (up to `params.time_stepping.max_substeps`), with
-    /// `coupling` plugged in and around `solid` when there is one (every
-    /// substep ends with no particle inside it), timing its stages in
-    /// `counters`.
+    /// `coupling` plugged in and around `solid` when there is one, timing
+    /// its stages in `counters`. The solid is a boundary, not a coupling:
+    /// its motion is given, and every substep ends with no particle inside
+    /// it ([`crate::passes::push_out_of_solid`]); a grid method also closes
+    /// its faces at its velocity.
     fn step_frame(
         &mut self,
         particles: &mut Particles,
         params: &Params,
         frame_dt: f32,
         coupling: &mut dyn Coupling,
-        solid: Option<&Solid>,
+        solid: Option<&KinematicSolid>,
         counters: &mut Counters,
     ) -> FrameReport;
 

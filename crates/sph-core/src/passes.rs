@@ -16,7 +16,7 @@ use crate::lanes::LANES;
 use crate::method::{Coupling, FrameReport};
 use crate::params::{DepthDamping, Params};
 use crate::particles::Particles;
-use crate::solid::Solid;
+use crate::solid::KinematicSolid;
 
 /// Largest particle speed, capped at the guard's `max_speed` [m/s].
 pub fn max_speed(particles: &Particles, params: &Params) -> f32 {
@@ -538,7 +538,11 @@ impl Guard {
 /// along the surface is kept, so water slides past). Runs after the walls,
 /// and keeps particles in the tank (where the solid covers a wall, one may
 /// stay on the wall). Returns how many particles were inside.
-pub fn push_out_of_solid(particles: &mut Particles, solid: &Solid, params: &Params) -> u64 {
+pub fn push_out_of_solid(
+    particles: &mut Particles,
+    solid: &KinematicSolid,
+    params: &Params,
+) -> u64 {
     if solid.is_empty() {
         return 0;
     }
@@ -555,7 +559,7 @@ pub fn push_out_of_solid(particles: &mut Particles, solid: &Solid, params: &Para
 /// [`push_out_of_solid`] for one particle in a tank of size `tank` [m];
 /// returns whether it was inside.
 #[inline]
-pub fn push_one_out(x: &mut Vec2, v: &mut Vec2, solid: &Solid, tank: Vec2) -> bool {
+pub fn push_one_out(x: &mut Vec2, v: &mut Vec2, solid: &KinematicSolid, tank: Vec2) -> bool {
     let Some((out, c)) = solid.push_out(*x) else {
         return false;
     };

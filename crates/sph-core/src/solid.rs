@@ -18,11 +18,15 @@ const FAR: f32 = 1.0e6;
 /// nearest face; above it, out of the face ahead when the nearest one trails.
 const SWEEP_SPEED: f32 = 0.05;
 
-/// A solid as a signed distance field: negative inside, zero on the surface,
-/// sampled at cell centres of a `cols` x `rows` grid whose cell (0, 0) has its
-/// lower-left corner at `origin` (rows go up, as y does).
+/// A solid whose motion is given, not computed (kinematic, as in rigid-body
+/// engines: the visitor moves it). The water takes its push and gives
+/// nothing back, so it is a boundary every solver obeys, not a
+/// [`crate::Coupling`] of forces. Stored as a signed distance field:
+/// negative inside, zero on the surface, sampled at cell centres of a
+/// `cols` x `rows` grid whose cell (0, 0) has its lower-left corner at
+/// `origin` (rows go up, as y does), with the solid's velocity at each.
 #[derive(Clone, Debug, Default, PartialEq)]
-pub struct Solid {
+pub struct KinematicSolid {
     origin: Vec2,
     cell: f32,
     cols: usize,
@@ -50,7 +54,7 @@ struct Scratch {
     far_out: Vec<f32>,
 }
 
-impl Solid {
+impl KinematicSolid {
     /// Sets the solid to the cells where `mask` is true (row-major, row 0 at
     /// the bottom), `cell` metres wide with the grid's lower-left corner at
     /// `origin`; velocities become zero. Exact Euclidean distances (two 1-D
@@ -428,7 +432,7 @@ mod tests {
                     || c == 200
             })
             .collect();
-        let mut solid = Solid::default();
+        let mut solid = KinematicSolid::default();
         solid.set_mask(Vec2::new(0.3, 0.1), 0.01, cols, rows, &mask);
         let want = brute(&mask, cols, rows, 0.01);
         for (c, (got, want)) in solid.distances().iter().zip(&want).enumerate() {
@@ -443,7 +447,7 @@ mod tests {
         let mask: Vec<bool> = (0..cols * rows)
             .map(|c| (5..15).contains(&(c % cols)) && (5..15).contains(&(c / cols)))
             .collect();
-        let mut solid = Solid::default();
+        let mut solid = KinematicSolid::default();
         solid.set_mask(Vec2::ZERO, 0.1, cols, rows, &mask);
         // The block spans 0.5..1.5 m; a point 0.15 m inside its left face.
         let c = solid.contact(Vec2::new(0.65, 1.0)).expect("inside");
@@ -464,7 +468,7 @@ mod tests {
         let mask: Vec<bool> = (0..cols * rows)
             .map(|c| (3..9).contains(&(c % cols)))
             .collect();
-        let mut solid = Solid::default();
+        let mut solid = KinematicSolid::default();
         solid.set_mask(Vec2::ZERO, 0.01, cols, rows, &mask);
         for x in [0.0598, 0.06, 0.0602] {
             let p = Vec2::new(x, 0.05);
@@ -477,7 +481,7 @@ mod tests {
 
     #[test]
     fn an_empty_mask_is_no_solid() {
-        let mut solid = Solid::default();
+        let mut solid = KinematicSolid::default();
         solid.set_mask(Vec2::ZERO, 0.1, 4, 3, &[false; 12]);
         assert!(solid.is_empty());
         assert!(solid.contact(Vec2::new(0.2, 0.2)).is_none());

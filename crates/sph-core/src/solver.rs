@@ -12,7 +12,7 @@ use crate::counters::Counters;
 use crate::method::{Control, Coupling, FrameReport, Method};
 use crate::params::{Params, SolverKind};
 use crate::particles::Particles;
-use crate::solid::Solid;
+use crate::solid::KinematicSolid;
 use crate::solvers;
 
 /// A method's entry in the registry.
@@ -150,7 +150,7 @@ impl Solver {
         params: &Params,
         frame_dt: f32,
         coupling: &mut dyn Coupling,
-        solid: Option<&Solid>,
+        solid: Option<&KinematicSolid>,
     ) -> FrameReport {
         if params.solver != self.kind {
             self.kind = params.solver;

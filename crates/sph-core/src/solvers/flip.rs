@@ -28,7 +28,7 @@ use crate::method::{Control, Coupling, FrameReport, Method};
 use crate::params::Params;
 use crate::particles::Particles;
 use crate::passes::{self, CellOrdered, Surface};
-use crate::solid::Solid;
+use crate::solid::KinematicSolid;
 use crate::windows::{Candidates, Group, Visit, for_each_group, for_each_window};
 use wide::{CmpGt, CmpLe, CmpLt, f32x4};
 
@@ -273,7 +273,7 @@ impl Method for Flip {
         params: &Params,
         frame_dt: f32,
         coupling: &mut dyn Coupling,
-        solid: Option<&Solid>,
+        solid: Option<&KinematicSolid>,
         counters: &mut Counters,
     ) -> FrameReport {
         passes::walls_and_guard(particles, params, counters);
@@ -367,7 +367,7 @@ impl Flip {
         params: &Params,
         dt: f32,
         last: bool,
-        (coupling, solid): (&mut dyn Coupling, Option<&Solid>),
+        (coupling, solid): (&mut dyn Coupling, Option<&KinematicSolid>),
         counters: &mut Counters,
     ) {
         if counters.count_substep(particles.len()) == 0 {
@@ -532,7 +532,7 @@ impl Flip {
     /// fluid there, and each face next to one closed, with the solid's
     /// velocity across it; the faces of pockets of water the solid shuts
     /// off from the air are all but closed instead ([`SOLID_LEAK`]).
-    fn close_solid_faces(&mut self, solid: &Solid) {
+    fn close_solid_faces(&mut self, solid: &KinematicSolid) {
         let (shape, dx) = (self.shape, self.dx);
         let (nx, ny) = (shape.nx, shape.ny);
         let cells = &mut self.cells;

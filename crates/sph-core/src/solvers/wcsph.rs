@@ -27,7 +27,7 @@ use crate::params::{Params, PressureForm};
 use crate::particles::Particles;
 use crate::passes::{self, CellOrdered, Surface, pad_to};
 use crate::simd;
-use crate::solid::Solid;
+use crate::solid::KinematicSolid;
 use crate::walls::WallTable;
 use crate::windows::for_each_row_group;
 
@@ -149,7 +149,7 @@ impl Method for Wcsph {
         params: &Params,
         frame_dt: f32,
         coupling: &mut dyn Coupling,
-        solid: Option<&Solid>,
+        solid: Option<&KinematicSolid>,
         counters: &mut Counters,
     ) -> FrameReport {
         let mass = params.particle_mass();
@@ -227,7 +227,7 @@ impl Wcsph {
         params: &Params,
         mass: f32,
         dt: f32,
-        coupled: (&mut dyn Coupling, Option<&Solid>),
+        coupled: (&mut dyn Coupling, Option<&KinematicSolid>),
         counters: &mut Counters,
     ) {
         if particles.is_empty() {
@@ -248,7 +248,7 @@ impl Wcsph {
         params: &Params,
         mass: f32,
         dt: f32,
-        (coupling, solid): (&mut dyn Coupling, Option<&Solid>),
+        (coupling, solid): (&mut dyn Coupling, Option<&KinematicSolid>),
         counters: &mut Counters,
     ) {
         counters.count_substep(self.len());
@@ -487,7 +487,7 @@ impl Wcsph {
         &mut self,
         params: &Params,
         dt: f32,
-        solid: Option<&Solid>,
+        solid: Option<&KinematicSolid>,
         counters: &mut Counters,
     ) {
         let damping = params.depth_damping;
