@@ -3,6 +3,7 @@
 
 pub mod capture_link;
 pub mod config;
+pub mod config_file;
 pub mod frame;
 pub mod headless;
 pub mod journal;

@@ -3,15 +3,20 @@
 //! (validated first; a value the config refuses is shown, not applied), with
 //! "save to the config file" and "revert". egui 0.37 draws it, through
 //! `render::UiLayer`.
+//!
+//! Save writes only the keys the panel changed since it started or last
+//! saved, into the file in place (`config_file`): the file's comments and
+//! other keys stay, and `--set` overrides, keys, OSC and reloads are not
+//! baked in.
 
 use capture::BackgroundMode;
 use sph_core::SolverKind;
 use springs::Stiffness;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 use winit::window::Window;
 
-use crate::config::{Config, Mode, ShadowStyle, SpawnPolicy};
+use crate::config::{Config, ConfigChanges, Mode, ShadowStyle, SpawnPolicy};
 use crate::frame::Show;
 
 /// The panel's state between frames.
@@ -24,6 +29,8 @@ pub struct Panel {
     /// What "revert" goes back to: the configuration at the start or at the
     /// last save.
     saved: Config,
+    /// What the widgets changed since then.
+    unsaved: Unsaved,
     path: PathBuf,
     message: Option<(String, Instant)>,
     primitives: Vec<egui::ClippedPrimitive>,
@@ -63,6 +70,7 @@ impl Panel {
             open,
             draft: config.clone(),
             saved: config.clone(),
+            unsaved: Unsaved::default(),
             path,
             message: None,
             primitives: Vec::new(),
@@ -110,6 +118,7 @@ impl Panel {
         }
         let raw = self.state.take_egui_input(window);
         let mut draft = std::mem::take(&mut self.draft);
+        let before = draft.clone();
         let mut action = None;
         let mut touch_at = None;
         let mut save_at = None;
@@ -149,9 +158,13 @@ impl Panel {
         self.primitives = self.ctx.tessellate(output.shapes, output.pixels_per_point);
         // Kept until a frame that reached the screen uploaded them.
         self.textures.append(output.textures_delta);
+        self.unsaved.note(&before, &draft);
         match action {
             Some(Action::Save) => self.save(&draft),
-            Some(Action::Revert) => draft = self.saved.clone(),
+            Some(Action::Revert) => {
+                draft = self.saved.clone();
+                self.unsaved = Unsaved::default();
+            }
             None => {}
         }
         if draft != *show.config() {
@@ -166,14 +179,15 @@ impl Panel {
         self.draft = draft;
     }
 
+    /// Writes what the panel changed into the file; a save that fails
+    /// says why and keeps the changes for the next try.
     fn save(&mut self, config: &Config) {
-        let result = std::fs::write(&self.path, config.to_toml());
-        let message = match result {
-            Ok(()) => {
+        let message = match save(&self.path, &mut self.unsaved, config) {
+            Ok(keys) => {
                 self.saved = config.clone();
-                format!("saved to {}", self.path.display())
+                format!("saved to {} ({keys})", self.path.display())
             }
-            Err(e) => format!("cannot save to {}: {e}", self.path.display()),
+            Err(e) => format!("not saved to {}: {e}", self.path.display()),
         };
         log::warn!("panel: {message}");
         self.message = Some((message, Instant::now()));
@@ -215,6 +229,46 @@ impl Drop for Panel {
 enum Action {
     Save,
     Revert,
+}
+
+/// The keys the widgets changed, each with its value before the first
+/// change (at the start or at the last save).
+#[derive(Clone, Debug, Default)]
+struct Unsaved {
+    before: ConfigChanges,
+}
+
+impl Unsaved {
+    /// Takes note of what the widgets changed this frame, `from` to `to`.
+    fn note(&mut self, from: &Config, to: &Config) {
+        // The keys that changed, with their values in `from`.
+        if let Ok(old) = ConfigChanges::between(to, from) {
+            self.before.extend_missing(&old);
+        }
+    }
+
+    /// The keys whose value in `now` is not what it was before the panel
+    /// first changed them (dragged back to where it was: not a change),
+    /// with their values in `now`.
+    fn changes(&self, now: &Config) -> Result<ConfigChanges, String> {
+        let before = self.before.applied_to(now).map_err(|e| e.to_string())?;
+        ConfigChanges::between(&before, now).map_err(|e| e.to_string())
+    }
+}
+
+/// Writes the changes `unsaved` holds, as they are in `config`, into the
+/// config file at `path`, and forgets them; says which keys it wrote.
+fn save(path: &Path, unsaved: &mut Unsaved, config: &Config) -> Result<String, String> {
+    config.validate().map_err(|e| e.to_string())?;
+    let changes = unsaved.changes(config)?;
+    crate::config_file::write_changes(path, &changes)?;
+    *unsaved = Unsaved::default();
+    let keys: Vec<&str> = changes.iter().map(|(k, _)| k).collect();
+    Ok(if keys.is_empty() {
+        "nothing changed in the panel".into()
+    } else {
+        keys.join(", ")
+    })
 }
 
 /// The widgets; returns the touch switch's response (its place is logged
@@ -314,4 +368,142 @@ fn widgets(ui: &mut egui::Ui, c: &mut Config) -> egui::Response {
         ui.color_edit_button_rgb(&mut c.touch.shadow_color);
     });
     touch
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A config file as a technician keeps it: comments, a key the panel
+    /// does not show, a section the panel leaves alone.
+    const FILE: &str = r#"# Rutsubo at the gallery, winter hours.
+
+[show]
+# Slower at night.
+spawn_interval = 3.0 # seconds
+mode = "water"
+
+[sph.flip]
+flip_ratio = 0.9 # keep it lively
+max_iterations = 80
+"#;
+
+    fn dir(name: &str) -> PathBuf {
+        let dir = std::env::temp_dir().join(format!("rutsubo-save-{name}-{}", std::process::id()));
+        std::fs::remove_dir_all(&dir).ok();
+        std::fs::create_dir_all(&dir).unwrap();
+        dir
+    }
+
+    /// What the widgets do to `config` in a few frames of the panel.
+    fn edit(unsaved: &mut Unsaved, config: &mut Config, change: impl FnOnce(&mut Config)) {
+        let before = config.clone();
+        change(config);
+        unsaved.note(&before, config);
+    }
+
+    #[test]
+    fn save_writes_the_changed_keys_in_place_and_keeps_the_rest() {
+        let dir = dir("in-place");
+        let path = dir.join("show.toml");
+        std::fs::write(&path, FILE).unwrap();
+        let sets = ["show.particle_cap=20000".to_string()];
+        let start = Config::load(Some(&path), &sets).unwrap();
+        assert_eq!(start.show.particle_cap, 20_000);
+        let mut config = start.clone();
+        let mut unsaved = Unsaved::default();
+        edit(&mut unsaved, &mut config, |c| c.show.touch = false);
+        edit(&mut unsaved, &mut config, |c| c.show.spawn_interval = 2.5);
+        // A slider dragged away and back: no change to save.
+        edit(&mut unsaved, &mut config, |c| c.sph.flip.flip_ratio = 0.7);
+        edit(&mut unsaved, &mut config, |c| c.sph.flip.flip_ratio = 0.9);
+        // Sections the file does not have yet.
+        edit(&mut unsaved, &mut config, |c| c.touch.strength = 1.7);
+        edit(&mut unsaved, &mut config, |c| {
+            c.springs.stiffness = springs::Stiffness::FrequencyHz(42.0);
+        });
+        edit(&mut unsaved, &mut config, |c| c.sph.wcsph.viscosity = 3.0);
+        let keys = save(&path, &mut unsaved, &config).unwrap();
+        assert_eq!(
+            keys,
+            "show.spawn_interval, show.touch, sph.wcsph.viscosity, \
+             springs.stiffness.frequency_hz, touch.strength"
+        );
+        let text = std::fs::read_to_string(&path).unwrap();
+        for kept in [
+            "# Rutsubo at the gallery, winter hours.",
+            "# Slower at night.\nspawn_interval = 2.5 # seconds\n",
+            "mode = \"water\"",
+            "flip_ratio = 0.9 # keep it lively\nmax_iterations = 80\n",
+        ] {
+            assert!(text.contains(kept), "{kept:?} lost:\n{text}");
+        }
+        for written in [
+            "touch = false",
+            "[touch]\nstrength = 1.7\n",
+            "[springs.stiffness]\nfrequency_hz = 42.0\n",
+            "[sph.wcsph]\nviscosity = 3.0\n",
+        ] {
+            assert!(text.contains(written), "{written:?} not written:\n{text}");
+        }
+        assert!(
+            !text.contains("particle_cap") && !text.contains("[springs]\n"),
+            "more than the changes written:\n{text}"
+        );
+        // The file and the same --set give the panel's configuration.
+        assert_eq!(Config::load(Some(&path), &sets).unwrap(), config);
+        // Saved: nothing is left to save.
+        assert_eq!(
+            save(&path, &mut unsaved, &config).unwrap(),
+            "nothing changed in the panel"
+        );
+        assert_eq!(std::fs::read_to_string(&path).unwrap(), text);
+        std::fs::remove_dir_all(&dir).ok();
+    }
+
+    #[test]
+    fn save_makes_a_missing_file_with_the_changed_keys_alone() {
+        let dir = dir("new");
+        let path = dir.join("rutsubo.toml");
+        let mut config = Config::default();
+        let mut unsaved = Unsaved::default();
+        edit(&mut unsaved, &mut config, |c| c.sph.flip.cfl = 3.0);
+        edit(&mut unsaved, &mut config, |c| c.capture.mirror = false);
+        save(&path, &mut unsaved, &config).unwrap();
+        let text = std::fs::read_to_string(&path).unwrap();
+        assert_eq!(text, "[capture]\nmirror = false\n\n[sph.flip]\ncfl = 3.0\n");
+        assert_eq!(Config::load(Some(&path), &[]).unwrap(), config);
+        std::fs::remove_dir_all(&dir).ok();
+    }
+
+    #[test]
+    fn a_save_that_fails_says_why_and_loses_nothing() {
+        let dir = dir("fails");
+        let path = dir.join("show.toml");
+        let broken = "[show\nspawn_interval = 3.0\n";
+        std::fs::write(&path, broken).unwrap();
+        let mut config = Config::default();
+        let mut unsaved = Unsaved::default();
+        edit(&mut unsaved, &mut config, |c| c.show.touch = false);
+        let e = save(&path, &mut unsaved, &config).unwrap_err();
+        assert!(e.contains("not valid TOML"), "{e}");
+        assert_eq!(std::fs::read_to_string(&path).unwrap(), broken);
+        // A file that names a key of an earlier version: it would not load.
+        std::fs::write(&path, "[sph]\nviscosity = 1.0\n").unwrap();
+        let e = save(&path, &mut unsaved, &config).unwrap_err();
+        assert!(
+            e.contains("would not load") && e.contains("sph.wcsph.viscosity"),
+            "{e}"
+        );
+        // A folder that does not exist.
+        let nowhere = dir.join("gone").join("show.toml");
+        let e = save(&nowhere, &mut unsaved, &config).unwrap_err();
+        assert!(!e.is_empty());
+        // The edit was kept: saved once the file is mended.
+        std::fs::write(&path, "[show]\nmode = \"water\"\n").unwrap();
+        assert_eq!(save(&path, &mut unsaved, &config).unwrap(), "show.touch");
+        let text = std::fs::read_to_string(&path).unwrap();
+        assert_eq!(text, "[show]\nmode = \"water\"\ntouch = false\n");
+        std::fs::remove_dir_all(&dir).ok();
+    }
 }
