@@ -13,7 +13,7 @@ use sph_core::{Material, Particles};
 use std::time::Instant;
 
 use crate::capture_link::{CaptureCommand, CaptureLink, CaptureMode};
-use crate::config::{Config, Mode};
+use crate::config::{Config, ConfigChanges, Mode};
 use crate::journal::Event;
 use crate::placement;
 use crate::policy::{Inputs, Policy};
@@ -203,10 +203,18 @@ impl Show {
     /// file). Solver, springs, view and show settings apply from the next
     /// frame; capture settings from the next camera frame. A new tank, particle
     /// spacing or rest density makes the particles in the tank meaningless, so
-    /// the tank is cleared then; returns whether it was.
+    /// the tank is cleared then; returns whether it was. A configuration
+    /// that changes nothing (a slider held still) is not journaled.
     pub fn apply_config(&mut self, new: Config) -> bool {
+        let changes = ConfigChanges::between(&self.config, &new);
+        if changes.as_ref().is_ok_and(ConfigChanges::is_empty) && new.capture == self.file_capture {
+            return false;
+        }
         if self.journal.is_some() {
-            self.note(Event::Config(Box::new(new.clone())));
+            self.note(match changes {
+                Ok(changes) => Event::Changes(changes),
+                Err(_) => Event::Config(Box::new(new.clone())),
+            });
         }
         let (old, now) = (&self.config.sph, &new.sph);
         let structural = old.tank != now.tank
@@ -238,12 +246,14 @@ impl Show {
     /// Takes the next frame as the empty background (switching the white-wall
     /// rule to a calibrated background, in the show's config too).
     pub fn recalibrate(&mut self) {
+        self.note(Event::Recalibrate);
         self.config.capture.background = capture::BackgroundMode::Calibrated;
         self.capture.command(CaptureCommand::Recalibrate);
     }
 
     /// Flips the mirror setting.
     pub fn toggle_mirror(&mut self) {
+        self.note(Event::Mirror);
         self.config.capture.mirror = !self.config.capture.mirror;
         self.capture
             .command(CaptureCommand::SetMirror(self.config.capture.mirror));

@@ -3,7 +3,7 @@
 //! frame it came before ([`crate::Show::take_journal`]); a replay calls the
 //! same verbs again at the same frames.
 
-use crate::config::{Config, Mode};
+use crate::config::{Config, ConfigChanges, Mode};
 
 /// One verb called on the show.
 #[derive(Clone, Debug, PartialEq)]
@@ -16,6 +16,15 @@ pub enum Event {
     Mode(Mode),
     /// `toggle_pause`.
     Pause,
-    /// `apply_config`, with the configuration taken.
+    /// `apply_config`, with the whole configuration taken (what recordings
+    /// of formats 1 and 2 hold; also kept when a configuration cannot be
+    /// compared).
     Config(Box<Config>),
+    /// `apply_config`, with the keys where the configuration taken differed
+    /// from the show's at the time: a dragged slider is one key a frame.
+    Changes(ConfigChanges),
+    /// `recalibrate` (B).
+    Recalibrate,
+    /// `toggle_mirror` (M).
+    Mirror,
 }

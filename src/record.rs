@@ -6,9 +6,11 @@
 //! A recording is a folder: `config.toml` (the effective configuration at the
 //! start) and `show.rec`, a gzip stream of one record per frame: the
 //! wall-clock time the frame was given (the low-frame-rate rule reads it),
-//! the verbs called before it ([`Event`]: keys, OSC, config reloads), and the
-//! silhouette it took when capture had a new one (the grid's cells as a bit
-//! mask, then each object cell's colour in bytes).
+//! the verbs called before it ([`Event`]: keys, B and M included, OSC,
+//! config reloads and the panel's edits, a new configuration as the keys
+//! where it differs from the show's), and the silhouette it took when
+//! capture had a new one (the grid's cells as a bit mask, then each object
+//! cell's colour in bytes).
 //!
 //! Size: a 64x96 silhouette of one or two visitors is a few kB, a frame
 //! without one 10 bytes, before compression; `--record-max-mb` (1024 by
@@ -23,17 +25,27 @@ use std::fs::File;
 use std::io::{BufReader, BufWriter, Read, Write};
 use std::path::{Path, PathBuf};
 
-use crate::config::{Config, Mode};
+use crate::config::{Config, ConfigChanges, Mode};
 use crate::frame::Show;
 use crate::journal::Event;
 
 /// First bytes of `show.rec` once unpacked, with the format's version:
-/// version 2 counts a frame's events in four bytes.
-const MAGIC: &[u8; 8] = b"RUTSREC2";
+/// version 3 keeps B and M, and a new configuration as its changed keys.
+const MAGIC: &[u8; 8] = b"RUTSREC3";
 
-/// Version 1, still played: a frame's events counted in one byte (it
-/// dropped events beyond 255 a frame).
+/// Version 2, still played: every new configuration whole, B and M not
+/// kept.
+const MAGIC_V2: &[u8; 8] = b"RUTSREC2";
+
+/// Version 1, still played: as version 2, with a frame's events counted in
+/// one byte (it dropped events beyond 255 a frame).
 const MAGIC_V1: &[u8; 8] = b"RUTSREC1";
+
+/// Event tags: 0 spawn, 1 clear, 2 mode, 3 pause, 4 a whole configuration
+/// (every version), then version 3's own.
+const TAG_RECALIBRATE: u8 = 5;
+const TAG_MIRROR: u8 = 6;
+const TAG_CHANGES: u8 = 7;
 
 /// Counts the bytes that reach the file (after compression).
 struct Counting<W> {
@@ -172,12 +184,10 @@ fn encode_frame(b: &mut Vec<u8>, wall: f64, events: &[Event], sil: Option<&Silho
                 },
             ]),
             Event::Pause => b.push(3),
-            Event::Config(c) => {
-                let text = c.to_toml();
-                b.push(4);
-                b.extend_from_slice(&(text.len() as u32).to_le_bytes());
-                b.extend_from_slice(text.as_bytes());
-            }
+            Event::Config(c) => push_text(b, 4, &c.to_toml()),
+            Event::Changes(c) => push_text(b, TAG_CHANGES, &c.to_toml()),
+            Event::Recalibrate => b.push(TAG_RECALIBRATE),
+            Event::Mirror => b.push(TAG_MIRROR),
         }
     }
     let Some(s) = sil else {
@@ -201,6 +211,13 @@ fn encode_frame(b: &mut Vec<u8>, wall: f64, events: &[Event], sil: Option<&Silho
     }
 }
 
+/// An event's tag, then `text` with its length.
+fn push_text(b: &mut Vec<u8>, tag: u8, text: &str) {
+    b.push(tag);
+    b.extend_from_slice(&(text.len() as u32).to_le_bytes());
+    b.extend_from_slice(text.as_bytes());
+}
+
 /// One recorded frame.
 #[derive(Clone, Debug, PartialEq)]
 pub struct FrameRecord {
@@ -217,8 +234,8 @@ pub struct Replay {
     path: PathBuf,
     input: GzDecoder<BufReader<File>>,
     frames: u64,
-    /// Version 1: a frame's events counted in one byte.
-    narrow_counts: bool,
+    /// The format's version (1 to 3).
+    version: u8,
 }
 
 impl std::fmt::Debug for Replay {
@@ -242,20 +259,24 @@ impl Replay {
         input
             .read_exact(&mut magic)
             .map_err(|e| format!("--replay {}: {e}", path.display()))?;
-        let narrow_counts = &magic == MAGIC_V1;
-        if &magic != MAGIC && !narrow_counts {
-            return Err(format!(
-                "--replay {}: not a Rutsubo recording (or another version)",
-                path.display()
-            ));
-        }
+        let version = match &magic {
+            MAGIC => 3,
+            MAGIC_V2 => 2,
+            MAGIC_V1 => 1,
+            _ => {
+                return Err(format!(
+                    "--replay {}: not a Rutsubo recording (or another version)",
+                    path.display()
+                ));
+            }
+        };
         Ok((
             config,
             Self {
                 path,
                 input,
                 frames: 0,
-                narrow_counts,
+                version,
             },
         ))
     }
@@ -304,7 +325,8 @@ impl Replay {
         let bad =
             |what: &str| std::io::Error::new(std::io::ErrorKind::InvalidData, what.to_string());
         let r = &mut self.input;
-        let n_events = if self.narrow_counts {
+        let version = self.version;
+        let n_events = if version == 1 {
             u32::from(read_u8(r)?)
         } else {
             read_u32(r)?
@@ -323,17 +345,16 @@ impl Replay {
                 }),
                 3 => Event::Pause,
                 4 => {
-                    let len = read_u32(r)? as usize;
-                    if len > 1 << 24 {
-                        return Err(bad("config record too long"));
-                    }
-                    let mut text = vec![0u8; len];
-                    r.read_exact(&mut text)?;
-                    let text = String::from_utf8(text).map_err(|_| bad("config not UTF-8"))?;
                     let config: Config =
-                        toml::from_str(&text).map_err(|e| bad(&format!("config: {e}")))?;
+                        toml::from_str(&read_text(r)?).map_err(|e| bad(&format!("config: {e}")))?;
                     Event::Config(Box::new(config))
                 }
+                TAG_RECALIBRATE if version >= 3 => Event::Recalibrate,
+                TAG_MIRROR if version >= 3 => Event::Mirror,
+                TAG_CHANGES if version >= 3 => Event::Changes(
+                    ConfigChanges::from_toml(&read_text(r)?)
+                        .map_err(|e| bad(&format!("config changes: {e}")))?,
+                ),
                 _ => return Err(bad("unknown event")),
             });
         }
@@ -393,6 +414,16 @@ impl Replay {
                 Event::Config(c) => {
                     show.apply_config(*c);
                 }
+                Event::Changes(c) => {
+                    // The changes were taken against the recorded show's
+                    // configuration, which this show has now too.
+                    let config = c
+                        .applied_to(show.config())
+                        .map_err(|e| self.broken(&format!("config changes: {e}")))?;
+                    show.apply_config(config);
+                }
+                Event::Recalibrate => show.recalibrate(),
+                Event::Mirror => show.toggle_mirror(),
             }
         }
         if let Some(s) = record.silhouette {
@@ -413,6 +444,18 @@ fn read_u32(r: &mut impl Read) -> std::io::Result<u32> {
     let mut b = [0u8; 4];
     r.read_exact(&mut b)?;
     Ok(u32::from_le_bytes(b))
+}
+
+/// A text counted in four bytes (a configuration, or its changes).
+fn read_text(r: &mut impl Read) -> std::io::Result<String> {
+    let bad = |what: &str| std::io::Error::new(std::io::ErrorKind::InvalidData, what.to_string());
+    let len = read_u32(r)? as usize;
+    if len > 1 << 24 {
+        return Err(bad("config record too long"));
+    }
+    let mut text = vec![0u8; len];
+    r.read_exact(&mut text)?;
+    String::from_utf8(text).map_err(|_| bad("config not UTF-8"))
 }
 
 /// A frame source that never has a frame: what a replaying show's capture

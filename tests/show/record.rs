@@ -1,5 +1,7 @@
 //! Record and replay: a recorded show played back is the same show, bit for
-//! bit; a recording stays small, stops at its cap, and a broken one is named.
+//! bit (B and M, reloads and panel edits included); a recording stays small
+//! (a dragged slider too), stops at its cap, a broken one is named, and the
+//! recordings of earlier formats still play.
 
 use rutsubo::record::{NoCamera, Recorder, Replay};
 use rutsubo::{CaptureMode, Config, Mode, Show};
@@ -15,8 +17,9 @@ fn dump(show: &Show) -> Vec<u32> {
 }
 
 /// Records `frames` frames of the demo show with the keys pressed along the
-/// way; returns the particle dump at the end and the recording's size.
-fn record(dir: &Path, frames: u32, cap_mb: u64) -> (Vec<u32>, u64, u64) {
+/// way; returns the particle dump and the configuration at the end, the
+/// recording's size and its frames.
+fn record(dir: &Path, frames: u32, cap_mb: u64) -> (Vec<u32>, Config, u64, u64) {
     let mut config = Config::default();
     config.show.spawn_interval = 1.5;
     let demo = Box::new(capture::DemoSource::default());
@@ -26,6 +29,9 @@ fn record(dir: &Path, frames: u32, cap_mb: u64) -> (Vec<u32>, u64, u64) {
     for f in 0..frames {
         match f {
             100 => show.set_mode(Mode::Water),
+            // B, then M: the config's background and mirror change.
+            150 => show.recalibrate(),
+            180 => show.toggle_mirror(),
             200 => show.request_spawn(),
             300 => {
                 let mut c = show.config().clone();
@@ -33,8 +39,25 @@ fn record(dir: &Path, frames: u32, cap_mb: u64) -> (Vec<u32>, u64, u64) {
                 c.sph.wcsph.viscosity = 3.0;
                 show.apply_config(c);
             }
+            // A reload of a file that says nothing of the background or
+            // the mirror: B's and M's choices stay.
+            350 => {
+                let mut c = config.clone();
+                c.show.spawn_interval = 1.25;
+                show.apply_config(c);
+            }
             400 | 430 => show.toggle_pause(),
+            // M again, then a reload of a file that turns the mirror on: it
+            // is on already, so only what the file last said changes.
+            450 => show.toggle_mirror(),
+            460 => {
+                let mut c = config.clone();
+                c.capture.mirror = true;
+                show.apply_config(c);
+            }
             500 => show.request_clear(),
+            // B after the last reload: the show ends calibrated.
+            600 => show.recalibrate(),
             _ => {}
         }
         // An irregular wall clock, as a real loop has.
@@ -50,24 +73,27 @@ fn record(dir: &Path, frames: u32, cap_mb: u64) -> (Vec<u32>, u64, u64) {
         "the show did something: {} spawns",
         show.spawns()
     );
-    (dump(&show), bytes, recorded)
+    (dump(&show), show.config().clone(), bytes, recorded)
 }
 
-fn replay(dir: &Path) -> (Vec<u32>, u64) {
+fn replay(dir: &Path) -> (Vec<u32>, Config, u64) {
     let (config, mut replay) = Replay::open(dir).unwrap();
     let mut show = Show::new(config, Box::new(NoCamera), None, CaptureMode::Inline);
     while replay.step(&mut show).unwrap() {}
-    (dump(&show), replay.frames())
+    (dump(&show), show.config().clone(), replay.frames())
 }
 
 #[test]
 fn a_replay_is_the_recorded_show_bit_for_bit() {
     let dir = std::env::temp_dir().join(format!("rutsubo-record-{}", std::process::id()));
-    let (live, bytes, frames) = record(&dir, 720, 1024);
-    let (played, played_frames) = replay(&dir);
+    let (live, live_config, bytes, frames) = record(&dir, 720, 1024);
+    let (played, played_config, played_frames) = replay(&dir);
     assert_eq!(played_frames, frames);
     assert!(!live.is_empty());
     assert!(live == played, "the replay differs from the recorded show");
+    // B and M are in the recording: the replay ends with the same
+    // background rule and mirror.
+    assert_eq!(played_config, live_config);
     // Size: this recording took a new silhouette every frame (60 a second);
     // an hour at 30 silhouettes a second is half as many per second.
     let per_frame = bytes as f64 / frames as f64;
@@ -251,5 +277,96 @@ fn a_recording_of_the_first_format_still_plays() {
     while replay.step(&mut show).unwrap() {}
     assert_eq!(replay.frames(), 2);
     assert_eq!(show.time(), 0.0, "paused before the first frame");
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+/// Records `frames` frames of the demo show; from frame 30, for 60 frames
+/// (a second), `drag` is called before each frame, as the panel calls
+/// `apply_config` while a slider is dragged. Returns the recording's size
+/// on disk (after compression).
+fn recording_size(dir: &Path, drag: impl Fn(&mut Show, u32)) -> u64 {
+    std::fs::remove_dir_all(dir).ok();
+    let config = Config::default();
+    let demo = Box::new(capture::DemoSource::default());
+    let mut show = Show::new(config.clone(), demo, None, CaptureMode::Inline);
+    show.keep_journal(true);
+    let mut rec = Recorder::start(dir, &config, 64).unwrap();
+    for f in 0..150u32 {
+        if (30..90).contains(&f) {
+            drag(&mut show, f - 30);
+        }
+        show.frame(f as f64 / 60.0);
+        rec.record(f as f64 / 60.0, &mut show);
+    }
+    rec.finish();
+    std::fs::metadata(dir.join("show.rec")).unwrap().len()
+}
+
+#[test]
+fn a_second_of_slider_drag_adds_little_to_a_recording() {
+    let dir = std::env::temp_dir().join(format!("rutsubo-drag-{}", std::process::id()));
+    let still = recording_size(&dir, |_, _| {});
+    // A slider moved a little every frame.
+    let dragged = recording_size(&dir, |show, i| {
+        let mut c = show.config().clone();
+        c.sph.flip.flip_ratio = 0.95 - 0.004 * i as f32;
+        show.apply_config(c);
+    });
+    // The pointer held still on the slider: the same config again.
+    let held = recording_size(&dir, |show, _| {
+        let c = show.config().clone();
+        show.apply_config(c);
+    });
+    let per_frame = |bytes: u64| (bytes as f64 - still as f64) / 60.0;
+    eprintln!(
+        "recording: {still} bytes still; a second of drag adds {:.1} B a frame, of a held slider {:.1}",
+        per_frame(dragged),
+        per_frame(held)
+    );
+    assert!(
+        per_frame(dragged) < 24.0,
+        "a dragged slider adds {:.1} B a frame",
+        per_frame(dragged)
+    );
+    assert_eq!(held, still, "the same config again is not journaled");
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn a_recording_of_the_second_format_still_plays() {
+    // Version 2 kept each new configuration whole (event 4). Three frames
+    // by hand: a configuration with water bodies and a shorter interval
+    // before the first, a pause before the third; no silhouettes.
+    use std::io::Write;
+    let dir = std::env::temp_dir().join(format!("rutsubo-v2-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::write(dir.join("config.toml"), Config::default().to_toml()).unwrap();
+    let mut taken = Config::default();
+    taken.show.mode = Mode::Water;
+    taken.show.spawn_interval = 2.0;
+    let text = taken.to_toml();
+    let mut config_event = vec![4u8];
+    config_event.extend_from_slice(&(text.len() as u32).to_le_bytes());
+    config_event.extend_from_slice(text.as_bytes());
+    let mut raw = b"RUTSREC2".to_vec();
+    for (f, events) in [(0, vec![config_event]), (1, vec![]), (2, vec![vec![3u8]])] {
+        raw.extend_from_slice(&(f as f64 / 60.0).to_le_bytes());
+        raw.extend_from_slice(&(events.len() as u32).to_le_bytes());
+        for e in events {
+            raw.extend_from_slice(&e);
+        }
+        raw.push(0);
+    }
+    let file = std::fs::File::create(dir.join("show.rec")).unwrap();
+    let mut gz = flate2::write::GzEncoder::new(file, flate2::Compression::default());
+    gz.write_all(&raw).unwrap();
+    gz.finish().unwrap();
+    let (config, mut replay) = Replay::open(&dir).unwrap();
+    let mut show = Show::new(config, Box::new(NoCamera), None, CaptureMode::Inline);
+    while replay.step(&mut show).unwrap() {}
+    assert_eq!(replay.frames(), 3);
+    assert_eq!(*show.config(), taken, "the whole configuration was taken");
+    let two = 2.0 * f64::from(taken.show.frame_dt);
+    assert_eq!(show.time(), two, "paused before the third frame");
     std::fs::remove_dir_all(&dir).ok();
 }
