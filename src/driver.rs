@@ -5,10 +5,10 @@
 //! nowhere). Keys and the panel reach the show through its methods, as the
 //! inputs here do, so a recording holds them all the same way.
 
-use crate::Show;
 use crate::config::ConfigWatch;
 use crate::osc::Listener;
 use crate::record::{Recorder, Replay};
+use crate::{Error, Show};
 use std::time::Instant;
 
 /// Where a run's time comes from.
@@ -121,7 +121,7 @@ impl Driver {
     /// recording's next frame. A frame that panics is caught and the tank
     /// started afresh ([`Show::frame_guarded`]). An error only when the
     /// recording played cannot be read on.
-    pub fn step(&mut self, show: &mut Show) -> Result<Step, String> {
+    pub fn step(&mut self, show: &mut Show) -> Result<Step, Error> {
         match &mut self.tape {
             Tape::Replay(replay) => {
                 if !replay.step(show)? {

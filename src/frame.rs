@@ -27,6 +27,14 @@ pub use crate::view::FrameStats;
 /// at the cap).
 const HEADROOM: usize = 8192;
 
+/// A frame that panicked and was caught ([`Show::frame_guarded`]).
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[error("a frame panicked ({message})")]
+pub struct FramePanic {
+    /// The panic's text.
+    pub message: String,
+}
+
 /// The show's state.
 pub struct Show {
     config: Config,
@@ -270,15 +278,17 @@ impl Show {
     /// [`Self::frame`], with a panic caught: logged, the tank started afresh
     /// ([`Self::recover`]), and its message returned. The exhibition's last
     /// line of defence; a panic is a bug to fix, not a way of working.
-    pub fn frame_guarded(&mut self, wall: f64) -> Result<(), String> {
+    pub fn frame_guarded(&mut self, wall: f64) -> Result<(), FramePanic> {
         let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
             self.frame(wall);
         }));
         result.map_err(|panic| {
-            let msg = crate::panic::message(&*panic);
-            log::error!("a frame panicked ({msg}); starting the tank afresh");
+            let e = FramePanic {
+                message: crate::panic::message(&*panic),
+            };
+            log::error!("{e}; starting the tank afresh");
             self.recover();
-            msg
+            e
         })
     }
 

@@ -1,8 +1,8 @@
 //! Headless runs: the show stepped by a [`Driver`], rendered offscreen, and
 //! frames written as PNG.
 
-use crate::Show;
 use crate::driver::{Driver, Step};
+use crate::{Error, Show};
 use render::{Gpu, Offscreen};
 use std::path::{Path, PathBuf};
 
@@ -25,14 +25,16 @@ pub fn run(
     driver: &mut Driver,
     frames: u64,
     out: &Output,
-) -> Result<Vec<PathBuf>, String> {
+) -> Result<Vec<PathBuf>, Error> {
     let dir = &out.dir;
-    std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
-    let gpu = Gpu::headless().map_err(|e| e.to_string())?;
+    std::fs::create_dir_all(dir).map_err(|source| Error::File {
+        path: dir.clone(),
+        source,
+    })?;
+    let gpu = Gpu::headless()?;
     log::info!("headless rendering on {}", gpu.adapter_name());
     let mut pipeline = Offscreen::pipeline(&gpu);
-    let target =
-        Offscreen::try_new(&gpu, out.size.0, out.size.1).map_err(|e| format!("--size: {e}"))?;
+    let target = Offscreen::try_new(&gpu, out.size.0, out.size.1).map_err(Error::ImageSize)?;
     let mut written = Vec::new();
     let every = u64::from(out.every.max(1));
     for f in 1..=frames {
@@ -46,15 +48,13 @@ pub fn run(
         }
         if f % every == 0 || f == frames || !more {
             let tank = [show.config().sph.tank.width, show.config().sph.tank.height];
-            let img = target
-                .render(
-                    &gpu,
-                    &mut pipeline,
-                    tank,
-                    &show.config().view,
-                    show.instances(),
-                )
-                .map_err(|e| e.to_string())?;
+            let img = target.render(
+                &gpu,
+                &mut pipeline,
+                tank,
+                &show.config().view,
+                show.instances(),
+            )?;
             written.push(save(&img, dir, f)?);
         }
         if !more {
@@ -64,9 +64,10 @@ pub fn run(
     Ok(written)
 }
 
-fn save(img: &image::RgbaImage, dir: &Path, frame: u64) -> Result<PathBuf, String> {
+fn save(img: &image::RgbaImage, dir: &Path, frame: u64) -> Result<PathBuf, Error> {
     let path = dir.join(format!("frame_{frame:05}.png"));
-    img.save(&path)
-        .map_err(|e| format!("{}: {e}", path.display()))?;
-    Ok(path)
+    match img.save(&path) {
+        Ok(()) => Ok(path),
+        Err(source) => Err(Error::Image { path, source }),
+    }
 }

@@ -4,6 +4,7 @@
 pub mod capture_link;
 pub mod config;
 pub mod driver;
+pub mod error;
 pub mod frame;
 pub mod headless;
 pub mod journal;
@@ -23,6 +24,7 @@ pub mod window;
 
 pub use capture_link::CaptureMode;
 pub use config::{Config, Mode, ShadowStyle, ShowParams, SpawnPolicy, TouchParams};
+pub use error::Error;
 pub use frame::Show;
 
 static QUIT: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
@@ -59,33 +61,35 @@ pub struct CameraRequest {
 impl CameraRequest {
     /// From the part of `--source` after `camera` (`""`, `":N"` or
     /// `":NAME"`).
-    pub fn parse(spec: &str, size: (u32, u32), fps: u32) -> Result<Self, String> {
+    pub fn parse(spec: &str, size: (u32, u32), fps: u32) -> Result<Self, Error> {
+        let bad_source = || Error::Arg {
+            flag: "--source",
+            value: spec.to_string(),
+            reason: "expected camera, camera:N or camera:NAME",
+        };
         let rest = spec.strip_prefix("camera").unwrap_or(spec);
         let (index, name) = match rest.strip_prefix(':') {
-            Some("") => {
-                return Err(format!(
-                    "--source {spec}: expected camera, camera:N or camera:NAME"
-                ));
-            }
+            Some("") => return Err(bad_source()),
             Some(n) => match n.parse() {
                 Ok(i) => (i, None),
                 Err(_) => (0, Some(n.to_string())),
             },
             None if rest.is_empty() => (0, None),
-            None => {
-                return Err(format!(
-                    "--source {spec}: expected camera, camera:N or camera:NAME"
-                ));
-            }
+            None => return Err(bad_source()),
         };
         if !(1..=8192).contains(&size.0) || !(1..=8192).contains(&size.1) {
-            return Err(format!(
-                "--camera-size {}x{}: each side must lie in 1..=8192",
-                size.0, size.1
-            ));
+            return Err(Error::Arg {
+                flag: "--camera-size",
+                value: format!("{}x{}", size.0, size.1),
+                reason: "each side must lie in 1..=8192",
+            });
         }
         if !(1..=240).contains(&fps) {
-            return Err(format!("--camera-fps {fps}: must lie in 1..=240"));
+            return Err(Error::Arg {
+                flag: "--camera-fps",
+                value: fps.to_string(),
+                reason: "must lie in 1..=240",
+            });
         }
         Ok(Self {
             index,
@@ -103,7 +107,7 @@ pub fn open_source(
     spec: &str,
     fps: f64,
     camera: (u32, u32, u32),
-) -> Result<(Box<dyn capture::FrameSource>, bool), String> {
+) -> Result<(Box<dyn capture::FrameSource>, bool), Error> {
     let demo = || Box::new(capture::DemoSource::default()) as Box<dyn capture::FrameSource>;
     if spec == "demo" {
         return Ok((demo(), false));
@@ -115,13 +119,12 @@ pub fn open_source(
             (demo(), false)
         }));
     }
-    let seq =
-        capture::ImageSequence::open(std::path::Path::new(spec), fps).map_err(|e| e.to_string())?;
+    let seq = capture::ImageSequence::open(std::path::Path::new(spec), fps)?;
     Ok((Box::new(seq), true))
 }
 
 #[cfg(feature = "camera")]
-fn open_camera(r: &CameraRequest) -> Result<(Box<dyn capture::FrameSource>, bool), String> {
+fn open_camera(r: &CameraRequest) -> Result<(Box<dyn capture::FrameSource>, bool), Error> {
     let cfg = capture::camera::CameraConfig {
         index: r.index,
         name: r.name.clone(),
@@ -132,22 +135,19 @@ fn open_camera(r: &CameraRequest) -> Result<(Box<dyn capture::FrameSource>, bool
     let which = r.name.clone().unwrap_or_else(|| r.index.to_string());
     capture::camera::start(cfg)
         .map(|c| (Box::new(c) as Box<dyn capture::FrameSource>, true))
-        .map_err(|e| format!("camera {which} unavailable ({e})"))
+        .map_err(|source| Error::Camera { which, source })
 }
 
 #[cfg(not(feature = "camera"))]
-fn open_camera(_r: &CameraRequest) -> Result<(Box<dyn capture::FrameSource>, bool), String> {
-    Err(NO_CAMERA.into())
+fn open_camera(_r: &CameraRequest) -> Result<(Box<dyn capture::FrameSource>, bool), Error> {
+    Err(Error::NoCameraSupport)
 }
-
-#[cfg(not(feature = "camera"))]
-const NO_CAMERA: &str = "this build has no camera support (build with --features camera)";
 
 /// `rutsubo list-cameras`: each camera with its index, name and formats.
 #[cfg(feature = "camera")]
-pub fn list_cameras() -> Result<String, String> {
+pub fn list_cameras() -> Result<String, Error> {
     use std::fmt::Write;
-    let cameras = capture::camera::list().map_err(|e| format!("cannot list cameras: {e}"))?;
+    let cameras = capture::camera::list().map_err(Error::CameraList)?;
     if cameras.is_empty() {
         return Ok("no cameras found\n".into());
     }
@@ -170,6 +170,6 @@ pub fn list_cameras() -> Result<String, String> {
 
 /// `rutsubo list-cameras` in a build without cameras: says so.
 #[cfg(not(feature = "camera"))]
-pub fn list_cameras() -> Result<String, String> {
-    Err(NO_CAMERA.into())
+pub fn list_cameras() -> Result<String, Error> {
+    Err(Error::NoCameraSupport)
 }

@@ -6,7 +6,7 @@ use clap::{Args, CommandFactory, FromArgMatches, Parser, Subcommand};
 use rutsubo::driver::{Clock, Driver, Tape};
 use rutsubo::headless::Output;
 use rutsubo::window::WindowOptions;
-use rutsubo::{CaptureMode, Config, Show};
+use rutsubo::{CaptureMode, Config, Error, Show};
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Duration;
@@ -196,31 +196,35 @@ enum ModeArg {
     Mixed,
 }
 
-fn pair<T: std::str::FromStr>(flag: &str, s: &str) -> Result<(T, T), String> {
-    let (a, b) = s
-        .split_once('x')
-        .ok_or_else(|| format!("{flag} {s}: expected AxB"))?;
+fn pair<T: std::str::FromStr>(flag: &'static str, s: &str) -> Result<(T, T), Error> {
+    let bad = |reason| Error::Arg {
+        flag,
+        value: s.to_string(),
+        reason,
+    };
+    let (a, b) = s.split_once('x').ok_or_else(|| bad("expected AxB"))?;
     match (a.trim().parse(), b.trim().parse()) {
         (Ok(a), Ok(b)) => Ok((a, b)),
-        _ => Err(format!("{flag} {s}: expected two numbers AxB")),
+        _ => Err(bad("expected two numbers AxB")),
     }
 }
 
 /// `--size WxH`, each side 1..=16384 px (the device may allow less: the
-/// o/// `--size WxH`, each side 1..=16384 px (the device may allow less: the
 /// offscreen target checks its own limits before it is made).
-fn image_size(s: &str) -> Result<(u32, u32), String> {
+fn image_size(s: &str) -> Result<(u32, u32), Error> {
     let (w, h): (u32, u32) = pair("--size", s)?;
     if !(1..=16384).contains(&w) || !(1..=16384).contains(&h) {
-        return Err(format!(
-            "--size {s}: each side must lie in 1..=16384 pixels"
-        ));
+        return Err(Error::Arg {
+            flag: "--size",
+            value: s.to_string(),
+            reason: "each side must lie in 1..=16384 pixels",
+        });
     }
     Ok((w, h))
 }
 
 /// The `--set` overrides the show's own flags stand for, after the user's.
-fn show_sets(show: &ShowArgs, sets: &mut Vec<String>) -> Result<(), String> {
+fn show_sets(show: &ShowArgs, sets: &mut Vec<String>) -> Result<(), Error> {
     if let Some(mode) = show.mode {
         let name = format!("{mode:?}").to_lowercase();
         sets.push(format!("show.mode=\"{name}\""));
@@ -239,7 +243,7 @@ fn show_sets(show: &ShowArgs, sets: &mut Vec<String>) -> Result<(), String> {
     Ok(())
 }
 
-fn run(cli: Cli) -> Result<(), String> {
+fn run(cli: Cli) -> Result<(), Error> {
     let mut sets = cli.config.sets.clone();
     let file = cli.config.config.as_deref();
     match &cli.command {
@@ -255,7 +259,7 @@ fn run(cli: Cli) -> Result<(), String> {
         }
         _ => {}
     }
-    let load = |sets: &[String]| Config::load(file, sets).map_err(|e| e.to_string());
+    let load = |sets: &[String]| Config::load(file, sets);
     match cli.command {
         None => exhibition(&cli.show, &cli.window, cli.panel, cli.drill, file, &sets),
         Some(Command::Render {
@@ -285,7 +289,7 @@ fn run(cli: Cli) -> Result<(), String> {
             if failures.is_empty() {
                 Ok(())
             } else {
-                Err(format!("soak failed: {}", failures.join("; ")))
+                Err(Error::Soak(failures))
             }
         }
         Some(Command::Simulate {
@@ -319,7 +323,7 @@ struct Live {
 }
 
 impl Live {
-    fn open(show: &ShowArgs, config: &Config) -> Result<Self, String> {
+    fn open(show: &ShowArgs, config: &Config) -> Result<Self, Error> {
         let tape = match &show.record {
             Some(dir) => {
                 let r = rutsubo::record::Recorder::start(dir, config, show.record_max_mb)?;
@@ -365,8 +369,8 @@ fn exhibition(
     drill: bool,
     file: Option<&std::path::Path>,
     sets: &[String],
-) -> Result<(), String> {
-    let config = Config::load(file, sets).map_err(|e| e.to_string())?;
+) -> Result<(), Error> {
+    let config = Config::load(file, sets)?;
     let (show, driver) =
         Live::open(args, &config)?.start(config, CaptureMode::Thread, Clock::real());
     // Saved edits of the config file reach the running show.
@@ -386,7 +390,7 @@ fn render(
     frames: u32,
     out: PathBuf,
     output: &OutArgs,
-) -> Result<(), String> {
+) -> Result<(), Error> {
     let output = headless_output(out, output)?;
     let live = Live::open(args, &config)?;
     let (mut show, mut driver) =
@@ -401,7 +405,7 @@ fn render(
     Ok(())
 }
 
-fn headless_output(dir: PathBuf, output: &OutArgs) -> Result<Output, String> {
+fn headless_output(dir: PathBuf, output: &OutArgs) -> Result<Output, Error> {
     Ok(Output {
         dir,
         every: output.every,
@@ -427,7 +431,7 @@ fn replay(
     out: Option<PathBuf>,
     window: &WindowArgs,
     output: &OutArgs,
-) -> Result<(), String> {
+) -> Result<(), Error> {
     let (config, replay) = rutsubo::record::Replay::open(dir)?;
     let source = Box::new(rutsubo::record::NoCamera);
     let mut show = Show::new(config, source, None, CaptureMode::Inline);
@@ -466,10 +470,7 @@ fn run_main() -> ExitCode {
             eprintln!("rutsubo: vector path {path} ({})", sph_core::simd::ENV);
         }
         Ok(_) => {}
-        Err(e) => {
-            eprintln!("rutsubo: {e}");
-            return ExitCode::FAILURE;
-        }
+        Err(e) => return fail(&Error::from(e)),
     }
     refuse_retired_flags();
     let matches = Cli::command().get_matches();
@@ -485,11 +486,14 @@ fn run_main() -> ExitCode {
     }
     match run(cli) {
         Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("rutsubo: {e}");
-            ExitCode::FAILURE
-        }
+        Err(e) => fail(&e),
     }
+}
+
+/// Prints `error` once, with the causes its text does not already hold.
+fn fail(error: &Error) -> ExitCode {
+    eprintln!("rutsubo: {}", rutsubo::error::report(error));
+    ExitCode::FAILURE
 }
 
 /// A flag that became a subcommand is refused with what to type instead

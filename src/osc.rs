@@ -19,7 +19,8 @@ use std::net::{SocketAddr, UdpSocket};
 use std::sync::mpsc::{Receiver, Sender, TryRecvError, channel};
 use std::time::{Duration, Instant};
 
-use crate::config::Mode;
+use crate::Error;
+use crate::config::{ConfigError, Mode};
 use crate::frame::Show;
 
 /// What a message asks the show to do.
@@ -37,16 +38,43 @@ pub enum Command {
     Set(String),
 }
 
+/// Why a message was refused; its text is the line the log gets.
+#[derive(Debug, thiserror::Error)]
+pub enum OscError {
+    /// Bytes that are no OSC packet.
+    #[error("not an OSC packet ({0})")]
+    NotOsc(#[source] rosc::OscError),
+    /// An address that is none of the table's.
+    #[error("unknown address {0}")]
+    UnknownAddress(String),
+    /// Arguments the address does not take.
+    #[error("{address} takes {takes}")]
+    Arguments {
+        /// The message's address.
+        address: String,
+        /// What it takes.
+        takes: &'static str,
+    },
+    /// A mode that is none of the three.
+    #[error("/rutsubo/mode {0:?}: expected water, jelly or mixed")]
+    UnknownMode(String),
+    /// A value `--set` could not read (as rosc shows it).
+    #[error("/rutsubo/set: cannot use the value {0}")]
+    Value(String),
+    /// A `key=value` the configuration refused.
+    #[error(transparent)]
+    Config(#[from] ConfigError),
+}
+
 /// The commands in one UDP packet, or why it was refused.
-pub fn parse(packet: &[u8]) -> Result<Vec<Command>, String> {
-    let (_, packet) =
-        rosc::decoder::decode_udp(packet).map_err(|e| format!("not an OSC packet ({e})"))?;
+pub fn parse(packet: &[u8]) -> Result<Vec<Command>, OscError> {
+    let (_, packet) = rosc::decoder::decode_udp(packet).map_err(OscError::NotOsc)?;
     let mut out = Vec::new();
     collect(packet, &mut out)?;
     Ok(out)
 }
 
-fn collect(packet: OscPacket, out: &mut Vec<Command>) -> Result<(), String> {
+fn collect(packet: OscPacket, out: &mut Vec<Command>) -> Result<(), OscError> {
     match packet {
         OscPacket::Message(m) => out.push(command(&m)?),
         OscPacket::Bundle(b) => {
@@ -58,13 +86,17 @@ fn collect(packet: OscPacket, out: &mut Vec<Command>) -> Result<(), String> {
     Ok(())
 }
 
-fn command(m: &OscMessage) -> Result<Command, String> {
+fn command(m: &OscMessage) -> Result<Command, OscError> {
     let args = &m.args;
+    let takes = |takes| OscError::Arguments {
+        address: m.addr.clone(),
+        takes,
+    };
     let no_args = |c: Command| {
         if args.is_empty() {
             Ok(c)
         } else {
-            Err(format!("{} takes no arguments", m.addr))
+            Err(takes("no arguments"))
         }
     };
     match m.addr.as_str() {
@@ -75,32 +107,30 @@ fn command(m: &OscMessage) -> Result<Command, String> {
                 "water" => Ok(Command::Mode(Mode::Water)),
                 "jelly" => Ok(Command::Mode(Mode::Jelly)),
                 "mixed" => Ok(Command::Mode(Mode::Mixed)),
-                other => Err(format!(
-                    "/rutsubo/mode {other:?}: expected water, jelly or mixed"
-                )),
+                other => Err(OscError::UnknownMode(other.to_string())),
             },
-            _ => Err("/rutsubo/mode takes one string: water, jelly or mixed".into()),
+            _ => Err(takes("one string: water, jelly or mixed")),
         },
         "/rutsubo/pause" => match args.as_slice() {
             [] => Ok(Command::Pause(None)),
             [OscType::Bool(b)] => Ok(Command::Pause(Some(*b))),
             [OscType::Int(i)] => Ok(Command::Pause(Some(*i != 0))),
             [OscType::Float(f)] => Ok(Command::Pause(Some(*f != 0.0))),
-            _ => Err("/rutsubo/pause takes nothing (toggle), or 1 / 0".into()),
+            _ => Err(takes("nothing (toggle), or 1 / 0")),
         },
         "/rutsubo/set" => match args.as_slice() {
             [OscType::String(kv)] if kv.contains('=') => Ok(Command::Set(kv.clone())),
             [OscType::String(key), value] => {
                 Ok(Command::Set(format!("{key}={}", value_text(value)?)))
             }
-            _ => Err("/rutsubo/set takes a key and a value, or one key=value string".into()),
+            _ => Err(takes("a key and a value, or one key=value string")),
         },
-        other => Err(format!("unknown address {other}")),
+        other => Err(OscError::UnknownAddress(other.to_string())),
     }
 }
 
 /// An OSC argument as `--set` would read it.
-fn value_text(v: &OscType) -> Result<String, String> {
+fn value_text(v: &OscType) -> Result<String, OscError> {
     Ok(match v {
         OscType::Int(i) => i.to_string(),
         OscType::Long(i) => i.to_string(),
@@ -108,12 +138,12 @@ fn value_text(v: &OscType) -> Result<String, String> {
         OscType::Double(f) if f.is_finite() => format!("{f:?}"),
         OscType::Bool(b) => b.to_string(),
         OscType::String(s) => s.clone(),
-        other => return Err(format!("/rutsubo/set: cannot use the value {other:?}")),
+        other => return Err(OscError::Value(format!("{other:?}"))),
     })
 }
 
 /// Does `command` to the show; an error names what was refused.
-pub fn apply(show: &mut Show, command: Command) -> Result<(), String> {
+pub fn apply(show: &mut Show, command: Command) -> Result<(), OscError> {
     match command {
         Command::Spawn => show.request_spawn(),
         Command::Clear => show.request_clear(),
@@ -124,7 +154,7 @@ pub fn apply(show: &mut Show, command: Command) -> Result<(), String> {
             }
         }
         Command::Set(kv) => {
-            let config = show.config().with_set(&kv).map_err(|e| e.to_string())?;
+            let config = show.config().with_set(&kv)?;
             show.apply_config(config);
         }
     }
@@ -141,7 +171,7 @@ struct RateLimited {
 }
 
 impl RateLimited {
-    fn log(&mut self, what: &str) {
+    fn log(&mut self, what: &OscError) {
         let now = Instant::now();
         if self.last.is_some_and(|t| now - t < self.every) {
             self.held += 1;
@@ -165,7 +195,7 @@ impl RateLimited {
 /// tenth of a second.
 #[derive(Debug)]
 pub struct Listener {
-    rx: Receiver<Result<Command, String>>,
+    rx: Receiver<Result<Command, OscError>>,
     addr: SocketAddr,
     stop: std::sync::Arc<std::sync::atomic::AtomicBool>,
     problems: RateLimited,
@@ -176,33 +206,36 @@ pub struct Listener {
 }
 
 /// The address `--osc` names: `PORT` (on 127.0.0.1) or `HOST:PORT`.
-pub fn address(spec: &str) -> Result<SocketAddr, String> {
+pub fn address(spec: &str) -> Result<SocketAddr, Error> {
     let spec = spec.trim();
     let full = if spec.parse::<u16>().is_ok() {
         format!("127.0.0.1:{spec}")
     } else {
         spec.to_string()
     };
-    full.parse()
-        .map_err(|_| format!("--osc {spec}: expected PORT or HOST:PORT, e.g. 127.0.0.1:9000"))
+    full.parse().map_err(|_| Error::Arg {
+        flag: "--osc",
+        value: spec.to_string(),
+        reason: "expected PORT or HOST:PORT, e.g. 127.0.0.1:9000",
+    })
 }
 
 impl Listener {
     /// Listens on `addr` (port 0: any free port).
-    pub fn bind(addr: SocketAddr) -> Result<Self, String> {
-        let socket = UdpSocket::bind(addr).map_err(|e| format!("--osc {addr}: {e}"))?;
-        let addr = socket.local_addr().map_err(|e| e.to_string())?;
+    pub fn bind(addr: SocketAddr) -> Result<Self, Error> {
+        let fail = |source| Error::Osc { addr, source };
+        let socket = UdpSocket::bind(addr).map_err(fail)?;
+        let addr = socket.local_addr().map_err(fail)?;
         socket
             .set_read_timeout(Some(Duration::from_millis(100)))
-            .map_err(|e| e.to_string())?;
+            .map_err(fail)?;
         let (tx, rx) = channel();
         let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
         let stopped = stop.clone();
         std::thread::Builder::new()
             .name("osc".into())
             .spawn(move || receive(socket, tx, &stopped))
-            .map_err(|e| e.to_string())?;
-        log::info!("osc: listening on {addr}");
+            .map_err(fail)?;
         Ok(Self {
             rx,
             addr,
@@ -249,7 +282,7 @@ impl Drop for Listener {
 
 fn receive(
     socket: UdpSocket,
-    tx: Sender<Result<Command, String>>,
+    tx: Sender<Result<Command, OscError>>,
     stop: &std::sync::atomic::AtomicBool,
 ) {
     let mut buf = vec![0u8; 65536];
@@ -345,15 +378,23 @@ mod tests {
             "/rutsubo/mode",
             vec![OscType::String("lava".into())],
         ))
-        .unwrap_err();
+        .unwrap_err()
+        .to_string();
         assert!(err.contains("lava") && err.contains("water"), "{err}");
         assert!(
             parse(&packet("/other", vec![]))
                 .unwrap_err()
+                .to_string()
                 .contains("/other")
         );
-        assert!(parse(&packet("/rutsubo/spawn", vec![OscType::Int(1)])).is_err());
-        assert!(parse(b"garbage").unwrap_err().contains("not an OSC packet"));
+        let err = parse(&packet("/rutsubo/spawn", vec![OscType::Int(1)])).unwrap_err();
+        assert_eq!(err.to_string(), "/rutsubo/spawn takes no arguments");
+        assert!(
+            parse(b"garbage")
+                .unwrap_err()
+                .to_string()
+                .contains("not an OSC packet")
+        );
         assert!(parse(&[]).is_err());
     }
 
@@ -364,6 +405,11 @@ mod tests {
             address("127.0.0.1:9001").unwrap(),
             "127.0.0.1:9001".parse().unwrap()
         );
-        assert!(address("nine").unwrap_err().contains("--osc nine"));
+        assert!(
+            address("nine")
+                .unwrap_err()
+                .to_string()
+                .contains("--osc nine")
+        );
     }
 }

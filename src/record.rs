@@ -23,6 +23,7 @@ use std::fs::File;
 use std::io::{BufReader, BufWriter, Read, Write};
 use std::path::{Path, PathBuf};
 
+use crate::Error;
 use crate::config::{Config, Mode};
 use crate::frame::Show;
 use crate::journal::Event;
@@ -74,8 +75,11 @@ impl std::fmt::Debug for Recorder {
 impl Recorder {
     /// Starts a recording of a show with `config` in `dir` (created; a
     /// recording already there is replaced), at most `cap_mb` megabytes.
-    pub fn start(dir: &Path, config: &Config, cap_mb: u64) -> Result<Self, String> {
-        let fail = |e: std::io::Error| format!("--record {}: {e}", dir.display());
+    pub fn start(dir: &Path, config: &Config, cap_mb: u64) -> Result<Self, Error> {
+        let fail = |source| Error::Record {
+            dir: dir.to_path_buf(),
+            source,
+        };
         std::fs::create_dir_all(dir).map_err(fail)?;
         std::fs::write(dir.join("config.toml"), config.to_toml()).map_err(fail)?;
         let file = File::create(dir.join("show.rec")).map_err(fail)?;
@@ -134,7 +138,6 @@ impl Recorder {
                 "recording into {} stopped: {why}; the show goes on",
                 self.dir.display()
             );
-            eprintln!("rutsubo: recording stopped: {why}");
             self.finish();
         }
     }
@@ -232,22 +235,29 @@ impl std::fmt::Debug for Replay {
 
 impl Replay {
     /// Opens the recording in `dir`: its configuration and its frames.
-    pub fn open(dir: &Path) -> Result<(Config, Self), String> {
+    pub fn open(dir: &Path) -> Result<(Config, Self), Error> {
         let config_path = dir.join("config.toml");
-        let config = Config::load(Some(&config_path), &[]).map_err(|e| format!("--replay: {e}"))?;
+        let config =
+            Config::load(Some(&config_path), &[]).map_err(|source| Error::ReplayConfig {
+                dir: dir.to_path_buf(),
+                source,
+            })?;
         let path = dir.join("show.rec");
-        let file = File::open(&path).map_err(|e| format!("--replay {}: {e}", path.display()))?;
+        let fail = |source| Error::Replay {
+            path: path.clone(),
+            frame: None,
+            source,
+        };
+        let file = File::open(&path).map_err(fail)?;
         let mut input = GzDecoder::new(BufReader::new(file));
         let mut magic = [0u8; 8];
-        input
-            .read_exact(&mut magic)
-            .map_err(|e| format!("--replay {}: {e}", path.display()))?;
+        input.read_exact(&mut magic).map_err(fail)?;
         let narrow_counts = &magic == MAGIC_V1;
         if &magic != MAGIC && !narrow_counts {
-            return Err(format!(
-                "--replay {}: not a Rutsubo recording (or another version)",
-                path.display()
-            ));
+            return Err(fail(std::io::Error::new(
+                std::io::ErrorKind::InvalidData,
+                "not a Rutsubo recording (or another version)",
+            )));
         }
         Ok((
             config,
@@ -268,12 +278,12 @@ impl Replay {
     /// The next frame, `None` at the end; an error names the file and the
     /// frame where the recording is broken (a recording cut short by a
     /// crash ends at its last whole frame).
-    pub fn next_frame(&mut self) -> Result<Option<FrameRecord>, String> {
+    pub fn next_frame(&mut self) -> Result<Option<FrameRecord>, Error> {
         let mut wall = [0u8; 8];
         match self.input.read_exact(&mut wall) {
             Ok(()) => {}
             Err(e) if e.kind() == std::io::ErrorKind::UnexpectedEof => return Ok(None),
-            Err(e) => return Err(self.broken(&e.to_string())),
+            Err(e) => return Err(self.broken(e)),
         }
         let record = self.read_rest(f64::from_le_bytes(wall));
         match record {
@@ -283,21 +293,23 @@ impl Replay {
             }
             Err(e) if e.kind() == std::io::ErrorKind::UnexpectedEof => {
                 log::warn!(
-                    "{}",
-                    self.broken("cut short; ending at the last whole frame")
+                    "recording {}: frame {}: cut short; ending at the last whole frame",
+                    self.path.display(),
+                    self.frames
                 );
                 Ok(None)
             }
-            Err(e) => Err(self.broken(&e.to_string())),
+            Err(e) => Err(self.broken(e)),
         }
     }
 
-    fn broken(&self, why: &str) -> String {
-        format!(
-            "--replay {}: frame {}: {why}",
-            self.path.display(),
-            self.frames
-        )
+    /// The error for the frame being read.
+    fn broken(&self, source: std::io::Error) -> Error {
+        Error::Replay {
+            path: self.path.clone(),
+            frame: Some(self.frames),
+            source,
+        }
     }
 
     fn read_rest(&mut self, wall: f64) -> std::io::Result<FrameRecord> {
@@ -380,7 +392,7 @@ impl Replay {
 
     /// Plays the next frame on `show`: the recorded verbs, the recorded
     /// silhouette, the frame at the recorded time. False at the end.
-    pub fn step(&mut self, show: &mut Show) -> Result<bool, String> {
+    pub fn step(&mut self, show: &mut Show) -> Result<bool, Error> {
         let Some(record) = self.next_frame()? else {
             return Ok(false);
         };

@@ -1,6 +1,6 @@
 //! `rutsubo simulate`: a scenario without rendering, dumped as CSV.
 
-use crate::Config;
+use crate::{Config, Error};
 use std::io::Write;
 use std::path::Path;
 use std::time::{Duration, Instant};
@@ -8,11 +8,14 @@ use std::time::{Duration, Instant};
 /// Runs the configured scenario for `seconds`, dumping every `dump_every`
 /// seconds (0 = only at the end) to `out/dump_NNNN.csv`. Returns the summary:
 /// `wall_s` and the rates are the stepping's, `dump_s` the dumps' time.
-pub fn run(config: &Config, seconds: f32, dump_every: f32, out: &Path) -> Result<String, String> {
-    std::fs::create_dir_all(out).map_err(|e| format!("{}: {e}", out.display()))?;
+pub fn run(config: &Config, seconds: f32, dump_every: f32, out: &Path) -> Result<String, Error> {
+    std::fs::create_dir_all(out).map_err(|source| Error::File {
+        path: out.to_path_buf(),
+        source,
+    })?;
     let mut params = config.sph;
     let mut particles = config.scenario.build(&mut params);
-    params.validate().map_err(|e| e.to_string())?;
+    params.validate()?;
     let mut solver = sph_core::Solver::for_params(&params);
     let dt = config.show.frame_dt;
     let frames = (seconds / dt).round().max(1.0) as u64;
@@ -56,8 +59,11 @@ pub fn run(config: &Config, seconds: f32, dump_every: f32, out: &Path) -> Result
     ))
 }
 
-fn dump(p: &sph_core::Particles, path: &Path) -> Result<(), String> {
-    let err = |e: std::io::Error| format!("{}: {e}", path.display());
+fn dump(p: &sph_core::Particles, path: &Path) -> Result<(), Error> {
+    let err = |source| Error::File {
+        path: path.to_path_buf(),
+        source,
+    };
     let mut w = std::io::BufWriter::new(std::fs::File::create(path).map_err(err)?);
     writeln!(w, "x,y,vx,vy,density,pressure").map_err(err)?;
     for i in 0..p.len() {

@@ -10,7 +10,7 @@
 //! particle, a panic, or resident memory that keeps growing.
 
 use crate::driver::{Clock, Driver};
-use crate::{CaptureMode, Config, Mode, Show};
+use crate::{CaptureMode, Config, Error, Mode, Show};
 use render::{Gpu, Offscreen};
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Instant;
@@ -156,13 +156,13 @@ fn count_panics() {
 
 /// Runs the soak; `Err` only when it cannot start (no adapter while one is
 /// required, an output problem).
-pub fn run(config: Config, options: SoakOptions) -> Result<SoakReport, String> {
+pub fn run(config: Config, options: SoakOptions) -> Result<SoakReport, Error> {
     count_panics();
     let panics_before = PANICS.load(Ordering::Relaxed);
     let gpu = match Gpu::headless() {
         Ok(g) => Some(g),
         Err(e) if std::env::var_os(render::REQUIRE_GPU_ENV).is_some() => {
-            return Err(format!("{} is set but: {e}", render::REQUIRE_GPU_ENV));
+            return Err(Error::GpuRequired(e));
         }
         Err(e) => {
             log::warn!("soak: {e}; running without rendering");

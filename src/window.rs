@@ -3,7 +3,7 @@
 
 use crate::driver::{Driver, Step};
 use crate::panel::Panel;
-use crate::{Mode, Show};
+use crate::{Error, Mode, Show};
 use render::{Gpu, ParticlePipeline, TextOverlay, UiLayer, WindowTarget};
 use std::sync::Arc;
 use std::time::Instant;
@@ -98,7 +98,7 @@ struct App {
     last_overlay: Option<Instant>,
     render_ms: f32,
     report: WindowReport,
-    error: Option<String>,
+    error: Option<Error>,
     /// When rendering panicked: the window is opened again at this time.
     reopen_at: Option<Instant>,
     /// A message for the overlay (config reloaded, or why not) and when it came.
@@ -120,12 +120,8 @@ struct App {
 /// Runs the show in a window, stepped by `driver` (its clock, inputs and
 /// tape), until quit: a key, closing the window, Ctrl-C, `options.frames`,
 /// or the end of the recording played. An error when no display exists.
-pub fn run(show: Show, options: WindowOptions, driver: Driver) -> Result<WindowReport, String> {
-    let event_loop = EventLoop::new().map_err(|e| {
-        format!(
-            "cannot open a window ({e}); with no display, use `rutsubo render --frames N --out DIR`"
-        )
-    })?;
+pub fn run(show: Show, options: WindowOptions, driver: Driver) -> Result<WindowReport, Error> {
+    let event_loop = EventLoop::new().map_err(Error::NoDisplay)?;
     event_loop.set_control_flow(ControlFlow::Poll);
     // The panel saves into the config file the show was started with.
     let panel_path = driver
@@ -150,7 +146,7 @@ pub fn run(show: Show, options: WindowOptions, driver: Driver) -> Result<WindowR
         panel_layout_frames: 0,
         panel_edits_shown: 0,
     };
-    event_loop.run_app(&mut app).map_err(|e| e.to_string())?;
+    event_loop.run_app(&mut app).map_err(Error::EventLoop)?;
     app.report.panel_edits = app.panel.as_ref().map_or(0, |p| p.applied);
     app.report.particles = app.show.particles().len();
     app.report.spawns = app.show.spawns();
@@ -339,9 +335,9 @@ impl App {
         }
         let made = event_loop
             .create_window(attrs)
-            .map_err(|e| e.to_string())
+            .map_err(Error::Window)
             .and_then(|w| {
-                WindowTarget::new(Arc::new(w), self.options.vsync).map_err(|e| e.to_string())
+                WindowTarget::new(Arc::new(w), self.options.vsync).map_err(Error::WindowSurface)
             });
         match made {
             Ok((window, gpu)) => {
@@ -372,7 +368,7 @@ impl App {
                 });
             }
             Err(e) => {
-                self.error = Some(format!("cannot open the window: {e}"));
+                self.error = Some(e);
                 event_loop.exit();
             }
         }

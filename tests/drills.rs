@@ -460,7 +460,7 @@ fn a_frame_that_panics_starts_the_tank_afresh_and_the_show_goes_on() {
     // as a bug would: the next frame panics inside the solver.
     show.break_tank_for_drill();
     let err = show.frame_guarded(1.0).expect_err("the broken tank panics");
-    assert!(!err.is_empty());
+    assert!(!err.message.is_empty());
     assert_eq!(show.particles().len(), 0, "the tank started afresh");
     for f in 61..180 {
         show.frame_guarded(f as f64 / 60.0).unwrap();

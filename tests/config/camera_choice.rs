@@ -21,12 +21,18 @@ fn camera_sources_parse_by_index_or_name_and_bad_ones_are_named() {
     let named = CameraRequest::parse("camera:HD Pro Webcam C920", (640, 480), 30).unwrap();
     assert_eq!(named.name.as_deref(), Some("HD Pro Webcam C920"));
     for bad in ["camera:", "cameraman"] {
-        let e = CameraRequest::parse(bad, (640, 480), 30).unwrap_err();
+        let e = CameraRequest::parse(bad, (640, 480), 30)
+            .unwrap_err()
+            .to_string();
         assert!(e.contains(bad) && e.contains("camera:NAME"), "{e}");
     }
-    let e = CameraRequest::parse("camera", (0, 480), 30).unwrap_err();
+    let e = CameraRequest::parse("camera", (0, 480), 30)
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("--camera-size 0x480"), "{e}");
-    let e = CameraRequest::parse("camera", (640, 480), 0).unwrap_err();
+    let e = CameraRequest::parse("camera", (640, 480), 0)
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("--camera-fps 0"), "{e}");
 }
 

@@ -120,6 +120,7 @@ fn a_cut_recording_ends_at_its_last_whole_frame_and_garbage_is_named() {
             Ok(false) => break,
             // A cut inside the compressed data reads as corrupt: named.
             Err(e) => {
+                let e = e.to_string();
                 assert!(e.contains("show.rec") && e.contains("frame"), "{e}");
                 break;
             }
@@ -127,7 +128,7 @@ fn a_cut_recording_ends_at_its_last_whole_frame_and_garbage_is_named() {
     }
     assert!(frames > 10 && frames < 240, "{frames} frames played");
     std::fs::write(&path, b"not a recording").unwrap();
-    let err = Replay::open(&dir).unwrap_err();
+    let err = Replay::open(&dir).unwrap_err().to_string();
     assert!(err.contains("show.rec"), "{err}");
     std::fs::remove_dir_all(&dir).ok();
 }
