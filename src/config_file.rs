@@ -7,31 +7,60 @@
 use std::path::Path;
 use toml_edit::{DocumentMut, Item, Table, TableLike};
 
-use crate::config::{Config, ConfigChanges};
+use crate::config::{Config, ConfigChanges, ConfigError};
+
+/// Why the changes were not saved (the file is as it was).
+#[derive(Debug, thiserror::Error)]
+pub enum SaveError {
+    /// The file could not be read or written.
+    #[error("{0}")]
+    Io(#[from] std::io::Error),
+    /// The file is not TOML.
+    #[error("not valid TOML: {0}")]
+    NotToml(String),
+    /// A key's section is a value in the file.
+    #[error("{key}: `{section}` in the file is not a section")]
+    NotASection {
+        /// The key to be written.
+        key: String,
+        /// Its section, a value in the file.
+        section: String,
+    },
+    /// The file with the changes would be refused by the loader.
+    #[error("the file would not load: {0}")]
+    WouldNotLoad(ConfigError),
+    /// The configuration itself: not valid, or its changes not readable.
+    #[error(transparent)]
+    Config(#[from] ConfigError),
+}
 
 /// Writes `changes` into the config file at `path`. The file as it would
 /// be is loaded first as a config file is; a file that cannot be read,
 /// is not TOML, or would not load afterwards is left as it is, and the
 /// error says why.
-pub fn write_changes(path: &Path, changes: &ConfigChanges) -> Result<(), String> {
+pub fn write_changes(path: &Path, changes: &ConfigChanges) -> Result<(), SaveError> {
     let text = match std::fs::read_to_string(path) {
         Ok(text) => text,
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => String::new(),
-        Err(e) => return Err(e.to_string()),
+        Err(e) => return Err(e.into()),
     };
     let mut doc: DocumentMut = text
         .parse()
-        .map_err(|e: toml_edit::TomlError| format!("not valid TOML: {}", e.message()))?;
+        .map_err(|e: toml_edit::TomlError| SaveError::NotToml(e.message().to_string()))?;
     for (key, value) in changes.iter() {
-        put(doc.as_table_mut(), false, key, value).map_err(|e| format!("{key}: {e}"))?;
+        put(doc.as_table_mut(), false, key, value).map_err(|section| SaveError::NotASection {
+            key: key.to_string(),
+            section,
+        })?;
     }
     let text = doc.to_string();
-    Config::from_file_text(&text).map_err(|e| format!("the file would not load: {e}"))?;
-    std::fs::write(path, text).map_err(|e| e.to_string())
+    Config::from_file_text(&text).map_err(SaveError::WouldNotLoad)?;
+    Ok(std::fs::write(path, text)?)
 }
 
 /// Sets the dotted `key` below `table` (an inline table, or inside one,
-/// when `inline`) to `value`, making the sections on the way as needed.
+/// when `inline`) to `value`, making the sections on the way as needed;
+/// the error is the section that is a value in the file.
 fn put(
     table: &mut dyn TableLike,
     inline: bool,
@@ -56,7 +85,7 @@ fn put(
     let inline = inline || item.as_ref().is_some_and(|i| i.is_inline_table());
     let inner = item
         .and_then(Item::as_table_like_mut)
-        .ok_or_else(|| format!("`{section}` in the file is not a section"))?;
+        .ok_or_else(|| section.to_string())?;
     put(inner, inline, rest, value)
 }
 

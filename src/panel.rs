@@ -15,7 +15,8 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 use winit::window::Window;
 
-use crate::config::{Config, ConfigChanges, Mode, ShadowStyle, SpawnPolicy};
+use crate::config::{Config, ConfigChanges, ConfigError, Mode, ShadowStyle, SpawnPolicy};
+use crate::config_file::SaveError;
 use crate::frame::Show;
 
 /// The panel's state between frames.
@@ -249,16 +250,16 @@ impl Unsaved {
     /// The keys whose value in `now` is not what it was before the panel
     /// first changed them (dragged back to where it was: not a change),
     /// with their values in `now`.
-    fn changes(&self, now: &Config) -> Result<ConfigChanges, String> {
-        let before = self.before.applied_to(now).map_err(|e| e.to_string())?;
-        ConfigChanges::between(&before, now).map_err(|e| e.to_string())
+    fn changes(&self, now: &Config) -> Result<ConfigChanges, ConfigError> {
+        let before = self.before.applied_to(now)?;
+        ConfigChanges::between(&before, now)
     }
 }
 
 /// Writes the changes `unsaved` holds, as they are in `config`, into the
 /// config file at `path`, and forgets them; says which keys it wrote.
-fn save(path: &Path, unsaved: &mut Unsaved, config: &Config) -> Result<String, String> {
-    config.validate().map_err(|e| e.to_string())?;
+fn save(path: &Path, unsaved: &mut Unsaved, config: &Config) -> Result<String, SaveError> {
+    config.validate()?;
     let changes = unsaved.changes(config)?;
     crate::config_file::write_changes(path, &changes)?;
     *unsaved = Unsaved::default();
@@ -473,19 +474,21 @@ max_iterations = 80
         let mut config = Config::default();
         let mut unsaved = Unsaved::default();
         edit(&mut unsaved, &mut config, |c| c.show.touch = false);
-        let e = save(&path, &mut unsaved, &config).unwrap_err();
+        let e = save(&path, &mut unsaved, &config).unwrap_err().to_string();
         assert!(e.contains("not valid TOML"), "{e}");
         assert_eq!(std::fs::read_to_string(&path).unwrap(), broken);
         // A file that names a key of an earlier version: it would not load.
         std::fs::write(&path, "[sph]\nviscosity = 1.0\n").unwrap();
-        let e = save(&path, &mut unsaved, &config).unwrap_err();
+        let e = save(&path, &mut unsaved, &config).unwrap_err().to_string();
         assert!(
             e.contains("would not load") && e.contains("sph.wcsph.viscosity"),
             "{e}"
         );
         // A folder that does not exist.
         let nowhere = dir.join("gone").join("show.toml");
-        let e = save(&nowhere, &mut unsaved, &config).unwrap_err();
+        let e = save(&nowhere, &mut unsaved, &config)
+            .unwrap_err()
+            .to_string();
         assert!(!e.is_empty());
         // The edit was kept: saved once the file is mended.
         std::fs::write(&path, "[show]\nmode = \"water\"\n").unwrap();

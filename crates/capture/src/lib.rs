@@ -74,7 +74,7 @@ impl Frame {
 }
 
 /// What can go wrong in capture.
-#[derive(Debug, thiserror::Error)]
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum CaptureError {
     /// A path that does not exist or cannot be read.
     #[error("{path}: {reason}")]
