@@ -1,5 +1,5 @@
 //! Record and replay: `--record DIR` keeps what a show needs to happen again,
-//! `--replay DIR` makes it happen again. The simulation is the same bit for
+//! `rutsubo replay DIR` makes it happen again. The simulation is the same bit for
 //! bit for the same inputs, so a replay matches the recorded show frame for
 //! frame; any report from an exhibition becomes a case to reproduce.
 //!
