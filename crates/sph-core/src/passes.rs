@@ -336,11 +336,34 @@ impl CellOrdered {
         self.id.resize(n, 0);
     }
 
-    /// Gathers the positions and velocities of `particles` in `order`.
-    pub(crate) fn gather_in(&mut self, particles: &Particles, order: &[u32]) {
+    /// Gathers the positions and velocities of `particles` in `order`, and
+    /// `extra[k] = value(i)` for the particle `i` at each sorted position
+    /// `k`, in one pass (a parallel pass costs a wake-up of every worker:
+    /// on a virtual machine, tens of microseconds).
+    pub(crate) fn gather_in_with(
+        &mut self,
+        particles: &Particles,
+        order: &[u32],
+        extra: &mut Vec<f32>,
+        value: impl Fn(usize) -> f32 + Sync,
+    ) {
         self.id.clear();
         self.id.extend_from_slice(order);
-        self.gather(particles);
+        let n = self.len();
+        self.resize(n);
+        extra.resize(n, 0.0);
+        let (pos, vel) = (&particles.pos, &particles.vel);
+        self.x[..n]
+            .par_iter_mut()
+            .zip(self.y[..n].par_iter_mut())
+            .zip(self.vx[..n].par_iter_mut().zip(self.vy[..n].par_iter_mut()))
+            .zip(extra.par_iter_mut().zip(self.id.par_iter()))
+            .with_min_len(4096)
+            .for_each(|(((x, y), (vx, vy)), (e, &i))| {
+                let i = i as usize;
+                (*x, *y, *vx, *vy) = (pos[i].x, pos[i].y, vel[i].x, vel[i].y);
+                *e = value(i);
+            });
     }
 
     /// Gathers the positions and velocities of `particles` in the order it

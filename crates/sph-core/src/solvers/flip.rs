@@ -419,15 +419,11 @@ impl Flip {
         let Shape { nx, ny } = self.shape;
         self.grid
             .build_cells_from_last_order(&particles.pos, nx, ny, self.dx);
-        let order = self.grid.order();
-        self.sorted.gather_in(particles, order);
-        self.density_ratio.resize(order.len(), 1.0);
         let kind = &particles.kind;
-        self.density_ratio
-            .par_iter_mut()
-            .zip(order.par_iter())
-            .with_min_len(4096)
-            .for_each(|(rho, &i)| *rho = params.material(kind[i as usize]).density_ratio);
+        self.sorted
+            .gather_in_with(particles, self.grid.order(), &mut self.density_ratio, |i| {
+                params.material(kind[i]).density_ratio
+            });
     }
 
     /// Particle velocities to the faces (bilinear weights, normalised), and
