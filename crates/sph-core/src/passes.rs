@@ -63,6 +63,33 @@ impl SubCycle {
             .extend(index.iter().map(|&i| particles.vel[i as usize]));
     }
 
+    /// [`Self::gather`] from a cell-ordered copy instead, each coupled
+    /// particle `i` at its sorted position `slot[i]`: a solver that keeps
+    /// the state there need not write all of it back first.
+    pub(crate) fn gather_sorted(
+        &mut self,
+        coupling: &dyn Coupling,
+        sorted: &CellOrdered,
+        slot: &[u32],
+    ) {
+        let at = |&i: &u32| slot[i as usize] as usize;
+        let index = coupling.coupled();
+        self.pos.clear();
+        self.pos.extend(
+            index
+                .iter()
+                .map(at)
+                .map(|k| Vec2::new(sorted.x[k], sorted.y[k])),
+        );
+        self.vel.clear();
+        self.vel.extend(
+            index
+                .iter()
+                .map(at)
+                .map(|k| Vec2::new(sorted.vx[k], sorted.vy[k])),
+        );
+    }
+
     /// The coupling's accelerations at the gathered state [m/s²], indexed
     /// like [`Coupling::coupled`].
     pub fn accelerations(&mut self, coupling: &dyn Coupling, particle_mass: f32) -> &[Vec2] {

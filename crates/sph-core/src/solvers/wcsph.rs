@@ -261,12 +261,11 @@ impl Wcsph {
         let t = counters.lap("forces", t);
         coupling.prepare(particles);
         if !coupling.coupled().is_empty() {
-            // The coupling's particles are gathered by index: write them back.
-            self.store_state(particles);
+            // The coupling's particles, read at their sorted positions
+            // (`slot`); added to the force stage's there.
+            self.sorted.slots(&mut self.slot);
             let (coupling, sub) = (&*coupling, &mut self.coupled);
-            sub.gather(coupling, particles);
-            // Added to the force stage's, at each particle's sorted
-            // position (`slot`, which the write-back just filled).
+            sub.gather_sorted(coupling, &self.sorted, &self.slot);
             let acc = sub.accelerations(coupling, mass);
             for (&i, a) in coupling.coupled().iter().zip(acc) {
                 let k = self.slot[i as usize] as usize;
