@@ -400,16 +400,8 @@ impl ConfigChanges {
     pub fn applied_to(&self, base: &Config) -> Result<Config, ConfigError> {
         let mut table = toml::Table::try_from(base).map_err(|e| ConfigError(e.to_string()))?;
         for (key, value) in &self.0 {
-            let (path, last) = key
-                .rsplit_once('.')
-                .map_or(("", key.as_str()), |(p, l)| (p, l));
-            let mut node = &mut table;
-            for part in path.split('.').filter(|p| !p.is_empty()) {
-                node = node
-                    .get_mut(part)
-                    .and_then(toml::Value::as_table_mut)
-                    .ok_or_else(|| ConfigError(format!("{key}: unknown section `{part}`")))?;
-            }
+            let (node, last) = parent_of(&mut table, key)
+                .map_err(|part| ConfigError(format!("{key}: unknown section `{part}`")))?;
             node.insert(last.to_string(), value.clone());
         }
         table
@@ -555,26 +547,32 @@ fn apply_set(table: &mut toml::Table, set: &str) -> Result<(), ConfigError> {
         .ok()
         .and_then(|mut t| t.remove("v"))
         .unwrap_or_else(|| toml::Value::String(raw.trim().to_string()));
-    let parts: Vec<&str> = key.split('.').collect();
-    let mut node = table;
-    for (i, part) in parts.iter().enumerate() {
-        let last = i + 1 == parts.len();
-        if last {
-            let old = node.get(*part).ok_or_else(|| {
-                ConfigError(format!("--set {key}: unknown key `{part}`{}", moved(key)))
-            })?;
-            let value = same_kind(old, value.clone()).map_err(|want| {
-                ConfigError(format!("--set {key}={}: expected {want}", raw.trim()))
-            })?;
-            node.insert(part.to_string(), value);
-        } else {
-            node = node
-                .get_mut(*part)
-                .and_then(|v| v.as_table_mut())
-                .ok_or_else(|| ConfigError(format!("--set {key}: unknown section `{part}`")))?;
-        }
-    }
+    let (node, part) = parent_of(table, key)
+        .map_err(|part| ConfigError(format!("--set {key}: unknown section `{part}`")))?;
+    let old = node
+        .get(part)
+        .ok_or_else(|| ConfigError(format!("--set {key}: unknown key `{part}`{}", moved(key))))?;
+    let value = same_kind(old, value)
+        .map_err(|want| ConfigError(format!("--set {key}={}: expected {want}", raw.trim())))?;
+    node.insert(part.to_string(), value);
     Ok(())
+}
+
+/// The table that holds the dotted `key`'s last part, and that part; the
+/// error is the first section on the way that is not there.
+fn parent_of<'t, 'k>(
+    table: &'t mut toml::Table,
+    key: &'k str,
+) -> Result<(&'t mut toml::Table, &'k str), &'k str> {
+    let (path, last) = key.rsplit_once('.').unwrap_or(("", key));
+    let mut node = table;
+    for part in path.split('.').filter(|p| !p.is_empty()) {
+        node = node
+            .get_mut(part)
+            .and_then(toml::Value::as_table_mut)
+            .ok_or(part)?;
+    }
+    Ok((node, last))
 }
 
 /// Watches a config file so a running show can take the technician's edits:

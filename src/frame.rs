@@ -216,12 +216,11 @@ impl Show {
     /// the tank is cleared then; returns whether it was. A configuration
     /// that changes nothing (a slider held still) is not journaled.
     pub fn apply_config(&mut self, new: Config) -> bool {
-        let changes = ConfigChanges::between(&self.config, &new);
-        if changes.as_ref().is_ok_and(ConfigChanges::is_empty) && new.capture == self.file_capture {
+        if new == self.config && new.capture == self.file_capture {
             return false;
         }
         if self.journal.is_some() {
-            self.note(match changes {
+            self.note(match ConfigChanges::between(&self.config, &new) {
                 Ok(changes) => Event::Changes(changes),
                 Err(_) => Event::Config(Box::new(new.clone())),
             });

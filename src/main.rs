@@ -259,7 +259,7 @@ fn run(cli: Cli) -> Result<(), Error> {
         }
         _ => {}
     }
-    let load = |sets: &[String]| Config::load(file, sets);
+    let load = || Config::load(file, &sets);
     match cli.command {
         None => exhibition(&cli.show, &cli.window, cli.panel, cli.drill, file, &sets),
         Some(Command::Render {
@@ -267,7 +267,7 @@ fn run(cli: Cli) -> Result<(), Error> {
             frames,
             out,
             output,
-        }) => render(&show, load(&sets)?, frames, out, &output),
+        }) => render(&show, load()?, frames, out, &output),
         Some(Command::Replay {
             recording,
             out,
@@ -283,7 +283,7 @@ fn run(cli: Cli) -> Result<(), Error> {
                 render_every,
                 ..Default::default()
             };
-            let report = rutsubo::soak::run(load(&sets)?, options)?;
+            let report = rutsubo::soak::run(load()?, options)?;
             println!("{report}");
             let failures = report.failures();
             if failures.is_empty() {
@@ -298,7 +298,7 @@ fn run(cli: Cli) -> Result<(), Error> {
             out,
             ..
         }) => {
-            let summary = rutsubo::simulate::run(&load(&sets)?, seconds, dump_every, &out)?;
+            let summary = rutsubo::simulate::run(&load()?, seconds, dump_every, &out)?;
             println!("{summary}");
             Ok(())
         }
@@ -307,7 +307,7 @@ fn run(cli: Cli) -> Result<(), Error> {
             Ok(())
         }
         Some(Command::PrintConfig) => {
-            print!("{}", rutsubo::reference::annotate(&load(&sets)?.to_toml()));
+            print!("{}", rutsubo::reference::annotate(&load()?.to_toml()));
             Ok(())
         }
     }

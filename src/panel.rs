@@ -241,6 +241,10 @@ struct Unsaved {
 impl Unsaved {
     /// Takes note of what the widgets changed this frame, `from` to `to`.
     fn note(&mut self, from: &Config, to: &Config) {
+        // Most frames change nothing: no need to compare key by key.
+        if from == to {
+            return;
+        }
         // The keys that changed, with their values in `from`.
         if let Ok(old) = ConfigChanges::between(to, from) {
             self.before.extend_missing(&old);

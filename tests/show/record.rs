@@ -253,14 +253,28 @@ fn a_frame_with_more_than_255_events_replays_them_all() {
     std::fs::remove_dir_all(&dir).ok();
 }
 
+/// Writes a recording made by hand (`raw`, before compression) with the
+/// default configuration into `dir`, and plays it: the show after it and
+/// the frames played.
+fn play_by_hand(dir: &Path, raw: &[u8]) -> (Show, u64) {
+    use std::io::Write;
+    std::fs::create_dir_all(dir).unwrap();
+    std::fs::write(dir.join("config.toml"), Config::default().to_toml()).unwrap();
+    let file = std::fs::File::create(dir.join("show.rec")).unwrap();
+    let mut gz = flate2::write::GzEncoder::new(file, flate2::Compression::default());
+    gz.write_all(raw).unwrap();
+    gz.finish().unwrap();
+    let (config, mut replay) = Replay::open(dir).unwrap();
+    let mut show = Show::new(config, Box::new(NoCamera), None, CaptureMode::Inline);
+    while replay.step(&mut show).unwrap() {}
+    (show, replay.frames())
+}
+
 #[test]
 fn a_recording_of_the_first_format_still_plays() {
     // Version 1 counted a frame's events in one byte. Two frames by hand:
     // a pause before the first, nothing before the second; no silhouettes.
-    use std::io::Write;
     let dir = std::env::temp_dir().join(format!("rutsubo-v1-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    std::fs::write(dir.join("config.toml"), Config::default().to_toml()).unwrap();
     let mut raw = b"RUTSREC1".to_vec();
     for (wall, events) in [(0.0f64, &[3u8][..]), (1.0 / 60.0, &[][..])] {
         raw.extend_from_slice(&wall.to_le_bytes());
@@ -268,14 +282,8 @@ fn a_recording_of_the_first_format_still_plays() {
         raw.extend_from_slice(events);
         raw.push(0);
     }
-    let file = std::fs::File::create(dir.join("show.rec")).unwrap();
-    let mut gz = flate2::write::GzEncoder::new(file, flate2::Compression::default());
-    gz.write_all(&raw).unwrap();
-    gz.finish().unwrap();
-    let (config, mut replay) = Replay::open(&dir).unwrap();
-    let mut show = Show::new(config, Box::new(NoCamera), None, CaptureMode::Inline);
-    while replay.step(&mut show).unwrap() {}
-    assert_eq!(replay.frames(), 2);
+    let (show, frames) = play_by_hand(&dir, &raw);
+    assert_eq!(frames, 2);
     assert_eq!(show.time(), 0.0, "paused before the first frame");
     std::fs::remove_dir_all(&dir).ok();
 }
@@ -337,10 +345,7 @@ fn a_recording_of_the_second_format_still_plays() {
     // Version 2 kept each new configuration whole (event 4). Three frames
     // by hand: a configuration with water bodies and a shorter interval
     // before the first, a pause before the third; no silhouettes.
-    use std::io::Write;
     let dir = std::env::temp_dir().join(format!("rutsubo-v2-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    std::fs::write(dir.join("config.toml"), Config::default().to_toml()).unwrap();
     let mut taken = Config::default();
     taken.show.mode = Mode::Water;
     taken.show.spawn_interval = 2.0;
@@ -357,14 +362,8 @@ fn a_recording_of_the_second_format_still_plays() {
         }
         raw.push(0);
     }
-    let file = std::fs::File::create(dir.join("show.rec")).unwrap();
-    let mut gz = flate2::write::GzEncoder::new(file, flate2::Compression::default());
-    gz.write_all(&raw).unwrap();
-    gz.finish().unwrap();
-    let (config, mut replay) = Replay::open(&dir).unwrap();
-    let mut show = Show::new(config, Box::new(NoCamera), None, CaptureMode::Inline);
-    while replay.step(&mut show).unwrap() {}
-    assert_eq!(replay.frames(), 3);
+    let (show, frames) = play_by_hand(&dir, &raw);
+    assert_eq!(frames, 3);
     assert_eq!(*show.config(), taken, "the whole configuration was taken");
     let two = 2.0 * f64::from(taken.show.frame_dt);
     assert_eq!(show.time(), two, "paused before the third frame");

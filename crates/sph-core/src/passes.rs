@@ -72,22 +72,13 @@ impl SubCycle {
         sorted: &CellOrdered,
         slot: &[u32],
     ) {
-        let at = |&i: &u32| slot[i as usize] as usize;
-        let index = coupling.coupled();
         self.pos.clear();
-        self.pos.extend(
-            index
-                .iter()
-                .map(at)
-                .map(|k| Vec2::new(sorted.x[k], sorted.y[k])),
-        );
         self.vel.clear();
-        self.vel.extend(
-            index
-                .iter()
-                .map(at)
-                .map(|k| Vec2::new(sorted.vx[k], sorted.vy[k])),
-        );
+        for &i in coupling.coupled() {
+            let k = slot[i as usize] as usize;
+            self.pos.push(Vec2::new(sorted.x[k], sorted.y[k]));
+            self.vel.push(Vec2::new(sorted.vx[k], sorted.vy[k]));
+        }
     }
 
     /// The coupling's accelerations at the gathered state [m/s²], indexed

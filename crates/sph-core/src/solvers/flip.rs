@@ -882,15 +882,9 @@ impl Band {
         carried: f32x4,
     ) {
         let (nx, ny) = (self.shape.nx, self.shape.ny as isize);
-        let fy = gy - 0.5;
-        let j0 = fy.floor();
-        let ty = fy - j0;
-        let j0 = j0 as isize;
+        let (j0, ty) = below_centre(gy);
         let (i0, tx) = split(gx, nx - 1);
-        let fx = gx - 0.5;
-        let c0 = fx.floor();
-        let tc = fx - c0;
-        let c0 = c0 as isize;
+        let (c0, tc) = below_centre(gx);
         for (j, wy) in [(j0, 1.0 - ty), (j0 + 1, ty)] {
             if j < self.r0 || j >= self.r1 {
                 continue;
@@ -920,10 +914,7 @@ impl Band {
         let nx = self.shape.nx;
         let (j0, ty) = split(gy, self.shape.ny - 1);
         let j0 = j0 as isize;
-        let fx = gx - 0.5;
-        let i0 = fx.floor();
-        let tx = fx - i0;
-        let i0 = i0 as isize;
+        let (i0, tx) = below_centre(gx);
         for (j, wy) in [(j0, 1.0 - ty), (j0 + 1, ty)] {
             if j < self.r0 || j >= self.r1 {
                 continue;
@@ -1308,6 +1299,16 @@ impl Projection<'_> {
             }
         }
     }
+}
+
+/// The centre at or below grid coordinate `g` (centres at i + ½) and the
+/// fraction of the way to the next, for bilinear weights whose neighbours
+/// may lie outside the grid (the caller says what they count).
+#[inline(always)]
+fn below_centre(g: f32) -> (isize, f32) {
+    let f = g - 0.5;
+    let i = f.floor();
+    (i as isize, f - i)
 }
 
 /// Integer part clamped to `0..=max` and the fraction in 0..=1, for
