@@ -97,7 +97,7 @@ fn collapse_flow(c: &mut Criterion) {
         .sample_size(10)
         .measurement_time(Duration::from_secs(if quick() { 2 } else { 6 }));
     let mut params = Params::default();
-    assert_eq!(params.solver, SolverKind::Flip);
+    assert_eq!(Solver::for_params(&params).kind(), SolverKind::Flip);
     params.wall_friction = 1.0;
     params.depth_damping.enabled = false;
     let mut particles = scenario::collapse_box(&mut params, 50_000);

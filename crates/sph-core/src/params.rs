@@ -95,13 +95,28 @@ impl Default for TimeStepping {
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize, Default)]
 #[serde(rename_all = "kebab-case")]
 pub enum SolverKind {
+    /// FLIP on a hardware GPU where the program has one, else on the CPU.
+    /// This crate knows no GPU: a [`crate::Solver`] alone runs `flip`, and
+    /// the program that has a GPU solver installs it
+    /// ([`crate::Solver::install`]).
+    #[default]
+    Auto,
     /// The paper's weakly compressible SPH, eqs. (2)-(8): accurate, but its
     /// time step is tied to the speed of sound.
     Wcsph,
     /// FLIP: particles carry velocity, a grid solves the pressure Poisson
     /// equation to convergence; the time step follows the flow.
-    #[default]
     Flip,
+    /// FLIP in compute shaders (the `sph-gpu` crate), the same physics as
+    /// `flip`; a program without it runs `flip`.
+    GpuFlip,
+}
+
+impl SolverKind {
+    /// Whether a method of kind `running` does what this kind asks for.
+    pub fn is_met_by(self, running: SolverKind) -> bool {
+        self == running || (self == Self::Auto && matches!(running, Self::Flip | Self::GpuFlip))
+    }
 }
 
 /// Parameters only the WCSPH solver reads.
@@ -224,7 +239,7 @@ pub struct Params {
 impl Default for Params {
     fn default() -> Self {
         Self {
-            solver: SolverKind::Flip,
+            solver: SolverKind::Auto,
             tank: Tank {
                 width: 3.84,
                 height: 2.56,

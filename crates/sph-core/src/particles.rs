@@ -131,6 +131,13 @@ impl Particles {
         (&mut self.pos, &mut self.vel)
     }
 
+    /// Positions, velocities, densities and pressures to write together: a
+    /// solver that keeps its particles elsewhere (on a GPU) copies its state
+    /// back through it.
+    pub fn state_mut(&mut self) -> (&mut [Vec2], &mut [Vec2], &mut [f32], &mut [f32]) {
+        (&mut self.pos, &mut self.vel, &mut self.density, &mut self.pressure)
+    }
+
     /// Materials to edit in place (a body turned to jelly).
     pub fn kind_mut(&mut self) -> &mut [Material] {
         &mut self.kind

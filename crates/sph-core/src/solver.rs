@@ -22,9 +22,13 @@ pub struct Registration {
     pub kind: SolverKind,
     /// Its name as `sph.solver` spells it.
     pub name: &'static str,
+    /// The `[sph.<section>]` its parameters live in.
+    pub section: &'static str,
     /// The tunables it offers the panel.
     pub controls: &'static [Control],
-    make: fn() -> Box<dyn Method>,
+    /// How this crate makes one; `None` for a method another crate provides
+    /// (the GPU's), which the program installs ([`Solver::install`]).
+    make: Option<fn() -> Box<dyn Method>>,
 }
 
 /// Every method, one line each.
@@ -32,27 +36,44 @@ pub const REGISTRY: &[Registration] = &[
     Registration {
         kind: SolverKind::Flip,
         name: "flip",
+        section: "flip",
         controls: solvers::flip::CONTROLS,
-        make: || Box::new(solvers::flip::Flip::default()),
+        make: Some(|| Box::new(solvers::flip::Flip::default())),
+    },
+    Registration {
+        kind: SolverKind::GpuFlip,
+        name: "gpu-flip",
+        section: "flip",
+        controls: solvers::flip::CONTROLS,
+        make: None,
     },
     Registration {
         kind: SolverKind::Wcsph,
         name: "wcsph",
+        section: "wcsph",
         controls: solvers::wcsph::CONTROLS,
-        make: || Box::new(solvers::wcsph::Wcsph::default()),
+        make: Some(|| Box::new(solvers::wcsph::Wcsph::default())),
     },
 ];
 
-/// The registry's entry for `kind`.
+/// The registry's entry for `kind`; `auto` has the entry of `flip`, what
+/// it runs on the CPU.
 pub fn registration(kind: SolverKind) -> &'static Registration {
+    let kind = match kind {
+        SolverKind::Auto => SolverKind::Flip,
+        other => other,
+    };
     REGISTRY
         .iter()
         .find(|r| r.kind == kind)
         .expect("every SolverKind is registered (tested)")
 }
 
-fn method_for(kind: SolverKind) -> Box<dyn Method> {
-    (registration(kind).make)()
+/// The method of `kind` this crate makes (`auto`: `flip`), or `None` where
+/// another crate provides it.
+fn method_for(kind: SolverKind) -> Option<(SolverKind, Box<dyn Method>)> {
+    let r = registration(kind);
+    r.make.map(|make| (r.kind, make()))
 }
 
 /// The solver the rest of the program calls: a method chosen by
@@ -76,14 +97,33 @@ impl Default for Solver {
 }
 
 impl Solver {
-    /// A solver of `kind` with empty scratch.
+    /// A solver of `kind` with empty scratch (`auto`, and a kind another
+    /// crate provides: `flip` until [`Self::install`] gives it one).
     pub fn new(kind: SolverKind) -> Self {
+        let (kind, method) = method_for(kind)
+            .unwrap_or_else(|| method_for(SolverKind::Flip).expect("flip is this crate's"));
         Self {
             kind,
-            method: method_for(kind),
+            method,
             pool: None,
             counters: Counters::default(),
         }
+    }
+
+    /// Runs `method` from the next frame on, as a method of `kind` (one
+    /// another crate provides, such as the GPU's); the particles stay where
+    /// they are, the method starts with fresh scratch.
+    pub fn install(&mut self, kind: SolverKind, method: Box<dyn Method>) {
+        self.kind = kind;
+        self.method = method;
+    }
+
+    /// The kind `params` asks for where the running method does not meet it
+    /// and this crate cannot make it: the program installs one or leaves
+    /// the running method on.
+    pub fn wanted_from_outside(&self, params: &Params) -> Option<SolverKind> {
+        let wanted = params.solver;
+        (!wanted.is_met_by(self.kind) && method_for(wanted).is_none()).then_some(wanted)
     }
 
     /// The solver `params` asks for.
@@ -91,7 +131,7 @@ impl Solver {
         Self::new(params.solver)
     }
 
-    /// The method in use.
+    /// The method in use (never `auto`).
     pub fn kind(&self) -> SolverKind {
         self.kind
     }
@@ -131,7 +171,8 @@ impl Solver {
 
     /// Advances `particles` by `frame_dt` seconds with `coupling` (springs)
     /// plugged in. When `params.solver` names another method than the last
-    /// frame's, the new one takes over with fresh scratch.
+    /// frame's, the new one takes over with fresh scratch (one this crate
+    /// makes; see [`Self::wanted_from_outside`] for the others).
     pub fn step_frame_with(
         &mut self,
         particles: &mut Particles,
@@ -152,9 +193,11 @@ impl Solver {
         coupling: &mut dyn Coupling,
         solid: Option<&KinematicSolid>,
     ) -> FrameReport {
-        if params.solver != self.kind {
-            self.kind = params.solver;
-            self.method = method_for(params.solver);
+        if !params.solver.is_met_by(self.kind)
+            && let Some((kind, method)) = method_for(params.solver)
+        {
+            self.kind = kind;
+            self.method = method;
         }
         let solid = solid.filter(|s| !s.is_empty());
         let (method, counters) = (&mut self.method, &mut self.counters);
@@ -192,11 +235,11 @@ impl Solver {
 mod tests {
     use super::*;
 
-    /// Every kind has one entry, spelt as the config spells it, and its
-    /// controls edit keys of its own section.
+    /// Every kind but `auto` has one entry, spelt as the config spells it,
+    /// and its controls edit keys of its own section.
     #[test]
     fn every_kind_is_registered_once_under_its_config_name() {
-        for kind in [SolverKind::Flip, SolverKind::Wcsph] {
+        for kind in [SolverKind::Flip, SolverKind::GpuFlip, SolverKind::Wcsph] {
             let entries: Vec<_> = REGISTRY.iter().filter(|r| r.kind == kind).collect();
             assert_eq!(entries.len(), 1, "{kind:?}");
             let r = entries[0];
@@ -204,7 +247,7 @@ mod tests {
             assert_eq!(r.name, spelt);
             let mut params = Params::default();
             for c in r.controls {
-                assert!(c.key.starts_with(&format!("sph.{}.", r.name)), "{}", c.key);
+                assert!(c.key.starts_with(&format!("sph.{}.", r.section)), "{}", c.key);
                 assert!(c.range.0 < c.range.1, "{}", c.key);
                 *(c.value)(&mut params) = c.range.1;
                 params
@@ -212,5 +255,32 @@ mod tests {
                     .unwrap_or_else(|e| panic!("{}: {e}", c.key));
             }
         }
+        assert_eq!(registration(SolverKind::Auto).kind, SolverKind::Flip);
+    }
+
+    /// `auto` runs FLIP, on the CPU here; a GPU kind is left to the program
+    /// to install, and the CPU method goes on meanwhile.
+    #[test]
+    fn auto_runs_flip_and_a_provided_kind_waits_for_its_method() {
+        let mut params = Params::default();
+        assert_eq!(params.solver, SolverKind::Auto);
+        let solver = Solver::for_params(&params);
+        assert_eq!(solver.kind(), SolverKind::Flip);
+        assert_eq!(solver.wanted_from_outside(&params), None);
+        params.solver = SolverKind::GpuFlip;
+        let mut solver = Solver::for_params(&params);
+        assert_eq!(solver.kind(), SolverKind::Flip);
+        assert_eq!(solver.wanted_from_outside(&params), Some(SolverKind::GpuFlip));
+        let mut particles = crate::scenario::settled_tank(&params, 0.1);
+        solver.step_frame(&mut particles, &params, 1.0 / 60.0);
+        assert_eq!(solver.kind(), SolverKind::Flip);
+        solver.install(SolverKind::GpuFlip, Box::new(crate::solvers::flip::Flip::default()));
+        assert_eq!(solver.wanted_from_outside(&params), None);
+        params.solver = SolverKind::Auto;
+        solver.step_frame(&mut particles, &params, 1.0 / 60.0);
+        assert_eq!(solver.kind(), SolverKind::GpuFlip, "auto is met by the GPU's FLIP");
+        params.solver = SolverKind::Wcsph;
+        solver.step_frame(&mut particles, &params, 1.0 / 60.0);
+        assert_eq!(solver.kind(), SolverKind::Wcsph);
     }
 }

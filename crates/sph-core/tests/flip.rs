@@ -18,7 +18,7 @@ const FRAME: f32 = 1.0 / 60.0;
 fn deep_tank() -> (Params, Particles) {
     let mut params = Params::default();
     params.depth_damping.enabled = false;
-    assert_eq!(params.solver, SolverKind::Flip);
+    assert_eq!(Solver::for_params(&params).kind(), SolverKind::Flip);
     assert_eq!(params.gravity.y, -9.81);
     let s = params.particle_spacing;
     params.tank.width = 0.4;

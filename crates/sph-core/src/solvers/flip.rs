@@ -305,14 +305,57 @@ impl Method for Flip {
     }
 }
 
+/// The substeps of a FLIP frame on cells `dx` wide: no particle moves more
+/// than `flip.cfl` cells, counting what gravity adds over the frame, and a
+/// coupling whose fastest mode is `omega` [rad/s] turns at most
+/// [`COUPLED_PHASE`] in a substep. `grid_speed` is the largest face speed
+/// of the last substep, where there was one (on this grid).
+pub fn plan(
+    particles: &Particles,
+    params: &Params,
+    (dx, grid_speed): (f32, Option<f32>),
+    frame_dt: f32,
+    omega: f32,
+) -> FrameReport {
+    // The grid's speed of the last substep, where there is one: a few
+    // particles of a splash outrun the flow, and moving them more than a
+    // cell a substep does no harm, while the flow itself must not.
+    let flow = match grid_speed {
+        Some(g) if g > 0.0 => g.min(passes::max_speed(particles, params)),
+        _ => passes::max_speed(particles, params),
+    };
+    let v = flow + params.gravity.length() * frame_dt;
+    let mut limit = if v > 0.0 {
+        params.flip.cfl * dx / v
+    } else {
+        frame_dt
+    };
+    if omega > 0.0 {
+        limit = limit.min(COUPLED_PHASE / omega);
+    }
+    passes::plan_substeps(frame_dt, limit, params.time_stepping.max_substeps)
+}
+
+/// The MAC grid of a tank: square cells of about `flip.cell_size` spacings
+/// that tile its width exactly, (nx, ny, dx); the top row may reach above
+/// the lid.
+pub fn grid_for(params: &Params) -> (usize, usize, f32) {
+    let target = params.flip.cell_size * params.particle_spacing;
+    let nx = ((params.tank.width / target).round() as usize).max(1);
+    let dx = params.tank.width / nx as f32;
+    let ny = ((params.tank.height / dx - 1e-3).ceil() as usize).max(1);
+    (nx, ny, dx)
+}
+
+/// Coefficient of a face a moving solid closes where the water behind it has
+/// no way to the air ([`SOLID_LEAK`]'s value, for a solver that ties every
+/// face next to the solid so).
+pub const SOLID_LEAK_COEFFICIENT: f32 = SOLID_LEAK;
+
 impl Flip {
-    /// Square cells of about `flip.cell_size` spacings that tile the tank's
-    /// width exactly; the top row may reach above the lid.
+    /// Fits the MAC grid to the tank ([`grid_for`]).
     fn fit_grid(&mut self, params: &Params) {
-        let target = params.flip.cell_size * params.particle_spacing;
-        let nx = ((params.tank.width / target).round() as usize).max(1);
-        let dx = params.tank.width / nx as f32;
-        let ny = ((params.tank.height / dx - 1e-3).ceil() as usize).max(1);
+        let (nx, ny, dx) = grid_for(params);
         let shape = Shape { nx, ny };
         if (shape, dx) != (self.shape, self.dx) {
             self.shape = shape;
@@ -324,10 +367,7 @@ impl Flip {
         }
     }
 
-    /// Substeps for a frame: no particle moves more than `flip.cfl` cells,
-    /// counting what gravity adds over the frame, and a coupling whose
-    /// fastest mode is `omega` [rad/s] turns at most [`COUPLED_PHASE`] in a
-    /// substep.
+    /// Substeps for a frame on this grid ([`plan`]).
     pub fn plan_frame(
         &self,
         particles: &Particles,
@@ -335,24 +375,8 @@ impl Flip {
         frame_dt: f32,
         omega: f32,
     ) -> FrameReport {
-        // The grid's speed of the last substep, where there is one: a few
-        // particles of a splash outrun the flow, and moving them more than a
-        // cell a substep does no harm, while the flow itself must not.
-        let flow = if self.u.vel.len() == self.shape.u_faces() && self.grid_speed > 0.0 {
-            self.grid_speed.min(passes::max_speed(particles, params))
-        } else {
-            passes::max_speed(particles, params)
-        };
-        let v = flow + params.gravity.length() * frame_dt;
-        let mut limit = if v > 0.0 {
-            params.flip.cfl * self.dx / v
-        } else {
-            frame_dt
-        };
-        if omega > 0.0 {
-            limit = limit.min(COUPLED_PHASE / omega);
-        }
-        passes::plan_substeps(frame_dt, limit, params.time_stepping.max_substeps)
+        let grid_speed = (self.u.vel.len() == self.shape.u_faces()).then_some(self.grid_speed);
+        plan(particles, params, (self.dx, grid_speed), frame_dt, omega)
     }
 
     /// One substep of `dt` seconds on the grid [`Self::fit_grid`] fitted, its

@@ -1,0 +1,188 @@
+//! The compute device: an adapter chosen for FLIP, the limits it needs, and
+//! the flag that says the device was lost or failed.
+
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+
+/// Why the GPU solver cannot run.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum GpuError {
+    /// wgpu found no adapter.
+    #[error("no graphics adapter found ({0})")]
+    NoAdapter(String),
+    /// The adapter lacks a limit the solver needs.
+    #[error("the adapter {adapter} allows {limit} = {has}, the GPU solver needs {needs}")]
+    Limit {
+        /// "name (type, backend)" of the adapter.
+        adapter: String,
+        /// The limit's name in wgpu.
+        limit: &'static str,
+        /// What the adapter allows.
+        has: u64,
+        /// What the solver needs.
+        needs: u64,
+    },
+    /// The device could not be opened.
+    #[error("cannot open the compute device: {0}")]
+    Device(String),
+    /// The device was lost (a driver reset) or reported an error.
+    #[error("the compute device was lost or failed: {0}")]
+    Lost(String),
+}
+
+/// Whether an adapter of this type is a hardware GPU: software rasterisers
+/// (lavapipe, llvmpipe, WARP) report `Cpu`, and run compute shaders slower
+/// than the CPU solver.
+pub fn hardware(device_type: wgpu::DeviceType) -> bool {
+    matches!(
+        device_type,
+        wgpu::DeviceType::DiscreteGpu | wgpu::DeviceType::IntegratedGpu | wgpu::DeviceType::VirtualGpu
+    )
+}
+
+/// Storage buffers one kernel binds at most (the pressure solve's).
+const STORAGE_BUFFERS: u32 = 13;
+
+/// An adapter's device and queue for the solver, and whether it still works.
+#[derive(Debug, Clone)]
+pub struct Compute {
+    /// The device.
+    pub device: wgpu::Device,
+    /// Its queue.
+    pub queue: wgpu::Queue,
+    /// What the adapter says of itself.
+    pub info: wgpu::AdapterInfo,
+    failed: Arc<AtomicBool>,
+    reason: Arc<std::sync::Mutex<String>>,
+}
+
+impl Compute {
+    /// Opens the preferred adapter of the primary backends (then of all),
+    /// hardware or not: the caller decides with [`hardware`] whether to use
+    /// it. Refused with the limit named where the adapter lacks one.
+    pub fn open() -> Result<Self, GpuError> {
+        let instance = |backends: wgpu::Backends| {
+            let mut desc = wgpu::InstanceDescriptor::new_without_display_handle_from_env();
+            if std::env::var_os("WGPU_BACKEND").is_none() {
+                desc.backends = backends;
+            }
+            wgpu::Instance::new(desc)
+        };
+        let request = |instance: &wgpu::Instance| {
+            pollster::block_on(instance.request_adapter(&wgpu::RequestAdapterOptions {
+                power_preference: wgpu::PowerPreference::HighPerformance,
+                force_fallback_adapter: false,
+                compatible_surface: None,
+                ..Default::default()
+            }))
+        };
+        let adapter = match request(&instance(wgpu::Backends::PRIMARY)) {
+            Ok(a) => a,
+            Err(_) => request(&instance(wgpu::Backends::all()))
+                .map_err(|e| GpuError::NoAdapter(e.to_string()))?,
+        };
+        Self::on(&adapter)
+    }
+
+    /// Opens a device on `adapter` with the limits the solver needs.
+    pub fn on(adapter: &wgpu::Adapter) -> Result<Self, GpuError> {
+        let info = adapter.get_info();
+        let name = format!("{} ({:?}, {:?})", info.name, info.device_type, info.backend);
+        let has = adapter.limits();
+        let mut limits = wgpu::Limits::downlevel_defaults().using_resolution(has.clone());
+        let needs: [(&'static str, u64, u64); 4] = [
+            (
+                "max_storage_buffers_per_shader_stage",
+                has.max_storage_buffers_per_shader_stage.into(),
+                STORAGE_BUFFERS.into(),
+            ),
+            (
+                "max_compute_invocations_per_workgroup",
+                has.max_compute_invocations_per_workgroup.into(),
+                256,
+            ),
+            (
+                "max_compute_workgroup_size_x",
+                has.max_compute_workgroup_size_x.into(),
+                256,
+            ),
+            (
+                "max_compute_workgroup_storage_size",
+                has.max_compute_workgroup_storage_size.into(),
+                2048,
+            ),
+        ];
+        for (limit, has, needs) in needs {
+            if has < needs {
+                return Err(GpuError::Limit {
+                    adapter: name,
+                    limit,
+                    has,
+                    needs,
+                });
+            }
+        }
+        limits.max_storage_buffers_per_shader_stage = STORAGE_BUFFERS;
+        limits.max_compute_invocations_per_workgroup = 256;
+        limits.max_compute_workgroup_size_x = 256;
+        limits.max_compute_workgroup_storage_size = limits.max_compute_workgroup_storage_size.max(2048);
+        limits.max_storage_buffer_binding_size = has.max_storage_buffer_binding_size;
+        limits.max_buffer_size = has.max_buffer_size;
+        limits.max_compute_workgroups_per_dimension = has.max_compute_workgroups_per_dimension;
+        let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
+            label: Some("rutsubo compute"),
+            required_limits: limits,
+            ..Default::default()
+        }))
+        .map_err(|e| GpuError::Device(e.to_string()))?;
+        let failed = Arc::new(AtomicBool::new(false));
+        let reason = Arc::new(std::sync::Mutex::new(String::new()));
+        let (flag, why) = (failed.clone(), reason.clone());
+        device.set_device_lost_callback(move |r, message| {
+            flag.store(true, Ordering::SeqCst);
+            *why.lock().unwrap_or_else(|e| e.into_inner()) = format!("lost ({r:?}): {message}");
+        });
+        let (flag, why) = (failed.clone(), reason.clone());
+        // A validation or out-of-memory error would panic by default; the
+        // solver hands its frames to the CPU instead.
+        device.on_uncaptured_error(Arc::new(move |e: wgpu::Error| {
+            flag.store(true, Ordering::SeqCst);
+            *why.lock().unwrap_or_else(|e| e.into_inner()) = e.to_string();
+        }));
+        Ok(Self {
+            device,
+            queue,
+            info,
+            failed,
+            reason,
+        })
+    }
+
+    /// "name (type, backend)" of the adapter.
+    pub fn describe(&self) -> String {
+        format!(
+            "{} ({:?}, {:?})",
+            self.info.name, self.info.device_type, self.info.backend
+        )
+    }
+
+    /// Whether the adapter is a hardware GPU ([`hardware`]).
+    pub fn is_hardware(&self) -> bool {
+        hardware(self.info.device_type)
+    }
+
+    /// `Err` once the device was lost or reported an error.
+    pub fn check(&self) -> Result<(), GpuError> {
+        if self.failed.load(Ordering::SeqCst) {
+            let why = self.reason.lock().unwrap_or_else(|e| e.into_inner()).clone();
+            return Err(GpuError::Lost(why));
+        }
+        Ok(())
+    }
+
+    /// Marks the device failed with `why` (a wait or a mapping that failed).
+    pub(crate) fn fail(&self, why: String) {
+        *self.reason.lock().unwrap_or_else(|e| e.into_inner()) = why;
+        self.failed.store(true, Ordering::SeqCst);
+    }
+}

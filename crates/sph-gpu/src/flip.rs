@@ -1,0 +1,885 @@
+//! [`GpuFlip`]: the frame of sph-core's FLIP, each pass a compute kernel.
+//!
+//! A frame uploads the particles, runs its substeps on the device (the
+//! transfer to the grid, gravity and walls, the pressure solve, the drift
+//! solve and separation in the last substep, the transfer back), and reads
+//! back the particles' state and the frame's counters: one wait a frame,
+//! and one more a substep only while a coupling (the springs) acts, whose
+//! forces the CPU computes. Anything that goes wrong on the device hands
+//! the frame, and every later one, to the CPU FLIP.
+
+use glam::Vec2;
+use sph_core::passes::{self, SubCycle};
+use sph_core::solvers::flip::{self as cpu_flip, Flip};
+use sph_core::{Counters, Coupling, FrameReport, KinematicSolid, Method, Params, Particles};
+use std::time::Instant;
+
+use crate::device::{Compute, GpuError};
+use crate::kernels::{Program, Slot, groups};
+
+/// The frame's constants, as `common.wgsl`'s `Sim`.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, bytemuck::Pod, bytemuck::Zeroable)]
+struct Sim {
+    nx: u32,
+    ny: u32,
+    n: u32,
+    groups: u32,
+    dx: f32,
+    inv_dx: f32,
+    dt: f32,
+    flip_ratio: f32,
+    gravity_x: f32,
+    gravity_y: f32,
+    width: f32,
+    height: f32,
+    friction: f32,
+    max_speed: f32,
+    spacing: f32,
+    separation: f32,
+    rest_fill: f32,
+    drift_scale: f32,
+    rest_density: f32,
+    has_solid: u32,
+    coupled: u32,
+    _pad: [u32; 3],
+}
+
+/// A solve's constants, as `pcg.wgsl`'s `Solve`.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, bytemuck::Pod, bytemuck::Zeroable)]
+struct SolveConstants {
+    tolerance: f32,
+    lane: u32,
+    max_iterations: u32,
+    pressure: u32,
+}
+
+/// The frame's counters as the kernels leave them: the largest face speed
+/// after the last projection (f32 bits), pressure iterations, unconverged
+/// solves.
+const STATS: u64 = 16;
+
+/// The device's buffers for `capacity` particles on an `nx` x `ny` grid.
+#[derive(Debug)]
+struct Buffers {
+    capacity: usize,
+    nx: usize,
+    ny: usize,
+    sim: wgpu::Buffer,
+    pos: wgpu::Buffer,
+    vel: wgpu::Buffer,
+    ratio: wgpu::Buffer,
+    dens: wgpu::Buffer,
+    shift: wgpu::Buffer,
+    list: wgpu::Buffer,
+    u_sums: wgpu::Buffer,
+    v_sums: wgpu::Buffer,
+    fill_sums: wgpu::Buffer,
+    counts: wgpu::Buffer,
+    u_faces: wgpu::Buffer,
+    v_faces: wgpu::Buffer,
+    solid_u: wgpu::Buffer,
+    solid_v: wgpu::Buffer,
+    solid_cells: wgpu::Buffer,
+    cell_data: wgpu::Buffer,
+    phi: wgpu::Buffer,
+    psi: wgpu::Buffer,
+    r: wgpu::Buffer,
+    p: wgpu::Buffer,
+    ap: wgpu::Buffer,
+    partial: wgpu::Buffer,
+    sep_counts: wgpu::Buffer,
+    starts: wgpu::Buffer,
+    cursor: wgpu::Buffer,
+    block_sums: wgpu::Buffer,
+    stats: wgpu::Buffer,
+    /// The pressure solve's and the drift solve's constants, state and
+    /// indirect dispatch size.
+    solves: [(wgpu::Buffer, wgpu::Buffer, wgpu::Buffer); 2],
+    /// Bound where a dispatch reads its size from the indirect buffer.
+    stand_in: wgpu::Buffer,
+    readback: wgpu::Buffer,
+}
+
+impl Buffers {
+    fn new(device: &wgpu::Device, capacity: usize, nx: usize, ny: usize) -> Self {
+        let storage = wgpu::BufferUsages::STORAGE
+            | wgpu::BufferUsages::COPY_DST
+            | wgpu::BufferUsages::COPY_SRC;
+        let make = |label: &str, size: usize, usage: wgpu::BufferUsages| {
+            device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some(label),
+                size: (size.max(16) as u64).next_multiple_of(16),
+                usage,
+                mapped_at_creation: false,
+            })
+        };
+        let s = |label: &str, size: usize| make(label, size, storage);
+        let cells = nx * ny;
+        let (nu, nv) = ((nx + 1) * ny, nx * (ny + 1));
+        let blocks = groups(cells) as usize;
+        let solve = |name: &str| {
+            (
+                make(
+                    name,
+                    std::mem::size_of::<SolveConstants>(),
+                    wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+                ),
+                s(name, 32),
+                make(name, 16, storage | wgpu::BufferUsages::INDIRECT),
+            )
+        };
+        Self {
+            capacity,
+            nx,
+            ny,
+            sim: make(
+                "sim",
+                std::mem::size_of::<Sim>(),
+                wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+            ),
+            pos: s("pos", 8 * capacity),
+            vel: s("vel", 8 * capacity),
+            ratio: s("ratio", 4 * capacity),
+            dens: s("dens", 8 * capacity),
+            shift: s("shift", 8 * capacity),
+            list: s("list", 4 * capacity),
+            u_sums: s("u sums", 12 * nu),
+            v_sums: s("v sums", 12 * nv),
+            fill_sums: s("fill sums", 4 * cells),
+            counts: s("counts", 4 * cells),
+            u_faces: s("u faces", 16 * nu),
+            v_faces: s("v faces", 16 * nv),
+            solid_u: s("solid u", 8 * nu),
+            solid_v: s("solid v", 8 * nv),
+            solid_cells: s("solid cells", 4 * cells),
+            cell_data: s("cell data", 16 * cells),
+            phi: s("phi", 4 * cells),
+            psi: s("psi", 4 * cells),
+            r: s("r", 4 * cells),
+            p: s("p", 4 * cells),
+            ap: s("ap", 4 * cells),
+            partial: s("partial", 8 * blocks),
+            sep_counts: s("separation counts", 4 * cells),
+            starts: s("starts", 4 * cells),
+            cursor: s("cursor", 4 * cells),
+            block_sums: s("block sums", 4 * blocks),
+            stats: s("stats", STATS as usize),
+            solves: [solve("pressure"), solve("drift")],
+            stand_in: s("stand-in", 16),
+            readback: make(
+                "readback",
+                24 * capacity + STATS as usize,
+                wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+            ),
+        }
+    }
+}
+
+/// The compiled programs.
+#[derive(Debug)]
+struct Programs {
+    p2g: Program,
+    grid: Program,
+    pcg: Program,
+    g2p: Program,
+    separate: Program,
+    coupled: Program,
+}
+
+impl Programs {
+    fn new(device: &wgpu::Device) -> Self {
+        use Slot::{Storage as S, Uniform as U};
+        Self {
+            p2g: Program::new(
+                device,
+                "p2g",
+                include_str!("../shaders/p2g.wgsl"),
+                &[U, S, S, S, S, S, S, S],
+                &["p2g"],
+            ),
+            grid: Program::new(
+                device,
+                "grid",
+                include_str!("../shaders/grid.wgsl"),
+                &[U, S, S, S, S, S, S, S, S, S, S],
+                &["faces", "cells"],
+            ),
+            pcg: Program::new(
+                device,
+                "pcg",
+                include_str!("../shaders/pcg.wgsl"),
+                &[U, U, S, S, S, S, S, S, S, S, S, S, S, S],
+                &[
+                    "begin",
+                    "start",
+                    "residual",
+                    "first",
+                    "apply",
+                    "step_alpha",
+                    "update",
+                    "step_beta",
+                    "direction",
+                    "finish",
+                    "gradient",
+                ],
+            ),
+            g2p: Program::new(
+                device,
+                "g2p",
+                include_str!("../shaders/g2p.wgsl"),
+                &[U, S, S, S, S, S, S, S],
+                &["g2p"],
+            ),
+            separate: Program::new(
+                device,
+                "separate",
+                include_str!("../shaders/separate.wgsl"),
+                &[U, S, S, S, S, S, S, S],
+                &[
+                    "count",
+                    "scan_blocks",
+                    "scan_sums",
+                    "scan_add",
+                    "scatter",
+                    "push",
+                    "apply_shift",
+                ],
+            ),
+            coupled: Program::new(
+                device,
+                "coupled",
+                include_str!("../shaders/coupled.wgsl"),
+                &[U, S, S, S, S],
+                &["gather", "scatter"],
+            ),
+        }
+    }
+}
+
+/// The bind groups of one set of buffers.
+#[derive(Debug)]
+struct Binds {
+    p2g: wgpu::BindGroup,
+    grid: wgpu::BindGroup,
+    /// The pressure solve's and the drift solve's: for the small kernels
+    /// that set the indirect dispatch size, and for the dispatches it sizes
+    /// (which must not bind it writable), a stand-in in its place.
+    pcg: [[wgpu::BindGroup; 2]; 2],
+    g2p: wgpu::BindGroup,
+    separate: wgpu::BindGroup,
+}
+
+impl Binds {
+    fn new(device: &wgpu::Device, programs: &Programs, b: &Buffers) -> Self {
+        let pcg = |k: usize, x: &wgpu::Buffer, args: &wgpu::Buffer| {
+            let (constants, state, _) = &b.solves[k];
+            programs.pcg.bind(
+                device,
+                &[
+                    &b.sim,
+                    constants,
+                    &b.u_faces,
+                    &b.v_faces,
+                    &b.cell_data,
+                    x,
+                    &b.r,
+                    &b.p,
+                    &b.ap,
+                    &b.partial,
+                    state,
+                    args,
+                    &b.solid_cells,
+                    &b.stats,
+                ],
+            )
+        };
+        Self {
+            p2g: programs.p2g.bind(
+                device,
+                &[
+                    &b.sim,
+                    &b.pos,
+                    &b.vel,
+                    &b.ratio,
+                    &b.u_sums,
+                    &b.v_sums,
+                    &b.fill_sums,
+                    &b.counts,
+                ],
+            ),
+            grid: programs.grid.bind(
+                device,
+                &[
+                    &b.sim,
+                    &b.u_sums,
+                    &b.v_sums,
+                    &b.fill_sums,
+                    &b.counts,
+                    &b.u_faces,
+                    &b.v_faces,
+                    &b.solid_u,
+                    &b.solid_v,
+                    &b.solid_cells,
+                    &b.cell_data,
+                ],
+            ),
+            pcg: [
+                [pcg(0, &b.phi, &b.solves[0].2), pcg(0, &b.phi, &b.stand_in)],
+                [pcg(1, &b.psi, &b.solves[1].2), pcg(1, &b.psi, &b.stand_in)],
+            ],
+            g2p: programs.g2p.bind(
+                device,
+                &[
+                    &b.sim,
+                    &b.pos,
+                    &b.vel,
+                    &b.u_faces,
+                    &b.v_faces,
+                    &b.cell_data,
+                    &b.phi,
+                    &b.dens,
+                ],
+            ),
+            separate: programs.separate.bind(
+                device,
+                &[
+                    &b.sim,
+                    &b.pos,
+                    &b.sep_counts,
+                    &b.starts,
+                    &b.cursor,
+                    &b.list,
+                    &b.block_sums,
+                    &b.shift,
+                ],
+            ),
+        }
+    }
+}
+
+/// The particles a coupling moves: their indices and state on the device,
+/// and the CPU's sub-cycling of them.
+#[derive(Debug)]
+struct Coupled {
+    capacity: usize,
+    index: wgpu::Buffer,
+    state: wgpu::Buffer,
+    readback: wgpu::Buffer,
+    bind: wgpu::BindGroup,
+    sub: SubCycle,
+}
+
+/// The device side of the solver.
+#[derive(Debug)]
+struct Device {
+    compute: Compute,
+    programs: Programs,
+    buffers: Option<(Buffers, Binds)>,
+    coupled: Option<Coupled>,
+    /// The largest face speed after the last frame's last projection, on
+    /// the grid of that frame.
+    grid_speed: Option<f32>,
+}
+
+/// FLIP on the GPU: sph-core's FLIP frame in compute shaders. On a device
+/// that fails (lost, an error), this frame and every later one run on the
+/// CPU FLIP it keeps, from the particles as the frame found them.
+#[derive(Debug)]
+pub struct GpuFlip {
+    device: Option<Device>,
+    cpu: Flip,
+    /// Why the device was given up, once it was.
+    lost: Option<GpuError>,
+}
+
+impl GpuFlip {
+    /// A solver on `compute`'s device (its programs compiled now).
+    pub fn new(compute: Compute) -> Self {
+        let programs = Programs::new(&compute.device);
+        let lost = compute.check().err();
+        Self {
+            device: Some(Device {
+                compute,
+                programs,
+                buffers: None,
+                coupled: None,
+                grid_speed: None,
+            }),
+            cpu: Flip::default(),
+            lost,
+        }
+    }
+
+    /// Why the frames run on the CPU now, if they do.
+    pub fn lost(&self) -> Option<&GpuError> {
+        self.lost.as_ref()
+    }
+
+    /// The device it runs on, while it does.
+    pub fn compute(&self) -> Option<&Compute> {
+        self.device.as_ref().map(|d| &d.compute)
+    }
+}
+
+impl Method for GpuFlip {
+    fn step_frame(
+        &mut self,
+        particles: &mut Particles,
+        params: &Params,
+        frame_dt: f32,
+        coupling: &mut dyn Coupling,
+        solid: Option<&KinematicSolid>,
+        counters: &mut Counters,
+    ) -> FrameReport {
+        if self.lost.is_none()
+            && let Some(device) = &mut self.device
+        {
+            match device.step_frame(particles, params, frame_dt, coupling, solid, counters) {
+                Ok(report) => return report,
+                Err(e) => {
+                    log::error!("{e}; the simulation goes on on the CPU, every particle kept");
+                    self.lost = Some(e);
+                    self.device = None;
+                }
+            }
+        }
+        self.cpu
+            .step_frame(particles, params, frame_dt, coupling, solid, counters)
+    }
+}
+
+/// Blocks until `buffer`'s first `size` bytes can be read, then hands them
+/// to `read`.
+fn read_back(
+    compute: &Compute,
+    buffer: &wgpu::Buffer,
+    size: u64,
+    read: impl FnOnce(&[u8]),
+) -> Result<(), GpuError> {
+    let slice = buffer.slice(..size);
+    let (tx, rx) = std::sync::mpsc::channel();
+    slice.map_async(wgpu::MapMode::Read, move |r| {
+        let _ = tx.send(r);
+    });
+    let lost = |e: String| {
+        compute.fail(e.clone());
+        GpuError::Lost(e)
+    };
+    compute
+        .device
+        .poll(wgpu::PollType::wait_indefinitely())
+        .map_err(|e| lost(e.to_string()))?;
+    rx.recv()
+        .map_err(|e| lost(e.to_string()))?
+        .map_err(|e| lost(e.to_string()))?;
+    compute.check()?;
+    {
+        let data = slice.get_mapped_range().map_err(|e| lost(e.to_string()))?;
+        read(&data);
+    }
+    buffer.unmap();
+    Ok(())
+}
+
+impl Device {
+    fn step_frame(
+        &mut self,
+        particles: &mut Particles,
+        params: &Params,
+        frame_dt: f32,
+        coupling: &mut dyn Coupling,
+        solid: Option<&KinematicSolid>,
+        counters: &mut Counters,
+    ) -> Result<FrameReport, GpuError> {
+        self.compute.check()?;
+        passes::walls_and_guard(particles, params, counters);
+        let (nx, ny, dx) = cpu_flip::grid_for(params);
+        let n = particles.len();
+        self.fit(n, nx, ny);
+        let omega = coupling.max_angular_frequency(params.particle_mass());
+        let report = cpu_flip::plan(particles, params, (dx, self.grid_speed), frame_dt, omega);
+        if n == 0 || report.substeps == 0 {
+            return Ok(report);
+        }
+        let t = Instant::now();
+        coupling.prepare(particles);
+        let coupled = coupling.coupled().len();
+        self.upload(particles, params, (nx, ny, dx), report.dt, solid, coupled);
+        if coupled > 0 {
+            self.fit_coupled(coupling.coupled());
+        }
+        let (buffers, _) = self.buffers.as_ref().expect("fitted");
+        let mut encoder = self.compute.device.create_command_encoder(&Default::default());
+        encoder.clear_buffer(&buffers.stats, 0, None);
+        for k in 0..report.substeps {
+            counters.count_substep(n);
+            let last = k + 1 == report.substeps;
+            self.encode_substep(&mut encoder, n, last, params);
+            if coupled > 0 {
+                // The coupled particles' move over again under the
+                // coupling's forces, on the CPU.
+                encoder = self.sub_cycle(encoder, coupling, params, report.dt)?;
+            }
+            if last {
+                self.encode_separation(&mut encoder, n, params);
+            }
+        }
+        let (buffers, _) = self.buffers.as_ref().expect("fitted");
+        let bytes = 8 * n as u64;
+        encoder.copy_buffer_to_buffer(&buffers.pos, 0, &buffers.readback, 0, bytes);
+        encoder.copy_buffer_to_buffer(&buffers.vel, 0, &buffers.readback, bytes, bytes);
+        encoder.copy_buffer_to_buffer(&buffers.dens, 0, &buffers.readback, 2 * bytes, bytes);
+        encoder.copy_buffer_to_buffer(&buffers.stats, 0, &buffers.readback, 3 * bytes, STATS);
+        self.compute.queue.submit([encoder.finish()]);
+        let mut stats = [0u32; 4];
+        read_back(&self.compute, &buffers.readback, 3 * bytes + STATS, |data| {
+            let (pos, vel, density, pressure) = particles.state_mut();
+            let floats: &[f32] = bytemuck::cast_slice(&data[..3 * bytes as usize]);
+            let (p, rest) = floats.split_at(2 * n);
+            let (v, d) = rest.split_at(2 * n);
+            for (k, x) in pos.iter_mut().enumerate() {
+                *x = Vec2::new(p[2 * k], p[2 * k + 1]);
+            }
+            for (k, x) in vel.iter_mut().enumerate() {
+                *x = Vec2::new(v[2 * k], v[2 * k + 1]);
+            }
+            for (k, (rho, pr)) in density.iter_mut().zip(pressure.iter_mut()).enumerate() {
+                (*rho, *pr) = (d[2 * k], d[2 * k + 1]);
+            }
+            stats.copy_from_slice(bytemuck::cast_slice(&data[3 * bytes as usize..][..16]));
+        })?;
+        self.grid_speed = Some(f32::from_bits(stats[0]));
+        counters.pressure_iterations += stats[1] as u64;
+        counters.pressure_unconverged += stats[2] as u64;
+        let t = counters.lap("gpu", t);
+        passes::walls_and_guard(particles, params, counters);
+        if let Some(solid) = solid {
+            counters.touched += passes::push_out_of_solid(particles, solid, params);
+        }
+        counters.lap("walls", t);
+        Ok(report)
+    }
+
+    /// Buffers for `n` particles on an `nx` x `ny` grid (kept while they
+    /// fit; the pressure's warm start is lost with a new grid).
+    fn fit(&mut self, n: usize, nx: usize, ny: usize) {
+        let fits = self
+            .buffers
+            .as_ref()
+            .is_some_and(|(b, _)| b.capacity >= n && (b.nx, b.ny) == (nx, ny));
+        if !fits {
+            let capacity = n.next_power_of_two().max(1024);
+            let device = &self.compute.device;
+            let buffers = Buffers::new(device, capacity, nx, ny);
+            let binds = Binds::new(device, &self.programs, &buffers);
+            self.buffers = Some((buffers, binds));
+            self.coupled = None;
+            self.grid_speed = None;
+        }
+    }
+
+    /// Device buffers for the coupled particles `index`, written now.
+    fn fit_coupled(&mut self, index: &[u32]) {
+        let (buffers, _) = self.buffers.as_ref().expect("fitted");
+        let device = &self.compute.device;
+        let fits = self.coupled.as_ref().is_some_and(|c| c.capacity >= index.len());
+        if !fits {
+            let capacity = index.len().next_power_of_two();
+            let make = |size: usize, usage: wgpu::BufferUsages| {
+                device.create_buffer(&wgpu::BufferDescriptor {
+                    label: Some("coupled"),
+                    size: size as u64,
+                    usage,
+                    mapped_at_creation: false,
+                })
+            };
+            let storage = wgpu::BufferUsages::STORAGE
+                | wgpu::BufferUsages::COPY_DST
+                | wgpu::BufferUsages::COPY_SRC;
+            let index = make(4 * capacity, storage);
+            let state = make(16 * capacity, storage);
+            let readback = make(
+                16 * capacity,
+                wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+            );
+            let bind = self.programs.coupled.bind(
+                device,
+                &[&buffers.sim, &buffers.pos, &buffers.vel, &index, &state],
+            );
+            self.coupled = Some(Coupled {
+                capacity,
+                index,
+                state,
+                readback,
+                bind,
+                sub: SubCycle::default(),
+            });
+        }
+        let c = self.coupled.as_ref().expect("made");
+        self.compute
+            .queue
+            .write_buffer(&c.index, 0, bytemuck::cast_slice(index));
+    }
+
+    /// Writes the frame's constants, the particles, their density ratios
+    /// and the solid's faces.
+    fn upload(
+        &mut self,
+        particles: &Particles,
+        params: &Params,
+        (nx, ny, dx): (usize, usize, f32),
+        dt: f32,
+        solid: Option<&KinematicSolid>,
+        coupled: usize,
+    ) {
+        let (buffers, _) = self.buffers.as_ref().expect("fitted");
+        let queue = &self.compute.queue;
+        let cells = nx * ny;
+        let sim = Sim {
+            nx: nx as u32,
+            ny: ny as u32,
+            n: particles.len() as u32,
+            groups: groups(cells),
+            dx,
+            inv_dx: 1.0 / dx,
+            dt,
+            flip_ratio: params.flip.flip_ratio,
+            gravity_x: params.gravity.x,
+            gravity_y: params.gravity.y,
+            width: params.tank.width,
+            height: params.tank.height,
+            friction: params.wall_friction,
+            max_speed: params.max_speed,
+            spacing: params.particle_spacing,
+            separation: 0.5 * params.flip.separation,
+            rest_fill: (dx / params.particle_spacing).powi(2),
+            drift_scale: dx * dx * params.flip.drift_compensation,
+            rest_density: params.rest_density,
+            has_solid: solid.is_some() as u32,
+            coupled: coupled as u32,
+            _pad: [0; 3],
+        };
+        queue.write_buffer(&buffers.sim, 0, bytemuck::bytes_of(&sim));
+        let tolerance = params.flip.pressure_tolerance * dx * dx;
+        for (k, (constants, ..)) in buffers.solves.iter().enumerate() {
+            let c = SolveConstants {
+                tolerance: if k == 0 { tolerance / dt } else { tolerance },
+                lane: 1 + k as u32,
+                max_iterations: params.flip.max_iterations,
+                pressure: (k == 0) as u32,
+            };
+            queue.write_buffer(constants, 0, bytemuck::bytes_of(&c));
+        }
+        queue.write_buffer(&buffers.pos, 0, bytemuck::cast_slice(particles.pos()));
+        queue.write_buffer(&buffers.vel, 0, bytemuck::cast_slice(particles.vel()));
+        let ratio: Vec<f32> = particles
+            .kind()
+            .iter()
+            .map(|&m| params.material(m).density_ratio)
+            .collect();
+        queue.write_buffer(&buffers.ratio, 0, bytemuck::cast_slice(&ratio));
+        if let Some(solid) = solid {
+            let faces = SolidFaces::new(solid, nx, ny, dx);
+            queue.write_buffer(&buffers.solid_cells, 0, bytemuck::cast_slice(&faces.cells));
+            queue.write_buffer(&buffers.solid_u, 0, bytemuck::cast_slice(&faces.u));
+            queue.write_buffer(&buffers.solid_v, 0, bytemuck::cast_slice(&faces.v));
+        }
+    }
+
+    /// One substep's passes up to the transfer back (and the drift solve
+    /// in the `last`).
+    fn encode_substep(
+        &self,
+        encoder: &mut wgpu::CommandEncoder,
+        n: usize,
+        last: bool,
+        params: &Params,
+    ) {
+        let (b, binds) = self.buffers.as_ref().expect("fitted");
+        let p = &self.programs;
+        let (cells, faces) = (b.nx * b.ny, (b.nx + 1) * b.ny + b.nx * (b.ny + 1));
+        for buffer in [&b.u_sums, &b.v_sums, &b.fill_sums, &b.counts] {
+            encoder.clear_buffer(buffer, 0, None);
+        }
+        // The largest face speed is the last substep's.
+        encoder.clear_buffer(&b.stats, 0, Some(4));
+        let mut pass = encoder.begin_compute_pass(&Default::default());
+        let mut run = |program: &Program, entry: &str, bind: &wgpu::BindGroup, items: usize| {
+            pass.set_pipeline(program.pipeline(entry));
+            pass.set_bind_group(0, bind, &[]);
+            pass.dispatch_workgroups(groups(items), 1, 1);
+        };
+        run(&p.p2g, "p2g", &binds.p2g, n);
+        run(&p.grid, "faces", &binds.grid, faces);
+        run(&p.grid, "cells", &binds.grid, cells);
+        drop(run);
+        self.encode_solve(&mut pass, 0, params.flip.max_iterations);
+        if last && params.flip.drift_compensation > 0.0 {
+            self.encode_solve(&mut pass, 1, params.flip.max_iterations);
+        }
+        pass.set_pipeline(p.g2p.pipeline("g2p"));
+        pass.set_bind_group(0, &binds.g2p, &[]);
+        pass.dispatch_workgroups(groups(n), 1, 1);
+    }
+
+    /// Solve `k` (0 pressure, 1 drift) to its tolerance in at most
+    /// `max_iterations`, and its gradient applied to the faces.
+    fn encode_solve(&self, pass: &mut wgpu::ComputePass<'_>, k: usize, max_iterations: u32) {
+        let (b, binds) = self.buffers.as_ref().expect("fitted");
+        let pcg = &self.programs.pcg;
+        let (cells, faces) = (b.nx * b.ny, (b.nx + 1) * b.ny + b.nx * (b.ny + 1));
+        let args = &b.solves[k].2;
+        let [small, sized] = &binds.pcg[k];
+        let direct = |pass: &mut wgpu::ComputePass<'_>, entry: &str, size: u32| {
+            pass.set_pipeline(pcg.pipeline(entry));
+            pass.set_bind_group(0, small, &[]);
+            pass.dispatch_workgroups(size, 1, 1);
+        };
+        let indirect = |pass: &mut wgpu::ComputePass<'_>, entry: &str| {
+            pass.set_pipeline(pcg.pipeline(entry));
+            pass.set_bind_group(0, sized, &[]);
+            pass.dispatch_workgroups_indirect(args, 0);
+        };
+        direct(pass, "begin", 1);
+        direct(pass, "start", groups(cells));
+        direct(pass, "residual", groups(cells));
+        direct(pass, "first", 1);
+        for _ in 0..max_iterations {
+            indirect(pass, "apply");
+            direct(pass, "step_alpha", 1);
+            indirect(pass, "update");
+            direct(pass, "step_beta", 1);
+            indirect(pass, "direction");
+        }
+        direct(pass, "finish", 1);
+        direct(pass, "gradient", groups(faces));
+    }
+
+    /// Separation, in the last substep.
+    fn encode_separation(&self, encoder: &mut wgpu::CommandEncoder, n: usize, params: &Params) {
+        if params.flip.separation <= 0.0 {
+            return;
+        }
+        let (b, binds) = self.buffers.as_ref().expect("fitted");
+        let program = &self.programs.separate;
+        let cells = b.nx * b.ny;
+        encoder.clear_buffer(&b.sep_counts, 0, None);
+        encoder.clear_buffer(&b.cursor, 0, None);
+        let mut pass = encoder.begin_compute_pass(&Default::default());
+        pass.set_bind_group(0, &binds.separate, &[]);
+        for (entry, size) in [
+            ("count", groups(n)),
+            ("scan_blocks", groups(cells)),
+            ("scan_sums", 1),
+            ("scan_add", groups(cells)),
+            ("scatter", groups(n)),
+            ("push", groups(n)),
+            ("apply_shift", groups(n)),
+        ] {
+            pass.set_pipeline(program.pipeline(entry));
+            pass.dispatch_workgroups(size, 1, 1);
+        }
+    }
+
+    /// Reads the coupled particles back after the transfer, moves them
+    /// under the coupling's forces from where the transfer started them
+    /// (as the CPU FLIP does), and writes them back; returns the encoder
+    /// the substep goes on in.
+    fn sub_cycle(
+        &mut self,
+        mut encoder: wgpu::CommandEncoder,
+        coupling: &dyn Coupling,
+        params: &Params,
+        dt: f32,
+    ) -> Result<wgpu::CommandEncoder, GpuError> {
+        let c = self.coupled.as_mut().expect("fitted");
+        let m = coupling.coupled().len();
+        {
+            let mut pass = encoder.begin_compute_pass(&Default::default());
+            pass.set_pipeline(self.programs.coupled.pipeline("gather"));
+            pass.set_bind_group(0, &c.bind, &[]);
+            pass.dispatch_workgroups(groups(m), 1, 1);
+        }
+        encoder.copy_buffer_to_buffer(&c.state, 0, &c.readback, 0, 16 * m as u64);
+        self.compute.queue.submit([encoder.finish()]);
+        let sub = &mut c.sub;
+        read_back(&self.compute, &c.readback, 16 * m as u64, |data| {
+            let state: &[[f32; 4]] = bytemuck::cast_slice(data);
+            sub.pos.clear();
+            sub.vel.clear();
+            for s in state {
+                let v = Vec2::new(s[2], s[3]);
+                sub.pos.push(Vec2::new(s[0], s[1]) - v * dt);
+                sub.vel.push(v);
+            }
+        })?;
+        sub.run(coupling, params.particle_mass(), dt);
+        let state: Vec<[f32; 4]> = sub
+            .pos
+            .iter()
+            .zip(&sub.vel)
+            .map(|(x, v)| [x.x, x.y, v.x, v.y])
+            .collect();
+        self.compute
+            .queue
+            .write_buffer(&c.state, 0, bytemuck::cast_slice(&state));
+        let mut encoder = self.compute.device.create_command_encoder(&Default::default());
+        {
+            let mut pass = encoder.begin_compute_pass(&Default::default());
+            pass.set_pipeline(self.programs.coupled.pipeline("scatter"));
+            pass.set_bind_group(0, &c.bind, &[]);
+            pass.dispatch_workgroups(groups(m), 1, 1);
+        }
+        Ok(encoder)
+    }
+}
+
+/// A moving solid on the MAC grid: the cells whose centre lies inside it,
+/// and the faces next to them closed with its velocity. Every such face
+/// keeps a weak tie ([`cpu_flip::SOLID_LEAK_COEFFICIENT`]), so that water
+/// the solid shuts off from the air still has a pressure (the CPU FLIP
+/// ties only such pockets, which a flood over the cells finds).
+struct SolidFaces {
+    cells: Vec<u32>,
+    /// (coefficient, velocity) of each face; a negative coefficient: open.
+    u: Vec<[f32; 2]>,
+    v: Vec<[f32; 2]>,
+}
+
+impl SolidFaces {
+    fn new(solid: &KinematicSolid, nx: usize, ny: usize, dx: f32) -> Self {
+        let inside: Vec<bool> = (0..nx * ny)
+            .map(|c| {
+                let centre = Vec2::new((c % nx) as f32 + 0.5, (c / nx) as f32 + 0.5) * dx;
+                solid.distance(centre).is_some_and(|d| d < 0.0)
+            })
+            .collect();
+        let leak = cpu_flip::SOLID_LEAK_COEFFICIENT;
+        let mut u = vec![[-1.0, 0.0]; (nx + 1) * ny];
+        for j in 0..ny {
+            for i in 1..nx {
+                if inside[j * nx + i - 1] || inside[j * nx + i] {
+                    let face = Vec2::new(i as f32, j as f32 + 0.5) * dx;
+                    u[j * (nx + 1) + i] = [leak, solid.velocity(face).x];
+                }
+            }
+        }
+        let mut v = vec![[-1.0, 0.0]; nx * (ny + 1)];
+        for j in 1..=ny {
+            for i in 0..nx {
+                let above = j < ny && inside[j * nx + i];
+                if above || inside[(j - 1) * nx + i] {
+                    let face = Vec2::new(i as f32 + 0.5, j as f32) * dx;
+                    v[j * nx + i] = [leak, solid.velocity(face).y];
+                }
+            }
+        }
+        Self {
+            cells: inside.into_iter().map(u32::from).collect(),
+            u,
+            v,
+        }
+    }
+}

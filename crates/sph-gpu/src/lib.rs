@@ -1,0 +1,18 @@
+//! FLIP in wgpu compute shaders, behind sph-core's solver seam
+//! ([`sph_core::Method`]): `sph.solver = "gpu-flip"`, or `"auto"` on a
+//! hardware adapter. The same physics as sph-core's CPU FLIP (MAC grid,
+//! transfers both ways, a pressure solve to the same tolerance, drift
+//! compensation, separation, walls, the moving solid, couplings such as the
+//! springs of jelly), in WGSL under `shaders/`.
+//!
+//! Guarantees: the same inputs give the same bits on the same adapter and
+//! driver, run after run (the transfer to the grid sums in fixed-point
+//! integer atomics, every other sum is a tree in a fixed order); a lost or
+//! failing device hands the frame to the CPU FLIP, with every particle kept.
+
+mod device;
+mod flip;
+mod kernels;
+
+pub use device::{Compute, GpuError, hardware};
+pub use flip::GpuFlip;
