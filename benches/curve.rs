@@ -50,12 +50,21 @@ struct Point {
     sim_worst_ms: f64,
 }
 
-/// The solvers, each at its own defaults.
-fn solvers() -> [(&'static str, Params); 2] {
-    [
-        ("flip", Params::default()),
-        ("wcsph", Params::paper_wcsph()),
-    ]
+/// The solvers, each at its own defaults: the CPU's FLIP, the GPU's where
+/// an adapter opens (`software`: lavapipe or another software adapter,
+/// whose rate says nothing of a GPU's; measured at small counts only, for
+/// correctness), and WCSPH.
+fn solvers(gpu_flip: Option<bool>) -> Vec<(&'static str, Params)> {
+    let mut flip = Params::default();
+    flip.solver = sph_core::SolverKind::Flip;
+    let mut all = vec![("flip", flip)];
+    if gpu_flip.is_some() {
+        let mut gpu = Params::default();
+        gpu.solver = sph_core::SolverKind::GpuFlip;
+        all.push(("gpu-flip", gpu));
+    }
+    all.push(("wcsph", Params::paper_wcsph()));
+    all
 }
 
 /// Which rate of a point to plot.
@@ -337,14 +346,41 @@ fn main() {
             1_000, 2_000, 4_000, 8_000, 16_000, 32_000, 64_000, 128_000, 256_000, 400_000,
         ]
     };
+    // Whether the GPU's FLIP has an adapter, and whether it is hardware.
+    let gpu_flip = match sph_gpu::Compute::open() {
+        Ok(c) => {
+            let hardware = c.is_hardware();
+            eprintln!(
+                "curve: gpu-flip on {}{}",
+                c.describe(),
+                if hardware {
+                    ""
+                } else {
+                    " - a software adapter: its rows check that the GPU's solver runs, at small counts; they are not GPU speeds"
+                }
+            );
+            Some(hardware)
+        }
+        Err(e) => {
+            eprintln!("curve: no gpu-flip rows ({e})");
+            None
+        }
+    };
     let mut points = Vec::new();
-    for solver in solvers() {
+    for solver in solvers(gpu_flip) {
         let mut mine: Vec<Point> = Vec::new();
+        let software = solver.0 == "gpu-flip" && gpu_flip == Some(false);
+        let counts: Vec<usize> = if software {
+            vec![1_000, 4_000, 16_000]
+        } else {
+            counts.clone()
+        };
         let mut n_next = counts.clone().into_iter();
         while let Some(n) = n_next.next().or_else(|| {
             // Past the list, go on doubling while the simulation still holds 10 fps.
             let last: &Point = mine.last()?;
-            (last.sim_fps >= 10.0 && last.particles < 2_000_000).then(|| last.particles * 2)
+            (!software && last.sim_fps >= 10.0 && last.particles < 2_000_000)
+                .then(|| last.particles * 2)
         }) {
             let p = measure(solver, n, gpu.as_ref(), quick);
             eprintln!(

@@ -7,6 +7,7 @@ pub mod config_file;
 pub mod driver;
 pub mod error;
 pub mod frame;
+pub mod gpu_solver;
 pub mod headless;
 pub mod journal;
 pub mod osc;

@@ -9,6 +9,8 @@ use sph_core::{
 };
 use springs::{SpringParams, Springs};
 
+use crate::gpu_solver::GpuSolvers;
+
 /// Frames between two reorders of the particles into the solver's cell
 /// order ([`Solver::reorder`]): about a second of the show. Water moves
 /// little in a second, so the order stays near cell order, and a reorder
@@ -26,6 +28,8 @@ pub struct Tank {
     threads: Option<usize>,
     /// Frames stepped, for [`REORDER_EVERY`].
     frames: u64,
+    /// The GPU's solver, where `sph.solver` asks for it.
+    gpu: GpuSolvers,
 }
 
 impl Tank {
@@ -38,6 +42,7 @@ impl Tank {
             solver: Solver::for_params(sph),
             threads: None,
             frames: 0,
+            gpu: GpuSolvers::default(),
         }
     }
 
@@ -141,6 +146,7 @@ impl Tank {
     /// (a visitor's live shadow); over-stretched links tear and particles
     /// the divergence guard gave up on go, links with them.
     pub fn step(&mut self, sph: &Params, dt: f32, solid: Option<&KinematicSolid>) -> FrameReport {
+        self.gpu.provide(&mut self.solver, sph);
         let report =
             self.solver
                 .step_frame_around(&mut self.particles, sph, dt, &mut self.springs, solid);
@@ -166,8 +172,10 @@ impl Tank {
     pub fn reset(&mut self, sph: &Params, springs: SpringParams, capacity: usize) {
         let counters = std::mem::take(&mut self.solver.counters);
         let threads = self.threads;
+        let gpu = std::mem::take(&mut self.gpu);
         *self = Self::new(sph, springs, capacity);
         self.solver.counters = counters;
+        self.gpu = gpu;
         if let Some(threads) = threads {
             self.set_threads(threads);
         }

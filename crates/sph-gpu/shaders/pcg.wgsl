@@ -1,10 +1,11 @@
-// Conjugate gradients on the pressure matrix, preconditioned with its
-// diagonal, run to a tolerance on the largest residual of any cell. The
-// host records max_iterations iterations; once the residual is under the
-// tolerance the small kernels set the indirect dispatch size to zero, so
-// the rest cost nothing and the CPU never waits for a check. Sums are
-// workgroup trees, then one workgroup over the partial sums in a fixed
-// order: the same bits on every run.
+// Conjugate gradients on the pressure matrix, preconditioned with a
+// multigrid V-cycle (mg.wgsl, between `update` and `rz`), run to a
+// tolerance on the largest residual of any cell. Each kernel reduces what
+// it needs of the last one's workgroup partials itself (every workgroup
+// the same sum in the same order, so the same bits, and no dispatch of a
+// single thread). Once the residual is under the tolerance the iterations
+// change nothing, so the host may record more than it needs and asks for
+// the state only every few iterations.
 
 struct Solve {
     // Largest residual accepted [m²/s or m²].
@@ -18,14 +19,10 @@ struct Solve {
 }
 
 struct State {
-    rz: f32,
-    alpha: f32,
-    beta: f32,
-    rmax: f32,
     iterations: u32,
     converged: u32,
-    _pad0: u32,
-    _pad1: u32,
+    rmax: f32,
+    _pad: u32,
 }
 
 @group(0) @binding(1) var<uniform> solve: Solve;
@@ -36,13 +33,18 @@ struct State {
 @group(0) @binding(6) var<storage, read_write> r: array<f32>;
 @group(0) @binding(7) var<storage, read_write> p: array<f32>;
 @group(0) @binding(8) var<storage, read_write> ap: array<f32>;
-// Each workgroup's (sum, max).
-@group(0) @binding(9) var<storage, read_write> partial: array<vec2<f32>>;
-@group(0) @binding(10) var<storage, read_write> state: State;
-@group(0) @binding(11) var<storage, read_write> args: array<u32>;
-@group(0) @binding(12) var<storage, read_write> solid_cells: array<u32>;
+// Each workgroup's p . Ap.
+@group(0) @binding(9) var<storage, read_write> partial_pap: array<f32>;
+// Each workgroup's (r . z, max |r|) before this iteration's update (old)
+// and after it (new); the host swaps the two every iteration.
+@group(0) @binding(10) var<storage, read_write> partial_old: array<vec2<f32>>;
+@group(0) @binding(11) var<storage, read_write> partial_new: array<vec2<f32>>;
+@group(0) @binding(12) var<storage, read_write> state: State;
+@group(0) @binding(13) var<storage, read_write> solid_cells: array<u32>;
 // The frame's counters: largest face speed (bits), iterations, unconverged solves.
-@group(0) @binding(13) var<storage, read_write> stats: array<atomic<u32>>;
+@group(0) @binding(14) var<storage, read_write> stats: array<atomic<u32>>;
+// The preconditioned residual.
+@group(0) @binding(15) var<storage, read_write> z: array<f32>;
 
 var<workgroup> sums: array<f32, 256>;
 var<workgroup> maxes: array<f32, 256>;
@@ -51,77 +53,76 @@ fn diag(c: u32) -> f32 {
     return cell_data[c].x;
 }
 
-fn neighbours(c: u32) -> vec4<f32> {
-    // Coefficients to the left, right, lower and upper neighbour (0 beyond the grid).
+// (A v)_c for a potential v that is zero off the fluid.
+fn apply_x(c: u32) -> f32 {
     let i = c % sim.nx;
     let j = c / sim.nx;
-    var k = vec4<f32>(0.0);
-    if (i > 0u) {
-        k.x = u_faces[u_face(i, j)].z;
-    }
-    if (i + 1u < sim.nx) {
-        k.y = u_faces[u_face(i + 1u, j)].z;
-    }
-    if (j > 0u) {
-        k.z = v_faces[v_face(i, j)].z;
-    }
-    if (j + 1u < sim.ny) {
-        k.w = v_faces[v_face(i, j + 1u)].z;
-    }
-    return k;
+    var a = diag(c) * x[c];
+    if (i > 0u) { a = a - u_faces[u_face(i, j)].z * x[c - 1u]; }
+    if (i + 1u < sim.nx) { a = a - u_faces[u_face(i + 1u, j)].z * x[c + 1u]; }
+    if (j > 0u) { a = a - v_faces[v_face(i, j)].z * x[c - sim.nx]; }
+    if (j + 1u < sim.ny) { a = a - v_faces[v_face(i, j + 1u)].z * x[c + sim.nx]; }
+    return a;
 }
 
-// Reduces each thread's (s, m) over the workgroup into partial[group].
-fn reduce_group(lid: u32, group: u32, s: f32, m: f32) {
+fn apply_p(c: u32) -> f32 {
+    let i = c % sim.nx;
+    let j = c / sim.nx;
+    var a = diag(c) * p[c];
+    if (i > 0u) { a = a - u_faces[u_face(i, j)].z * p[c - 1u]; }
+    if (i + 1u < sim.nx) { a = a - u_faces[u_face(i + 1u, j)].z * p[c + 1u]; }
+    if (j > 0u) { a = a - v_faces[v_face(i, j)].z * p[c - sim.nx]; }
+    if (j + 1u < sim.ny) { a = a - v_faces[v_face(i, j + 1u)].z * p[c + sim.nx]; }
+    return a;
+}
+
+var<workgroup> sums16: array<f32, 16>;
+var<workgroup> maxes16: array<f32, 16>;
+
+// The workgroup's sum and max of each thread's (s, m), the same in every
+// thread: sixteen threads add sixteen values each, then every thread the
+// sixteen sums, in a fixed order. (Two barriers: a software rasteriser
+// pays dearly for each.)
+fn reduce(lid: u32, s: f32, m: f32) -> vec2<f32> {
     sums[lid] = s;
     maxes[lid] = m;
     workgroupBarrier();
-    for (var half = WG / 2u; half > 0u; half = half / 2u) {
-        if (lid < half) {
-            sums[lid] = sums[lid] + sums[lid + half];
-            maxes[lid] = max(maxes[lid], maxes[lid + half]);
+    if (lid < 16u) {
+        var a = 0.0;
+        var b = 0.0;
+        for (var t = 0u; t < 16u; t++) {
+            a = a + sums[16u * lid + t];
+            b = max(b, maxes[16u * lid + t]);
         }
-        workgroupBarrier();
+        sums16[lid] = a;
+        maxes16[lid] = b;
     }
-    if (lid == 0u) {
-        partial[group] = vec2<f32>(sums[0], maxes[0]);
+    workgroupBarrier();
+    var total = vec2<f32>(0.0);
+    for (var t = 0u; t < 16u; t++) {
+        total = vec2<f32>(total.x + sums16[t], max(total.y, maxes16[t]));
     }
+    return total;
 }
 
-// Reduces the partial sums (one workgroup); the result in sums[0], maxes[0].
-fn reduce_partials(lid: u32) {
+// The whole grid's (sum, max) of partial_old, partial_new or partial_pap
+// (which = 0, 1, 2), the same in every workgroup.
+fn total(lid: u32, which: u32) -> vec2<f32> {
     var s = 0.0;
     var m = 0.0;
     for (var g = lid; g < sim.groups; g = g + WG) {
-        s = s + partial[g].x;
-        m = max(m, partial[g].y);
-    }
-    sums[lid] = s;
-    maxes[lid] = m;
-    workgroupBarrier();
-    for (var half = WG / 2u; half > 0u; half = half / 2u) {
-        if (lid < half) {
-            sums[lid] = sums[lid] + sums[lid + half];
-            maxes[lid] = max(maxes[lid], maxes[lid + half]);
+        var v = vec2<f32>(0.0);
+        if (which == 0u) {
+            v = partial_old[g];
+        } else if (which == 1u) {
+            v = partial_new[g];
+        } else {
+            v = vec2<f32>(partial_pap[g], 0.0);
         }
-        workgroupBarrier();
+        s = s + v.x;
+        m = max(m, v.y);
     }
-}
-
-fn stop(lid: u32) {
-    if (lid == 0u) {
-        state.converged = 1u;
-        args[0] = 0u;
-    }
-}
-
-@compute @workgroup_size(1)
-fn begin() {
-    state.converged = 0u;
-    state.iterations = 0u;
-    args[0] = sim.groups;
-    args[1] = 1u;
-    args[2] = 1u;
+    return reduce(lid, s, m);
 }
 
 // The warm start kept only on the fluid (and dropped if not finite).
@@ -133,11 +134,28 @@ fn start(@builtin(global_invocation_id) id: vec3<u32>) {
             x[c] = 0.0;
         }
     }
+    if (c == 0u) {
+        state.iterations = 0u;
+        state.converged = 0u;
+    }
 }
 
-// r = b - A x, p = z = r / diag; partial (r . z, max |r|).
+// r = b - A x.
 @compute @workgroup_size(256)
-fn residual(
+fn residual(@builtin(global_invocation_id) id: vec3<u32>) {
+    let c = id.x;
+    if (c < sim.nx * sim.ny) {
+        var res = 0.0;
+        if (diag(c) > 0.0) {
+            res = cell_data[c][solve.lane] - apply_x(c);
+        }
+        r[c] = res;
+    }
+}
+
+// p = z; partial_new = (r . z, max |r|).
+@compute @workgroup_size(256)
+fn first(
     @builtin(global_invocation_id) id: vec3<u32>,
     @builtin(local_invocation_index) lid: u32,
     @builtin(workgroup_id) wid: vec3<u32>,
@@ -145,118 +163,106 @@ fn residual(
     let c = id.x;
     var s = 0.0;
     var m = 0.0;
-    if (c < sim.nx * sim.ny && diag(c) > 0.0) {
-        let k = neighbours(c);
-        let i = c % sim.nx;
-        var ax = diag(c) * x[c];
-        if (k.x > 0.0) { ax = ax - k.x * x[c - 1u]; }
-        if (k.y > 0.0) { ax = ax - k.y * x[c + 1u]; }
-        if (k.z > 0.0) { ax = ax - k.z * x[c - sim.nx]; }
-        if (k.w > 0.0) { ax = ax - k.w * x[c + sim.nx]; }
-        let res = cell_data[c][solve.lane] - ax;
-        let z = res / diag(c);
-        r[c] = res;
-        p[c] = z;
-        s = res * z;
-        m = abs(res);
-    } else if (c < sim.nx * sim.ny) {
-        r[c] = 0.0;
-        p[c] = 0.0;
+    if (c < sim.nx * sim.ny) {
+        p[c] = z[c];
+        s = r[c] * z[c];
+        m = abs(r[c]);
     }
-    reduce_group(lid, wid.x, s, m);
-}
-
-@compute @workgroup_size(256)
-fn first(@builtin(local_invocation_index) lid: u32) {
-    reduce_partials(lid);
+    let t = reduce(lid, s, m);
     if (lid == 0u) {
-        state.rz = sums[0];
-        state.rmax = maxes[0];
-        if (maxes[0] <= solve.tolerance) {
-            stop(lid);
-        }
+        partial_new[wid.x] = t;
     }
 }
 
-// ap = A p; partial p . ap.
+// ap = A p; partial_pap = p . ap (nothing once converged).
 @compute @workgroup_size(256)
 fn apply(
     @builtin(global_invocation_id) id: vec3<u32>,
     @builtin(local_invocation_index) lid: u32,
     @builtin(workgroup_id) wid: vec3<u32>,
 ) {
+    let old = total(lid, 0u);
     let c = id.x;
     var s = 0.0;
-    if (c < sim.nx * sim.ny && diag(c) > 0.0) {
-        let k = neighbours(c);
-        var a = diag(c) * p[c];
-        if (k.x > 0.0) { a = a - k.x * p[c - 1u]; }
-        if (k.y > 0.0) { a = a - k.y * p[c + 1u]; }
-        if (k.z > 0.0) { a = a - k.z * p[c - sim.nx]; }
-        if (k.w > 0.0) { a = a - k.w * p[c + sim.nx]; }
+    if (old.y > solve.tolerance && c < sim.nx * sim.ny && diag(c) > 0.0) {
+        let a = apply_p(c);
         ap[c] = a;
         s = p[c] * a;
     }
-    reduce_group(lid, wid.x, s, 0.0);
-}
-
-@compute @workgroup_size(256)
-fn step_alpha(@builtin(local_invocation_index) lid: u32) {
-    // (Every thread reduces, converged or not: a barrier must be reached by
-    // the whole workgroup, and the flag is not uniform to the compiler.)
-    reduce_partials(lid);
-    let pap = sums[0];
-    if (lid == 0u && state.converged == 0u) {
-        state.alpha = select(0.0, state.rz / pap, pap > 0.0);
-        if (!(pap > 0.0)) {
-            stop(lid);
-        }
+    let t = reduce(lid, s, 0.0);
+    if (lid == 0u) {
+        partial_pap[wid.x] = t.x;
     }
 }
 
-// x += alpha p, r -= alpha ap; partial (r . z, max |r|) with z = r / diag.
+// Whether this iteration moves (not converged, no breakdown), the same in
+// every workgroup; and alpha.
+fn moving(lid: u32) -> vec2<f32> {
+    let old = total(lid, 0u);
+    let pap = total(lid, 2u).x;
+    let go = old.y > solve.tolerance && pap > 0.0;
+    return vec2<f32>(select(0.0, 1.0, go), select(0.0, old.x / pap, go));
+}
+
+// x += alpha p, r -= alpha ap.
 @compute @workgroup_size(256)
 fn update(
     @builtin(global_invocation_id) id: vec3<u32>,
     @builtin(local_invocation_index) lid: u32,
+) {
+    let m = moving(lid);
+    let c = id.x;
+    if (m.x > 0.0 && c < sim.nx * sim.ny && diag(c) > 0.0) {
+        x[c] = x[c] + m.y * p[c];
+        r[c] = r[c] - m.y * ap[c];
+    }
+}
+
+// partial_new = (r . z, max |r|) after the update; once converged, the
+// old partials carry over unchanged.
+@compute @workgroup_size(256)
+fn rz(
+    @builtin(global_invocation_id) id: vec3<u32>,
+    @builtin(local_invocation_index) lid: u32,
     @builtin(workgroup_id) wid: vec3<u32>,
 ) {
+    let go = moving(lid).x > 0.0;
     let c = id.x;
     var s = 0.0;
     var m = 0.0;
-    if (c < sim.nx * sim.ny && diag(c) > 0.0) {
-        let alpha = state.alpha;
-        x[c] = x[c] + alpha * p[c];
-        let res = r[c] - alpha * ap[c];
-        r[c] = res;
-        s = res * res / diag(c);
-        m = abs(res);
+    if (go && c < sim.nx * sim.ny && diag(c) > 0.0) {
+        s = r[c] * z[c];
+        m = abs(r[c]);
     }
-    reduce_group(lid, wid.x, s, m);
-}
-
-@compute @workgroup_size(256)
-fn step_beta(@builtin(local_invocation_index) lid: u32) {
-    reduce_partials(lid);
-    let rz = sums[0];
-    let rmax = maxes[0];
-    if (lid == 0u && state.converged == 0u) {
-        state.iterations = state.iterations + 1u;
-        state.rmax = rmax;
-        state.beta = select(0.0, rz / state.rz, state.rz > 0.0);
-        state.rz = rz;
-        if (rmax <= solve.tolerance) {
-            stop(lid);
+    let t = reduce(lid, s, m);
+    if (lid == 0u) {
+        if (go) {
+            partial_new[wid.x] = t;
+        } else {
+            partial_new[wid.x] = partial_old[wid.x];
+        }
+        if (wid.x == 0u && go) {
+            state.iterations = state.iterations + 1u;
         }
     }
 }
 
-// p = z + beta p.
+// p = z + beta p, beta = new r . z over old; the state for the host.
 @compute @workgroup_size(256)
-fn direction(@builtin(global_invocation_id) id: vec3<u32>) {
+fn direction(
+    @builtin(global_invocation_id) id: vec3<u32>,
+    @builtin(local_invocation_index) lid: u32,
+) {
+    let old = total(lid, 0u);
+    let fresh = total(lid, 1u);
     let c = id.x;
-    if (c < sim.nx * sim.ny && diag(c) > 0.0) {
-        p[c] = r[c] / diag(c) + state.beta * p[c];
+    let done = fresh.y <= solve.tolerance;
+    if (!done && old.x > 0.0 && c < sim.nx * sim.ny && diag(c) > 0.0) {
+        p[c] = z[c] + (fresh.x / old.x) * p[c];
+    }
+    if (c == 0u) {
+        state.converged = u32(done);
+        state.rmax = fresh.y;
     }
 }
 

@@ -36,12 +36,14 @@ pub enum GpuError {
 pub fn hardware(device_type: wgpu::DeviceType) -> bool {
     matches!(
         device_type,
-        wgpu::DeviceType::DiscreteGpu | wgpu::DeviceType::IntegratedGpu | wgpu::DeviceType::VirtualGpu
+        wgpu::DeviceType::DiscreteGpu
+            | wgpu::DeviceType::IntegratedGpu
+            | wgpu::DeviceType::VirtualGpu
     )
 }
 
 /// Storage buffers one kernel binds at most (the pressure solve's).
-const STORAGE_BUFFERS: u32 = 13;
+const STORAGE_BUFFERS: u32 = 14;
 
 /// An adapter's device and queue for the solver, and whether it still works.
 #[derive(Debug, Clone)]
@@ -125,7 +127,8 @@ impl Compute {
         limits.max_storage_buffers_per_shader_stage = STORAGE_BUFFERS;
         limits.max_compute_invocations_per_workgroup = 256;
         limits.max_compute_workgroup_size_x = 256;
-        limits.max_compute_workgroup_storage_size = limits.max_compute_workgroup_storage_size.max(2048);
+        limits.max_compute_workgroup_storage_size =
+            limits.max_compute_workgroup_storage_size.max(2048);
         limits.max_storage_buffer_binding_size = has.max_storage_buffer_binding_size;
         limits.max_buffer_size = has.max_buffer_size;
         limits.max_compute_workgroups_per_dimension = has.max_compute_workgroups_per_dimension;
@@ -146,8 +149,10 @@ impl Compute {
         // A validation or out-of-memory error would panic by default; the
         // solver hands its frames to the CPU instead.
         device.on_uncaptured_error(Arc::new(move |e: wgpu::Error| {
-            flag.store(true, Ordering::SeqCst);
-            *why.lock().unwrap_or_else(|e| e.into_inner()) = e.to_string();
+            // The first error is the cause; later ones follow from it.
+            if !flag.swap(true, Ordering::SeqCst) {
+                *why.lock().unwrap_or_else(|e| e.into_inner()) = e.to_string();
+            }
         }));
         Ok(Self {
             device,
@@ -174,7 +179,11 @@ impl Compute {
     /// `Err` once the device was lost or reported an error.
     pub fn check(&self) -> Result<(), GpuError> {
         if self.failed.load(Ordering::SeqCst) {
-            let why = self.reason.lock().unwrap_or_else(|e| e.into_inner()).clone();
+            let why = self
+                .reason
+                .lock()
+                .unwrap_or_else(|e| e.into_inner())
+                .clone();
             return Err(GpuError::Lost(why));
         }
         Ok(())

@@ -88,18 +88,23 @@ struct Buffers {
     r: wgpu::Buffer,
     p: wgpu::Buffer,
     ap: wgpu::Buffer,
-    partial: wgpu::Buffer,
+    partial_pap: wgpu::Buffer,
+    partial_a: wgpu::Buffer,
+    partial_b: wgpu::Buffer,
     sep_counts: wgpu::Buffer,
     starts: wgpu::Buffer,
     cursor: wgpu::Buffer,
     block_sums: wgpu::Buffer,
     stats: wgpu::Buffer,
+    /// The preconditioned residual.
+    z: wgpu::Buffer,
+    mg: Multigrid,
     /// The pressure solve's and the drift solve's constants, state and
     /// indirect dispatch size.
-    solves: [(wgpu::Buffer, wgpu::Buffer, wgpu::Buffer); 2],
-    /// Bound where a dispatch reads its size from the indirect buffer.
-    stand_in: wgpu::Buffer,
+    solves: [(wgpu::Buffer, wgpu::Buffer); 2],
     readback: wgpu::Buffer,
+    /// A solve's state, read every few iterations.
+    state_readback: wgpu::Buffer,
 }
 
 impl Buffers {
@@ -126,8 +131,7 @@ impl Buffers {
                     std::mem::size_of::<SolveConstants>(),
                     wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
                 ),
-                s(name, 32),
-                make(name, 16, storage | wgpu::BufferUsages::INDIRECT),
+                s(name, 16),
             )
         };
         Self {
@@ -160,14 +164,22 @@ impl Buffers {
             r: s("r", 4 * cells),
             p: s("p", 4 * cells),
             ap: s("ap", 4 * cells),
-            partial: s("partial", 8 * blocks),
+            partial_pap: s("partial p.Ap", 4 * blocks),
+            partial_a: s("partial a", 8 * blocks),
+            partial_b: s("partial b", 8 * blocks),
             sep_counts: s("separation counts", 4 * cells),
             starts: s("starts", 4 * cells),
             cursor: s("cursor", 4 * cells),
             block_sums: s("block sums", 4 * blocks),
             stats: s("stats", STATS as usize),
+            z: s("z", 4 * cells),
+            mg: Multigrid::new(device, nx, ny),
             solves: [solve("pressure"), solve("drift")],
-            stand_in: s("stand-in", 16),
+            state_readback: make(
+                "state readback",
+                16,
+                wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+            ),
             readback: make(
                 "readback",
                 24 * capacity + STATS as usize,
@@ -186,6 +198,7 @@ struct Programs {
     g2p: Program,
     separate: Program,
     coupled: Program,
+    mg: Program,
 }
 
 impl Programs {
@@ -210,16 +223,14 @@ impl Programs {
                 device,
                 "pcg",
                 include_str!("../shaders/pcg.wgsl"),
-                &[U, U, S, S, S, S, S, S, S, S, S, S, S, S],
+                &[U, U, S, S, S, S, S, S, S, S, S, S, S, S, S, S],
                 &[
-                    "begin",
                     "start",
                     "residual",
                     "first",
                     "apply",
-                    "step_alpha",
                     "update",
-                    "step_beta",
+                    "rz",
                     "direction",
                     "finish",
                     "gradient",
@@ -254,6 +265,23 @@ impl Programs {
                 &[U, S, S, S, S],
                 &["gather", "scatter"],
             ),
+            mg: Program::new(
+                device,
+                "mg",
+                include_str!("../shaders/mg.wgsl"),
+                &[U, U, S, S, S, S, S, S, S, S, S, S, S],
+                &[
+                    "setup_fine",
+                    "setup_coarse",
+                    "load",
+                    "down",
+                    "coarsen",
+                    "coarsest",
+                    "prolong",
+                    "up",
+                    "store",
+                ],
+            ),
         }
     }
 }
@@ -263,18 +291,20 @@ impl Programs {
 struct Binds {
     p2g: wgpu::BindGroup,
     grid: wgpu::BindGroup,
-    /// The pressure solve's and the drift solve's: for the small kernels
-    /// that set the indirect dispatch size, and for the dispatches it sizes
-    /// (which must not bind it writable), a stand-in in its place.
+    /// The pressure solve's and the drift solve's, each with the partial
+    /// sums of an iteration's start in one buffer and of its end in the
+    /// other, and the other way round (every other iteration).
     pcg: [[wgpu::BindGroup; 2]; 2],
     g2p: wgpu::BindGroup,
     separate: wgpu::BindGroup,
+    /// One a multigrid level.
+    mg: Vec<wgpu::BindGroup>,
 }
 
 impl Binds {
     fn new(device: &wgpu::Device, programs: &Programs, b: &Buffers) -> Self {
-        let pcg = |k: usize, x: &wgpu::Buffer, args: &wgpu::Buffer| {
-            let (constants, state, _) = &b.solves[k];
+        let pcg = |k: usize, x: &wgpu::Buffer, old: &wgpu::Buffer, new: &wgpu::Buffer| {
+            let (constants, state) = &b.solves[k];
             programs.pcg.bind(
                 device,
                 &[
@@ -287,14 +317,17 @@ impl Binds {
                     &b.r,
                     &b.p,
                     &b.ap,
-                    &b.partial,
+                    &b.partial_pap,
+                    old,
+                    new,
                     state,
-                    args,
                     &b.solid_cells,
                     &b.stats,
+                    &b.z,
                 ],
             )
         };
+        let (a, z) = (&b.partial_a, &b.partial_b);
         Self {
             p2g: programs.p2g.bind(
                 device,
@@ -326,8 +359,8 @@ impl Binds {
                 ],
             ),
             pcg: [
-                [pcg(0, &b.phi, &b.solves[0].2), pcg(0, &b.phi, &b.stand_in)],
-                [pcg(1, &b.psi, &b.solves[1].2), pcg(1, &b.psi, &b.stand_in)],
+                [pcg(0, &b.phi, a, z), pcg(0, &b.phi, z, a)],
+                [pcg(1, &b.psi, a, z), pcg(1, &b.psi, z, a)],
             ],
             g2p: programs.g2p.bind(
                 device,
@@ -342,6 +375,32 @@ impl Binds {
                     &b.dens,
                 ],
             ),
+            mg: b
+                .mg
+                .uniforms
+                .iter()
+                .map(|level| {
+                    let m = &b.mg;
+                    programs.mg.bind(
+                        device,
+                        &[
+                            &b.sim,
+                            level,
+                            &m.diag,
+                            &m.kx,
+                            &m.ky,
+                            &m.rhs,
+                            &m.z,
+                            &m.res,
+                            &b.u_faces,
+                            &b.v_faces,
+                            &b.cell_data,
+                            &b.r,
+                            &b.z,
+                        ],
+                    )
+                })
+                .collect(),
             separate: programs.separate.bind(
                 device,
                 &[
@@ -355,6 +414,108 @@ impl Binds {
                     &b.shift,
                 ],
             ),
+        }
+    }
+}
+
+/// Damping of the multigrid's Jacobi sweeps.
+const OMEGA: f32 = 0.6;
+
+/// Cells of the coarsest multigrid level at most (one workgroup solves it).
+const COARSEST_CELLS: usize = 256;
+
+/// One multigrid level's shape, as `mg.wgsl`'s `Level`.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, bytemuck::Pod, bytemuck::Zeroable)]
+struct Level {
+    nx: u32,
+    ny: u32,
+    off: u32,
+    cnx: u32,
+    cny: u32,
+    coff: u32,
+    omega: f32,
+    _pad: u32,
+}
+
+impl Level {
+    fn cells(&self) -> usize {
+        (self.nx * self.ny) as usize
+    }
+}
+
+/// The multigrid preconditioner's levels, each level's arrays at its
+/// offset in one buffer a quantity.
+#[derive(Debug)]
+struct Multigrid {
+    levels: Vec<Level>,
+    uniforms: Vec<wgpu::Buffer>,
+    diag: wgpu::Buffer,
+    kx: wgpu::Buffer,
+    ky: wgpu::Buffer,
+    rhs: wgpu::Buffer,
+    z: wgpu::Buffer,
+    res: wgpu::Buffer,
+}
+
+impl Multigrid {
+    /// Levels from `nx` x `ny`, halved (rounding up) until one holds at
+    /// most [`COARSEST_CELLS`].
+    fn new(device: &wgpu::Device, nx: usize, ny: usize) -> Self {
+        use wgpu::util::DeviceExt;
+        let mut shapes = vec![(nx, ny)];
+        while let Some(&(w, h)) = shapes.last()
+            && w * h > COARSEST_CELLS
+        {
+            shapes.push((w.div_ceil(2), h.div_ceil(2)));
+        }
+        let mut offsets = vec![0];
+        for (w, h) in &shapes {
+            offsets.push(offsets.last().expect("one") + w * h);
+        }
+        let levels: Vec<Level> = (0..shapes.len())
+            .map(|l| {
+                let c = (l + 1).min(shapes.len() - 1);
+                Level {
+                    nx: shapes[l].0 as u32,
+                    ny: shapes[l].1 as u32,
+                    off: offsets[l] as u32,
+                    cnx: shapes[c].0 as u32,
+                    cny: shapes[c].1 as u32,
+                    coff: offsets[c] as u32,
+                    omega: OMEGA,
+                    _pad: 0,
+                }
+            })
+            .collect();
+        let uniforms = levels
+            .iter()
+            .map(|level| {
+                device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                    label: Some("multigrid level"),
+                    contents: bytemuck::bytes_of(level),
+                    usage: wgpu::BufferUsages::UNIFORM,
+                })
+            })
+            .collect();
+        let total = *offsets.last().expect("one");
+        let array = |label: &str| {
+            device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some(label),
+                size: (4 * total.max(4)) as u64,
+                usage: wgpu::BufferUsages::STORAGE,
+                mapped_at_creation: false,
+            })
+        };
+        Self {
+            levels,
+            uniforms,
+            diag: array("mg diag"),
+            kx: array("mg kx"),
+            ky: array("mg ky"),
+            rhs: array("mg rhs"),
+            z: array("mg z"),
+            res: array("mg res"),
         }
     }
 }
@@ -381,6 +542,8 @@ struct Device {
     /// The largest face speed after the last frame's last projection, on
     /// the grid of that frame.
     grid_speed: Option<f32>,
+    /// Iterations the last pressure and drift solves took.
+    last_iterations: [u32; 2],
 }
 
 /// FLIP on the GPU: sph-core's FLIP frame in compute shaders. On a device
@@ -406,6 +569,7 @@ impl GpuFlip {
                 buffers: None,
                 coupled: None,
                 grid_speed: None,
+                last_iterations: [0; 2],
             }),
             cpu: Flip::default(),
             lost,
@@ -511,12 +675,15 @@ impl Device {
             self.fit_coupled(coupling.coupled());
         }
         let (buffers, _) = self.buffers.as_ref().expect("fitted");
-        let mut encoder = self.compute.device.create_command_encoder(&Default::default());
+        let mut encoder = self
+            .compute
+            .device
+            .create_command_encoder(&Default::default());
         encoder.clear_buffer(&buffers.stats, 0, None);
         for k in 0..report.substeps {
             counters.count_substep(n);
             let last = k + 1 == report.substeps;
-            self.encode_substep(&mut encoder, n, last, params);
+            encoder = self.substep(encoder, n, last, params)?;
             if coupled > 0 {
                 // The coupled particles' move over again under the
                 // coupling's forces, on the CPU.
@@ -534,22 +701,27 @@ impl Device {
         encoder.copy_buffer_to_buffer(&buffers.stats, 0, &buffers.readback, 3 * bytes, STATS);
         self.compute.queue.submit([encoder.finish()]);
         let mut stats = [0u32; 4];
-        read_back(&self.compute, &buffers.readback, 3 * bytes + STATS, |data| {
-            let (pos, vel, density, pressure) = particles.state_mut();
-            let floats: &[f32] = bytemuck::cast_slice(&data[..3 * bytes as usize]);
-            let (p, rest) = floats.split_at(2 * n);
-            let (v, d) = rest.split_at(2 * n);
-            for (k, x) in pos.iter_mut().enumerate() {
-                *x = Vec2::new(p[2 * k], p[2 * k + 1]);
-            }
-            for (k, x) in vel.iter_mut().enumerate() {
-                *x = Vec2::new(v[2 * k], v[2 * k + 1]);
-            }
-            for (k, (rho, pr)) in density.iter_mut().zip(pressure.iter_mut()).enumerate() {
-                (*rho, *pr) = (d[2 * k], d[2 * k + 1]);
-            }
-            stats.copy_from_slice(bytemuck::cast_slice(&data[3 * bytes as usize..][..16]));
-        })?;
+        read_back(
+            &self.compute,
+            &buffers.readback,
+            3 * bytes + STATS,
+            |data| {
+                let (pos, vel, density, pressure) = particles.state_mut();
+                let floats: &[f32] = bytemuck::cast_slice(&data[..3 * bytes as usize]);
+                let (p, rest) = floats.split_at(2 * n);
+                let (v, d) = rest.split_at(2 * n);
+                for (k, x) in pos.iter_mut().enumerate() {
+                    *x = Vec2::new(p[2 * k], p[2 * k + 1]);
+                }
+                for (k, x) in vel.iter_mut().enumerate() {
+                    *x = Vec2::new(v[2 * k], v[2 * k + 1]);
+                }
+                for (k, (rho, pr)) in density.iter_mut().zip(pressure.iter_mut()).enumerate() {
+                    (*rho, *pr) = (d[2 * k], d[2 * k + 1]);
+                }
+                stats.copy_from_slice(bytemuck::cast_slice(&data[3 * bytes as usize..][..16]));
+            },
+        )?;
         self.grid_speed = Some(f32::from_bits(stats[0]));
         counters.pressure_iterations += stats[1] as u64;
         counters.pressure_unconverged += stats[2] as u64;
@@ -584,7 +756,10 @@ impl Device {
     fn fit_coupled(&mut self, index: &[u32]) {
         let (buffers, _) = self.buffers.as_ref().expect("fitted");
         let device = &self.compute.device;
-        let fits = self.coupled.as_ref().is_some_and(|c| c.capacity >= index.len());
+        let fits = self
+            .coupled
+            .as_ref()
+            .is_some_and(|c| c.capacity >= index.len());
         if !fits {
             let capacity = index.len().next_power_of_two();
             let make = |size: usize, usage: wgpu::BufferUsages| {
@@ -689,72 +864,162 @@ impl Device {
     }
 
     /// One substep's passes up to the transfer back (and the drift solve
-    /// in the `last`).
-    fn encode_substep(
-        &self,
-        encoder: &mut wgpu::CommandEncoder,
+    /// in the `last`), recorded after what `encoder` holds; returns the
+    /// encoder the frame goes on in.
+    fn substep(
+        &mut self,
+        mut encoder: wgpu::CommandEncoder,
         n: usize,
         last: bool,
         params: &Params,
-    ) {
-        let (b, binds) = self.buffers.as_ref().expect("fitted");
-        let p = &self.programs;
-        let (cells, faces) = (b.nx * b.ny, (b.nx + 1) * b.ny + b.nx * (b.ny + 1));
-        for buffer in [&b.u_sums, &b.v_sums, &b.fill_sums, &b.counts] {
-            encoder.clear_buffer(buffer, 0, None);
+    ) -> Result<wgpu::CommandEncoder, GpuError> {
+        {
+            let (b, binds) = self.buffers.as_ref().expect("fitted");
+            let p = &self.programs;
+            let (cells, faces) = (b.nx * b.ny, (b.nx + 1) * b.ny + b.nx * (b.ny + 1));
+            for buffer in [&b.u_sums, &b.v_sums, &b.fill_sums, &b.counts] {
+                encoder.clear_buffer(buffer, 0, None);
+            }
+            // The largest face speed is the last substep's.
+            encoder.clear_buffer(&b.stats, 0, Some(4));
+            let mut pass = encoder.begin_compute_pass(&Default::default());
+            for (program, entry, bind, items) in [
+                (&p.p2g, "p2g", &binds.p2g, n),
+                (&p.grid, "faces", &binds.grid, faces),
+                (&p.grid, "cells", &binds.grid, cells),
+            ] {
+                pass.set_pipeline(program.pipeline(entry));
+                pass.set_bind_group(0, bind, &[]);
+                pass.dispatch_workgroups(groups(items), 1, 1);
+            }
+            drop(pass);
+            let mut pass = encoder.begin_compute_pass(&Default::default());
+            self.setup_multigrid(&mut pass);
         }
-        // The largest face speed is the last substep's.
-        encoder.clear_buffer(&b.stats, 0, Some(4));
-        let mut pass = encoder.begin_compute_pass(&Default::default());
-        let mut run = |program: &Program, entry: &str, bind: &wgpu::BindGroup, items: usize| {
-            pass.set_pipeline(program.pipeline(entry));
-            pass.set_bind_group(0, bind, &[]);
-            pass.dispatch_workgroups(groups(items), 1, 1);
-        };
-        run(&p.p2g, "p2g", &binds.p2g, n);
-        run(&p.grid, "faces", &binds.grid, faces);
-        run(&p.grid, "cells", &binds.grid, cells);
-        drop(run);
-        self.encode_solve(&mut pass, 0, params.flip.max_iterations);
+        encoder = self.solve(encoder, 0, params.flip.max_iterations)?;
         if last && params.flip.drift_compensation > 0.0 {
-            self.encode_solve(&mut pass, 1, params.flip.max_iterations);
+            encoder = self.solve(encoder, 1, params.flip.max_iterations)?;
         }
-        pass.set_pipeline(p.g2p.pipeline("g2p"));
-        pass.set_bind_group(0, &binds.g2p, &[]);
-        pass.dispatch_workgroups(groups(n), 1, 1);
+        {
+            let (_, binds) = self.buffers.as_ref().expect("fitted");
+            let mut pass = encoder.begin_compute_pass(&Default::default());
+            pass.set_pipeline(self.programs.g2p.pipeline("g2p"));
+            pass.set_bind_group(0, &binds.g2p, &[]);
+            pass.dispatch_workgroups(groups(n), 1, 1);
+        }
+        Ok(encoder)
     }
 
     /// Solve `k` (0 pressure, 1 drift) to its tolerance in at most
-    /// `max_iterations`, and its gradient applied to the faces.
-    fn encode_solve(&self, pass: &mut wgpu::ComputePass<'_>, k: usize, max_iterations: u32) {
+    /// `max_iterations`, and its gradient applied to the faces. The
+    /// iterations go in chunks of about as many as the last solve of the
+    /// kind took, and the state is read after each chunk: one wait per
+    /// solve where the warm start holds, none per iteration.
+    fn solve(
+        &mut self,
+        mut encoder: wgpu::CommandEncoder,
+        k: usize,
+        max_iterations: u32,
+    ) -> Result<wgpu::CommandEncoder, GpuError> {
         let (b, binds) = self.buffers.as_ref().expect("fitted");
         let pcg = &self.programs.pcg;
         let (cells, faces) = (b.nx * b.ny, (b.nx + 1) * b.ny + b.nx * (b.ny + 1));
-        let args = &b.solves[k].2;
-        let [small, sized] = &binds.pcg[k];
-        let direct = |pass: &mut wgpu::ComputePass<'_>, entry: &str, size: u32| {
+        let chunk = (self.last_iterations[k] + 2).clamp(4, max_iterations.max(4));
+        let run = |pass: &mut wgpu::ComputePass<'_>, entry: &str, parity: usize, size: u32| {
             pass.set_pipeline(pcg.pipeline(entry));
-            pass.set_bind_group(0, small, &[]);
+            pass.set_bind_group(0, &binds.pcg[k][parity], &[]);
             pass.dispatch_workgroups(size, 1, 1);
         };
-        let indirect = |pass: &mut wgpu::ComputePass<'_>, entry: &str| {
-            pass.set_pipeline(pcg.pipeline(entry));
-            pass.set_bind_group(0, sized, &[]);
-            pass.dispatch_workgroups_indirect(args, 0);
-        };
-        direct(pass, "begin", 1);
-        direct(pass, "start", groups(cells));
-        direct(pass, "residual", groups(cells));
-        direct(pass, "first", 1);
-        for _ in 0..max_iterations {
-            indirect(pass, "apply");
-            direct(pass, "step_alpha", 1);
-            indirect(pass, "update");
-            direct(pass, "step_beta", 1);
-            indirect(pass, "direction");
+        let cycle = |pass: &mut wgpu::ComputePass<'_>| self.precondition(pass);
+        {
+            let mut pass = encoder.begin_compute_pass(&Default::default());
+            run(&mut pass, "start", 0, groups(cells));
+            run(&mut pass, "residual", 0, groups(cells));
+            cycle(&mut pass);
+            // Writes the partial sums iteration 0 starts from.
+            run(&mut pass, "first", 1, groups(cells));
         }
-        direct(pass, "finish", 1);
-        direct(pass, "gradient", groups(faces));
+        let mut done = 0;
+        let mut taken = max_iterations;
+        while done < max_iterations {
+            let todo = chunk.min(max_iterations - done);
+            {
+                let mut pass = encoder.begin_compute_pass(&Default::default());
+                for i in done..done + todo {
+                    let parity = (i % 2) as usize;
+                    run(&mut pass, "apply", parity, groups(cells));
+                    run(&mut pass, "update", parity, groups(cells));
+                    cycle(&mut pass);
+                    run(&mut pass, "rz", parity, groups(cells));
+                    run(&mut pass, "direction", parity, groups(cells));
+                }
+            }
+            done += todo;
+            if done >= max_iterations {
+                break;
+            }
+            encoder.copy_buffer_to_buffer(&b.solves[k].1, 0, &b.state_readback, 0, 16);
+            self.compute.queue.submit([encoder.finish()]);
+            let mut state = [0u32; 4];
+            read_back(&self.compute, &b.state_readback, 16, |data| {
+                state.copy_from_slice(bytemuck::cast_slice(data));
+            })?;
+            encoder = self
+                .compute
+                .device
+                .create_command_encoder(&Default::default());
+            if state[1] != 0 {
+                taken = state[0];
+                break;
+            }
+        }
+        {
+            let mut pass = encoder.begin_compute_pass(&Default::default());
+            run(&mut pass, "finish", 0, 1);
+            run(&mut pass, "gradient", 0, groups(faces));
+        }
+        self.last_iterations[k] = taken;
+        Ok(encoder)
+    }
+
+    /// The multigrid levels' operators from the pressure matrix of this
+    /// substep (the drift solve shares it).
+    fn setup_multigrid(&self, pass: &mut wgpu::ComputePass<'_>) {
+        let (b, binds) = self.buffers.as_ref().expect("fitted");
+        let mg = &self.programs.mg;
+        let levels = &b.mg.levels;
+        pass.set_pipeline(mg.pipeline("setup_fine"));
+        pass.set_bind_group(0, &binds.mg[0], &[]);
+        pass.dispatch_workgroups(groups(levels[0].cells()), 1, 1);
+        for l in 0..levels.len() - 1 {
+            pass.set_pipeline(mg.pipeline("setup_coarse"));
+            pass.set_bind_group(0, &binds.mg[l], &[]);
+            pass.dispatch_workgroups(groups(levels[l + 1].cells()), 1, 1);
+        }
+    }
+
+    /// One V-cycle: conjugate gradients' r in, z out.
+    fn precondition(&self, pass: &mut wgpu::ComputePass<'_>) {
+        let (b, binds) = self.buffers.as_ref().expect("fitted");
+        let mg = &self.programs.mg;
+        let levels = &b.mg.levels;
+        let coarsest = levels.len() - 1;
+        let mut run = |entry: &str, l: usize, size: u32| {
+            pass.set_pipeline(mg.pipeline(entry));
+            pass.set_bind_group(0, &binds.mg[l], &[]);
+            pass.dispatch_workgroups(size, 1, 1);
+        };
+        run("load", 0, groups(levels[0].cells()));
+        for l in 0..coarsest {
+            run("down", l, groups(levels[l].cells()));
+            run("coarsen", l, groups(levels[l + 1].cells()));
+        }
+        run("coarsest", coarsest, 1);
+        for l in (0..coarsest).rev() {
+            run("prolong", l, groups(levels[l].cells()));
+            run("up", l, groups(levels[l].cells()));
+        }
+        run("store", 0, groups(levels[0].cells()));
     }
 
     /// Separation, in the last substep.
@@ -825,7 +1090,10 @@ impl Device {
         self.compute
             .queue
             .write_buffer(&c.state, 0, bytemuck::cast_slice(&state));
-        let mut encoder = self.compute.device.create_command_encoder(&Default::default());
+        let mut encoder = self
+            .compute
+            .device
+            .create_command_encoder(&Default::default());
         {
             let mut pass = encoder.begin_compute_pass(&Default::default());
             pass.set_pipeline(self.programs.coupled.pipeline("scatter"));

@@ -1,0 +1,372 @@
+//! The CPU FLIP's physics, checked against `gpu-flip` on whatever adapter
+//! wgpu finds (lavapipe in CI: small tanks, for correctness, not speed):
+//! a deep tank at rest and incompressible, the common dam break back
+//! together, the two solvers agreeing on a dam break, jelly keeping its
+//! shape and floating or sinking by density, a moving solid pushing water
+//! with no particle left inside, the same bits run after run, and a lost
+//! device handing the show to the CPU with every particle kept.
+
+// Tests start from the defaults and change one thing, which reads best as
+// an assignment.
+#![allow(clippy::field_reassign_with_default)]
+
+use sph_core::{
+    KinematicSolid, Material, Params, Particles, Solver, SolverKind, Tank, Vec2, diagnostics,
+    scenario,
+};
+use sph_gpu::{Compute, GpuFlip};
+use springs::{SpringParams, Springs};
+
+const FRAME: f32 = 1.0 / 60.0;
+
+/// A solver running `gpu-flip` on the adapter wgpu finds first.
+fn gpu_solver() -> Solver {
+    let compute = Compute::open().expect("a graphics adapter (Debian: mesa-vulkan-drivers)");
+    let gpu = GpuFlip::new(compute);
+    assert!(
+        gpu.lost().is_none(),
+        "the GPU solver failed at start: {:?}",
+        gpu.lost()
+    );
+    let mut solver = Solver::new(SolverKind::Flip);
+    solver.install(SolverKind::GpuFlip, Box::new(gpu));
+    solver
+}
+
+/// Hash of every particle's position and velocity bits.
+fn fingerprint(p: &Particles) -> u64 {
+    let mut h = 0xcbf2_9ce4_8422_2325u64;
+    for (x, v) in p.pos().iter().zip(p.vel()) {
+        for bits in [x.x, x.y, v.x, v.y].map(f32::to_bits) {
+            h = (h ^ bits as u64).wrapping_mul(0x100_0000_01b3);
+        }
+    }
+    h
+}
+
+/// The gpu-flip solver stepped `frames` frames; panics where it fell back
+/// to the CPU (the counters then show the CPU's stages, not "gpu").
+fn run(solver: &mut Solver, p: &mut Particles, params: &Params, frames: usize) {
+    for _ in 0..frames {
+        solver.step_frame(p, params, FRAME);
+    }
+    assert!(
+        solver.counters.stage("gpu") > std::time::Duration::ZERO,
+        "the frames did not run on the GPU: {}",
+        solver.counters
+    );
+}
+
+#[test]
+#[cfg_attr(
+    rutsubo_no_gpu,
+    ignore = "needs a graphics driver (Debian: mesa-vulkan-drivers, libvulkan1)"
+)]
+fn a_deep_tank_is_incompressible_and_at_rest() {
+    // The CPU test's tank (0.4 m wide, 1.3 m deep, 5,200 particles started
+    // a quarter spacing off the lattice), ten seconds measured after five
+    // (the CPU test measures fifty: lavapipe is slow).
+    let mut params = Params::default();
+    params.depth_damping.enabled = false;
+    let s = params.particle_spacing;
+    params.tank.width = 0.4;
+    params.tank.height = 1.95;
+    let cols = (params.tank.width / s).round() as usize;
+    let mut p = scenario::settled_tank_with(&mut params, cols * 130);
+    scenario::jitter(&mut p, 0.25 * s, 7);
+    let n = p.len();
+    let mut solver = gpu_solver();
+    run(&mut solver, &mut p, &params, 300);
+    let mut speeds = Vec::new();
+    for _ in 0..10 {
+        let mut sum = 0.0;
+        for _ in 0..60 {
+            let r = solver.step_frame(&mut p, &params, FRAME);
+            assert_eq!(r.substeps, 1, "a tank at rest took {} substeps", r.substeps);
+            sum += diagnostics::mean_speed(&p);
+        }
+        speeds.push(sum / 60.0);
+    }
+    assert_eq!(p.len(), n);
+    assert_eq!(
+        solver.counters.pressure_unconverged, 0,
+        "{}",
+        solver.counters
+    );
+    let worst = speeds.iter().copied().fold(0.0, f32::max);
+    eprintln!("mean speed per second: {speeds:?}; {}", solver.counters);
+    // 1 mm/s is a hundredth of a spacing a frame: invisible.
+    assert!(worst < 1e-3, "mean speed rose to {worst:.2e} m/s");
+    let (first, last): (f32, f32) = (speeds[..3].iter().sum(), speeds[7..].iter().sum());
+    assert!(
+        last <= first.max(3e-4),
+        "speed crept up from {first:.2e} to {last:.2e} (sums over three seconds)"
+    );
+    let d = diagnostics::density_report(&p, &params, 2.0 * params.support_radius);
+    assert!(
+        d.interior_mean_error.abs() < 0.03,
+        "interior density {:+.2}% off rest",
+        d.interior_mean_error * 100.0
+    );
+    assert!(
+        (d.surface / 1.3 - 1.0).abs() < 0.03,
+        "surface at {:.3} m, rest height 1.3 m",
+        d.surface
+    );
+}
+
+#[test]
+#[cfg_attr(
+    rutsubo_no_gpu,
+    ignore = "needs a graphics driver (Debian: mesa-vulkan-drivers, libvulkan1)"
+)]
+fn the_common_dam_break_comes_back_together_and_agrees_with_the_cpu() {
+    // The CPU test's dam break (4,900 particles, 2 x 2 m in a 4 x 4 m box,
+    // frictionless, undamped), run on both solvers side by side.
+    let mut params = Params::default();
+    params.wall_friction = 1.0;
+    params.depth_damping.enabled = false;
+    let mut p = scenario::collapse_box(&mut params, 4900);
+    let mut q = p.clone();
+    let mut gpu = gpu_solver();
+    let mut cpu = Solver::new(SolverKind::Flip);
+    let front = |p: &Particles| p.pos().iter().map(|x| x.x).fold(0.0, f32::max);
+    for frame in 1..=900 {
+        gpu.step_frame(&mut p, &params, FRAME);
+        cpu.step_frame(&mut q, &params, FRAME);
+        // The surge's front while it crosses the floor (it reaches the far
+        // wall at about 0.5 s): the flows part only later, as every
+        // splash does.
+        if frame == 20 || frame == 28 {
+            let (g, c) = (front(&p), front(&q));
+            eprintln!(
+                "t = {:.2} s: front {g:.3} m on the GPU, {c:.3} m on the CPU",
+                frame as f32 * FRAME
+            );
+            // Two cells (5.7 cm): the solvers' sums differ in rounding.
+            assert!((g - c).abs() < 0.06, "fronts at {g:.3} and {c:.3} m");
+        }
+    }
+    assert_eq!(gpu.counters.diverged, 0);
+    assert_eq!(p.len(), 4900);
+    eprintln!("{}", gpu.counters);
+    let d = diagnostics::density_report(&p, &params, 2.0 * params.support_radius);
+    let e = diagnostics::density_report(&q, &params, 2.0 * params.support_radius);
+    eprintln!(
+        "after 15 s: GPU interior {:+.2}%, surface {:.3} m; CPU {:+.2}%, {:.3} m",
+        d.interior_mean_error * 100.0,
+        d.surface,
+        e.interior_mean_error * 100.0,
+        e.surface
+    );
+    assert!(d.interior > 2500, "only {} interior particles", d.interior);
+    assert!(
+        d.interior_mean_error.abs() < 0.03,
+        "interior density {:+.2}% off rest after 15 s",
+        d.interior_mean_error * 100.0
+    );
+    // The settled heights agree to 2% (the water is about 1 m deep).
+    assert!(
+        (d.surface - e.surface).abs() < 0.02 * e.surface,
+        "surface {:.3} m on the GPU, {:.3} m on the CPU",
+        d.surface,
+        e.surface
+    );
+}
+
+/// A square body of `material` (side `side` particles) in a pool, with its
+/// links; the tank, the particles, the body's range and the springs.
+fn pool_with_body(
+    params: &mut Params,
+    material: Material,
+) -> (Particles, std::ops::Range<usize>, Springs) {
+    params.tank = Tank {
+        width: 1.2,
+        height: 0.9,
+    };
+    let s = params.particle_spacing;
+    let mut p = Particles::default();
+    let cols = (params.tank.width / s).floor() as usize;
+    p.spawn_body(
+        scenario::lattice(Vec2::splat(0.5 * s), cols, cols * 30, s),
+        Material::Water,
+        params.rest_density,
+    );
+    let body = scenario::lattice(Vec2::new(0.5, 0.45), 20, 400, s);
+    let (_, range) = p.spawn_body(body, material, params.rest_density);
+    let mut springs = Springs::new(SpringParams::default());
+    springs.link_body(&p, range.clone(), s);
+    (p, range, springs)
+}
+
+fn mean_y(p: &Particles, range: &std::ops::Range<usize>) -> f32 {
+    p.pos()[range.clone()].iter().map(|x| x.y).sum::<f32>() / range.len() as f32
+}
+
+#[test]
+#[cfg_attr(
+    rutsubo_no_gpu,
+    ignore = "needs a graphics driver (Debian: mesa-vulkan-drivers, libvulkan1)"
+)]
+fn jelly_keeps_its_shape_and_floats_or_sinks_by_density() {
+    let mut ends = Vec::new();
+    for density in [0.5, 2.0] {
+        let mut params = Params::default();
+        params.flip.jelly_density = density;
+        let (mut p, range, mut springs) = pool_with_body(&mut params, Material::Jelly);
+        let links = springs.links().len();
+        let mut solver = gpu_solver();
+        for _ in 0..240 {
+            solver.step_frame_with(&mut p, &params, FRAME, &mut springs);
+            springs.tear(&p);
+        }
+        assert!(
+            solver.counters.stage("gpu") > std::time::Duration::ZERO,
+            "{}",
+            solver.counters
+        );
+        let strain = springs.mean_strain(&p);
+        eprintln!(
+            "density {density}: body at {:.3} m, {} of {links} links, mean strain {strain:.3}",
+            mean_y(&p, &range),
+            springs.links().len()
+        );
+        assert!(
+            springs.links().len() * 10 >= links * 9,
+            "{} of {links} links left",
+            springs.links().len()
+        );
+        assert!(strain < 0.1, "mean strain {strain:.3}");
+        ends.push(mean_y(&p, &range));
+    }
+    // The pool is 0.3 m deep: a light body rides on it, a heavy one lies
+    // on the floor.
+    assert!(ends[0] > 0.3, "the light body's centre at {:.3} m", ends[0]);
+    assert!(
+        ends[1] < 0.15,
+        "the heavy body's centre at {:.3} m",
+        ends[1]
+    );
+}
+
+/// A disc 10 cm across moving right at 0.5 m/s through water.
+fn moving_disc(centre: Vec2) -> KinematicSolid {
+    let (cell, cols, rows) = (0.01, 120, 60);
+    let mask: Vec<bool> = (0..cols * rows)
+        .map(|k| {
+            let c = Vec2::new((k % cols) as f32 + 0.5, (k / cols) as f32 + 0.5) * cell;
+            c.distance(centre) < 0.05
+        })
+        .collect();
+    let mut solid = KinematicSolid::default();
+    solid.set_mask(Vec2::ZERO, cell, cols, rows, &mask);
+    solid.velocities_mut().fill(Vec2::new(0.5, 0.0));
+    solid
+}
+
+#[test]
+#[cfg_attr(
+    rutsubo_no_gpu,
+    ignore = "needs a graphics driver (Debian: mesa-vulkan-drivers, libvulkan1)"
+)]
+fn a_moving_solid_pushes_water_and_leaves_none_inside() {
+    let mut params = Params::default();
+    params.tank = Tank {
+        width: 1.2,
+        height: 0.6,
+    };
+    let mut p = scenario::settled_tank(&params, 0.3);
+    let mut solver = gpu_solver();
+    run(&mut solver, &mut p, &params, 30);
+    let mut ahead = Vec::new();
+    for frame in 0..60 {
+        let centre = Vec2::new(0.3 + 0.5 * frame as f32 * FRAME, 0.15);
+        let solid = moving_disc(centre);
+        solver.step_frame_around(&mut p, &params, FRAME, &mut (), Some(&solid));
+        let inside = p
+            .pos()
+            .iter()
+            .filter(|x| solid.distance(**x).is_some_and(|d| d < -1e-3))
+            .count();
+        assert_eq!(
+            inside, 0,
+            "frame {frame}: {inside} particles inside the solid"
+        );
+        // The water just ahead of the disc, on its path.
+        let front: Vec<f32> = p
+            .pos()
+            .iter()
+            .zip(p.vel())
+            .filter(|(x, _)| {
+                let d = **x - centre;
+                d.x > 0.05 && d.x < 0.08 && d.y.abs() < 0.02
+            })
+            .map(|(_, v)| v.x)
+            .collect();
+        ahead.push(front.iter().sum::<f32>() / front.len().max(1) as f32);
+    }
+    let pushed = ahead[30..].iter().sum::<f32>() / 30.0;
+    eprintln!("water ahead of the disc moves at {pushed:.3} m/s (the disc at 0.5 m/s)");
+    // The water ahead is pushed along at a good part of the disc's speed
+    // (it also flows round it).
+    assert!(pushed > 0.15, "the water ahead moves at {pushed:.3} m/s");
+    assert!(p.pos().iter().all(|x| x.is_finite()));
+}
+
+#[test]
+#[cfg_attr(
+    rutsubo_no_gpu,
+    ignore = "needs a graphics driver (Debian: mesa-vulkan-drivers, libvulkan1)"
+)]
+fn two_runs_give_the_same_bits() {
+    // Everything at once: a dam break's splash, a jelly body and its
+    // springs, a moving solid.
+    let runs: Vec<u64> = (0..2)
+        .map(|_| {
+            let mut params = Params::default();
+            let (mut p, _, mut springs) = pool_with_body(&mut params, Material::Jelly);
+            let mut solver = gpu_solver();
+            for frame in 0..90 {
+                let solid = moving_disc(Vec2::new(0.2 + 0.5 * frame as f32 * FRAME, 0.2));
+                solver.step_frame_around(&mut p, &params, FRAME, &mut springs, Some(&solid));
+                springs.tear(&p);
+            }
+            assert!(solver.counters.stage("gpu") > std::time::Duration::ZERO);
+            fingerprint(&p)
+        })
+        .collect();
+    assert_eq!(runs[0], runs[1], "two runs of the same inputs differ");
+}
+
+#[test]
+#[cfg_attr(
+    rutsubo_no_gpu,
+    ignore = "needs a graphics driver (Debian: mesa-vulkan-drivers, libvulkan1)"
+)]
+fn a_lost_device_hands_the_frames_to_the_cpu_with_every_particle() {
+    let compute = Compute::open().expect("an adapter");
+    let device = compute.device.clone();
+    let mut gpu = GpuFlip::new(compute);
+    let mut params = Params::default();
+    params.wall_friction = 1.0;
+    let mut p = scenario::dam_break_with(&mut params, 1500);
+    let n = p.len();
+    let mut counters = sph_core::Counters::default();
+    use sph_core::Method;
+    for _ in 0..10 {
+        gpu.step_frame(&mut p, &params, FRAME, &mut (), None, &mut counters);
+    }
+    assert!(gpu.lost().is_none());
+    // What a driver reset does to the device.
+    device.destroy();
+    let before = fingerprint(&p);
+    for _ in 0..30 {
+        gpu.step_frame(&mut p, &params, FRAME, &mut (), None, &mut counters);
+    }
+    let lost = gpu.lost().expect("the loss noticed");
+    eprintln!("{lost}");
+    assert_eq!(p.len(), n, "particles lost with the device");
+    assert_ne!(fingerprint(&p), before, "the CPU did not take over");
+    assert!(p.pos().iter().all(|x| x.is_finite()) && p.vel().iter().all(|v| v.is_finite()));
+    assert_eq!(counters.diverged, 0);
+}
