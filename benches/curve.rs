@@ -9,6 +9,10 @@
 //! - `sim_fps`: one frame of simulation (all substeps for 1/60 s);
 //! - `frame_fps`: simulation, instance build, render and readback.
 //!
+//! `gpu-flip` rows appear where wgpu opens an adapter: at 100,000 to
+//! 2,000,000 particles on a hardware GPU, at 1,000 to 16,000 on a software
+//! one (lavapipe), where they say only that the GPU's solver runs.
+//!
 //! Writes `target/curve/curve.csv` and `target/curve/curve.svg` and prints
 //! where, with the counts at which the full frame falls to 60, 30 and 10 fps.
 //! `RUTSUBO_BENCH_QUICK=1` measures fewer counts and frames.
@@ -252,7 +256,7 @@ fn draw(path: &std::path::Path, points: &[Point], machine: &str) -> Result<(), S
             .label(label)
             .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], color.mix(0.5)));
     }
-    let series: [(&str, &str, Rate, RGBColor); 4] = [
+    let series: [(&str, &str, Rate, RGBColor); 6] = [
         (
             "flip",
             "FLIP simulation",
@@ -264,6 +268,18 @@ fn draw(path: &std::path::Path, points: &[Point], machine: &str) -> Result<(), S
             "FLIP full frame (sim + build + render + readback)",
             |p| p.frame_fps,
             BLACK,
+        ),
+        (
+            "gpu-flip",
+            "GPU FLIP simulation (readback included)",
+            |p| p.sim_fps,
+            RGBColor(40, 90, 200),
+        ),
+        (
+            "gpu-flip",
+            "GPU FLIP full frame",
+            |p| p.frame_fps,
+            RGBColor(120, 150, 230),
         ),
         (
             "wcsph",
@@ -370,10 +386,11 @@ fn main() {
     for solver in solvers(gpu_flip) {
         let mut mine: Vec<Point> = Vec::new();
         let software = solver.0 == "gpu-flip" && gpu_flip == Some(false);
-        let counts: Vec<usize> = if software {
-            vec![1_000, 4_000, 16_000]
-        } else {
-            counts.clone()
+        let counts: Vec<usize> = match (solver.0, gpu_flip) {
+            ("gpu-flip", Some(false)) => vec![1_000, 4_000, 16_000],
+            // The counts for a GPU, the million the target.
+            ("gpu-flip", Some(true)) => vec![100_000, 250_000, 500_000, 1_000_000, 2_000_000],
+            _ => counts.clone(),
         };
         let mut n_next = counts.clone().into_iter();
         while let Some(n) = n_next.next().or_else(|| {
@@ -419,7 +436,7 @@ fn main() {
             p.sim_fps
         }
     };
-    for (name, _) in solvers() {
+    for (name, _) in solvers(gpu_flip) {
         let mine: Vec<Point> = points
             .iter()
             .filter(|p| p.solver == name)

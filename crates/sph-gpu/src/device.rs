@@ -45,6 +45,48 @@ pub fn hardware(device_type: wgpu::DeviceType) -> bool {
 /// Storage buffers one kernel binds at most (the pressure solve's).
 const STORAGE_BUFFERS: u32 = 14;
 
+/// `Err` naming the first limit of `has` (an adapter's, named `adapter`)
+/// below what the solver needs.
+pub fn check_limits(adapter: &str, has: &wgpu::Limits) -> Result<(), GpuError> {
+    let needs: [(&'static str, u64, u64); 4] = [
+        (
+            "max_storage_buffers_per_shader_stage",
+            has.max_storage_buffers_per_shader_stage.into(),
+            STORAGE_BUFFERS.into(),
+        ),
+        (
+            "max_compute_invocations_per_workgroup",
+            has.max_compute_invocations_per_workgroup.into(),
+            256,
+        ),
+        (
+            "max_compute_workgroup_size_x",
+            has.max_compute_workgroup_size_x.into(),
+            256,
+        ),
+        (
+            "max_compute_workgroup_storage_size",
+            has.max_compute_workgroup_storage_size.into(),
+            WORKGROUP_STORAGE,
+        ),
+    ];
+    for (limit, has, needs) in needs {
+        if has < needs {
+            return Err(GpuError::Limit {
+                adapter: adapter.to_string(),
+                limit,
+                has,
+                needs,
+            });
+        }
+    }
+    Ok(())
+}
+
+/// Workgroup memory a kernel uses at most [bytes] (the pressure solve's
+/// reductions: two arrays of 256 and two of 16 floats).
+const WORKGROUP_STORAGE: u64 = 2 * 4 * (256 + 16);
+
 /// An adapter's device and queue for the solver, and whether it still works.
 #[derive(Debug, Clone)]
 pub struct Compute {
@@ -92,38 +134,7 @@ impl Compute {
         let name = format!("{} ({:?}, {:?})", info.name, info.device_type, info.backend);
         let has = adapter.limits();
         let mut limits = wgpu::Limits::downlevel_defaults().using_resolution(has.clone());
-        let needs: [(&'static str, u64, u64); 4] = [
-            (
-                "max_storage_buffers_per_shader_stage",
-                has.max_storage_buffers_per_shader_stage.into(),
-                STORAGE_BUFFERS.into(),
-            ),
-            (
-                "max_compute_invocations_per_workgroup",
-                has.max_compute_invocations_per_workgroup.into(),
-                256,
-            ),
-            (
-                "max_compute_workgroup_size_x",
-                has.max_compute_workgroup_size_x.into(),
-                256,
-            ),
-            (
-                "max_compute_workgroup_storage_size",
-                has.max_compute_workgroup_storage_size.into(),
-                2048,
-            ),
-        ];
-        for (limit, has, needs) in needs {
-            if has < needs {
-                return Err(GpuError::Limit {
-                    adapter: name,
-                    limit,
-                    has,
-                    needs,
-                });
-            }
-        }
+        check_limits(&name, &has)?;
         limits.max_storage_buffers_per_shader_stage = STORAGE_BUFFERS;
         limits.max_compute_invocations_per_workgroup = 256;
         limits.max_compute_workgroup_size_x = 256;
@@ -193,5 +204,25 @@ impl Compute {
     pub(crate) fn fail(&self, why: String) {
         *self.reason.lock().unwrap_or_else(|e| e.into_inner()) = why;
         self.failed.store(true, Ordering::SeqCst);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A GPU that offers WebGL 2's limits lacks storage buffers in compute:
+    /// refused at start, the limit named.
+    #[test]
+    fn an_adapter_without_the_limits_is_refused_with_the_limit_named() {
+        let e = check_limits("old (IntegratedGpu, Gl)", &wgpu::Limits::downlevel_webgl2_defaults())
+            .unwrap_err();
+        let text = e.to_string();
+        assert!(text.contains("max_storage_buffers_per_shader_stage"), "{text}");
+        assert!(text.contains("old (IntegratedGpu, Gl)"), "{text}");
+        let mut enough = wgpu::Limits::default();
+        enough.max_storage_buffers_per_shader_stage = STORAGE_BUFFERS;
+        assert_eq!(check_limits("fine", &enough), Ok(()));
+        assert!(hardware(wgpu::DeviceType::DiscreteGpu) && !hardware(wgpu::DeviceType::Cpu));
     }
 }

@@ -14,5 +14,5 @@ mod device;
 mod flip;
 mod kernels;
 
-pub use device::{Compute, GpuError, hardware};
+pub use device::{Compute, GpuError, check_limits, hardware};
 pub use flip::GpuFlip;
