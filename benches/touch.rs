@@ -8,6 +8,12 @@
 //!   pool at rest (one substep a frame at rest) without the shadow. Target:
 //!   the push at most 10% of the substep.
 //!
+//! - `capture_frame`: everything a camera frame costs the CPU before the
+//!   solver on a frame that spawns: pixelize and segment the demo's frame,
+//!   the body's particles from the silhouette, the shadow's update; at
+//!   64x96 and at 256x384 (the finer bodies a GPU solver can hold). Target
+//!   at 256x384: 2 ms.
+//!
 //! `cargo bench --bench touch`; `RUTSUBO_BENCH_QUICK=1` for a short run.
 
 use capture::{DemoSource, FrameSource, PixelizeParams, Segmenter, Silhouette};
@@ -100,5 +106,34 @@ fn push(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, update, push);
+fn capture_frame(c: &mut Criterion) {
+    let mut g = group(c, "capture_frame");
+    let params = TouchParams::default();
+    for (cols, rows) in [(64, 96), (256, 384)] {
+        let mut demo = DemoSource::default();
+        let frames =
+            [6.0, 6.0 + 1.0 / 30.0].map(|t| demo.frame_at(t).expect("demo").expect("a frame"));
+        let mut seg = Segmenter::new(PixelizeParams {
+            cols,
+            rows,
+            ..Default::default()
+        });
+        let mut sph = Params::default();
+        sph.particle_spacing *= 64.0 / cols as f32;
+        let (mut touch, mut sil, mut k) = (Touch::default(), Silhouette::default(), 0u64);
+        g.bench_function(format!("{cols}x{rows}"), |bench| {
+            bench.iter(|| {
+                k += 1;
+                seg.process(&frames[(k % 2) as usize], &mut sil)
+                    .expect("a good frame");
+                let body = rutsubo::placement::body(&sil, &sph, 0.0);
+                touch.update(&sil, true, k as f64 / 30.0, &sph, &params);
+                std::hint::black_box(body.len())
+            })
+        });
+    }
+    g.finish();
+}
+
+criterion_group!(benches, update, push, capture_frame);
 criterion_main!(benches);

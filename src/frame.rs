@@ -180,6 +180,12 @@ impl Show {
         self.touch.solid()
     }
 
+    /// Where the simulation runs and why, once `sph.solver` (`auto`,
+    /// `gpu-flip`) made it a choice.
+    pub fn solver_choice(&self) -> Option<&str> {
+        self.tank.solver_choice()
+    }
+
     /// Name of the frame source in use.
     pub fn source_name(&self) -> &str {
         self.capture.source_name()

@@ -14,6 +14,8 @@ pub struct GpuSolvers {
     auto: Option<bool>,
     /// Whether the refusal of an explicit `gpu-flip` was said.
     refused: bool,
+    /// The last choice's line.
+    choice: Option<String>,
 }
 
 /// What `auto` or an explicit `gpu-flip` gets from the adapter wgpu opened
@@ -65,17 +67,19 @@ impl GpuSolvers {
                 None => {
                     let (use_gpu, line) = verdict(wanted, self.adapter());
                     log::info!("{line}");
+                    self.choice = Some(line);
                     self.auto = Some(use_gpu);
                     use_gpu
                 }
             },
-            SolverKind::GpuFlip if solver.kind() != SolverKind::GpuFlip => {
+            SolverKind::GpuFlip if solver.kind() != SolverKind::GpuFlip && !self.refused => {
                 let (use_gpu, line) = verdict(wanted, self.adapter());
                 if use_gpu {
                     log::info!("{line}");
                 } else if !std::mem::replace(&mut self.refused, true) {
                     log::warn!("{line}");
                 }
+                self.choice = Some(line);
                 use_gpu
             }
             _ => false,
@@ -86,6 +90,12 @@ impl GpuSolvers {
         {
             solver.install(SolverKind::GpuFlip, Box::new(GpuFlip::new(compute.clone())));
         }
+    }
+
+    /// The line that said where the simulation runs and why, once `auto` or
+    /// `gpu-flip` was decided.
+    pub fn choice(&self) -> Option<&str> {
+        self.choice.as_deref()
     }
 
     /// The adapter, opened the first time.

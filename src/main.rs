@@ -356,6 +356,9 @@ impl Live {
         let mut show = Show::new(config, self.source, self.fallback, mode);
         show.keep_journal(matches!(self.tape, Tape::Record(_)));
         eprintln!("rutsubo: source: {}", show.source_name());
+        if let Some(choice) = show.solver_choice() {
+            eprintln!("rutsubo: {choice}");
+        }
         let driver = Driver::new(clock).with_osc(self.osc).with_tape(self.tape);
         (show, driver)
     }

@@ -17,7 +17,11 @@ pub fn run(config: &Config, seconds: f32, dump_every: f32, out: &Path) -> Result
     let mut particles = config.scenario.build(&mut params);
     params.validate()?;
     let mut solver = sph_core::Solver::for_params(&params);
-    crate::gpu_solver::GpuSolvers::default().provide(&mut solver, &params);
+    let mut gpu = crate::gpu_solver::GpuSolvers::default();
+    gpu.provide(&mut solver, &params);
+    if let Some(choice) = gpu.choice() {
+        eprintln!("rutsubo: {choice}");
+    }
     let dt = config.show.frame_dt;
     let frames = (seconds / dt).round().max(1.0) as u64;
     let every = if dump_every > 0.0 {

@@ -36,14 +36,27 @@ impl Tank {
     /// An empty tank with room for `capacity` particles, solved as `sph`
     /// says, jelly linked as `springs` says.
     pub fn new(sph: &Params, springs: SpringParams, capacity: usize) -> Self {
-        Self {
+        Self::with_gpu(sph, springs, capacity, GpuSolvers::default())
+    }
+
+    /// [`Self::new`] with the GPU's solvers (its adapter) of an earlier tank.
+    fn with_gpu(sph: &Params, springs: SpringParams, capacity: usize, gpu: GpuSolvers) -> Self {
+        let mut tank = Self {
             particles: Particles::with_capacity(capacity),
             springs: Springs::new(springs),
             solver: Solver::for_params(sph),
             threads: None,
             frames: 0,
-            gpu: GpuSolvers::default(),
-        }
+            gpu,
+        };
+        tank.gpu.provide(&mut tank.solver, sph);
+        tank
+    }
+
+    /// Where the simulation runs and why, where `sph.solver` is `auto` or
+    /// `gpu-flip` (see [`GpuSolvers::choice`]).
+    pub fn solver_choice(&self) -> Option<&str> {
+        self.gpu.choice()
     }
 
     /// Runs the solver on a pool of its own with `threads` workers (0: one
@@ -173,9 +186,8 @@ impl Tank {
         let counters = std::mem::take(&mut self.solver.counters);
         let threads = self.threads;
         let gpu = std::mem::take(&mut self.gpu);
-        *self = Self::new(sph, springs, capacity);
+        *self = Self::with_gpu(sph, springs, capacity, gpu);
         self.solver.counters = counters;
-        self.gpu = gpu;
         if let Some(threads) = threads {
             self.set_threads(threads);
         }

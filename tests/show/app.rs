@@ -260,3 +260,50 @@ fn simulate_writes_identical_csvs_for_any_thread_count() {
     assert_eq!(one[0].iter().filter(|&&b| b == b'\n').count(), 2001);
     assert_eq!(one, two, "CSV dumps differ between 1 and 2 threads");
 }
+
+/// `rutsubo simulate` with `args`: its log (stderr) and its dump.
+fn simulate_dam_break(args: &[&str], dir: &str) -> (String, Vec<u8>) {
+    let out = std::env::temp_dir().join(format!("rutsubo-sim-{dir}-{}", std::process::id()));
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_rutsubo"))
+        .args(["simulate", "--scenario", "dam-break", "--particles", "2000"])
+        .args(["--seconds", "0.25", "--dump-every", "0", "--out"])
+        .arg(&out)
+        .args(args)
+        .output()
+        .unwrap();
+    let log = String::from_utf8_lossy(&o.stderr).to_string();
+    assert!(o.status.success(), "{log}");
+    let dump = std::fs::read(out.join("dump_0000.csv")).unwrap();
+    let _ = std::fs::remove_dir_all(&out);
+    (log, dump)
+}
+
+#[test]
+fn auto_says_which_solver_it_chose_and_why() {
+    let (log, _) = simulate_dam_break(&[], "auto");
+    let lines: Vec<&str> = log
+        .lines()
+        .filter(|l| l.starts_with("rutsubo: simulation: "))
+        .collect();
+    assert_eq!(lines.len(), 1, "{log}");
+    // Here the adapter is lavapipe (software) or there is none: the CPU.
+    assert!(
+        lines[0].contains("flip on the CPU (sph.solver = \"auto\": "),
+        "{}",
+        lines[0]
+    );
+}
+
+#[test]
+#[cfg_attr(
+    rutsubo_no_gpu,
+    ignore = "needs a graphics driver (Debian: mesa-vulkan-drivers, libvulkan1)"
+)]
+fn gpu_flip_runs_when_asked_and_gives_the_same_dump_twice() {
+    let set = ["--set", "sph.solver=\"gpu-flip\""];
+    let (log, one) = simulate_dam_break(&set, "gpu-one");
+    assert!(log.contains("simulation: gpu-flip on "), "{log}");
+    let (_, two) = simulate_dam_break(&set, "gpu-two");
+    assert_eq!(one, two, "two runs of gpu-flip differ");
+    assert_eq!(one.iter().filter(|&&b| b == b'\n').count(), 2001);
+}

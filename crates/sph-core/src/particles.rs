@@ -135,7 +135,12 @@ impl Particles {
     /// solver that keeps its particles elsewhere (on a GPU) copies its state
     /// back through it.
     pub fn state_mut(&mut self) -> (&mut [Vec2], &mut [Vec2], &mut [f32], &mut [f32]) {
-        (&mut self.pos, &mut self.vel, &mut self.density, &mut self.pressure)
+        (
+            &mut self.pos,
+            &mut self.vel,
+            &mut self.density,
+            &mut self.pressure,
+        )
     }
 
     /// Materials to edit in place (a body turned to jelly).

@@ -247,7 +247,11 @@ mod tests {
             assert_eq!(r.name, spelt);
             let mut params = Params::default();
             for c in r.controls {
-                assert!(c.key.starts_with(&format!("sph.{}.", r.section)), "{}", c.key);
+                assert!(
+                    c.key.starts_with(&format!("sph.{}.", r.section)),
+                    "{}",
+                    c.key
+                );
                 assert!(c.range.0 < c.range.1, "{}", c.key);
                 *(c.value)(&mut params) = c.range.1;
                 params
@@ -270,15 +274,25 @@ mod tests {
         params.solver = SolverKind::GpuFlip;
         let mut solver = Solver::for_params(&params);
         assert_eq!(solver.kind(), SolverKind::Flip);
-        assert_eq!(solver.wanted_from_outside(&params), Some(SolverKind::GpuFlip));
+        assert_eq!(
+            solver.wanted_from_outside(&params),
+            Some(SolverKind::GpuFlip)
+        );
         let mut particles = crate::scenario::settled_tank(&params, 0.1);
         solver.step_frame(&mut particles, &params, 1.0 / 60.0);
         assert_eq!(solver.kind(), SolverKind::Flip);
-        solver.install(SolverKind::GpuFlip, Box::new(crate::solvers::flip::Flip::default()));
+        solver.install(
+            SolverKind::GpuFlip,
+            Box::new(crate::solvers::flip::Flip::default()),
+        );
         assert_eq!(solver.wanted_from_outside(&params), None);
         params.solver = SolverKind::Auto;
         solver.step_frame(&mut particles, &params, 1.0 / 60.0);
-        assert_eq!(solver.kind(), SolverKind::GpuFlip, "auto is met by the GPU's FLIP");
+        assert_eq!(
+            solver.kind(),
+            SolverKind::GpuFlip,
+            "auto is met by the GPU's FLIP"
+        );
         params.solver = SolverKind::Wcsph;
         solver.step_frame(&mut particles, &params, 1.0 / 60.0);
         assert_eq!(solver.kind(), SolverKind::Wcsph);

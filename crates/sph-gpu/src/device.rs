@@ -215,10 +215,16 @@ mod tests {
     /// refused at start, the limit named.
     #[test]
     fn an_adapter_without_the_limits_is_refused_with_the_limit_named() {
-        let e = check_limits("old (IntegratedGpu, Gl)", &wgpu::Limits::downlevel_webgl2_defaults())
-            .unwrap_err();
+        let e = check_limits(
+            "old (IntegratedGpu, Gl)",
+            &wgpu::Limits::downlevel_webgl2_defaults(),
+        )
+        .unwrap_err();
         let text = e.to_string();
-        assert!(text.contains("max_storage_buffers_per_shader_stage"), "{text}");
+        assert!(
+            text.contains("max_storage_buffers_per_shader_stage"),
+            "{text}"
+        );
         assert!(text.contains("old (IntegratedGpu, Gl)"), "{text}");
         let mut enough = wgpu::Limits::default();
         enough.max_storage_buffers_per_shader_stage = STORAGE_BUFFERS;
