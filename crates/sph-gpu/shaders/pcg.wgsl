@@ -53,26 +53,20 @@ fn diag(c: u32) -> f32 {
     return cell_data[c].x;
 }
 
-// (A v)_c for a potential v that is zero off the fluid.
-fn apply_x(c: u32) -> f32 {
-    let i = c % sim.nx;
-    let j = c / sim.nx;
-    var a = diag(c) * x[c];
-    if (i > 0u) { a = a - u_faces[u_face(i, j)].z * x[c - 1u]; }
-    if (i + 1u < sim.nx) { a = a - u_faces[u_face(i + 1u, j)].z * x[c + 1u]; }
-    if (j > 0u) { a = a - v_faces[v_face(i, j)].z * x[c - sim.nx]; }
-    if (j + 1u < sim.ny) { a = a - v_faces[v_face(i, j + 1u)].z * x[c + sim.nx]; }
-    return a;
+// The potential x (of_x) or the direction p at cell c.
+fn at(c: u32, of_x: bool) -> f32 {
+    return select(p[c], x[c], of_x);
 }
 
-fn apply_p(c: u32) -> f32 {
+// (A v)_c for v = x (of_x) or p, zero off the fluid.
+fn apply_at(c: u32, of_x: bool) -> f32 {
     let i = c % sim.nx;
     let j = c / sim.nx;
-    var a = diag(c) * p[c];
-    if (i > 0u) { a = a - u_faces[u_face(i, j)].z * p[c - 1u]; }
-    if (i + 1u < sim.nx) { a = a - u_faces[u_face(i + 1u, j)].z * p[c + 1u]; }
-    if (j > 0u) { a = a - v_faces[v_face(i, j)].z * p[c - sim.nx]; }
-    if (j + 1u < sim.ny) { a = a - v_faces[v_face(i, j + 1u)].z * p[c + sim.nx]; }
+    var a = diag(c) * at(c, of_x);
+    if (i > 0u) { a = a - u_faces[u_face(i, j)].z * at(c - 1u, of_x); }
+    if (i + 1u < sim.nx) { a = a - u_faces[u_face(i + 1u, j)].z * at(c + 1u, of_x); }
+    if (j > 0u) { a = a - v_faces[v_face(i, j)].z * at(c - sim.nx, of_x); }
+    if (j + 1u < sim.ny) { a = a - v_faces[v_face(i, j + 1u)].z * at(c + sim.nx, of_x); }
     return a;
 }
 
@@ -147,7 +141,7 @@ fn residual(@builtin(global_invocation_id) id: vec3<u32>) {
     if (c < sim.nx * sim.ny) {
         var res = 0.0;
         if (diag(c) > 0.0) {
-            res = cell_data[c][solve.lane] - apply_x(c);
+            res = cell_data[c][solve.lane] - apply_at(c, true);
         }
         r[c] = res;
     }
@@ -185,7 +179,7 @@ fn apply(
     let c = id.x;
     var s = 0.0;
     if (old.y > solve.tolerance && c < sim.nx * sim.ny && diag(c) > 0.0) {
-        let a = apply_p(c);
+        let a = apply_at(c, false);
         ap[c] = a;
         s = p[c] * a;
     }

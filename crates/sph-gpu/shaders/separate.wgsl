@@ -25,6 +25,21 @@ fn count(@builtin(global_invocation_id) id: vec3<u32>) {
     }
 }
 
+// The workgroup's inclusive prefix sum of each thread's `own`, into scan.
+fn scan_workgroup(lid: u32, own: u32) {
+    scan[lid] = own;
+    workgroupBarrier();
+    for (var step = 1u; step < WG; step = step * 2u) {
+        var add = 0u;
+        if (lid >= step) {
+            add = scan[lid - step];
+        }
+        workgroupBarrier();
+        scan[lid] = scan[lid] + add;
+        workgroupBarrier();
+    }
+}
+
 // Exclusive prefix sums of the counts inside each block of 256 cells, and
 // each block's total.
 @compute @workgroup_size(256)
@@ -38,17 +53,7 @@ fn scan_blocks(
     if (c < sim.nx * sim.ny) {
         own = atomicLoad(&counts[c]);
     }
-    scan[lid] = own;
-    workgroupBarrier();
-    for (var step = 1u; step < WG; step = step * 2u) {
-        var add = 0u;
-        if (lid >= step) {
-            add = scan[lid - step];
-        }
-        workgroupBarrier();
-        scan[lid] = scan[lid] + add;
-        workgroupBarrier();
-    }
+    scan_workgroup(lid, own);
     if (c < sim.nx * sim.ny) {
         starts[c] = scan[lid] - own;
     }
@@ -66,17 +71,7 @@ fn scan_sums(@builtin(local_invocation_index) lid: u32) {
         if (base + lid < sim.groups) {
             own = block_sums[base + lid];
         }
-        scan[lid] = own;
-        workgroupBarrier();
-        for (var step = 1u; step < WG; step = step * 2u) {
-            var add = 0u;
-            if (lid >= step) {
-                add = scan[lid - step];
-            }
-            workgroupBarrier();
-            scan[lid] = scan[lid] + add;
-            workgroupBarrier();
-        }
+        scan_workgroup(lid, own);
         if (base + lid < sim.groups) {
             block_sums[base + lid] = carry + scan[lid] - own;
         }
