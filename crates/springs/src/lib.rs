@@ -55,14 +55,19 @@ pub struct SpringParams {
 
 impl Default for SpringParams {
     fn default() -> Self {
-        // Tearing is on: a jelly that hits the floor hard splits into chunks,
-        // which reads as jelly; at 1.0 a link must double in length first.
-        // 60 Hz holds a body of visitor size at real gravity (its width
-        // within 20% after landing); 40 Hz did at the old slow motion.
+        // 80 Hz: a body 30 cm tall dropped from 1 m squashes to 63% of its
+        // height and wobbles back to within 2% of its height at rest
+        // (springs' `a_dropped_body_squashes_and_springs_back`), and sags 4%
+        // lying on the floor, at FLIP's three substeps a frame with jelly.
+        // 60 Hz sags 5.5% and tears in that drop; 40 Hz (two substeps) sags
+        // 11% and falls apart; 100 Hz takes four substeps.
+        // Tearing is on: a jelly that hits the floor harder splits into
+        // chunks; at 1.5 a link must stretch to 2.5 times its length first
+        // (at 1.0 the 1 m drop tore 2% of the links).
         Self {
             link_radius: 1.5,
-            stiffness: Stiffness::FrequencyHz(60.0),
-            tear_strain: 1.0,
+            stiffness: Stiffness::FrequencyHz(80.0),
+            tear_strain: 1.5,
         }
     }
 }

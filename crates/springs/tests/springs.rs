@@ -392,3 +392,72 @@ fn a_jelly_body_floats_or_sinks_by_its_density() {
         "heights {heavy:.3} < {neutral:.3} < {light:.3} m expected"
     );
 }
+
+/// Heights [m] of a 20 x 30 jelly body (30 cm tall) with its bottom row at
+/// `bottom` [m], once at the start and then after each frame for `frames`
+/// frames (FLIP at real gravity), and its links (left, at the start).
+fn heights_of_a_body(bottom: f32, frames: usize) -> (Vec<f32>, usize, usize) {
+    let mut params = Params::default();
+    params.tank = Tank {
+        width: 1.0,
+        height: 1.6,
+    };
+    let s = params.particle_spacing;
+    let mut p = Particles::default();
+    let r = body(&mut p, Vec2::new(0.4, bottom), 20, 600, s, Material::Jelly);
+    let mut springs = Springs::new(SpringParams::default());
+    springs.link_body(&p, r.clone(), s);
+    let links = springs.links().len();
+    let height = |p: &Particles| {
+        let (lo, hi) = p.pos()[r.clone()]
+            .iter()
+            .fold((f32::MAX, f32::MIN), |(lo, hi), q| (lo.min(q.y), hi.max(q.y)));
+        hi - lo
+    };
+    let mut solver = Solver::for_params(&params);
+    let mut heights = vec![height(&p)];
+    for _ in 0..frames {
+        solver.step_frame_with(&mut p, &params, 1.0 / 60.0, &mut springs);
+        springs.tear(&p);
+        heights.push(height(&p));
+    }
+    (heights, springs.links().len(), links)
+}
+
+#[test]
+fn a_dropped_body_squashes_and_springs_back() {
+    // Its height at rest: the same body set on the floor, after 1.5 s.
+    let (lying, _, _) = heights_of_a_body(0.005, 120);
+    let rest = lying[90..].iter().sum::<f32>() / lying[90..].len() as f32;
+    // Dropped from 1 m it lands after sqrt(2 / g) = 0.45 s.
+    let (h, left, links) = heights_of_a_body(1.0, 150);
+    let land = 27;
+    let lowest = h[land..land + 30].iter().copied().fold(f32::MAX, f32::min);
+    let back = &h[land + 90..];
+    let worst = back
+        .iter()
+        .map(|x| (x / rest - 1.0).abs())
+        .fold(0.0, f32::max);
+    eprintln!(
+        "spawned {:.3} m, at rest {rest:.3} m; landing squashed it to {lowest:.3} m; \
+         1.5 s after landing within {:.1}% of rest; links {left} of {links}",
+        h[0],
+        100.0 * worst
+    );
+    assert!(
+        lowest < 0.9 * rest,
+        "the landing squashed the body only to {lowest:.3} m of {rest:.3} m"
+    );
+    assert!(
+        worst < 0.05,
+        "1.5 s after landing the body's height is off its rest height by {:.1}%",
+        100.0 * worst
+    );
+    assert_eq!(left, links, "the landing tore links");
+    // Lying on the floor it keeps its height within the sag of its weight.
+    assert!(
+        rest > 0.9 * h[0],
+        "lying on the floor the body sagged from {:.3} m to {rest:.3} m",
+        h[0]
+    );
+}
