@@ -11,14 +11,19 @@
 //!
 //! Writes `target/curve/curve.csv` and `target/curve/curve.svg` and prints
 //! where, with the counts at which the full frame falls to 60, 30 and 10 fps.
-//! `RUTSUBO_BENCH_QUICK=1` measures fewer counts and frames.
+//!
+//! Then the cost of drawing each style (`view.style`) alone: a settled pool
+//! of 10,000, 50,000 and 200,000 particles drawn at 1280 x 720 and
+//! 1920 x 1080 and read back, the median of the frames, written to
+//! `target/curve/styles.csv` (`cargo bench --bench curve -- styles` measures
+//! only this). `RUTSUBO_BENCH_QUICK=1` measures fewer counts and frames.
 
 mod common;
 
 use capture::{CaptureError, Frame, FrameSource};
 use common::{filter_words, median, names};
 use plotters::prelude::*;
-use render::{Gpu, Offscreen};
+use render::{DrawStyle, Gpu, Offscreen, ViewStyle};
 use rutsubo::{CaptureMode, Config, Show, SpawnPolicy};
 use sph_core::{Params, scenario};
 use std::path::PathBuf;
@@ -304,8 +309,72 @@ fn draw(path: &std::path::Path, points: &[Point], machine: &str) -> Result<(), S
     root.present().map_err(|e| e.to_string())
 }
 
+/// The median time [ms] to draw `n` particles of a settled pool in `style`
+/// into a target of `size` and read it back.
+fn style_cost(gpu: &Gpu, style: DrawStyle, size: (u32, u32), n: usize, quick: bool) -> f64 {
+    let config = Config::default();
+    let mut params = config.sph;
+    let particles = scenario::settled_tank_with(&mut params, n);
+    let mut instances = Vec::new();
+    let radius = config.show.particle_radius * params.particle_spacing;
+    rutsubo::view::push_particles(&particles, radius, &mut instances);
+    let view = ViewStyle {
+        style,
+        ..config.view
+    };
+    let tank = [params.tank.width, params.tank.height];
+    let mut pipeline = Offscreen::pipeline(gpu);
+    let target = Offscreen::new(gpu, size.0, size.1);
+    let (warmup, frames) = if quick { (1, 3) } else { (2, 9) };
+    let mut ms = Vec::new();
+    for f in 0..warmup + frames {
+        let t = Instant::now();
+        if let Err(e) = target.render(gpu, &mut pipeline, tank, &view, &instances) {
+            panic!("drawing {n} particles as {}: {e}", style.name());
+        }
+        if f >= warmup {
+            ms.push(t.elapsed().as_secs_f64() * 1e3);
+        }
+    }
+    median(&mut ms)
+}
+
+/// Every style's drawing cost at each size and count, printed and written
+/// to `styles.csv` in `dir`.
+fn style_costs(gpu: &Gpu, adapter: &str, dir: &std::path::Path, quick: bool) {
+    let mut text = String::from("adapter,width,height,particles,style,render_ms\n");
+    for size in [(1280, 720), (1920, 1080)] {
+        for n in [10_000, 50_000, 200_000] {
+            let costs = DrawStyle::ALL.map(|style| (style, style_cost(gpu, style, size, n, quick)));
+            let line: Vec<String> = costs
+                .iter()
+                .map(|(style, ms)| format!("{} {ms:.2} ms", style.name()))
+                .collect();
+            eprintln!(
+                "styles: {}x{} {n:>7} particles: {} (drawn and read back)",
+                size.0,
+                size.1,
+                line.join(", ")
+            );
+            for (style, ms) in costs {
+                text += &format!(
+                    "\"{adapter}\",{},{},{n},{},{ms:.3}\n",
+                    size.0,
+                    size.1,
+                    style.name()
+                );
+            }
+        }
+    }
+    let csv = dir.join("styles.csv");
+    std::fs::write(&csv, text).unwrap_or_else(|e| panic!("{}: {e}", csv.display()));
+    println!("styles: wrote {}", csv.display());
+}
+
 fn main() {
-    if !names(&filter_words(), "curve") {
+    let words = filter_words();
+    let (curve, styles) = (names(&words, "curve"), names(&words, "curve-styles"));
+    if !curve && !styles {
         return;
     }
     let quick = std::env::var_os("RUTSUBO_BENCH_QUICK").is_some();
@@ -330,6 +399,17 @@ fn main() {
         SIZE.1
     );
     eprintln!("curve: {machine}{}", if quick { " (quick)" } else { "" });
+    let dir = out_dir();
+    if let Err(e) = std::fs::create_dir_all(&dir) {
+        panic!("{}: {e}", dir.display());
+    }
+    if !curve {
+        match &gpu {
+            Some(g) => style_costs(g, &adapter, &dir, quick),
+            None => eprintln!("styles: no adapter, nothing to draw"),
+        }
+        return;
+    }
     let counts: Vec<usize> = if quick {
         vec![1_000, 4_000, 16_000, 64_000, 256_000]
     } else {
@@ -362,10 +442,6 @@ fn main() {
             mine.push(p);
         }
         points.extend(mine);
-    }
-    let dir = out_dir();
-    if let Err(e) = std::fs::create_dir_all(&dir) {
-        panic!("{}: {e}", dir.display());
     }
     let csv = dir.join("curve.csv");
     let svg = dir.join("curve.svg");
@@ -400,4 +476,7 @@ fn main() {
         );
     }
     println!("curve: wrote {} and {}", csv.display(), svg.display());
+    if let Some(g) = &gpu {
+        style_costs(g, &adapter, &dir, quick);
+    }
 }

@@ -271,6 +271,23 @@ pub struct Config {
     pub scenario: sph_core::Scenario,
 }
 
+/// Checks the view's numbers (its colours are clamped when drawn; its
+/// style is one of the names or the file is refused as it is read).
+fn validate_view(view: &render::ViewStyle) -> Result<(), ParamError> {
+    check(
+        "view.outline_width",
+        view.outline_width,
+        view.outline_width >= 0.0,
+        "must be zero (none) or positive",
+    )?;
+    check(
+        "view.highlight",
+        view.highlight,
+        (0.0..=1.0).contains(&view.highlight),
+        "must lie in 0..=1",
+    )
+}
+
 /// A configuration problem, with where it came from.
 #[derive(Debug, thiserror::Error)]
 #[error("{0}")]
@@ -337,6 +354,7 @@ impl Config {
         self.scenario
             .validate()
             .map_err(|e| ConfigError(e.to_string()))?;
+        validate_view(&self.view).map_err(|e| ConfigError(e.to_string()))?;
         Ok(())
     }
 

@@ -8,6 +8,7 @@
 //! | `/rutsubo/clear` | | clears the tank |
 //! | `/rutsubo/mode` | `water`, `jelly` or `mixed` | material of the next bodies |
 //! | `/rutsubo/pause` | none (toggle), or 1 / 0, true / false | pauses or resumes |
+//! | `/rutsubo/style` | `liquid` or `hexagons` | how the particles are drawn (`view.style`) |
 //! | `/rutsubo/set` | key, value (or one `key=value` string) | any config key, validated as `--set` is |
 //!
 //! Bundles are opened. A malformed packet, an unknown address or a bad value
@@ -117,6 +118,10 @@ fn command(m: &OscMessage) -> Result<Command, OscError> {
             [OscType::Int(i)] => Ok(Command::Pause(Some(*i != 0))),
             [OscType::Float(f)] => Ok(Command::Pause(Some(*f != 0.0))),
             _ => Err(takes("nothing (toggle), or 1 / 0")),
+        },
+        "/rutsubo/style" => match args.as_slice() {
+            [OscType::String(s)] => Ok(Command::Set(format!("view.style={s}"))),
+            _ => Err(takes("one string: liquid or hexagons")),
         },
         "/rutsubo/set" => match args.as_slice() {
             [OscType::String(kv)] if kv.contains('=') => Ok(Command::Set(kv.clone())),
@@ -373,6 +378,19 @@ mod tests {
             ))
             .unwrap(),
             [Command::Set("show.mode=water".into())]
+        );
+        assert_eq!(
+            parse(&packet(
+                "/rutsubo/style",
+                vec![OscType::String("hexagons".into())]
+            ))
+            .unwrap(),
+            [Command::Set("view.style=hexagons".into())]
+        );
+        let err = parse(&packet("/rutsubo/style", vec![OscType::Int(2)])).unwrap_err();
+        assert_eq!(
+            err.to_string(),
+            "/rutsubo/style takes one string: liquid or hexagons"
         );
         let err = parse(&packet(
             "/rutsubo/mode",

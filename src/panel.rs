@@ -360,6 +360,15 @@ fn widgets(ui: &mut egui::Ui, c: &mut Config) -> egui::Response {
         ui.label("shadow colour");
         ui.color_edit_button_rgb(&mut c.touch.shadow_color);
     });
+    ui.horizontal(|ui| {
+        ui.label("style");
+        for style in render::DrawStyle::ALL {
+            ui.radio_value(&mut c.view.style, style, style.name());
+        }
+    });
+    if c.view.style == render::DrawStyle::Liquid {
+        ui.add(egui::Slider::new(&mut c.view.highlight, 0.0..=1.0).text("surface highlight"));
+    }
     touch
 }
 

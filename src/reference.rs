@@ -305,6 +305,18 @@ pub const KEYS: &[KeyDoc] = &[
         ">= 0",
     ),
     k(
+        "view.style",
+        "how the particles are drawn (panel, OSC /rutsubo/style)",
+        "",
+        "\"liquid\" (water as one smooth liquid, colours mixing where bodies meet) or \"hexagons\" (each particle a hexagon, as the paper drew them)",
+    ),
+    k(
+        "view.highlight",
+        "the liquid style's surface highlight: how far the water's rim is lightened towards white",
+        "",
+        "0 (none) ..= 1",
+    ),
+    k(
         "show.mode",
         "material of new bodies (keys 1, 2, 3)",
         "",

@@ -41,7 +41,8 @@ pub fn push_shadow(
     };
     let a = touch.shadow_opacity;
     let mix = |k: usize| quantize(view.background[k] * (1.0 - a) + touch.shadow_color[k] * a);
-    let color = [mix(0), mix(1), mix(2), 255];
+    // Weight 0: a hexagon in every style, never part of the water.
+    let color = [mix(0), mix(1), mix(2), 0];
     let radius = radius.max(0.6 * cell);
     for (c, &phi) in solid.distances().iter().enumerate() {
         if phi < 0.0 && -phi < edge {

@@ -83,6 +83,14 @@ fn commands_sent_over_udp_reach_the_show_and_bad_ones_are_refused() {
         s.config().show.spawn_interval == 2.5
     });
 
+    send(
+        to,
+        &message("/rutsubo/style", vec![OscType::String("hexagons".into())]),
+    );
+    until(&mut listener, &mut show, &mut frame, |_, s| {
+        s.config().view.style == render::DrawStyle::Hexagons
+    });
+
     // Pause and clear in one bundle: both happen.
     let bundle = OscPacket::Bundle(OscBundle {
         timetag: OscTime {
@@ -122,7 +130,11 @@ fn commands_sent_over_udp_reach_the_show_and_bad_ones_are_refused() {
             vec![OscType::String("show.nonsense".into()), OscType::Int(3)],
         ),
     );
-    until(&mut listener, &mut show, &mut frame, |l, _| l.refused >= 4);
+    send(
+        to,
+        &message("/rutsubo/style", vec![OscType::String("confetti".into())]),
+    );
+    until(&mut listener, &mut show, &mut frame, |l, _| l.refused >= 5);
     assert_eq!(show.config(), &before);
     // Resume: the show goes on.
     send(to, &message("/rutsubo/pause", vec![]));

@@ -1,10 +1,10 @@
 //! The two kinds of GPU buffer every pipeline here uses: one uniform block
-//! for the vertex stage (group 0, binding 0) and a growable instance buffer
+//! for the vertex and fragment stages (group 0, binding 0) and a growable instance buffer
 //! rewritten in place each frame.
 
 use std::marker::PhantomData;
 
-/// A vertex-stage uniform buffer with its layout and bind group.
+/// A uniform buffer for both stages, with its layout and bind group.
 #[derive(Debug)]
 pub(crate) struct Uniform {
     pub layout: wgpu::BindGroupLayout,
@@ -19,7 +19,7 @@ impl Uniform {
             label: Some(label),
             entries: &[wgpu::BindGroupLayoutEntry {
                 binding: 0,
-                visibility: wgpu::ShaderStages::VERTEX,
+                visibility: wgpu::ShaderStages::VERTEX_FRAGMENT,
                 ty: wgpu::BindingType::Buffer {
                     ty: wgpu::BufferBindingType::Uniform,
                     has_dynamic_offset: false,

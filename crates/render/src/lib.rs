@@ -1,13 +1,15 @@
-//! The renderer: every particle an unshaded hexagon (paper section 3), all
-//! of them in one instanced draw call, onto a window surface or an
-//! offscreen texture that can be read back as an RGBA image.
+//! The renderer: the particles in the style the view names (unshaded
+//! hexagons as in paper section 3, or a continuous liquid), from one
+//! instance buffer, onto a window surface or an offscreen texture that can
+//! be read back as an RGBA image.
 //!
 //! The renderer knows nothing of SPH: it takes positions, radii and colours
-//! in tank coordinates. A second look (a smoothed surface, metaballs) would be
-//! another pipeline beside [`ParticlePipeline`] drawing the same instances.
+//! in tank coordinates. A style is a pipeline inside [`ParticlePipeline`]
+//! drawing the same instances.
 
 mod buffers;
 mod gpu;
+mod liquid;
 mod offscreen;
 mod pipeline;
 mod text;
@@ -16,7 +18,7 @@ mod window;
 
 pub use gpu::{Gpu, RenderError};
 pub use offscreen::Offscreen;
-pub use pipeline::{ParticleInstance, ParticlePipeline, ViewStyle};
+pub use pipeline::{DrawStyle, ParticleInstance, ParticlePipeline, ViewStyle};
 pub use text::{TextOverlay, TextRect, layout as layout_text};
 pub use ui::{UiFrame, UiLayer};
 pub use window::{WindowTarget, pick_format};

@@ -1,7 +1,10 @@
-//! The hexagon pipeline: one mesh, one growable instance buffer rewritten in
-//! place each frame, one draw call.
+//! The particle pipeline: one growable instance buffer rewritten in place
+//! each frame, drawn in the style the view names: hexagons (one mesh, one
+//! draw call) or liquid (a field splatted at half resolution, then one
+//! full-screen pass; see `liquid.rs`).
 
 use crate::buffers::{InstanceBuffer, Uniform};
+use crate::liquid::{Liquid, field_size};
 use bytemuck::{Pod, Zeroable};
 use wgpu::util::DeviceExt;
 
@@ -13,8 +16,36 @@ pub struct ParticleInstance {
     pub pos: [f32; 2],
     /// Circumradius of the hexagon [m].
     pub radius: f32,
-    /// sRGB-encoded colour, RGBA8.
+    /// sRGB-encoded colour, RGBA8. The alpha byte is the instance's weight
+    /// in the liquid style's water: 255 for a particle, 0 for what is drawn
+    /// as a hexagon in every style (the visitor's shadow). Drawn colours are
+    /// opaque either way.
     pub color: [u8; 4],
+}
+
+/// How the particles are drawn (`view.style`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum DrawStyle {
+    /// Every particle an unshaded hexagon, as the paper drew them.
+    Hexagons,
+    /// The particles as one continuous liquid: a smooth surface, no gaps
+    /// inside, colours mixing where bodies meet.
+    #[default]
+    Liquid,
+}
+
+impl DrawStyle {
+    /// Every style, in the order the panel offers them.
+    pub const ALL: [DrawStyle; 2] = [DrawStyle::Hexagons, DrawStyle::Liquid];
+
+    /// The name `view.style` takes.
+    pub fn name(self) -> &'static str {
+        match self {
+            DrawStyle::Hexagons => "hexagons",
+            DrawStyle::Liquid => "liquid",
+        }
+    }
 }
 
 /// How the tank is framed.
@@ -29,6 +60,11 @@ pub struct ViewStyle {
     pub outline: [f32; 4],
     /// Outline width [m]; 0 draws none.
     pub outline_width: f32,
+    /// How the particles are drawn.
+    pub style: DrawStyle,
+    /// The liquid style's surface highlight: how far the water's rim is
+    /// lightened towards white, 0 (none) ..= 1.
+    pub highlight: f32,
 }
 
 impl Default for ViewStyle {
@@ -38,9 +74,21 @@ impl Default for ViewStyle {
             margin: [0.0, 0.0, 0.0, 1.0],
             outline: [0.35, 0.35, 0.4, 1.0],
             outline_width: 0.01,
+            style: DrawStyle::default(),
+            highlight: 0.25,
         }
     }
 }
+
+/// The liquid style's bump radius in instance radii: with the show's
+/// hexagons (0.62 particle spacings) two spacings, wide enough that a
+/// pool's field has no holes where FLIP's particles lie unevenly.
+const SPLAT_RADII: f32 = 3.2;
+
+/// Where the water's soft edge starts and ends, in field weight: a lone
+/// particle (weight 1 at its centre) still shows as a drop about a spacing
+/// across, while the inside of a pool (about 4) is water throughout.
+const EDGE: (f32, f32) = (0.45, 0.9);
 
 #[repr(C)]
 #[derive(Clone, Copy, Pod, Zeroable)]
@@ -51,7 +99,9 @@ struct ViewUniform {
     outline: [f32; 4],
     tank: [f32; 2],
     outline_width: f32,
-    _pad: f32,
+    solids_only: f32,
+    liquid: [f32; 4],
+    screen: [f32; 4],
 }
 
 /// Flat-topped unit hexagon as six triangles around the centre.
@@ -65,7 +115,7 @@ fn hexagon() -> Vec<[f32; 2]> {
         .collect()
 }
 
-/// The pipeline and its buffers.
+/// The pipelines and their buffers.
 #[derive(Debug)]
 pub struct ParticlePipeline {
     hex: wgpu::RenderPipeline,
@@ -73,6 +123,7 @@ pub struct ParticlePipeline {
     mesh: wgpu::Buffer,
     instances: InstanceBuffer<ParticleInstance>,
     uniform: Uniform,
+    liquid: Liquid,
     /// Format of the targets this pipeline draws into.
     pub format: wgpu::TextureFormat,
 }
@@ -118,19 +169,21 @@ impl ParticlePipeline {
                 cache: None,
             })
         };
+        let instance_layout = wgpu::VertexBufferLayout {
+            array_stride: std::mem::size_of::<ParticleInstance>() as u64,
+            step_mode: wgpu::VertexStepMode::Instance,
+            attributes: &wgpu::vertex_attr_array![1 => Float32x2, 2 => Float32, 3 => Unorm8x4],
+        };
         let hex_layouts = [
             Some(wgpu::VertexBufferLayout {
                 array_stride: 8,
                 step_mode: wgpu::VertexStepMode::Vertex,
                 attributes: &wgpu::vertex_attr_array![0 => Float32x2],
             }),
-            Some(wgpu::VertexBufferLayout {
-                array_stride: std::mem::size_of::<ParticleInstance>() as u64,
-                step_mode: wgpu::VertexStepMode::Instance,
-                attributes: &wgpu::vertex_attr_array![1 => Float32x2, 2 => Float32, 3 => Unorm8x4],
-            }),
+            Some(instance_layout.clone()),
         ];
         let hex = make("hexagons", "vs_hex", &hex_layouts);
+        let liquid = Liquid::new(device, &shader, &uniform, instance_layout, format);
         let rect = make("tank", "vs_rect", &[]);
         let mesh = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
             label: Some("hexagon"),
@@ -143,6 +196,7 @@ impl ParticlePipeline {
             mesh,
             instances: InstanceBuffer::new(device, "particle instances", INITIAL_CAPACITY),
             uniform,
+            liquid,
             format,
         }
     }
@@ -172,6 +226,17 @@ impl ParticlePipeline {
             0,
             bytemuck::bytes_of(&view_uniform(size, tank, style)),
         );
+        let liquid = style.style == DrawStyle::Liquid;
+        if liquid {
+            self.liquid.splat(
+                device,
+                encoder,
+                size,
+                &self.uniform,
+                &self.instances.buffer,
+                particles.len() as u32,
+            );
+        }
         let [r, g, b, a] = style.margin.map(f64::from);
         let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
             label: Some("tank"),
@@ -195,6 +260,9 @@ impl ParticlePipeline {
             pass.set_vertex_buffer(0, self.mesh.slice(..));
             pass.set_vertex_buffer(1, self.instances.buffer.slice(..));
             pass.draw(0..18, 0..particles.len() as u32);
+        }
+        if liquid {
+            self.liquid.composite(&mut pass, &self.uniform);
         }
     }
 }
@@ -232,6 +300,11 @@ fn view_uniform(size: (u32, u32), tank: [f32; 2], style: &ViewStyle) -> ViewUnif
         outline: style.outline,
         tank,
         outline_width: style.outline_width,
-        _pad: 0.0,
+        solids_only: f32::from(u8::from(style.style != DrawStyle::Hexagons)),
+        liquid: [SPLAT_RADII, EDGE.0, EDGE.1, style.highlight],
+        screen: {
+            let (fw, fh) = field_size(size);
+            [w, h, fw as f32, fh as f32]
+        },
     }
 }

@@ -1,8 +1,9 @@
 //! Offscreen rendering on whatever adapter wgpu offers (lavapipe in CI):
-//! pixels at centres, background far away, hexagon area, a golden image,
-//! a growing instance buffer and resized targets.
+//! pixels at centres, background far away, hexagon area, golden images of
+//! each style, the liquid's gaps and colours, a growing instance buffer and
+//! resized targets.
 
-use render::{Gpu, Offscreen, ParticleInstance, ViewStyle, layout_text};
+use render::{DrawStyle, Gpu, Offscreen, ParticleInstance, ViewStyle, layout_text};
 use std::path::Path;
 
 /// The GPU: the build found a driver (see the workspace's `build.rs`), or
@@ -18,6 +19,8 @@ const STYLE: ViewStyle = ViewStyle {
     margin: [0.0, 0.0, 1.0, 1.0],
     outline: [1.0; 4],
     outline_width: 0.0,
+    style: DrawStyle::Hexagons,
+    highlight: 0.0,
 };
 
 fn px(img: &image::RgbaImage, x: u32, y: u32) -> [u8; 4] {
@@ -111,31 +114,41 @@ fn scene() -> Vec<ParticleInstance> {
         .collect()
 }
 
-#[test]
-#[cfg_attr(
-    rutsubo_no_gpu,
-    ignore = "needs a graphics driver (Debian: mesa-vulkan-drivers, libvulkan1)"
-)]
-fn golden_image() {
-    let gpu = gpu();
-    let mut pipe = Offscreen::pipeline(&gpu);
-    let style = ViewStyle::default();
-    let img = Offscreen::new(&gpu, 320, 240)
-        .render(&gpu, &mut pipe, [4.0, 3.0], &style, &scene())
-        .unwrap();
+/// Whether `RUTSUBO_UPDATE_GOLDEN` asks for new references.
+fn updating() -> bool {
+    std::env::var_os("RUTSUBO_UPDATE_GOLDEN").is_some()
+}
+
+/// A test that wrote references fails: comparing a reference with itself
+/// would prove nothing.
+fn fail_if_updated() {
+    assert!(
+        !updating(),
+        "wrote the references; run again without RUTSUBO_UPDATE_GOLDEN to test against them"
+    );
+}
+
+/// Compares `img` with `tests/golden/{name}.png` by the mean over pixels of
+/// the largest channel difference; writes `{name}.actual.png` and
+/// `{name}.diff.png` beside it when that exceeds one level. With
+/// `RUTSUBO_UPDATE_GOLDEN` set it writes the reference instead.
+fn compare_with_golden(name: &str, img: &image::RgbaImage) {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/golden");
-    let reference = dir.join("scene.png");
-    if std::env::var_os("RUTSUBO_UPDATE_GOLDEN").is_some() {
-        // Comparing the new reference with itself would prove nothing.
+    let reference = dir.join(format!("{name}.png"));
+    if updating() {
         img.save(&reference).unwrap();
-        panic!(
-            "wrote {}; run again without RUTSUBO_UPDATE_GOLDEN to test against it",
-            reference.display()
-        );
+        eprintln!("wrote {}", reference.display());
+        return;
     }
     let want = image::open(&reference)
-        .expect("tests/golden/scene.png (RUTSUBO_UPDATE_GOLDEN=1 writes it)")
+        .unwrap_or_else(|e| {
+            panic!(
+                "{}: {e} (RUTSUBO_UPDATE_GOLDEN=1 writes it)",
+                reference.display()
+            )
+        })
         .to_rgba8();
+    assert_eq!(img.dimensions(), want.dimensions(), "{name}: size");
     let mut diff = image::RgbaImage::new(img.width(), img.height());
     let mut total = 0u64;
     for (x, y, p) in img.enumerate_pixels() {
@@ -148,16 +161,194 @@ fn golden_image() {
         diff.put_pixel(x, y, image::Rgba([d.min(255) as u8, 0, 0, 255]));
     }
     let mean = total as f64 / (img.width() * img.height()) as f64;
-    // Adapters may differ on which edge pixels a triangle covers; a mean
-    // error of 1 level allows ~1% of pixels to flip while catching any real change.
+    // Adapters may differ on which edge pixels a triangle covers and in the
+    // last bits of half floats; a mean error of 1 level allows ~1% of
+    // pixels to flip while catching any real change.
     if mean > 1.0 {
-        img.save(dir.join("scene.actual.png")).unwrap();
-        diff.save(dir.join("scene.diff.png")).unwrap();
+        img.save(dir.join(format!("{name}.actual.png"))).unwrap();
+        diff.save(dir.join(format!("{name}.diff.png"))).unwrap();
         panic!(
-            "mean error {mean:.3} against {}; see scene.actual.png and scene.diff.png",
+            "mean error {mean:.3} against {}; see {name}.actual.png and {name}.diff.png",
             reference.display()
         );
     }
+}
+
+#[test]
+#[cfg_attr(
+    rutsubo_no_gpu,
+    ignore = "needs a graphics driver (Debian: mesa-vulkan-drivers, libvulkan1)"
+)]
+fn golden_image() {
+    let gpu = gpu();
+    let mut pipe = Offscreen::pipeline(&gpu);
+    let style = ViewStyle {
+        style: DrawStyle::Hexagons,
+        ..ViewStyle::default()
+    };
+    let img = Offscreen::new(&gpu, 320, 240)
+        .render(&gpu, &mut pipe, [4.0, 3.0], &style, &scene())
+        .unwrap();
+    compare_with_golden("scene", &img);
+    fail_if_updated();
+}
+
+/// Particle spacing of [`pool`] [m] and its hexagons' radius, as the show
+/// draws them (0.62 spacings).
+const SPACING: f32 = 0.04;
+const RADIUS: f32 = 0.62 * SPACING;
+const RED: [u8; 4] = [230, 40, 30, 255];
+const TEAL: [u8; 4] = [20, 170, 200, 255];
+
+/// Two bodies of water side by side on a 4 x 3 m floor, the left red and
+/// the right teal, meeting in the middle (their particles jittered as a
+/// settled FLIP pool's are), a few drops above them, and a shadow (weight
+/// 0) standing above the pool.
+fn pool() -> Vec<ParticleInstance> {
+    let mut out: Vec<ParticleInstance> = (0..36)
+        .flat_map(|row| (0..12).map(move |col| (row, col)))
+        .map(|(row, col)| ParticleInstance {
+            pos: [1.2 + 0.25 * col as f32, 1.6 + 0.1 * row as f32],
+            radius: 0.06,
+            color: [90, 90, 110, 0],
+        })
+        .collect();
+    for row in 0..25 {
+        for col in 0..100 {
+            let k = (row * 100 + col) as f32;
+            let jitter = [(k * 0.618).fract() - 0.5, (k * 0.382).fract() - 0.5];
+            let x = SPACING * (col as f32 + 0.5 + 0.3 * jitter[0]);
+            let color = if col < 50 { RED } else { TEAL };
+            out.push(ParticleInstance {
+                pos: [x, SPACING * (row as f32 + 0.5 + 0.3 * jitter[1])],
+                radius: RADIUS,
+                color,
+            });
+        }
+    }
+    for (k, x) in [0.7f32, 1.9, 3.1].into_iter().enumerate() {
+        out.push(ParticleInstance {
+            pos: [x, 1.3 + 0.2 * k as f32],
+            radius: RADIUS,
+            color: [250, 220, 40, 255],
+        });
+    }
+    out
+}
+
+fn styled(style: DrawStyle) -> ViewStyle {
+    ViewStyle {
+        style,
+        ..ViewStyle::default()
+    }
+}
+
+#[test]
+#[cfg_attr(
+    rutsubo_no_gpu,
+    ignore = "needs a graphics driver (Debian: mesa-vulkan-drivers, libvulkan1)"
+)]
+fn golden_images_of_each_style() {
+    let gpu = gpu();
+    let mut pipe = Offscreen::pipeline(&gpu);
+    let target = Offscreen::new(&gpu, 320, 240);
+    for style in DrawStyle::ALL {
+        let img = target
+            .render(&gpu, &mut pipe, [4.0, 3.0], &styled(style), &pool())
+            .unwrap();
+        compare_with_golden(&format!("pool-{}", style.name()), &img);
+    }
+    assert_eq!(gpu.errors(), 0, "wgpu reported errors");
+    fail_if_updated();
+}
+
+/// Largest minus smallest channel: how saturated a colour is.
+fn saturation(p: [u8; 4]) -> i32 {
+    let c = [p[0] as i32, p[1] as i32, p[2] as i32];
+    c.iter().max().unwrap() - c.iter().min().unwrap()
+}
+
+#[test]
+#[cfg_attr(
+    rutsubo_no_gpu,
+    ignore = "needs a graphics driver (Debian: mesa-vulkan-drivers, libvulkan1)"
+)]
+fn liquid_water_has_no_gaps_keeps_its_colours_and_mixes_them_saturated() {
+    let gpu = gpu();
+    let mut pipe = Offscreen::pipeline(&gpu);
+    // 200 px per metre: 8 px per spacing.
+    let target = Offscreen::new(&gpu, 800, 600);
+    let tank = [4.0, 3.0];
+    let background = {
+        let b = ViewStyle::default()
+            .background
+            .map(|c| (c * 255.0).round() as u8);
+        [b[0], b[1], b[2], 255]
+    };
+    // Pixels of the pool's inside (a spacing in from its sides and top)
+    // showing the tank's background.
+    let gaps = |img: &image::RgbaImage| {
+        let inside = |x: u32, y: u32| {
+            let (tx, ty) = (x as f32 / 200.0, (600 - y) as f32 / 200.0);
+            tx > SPACING && tx < 4.0 - SPACING && ty < 24.0 * SPACING
+        };
+        let all = img.enumerate_pixels().filter(|(x, y, _)| inside(*x, *y));
+        let (n, bare) = all.fold((0, 0), |(n, bare), (_, _, p)| {
+            (n + 1, bare + usize::from(p.0 == background))
+        });
+        bare as f64 / n as f64
+    };
+    let hex = target
+        .render(&gpu, &mut pipe, tank, &styled(DrawStyle::Hexagons), &pool())
+        .unwrap();
+    let liquid = target
+        .render(&gpu, &mut pipe, tank, &styled(DrawStyle::Liquid), &pool())
+        .unwrap();
+    let (hex_gaps, liquid_gaps) = (gaps(&hex), gaps(&liquid));
+    eprintln!(
+        "background inside the pool: hexagons {:.1}%, liquid {:.2}%",
+        100.0 * hex_gaps,
+        100.0 * liquid_gaps
+    );
+    assert!(hex_gaps > 0.05, "hexagons leave gaps: {hex_gaps}");
+    assert_eq!(liquid_gaps, 0.0, "the liquid has holes");
+    // Inside each body, away from the other and from the surface, the
+    // particles' own colour (the rim's highlight is at the surface only).
+    let at = |img: &image::RgbaImage, x: f32, y: f32| {
+        px(img, (x * 200.0) as u32, 600 - (y * 200.0) as u32)
+    };
+    for (x, want) in [(0.8, RED), (3.2, TEAL)] {
+        let got = at(&liquid, x, 0.3);
+        let off = (0..3)
+            .map(|k| (got[k] as i32 - want[k] as i32).abs())
+            .max()
+            .unwrap();
+        assert!(
+            off <= 2,
+            "at x = {x} m the water is {got:?}, its particles {want:?}"
+        );
+    }
+    // Where the bodies meet the colours mix, as saturated as either.
+    let mixed = at(&liquid, 2.0, 0.3);
+    assert!(
+        mixed[0] > 60 && mixed[2] > 60,
+        "red and teal meet as {mixed:?}: no mix"
+    );
+    let least = saturation(RED).min(saturation(TEAL));
+    assert!(
+        saturation(mixed) >= least - 4,
+        "the mix {mixed:?} is greyer than its colours (saturation {} < {least})",
+        saturation(mixed)
+    );
+    // A lone drop still shows, and the shadow (weight 0) stays a hexagon
+    // where no water covers it.
+    assert_ne!(
+        at(&liquid, 1.9, 1.5),
+        background,
+        "the drop at (1.9, 1.5) m"
+    );
+    assert_eq!(at(&liquid, 1.2, 2.5), [90, 90, 110, 255], "the shadow");
+    assert_eq!(gpu.errors(), 0, "wgpu reported errors");
 }
 
 #[test]

@@ -411,7 +411,9 @@ fn heights_of_a_body(bottom: f32, frames: usize) -> (Vec<f32>, usize, usize) {
     let height = |p: &Particles| {
         let (lo, hi) = p.pos()[r.clone()]
             .iter()
-            .fold((f32::MAX, f32::MIN), |(lo, hi), q| (lo.min(q.y), hi.max(q.y)));
+            .fold((f32::MAX, f32::MIN), |(lo, hi), q| {
+                (lo.min(q.y), hi.max(q.y))
+            });
         hi - lo
     };
     let mut solver = Solver::for_params(&params);
