@@ -61,20 +61,23 @@ pub struct WindowReport {
     pub gpu_errors: u64,
     /// Edits the tuning panel applied to the show.
     pub panel_edits: u64,
+    /// Styles (`view.style`) that reached the screen, each counted once.
+    pub styles: u32,
 }
 
 impl std::fmt::Display for WindowReport {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         write!(
             f,
-            "window: frames={} presented={} last_presented={} particles={} spawns={} gpu_errors={} panel_edits={}",
+            "window: frames={} presented={} last_presented={} particles={} spawns={} gpu_errors={} panel_edits={} styles={}",
             self.frames,
             self.presented,
             self.last_presented,
             self.particles,
             self.spawns,
             self.gpu_errors,
-            self.panel_edits
+            self.panel_edits,
+            self.styles
         )
     }
 }
@@ -98,6 +101,8 @@ struct App {
     last_overlay: Option<Instant>,
     render_ms: f32,
     report: WindowReport,
+    /// A bit per style that reached the screen.
+    styles_shown: u32,
     error: Option<Error>,
     /// When rendering panicked: the window is opened again at this time.
     reopen_at: Option<Instant>,
@@ -136,6 +141,7 @@ pub fn run(show: Show, options: WindowOptions, driver: Driver) -> Result<WindowR
         last_overlay: None,
         render_ms: 0.0,
         report: WindowReport::default(),
+        styles_shown: 0,
         error: None,
         reopen_at: None,
         status: None,
@@ -172,6 +178,11 @@ impl App {
             Key::Character("b") => show.recalibrate(),
             Key::Character("m") => show.toggle_mirror(),
             Key::Character("p") => show.toggle_pause(),
+            Key::Character("v") => {
+                let mut config = show.config().clone();
+                config.view.style = config.view.style.next();
+                show.apply_config(config);
+            }
             Key::Character("r") => self.reload(true),
             Key::Character("t") => {
                 if let Some(p) = &mut self.panel {
@@ -308,6 +319,11 @@ impl App {
                 eprintln!("window: presenting");
             }
             self.report.presented += 1;
+            let style = 1 << self.show.config().view.style as u32;
+            if self.styles_shown & style == 0 {
+                self.styles_shown |= style;
+                self.report.styles += 1;
+            }
             self.report.last_presented = self.report.frames;
         }
         if self.options.drill {
@@ -397,7 +413,7 @@ fn drill_step(t: &mut Target, frame: u64) {
 }
 
 /// The keys, on the overlay's last line.
-const KEYS: &str = "Space spawn | C clear | 1 water 2 jelly 3 mixed | B background | M mirror | T panel | R reload config | P pause | O overlay | F fullscreen | Q quit";
+const KEYS: &str = "Space spawn | C clear | 1 water 2 jelly 3 mixed | B background | M mirror | T panel | R reload config | P pause | V style | O overlay | F fullscreen | Q quit";
 
 impl ApplicationHandler for App {
     fn resumed(&mut self, event_loop: &ActiveEventLoop) {

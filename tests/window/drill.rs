@@ -1,7 +1,8 @@
 //! The real window under a real X server (Xvfb, installed by CI): the show
 //! opens, presents frames, survives the window drill (1 x 1, minimised,
 //! zero size, lost surface, grown again), quits with code 0 on Q, Escape
-//! and after `--frames`, and without a display says to use `rutsubo render`.
+//! and after `--frames`, switches its style on V, and without a display
+//! says to use `rutsubo render`.
 
 use crate::common::{quit_by, report, under_xvfb};
 use std::process::Command;
@@ -72,4 +73,18 @@ fn q_and_escape_quit_with_code_0() {
         let r = report(&out);
         assert!(r["frames"] > 0 && r["gpu_errors"] == 0, "{action}: {r:?}");
     }
+}
+
+#[test]
+#[cfg_attr(
+    rutsubo_no_xdotool,
+    ignore = "needs xdotool, xvfb-run and a graphics driver"
+)]
+fn v_switches_the_style_in_the_running_window() {
+    let out = quit_by("xdotool key --clearmodifiers v; sleep 1; xdotool key --clearmodifiers q");
+    let r = report(&out);
+    assert!(out.status.success(), "{:?}: {r:?}", out.status);
+    // Both styles reached the screen, without a graphics error.
+    assert_eq!(r["styles"], 2, "{r:?}");
+    assert_eq!(r["gpu_errors"], 0, "{r:?}");
 }

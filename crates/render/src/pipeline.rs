@@ -39,6 +39,12 @@ impl DrawStyle {
     /// Every style, in the order the panel offers them.
     pub const ALL: [DrawStyle; 2] = [DrawStyle::Hexagons, DrawStyle::Liquid];
 
+    /// The style after this one in [`Self::ALL`], round again (key V).
+    pub fn next(self) -> DrawStyle {
+        let at = Self::ALL.iter().position(|&s| s == self).unwrap_or(0);
+        Self::ALL[(at + 1) % Self::ALL.len()]
+    }
+
     /// The name `view.style` takes.
     pub fn name(self) -> &'static str {
         match self {
