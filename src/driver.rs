@@ -6,7 +6,7 @@
 //! inputs here do, so a recording holds them all the same way.
 
 use crate::config::ConfigWatch;
-use crate::osc::Listener;
+use crate::osc::{Listener, Publisher};
 use crate::record::{Recorder, Replay};
 use crate::{Error, Show};
 use std::time::Instant;
@@ -67,6 +67,7 @@ pub enum Step {
 pub struct Driver {
     clock: Clock,
     osc: Option<Listener>,
+    osc_out: Option<Publisher>,
     watch: Option<ConfigWatch>,
     tape: Tape,
     frames: u64,
@@ -78,6 +79,7 @@ impl Driver {
         Self {
             clock,
             osc: None,
+            osc_out: None,
             watch: None,
             tape: Tape::None,
             frames: 0,
@@ -88,6 +90,17 @@ impl Driver {
     pub fn with_osc(mut self, osc: Option<Listener>) -> Self {
         self.osc = osc;
         self
+    }
+
+    /// Sends the show's events through `publisher` after each live frame.
+    pub fn with_osc_out(mut self, publisher: Option<Publisher>) -> Self {
+        self.osc_out = publisher;
+        self
+    }
+
+    /// The event sender, if any.
+    pub fn osc_out(&self) -> Option<&Publisher> {
+        self.osc_out.as_ref()
     }
 
     /// Takes the config file's saved edits, when [`Self::reload`] looks.
@@ -133,7 +146,10 @@ impl Driver {
                     osc.poll(show);
                 }
                 let wall = self.clock.at(self.frames);
-                let _ = show.frame_guarded(wall);
+                let outcome = show.frame_guarded(wall);
+                if let Some(out) = &mut self.osc_out {
+                    out.after_frame(wall, show.stats(), outcome.as_ref().err());
+                }
                 if let Tape::Record(recorder) = tape {
                     recorder.record(wall, show);
                 }

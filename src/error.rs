@@ -116,13 +116,23 @@ pub enum Error {
     /// The cameras could not be listed.
     #[error("cannot list cameras: {0}")]
     CameraList(#[source] capture::CaptureError),
-    /// A camera asked of a build without camera support.
-    #[error("this build has no camera support (build with --features camera)")]
+    /// A camera asked of a build for a platform without a camera backend
+    /// (Linux, macOS and Windows have one).
+    #[error("this build has no camera backend for this platform")]
     NoCameraSupport,
     /// The OSC listener could not be started (`--osc`).
     #[error("--osc {addr}: {source}")]
     Osc {
         /// The address it was to listen on.
+        addr: SocketAddr,
+        /// What the system said.
+        #[source]
+        source: std::io::Error,
+    },
+    /// The OSC sender could not be started (`--osc-out`).
+    #[error("--osc-out {addr}: {source}")]
+    OscOut {
+        /// The address it was to send to.
         addr: SocketAddr,
         /// What the system said.
         #[source]

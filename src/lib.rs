@@ -4,6 +4,7 @@
 pub mod capture_link;
 pub mod config;
 pub mod config_file;
+pub mod display;
 pub mod driver;
 pub mod error;
 pub mod frame;
@@ -124,8 +125,10 @@ pub fn open_source(
     Ok((Box::new(seq), true))
 }
 
-#[cfg(feature = "camera")]
 fn open_camera(r: &CameraRequest) -> Result<(Box<dyn capture::FrameSource>, bool), Error> {
+    if capture::camera::BACKEND.is_none() {
+        return Err(Error::NoCameraSupport);
+    }
     let cfg = capture::camera::CameraConfig {
         index: r.index,
         name: r.name.clone(),
@@ -139,18 +142,18 @@ fn open_camera(r: &CameraRequest) -> Result<(Box<dyn capture::FrameSource>, bool
         .map_err(|source| Error::Camera { which, source })
 }
 
-#[cfg(not(feature = "camera"))]
-fn open_camera(_r: &CameraRequest) -> Result<(Box<dyn capture::FrameSource>, bool), Error> {
-    Err(Error::NoCameraSupport)
-}
-
 /// `rutsubo list-cameras`: each camera with its index, name and formats.
-#[cfg(feature = "camera")]
 pub fn list_cameras() -> Result<String, Error> {
     use std::fmt::Write;
+    if capture::camera::BACKEND.is_none() {
+        return Err(Error::NoCameraSupport);
+    }
     let cameras = capture::camera::list().map_err(Error::CameraList)?;
     if cameras.is_empty() {
-        return Ok("no cameras found\n".into());
+        return Ok(format!(
+            "no cameras found ({})\n",
+            capture::camera::BACKEND.unwrap_or("no backend")
+        ));
     }
     let mut out = String::new();
     for c in cameras {
@@ -167,10 +170,4 @@ pub fn list_cameras() -> Result<String, Error> {
         }
     }
     Ok(out)
-}
-
-/// `rutsubo list-cameras` in a build without cameras: says so.
-#[cfg(not(feature = "camera"))]
-pub fn list_cameras() -> Result<String, Error> {
-    Err(Error::NoCameraSupport)
 }

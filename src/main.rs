@@ -76,6 +76,11 @@ struct ShowArgs {
     /// HOST:PORT. Off unless given.
     #[arg(long, value_name = "ADDR")]
     osc: Option<String>,
+    /// Send the show's events (spawned, cleared, reset, fps and particles
+    /// every second) as OSC to this UDP address: PORT (on 127.0.0.1) or
+    /// HOST:PORT. Off unless given.
+    #[arg(long, value_name = "ADDR")]
+    osc_out: Option<String>,
     /// Record the show into this folder (config + every silhouette taken,
     /// compressed), to play it again with `rutsubo replay DIR`.
     #[arg(long, value_name = "DIR")]
@@ -88,12 +93,14 @@ struct ShowArgs {
 /// The window: where and how it shows.
 #[derive(Args, Debug)]
 struct WindowArgs {
-    /// Fullscreen on monitor --monitor.
+    /// Fullscreen on the display --display names.
     #[arg(long)]
     fullscreen: bool,
-    /// Monitor index for --fullscreen.
-    #[arg(long, default_value_t = 0)]
-    monitor: usize,
+    /// The display for --fullscreen: its name (`rutsubo list-displays`
+    /// lists them; a name still finds it when the displays come up in
+    /// another order) or its index. The first when not given.
+    #[arg(long, alias = "monitor", value_name = "NAME|INDEX")]
+    display: Option<String>,
     /// Do not wait for vertical sync.
     #[arg(long)]
     no_vsync: bool,
@@ -134,7 +141,7 @@ enum Command {
         /// The recording's folder.
         recording: PathBuf,
         /// Write the frames as PNG files into this folder instead of showing them.
-        #[arg(long, conflicts_with_all = ["fullscreen", "monitor", "no_vsync"])]
+        #[arg(long, conflicts_with_all = ["fullscreen", "display", "no_vsync"])]
         out: Option<PathBuf>,
         #[command(flatten)]
         window: WindowArgs,
@@ -171,16 +178,19 @@ enum Command {
     },
     /// List the cameras (index, name, formats).
     ListCameras,
+    /// List the displays (index, name, size, position) for --display.
+    ListDisplays,
     /// Print the effective config as TOML, each key with its meaning, unit
     /// and allowed values as comments.
     PrintConfig,
 }
 
 /// Flags that became subcommands, and what to type instead.
-const RETIRED_FLAGS: [(&str, &str); 4] = [
+const RETIRED_FLAGS: [(&str, &str); 5] = [
     ("--headless", "rutsubo render --out DIR"),
     ("--replay", "rutsubo replay DIR"),
     ("--list-cameras", "rutsubo list-cameras"),
+    ("--list-displays", "rutsubo list-displays"),
     ("--print-config", "rutsubo print-config"),
 ];
 
@@ -302,6 +312,13 @@ fn run(cli: Cli) -> Result<(), Error> {
             println!("{summary}");
             Ok(())
         }
+        Some(Command::ListDisplays) => {
+            print!(
+                "{}",
+                rutsubo::display::listing(&rutsubo::window::list_displays()?)
+            );
+            Ok(())
+        }
         Some(Command::ListCameras) => {
             print!("{}", rutsubo::list_cameras()?);
             Ok(())
@@ -319,6 +336,7 @@ struct Live {
     source: Box<dyn capture::FrameSource>,
     fallback: Option<Box<dyn capture::FrameSource>>,
     osc: Option<rutsubo::osc::Listener>,
+    osc_out: Option<rutsubo::osc::Publisher>,
     tape: Tape,
 }
 
@@ -339,6 +357,16 @@ impl Live {
         if let Some(o) = &osc {
             eprintln!("rutsubo: OSC on {}", o.local_addr());
         }
+        let osc_out = match &show.osc_out {
+            Some(spec) => Some(rutsubo::osc::Publisher::connect(rutsubo::osc::address_of(
+                "--osc-out",
+                spec,
+            )?)?),
+            None => None,
+        };
+        if let Some(o) = &osc_out {
+            eprintln!("rutsubo: OSC events to {}", o.peer());
+        }
         let (cw, ch) = pair::<u32>("--camera-size", &show.camera_size)?;
         let (source, live) =
             rutsubo::open_source(&show.source, show.sequence_fps, (cw, ch, show.camera_fps))?;
@@ -347,6 +375,7 @@ impl Live {
             source,
             fallback,
             osc,
+            osc_out,
             tape,
         })
     }
@@ -356,7 +385,10 @@ impl Live {
         let mut show = Show::new(config, self.source, self.fallback, mode);
         show.keep_journal(matches!(self.tape, Tape::Record(_)));
         eprintln!("rutsubo: source: {}", show.source_name());
-        let driver = Driver::new(clock).with_osc(self.osc).with_tape(self.tape);
+        let driver = Driver::new(clock)
+            .with_osc(self.osc)
+            .with_osc_out(self.osc_out)
+            .with_tape(self.tape);
         (show, driver)
     }
 }
@@ -417,7 +449,10 @@ fn headless_output(dir: PathBuf, output: &OutArgs) -> Result<Output, Error> {
 fn window_options(window: &WindowArgs, panel: bool, drill: bool) -> WindowOptions {
     WindowOptions {
         fullscreen: window.fullscreen,
-        monitor: window.monitor,
+        display: window
+            .display
+            .as_deref()
+            .map(rutsubo::display::DisplayChoice::parse),
         vsync: !window.no_vsync,
         frames: window.frames.map(u64::from),
         drill,

@@ -235,7 +235,7 @@ pub struct FrameRecord {
 /// Reads a recording back.
 pub struct Replay {
     path: PathBuf,
-    input: GzDecoder<BufReader<File>>,
+    input: Box<dyn Read + Send>,
     frames: u64,
     /// The format's version (1 to 3).
     version: u8,
@@ -266,7 +266,18 @@ impl Replay {
             source,
         };
         let file = File::open(&path).map_err(fail)?;
-        let mut input = GzDecoder::new(BufReader::new(file));
+        let input = GzDecoder::new(BufReader::new(file));
+        Ok((config, Self::from_stream(path, Box::new(input))?))
+    }
+
+    /// The frames of a recording's stream as it is once uncompressed
+    /// (`path` names it in errors): its first eight bytes say its version.
+    pub fn from_stream(path: PathBuf, mut input: Box<dyn Read + Send>) -> Result<Self, Error> {
+        let fail = |source| Error::Replay {
+            path: path.clone(),
+            frame: None,
+            source,
+        };
         let mut magic = [0u8; 8];
         input.read_exact(&mut magic).map_err(fail)?;
         let version = match &magic {
@@ -280,15 +291,12 @@ impl Replay {
                 )));
             }
         };
-        Ok((
-            config,
-            Self {
-                path,
-                input,
-                frames: 0,
-                version,
-            },
-        ))
+        Ok(Self {
+            path,
+            input,
+            frames: 0,
+            version,
+        })
     }
 
     /// Frames read so far.

@@ -1,6 +1,7 @@
 //! The exhibition window: winit 0.30 event loop, keys, fullscreen, and a
 //! render path that survives minimising, zero sizes and lost surfaces.
 
+use crate::display::{Display, DisplayChoice};
 use crate::driver::{Driver, Step};
 use crate::panel::Panel;
 use crate::{Error, Mode, Show};
@@ -11,15 +12,17 @@ use winit::application::ApplicationHandler;
 use winit::event::{ElementState, KeyEvent, WindowEvent};
 use winit::event_loop::{ActiveEventLoop, ControlFlow, EventLoop};
 use winit::keyboard::{Key, NamedKey};
+use winit::monitor::MonitorHandle;
 use winit::window::{Fullscreen, Window, WindowId};
 
 /// Window options from the command line.
-#[derive(Clone, Copy, Debug, Default)]
+#[derive(Clone, Debug, Default)]
 pub struct WindowOptions {
     /// Start fullscreen.
     pub fullscreen: bool,
-    /// Monitor index for fullscreen.
-    pub monitor: usize,
+    /// The display for fullscreen (the first when `None`, or when the one
+    /// named is not there).
+    pub display: Option<DisplayChoice>,
     /// Wait for vertical sync.
     pub vsync: bool,
     /// Quit after this many frames (tests, timed runs).
@@ -155,9 +158,25 @@ pub fn run(show: Show, options: WindowOptions, driver: Driver) -> Result<WindowR
 }
 
 impl App {
+    /// Fullscreen on the display the options name, said on stderr.
     fn fullscreen(&self, event_loop: &ActiveEventLoop) -> Option<Fullscreen> {
-        let monitor = event_loop.available_monitors().nth(self.options.monitor);
-        Some(Fullscreen::Borderless(monitor))
+        let mut found = displays(event_loop);
+        let list: Vec<Display> = found.iter().map(|(d, _)| d.clone()).collect();
+        let pick = match &self.options.display {
+            None => 0,
+            Some(choice) => crate::display::choose(&list, choice).unwrap_or_else(|why| {
+                log::warn!("{why}; fullscreen on the first display");
+                0
+            }),
+        };
+        if pick < found.len() {
+            let (display, monitor) = found.swap_remove(pick);
+            eprintln!("rutsubo: fullscreen on {display}");
+            Some(Fullscreen::Borderless(Some(monitor)))
+        } else {
+            eprintln!("rutsubo: fullscreen on the current display (the system lists none)");
+            Some(Fullscreen::Borderless(None))
+        }
     }
 
     fn key(&mut self, event_loop: &ActiveEventLoop, key: &Key) {
@@ -190,6 +209,8 @@ impl App {
                     } else {
                         self.fullscreen(event_loop)
                     };
+                    // No pointer over the picture in fullscreen.
+                    window.set_cursor_visible(full.is_none());
                     window.set_fullscreen(full);
                 }
             }
@@ -337,6 +358,8 @@ impl App {
             .create_window(attrs)
             .map_err(Error::Window)
             .and_then(|w| {
+                // No pointer over the picture in fullscreen.
+                w.set_cursor_visible(!self.options.fullscreen);
                 WindowTarget::new(Arc::new(w), self.options.vsync).map_err(Error::WindowSurface)
             });
         match made {
@@ -456,4 +479,39 @@ impl ApplicationHandler for App {
             self.open(event_loop);
         }
     }
+}
+
+/// The displays the system lists, in its order, with their handles.
+fn displays(event_loop: &ActiveEventLoop) -> Vec<(Display, MonitorHandle)> {
+    event_loop
+        .available_monitors()
+        .enumerate()
+        .map(|(index, monitor)| {
+            let (size, position) = (monitor.size(), monitor.position());
+            let display = Display {
+                index,
+                name: monitor.name().unwrap_or_else(|| format!("display {index}")),
+                size: (size.width, size.height),
+                position: (position.x, position.y),
+            };
+            (display, monitor)
+        })
+        .collect()
+}
+
+/// The displays the system lists (`rutsubo list-displays`); an error when
+/// there is no display server to ask.
+pub fn list_displays() -> Result<Vec<Display>, Error> {
+    struct Lister(Vec<Display>);
+    impl ApplicationHandler for Lister {
+        fn resumed(&mut self, event_loop: &ActiveEventLoop) {
+            self.0 = displays(event_loop).into_iter().map(|(d, _)| d).collect();
+            event_loop.exit();
+        }
+        fn window_event(&mut self, _: &ActiveEventLoop, _: WindowId, _: WindowEvent) {}
+    }
+    let event_loop = EventLoop::new().map_err(Error::NoDisplay)?;
+    let mut lister = Lister(Vec::new());
+    event_loop.run_app(&mut lister).map_err(Error::EventLoop)?;
+    Ok(lister.0)
 }

@@ -1,6 +1,7 @@
 //! Camera choice on the command line: `--source camera[:N|:NAME]`,
-//! `--camera-size`, `--camera-fps`, `list-cameras`. No camera here: the
-//! parsing, the refusals and the fallback to the demo are what is checked.
+//! `--camera-size`, `--camera-fps`, `list-cameras`, in the default build
+//! (which has the camera). No camera here: the parsing, the refusals, the
+//! listing and the fallback to the demo are what is checked.
 
 use rutsubo::CameraRequest;
 use std::process::Command;
@@ -56,14 +57,40 @@ fn the_command_line_refuses_bad_camera_formats_before_starting() {
     assert!(err.contains("--camera-size wide"), "{err}");
 }
 
-#[cfg(not(feature = "camera"))]
 #[test]
-fn listing_cameras_in_a_build_without_them_says_so() {
+fn listing_cameras_works_in_the_default_build() {
     let out = Command::new(env!("CARGO_BIN_EXE_rutsubo"))
         .arg("list-cameras")
         .output()
         .unwrap();
-    assert!(!out.status.success());
+    let text = String::from_utf8_lossy(&out.stdout);
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(err.contains("--features camera"), "{err}");
+    assert!(out.status.success(), "{text}{err}");
+    // This machine has no camera; one with cameras lists each by index.
+    assert!(
+        text.starts_with("no cameras found (") || text.starts_with("camera:"),
+        "{text}"
+    );
+}
+
+#[test]
+#[cfg_attr(
+    rutsubo_no_gpu,
+    ignore = "needs a graphics driver (Debian: mesa-vulkan-drivers, libvulkan1)"
+)]
+fn a_camera_that_is_not_there_says_which_and_the_show_runs_the_demo() {
+    let dir = std::env::temp_dir().join(format!("rutsubo-nocam-{}", std::process::id()));
+    let out = Command::new(env!("CARGO_BIN_EXE_rutsubo"))
+        .args(["render", "--source", "camera:99", "--frames", "1", "--out"])
+        .arg(&dir)
+        .output()
+        .unwrap();
+    let _ = std::fs::remove_dir_all(&dir);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(
+        err.contains("camera 99 unavailable") && err.contains("running on the built-in demo"),
+        "{err}"
+    );
+    assert!(err.contains("source: built-in demo"), "{err}");
 }

@@ -19,6 +19,7 @@ mod bad_sizes_are_refused;
 mod camera_choice;
 mod config_reference;
 mod conflicting_flags_are_refused;
+mod fuzz_regressions;
 mod old_sph_keys_name_their_new_place;
 mod reload;
 mod reload_keeps_b_and_m;

@@ -1,7 +1,9 @@
 //! The show end to end: the real loop on the demo and on scripted cameras,
-//! touch, OSC, record and replay, a one-minute soak.
+//! a fake camera's faults on the capture thread, touch, OSC, record and
+//! replay, a one-minute soak.
 
 mod app;
+mod camera_faults;
 mod osc;
 mod record;
 mod soak;

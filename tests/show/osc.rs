@@ -145,3 +145,119 @@ fn polling_never_waits_on_the_network() {
         start.elapsed()
     );
 }
+
+/// Every OSC message that reached `socket` so far, as (address, arguments).
+fn received(socket: &UdpSocket) -> Vec<(String, Vec<OscType>)> {
+    let mut buf = [0u8; 1536];
+    let mut out = Vec::new();
+    while let Ok(n) = socket.recv(&mut buf) {
+        match rosc::decoder::decode_udp(&buf[..n]).unwrap().1 {
+            OscPacket::Message(m) => out.push((m.addr, m.args)),
+            other => panic!("a bundle was sent: {other:?}"),
+        }
+    }
+    out
+}
+
+#[test]
+fn the_shows_events_go_out_over_udp_to_a_show_controller() {
+    use rutsubo::driver::{Clock, Driver};
+    use rutsubo::osc::Publisher;
+    let controller = UdpSocket::bind("127.0.0.1:0").unwrap();
+    controller.set_nonblocking(true).unwrap();
+    let publisher = Publisher::connect(controller.local_addr().unwrap()).unwrap();
+    let mut driver = Driver::new(Clock::Fixed { rate: 60.0 }).with_osc_out(Some(publisher));
+    let mut show = show();
+    let mut got = Vec::new();
+    // 5 s of show time at 60 fps: a spawn (Space) at 2 s, a clear (C) at 4 s.
+    for frame in 0..300 {
+        match frame {
+            120 => show.request_spawn(),
+            240 => show.request_clear(),
+            _ => {}
+        }
+        driver.step(&mut show).unwrap();
+        got.extend(received(&controller));
+    }
+    // The loopback delivers at once; whatever was still in flight comes now.
+    std::thread::sleep(Duration::from_millis(50));
+    got.extend(received(&controller));
+    let out = driver.osc_out().unwrap();
+    assert_eq!(out.dropped, 0);
+    assert_eq!(out.sent as usize, got.len(), "{got:?}");
+    let at = |addr: &str| got.iter().filter(|(a, _)| a == addr).collect::<Vec<_>>();
+    // fps and particles once a second of show time: at 0, 1, 2, 3 and 4 s.
+    assert_eq!(at("/rutsubo/fps").len(), 5, "{got:?}");
+    let counts: Vec<i32> = at("/rutsubo/particles")
+        .iter()
+        .map(|(_, args)| match args[..] {
+            [OscType::Int(n)] => n,
+            _ => panic!("/rutsubo/particles {args:?}"),
+        })
+        .collect();
+    assert_eq!(counts.len(), 5);
+    let spawned = at("/rutsubo/spawned");
+    assert_eq!(spawned.len(), 1, "{got:?}");
+    let [OscType::Int(after_spawn)] = spawned[0].1[..] else {
+        panic!("/rutsubo/spawned {:?}", spawned[0].1);
+    };
+    assert!(after_spawn > 100, "a body of {after_spawn} particles");
+    // The report at 3 s counts the body; the one at 4 s comes after the clear.
+    assert_eq!((counts[0], counts[3], counts[4]), (0, after_spawn, 0));
+    assert_eq!(
+        at("/rutsubo/cleared"),
+        [&(
+            "/rutsubo/cleared".to_string(),
+            vec![OscType::String("key".into())]
+        )]
+    );
+    assert!(at("/rutsubo/reset").is_empty(), "{got:?}");
+}
+
+#[test]
+fn a_reset_is_told_apart_from_a_clear() {
+    use rutsubo::frame::FramePanic;
+    use rutsubo::osc::events;
+    use rutsubo::view::FrameStats;
+    let addrs = |stats: &FrameStats, panic: Option<&FramePanic>, report| {
+        events(stats, panic, report)
+            .into_iter()
+            .map(|m| format!("{} {:?}", m.addr, m.args))
+            .collect::<Vec<_>>()
+    };
+    let low = FrameStats {
+        cleared: Some("low frame rate"),
+        spawned: true,
+        particles: 4000,
+        ..FrameStats::default()
+    };
+    assert_eq!(
+        addrs(&low, None, false),
+        [
+            r#"/rutsubo/reset [String("low frame rate")]"#,
+            "/rutsubo/spawned [Int(4000)]"
+        ]
+    );
+    let cap = FrameStats {
+        cleared: Some("particle cap"),
+        fps: 58.5,
+        ..FrameStats::default()
+    };
+    assert_eq!(
+        addrs(&cap, None, true),
+        [
+            r#"/rutsubo/cleared [String("particle cap")]"#,
+            "/rutsubo/fps [Float(58.5)]",
+            "/rutsubo/particles [Int(0)]"
+        ]
+    );
+    // After a caught panic the stats are the last good frame's: only the
+    // reset is told.
+    let panic = FramePanic {
+        message: "index out of bounds".into(),
+    };
+    assert_eq!(
+        addrs(&low, Some(&panic), false),
+        [r#"/rutsubo/reset [String("panic")]"#]
+    );
+}

@@ -26,9 +26,16 @@ pub fn under_xvfb(args: &[&str]) -> Output {
 
 /// Runs a bash `script` under `xvfb-run`.
 pub fn under_xvfb_script(script: &str) -> Output {
+    under_xvfb_screens(SCREEN, script)
+}
+
+/// Runs a bash `script` under `xvfb-run` with Xvfb's `screens` (e.g.
+/// `-screen 0 1280x720x24 -screen 1 800x600x24`); `$RUTSUBO` is the binary.
+pub fn under_xvfb_screens(screens: &str, script: &str) -> Output {
     have("xvfb-run", "--help");
     Command::new("xvfb-run")
-        .args(["-a", "-s", SCREEN, "bash", "-c", script])
+        .args(["-a", "-s", screens, "bash", "-c", script])
+        .env("RUTSUBO", env!("CARGO_BIN_EXE_rutsubo"))
         .output()
         .expect("xvfb-run runs")
 }

@@ -1,20 +1,43 @@
-//! A live camera through nokhwa, captured on its own thread by the device
-//! loop ([`crate::device`]): the camera is one [`Device`], opened and reopened
-//! by a [`CameraOpener`].
+//! The live camera on every platform, as one [`crate::device::Device`] run
+//! by the capture thread ([`crate::device`]). Which backend opens it is
+//! fixed at build time ([`BACKEND`]): on Linux the built-in V4L2 one
+//! (`v4l2.rs`, plain Rust: nothing to install to build it), on macOS and
+//! Windows nokhwa's native one (`nokhwa.rs`), which the `nokhwa` feature
+//! also puts in place of V4L2 on Linux. What is shared lives here: the
+//! request, the listing, and the choice of the nearest format a camera offers.
 
-use crate::decode::{Packed, mjpeg_to_rgb, packed_to_rgb, yuyv_to_rgb};
-use crate::device::{Device, DeviceSource, Opener};
-use crate::{CaptureError, Frame};
-use nokhwa::Buffer;
-use nokhwa::pixel_format::RgbFormat;
-use nokhwa::utils::{
-    CameraFormat, CameraIndex, FrameFormat, RequestedFormat, RequestedFormatType, Resolution,
+use crate::CaptureError;
+use crate::decode::Encoding;
+
+#[cfg(any(feature = "nokhwa", target_os = "macos", target_os = "windows"))]
+mod nokhwa;
+#[cfg(any(feature = "nokhwa", target_os = "macos", target_os = "windows"))]
+use self::nokhwa as backend;
+#[cfg(any(feature = "nokhwa", target_os = "macos", target_os = "windows"))]
+pub use self::nokhwa::buffer_to_frame;
+
+#[cfg(all(target_os = "linux", not(feature = "nokhwa")))]
+mod v4l2;
+#[cfg(all(target_os = "linux", not(feature = "nokhwa")))]
+use self::v4l2 as backend;
+
+/// The backend this build opens cameras with, or `None` where it has none.
+pub const BACKEND: Option<&str> = if cfg!(any(
+    feature = "nokhwa",
+    target_os = "macos",
+    target_os = "windows"
+)) {
+    Some("nokhwa")
+} else if cfg!(target_os = "linux") {
+    Some("V4L2")
+} else {
+    None
 };
 
 /// Which camera and how.
 #[derive(Clone, Debug, PartialEq)]
 pub struct CameraConfig {
-    /// Device index (0 = first) ...
+    /// Device index (0 = first; on Linux, N of `/dev/videoN`) ...
     pub index: u32,
     /// ... or, when set, the first device whose name contains this.
     pub name: Option<String>,
@@ -38,66 +61,6 @@ impl Default for CameraConfig {
     }
 }
 
-/// Converts one nokhwa buffer to an RGB frame.
-pub fn buffer_to_frame(buf: &Buffer) -> Result<Frame, CaptureError> {
-    let res = buf.resolution();
-    let (w, h) = (res.width(), res.height());
-    match buf.source_frame_format() {
-        FrameFormat::YUYV => yuyv_to_rgb(buf.buffer(), w, h),
-        FrameFormat::MJPEG => mjpeg_to_rgb(buf.buffer()),
-        FrameFormat::RAWRGB => packed_to_rgb(buf.buffer(), w, h, Packed::Rgb),
-        FrameFormat::RAWBGR => packed_to_rgb(buf.buffer(), w, h, Packed::Bgr),
-        FrameFormat::GRAY => packed_to_rgb(buf.buffer(), w, h, Packed::Gray),
-        // NV12: the luma plane alone is a faithful grey picture.
-        FrameFormat::NV12 => packed_to_rgb(buf.buffer(), w, h, Packed::Gray),
-    }
-}
-
-fn open(cfg: &CameraConfig) -> Result<nokhwa::Camera, CaptureError> {
-    let index = match &cfg.name {
-        Some(name) => {
-            let list = nokhwa::query(nokhwa::utils::ApiBackend::Auto)
-                .map_err(|e| CaptureError::Camera(e.to_string()))?;
-            list.iter()
-                .find(|c| c.human_name().contains(name.as_str()))
-                .map(|c| c.index().clone())
-                .ok_or_else(|| CaptureError::Camera(format!("no camera named like {name:?}")))?
-        }
-        None => CameraIndex::Index(cfg.index),
-    };
-    let want = CameraFormat::new(
-        Resolution::new(cfg.width, cfg.height),
-        FrameFormat::MJPEG,
-        cfg.fps,
-    );
-    let format = RequestedFormat::new::<RgbFormat>(RequestedFormatType::Closest(want));
-    let mut cam =
-        nokhwa::Camera::new(index, format).map_err(|e| CaptureError::Camera(e.to_string()))?;
-    cam.open_stream()
-        .map_err(|e| CaptureError::Camera(e.to_string()))?;
-    let got = cam.camera_format();
-    log::warn!(
-        "camera {}: {} (asked {}x{} at {} fps; the nearest it offers)",
-        cam.info().human_name(),
-        describe(&got),
-        cfg.width,
-        cfg.height,
-        cfg.fps
-    );
-    Ok(cam)
-}
-
-/// `1280x720 MJPEG at 30 fps`.
-fn describe(f: &CameraFormat) -> String {
-    format!(
-        "{}x{} {:?} at {} fps",
-        f.resolution().width(),
-        f.resolution().height(),
-        f.format(),
-        f.frame_rate()
-    )
-}
-
 /// A camera the system offers.
 #[derive(Clone, Debug, PartialEq)]
 pub struct CameraListing {
@@ -105,68 +68,84 @@ pub struct CameraListing {
     pub index: String,
     /// Its name (what `--source camera:NAME` matches).
     pub name: String,
-    /// The formats it offers, or why they could not be read.
+    /// The formats it offers, largest first, or why they could not be read.
     pub formats: Result<Vec<String>, CaptureError>,
 }
 
+/// One way a camera can deliver: a size, an encoding and a frame rate.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Mode {
+    /// Width in pixels.
+    pub width: u32,
+    /// Height in pixels.
+    pub height: u32,
+    /// How its buffers are encoded.
+    pub encoding: Encoding,
+    /// Frames a second.
+    pub fps: u32,
+}
+
+impl std::fmt::Display for Mode {
+    /// `1280x720 MJPEG at 30 fps`.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "{}x{} {} at {} fps",
+            self.width, self.height, self.encoding, self.fps
+        )
+    }
+}
+
+/// The mode nearest to the request: the closest size (in width plus
+/// height), then the closest frame rate, then MJPEG before YUYV (a USB
+/// camera sends YUYV's larger frames at a lower rate).
+pub fn nearest(modes: &[Mode], width: u32, height: u32, fps: u32) -> Option<Mode> {
+    modes.iter().copied().min_by_key(|m| {
+        (
+            m.width.abs_diff(width) + m.height.abs_diff(height),
+            m.fps.abs_diff(fps),
+            m.encoding != Encoding::Mjpeg,
+        )
+    })
+}
+
+/// Sorts modes largest first, then fastest first, for a listing.
+pub fn sort_for_listing(modes: &mut [Mode]) {
+    modes.sort_by_key(|m| {
+        (
+            std::cmp::Reverse(m.width as u64 * m.height as u64),
+            std::cmp::Reverse(m.fps),
+            m.encoding != Encoding::Mjpeg,
+        )
+    });
+}
+
+#[cfg(not(any(
+    feature = "nokhwa",
+    target_os = "linux",
+    target_os = "macos",
+    target_os = "windows"
+)))]
+mod backend {
+    //! No camera on this platform: both verbs say so.
+    use super::{CameraConfig, CameraListing};
+    use crate::CaptureError;
+    use crate::device::DeviceSource;
+
+    fn none() -> CaptureError {
+        CaptureError::Camera("this build has no camera backend for this platform".into())
+    }
+
+    pub fn list() -> Result<Vec<CameraListing>, CaptureError> {
+        Err(none())
+    }
+
+    pub fn start(_cfg: CameraConfig) -> Result<DeviceSource, CaptureError> {
+        Err(none())
+    }
+}
+
 /// The cameras the system offers, with their formats (each is opened
-/// briefly to ask).
-pub fn list() -> Result<Vec<CameraListing>, CaptureError> {
-    let cameras = nokhwa::query(nokhwa::utils::ApiBackend::Auto)
-        .map_err(|e| CaptureError::Camera(e.to_string()))?;
-    Ok(cameras
-        .into_iter()
-        .map(|info| {
-            let formats = nokhwa::Camera::new(
-                info.index().clone(),
-                RequestedFormat::new::<RgbFormat>(RequestedFormatType::None),
-            )
-            .and_then(|mut cam| cam.compatible_camera_formats())
-            .map(|mut formats| {
-                formats.sort_by_key(|f| {
-                    (
-                        std::cmp::Reverse(f.resolution().width() * f.resolution().height()),
-                        std::cmp::Reverse(f.frame_rate()),
-                    )
-                });
-                formats.iter().map(describe).collect()
-            })
-            .map_err(|e| CaptureError::Camera(e.to_string()));
-            CameraListing {
-                index: info.index().to_string(),
-                name: info.human_name(),
-                formats,
-            }
-        })
-        .collect())
-}
-
-/// Opens the camera `CameraConfig` names, at the nearest format it offers.
-#[derive(Clone, Debug)]
-pub struct CameraOpener(pub CameraConfig);
-
-impl Opener for CameraOpener {
-    type Device = nokhwa::Camera;
-
-    fn open(&mut self) -> Result<(String, nokhwa::Camera), CaptureError> {
-        let cam = open(&self.0)?;
-        Ok((format!("camera {}", cam.info().human_name()), cam))
-    }
-}
-
-impl Device for nokhwa::Camera {
-    fn frame(&mut self) -> Result<Frame, CaptureError> {
-        nokhwa::Camera::frame(self)
-            .map_err(|e| CaptureError::Camera(e.to_string()))
-            .and_then(|b| buffer_to_frame(&b))
-    }
-
-    fn stop(&mut self) {
-        let _ = self.stop_stream();
-    }
-}
-
-/// Opens the camera and starts its capture thread.
-pub fn start(cfg: CameraConfig) -> Result<DeviceSource, CaptureError> {
-    DeviceSource::start(CameraOpener(cfg))
-}
+/// briefly to ask), and `start(cfg)`, which opens the camera `cfg` names at
+/// the nearest format it offers and starts its capture thread.
+pub use backend::{list, start};

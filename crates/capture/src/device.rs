@@ -1,5 +1,5 @@
 //! A live device captured on its own thread, whatever the device: the
-//! camera (`camera` feature) and the tests' fake devices go through the same
+//! camera (every backend) and the tests' fake devices go through the same
 //! loop. The caller only ever sees the newest frame; a frame that does not
 //! decode is followed by the next at once, and a device that errors or
 //! disappears is reported, its last frame kept, and reopened every second.

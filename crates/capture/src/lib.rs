@@ -1,18 +1,16 @@
 //! Everything between light and particles (paper section 2.3): frame
-//! sources (a camera behind the `camera` feature, image sequences and GIFs,
+//! sources (a camera: V4L2 on Linux, nokhwa elsewhere, image sequences and GIFs,
 //! a built-in demo of people walking in front of a white wall), background
 //! models, and the pixelizer that turns a frame into a silhouette of cells.
 //!
 //! Capture knows nothing of SPH: it hands out grid coordinates and colours.
 
+pub mod camera;
 pub mod decode;
 pub mod demo;
 pub mod device;
 pub mod pixelize;
 pub mod sequence;
-
-#[cfg(feature = "camera")]
-pub mod camera;
 
 pub use demo::DemoSource;
 pub use pixelize::{

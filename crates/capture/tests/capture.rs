@@ -391,7 +391,7 @@ fn bad_frames_are_errors_not_panics() {
     assert!(s.process(&Frame::filled(3, 2, [0, 0, 0]), &mut out).is_ok());
 }
 
-#[cfg(feature = "camera")]
+#[cfg(feature = "nokhwa")]
 #[test]
 fn nokhwa_buffers_convert_without_a_camera() {
     use capture::camera::buffer_to_frame;

@@ -1,0 +1,7 @@
+//! `checks/app.rs`'s `recording` on every input libFuzzer makes.
+#![no_main]
+
+#[path = "../checks/app.rs"]
+mod checks;
+
+libfuzzer_sys::fuzz_target!(|data: &[u8]| checks::recording(data));

@@ -1,0 +1,50 @@
+//! The fuzz corpus kept in `fuzz/regressions/` (seeds and every input that
+//! once broke a target) through the app targets' own checks
+//! (`fuzz/checks/app.rs`), on stable Rust in every `cargo test`.
+
+#[path = "../../fuzz/checks/app.rs"]
+mod checks;
+
+use std::path::PathBuf;
+
+/// The kept inputs of `target`; there must be some.
+fn inputs(target: &str) -> Vec<Vec<u8>> {
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("fuzz/regressions")
+        .join(target);
+    let mut files: Vec<PathBuf> = std::fs::read_dir(&dir)
+        .unwrap_or_else(|e| panic!("{}: {e}", dir.display()))
+        .map(|e| e.unwrap().path())
+        .collect();
+    files.sort();
+    assert!(!files.is_empty(), "{} holds no input", dir.display());
+    files.iter().map(|f| std::fs::read(f).unwrap()).collect()
+}
+
+#[test]
+fn osc_packet_regressions() {
+    inputs("osc_packet")
+        .iter()
+        .for_each(|d| checks::osc_packet(d));
+}
+
+#[test]
+fn config_set_regressions() {
+    inputs("config_set")
+        .iter()
+        .for_each(|d| checks::config_set(d));
+}
+
+#[test]
+fn config_file_regressions() {
+    inputs("config_file")
+        .iter()
+        .for_each(|d| checks::config_file(d));
+}
+
+#[test]
+fn recording_regressions() {
+    inputs("recording")
+        .iter()
+        .for_each(|d| checks::recording(d));
+}
