@@ -8,7 +8,9 @@
 //
 // The cfgs: `rutsubo_no_gpu`; `rutsubo_no_xvfb` (no `xvfb-run`, or no
 // driver to draw the window with); `rutsubo_no_xdotool` (no `xdotool`, or
-// no window); `rutsubo_no_qemu`.
+// no window); `rutsubo_no_qemu`; `rutsubo_no_v4l2loopback` (no v4l2loopback
+// module loaded: a kernel module, which CI's container cannot load, so it
+// is the one piece `RUTSUBO_REQUIRE_GPU` does not require).
 
 use std::path::{Path, PathBuf};
 
@@ -38,8 +40,14 @@ fn main() {
         "rutsubo_no_xvfb",
         "rutsubo_no_xdotool",
         "rutsubo_no_qemu",
+        "rutsubo_no_v4l2loopback",
     ] {
         println!("cargo::rustc-check-cfg=cfg({cfg})");
+    }
+    // Not watched (cargo would scan all of /dev or /sys at every build):
+    // after loading the module, `touch build.rs` for its test to run.
+    if !Path::new("/sys/module/v4l2loopback").is_dir() {
+        println!("cargo::rustc-cfg=rutsubo_no_v4l2loopback");
     }
     println!("cargo::rerun-if-changed=build.rs");
     for var in [REQUIRE, "PATH", "VK_ICD_FILENAMES", "VK_DRIVER_FILES"] {

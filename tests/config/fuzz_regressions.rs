@@ -5,20 +5,14 @@
 #[path = "../../fuzz/checks/app.rs"]
 mod checks;
 
-use std::path::PathBuf;
+#[path = "../../fuzz/checks/kept.rs"]
+mod kept;
 
-/// The kept inputs of `target`; there must be some.
 fn inputs(target: &str) -> Vec<Vec<u8>> {
-    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("fuzz/regressions")
-        .join(target);
-    let mut files: Vec<PathBuf> = std::fs::read_dir(&dir)
-        .unwrap_or_else(|e| panic!("{}: {e}", dir.display()))
-        .map(|e| e.unwrap().path())
-        .collect();
-    files.sort();
-    assert!(!files.is_empty(), "{} holds no input", dir.display());
-    files.iter().map(|f| std::fs::read(f).unwrap()).collect()
+    kept::inputs(
+        &std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("fuzz"),
+        target,
+    )
 }
 
 #[test]

@@ -1,6 +1,6 @@
 //! The show end to end: the real loop on the demo and on scripted cameras,
 //! a fake camera's faults on the capture thread, touch, OSC, record and
-//! replay, a one-minute soak.
+//! replay, a one-minute soak, the camera against a v4l2loopback device.
 
 mod app;
 mod camera_faults;
@@ -8,3 +8,4 @@ mod osc;
 mod record;
 mod soak;
 mod touch;
+mod v4l2loopback;

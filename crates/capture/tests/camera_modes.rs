@@ -136,19 +136,21 @@ fn a_yuyv_colour_bar_decodes_to_its_colours() {
     }
 }
 
-#[test]
-fn mjpeg_buffers_carry_their_own_size() {
+/// A 32 x 16 JPEG, its left half white, its right half black.
+fn two_tone_jpeg() -> Vec<u8> {
     let img = image::RgbImage::from_fn(32, 16, |x, _| {
-        image::Rgb(if x < 16 {
-            [250, 250, 250]
-        } else {
-            [10, 10, 10]
-        })
+        image::Rgb(if x < 16 { [250; 3] } else { [10; 3] })
     });
     let mut jpeg = Vec::new();
-    image::codecs::jpeg::JpegEncoder::new_with_quality(&mut jpeg, 95)
+    image::codecs::jpeg::JpegEncoder::new_with_quality(&mut jpeg, 90)
         .encode_image(&img)
         .unwrap();
+    jpeg
+}
+
+#[test]
+fn mjpeg_buffers_carry_their_own_size() {
+    let jpeg = two_tone_jpeg();
     // The stream was negotiated at another size: the image's own counts.
     let f = Encoding::Mjpeg.decode(&jpeg, 640, 480, 1280).unwrap();
     assert_eq!((f.width, f.height), (32, 16));
@@ -207,17 +209,7 @@ fn without_huffman_tables(jpeg: &[u8]) -> Vec<u8> {
 
 #[test]
 fn mjpeg_without_huffman_tables_decodes() {
-    let img = image::RgbImage::from_fn(32, 16, |x, _| {
-        image::Rgb(if x < 16 {
-            [250, 250, 250]
-        } else {
-            [10, 10, 10]
-        })
-    });
-    let mut jpeg = Vec::new();
-    image::codecs::jpeg::JpegEncoder::new_with_quality(&mut jpeg, 90)
-        .encode_image(&img)
-        .unwrap();
+    let jpeg = two_tone_jpeg();
     let bare = without_huffman_tables(&jpeg);
     assert!(bare.len() < jpeg.len(), "no DHT segment was cut");
     // The encoder used the standard tables, so the frame decodes to the

@@ -4,49 +4,32 @@
 
 #[path = "../../../fuzz/checks/capture.rs"]
 mod checks;
+#[path = "../../../fuzz/checks/kept.rs"]
+mod kept;
 
-use std::path::PathBuf;
-
-/// The kept inputs of `target`; there must be some.
-fn inputs(target: &str) -> Vec<(PathBuf, Vec<u8>)> {
-    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("../../fuzz/regressions")
-        .join(target);
-    let mut files: Vec<PathBuf> = std::fs::read_dir(&dir)
-        .unwrap_or_else(|e| panic!("{}: {e}", dir.display()))
-        .map(|e| e.unwrap().path())
-        .collect();
-    files.sort();
-    assert!(!files.is_empty(), "{} holds no input", dir.display());
-    files
-        .into_iter()
-        .map(|f| {
-            let bytes = std::fs::read(&f).unwrap();
-            (f, bytes)
-        })
-        .collect()
+fn inputs(target: &str) -> Vec<Vec<u8>> {
+    kept::inputs(
+        &std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fuzz"),
+        target,
+    )
 }
 
 #[test]
 fn mjpeg_regressions() {
-    for (_, data) in inputs("mjpeg") {
-        checks::mjpeg(&data);
-    }
+    inputs("mjpeg").iter().for_each(|d| checks::mjpeg(d));
 }
 
 #[test]
 fn yuyv_regressions() {
-    for (_, data) in inputs("yuyv") {
-        checks::yuyv(&data);
-    }
+    inputs("yuyv").iter().for_each(|d| checks::yuyv(d));
 }
 
 #[test]
 fn image_file_regressions() {
     let scratch =
         std::env::temp_dir().join(format!("rutsubo-image-regress-{}", std::process::id()));
-    for (_, data) in inputs("image_file") {
-        checks::image_file(&data, &scratch);
-    }
+    inputs("image_file")
+        .iter()
+        .for_each(|d| checks::image_file(d, &scratch));
     let _ = std::fs::remove_dir_all(&scratch);
 }
