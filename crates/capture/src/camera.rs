@@ -81,18 +81,18 @@ pub struct Mode {
     pub height: u32,
     /// How its buffers are encoded.
     pub encoding: Encoding,
-    /// Frames a second.
+    /// Frames a second (0: the device does not say).
     pub fps: u32,
 }
 
 impl std::fmt::Display for Mode {
-    /// `1280x720 MJPEG at 30 fps`.
+    /// `1280x720 MJPEG at 30 fps` (`at a rate it does not say` for 0).
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(
-            f,
-            "{}x{} {} at {} fps",
-            self.width, self.height, self.encoding, self.fps
-        )
+        write!(f, "{}x{} {} ", self.width, self.height, self.encoding)?;
+        match self.fps {
+            0 => f.write_str("at a rate it does not say"),
+            fps => write!(f, "at {fps} fps"),
+        }
     }
 }
 

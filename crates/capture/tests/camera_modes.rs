@@ -80,6 +80,10 @@ fn a_listing_is_largest_first_then_fastest_and_reads_as_the_log_does() {
             "640x480 YUYV at 30 fps",
         ]
     );
+    assert_eq!(
+        mode(320, 240, Encoding::Yuyv, 0).to_string(),
+        "320x240 YUYV at a rate it does not say"
+    );
 }
 
 #[test]
