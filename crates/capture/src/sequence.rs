@@ -97,6 +97,16 @@ impl ImageSequence {
             let file = std::fs::File::open(path).map_err(|e| err(format!("cannot open: {e}")))?;
             let decoder = image::codecs::gif::GifDecoder::new(std::io::BufReader::new(file))
                 .map_err(|e| err(format!("not a readable GIF: {e}")))?;
+            // Each frame is decoded at the GIF's full size: a header that
+            // claims a huge picture must not reserve it (a 40-byte file
+            // claimed 43536 x 43690, 7.6 GB a frame).
+            let (w, h) = image::ImageDecoder::dimensions(&decoder);
+            if w as usize * h as usize * 4 > MAX_GIF_BYTES {
+                return Err(err(format!(
+                    "a GIF of {w}x{h} is larger than {} MB a frame",
+                    MAX_GIF_BYTES >> 20
+                )));
+            }
             let mut frames = Vec::new();
             let mut bytes = 0usize;
             for frame in decoder.into_frames() {

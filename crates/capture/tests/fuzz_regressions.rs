@@ -33,3 +33,25 @@ fn image_file_regressions() {
         .for_each(|d| checks::image_file(d, &scratch));
     let _ = std::fs::remove_dir_all(&scratch);
 }
+
+/// Found by the `image_file` target: a 39-byte GIF whose header claims
+/// 43536 x 43690 pixels made the decoder reserve 7.6 GB for its first frame.
+#[test]
+fn a_gif_claiming_a_huge_picture_is_refused_before_decoding() {
+    let data = &inputs("image_file")
+        .into_iter()
+        .find(|d| d.len() == 40 && d[1..4] == *b"GIF")
+        .expect("the kept input");
+    let scratch = std::env::temp_dir().join(format!("rutsubo-huge-gif-{}", std::process::id()));
+    std::fs::create_dir_all(&scratch).unwrap();
+    let path = scratch.join("huge.gif");
+    std::fs::write(&path, &data[1..]).unwrap();
+    let e = capture::ImageSequence::open(&path, 30.0)
+        .unwrap_err()
+        .to_string();
+    let _ = std::fs::remove_dir_all(&scratch);
+    assert!(
+        e.contains("a GIF of 43536x43690 is larger than 512 MB a frame"),
+        "{e}"
+    );
+}
