@@ -95,7 +95,13 @@ impl ImageSequence {
             Frames::Folder { files, bad }
         } else {
             let file = std::fs::File::open(path).map_err(|e| err(format!("cannot open: {e}")))?;
-            let decoder = image::codecs::gif::GifDecoder::new(std::io::BufReader::new(file))
+            let mut decoder = image::codecs::gif::GifDecoder::new(std::io::BufReader::new(file))
+                .map_err(|e| err(format!("not a readable GIF: {e}")))?;
+            // A frame's own header may claim more than the picture: no
+            // frame may reserve more than the whole GIF may hold.
+            let mut limits = image::Limits::default();
+            limits.max_alloc = Some(MAX_GIF_BYTES as u64);
+            image::ImageDecoder::set_limits(&mut decoder, limits)
                 .map_err(|e| err(format!("not a readable GIF: {e}")))?;
             // Each frame is decoded at the GIF's full size: a header that
             // claims a huge picture must not reserve it (a 40-byte file

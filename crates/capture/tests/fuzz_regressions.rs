@@ -55,3 +55,21 @@ fn a_gif_claiming_a_huge_picture_is_refused_before_decoding() {
         "{e}"
     );
 }
+
+/// Found by the `image_file` target: a 46-byte GIF whose one frame's own
+/// header claims a frame of 2 GB, past the picture's size.
+#[test]
+fn a_gif_frame_claiming_a_huge_size_is_refused() {
+    let data = &inputs("image_file")
+        .into_iter()
+        .find(|d| d.len() == 47 && d[1..4] == *b"GIF")
+        .expect("the kept input");
+    let scratch = std::env::temp_dir().join(format!("rutsubo-huge-frame-{}", std::process::id()));
+    std::fs::create_dir_all(&scratch).unwrap();
+    let path = scratch.join("huge.gif");
+    std::fs::write(&path, &data[1..]).unwrap();
+    let opened = capture::ImageSequence::open(&path, 30.0);
+    let _ = std::fs::remove_dir_all(&scratch);
+    let e = opened.unwrap_err().to_string();
+    assert!(e.contains("no frame could be decoded"), "{e}");
+}
