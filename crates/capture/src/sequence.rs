@@ -119,6 +119,14 @@ impl ImageSequence {
                 match frame {
                     Ok(f) => {
                         let f = to_frame(image::DynamicImage::ImageRgba8(f.into_buffer()));
+                        // A GIF of zero height or width has no picture to show.
+                        if let Err(e) = f.validate() {
+                            log::warn!(
+                                "{}: stopping at a frame with no picture: {e}",
+                                path.display()
+                            );
+                            break;
+                        }
                         bytes += f.rgb.len();
                         if bytes > MAX_GIF_BYTES {
                             log::warn!(
