@@ -1,9 +1,13 @@
 //! The show end to end: the real loop on the demo and on scripted cameras,
-//! touch, OSC, record and replay, a one-minute soak, the styles on a pool.
+//! a fake camera's faults on the capture thread, touch, OSC, record and
+//! replay, a one-minute soak, the styles on a pool, the camera against a
+//! v4l2loopback device.
 
 mod app;
+mod camera_faults;
 mod look;
 mod osc;
 mod record;
 mod soak;
 mod touch;
+mod v4l2loopback;

@@ -95,14 +95,38 @@ impl ImageSequence {
             Frames::Folder { files, bad }
         } else {
             let file = std::fs::File::open(path).map_err(|e| err(format!("cannot open: {e}")))?;
-            let decoder = image::codecs::gif::GifDecoder::new(std::io::BufReader::new(file))
+            let mut decoder = image::codecs::gif::GifDecoder::new(std::io::BufReader::new(file))
                 .map_err(|e| err(format!("not a readable GIF: {e}")))?;
+            // A frame's own header may claim more than the picture: no
+            // frame may reserve more than the whole GIF may hold.
+            let mut limits = image::Limits::default();
+            limits.max_alloc = Some(MAX_GIF_BYTES as u64);
+            image::ImageDecoder::set_limits(&mut decoder, limits)
+                .map_err(|e| err(format!("not a readable GIF: {e}")))?;
+            // Each frame is decoded at the GIF's full size: a header that
+            // claims a huge picture must not reserve it (a 40-byte file
+            // claimed 43536 x 43690, 7.6 GB a frame).
+            let (w, h) = image::ImageDecoder::dimensions(&decoder);
+            if w as usize * h as usize * 4 > MAX_GIF_BYTES {
+                return Err(err(format!(
+                    "a GIF of {w}x{h} is larger than {} MB a frame",
+                    MAX_GIF_BYTES >> 20
+                )));
+            }
             let mut frames = Vec::new();
             let mut bytes = 0usize;
             for frame in decoder.into_frames() {
                 match frame {
                     Ok(f) => {
                         let f = to_frame(image::DynamicImage::ImageRgba8(f.into_buffer()));
+                        // A GIF of zero height or width has no picture to show.
+                        if let Err(e) = f.validate() {
+                            log::warn!(
+                                "{}: stopping at a frame with no picture: {e}",
+                                path.display()
+                            );
+                            break;
+                        }
                         bytes += f.rgb.len();
                         if bytes > MAX_GIF_BYTES {
                             log::warn!(
