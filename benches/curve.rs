@@ -64,13 +64,13 @@ struct Point {
 /// whose rate says nothing of a GPU's; measured at small counts only, for
 /// correctness), and WCSPH.
 fn solvers(gpu_flip: Option<bool>) -> Vec<(&'static str, Params)> {
-    let mut flip = Params::default();
-    flip.solver = sph_core::SolverKind::Flip;
-    let mut all = vec![("flip", flip)];
+    let with = |solver| Params {
+        solver,
+        ..Params::default()
+    };
+    let mut all = vec![("flip", with(sph_core::SolverKind::Flip))];
     if gpu_flip.is_some() {
-        let mut gpu = Params::default();
-        gpu.solver = sph_core::SolverKind::GpuFlip;
-        all.push(("gpu-flip", gpu));
+        all.push(("gpu-flip", with(sph_core::SolverKind::GpuFlip)));
     }
     all.push(("wcsph", Params::paper_wcsph()));
     all

@@ -226,8 +226,10 @@ mod tests {
             "{text}"
         );
         assert!(text.contains("old (IntegratedGpu, Gl)"), "{text}");
-        let mut enough = wgpu::Limits::default();
-        enough.max_storage_buffers_per_shader_stage = STORAGE_BUFFERS;
+        let enough = wgpu::Limits {
+            max_storage_buffers_per_shader_stage: STORAGE_BUFFERS,
+            ..Default::default()
+        };
         assert_eq!(check_limits("fine", &enough), Ok(()));
         assert!(hardware(wgpu::DeviceType::DiscreteGpu) && !hardware(wgpu::DeviceType::Cpu));
     }
