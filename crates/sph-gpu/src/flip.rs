@@ -530,6 +530,8 @@ struct Coupled {
     readback: wgpu::Buffer,
     bind: wgpu::BindGroup,
     sub: SubCycle,
+    /// The sub-cycled state on its way back to the device.
+    staged: Vec<[f32; 4]>,
 }
 
 /// The device side of the solver.
@@ -544,6 +546,8 @@ struct Device {
     grid_speed: Option<f32>,
     /// Iterations the last pressure and drift solves took.
     last_iterations: [u32; 2],
+    /// Each particle's density over rest, uploaded a frame.
+    ratio: Vec<f32>,
 }
 
 /// FLIP on the GPU: sph-core's FLIP frame in compute shaders. On a device
@@ -570,6 +574,7 @@ impl GpuFlip {
                 coupled: None,
                 grid_speed: None,
                 last_iterations: [0; 2],
+                ratio: Vec::new(),
             }),
             cpu: Flip::default(),
             lost,
@@ -790,6 +795,7 @@ impl Device {
                 readback,
                 bind,
                 sub: SubCycle::default(),
+                staged: Vec::new(),
             });
         }
         let c = self.coupled.as_ref().expect("made");
@@ -849,12 +855,15 @@ impl Device {
         }
         queue.write_buffer(&buffers.pos, 0, bytemuck::cast_slice(particles.pos()));
         queue.write_buffer(&buffers.vel, 0, bytemuck::cast_slice(particles.vel()));
-        let ratio: Vec<f32> = particles
-            .kind()
-            .iter()
-            .map(|&m| params.material(m).density_ratio)
-            .collect();
-        queue.write_buffer(&buffers.ratio, 0, bytemuck::cast_slice(&ratio));
+        let ratio = &mut self.ratio;
+        ratio.clear();
+        ratio.extend(
+            particles
+                .kind()
+                .iter()
+                .map(|&m| params.material(m).density_ratio),
+        );
+        queue.write_buffer(&buffers.ratio, 0, bytemuck::cast_slice(ratio));
         if let Some(solid) = solid {
             let faces = SolidFaces::new(solid, nx, ny, dx);
             queue.write_buffer(&buffers.solid_cells, 0, bytemuck::cast_slice(&faces.cells));
@@ -1081,15 +1090,16 @@ impl Device {
             }
         })?;
         sub.run(coupling, params.particle_mass(), dt);
-        let state: Vec<[f32; 4]> = sub
-            .pos
-            .iter()
-            .zip(&sub.vel)
-            .map(|(x, v)| [x.x, x.y, v.x, v.y])
-            .collect();
+        c.staged.clear();
+        c.staged.extend(
+            sub.pos
+                .iter()
+                .zip(&sub.vel)
+                .map(|(x, v)| [x.x, x.y, v.x, v.y]),
+        );
         self.compute
             .queue
-            .write_buffer(&c.state, 0, bytemuck::cast_slice(&state));
+            .write_buffer(&c.state, 0, bytemuck::cast_slice(&c.staged));
         let mut encoder = self
             .compute
             .device
@@ -1106,7 +1116,7 @@ impl Device {
 
 /// A moving solid on the MAC grid: the cells whose centre lies inside it,
 /// and the faces next to them closed with its velocity. Every such face
-/// keeps a weak tie ([`cpu_flip::SOLID_LEAK_COEFFICIENT`]), so that water
+/// keeps a weak tie ([`cpu_flip::SOLID_LEAK`]), so that water
 /// the solid shuts off from the air still has a pressure (the CPU FLIP
 /// ties only such pockets, which a flood over the cells finds).
 struct SolidFaces {
@@ -1124,7 +1134,7 @@ impl SolidFaces {
                 solid.distance(centre).is_some_and(|d| d < 0.0)
             })
             .collect();
-        let leak = cpu_flip::SOLID_LEAK_COEFFICIENT;
+        let leak = cpu_flip::SOLID_LEAK;
         let mut u = vec![[-1.0, 0.0]; (nx + 1) * ny];
         for j in 0..ny {
             for i in 1..nx {

@@ -49,7 +49,7 @@ const CONTRACT_DEAD_BAND: f32 = 0.03;
 /// gets closed faces (0): a tie there would let the hydrostatic pressure
 /// push a current into the shadow (0.5 mm/s at 25 cm depth, which carried a
 /// jelly body 8 mm towards a still block in 10 s).
-const SOLID_LEAK: f32 = 1e-3;
+pub const SOLID_LEAK: f32 = 1e-3;
 
 /// Largest phase [rad] a coupling's fastest mode may turn through in one
 /// substep. A coupling's forces are sub-cycled ([`passes::SubCycle`]), but
@@ -346,11 +346,6 @@ pub fn grid_for(params: &Params) -> (usize, usize, f32) {
     let ny = ((params.tank.height / dx - 1e-3).ceil() as usize).max(1);
     (nx, ny, dx)
 }
-
-/// Coefficient of a face a moving solid closes where the water behind it has
-/// no way to the air ([`SOLID_LEAK`]'s value, for a solver that ties every
-/// face next to the solid so).
-pub const SOLID_LEAK_COEFFICIENT: f32 = SOLID_LEAK;
 
 impl Flip {
     /// Fits the MAC grid to the tank ([`grid_for`]).
