@@ -109,6 +109,7 @@ fn measure(solver: (&'static str, Params), n: usize, gpu: Option<&Gpu>, quick: b
         let stats = show.frame(f as f64 / 60.0).clone();
         let t1 = Instant::now();
         if let Some((g, pipeline, target)) = &mut render {
+            show.set_pictures(g, pipeline);
             let img = target.render(g, pipeline, tank, &show.config().view, show.instances());
             if let Err(e) = img {
                 panic!("rendering {n} particles: {e}");

@@ -72,7 +72,7 @@ impl Pump {
             self.source.frame_at(time).and_then(|frame| match frame {
                 Some(frame) => self
                     .segmenter
-                    .process(&frame, &mut silhouette)
+                    .process_keeping(std::sync::Arc::new(frame), &mut silhouette)
                     .map(|_| true),
                 None => Ok(false),
             })

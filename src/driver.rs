@@ -98,6 +98,18 @@ impl Driver {
         self
     }
 
+    /// The remote-control listener, if any.
+    pub fn osc(&self) -> Option<&Listener> {
+        self.osc.as_ref()
+    }
+
+    /// Does what the remote control sent since the last frame, now.
+    pub fn poll_osc(&mut self, show: &mut Show) {
+        if let Some(osc) = &mut self.osc {
+            osc.poll(show);
+        }
+    }
+
     /// The event sender, if any.
     pub fn osc_out(&self) -> Option<&Publisher> {
         self.osc_out.as_ref()

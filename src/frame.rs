@@ -15,6 +15,7 @@ use std::time::Instant;
 use crate::capture_link::{CaptureCommand, CaptureLink, CaptureMode};
 use crate::config::{Config, ConfigChanges, Mode};
 use crate::journal::Event;
+use crate::pictures::Pictures;
 use crate::placement;
 use crate::policy::{Inputs, Policy};
 use crate::tank::Tank;
@@ -44,6 +45,8 @@ pub struct Show {
     capture: CaptureLink,
     silhouette: Silhouette,
     instances: Vec<ParticleInstance>,
+    /// The jelly bodies' pictures and their triangles (the `picture` style).
+    pictures: Pictures,
     time: f64,
     spawns: u64,
     clears: u64,
@@ -91,6 +94,7 @@ impl Show {
             touch: Touch::default(),
             silhouette: Silhouette::default(),
             instances: Vec::with_capacity(cap + HEADROOM),
+            pictures: Pictures::default(),
             config,
             time: 0.0,
             spawns: 0,
@@ -153,6 +157,25 @@ impl Show {
     /// particles.
     pub fn instances(&self) -> &[ParticleInstance] {
         &self.instances
+    }
+
+    /// The jelly bodies' pictures and, in the `picture` style, their
+    /// triangles as the last frame left them.
+    pub fn pictures(&self) -> &Pictures {
+        &self.pictures
+    }
+
+    /// Hands the pictures to `pipeline` for the frames it draws next (every
+    /// runner calls it before drawing; it uploads only what changed).
+    pub fn set_pictures(&self, gpu: &render::Gpu, pipeline: &mut render::ParticlePipeline) {
+        let p = &self.pictures;
+        pipeline.set_pictures(
+            &gpu.device,
+            &gpu.queue,
+            p.atlas_size(),
+            &p.slots(),
+            p.vertices(),
+        );
     }
 
     /// Show time [s] (simulated).
@@ -290,6 +313,7 @@ impl Show {
             .reset(&self.config.sph, self.config.springs, cap + HEADROOM);
         self.touch.clear();
         self.instances.clear();
+        self.pictures.clear();
         self.clears += 1;
     }
 
@@ -352,6 +376,7 @@ impl Show {
         if decision.spawn {
             self.spawn_body();
         }
+        self.pictures.follow(&self.tank);
         let touch_start = Instant::now();
         if self.config.show.touch {
             let (sph, touch) = (&self.config.sph, &self.config.touch);
@@ -421,7 +446,21 @@ impl Show {
             &self.config.sph,
             self.config.show.spawn_margin,
         );
-        self.tank.spawn(body, material, &self.config.sph);
+        let lattice: Vec<[u16; 2]> = self
+            .silhouette
+            .cells
+            .iter()
+            .map(|c| {
+                [
+                    c.col.min(u16::MAX as u32) as u16,
+                    c.row.min(u16::MAX as u32) as u16,
+                ]
+            })
+            .collect();
+        let id = self.tank.spawn(body, &lattice, material, &self.config.sph);
+        if self.config.sph.material(material).linked {
+            self.pictures.keep(id, &self.silhouette);
+        }
         self.spawns += 1;
     }
 
@@ -438,6 +477,9 @@ impl Show {
             );
         }
         view::push_particles(self.tank.particles(), radius, &mut self.instances);
+        if self.config.view.style == render::DrawStyle::Picture {
+            self.pictures.build(&self.tank);
+        }
     }
 
     /// The overlay's lines: rate, count, mode, source; per-stage timings.

@@ -48,6 +48,7 @@ pub fn run(
         }
         if f % every == 0 || f == frames || !more {
             let tank = [show.config().sph.tank.width, show.config().sph.tank.height];
+            show.set_pictures(&gpu, &mut pipeline);
             let img = target.render(
                 &gpu,
                 &mut pipeline,

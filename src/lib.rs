@@ -14,6 +14,7 @@ pub mod journal;
 pub mod osc;
 pub mod panel;
 pub mod panic;
+pub mod pictures;
 pub mod placement;
 pub mod policy;
 pub mod record;

@@ -157,6 +157,9 @@ enum Command {
         /// Render offscreen every Nth frame (0: never).
         #[arg(long, default_value_t = 30)]
         render_every: u32,
+        /// Seed of the random OSC packets, config edits and clears.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
     },
     /// Run a scenario with the configured solver, without rendering, and dump CSVs.
     Simulate {
@@ -287,13 +290,15 @@ fn run(cli: Cli) -> Result<(), Error> {
         Some(Command::Soak {
             minutes,
             render_every,
+            seed,
         }) => {
             let options = rutsubo::soak::SoakOptions {
                 minutes,
                 render_every,
+                seed,
                 ..Default::default()
             };
-            let report = rutsubo::soak::run(load()?, options)?;
+            let report = rutsubo::soak::run(load()?, &sets, options)?;
             println!("{report}");
             let failures = report.failures();
             if failures.is_empty() {

@@ -8,7 +8,7 @@
 //! | `/rutsubo/clear` | | clears the tank |
 //! | `/rutsubo/mode` | `water`, `jelly` or `mixed` | material of the next bodies |
 //! | `/rutsubo/pause` | none (toggle), or 1 / 0, true / false | pauses or resumes |
-//! | `/rutsubo/style` | `liquid` or `hexagons` | how the particles are drawn (`view.style`) |
+//! | `/rutsubo/style` | `liquid`, `picture` or `hexagons` | how the particles are drawn (`view.style`) |
 //! | `/rutsubo/set` | key, value (or one `key=value` string) | any config key, validated as `--set` is |
 //!
 //! Bundles are opened. A malformed packet, an unknown address or a bad value
@@ -148,7 +148,7 @@ fn command(m: &OscMessage) -> Result<Command, OscError> {
         },
         "/rutsubo/style" => match args.as_slice() {
             [OscType::String(s)] => Ok(Command::Set(format!("view.style={s}"))),
-            _ => Err(takes("one string: liquid or hexagons")),
+            _ => Err(takes("one string: liquid, picture or hexagons")),
         },
         "/rutsubo/set" => match args.as_slice() {
             [OscType::String(kv)] if kv.contains('=') => Ok(Command::Set(kv.clone())),
@@ -422,7 +422,7 @@ mod tests {
         let err = parse(&packet("/rutsubo/style", vec![OscType::Int(2)])).unwrap_err();
         assert_eq!(
             err.to_string(),
-            "/rutsubo/style takes one string: liquid or hexagons"
+            "/rutsubo/style takes one string: liquid, picture or hexagons"
         );
         let err = parse(&packet(
             "/rutsubo/mode",

@@ -366,7 +366,7 @@ fn widgets(ui: &mut egui::Ui, c: &mut Config) -> egui::Response {
             ui.radio_value(&mut c.view.style, style, style.name());
         }
     });
-    if c.view.style == render::DrawStyle::Liquid {
+    if c.view.style != render::DrawStyle::Hexagons {
         ui.add(egui::Slider::new(&mut c.view.highlight, 0.0..=1.0).text("surface highlight"));
     }
     touch

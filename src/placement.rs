@@ -86,6 +86,7 @@ mod tests {
                 .collect(),
             present: true,
             changed_cells: 0,
+            ..Silhouette::default()
         }
     }
 

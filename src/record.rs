@@ -408,6 +408,7 @@ impl Replay {
                     cells,
                     present,
                     changed_cells,
+                    ..Silhouette::default()
                 })
             }
             _ => return Err(bad("silhouette flag")),

@@ -308,7 +308,7 @@ pub const KEYS: &[KeyDoc] = &[
         "view.style",
         "how the particles are drawn (panel, OSC /rutsubo/style)",
         "",
-        "\"liquid\" (water as one smooth liquid, colours mixing where bodies meet) or \"hexagons\" (each particle a hexagon, as the paper drew them)",
+        "\"liquid\" (water as one smooth liquid, colours mixing where bodies meet), \"picture\" (the liquid, each jelly body drawn as the visitor's picture on its wobbling lattice) or \"hexagons\" (each particle a hexagon, as the paper drew them)",
     ),
     k(
         "view.highlight",

@@ -7,7 +7,11 @@
 //! escaped=0 diverged=D panics=0 rss_start_mb=A rss_end_mb=B rss_max_mb=C ...`
 //!
 //! and fails (see [`SoakReport::failures`]) on a non-finite or escaped
-//! particle, a panic, or resident memory that keeps growing.
+//! particle, a panic, resident memory that keeps growing, or a remote
+//! control that stopped answering. Throughout, a [`venue::Venue`] sends
+//! random OSC packets, edits the config file and clears the tank.
+
+mod venue;
 
 use crate::driver::{Clock, Driver};
 use crate::{CaptureMode, Config, Error, Mode, Show};
@@ -26,6 +30,8 @@ pub struct SoakOptions {
     pub size: (u32, u32),
     /// Show time each mode runs before the next [s].
     pub mode_period: f32,
+    /// Seed of the venue's random OSC packets, config edits and clears.
+    pub seed: u64,
 }
 
 impl Default for SoakOptions {
@@ -35,6 +41,7 @@ impl Default for SoakOptions {
             render_every: 30,
             size: (640, 360),
             mode_period: 20.0,
+            seed: 1,
         }
     }
 }
@@ -75,6 +82,18 @@ pub struct SoakReport {
     pub fps: f64,
     /// Wall time [s].
     pub wall_s: f64,
+    /// OSC packets the venue sent (garbage included).
+    pub osc_sent: u64,
+    /// Of those, commands the show did.
+    pub osc_done: u64,
+    /// Of those, packets or commands it refused (logged, the show went on).
+    pub osc_refused: u64,
+    /// Config file edits saved (broken ones and removals included).
+    pub edits: u64,
+    /// Reloads that took the edited file.
+    pub reloads: u64,
+    /// Reloads that refused it and kept the running config.
+    pub reloads_refused: u64,
 }
 
 /// Memory growth allowed over the plateau: 10 % plus 16 MB for allocator noise.
@@ -93,6 +112,16 @@ impl SoakReport {
         if self.panics > 0 {
             f.push(format!("{} panics", self.panics));
         }
+        // A packet's commands count once each, a bundle is never sent, and
+        // the last packet may still be in flight when the run ends: a show
+        // that answered fewer than nine in ten stopped listening.
+        let answered = self.osc_done + self.osc_refused;
+        if self.osc_sent >= 10 && answered * 10 < self.osc_sent * 9 {
+            f.push(format!(
+                "the remote control stopped answering: {answered} of {} packets answered",
+                self.osc_sent
+            ));
+        }
         let limit = self.rss_plateau_mb * RSS_MARGIN.0 + RSS_MARGIN.1;
         if self.rss_plateau_mb > 0.0 && self.rss_end_mb > limit {
             f.push(format!(
@@ -108,7 +137,7 @@ impl std::fmt::Display for SoakReport {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         write!(
             f,
-            "soak: sim_minutes={:.1} frames={} spawns={} clears={} max_particles={} nan={} escaped={} diverged={} panics={} rss_start_mb={:.1} rss_end_mb={:.1} rss_max_mb={:.1} rss_plateau_mb={:.1} rendered={} fps={:.1} wall_s={:.0}",
+            "soak: sim_minutes={:.1} frames={} spawns={} clears={} max_particles={} nan={} escaped={} diverged={} panics={} rss_start_mb={:.1} rss_end_mb={:.1} rss_max_mb={:.1} rss_plateau_mb={:.1} rendered={} fps={:.1} wall_s={:.0} osc_sent={} osc_done={} osc_refused={} edits={} reloads={} reloads_refused={}",
             self.sim_minutes,
             self.frames,
             self.spawns,
@@ -124,7 +153,13 @@ impl std::fmt::Display for SoakReport {
             self.rss_plateau_mb,
             self.rendered,
             self.fps,
-            self.wall_s
+            self.wall_s,
+            self.osc_sent,
+            self.osc_done,
+            self.osc_refused,
+            self.edits,
+            self.reloads,
+            self.reloads_refused,
         )
     }
 }
@@ -154,9 +189,10 @@ fn count_panics() {
     });
 }
 
-/// Runs the soak; `Err` only when it cannot start (no adapter while one is
-/// required, an output problem).
-pub fn run(config: Config, options: SoakOptions) -> Result<SoakReport, Error> {
+/// Runs the soak on `config` (loaded with `sets` on top, which the venue's
+/// config edits keep); `Err` only when it cannot start (no adapter while one
+/// is required, no loopback socket, no temporary folder).
+pub fn run(config: Config, sets: &[String], options: SoakOptions) -> Result<SoakReport, Error> {
     count_panics();
     let panics_before = PANICS.load(Ordering::Relaxed);
     let gpu = match Gpu::headless() {
@@ -179,6 +215,7 @@ pub fn run(config: Config, options: SoakOptions) -> Result<SoakReport, Error> {
     let frame_dt = config.show.frame_dt as f64;
     let frames = (options.minutes as f64 * 60.0 / frame_dt).round().max(1.0) as u64;
     let (w, h) = (config.sph.tank.width, config.sph.tank.height);
+    let (mut venue, (listener, watch)) = venue::Venue::open(&config, sets, options.seed)?;
     let source = Box::new(capture::DemoSource::default());
     let mut show = Show::new(config, source, None, CaptureMode::Thread);
     let modes = [Mode::Water, Mode::Jelly, Mode::Mixed];
@@ -192,13 +229,19 @@ pub fn run(config: Config, options: SoakOptions) -> Result<SoakReport, Error> {
         ..Default::default()
     };
     let start = Instant::now();
-    let mut driver = Driver::new(Clock::Real(start));
+    let mut driver = Driver::new(Clock::Real(start))
+        .with_osc(Some(listener))
+        .with_watch(Some(watch));
     for f in 0..frames {
         if crate::quit_requested() {
             log::info!("soak: quit requested after {f} frames");
             break;
         }
         show.set_mode(modes[(f / mode_frames) as usize % modes.len()]);
+        if venue.before_frame(f, second, &mut show) {
+            let said = driver.reload(&mut show, false);
+            venue.reloaded(said.as_deref());
+        }
         // A frame that panics is logged, and counted by the hook.
         driver.step(&mut show)?;
         report.frames += 1;
@@ -222,6 +265,7 @@ pub fn run(config: Config, options: SoakOptions) -> Result<SoakReport, Error> {
         {
             let lines = show.overlay_lines();
             overlay.set_text(&[&lines[0], &lines[1]], 1);
+            show.set_pictures(g, pipeline);
             let img = target.render_with_overlay(
                 g,
                 pipeline,
@@ -260,6 +304,15 @@ pub fn run(config: Config, options: SoakOptions) -> Result<SoakReport, Error> {
     report.diverged = show.tank().counters().diverged;
     report.panics = PANICS.load(Ordering::Relaxed) - panics_before;
     report.rss_end_mb = rss_mb();
+    // Packets still in flight get a moment to arrive and be answered.
+    std::thread::sleep(std::time::Duration::from_millis(200));
+    driver.poll_osc(&mut show);
+    let counts = venue.counts();
+    (report.osc_sent, report.edits) = (counts.osc_sent, counts.edits);
+    (report.reloads, report.reloads_refused) = (counts.reloads, counts.reloads_refused);
+    if let Some(osc) = driver.osc() {
+        (report.osc_done, report.osc_refused) = (osc.done, osc.refused);
+    }
     report.rss_max_mb = report.rss_max_mb.max(report.rss_end_mb);
     report.fps = report.frames as f64 / report.wall_s.max(1e-9);
     Ok(report)

@@ -1,11 +1,12 @@
 //! The tank: particles, jelly links and the solver, and the verbs that change
 //! them. Particles are added only by [`Tank::spawn`] (or [`Tank::load`]),
 //! removed only by [`Tank::remove_marked`] and put in another order only by
-//! [`Tank::reorder`], the two places links follow the particles' new
-//! indices.
+//! [`Tank::reorder`], the two places links and each particle's place in its
+//! body's picture ([`Tank::lattice`]) follow the particles' new indices.
 
 use sph_core::{
-    Counters, FrameReport, KinematicSolid, Material, NewParticle, Params, Particles, Solver,
+    Counters, FrameReport, KinematicSolid, Material, NewParticle, Params, Particles, REMOVED,
+    Solver,
 };
 use springs::{SpringParams, Springs};
 
@@ -30,6 +31,11 @@ pub struct Tank {
     frames: u64,
     /// The GPU's solver, where `sph.solver` asks for it.
     gpu: GpuSolvers,
+    /// Each particle's cell (column, row) in its body's picture grid.
+    lattice: Vec<[u16; 2]>,
+    /// Counts every change of which particles there are, their order or
+    /// their links, so that what is built from them is built again.
+    generation: u64,
 }
 
 impl Tank {
@@ -48,6 +54,8 @@ impl Tank {
             threads: None,
             frames: 0,
             gpu,
+            lattice: Vec::with_capacity(capacity),
+            generation: 0,
         };
         tank.gpu.provide(&mut tank.solver, sph);
         tank
@@ -83,6 +91,17 @@ impl Tank {
         &self.springs
     }
 
+    /// Each particle's cell (column, row) in the picture grid of its body
+    /// at spawn, by particle index: where its picture is pinned to it.
+    pub fn lattice(&self) -> &[[u16; 2]] {
+        &self.lattice
+    }
+
+    /// Changes whenever particles come or go, change order, or links tear.
+    pub fn generation(&self) -> u64 {
+        self.generation
+    }
+
     /// The solver's stage timers and guard counts.
     pub fn counters(&self) -> &Counters {
         &self.solver.counters
@@ -104,25 +123,36 @@ impl Tank {
     }
 
     /// Adds one body of `material` (linked when it is jelly), at particle
-    /// spacing and rest density of `sph`.
+    /// spacing and rest density of `sph`, its particles at the cells
+    /// `lattice` names in its picture grid (missing ones at cell 0, 0).
+    /// Returns its body id.
     pub fn spawn(
         &mut self,
         body: impl IntoIterator<Item = NewParticle>,
+        lattice: &[[u16; 2]],
         material: Material,
         sph: &Params,
-    ) {
-        let (_, range) = self.particles.spawn_body(body, material, sph.rest_density);
+    ) -> u32 {
+        let (id, range) = self.particles.spawn_body(body, material, sph.rest_density);
+        let cells = lattice.iter().copied().chain(std::iter::repeat([0, 0]));
+        self.lattice.extend(cells.take(range.len()));
         if sph.material(material).linked {
             self.springs
                 .link_body(&self.particles, range, sph.particle_spacing);
         }
+        self.generation += 1;
+        id
     }
 
     /// Replaces everything in the tank with `particles` (a prepared scene:
-    /// benches, scenarios), linking each body of a linked material.
+    /// benches, scenarios), linking each body of a linked material; each
+    /// body's particles get the cells of a grid of one spacing over the
+    /// body as it lies (row 0 at its top).
     pub fn load(&mut self, particles: Particles, sph: &Params) {
         let spacing = sph.particle_spacing;
         self.particles = particles;
+        self.lattice.clear();
+        self.generation += 1;
         self.springs.clear();
         let p = &self.particles;
         let mut start = 0;
@@ -134,6 +164,12 @@ impl Tank {
             if sph.material(p.kind()[start]).linked {
                 self.springs.link_body(p, start..end, spacing);
             }
+            let pos = &p.pos()[start..end];
+            let left = pos.iter().map(|q| q.x).fold(f32::INFINITY, f32::min);
+            let top = pos.iter().map(|q| q.y).fold(f32::NEG_INFINITY, f32::max);
+            let cell = |d: f32| (d / spacing).round().clamp(0.0, f32::from(u16::MAX)) as u16;
+            self.lattice
+                .extend(pos.iter().map(|q| [cell(q.x - left), cell(top - q.y)]));
             start = end;
         }
     }
@@ -147,6 +183,8 @@ impl Tank {
     pub fn remove_marked(&mut self) {
         if let Some(remap) = self.particles.apply_removals() {
             self.springs.remap(remap);
+            follow(&mut self.lattice, remap);
+            self.generation += 1;
         }
     }
 
@@ -163,7 +201,9 @@ impl Tank {
         let report =
             self.solver
                 .step_frame_around(&mut self.particles, sph, dt, &mut self.springs, solid);
-        self.springs.tear(&self.particles);
+        if self.springs.tear(&self.particles) > 0 {
+            self.generation += 1;
+        }
         self.remove_marked();
         self.frames += 1;
         if self.frames.is_multiple_of(REORDER_EVERY) {
@@ -177,6 +217,8 @@ impl Tank {
     pub fn reorder(&mut self) {
         if let Some(remap) = self.solver.reorder(&mut self.particles) {
             self.springs.remap(remap);
+            follow(&mut self.lattice, remap);
+            self.generation += 1;
         }
     }
 
@@ -186,7 +228,9 @@ impl Tank {
         let counters = std::mem::take(&mut self.solver.counters);
         let threads = self.threads;
         let gpu = std::mem::take(&mut self.gpu);
+        let generation = self.generation + 1;
         *self = Self::with_gpu(sph, springs, capacity, gpu);
+        self.generation = generation;
         self.solver.counters = counters;
         if let Some(threads) = threads {
             self.set_threads(threads);
@@ -199,6 +243,21 @@ impl Tank {
     pub fn break_columns_for_drill(&mut self) {
         self.particles.break_columns_for_drill();
     }
+}
+
+/// `column` after particles moved: `remap[old]` is the new index or
+/// [`REMOVED`].
+fn follow<T: Copy + Default>(column: &mut Vec<T>, remap: &[u32]) {
+    let kept = remap.iter().filter(|&&n| n != REMOVED).count();
+    let mut moved = vec![T::default(); kept];
+    for (old, &new) in remap.iter().enumerate() {
+        if new != REMOVED
+            && let (Some(slot), Some(&v)) = (moved.get_mut(new as usize), column.get(old))
+        {
+            *slot = v;
+        }
+    }
+    *column = moved;
 }
 
 #[cfg(test)]
@@ -234,7 +293,24 @@ mod tests {
                 .collect()
         };
         let before = ends(&tank);
+        let cell_of = |t: &Tank| -> Vec<(Vec2, [u16; 2])> {
+            let mut v: Vec<_> = t
+                .particles()
+                .pos()
+                .iter()
+                .copied()
+                .zip(t.lattice().iter().copied())
+                .collect();
+            v.sort_by(|a, b| a.0.x.total_cmp(&b.0.x).then(a.0.y.total_cmp(&b.0.y)));
+            v
+        };
+        let cells = cell_of(&tank);
         tank.reorder();
+        assert_eq!(
+            cell_of(&tank),
+            cells,
+            "each particle keeps its picture cell"
+        );
         assert_ne!(tank.particles().pos(), &pos[..], "the order changed");
         assert_eq!(ends(&tank), before, "every link joins the same particles");
         for (k, p) in tank.particles().pos().iter().enumerate() {

@@ -242,6 +242,7 @@ mod tests {
             cells,
             present: true,
             changed_cells: 0,
+            ..Silhouette::default()
         }
     }
 

@@ -321,6 +321,7 @@ impl App {
         }
         let ui = self.panel.as_ref().and_then(|p| p.frame());
         let t0 = Instant::now();
+        self.show.set_pictures(&t.gpu, &mut t.particles);
         let shown = t.window.present(
             &t.gpu,
             &mut t.particles,

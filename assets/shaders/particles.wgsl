@@ -2,6 +2,7 @@
 // the tank as a filled rectangle behind them, with an optional outline.
 // The liquid style: each particle splatted as a smooth bump into a field
 // at half resolution, then the field drawn as water with a soft edge.
+// The picture style: the liquid, then textured triangles from an atlas.
 
 struct View {
     // Tank metres to clip space: clip = tank * scale + offset.
@@ -165,4 +166,30 @@ fn fs_liquid(@builtin(position) position: vec4<f32>) -> @location(0) vec4<f32> {
     let rim = 1.0 - smoothstep(view.liquid.z, 3.0 * view.liquid.z, w);
     c = mix(c, vec3<f32>(1.0), view.liquid.w * rim);
     return vec4<f32>(c, cover);
+}
+
+@group(1) @binding(0) var atlas: texture_2d<f32>;
+@group(1) @binding(1) var atlas_sampler: sampler;
+
+struct PictureOut {
+    @builtin(position) position: vec4<f32>,
+    @location(0) uv: vec2<f32>,
+};
+
+@vertex
+fn vs_picture(@location(0) pos: vec2<f32>, @location(1) uv: vec2<f32>) -> PictureOut {
+    var out: PictureOut;
+    out.position = vec4<f32>(pos * view.scale + view.offset, 0.0, 1.0);
+    out.uv = uv;
+    return out;
+}
+
+// Outside the visitor (alpha below one half) the liquid beneath shows.
+@fragment
+fn fs_picture(in: PictureOut) -> @location(0) vec4<f32> {
+    let c = textureSample(atlas, atlas_sampler, in.uv);
+    if c.a < 0.5 {
+        discard;
+    }
+    return vec4<f32>(c.rgb, 1.0);
 }

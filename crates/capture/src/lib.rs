@@ -9,10 +9,12 @@ pub mod camera;
 pub mod decode;
 pub mod demo;
 pub mod device;
+pub mod picture;
 pub mod pixelize;
 pub mod sequence;
 
 pub use demo::DemoSource;
+pub use picture::{Picture, PictureAtlas};
 pub use pixelize::{
     Background, BackgroundMode, ObjectCell, ParamError, PixelizeParams, Segmenter, Silhouette,
 };

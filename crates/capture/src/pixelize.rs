@@ -133,6 +133,12 @@ pub struct Silhouette {
     pub present: bool,
     /// Cells whose object/wall state differs from the previous frame.
     pub changed_cells: u32,
+    /// Whether the grid is mirrored (column 0 at the frame's right).
+    pub mirror: bool,
+    /// The frame it was made of, where it was kept
+    /// ([`Segmenter::process_keeping`]): what the `picture` style cuts the
+    /// visitor out of. Shared, not copied.
+    pub frame: Option<std::sync::Arc<Frame>>,
 }
 
 /// Per-cell colours of a background.
@@ -236,6 +242,17 @@ impl Segmenter {
         self.background.is_some()
     }
 
+    /// [`Self::process`], keeping `frame` in the silhouette.
+    pub fn process_keeping(
+        &mut self,
+        frame: std::sync::Arc<Frame>,
+        out: &mut Silhouette,
+    ) -> Result<(), CaptureError> {
+        self.process(&frame, out)?;
+        out.frame = Some(frame);
+        Ok(())
+    }
+
     /// Pixelizes and segments `frame` into `out` (reusing its buffer).
     pub fn process(&mut self, frame: &Frame, out: &mut Silhouette) -> Result<(), CaptureError> {
         let p = self.params;
@@ -295,6 +312,8 @@ impl Segmenter {
         }
         out.cols = p.cols;
         out.rows = p.rows;
+        out.mirror = p.mirror;
+        out.frame = None;
         out.cells.clear();
         for (i, (&obj, &color)) in self.clean.iter().zip(&self.cells).enumerate() {
             if obj {

@@ -1,6 +1,6 @@
 //! The renderer: the particles in the style the view names (unshaded
-//! hexagons as in paper section 3, or a continuous liquid), from one
-//! instance buffer, onto a window surface or an offscreen texture that can
+//! hexagons as in paper section 3, a continuous liquid, or the liquid with
+//! visitors' pictures on their jelly bodies), from one instance buffer, onto a window surface or an offscreen texture that can
 //! be read back as an RGBA image.
 //!
 //! The renderer knows nothing of SPH: it takes positions, radii and colours
@@ -11,6 +11,7 @@ mod buffers;
 mod gpu;
 mod liquid;
 mod offscreen;
+mod pictures;
 mod pipeline;
 mod text;
 mod ui;
@@ -18,6 +19,7 @@ mod window;
 
 pub use gpu::{Gpu, RenderError};
 pub use offscreen::Offscreen;
+pub use pictures::{PictureSlot, PictureVertex};
 pub use pipeline::{DrawStyle, ParticleInstance, ParticlePipeline, ViewStyle};
 pub use text::{TextOverlay, TextRect, layout as layout_text};
 pub use ui::{UiFrame, UiLayer};

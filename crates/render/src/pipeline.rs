@@ -1,10 +1,12 @@
 //! The particle pipeline: one growable instance buffer rewritten in place
 //! each frame, drawn in the style the view names: hexagons (one mesh, one
-//! draw call) or liquid (a field splatted at half resolution, then one
-//! full-screen pass; see `liquid.rs`).
+//! draw call), liquid (a field splatted at half resolution, then one
+//! full-screen pass; see `liquid.rs`) or picture (the liquid, and the
+//! visitors' pictures on their bodies' triangles over it; `pictures.rs`).
 
 use crate::buffers::{InstanceBuffer, Uniform};
 use crate::liquid::{Liquid, field_size};
+use crate::pictures::{PictureSlot, PictureVertex, Pictures};
 use bytemuck::{Pod, Zeroable};
 use wgpu::util::DeviceExt;
 
@@ -33,11 +35,15 @@ pub enum DrawStyle {
     /// inside, colours mixing where bodies meet.
     #[default]
     Liquid,
+    /// The liquid, with each jelly body that has a picture drawn as the
+    /// visitor's picture on its deforming lattice (what
+    /// [`ParticlePipeline::set_pictures`] was given).
+    Picture,
 }
 
 impl DrawStyle {
     /// Every style, in the order the panel offers them.
-    pub const ALL: [DrawStyle; 2] = [DrawStyle::Hexagons, DrawStyle::Liquid];
+    pub const ALL: [DrawStyle; 3] = [DrawStyle::Hexagons, DrawStyle::Liquid, DrawStyle::Picture];
 
     /// The style after this one in [`Self::ALL`], round again (key V).
     pub fn next(self) -> DrawStyle {
@@ -50,7 +56,13 @@ impl DrawStyle {
         match self {
             DrawStyle::Hexagons => "hexagons",
             DrawStyle::Liquid => "liquid",
+            DrawStyle::Picture => "picture",
         }
+    }
+
+    /// Whether the water is drawn as a liquid (every style but hexagons).
+    fn liquid(self) -> bool {
+        self != DrawStyle::Hexagons
     }
 }
 
@@ -130,6 +142,7 @@ pub struct ParticlePipeline {
     instances: InstanceBuffer<ParticleInstance>,
     uniform: Uniform,
     liquid: Liquid,
+    pictures: Pictures,
     /// Format of the targets this pipeline draws into.
     pub format: wgpu::TextureFormat,
 }
@@ -190,6 +203,7 @@ impl ParticlePipeline {
         ];
         let hex = make("hexagons", "vs_hex", &hex_layouts);
         let liquid = Liquid::new(device, &shader, &uniform, instance_layout, format);
+        let pictures = Pictures::new(device, &shader, &uniform, format);
         let rect = make("tank", "vs_rect", &[]);
         let mesh = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
             label: Some("hexagon"),
@@ -203,8 +217,23 @@ impl ParticlePipeline {
             instances: InstanceBuffer::new(device, "particle instances", INITIAL_CAPACITY),
             uniform,
             liquid,
+            pictures,
             format,
         }
+    }
+
+    /// The pictures the `picture` style draws from the next frame on: the
+    /// atlas (`size` pixels) with its slots (uploaded only when a slot's
+    /// generation changed) and the bodies' triangles, three vertices each.
+    pub fn set_pictures(
+        &mut self,
+        device: &wgpu::Device,
+        queue: &wgpu::Queue,
+        size: (u32, u32),
+        slots: &[PictureSlot<'_>],
+        triangles: &[PictureVertex],
+    ) {
+        self.pictures.set(device, queue, size, slots, triangles);
     }
 
     /// Instances the buffer holds before it must grow.
@@ -232,7 +261,7 @@ impl ParticlePipeline {
             0,
             bytemuck::bytes_of(&view_uniform(size, tank, style)),
         );
-        let liquid = style.style == DrawStyle::Liquid;
+        let liquid = style.style.liquid();
         if liquid {
             self.liquid.splat(
                 device,
@@ -269,6 +298,9 @@ impl ParticlePipeline {
         }
         if liquid {
             self.liquid.composite(&mut pass, &self.uniform);
+        }
+        if style.style == DrawStyle::Picture {
+            self.pictures.draw(&mut pass, &self.uniform);
         }
     }
 }

@@ -3,7 +3,10 @@
 //! each style, the liquid's gaps and colours, a growing instance buffer and
 //! resized targets.
 
-use render::{DrawStyle, Gpu, Offscreen, ParticleInstance, ViewStyle, layout_text};
+use render::{
+    DrawStyle, Gpu, Offscreen, ParticleInstance, ParticlePipeline, PictureSlot, PictureVertex,
+    ViewStyle, layout_text,
+};
 use std::path::Path;
 
 /// The GPU: the build found a driver (see the workspace's `build.rs`), or
@@ -252,6 +255,23 @@ fn golden_images_of_each_style() {
     let gpu = gpu();
     let mut pipe = Offscreen::pipeline(&gpu);
     let target = Offscreen::new(&gpu, 320, 240);
+    // A pictured body lying squashed in the pool (only the picture style
+    // draws it).
+    let picture = face(32, 48);
+    let slot = slot_of(&picture, 1);
+    let (w, h) = (picture.width(), picture.height());
+    let mesh = lattice(
+        8,
+        12,
+        |u, v| {
+            [
+                1.6 + 0.9 * u + 0.15 * (1.0 - v),
+                0.3 + 1.2 * (1.0 - v) * (1.0 - 0.1 * u),
+            ]
+        },
+        [w as f32 / 64.0, h as f32 / 64.0],
+    );
+    pipe.set_pictures(&gpu.device, &gpu.queue, (64, 64), &[slot], &mesh);
     for style in DrawStyle::ALL {
         let img = target
             .render(&gpu, &mut pipe, [4.0, 3.0], &styled(style), &pool())
@@ -260,6 +280,183 @@ fn golden_images_of_each_style() {
     }
     assert_eq!(gpu.errors(), 0, "wgpu reported errors");
     fail_if_updated();
+}
+
+/// A picture of `w` x `h` pixels: a warm disc (a face) with two dark eyes
+/// on a blue ground, cut out (alpha 0) outside an ellipse.
+fn face(w: u32, h: u32) -> image::RgbaImage {
+    image::RgbaImage::from_fn(w, h, |x, y| {
+        let (u, v) = ((x as f32 + 0.5) / w as f32, (y as f32 + 0.5) / h as f32);
+        let inside = (u - 0.5).powi(2) / 0.25 + (v - 0.5).powi(2) / 0.25 <= 1.0;
+        let head = (u - 0.5).powi(2) + (v - 0.35).powi(2) < 0.06;
+        let eye = ((u - 0.38).powi(2) + (v - 0.3).powi(2))
+            .min((u - 0.62).powi(2) + (v - 0.3).powi(2))
+            < 0.003;
+        let c = if eye {
+            [20, 20, 30]
+        } else if head {
+            [240, 190, 150]
+        } else {
+            [40, 80, 220]
+        };
+        image::Rgba([c[0], c[1], c[2], if inside { 255 } else { 0 }])
+    })
+}
+
+fn slot_of(picture: &image::RgbaImage, generation: u64) -> PictureSlot<'_> {
+    PictureSlot {
+        index: 0,
+        rect: [0, 0, picture.width(), picture.height()],
+        generation,
+        rgba: picture.as_raw(),
+    }
+}
+
+/// Two triangles a cell of a `cols` x `rows` lattice, corner (u, v) (0..1,
+/// v down the picture) at `place(u, v)` in the tank, sampling the atlas
+/// from (0, 0) to `uv_max`.
+fn lattice(
+    cols: u32,
+    rows: u32,
+    place: impl Fn(f32, f32) -> [f32; 2],
+    uv_max: [f32; 2],
+) -> Vec<PictureVertex> {
+    let corner = |c: u32, r: u32| {
+        let (u, v) = (c as f32 / cols as f32, r as f32 / rows as f32);
+        PictureVertex {
+            pos: place(u, v),
+            uv: [u * uv_max[0], v * uv_max[1]],
+        }
+    };
+    let mut out = Vec::new();
+    for r in 0..rows {
+        for c in 0..cols {
+            out.extend([corner(c, r), corner(c + 1, r), corner(c + 1, r + 1)]);
+            out.extend([corner(c, r), corner(c + 1, r + 1), corner(c, r + 1)]);
+        }
+    }
+    out
+}
+
+/// The atlas is uploaded by generation, a picture lands on its triangles
+/// wherever they are, is cut out where its alpha is 0, and a triangle left
+/// out (a torn link) leaves a hole.
+#[test]
+#[cfg_attr(
+    rutsubo_no_gpu,
+    ignore = "needs a graphics driver (Debian: mesa-vulkan-drivers, libvulkan1)"
+)]
+fn a_picture_follows_its_triangles_is_cut_out_and_tears_with_them() {
+    let gpu = gpu();
+    let mut pipe = Offscreen::pipeline(&gpu);
+    let target = Offscreen::new(&gpu, 400, 400);
+    let style = ViewStyle {
+        style: DrawStyle::Picture,
+        ..STYLE
+    };
+    // A 4 x 4 picture: left half red, right half green, its bottom-right
+    // quarter cut away.
+    let mut picture = image::RgbaImage::from_fn(4, 4, |x, y| {
+        let alpha = if x >= 2 && y >= 2 { 0 } else { 255 };
+        if x < 2 {
+            image::Rgba([255, 0, 0, alpha])
+        } else {
+            image::Rgba([0, 255, 0, alpha])
+        }
+    });
+    // One quad over the tank's [1, 3] x [1, 3] (of 4 x 4 m), its top edge
+    // pushed 0.5 m right: a sheared body. uv spans the picture's texels'
+    // centres, as a lattice of particles at cell centres does.
+    let (a, b) = (0.5 / 8.0, 3.5 / 8.0);
+    let v = |pos: [f32; 2], uv: [f32; 2]| PictureVertex { pos, uv };
+    let (bl, br) = (v([1.0, 1.0], [a, b]), v([3.0, 1.0], [b, b]));
+    let (tl, tr) = (v([1.5, 3.0], [a, a]), v([3.5, 3.0], [b, a]));
+    let quad = [tl, tr, br, tl, br, bl];
+    pipe.set_pictures(
+        &gpu.device,
+        &gpu.queue,
+        (8, 8),
+        &[slot_of(&picture, 1)],
+        &quad,
+    );
+    let draw =
+        |pipe: &mut ParticlePipeline| target.render(&gpu, pipe, [4.0, 4.0], &style, &[]).unwrap();
+    let img = draw(&mut pipe);
+    // 100 px a metre, y up: the tank point (x, y) is pixel (100x, 400 - 100y).
+    let at = |img: &image::RgbaImage, x: f32, y: f32| {
+        px(img, (100.0 * x) as u32, (400.0 - 100.0 * y) as u32)
+    };
+    assert_eq!(at(&img, 1.6, 2.5), [255, 0, 0, 255], "top left: red");
+    assert_eq!(
+        at(&img, 3.0, 2.5),
+        [0, 255, 0, 255],
+        "top right, sheared: green"
+    );
+    assert_eq!(at(&img, 1.4, 1.5), [255, 0, 0, 255], "bottom left: red");
+    assert_eq!(
+        at(&img, 2.8, 1.3),
+        [0, 0, 0, 255],
+        "the cut-away quarter shows the tank"
+    );
+    assert_eq!(
+        at(&img, 1.2, 2.8),
+        [0, 0, 0, 255],
+        "left of the sheared edge: nothing drawn"
+    );
+    // The same generation is not uploaded again; a new one is.
+    for p in picture.pixels_mut() {
+        p.0[..3].copy_from_slice(&[0, 0, 255]);
+    }
+    pipe.set_pictures(
+        &gpu.device,
+        &gpu.queue,
+        (8, 8),
+        &[slot_of(&picture, 1)],
+        &quad,
+    );
+    assert_eq!(
+        at(&draw(&mut pipe), 1.6, 2.5),
+        [255, 0, 0, 255],
+        "generation 1 kept"
+    );
+    pipe.set_pictures(
+        &gpu.device,
+        &gpu.queue,
+        (8, 8),
+        &[slot_of(&picture, 2)],
+        &quad,
+    );
+    assert_eq!(
+        at(&draw(&mut pipe), 1.6, 2.5),
+        [0, 0, 255, 255],
+        "generation 2 uploaded"
+    );
+    // One triangle left out: its half of the quad is a hole.
+    pipe.set_pictures(
+        &gpu.device,
+        &gpu.queue,
+        (8, 8),
+        &[slot_of(&picture, 2)],
+        &quad[..3],
+    );
+    let torn = draw(&mut pipe);
+    assert_eq!(at(&torn, 3.0, 2.5), [0, 0, 255, 255], "the kept triangle");
+    assert_eq!(at(&torn, 1.4, 1.5), [0, 0, 0, 255], "the torn one");
+    // Other styles draw no pictures.
+    let liquid = target
+        .render(
+            &gpu,
+            &mut pipe,
+            [4.0, 4.0],
+            &ViewStyle {
+                style: DrawStyle::Liquid,
+                ..STYLE
+            },
+            &[],
+        )
+        .unwrap();
+    assert_eq!(at(&liquid, 3.0, 2.5), [0, 0, 0, 255]);
+    assert_eq!(gpu.errors(), 0, "wgpu reported errors");
 }
 
 /// Largest minus smallest channel: how saturated a colour is.
