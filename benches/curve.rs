@@ -336,7 +336,9 @@ fn draw(path: &std::path::Path, points: &[Point], machine: &str) -> Result<(), S
 }
 
 /// The median time [ms] to draw `n` particles of a settled pool in `style`
-/// into a target of `size` and read it back.
+/// into a target of `size` and read it back. For `picture` every particle
+/// is taken as a pictured jelly's (the worst case): a triangle of the
+/// atlas each, its vertices uploaded every frame as the show does.
 fn style_cost(gpu: &Gpu, style: DrawStyle, size: (u32, u32), n: usize, quick: bool) -> f64 {
     let config = Config::default();
     let mut params = config.sph;
@@ -352,9 +354,46 @@ fn style_cost(gpu: &Gpu, style: DrawStyle, size: (u32, u32), n: usize, quick: bo
     let mut pipeline = Offscreen::pipeline(gpu);
     let target = Offscreen::new(gpu, size.0, size.1);
     let (warmup, frames) = if quick { (1, 3) } else { (2, 9) };
+    let slot = rutsubo::pictures::SLOT;
+    let atlas = (
+        slot.0 * rutsubo::pictures::SLOTS.0,
+        slot.1 * rutsubo::pictures::SLOTS.1,
+    );
+    let picture: Vec<u8> = (0..slot.0 * slot.1)
+        .flat_map(|i| [(i % 251) as u8, (i / slot.0 % 253) as u8, 128, 255])
+        .collect();
+    let pictured = [render::PictureSlot {
+        index: 0,
+        rect: [0, 0, slot.0, slot.1],
+        generation: 1,
+        rgba: &picture,
+    }];
+    let s = params.particle_spacing;
+    let (uw, uh) = (
+        slot.0 as f32 / atlas.0 as f32,
+        slot.1 as f32 / atlas.1 as f32,
+    );
+    let triangles: Vec<render::PictureVertex> = particles
+        .pos()
+        .iter()
+        .enumerate()
+        .flat_map(|(i, p)| {
+            let uv = [
+                (i % 64) as f32 / 64.0 * uw,
+                (i / 64 % 96) as f32 / 96.0 * uh,
+            ];
+            [(0.0, 0.0), (s, 0.0), (0.0, s)].map(|(dx, dy)| render::PictureVertex {
+                pos: [p.x + dx, p.y + dy],
+                uv,
+            })
+        })
+        .collect();
     let mut ms = Vec::new();
     for f in 0..warmup + frames {
         let t = Instant::now();
+        if style == DrawStyle::Picture {
+            pipeline.set_pictures(&gpu.device, &gpu.queue, atlas, &pictured, &triangles);
+        }
         if let Err(e) = target.render(gpu, &mut pipeline, tank, &view, &instances) {
             panic!("drawing {n} particles as {}: {e}", style.name());
         }

@@ -185,11 +185,13 @@ fn vs_picture(@location(0) pos: vec2<f32>, @location(1) uv: vec2<f32>) -> Pictur
 }
 
 // Outside the visitor (alpha below one half) the liquid beneath shows.
+// The atlas is premultiplied: dividing by alpha undoes the filter's mix
+// with the black outside.
 @fragment
 fn fs_picture(in: PictureOut) -> @location(0) vec4<f32> {
     let c = textureSample(atlas, atlas_sampler, in.uv);
     if c.a < 0.5 {
         discard;
     }
-    return vec4<f32>(c.rgb, 1.0);
+    return vec4<f32>(c.rgb / c.a, 1.0);
 }

@@ -17,7 +17,12 @@ use std::path::PathBuf;
 const EDITS: &[(&str, &[&str])] = &[
     (
         "view.style",
-        &["\"liquid\"", "\"hexagons\"", "\"watercolour\""],
+        &[
+            "\"liquid\"",
+            "\"picture\"",
+            "\"hexagons\"",
+            "\"watercolour\"",
+        ],
     ),
     ("view.highlight", &["0.0", "0.6", "-1.0"]),
     ("show.spawn_interval", &["1.5", "3.0", "-2.0"]),
@@ -47,6 +52,7 @@ fn messages() -> Vec<(&'static str, Vec<rosc::OscType>)> {
         ("/rutsubo/mode", vec![Str("lava".into())]),
         ("/rutsubo/style", vec![Str("liquid".into())]),
         ("/rutsubo/style", vec![Str("hexagons".into())]),
+        ("/rutsubo/style", vec![Str("picture".into())]),
         ("/rutsubo/set", vec![Str("view.highlight=0.3".into())]),
         (
             "/rutsubo/set",

@@ -81,10 +81,12 @@ fn q_and_escape_quit_with_code_0() {
     ignore = "needs xdotool, xvfb-run and a graphics driver"
 )]
 fn v_switches_the_style_in_the_running_window() {
-    let out = quit_by("xdotool key --clearmodifiers v; sleep 1; xdotool key --clearmodifiers q");
+    let out = quit_by(
+        "xdotool key --clearmodifiers v; sleep 1; xdotool key --clearmodifiers v; sleep 1; xdotool key --clearmodifiers q",
+    );
     let r = report(&out);
     assert!(out.status.success(), "{:?}: {r:?}", out.status);
-    // Both styles reached the screen, without a graphics error.
-    assert_eq!(r["styles"], 2, "{r:?}");
+    // All three styles reached the screen, without a graphics error.
+    assert_eq!(r["styles"], 3, "{r:?}");
     assert_eq!(r["gpu_errors"], 0, "{r:?}");
 }

@@ -10,7 +10,7 @@
 use crate::{Frame, Silhouette};
 
 /// An RGBA8 picture, rows top to bottom; alpha 255 inside the visitor, 0
-/// outside.
+/// (and black) outside: premultiplied, as filtering needs it.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct Picture {
     /// Width [px].
@@ -343,7 +343,7 @@ mod tests {
         assert_eq!((p.width, p.height), (20, 20), "camera resolution kept");
         assert_eq!(p.pixel(2, 2), [255, 0, 0, 255]);
         assert_eq!(p.pixel(2, 15)[3], 0, "below the object cell: cut away");
-        assert_eq!(p.pixel(15, 2), [0, 0, 255, 0]);
+        assert_eq!(p.pixel(15, 2), [0, 0, 0, 0], "premultiplied");
     }
 
     #[test]

@@ -25,7 +25,8 @@ pub struct PictureSlot<'a> {
     pub rect: [u32; 4],
     /// Changes whenever the slot gets another picture.
     pub generation: u64,
-    /// The picture, RGBA8, `rect[2] * rect[3] * 4` bytes.
+    /// The picture, RGBA8 premultiplied by alpha (black where alpha is 0),
+    /// `rect[2] * rect[3] * 4` bytes.
     pub rgba: &'a [u8],
 }
 

@@ -33,11 +33,13 @@ pub enum DrawStyle {
     Hexagons,
     /// The particles as one continuous liquid: a smooth surface, no gaps
     /// inside, colours mixing where bodies meet.
-    #[default]
     Liquid,
     /// The liquid, with each jelly body that has a picture drawn as the
     /// visitor's picture on its deforming lattice (what
-    /// [`ParticlePipeline::set_pictures`] was given).
+    /// [`ParticlePipeline::set_pictures`] was given). The default: side by
+    /// side with `liquid`, a body reads as the visitor (hair, hands, the
+    /// lines of their clothes) instead of a blur of their colours.
+    #[default]
     Picture,
 }
 

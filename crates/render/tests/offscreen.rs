@@ -299,7 +299,11 @@ fn face(w: u32, h: u32) -> image::RgbaImage {
         } else {
             [40, 80, 220]
         };
-        image::Rgba([c[0], c[1], c[2], if inside { 255 } else { 0 }])
+        if inside {
+            image::Rgba([c[0], c[1], c[2], 255])
+        } else {
+            image::Rgba([0; 4])
+        }
     })
 }
 
@@ -357,11 +361,12 @@ fn a_picture_follows_its_triangles_is_cut_out_and_tears_with_them() {
     // A 4 x 4 picture: left half red, right half green, its bottom-right
     // quarter cut away.
     let mut picture = image::RgbaImage::from_fn(4, 4, |x, y| {
-        let alpha = if x >= 2 && y >= 2 { 0 } else { 255 };
-        if x < 2 {
-            image::Rgba([255, 0, 0, alpha])
+        if x >= 2 && y >= 2 {
+            image::Rgba([0; 4])
+        } else if x < 2 {
+            image::Rgba([255, 0, 0, 255])
         } else {
-            image::Rgba([0, 255, 0, alpha])
+            image::Rgba([0, 255, 0, 255])
         }
     });
     // One quad over the tank's [1, 3] x [1, 3] (of 4 x 4 m), its top edge
@@ -404,7 +409,7 @@ fn a_picture_follows_its_triangles_is_cut_out_and_tears_with_them() {
         "left of the sheared edge: nothing drawn"
     );
     // The same generation is not uploaded again; a new one is.
-    for p in picture.pixels_mut() {
+    for p in picture.pixels_mut().filter(|p| p.0[3] > 0) {
         p.0[..3].copy_from_slice(&[0, 0, 255]);
     }
     pipe.set_pictures(
