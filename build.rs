@@ -8,7 +8,8 @@
 //
 // The cfgs: `rutsubo_no_gpu`; `rutsubo_no_xvfb` (no `xvfb-run`, or no
 // driver to draw the window with); `rutsubo_no_xdotool` (no `xdotool`, or
-// no window); `rutsubo_no_qemu`; `rutsubo_no_v4l2loopback` (no v4l2loopback
+// no window); `rutsubo_no_xlib` (no Debian `python3-xlib` to read the
+// pointer's image under Xvfb, or no window); `rutsubo_no_qemu`; `rutsubo_no_v4l2loopback` (no v4l2loopback
 // module loaded: a kernel module, which CI's container cannot load, so it
 // is the one piece `RUTSUBO_REQUIRE_GPU` does not require).
 
@@ -16,6 +17,9 @@ use std::path::{Path, PathBuf};
 
 /// The variable with which CI asks for every test to run.
 const REQUIRE: &str = "RUTSUBO_REQUIRE_GPU";
+
+/// Debian's python3-xlib, for the system's /usr/bin/python3.
+const XLIB: &str = "/usr/lib/python3/dist-packages/Xlib/ext/xfixes.py";
 
 /// Where Vulkan drivers describe themselves (lavapipe among them).
 const ICD_DIRS: [&str; 3] = [
@@ -39,6 +43,7 @@ fn main() {
         "rutsubo_no_gpu",
         "rutsubo_no_xvfb",
         "rutsubo_no_xdotool",
+        "rutsubo_no_xlib",
         "rutsubo_no_qemu",
         "rutsubo_no_v4l2loopback",
     ] {
@@ -74,10 +79,12 @@ fn main() {
     let gpu = has_graphics_driver();
     let xvfb = gpu && on_path("xvfb-run");
     let xdotool = xvfb && on_path("xdotool");
+    let xlib = xdotool && Path::new(XLIB).is_file();
     for (missing, cfg) in [
         (!gpu, "rutsubo_no_gpu"),
         (!xvfb, "rutsubo_no_xvfb"),
         (!xdotool, "rutsubo_no_xdotool"),
+        (!xlib, "rutsubo_no_xlib"),
         (!on_path("qemu-x86_64"), "rutsubo_no_qemu"),
     ] {
         if missing {

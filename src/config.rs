@@ -39,7 +39,7 @@ pub enum SpawnPolicy {
 const MAX_THREADS: usize = 256;
 
 /// Parameters of the show.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ShowParams {
     /// Material of new bodies.
@@ -68,6 +68,14 @@ pub struct ShowParams {
     /// Threads the simulation runs on, a pool of its own beside capture's
     /// (0: one a core, or `RAYON_NUM_THREADS` where set).
     pub threads: usize,
+    /// The display the window goes fullscreen on (`--fullscreen`): its name
+    /// as `rutsubo list-displays` prints it (found again when the displays
+    /// come up in another order) or its index; empty: the first.
+    /// `--display` overrides it.
+    pub display: String,
+    /// Open fullscreen (on `display`) without `--fullscreen`: what a venue's
+    /// config sets.
+    pub fullscreen: bool,
 }
 
 impl Default for ShowParams {
@@ -85,6 +93,8 @@ impl Default for ShowParams {
             particle_radius: 0.62,
             touch: true,
             threads: 0,
+            display: String::new(),
+            fullscreen: false,
         }
     }
 }

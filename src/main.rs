@@ -411,12 +411,13 @@ fn exhibition(
     sets: &[String],
 ) -> Result<(), Error> {
     let config = Config::load(file, sets)?;
+    let show_params = config.show.clone();
     let (show, driver) =
         Live::open(args, &config)?.start(config, CaptureMode::Thread, Clock::real());
     // Saved edits of the config file reach the running show.
     let watch =
         file.map(|path| rutsubo::config::ConfigWatch::new(path, sets, Duration::from_secs(1)));
-    let options = window_options(window, panel, drill);
+    let options = window_options(window, &show_params, panel, drill);
     let report = rutsubo::window::run(show, options, driver.with_watch(watch))?;
     println!("{report}");
     Ok(())
@@ -453,13 +454,21 @@ fn headless_output(dir: PathBuf, output: &OutArgs) -> Result<Output, Error> {
     })
 }
 
-/// The window's options from the command line.
-fn window_options(window: &WindowArgs, panel: bool, drill: bool) -> WindowOptions {
+/// The window's options from the command line, over the config's
+/// `show.fullscreen` and `show.display`.
+fn window_options(
+    window: &WindowArgs,
+    show: &rutsubo::ShowParams,
+    panel: bool,
+    drill: bool,
+) -> WindowOptions {
+    let configured = Some(show.display.as_str()).filter(|d| !d.trim().is_empty());
     WindowOptions {
-        fullscreen: window.fullscreen,
+        fullscreen: window.fullscreen || show.fullscreen,
         display: window
             .display
             .as_deref()
+            .or(configured)
             .map(rutsubo::display::DisplayChoice::parse),
         vsync: !window.no_vsync,
         frames: window.frames.map(u64::from),
@@ -477,10 +486,12 @@ fn replay(
 ) -> Result<(), Error> {
     let (config, replay) = rutsubo::record::Replay::open(dir)?;
     let source = Box::new(rutsubo::record::NoCamera);
+    let show_params = config.show.clone();
     let mut show = Show::new(config, source, None, CaptureMode::Inline);
     let mut driver = Driver::new(Clock::real()).with_tape(Tape::Replay(replay));
     let Some(out) = out else {
-        let report = rutsubo::window::run(show, window_options(window, false, false), driver)?;
+        let options = window_options(window, &show_params, false, false);
+        let report = rutsubo::window::run(show, options, driver)?;
         println!("{report}");
         return Ok(());
     };

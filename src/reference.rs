@@ -379,6 +379,18 @@ pub const KEYS: &[KeyDoc] = &[
         "0 ..= 256",
     ),
     k(
+        "show.display",
+        "the display fullscreen goes on: its name as `rutsubo list-displays` prints it (found again when the displays come up in another order) or its index; --display overrides it",
+        "",
+        "\"\" (the first), a name such as \"HDMI-1\", or an index",
+    ),
+    k(
+        "show.fullscreen",
+        "open fullscreen on show.display without --fullscreen",
+        "",
+        "true or false",
+    ),
+    k(
         "touch.strength",
         "how much of the shadow's speed the water takes (0: a still wall that only displaces)",
         "",

@@ -7,7 +7,7 @@
 //! is tested on lists (`display.rs`'s own tests), as Xvfb gives a screen
 //! one display only.
 
-use crate::common::{report, under_xvfb_screens};
+use crate::common::{report, under_xvfb_screens, under_xvfb_script};
 use rutsubo::display::{Display, DisplayChoice, choose, listing};
 
 // -noreset: the server stays up between the script's clients.
@@ -55,14 +55,16 @@ fn list_displays_names_each_screens_display_with_its_size_and_place() {
     rutsubo_no_xvfb,
     ignore = "needs xvfb-run (Debian: xvfb, xauth) and a graphics driver"
 )]
-fn fullscreen_goes_on_the_display_named_and_a_missing_one_falls_back_to_the_first() {
+fn fullscreen_goes_on_the_display_named_by_flag_or_config_and_a_missing_one_falls_back_to_the_first()
+ {
     // The second screen's display, by the name list-displays gives it.
     let script = r#"base=${DISPLAY%.*}; export DISPLAY=$base.1
         name=$("$RUTSUBO" list-displays | head -1 | awk -F'  ' '{print $2}')
         echo "name=$name"
         "$RUTSUBO" --source demo --fullscreen --display "$name" --frames 30 || exit 1
         "$RUTSUBO" --source demo --fullscreen --display "no such display" --frames 30 || exit 1
-        "$RUTSUBO" --source demo --fullscreen --display 0 --frames 30"#;
+        "$RUTSUBO" --source demo --fullscreen --display 0 --frames 30 || exit 1
+        "$RUTSUBO" --source demo --set show.fullscreen=true --set "show.display=\"$name\"" --frames 30"#;
     let out = under_xvfb_screens(TWO_SCREENS, script);
     let stdout = String::from_utf8_lossy(&out.stdout);
     let stderr = String::from_utf8_lossy(&out.stderr);
@@ -73,14 +75,15 @@ fn fullscreen_goes_on_the_display_named_and_a_missing_one_falls_back_to_the_firs
         .find_map(|l| l.strip_prefix("name="))
         .expect("a name");
     let chosen = format!("rutsubo: fullscreen on display:0  {name}  800x600 at 0,0");
-    assert_eq!(stderr.matches(&chosen).count(), 3, "{stderr}");
+    // By flag twice, by index, and by the config's show.display.
+    assert_eq!(stderr.matches(&chosen).count(), 4, "{stderr}");
     assert!(
         stderr.contains(&format!(
             "no display named like \"no such display\" (there are: 0 {name}); fullscreen on the first display"
         )),
         "{stderr}"
     );
-    assert_eq!(stdout.matches("window: frames=30 ").count(), 3, "{stdout}");
+    assert_eq!(stdout.matches("window: frames=30 ").count(), 4, "{stdout}");
 }
 
 fn display(index: usize, name: &str, x: i32) -> Display {
@@ -117,4 +120,55 @@ fn a_display_named_is_found_in_any_order_and_an_index_is_a_place() {
         "display:0  eDP-1  1920x1080 at 0,0\ndisplay:1  HDMI-1  1920x1080 at 1920,0\n"
     );
     assert_eq!(listing(&[]), "no displays found\n");
+}
+
+/// What the pointer looks like where it is: `cursor WxH visible_pixels=N`,
+/// read with XFixes (Debian's python3-xlib, for the system's python).
+const READ_CURSOR: &str = r#"/usr/bin/python3 -c '
+from Xlib import display
+d = display.Display()
+d.xfixes_query_version()
+c = d.xfixes_get_cursor_image(d.screen().root)
+print("cursor %dx%d visible_pixels=%d" % (c.width, c.height, sum(1 for p in c.cursor_image if p >> 24)))
+'"#;
+
+#[test]
+#[cfg_attr(
+    rutsubo_no_xlib,
+    ignore = "needs xvfb-run, xdotool, a graphics driver and python3-xlib (Debian)"
+)]
+fn the_pointer_is_hidden_over_the_fullscreen_show_and_shown_over_a_window() {
+    let script = format!(
+        r#"for mode in --fullscreen --no-vsync; do
+            "$RUTSUBO" --source demo $mode --frames 400 > /dev/null 2>&1 &
+            sleep 4; xdotool mousemove 300 200; sleep 0.5; xdotool mousemove 320 220; sleep 0.5
+            echo "$mode $({READ_CURSOR})"
+            wait || exit 1
+        done"#
+    );
+    let out = under_xvfb_script(&script);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{stdout}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let seen = |mode: &str| -> u64 {
+        let line = stdout
+            .lines()
+            .find(|l| l.starts_with(mode))
+            .unwrap_or_else(|| panic!("no cursor line for {mode}: {stdout}"));
+        line.rsplit_once("visible_pixels=")
+            .and_then(|(_, n)| n.trim().parse().ok())
+            .unwrap_or_else(|| panic!("{line}"))
+    };
+    assert_eq!(
+        seen("--fullscreen"),
+        0,
+        "a visible pointer over the fullscreen show: {stdout}"
+    );
+    assert!(
+        seen("--no-vsync") > 0,
+        "no pointer over the window: {stdout}"
+    );
 }
