@@ -89,6 +89,11 @@ pub fn cut_out(frame: &Frame, silhouette: &Silhouette, max: (u32, u32)) -> Optio
             let sx = if silhouette.mirror { w - 1 - x } else { x };
             let (xa, xb) = span(sx, w, cw);
             let col = (x as u64 * cols as u64 / w as u64) as usize;
+            // Premultiplied: nothing of the wall outside the visitor, so
+            // filtering at the cut edge cannot bleed its colour in.
+            if !mask[row * cols as usize + col] {
+                continue;
+            }
             let mut sum = [0u32; 3];
             for yy in ya..yb {
                 let line = &frame.rgb[(y0 + yy) as usize * stride..];
@@ -104,11 +109,7 @@ pub fn cut_out(frame: &Frame, silhouette: &Silhouette, max: (u32, u32)) -> Optio
             for k in 0..3 {
                 rgba[o + k] = ((sum[k] + n / 2) / n) as u8;
             }
-            rgba[o + 3] = if mask[row * cols as usize + col] {
-                255
-            } else {
-                0
-            };
+            rgba[o + 3] = 255;
         }
     }
     Some(Picture {
