@@ -60,6 +60,9 @@ pub struct Show {
     /// A silhouette handed in for the next frame (a replay), in place of
     /// capture's.
     fed: Option<Silhouette>,
+    /// A picture handed in for the next jelly spawn (a replay), in place of
+    /// one cut out of the silhouette's frame.
+    fed_picture: Option<capture::Picture>,
     /// Whether this frame took a new silhouette.
     fresh: bool,
 }
@@ -104,6 +107,7 @@ impl Show {
             stats: FrameStats::default(),
             journal: None,
             fed: None,
+            fed_picture: None,
             fresh: false,
         }
     }
@@ -136,6 +140,12 @@ impl Show {
     /// delivered it (a replay).
     pub fn feed_silhouette(&mut self, silhouette: Silhouette) {
         self.fed = Some(silhouette);
+    }
+
+    /// Hands in the picture the next jelly spawn takes (a replay: the one
+    /// the recorded show cut out of its camera frame).
+    pub fn feed_picture(&mut self, picture: capture::Picture) {
+        self.fed_picture = Some(picture);
     }
 
     /// The effective configuration.
@@ -459,7 +469,17 @@ impl Show {
             .collect();
         let id = self.tank.spawn(body, &lattice, material, &self.config.sph);
         if self.config.sph.material(material).linked {
-            self.pictures.keep(id, &self.silhouette);
+            let grid = (self.silhouette.cols, self.silhouette.rows);
+            let made = self
+                .fed_picture
+                .take()
+                .or_else(|| Pictures::cut_out(&self.silhouette));
+            if let Some(made) = made {
+                if self.journal.is_some() {
+                    self.note(Event::Picture(Box::new(made.clone())));
+                }
+                self.pictures.keep(id, made, grid);
+            }
         }
         self.spawns += 1;
     }

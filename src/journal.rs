@@ -27,4 +27,9 @@ pub enum Event {
     Recalibrate,
     /// `toggle_mirror` (M).
     Mirror,
+    /// Not a verb: the picture a jelly body spawned in this frame was given
+    /// (the `picture` style), kept so that a replay, which has no camera
+    /// frames, draws the same; a replay hands it to that spawn
+    /// ([`crate::Show::feed_picture`]).
+    Picture(Box<capture::Picture>),
 }

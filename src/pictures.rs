@@ -9,7 +9,7 @@
 
 use std::collections::{HashMap, HashSet};
 
-use capture::{PictureAtlas, Silhouette, picture};
+use capture::{Picture, PictureAtlas, Silhouette, picture};
 use render::{PictureSlot, PictureVertex};
 
 use crate::tank::Tank;
@@ -57,18 +57,19 @@ impl Default for Pictures {
 }
 
 impl Pictures {
-    /// Keeps the picture of body `body`, made of `silhouette`: cut out of
-    /// its frame, or its cells' colours where it came without one (a
-    /// replay).
-    pub fn keep(&mut self, body: u32, silhouette: &Silhouette) {
-        let made = silhouette
+    /// The picture of a body made of `silhouette`: cut out of its frame,
+    /// or its cells' colours where it came without one.
+    pub fn cut_out(silhouette: &Silhouette) -> Option<Picture> {
+        silhouette
             .frame
             .as_deref()
             .and_then(|f| picture::cut_out(f, silhouette, SLOT))
-            .or_else(|| picture::from_cells(silhouette));
-        let Some(made) = made else {
-            return;
-        };
+            .or_else(|| picture::from_cells(silhouette))
+    }
+
+    /// Keeps `made` as the picture of body `body`, whose lattice is a
+    /// `grid` (columns, rows) of cells.
+    pub fn keep(&mut self, body: u32, made: Picture, grid: (u32, u32)) {
         let (slot, evicted) = self.atlas.keep(body, made);
         if let Some(old) = evicted {
             log::info!(
@@ -76,7 +77,7 @@ impl Pictures {
                 self.atlas.capacity()
             );
         }
-        self.grids[slot] = (silhouette.cols, silhouette.rows);
+        self.grids[slot] = grid;
         self.changes += 1;
     }
 
@@ -257,6 +258,11 @@ mod tests {
         }
     }
 
+    fn keep(pictures: &mut Pictures, body: u32, sil: &Silhouette) {
+        let made = Pictures::cut_out(sil).expect("a picture");
+        pictures.keep(body, made, (sil.cols, sil.rows));
+    }
+
     fn spawn(tank: &mut Tank, sil: &Silhouette, sph: &Params) -> u32 {
         let body = crate::placement::body(sil, sph, 0.05);
         let lattice: Vec<[u16; 2]> = sil
@@ -282,7 +288,7 @@ mod tests {
         let sil = block(10, 8);
         let id = spawn(&mut tank, &sil, &sph);
         let mut pictures = Pictures::default();
-        pictures.keep(id, &sil);
+        keep(&mut pictures, id, &sil);
         let v = pictures.build(&tank).to_vec();
         assert_eq!(
             v.len(),
@@ -324,7 +330,7 @@ mod tests {
         let sil = block(12, 10);
         let id = spawn(&mut tank, &sil, &sph);
         let mut pictures = Pictures::default();
-        pictures.keep(id, &sil);
+        keep(&mut pictures, id, &sil);
         let full = pictures.build(&tank).len() / 3;
         for _ in 0..120 {
             tank.step(&sph, 1.0 / 60.0, None);
@@ -353,7 +359,7 @@ mod tests {
         let ids: Vec<u32> = (0..pictures.atlas.capacity() + 1)
             .map(|_| {
                 let id = spawn(&mut tank, &sil, &sph);
-                pictures.keep(id, &sil);
+                keep(&mut pictures, id, &sil);
                 id
             })
             .collect();

@@ -31,8 +31,12 @@ use crate::frame::Show;
 use crate::journal::Event;
 
 /// First bytes of `show.rec` once unpacked, with the format's version:
-/// version 3 keeps B and M, and a new configuration as its changed keys.
-const MAGIC: &[u8; 8] = b"RUTSREC3";
+/// version 4 keeps the picture each jelly body was given.
+const MAGIC: &[u8; 8] = b"RUTSREC4";
+
+/// Version 3, still played (its bodies' pictures are their cells'
+/// colours): B and M kept, a new configuration as its changed keys.
+const MAGIC_V3: &[u8; 8] = b"RUTSREC3";
 
 /// Version 2, still played: every new configuration whole, B and M not
 /// kept.
@@ -43,10 +47,16 @@ const MAGIC_V2: &[u8; 8] = b"RUTSREC2";
 const MAGIC_V1: &[u8; 8] = b"RUTSREC1";
 
 /// Event tags: 0 spawn, 1 clear, 2 mode, 3 pause, 4 a whole configuration
-/// (every version), then version 3's own.
+/// (every version), then those of version 3 and 4.
 const TAG_RECALIBRATE: u8 = 5;
 const TAG_MIRROR: u8 = 6;
 const TAG_CHANGES: u8 = 7;
+/// Version 4's: a picture, width and height (u32 each) then RGBA8.
+const TAG_PICTURE: u8 = 8;
+
+/// The largest picture a recording may hold [px a side]: four times a
+/// slot's size, so a garbled size cannot reserve gigabytes.
+const MAX_PICTURE_SIDE: u32 = 1536;
 
 /// Counts the bytes that reach the file (after compression).
 struct Counting<W> {
@@ -191,6 +201,12 @@ fn encode_frame(b: &mut Vec<u8>, wall: f64, events: &[Event], sil: Option<&Silho
             Event::Changes(c) => push_text(b, TAG_CHANGES, &c.to_toml()),
             Event::Recalibrate => b.push(TAG_RECALIBRATE),
             Event::Mirror => b.push(TAG_MIRROR),
+            Event::Picture(p) => {
+                b.push(TAG_PICTURE);
+                b.extend_from_slice(&p.width.to_le_bytes());
+                b.extend_from_slice(&p.height.to_le_bytes());
+                b.extend_from_slice(&p.rgba);
+            }
         }
     }
     let Some(s) = sil else {
@@ -237,7 +253,7 @@ pub struct Replay {
     path: PathBuf,
     input: Box<dyn Read + Send>,
     frames: u64,
-    /// The format's version (1 to 3).
+    /// The format's version (1 to 4).
     version: u8,
 }
 
@@ -281,7 +297,8 @@ impl Replay {
         let mut magic = [0u8; 8];
         input.read_exact(&mut magic).map_err(fail)?;
         let version = match &magic {
-            MAGIC => 3,
+            MAGIC => 4,
+            MAGIC_V3 => 3,
             MAGIC_V2 => 2,
             MAGIC_V1 => 1,
             _ => {
@@ -375,6 +392,20 @@ impl Replay {
                     ConfigChanges::from_toml(&read_text(r)?)
                         .map_err(|e| bad(&format!("config changes: {e}")))?,
                 ),
+                TAG_PICTURE if version >= 4 => {
+                    let (width, height) = (read_u32(r)?, read_u32(r)?);
+                    let sides = 1..=MAX_PICTURE_SIDE;
+                    if !sides.contains(&width) || !sides.contains(&height) {
+                        return Err(bad("picture size"));
+                    }
+                    let mut rgba = vec![0u8; (width * height * 4) as usize];
+                    r.read_exact(&mut rgba)?;
+                    Event::Picture(Box::new(capture::Picture {
+                        width,
+                        height,
+                        rgba,
+                    }))
+                }
                 _ => return Err(bad("unknown event")),
             });
         }
@@ -446,6 +477,7 @@ impl Replay {
                 }
                 Event::Recalibrate => show.recalibrate(),
                 Event::Mirror => show.toggle_mirror(),
+                Event::Picture(p) => show.feed_picture(*p),
             }
         }
         if let Some(s) = record.silhouette {
