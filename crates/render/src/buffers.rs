@@ -104,3 +104,14 @@ impl<T: bytemuck::Pod> InstanceBuffer<T> {
         }
     }
 }
+
+/// A sampler that filters linearly, without mipmaps: what the liquid's
+/// field and the picture atlas are read with.
+pub(crate) fn linear_sampler(device: &wgpu::Device, label: &str) -> wgpu::Sampler {
+    device.create_sampler(&wgpu::SamplerDescriptor {
+        label: Some(label),
+        mag_filter: wgpu::FilterMode::Linear,
+        min_filter: wgpu::FilterMode::Linear,
+        ..Default::default()
+    })
+}

@@ -5,7 +5,7 @@
 //! pixel, brought back to the mean saturation of those particles, so water of
 //! two bodies mixes like paint instead of fading to grey.
 
-use crate::buffers::Uniform;
+use crate::buffers::{Uniform, linear_sampler};
 
 /// Format of both field targets: blendable, and enough range and precision
 /// for sums of a few dozen bumps.
@@ -148,12 +148,7 @@ impl Liquid {
             multiview_mask: None,
             cache: None,
         });
-        let sampler = device.create_sampler(&wgpu::SamplerDescriptor {
-            label: Some("liquid field"),
-            mag_filter: wgpu::FilterMode::Linear,
-            min_filter: wgpu::FilterMode::Linear,
-            ..Default::default()
-        });
+        let sampler = linear_sampler(device, "liquid field");
         Self {
             splat,
             composite,

@@ -3,7 +3,7 @@
 //! picture each), drawn over the liquid. The atlas is uploaded a slot at a
 //! time, only when a slot's picture changed.
 
-use crate::buffers::{InstanceBuffer, Uniform};
+use crate::buffers::{InstanceBuffer, Uniform, linear_sampler};
 use bytemuck::{Pod, Zeroable};
 
 /// One corner of a picture triangle.
@@ -116,12 +116,7 @@ impl Pictures {
         });
         // Pictures are shrunk to fit their slot and drawn about that size:
         // linear filtering without mipmaps is enough.
-        let sampler = device.create_sampler(&wgpu::SamplerDescriptor {
-            label: Some("picture atlas"),
-            mag_filter: wgpu::FilterMode::Linear,
-            min_filter: wgpu::FilterMode::Linear,
-            ..Default::default()
-        });
+        let sampler = linear_sampler(device, "picture atlas");
         Self {
             pipeline,
             layout,

@@ -342,6 +342,19 @@ fn lattice(
     out
 }
 
+/// Hands `pipe` an 8 x 8 atlas holding `picture` at `generation` in slot
+/// 0, and `triangles`.
+fn set_picture(
+    gpu: &Gpu,
+    pipe: &mut ParticlePipeline,
+    picture: &image::RgbaImage,
+    generation: u64,
+    triangles: &[PictureVertex],
+) {
+    let slot = [slot_of(picture, generation)];
+    pipe.set_pictures(&gpu.device, &gpu.queue, (8, 8), &slot, triangles);
+}
+
 /// The atlas is uploaded by generation, a picture lands on its triangles
 /// wherever they are, is cut out where its alpha is 0, and a triangle left
 /// out (a torn link) leaves a hole.
@@ -377,13 +390,7 @@ fn a_picture_follows_its_triangles_is_cut_out_and_tears_with_them() {
     let (bl, br) = (v([1.0, 1.0], [a, b]), v([3.0, 1.0], [b, b]));
     let (tl, tr) = (v([1.5, 3.0], [a, a]), v([3.5, 3.0], [b, a]));
     let quad = [tl, tr, br, tl, br, bl];
-    pipe.set_pictures(
-        &gpu.device,
-        &gpu.queue,
-        (8, 8),
-        &[slot_of(&picture, 1)],
-        &quad,
-    );
+    set_picture(&gpu, &mut pipe, &picture, 1, &quad);
     let draw =
         |pipe: &mut ParticlePipeline| target.render(&gpu, pipe, [4.0, 4.0], &style, &[]).unwrap();
     let img = draw(&mut pipe);
@@ -412,38 +419,20 @@ fn a_picture_follows_its_triangles_is_cut_out_and_tears_with_them() {
     for p in picture.pixels_mut().filter(|p| p.0[3] > 0) {
         p.0[..3].copy_from_slice(&[0, 0, 255]);
     }
-    pipe.set_pictures(
-        &gpu.device,
-        &gpu.queue,
-        (8, 8),
-        &[slot_of(&picture, 1)],
-        &quad,
-    );
+    set_picture(&gpu, &mut pipe, &picture, 1, &quad);
     assert_eq!(
         at(&draw(&mut pipe), 1.6, 2.5),
         [255, 0, 0, 255],
         "generation 1 kept"
     );
-    pipe.set_pictures(
-        &gpu.device,
-        &gpu.queue,
-        (8, 8),
-        &[slot_of(&picture, 2)],
-        &quad,
-    );
+    set_picture(&gpu, &mut pipe, &picture, 2, &quad);
     assert_eq!(
         at(&draw(&mut pipe), 1.6, 2.5),
         [0, 0, 255, 255],
         "generation 2 uploaded"
     );
     // One triangle left out: its half of the quad is a hole.
-    pipe.set_pictures(
-        &gpu.device,
-        &gpu.queue,
-        (8, 8),
-        &[slot_of(&picture, 2)],
-        &quad[..3],
-    );
+    set_picture(&gpu, &mut pipe, &picture, 2, &quad[..3]);
     let torn = draw(&mut pipe);
     assert_eq!(at(&torn, 3.0, 2.5), [0, 0, 255, 255], "the kept triangle");
     assert_eq!(at(&torn, 1.4, 1.5), [0, 0, 0, 255], "the torn one");
