@@ -96,16 +96,32 @@ impl Encoding {
     }
 }
 
+/// Largest width or height [px] of an MJPEG frame that is decoded: above
+/// every USB camera's (4K is 3840 x 2160), so a garbled header claiming a
+/// huge picture is refused before its pixels are reserved (at most 50 MB).
+pub const MAX_MJPEG_SIDE: u32 = 4096;
+
 /// A JPEG image (one MJPEG frame) to RGB. Many USB cameras leave the
 /// Huffman tables out of their frames (the MJPEG convention): the standard
 /// ones are put in before decoding.
 pub fn mjpeg_to_rgb(data: &[u8]) -> Result<Frame, CaptureError> {
+    let bad = |what: String| {
+        CaptureError::BadFrame(format!("MJPEG frame ({} bytes): {what}", data.len()))
+    };
     let completed = with_standard_huffman_tables(data);
-    let img = image::load_from_memory_with_format(
-        completed.as_deref().unwrap_or(data),
+    let decoder = image::ImageReader::with_format(
+        std::io::Cursor::new(completed.as_deref().unwrap_or(data)),
         image::ImageFormat::Jpeg,
     )
-    .map_err(|e| CaptureError::BadFrame(format!("MJPEG frame ({} bytes): {e}", data.len())))?;
+    .into_decoder()
+    .map_err(|e| bad(e.to_string()))?;
+    let (w, h) = image::ImageDecoder::dimensions(&decoder);
+    if w > MAX_MJPEG_SIDE || h > MAX_MJPEG_SIDE {
+        return Err(bad(format!(
+            "claims {w}x{h}, more than {MAX_MJPEG_SIDE} px a side"
+        )));
+    }
+    let img = image::DynamicImage::from_decoder(decoder).map_err(|e| bad(e.to_string()))?;
     let rgb = img.to_rgb8();
     Ok(Frame {
         width: rgb.width(),

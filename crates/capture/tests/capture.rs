@@ -366,6 +366,34 @@ fn mjpeg_decodes_and_rejects_truncation() {
     assert!(mjpeg_to_rgb(b"garbage").is_err());
 }
 
+/// A garbled header that claims a picture no camera sends is refused from
+/// the header, before the decoder reserves its pixels.
+#[test]
+fn an_mjpeg_frame_claiming_a_huge_picture_is_refused_before_decoding() {
+    let img = image::RgbImage::from_pixel(16, 8, image::Rgb([90, 160, 30]));
+    let mut jpeg = Vec::new();
+    image::codecs::jpeg::JpegEncoder::new_with_quality(&mut jpeg, 90)
+        .encode_image(&img)
+        .unwrap();
+    // The frame header (SOF0: FF C0, length, precision, height, width).
+    let sof = jpeg.windows(2).position(|w| w == [0xFF, 0xC0]).unwrap();
+    let claim = |jpeg: &mut Vec<u8>, w: u16, h: u16| {
+        jpeg[sof + 5..sof + 7].copy_from_slice(&h.to_be_bytes());
+        jpeg[sof + 7..sof + 9].copy_from_slice(&w.to_be_bytes());
+    };
+    claim(&mut jpeg, 60_000, 50_000);
+    let e = mjpeg_to_rgb(&jpeg).unwrap_err().to_string();
+    assert!(
+        e.contains("MJPEG frame") && e.contains("60000x50000"),
+        "{e}"
+    );
+    // One pixel over the bound is refused too; the true size decodes.
+    claim(&mut jpeg, 16, capture::decode::MAX_MJPEG_SIDE as u16 + 1);
+    assert!(mjpeg_to_rgb(&jpeg).is_err());
+    claim(&mut jpeg, 16, 8);
+    assert_eq!(mjpeg_to_rgb(&jpeg).unwrap().width, 16);
+}
+
 #[test]
 fn bad_frames_are_errors_not_panics() {
     let mut s = Segmenter::new(PixelizeParams::default());
