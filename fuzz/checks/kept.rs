@@ -1,5 +1,6 @@
-//! The inputs kept in `fuzz/regressions/TARGET/` (seeds, and any input that
-//! once broke the target), for the stable regression tests.
+//! The inputs kept in `fuzz/regressions/TARGET/` (seeds, any input that once
+//! broke the target, and the corpus of a 10-minute run minimised to its edge
+//! coverage, `corpus-<sha1>`), for the stable regression tests.
 
 use std::path::Path;
 

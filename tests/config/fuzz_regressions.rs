@@ -1,6 +1,7 @@
-//! The fuzz corpus kept in `fuzz/regressions/` (seeds and every input that
-//! once broke a target) through the app targets' own checks
-//! (`fuzz/checks/app.rs`), on stable Rust in every `cargo test`.
+//! The fuzz corpus kept in `fuzz/regressions/` (seeds, every input that
+//! once broke a target, the minimised corpus of a 10-minute run) through
+//! the app targets' own checks (`fuzz/checks/app.rs`), on stable Rust
+//! in every `cargo test`.
 
 #[path = "../../fuzz/checks/app.rs"]
 mod checks;
