@@ -15,6 +15,15 @@ fn inputs(target: &str) -> Vec<Vec<u8>> {
     )
 }
 
+/// The kept input `name` of `target`.
+fn kept_input(target: &str, name: &str) -> Vec<u8> {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../fuzz/regressions")
+        .join(target)
+        .join(name);
+    std::fs::read(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
 #[test]
 fn mjpeg_regressions() {
     inputs("mjpeg").iter().for_each(|d| checks::mjpeg(d));
@@ -39,10 +48,7 @@ fn image_file_regressions() {
 /// 43536 x 43690 pixels made the decoder reserve 7.6 GB for its first frame.
 #[test]
 fn a_gif_claiming_a_huge_picture_is_refused_before_decoding() {
-    let data = &inputs("image_file")
-        .into_iter()
-        .find(|d| d.len() == 40 && d[1..4] == *b"GIF")
-        .expect("the kept input");
+    let data = kept_input("image_file", "oom-huge-gif-header");
     let scratch = std::env::temp_dir().join(format!("rutsubo-huge-gif-{}", std::process::id()));
     std::fs::create_dir_all(&scratch).unwrap();
     let path = scratch.join("huge.gif");
@@ -61,10 +67,7 @@ fn a_gif_claiming_a_huge_picture_is_refused_before_decoding() {
 /// header claims a frame of 2 GB, past the picture's size.
 #[test]
 fn a_gif_frame_claiming_a_huge_size_is_refused() {
-    let data = &inputs("image_file")
-        .into_iter()
-        .find(|d| d.len() == 47 && d[1..4] == *b"GIF")
-        .expect("the kept input");
+    let data = kept_input("image_file", "oom-huge-gif-frame");
     let scratch = std::env::temp_dir().join(format!("rutsubo-huge-frame-{}", std::process::id()));
     std::fs::create_dir_all(&scratch).unwrap();
     let path = scratch.join("huge.gif");
