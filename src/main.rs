@@ -411,13 +411,12 @@ fn exhibition(
     sets: &[String],
 ) -> Result<(), Error> {
     let config = Config::load(file, sets)?;
-    let show_params = config.show.clone();
+    let options = window_options(window, &config.show, panel, drill);
     let (show, driver) =
         Live::open(args, &config)?.start(config, CaptureMode::Thread, Clock::real());
     // Saved edits of the config file reach the running show.
     let watch =
         file.map(|path| rutsubo::config::ConfigWatch::new(path, sets, Duration::from_secs(1)));
-    let options = window_options(window, &show_params, panel, drill);
     let report = rutsubo::window::run(show, options, driver.with_watch(watch))?;
     println!("{report}");
     Ok(())
@@ -486,11 +485,10 @@ fn replay(
 ) -> Result<(), Error> {
     let (config, replay) = rutsubo::record::Replay::open(dir)?;
     let source = Box::new(rutsubo::record::NoCamera);
-    let show_params = config.show.clone();
+    let options = window_options(window, &config.show, false, false);
     let mut show = Show::new(config, source, None, CaptureMode::Inline);
     let mut driver = Driver::new(Clock::real()).with_tape(Tape::Replay(replay));
     let Some(out) = out else {
-        let options = window_options(window, &show_params, false, false);
         let report = rutsubo::window::run(show, options, driver)?;
         println!("{report}");
         return Ok(());

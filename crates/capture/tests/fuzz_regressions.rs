@@ -8,19 +8,17 @@ mod checks;
 #[path = "../../../fuzz/checks/kept.rs"]
 mod kept;
 
+fn fuzz_dir() -> std::path::PathBuf {
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fuzz")
+}
+
 fn inputs(target: &str) -> Vec<Vec<u8>> {
-    kept::inputs(
-        &std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fuzz"),
-        target,
-    )
+    kept::inputs(&fuzz_dir(), target)
 }
 
 /// The kept input `name` of `target`.
 fn kept_input(target: &str, name: &str) -> Vec<u8> {
-    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../../fuzz/regressions")
-        .join(target)
-        .join(name);
+    let path = fuzz_dir().join("regressions").join(target).join(name);
     std::fs::read(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
 }
 
