@@ -119,15 +119,17 @@ fn solver_stages(c: &mut Criterion) {
         g.finish();
         let mut g = group(c, "stage_springs");
         g.throughput(Throughput::Elements(n as u64));
-        // The springs' accelerations, as WCSPH's substep takes them: the
-        // linked particles gathered, their accelerations computed.
+        // The links' move over one WCSPH substep, as its substep takes it:
+        // the linked particles gathered and moved by the springs.
         s.springs.prepare(&s.particles);
-        let mut sub = sph_core::passes::SubCycle::default();
+        let dt = s.solver.plan_frame(&s.particles, &s.params, 1.0 / 60.0).dt;
+        let mut state = sph_core::passes::CoupledState::default();
         g.bench_with_input(id.clone(), &n, |b, _| {
             b.iter_custom(|iters| {
                 in_pool(iters, || {
-                    sub.gather(&s.springs, &s.particles);
-                    sub.accelerations(&s.springs, s.mass);
+                    state.gather(&s.springs, &s.particles);
+                    s.springs
+                        .advance(&mut state.pos, &mut state.vel, s.mass, dt);
                 })
             })
         });

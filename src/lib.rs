@@ -24,6 +24,7 @@ pub mod soak;
 pub mod tank;
 pub mod touch;
 pub mod view;
+pub mod visitor;
 pub mod window;
 
 pub use capture_link::CaptureMode;

@@ -163,7 +163,10 @@ enum Command {
     },
     /// Run a scenario with the configured solver, without rendering, and dump CSVs.
     Simulate {
-        /// dam-break, settled-tank, block or collapse-box (overrides scenario.kind).
+        /// dam-break, settled-tank, block or collapse-box (overrides
+        /// scenario.kind); or visitor-drop or visitor-splash: the demo's
+        /// whole visitor as jelly, dropped where the show spawns it onto the
+        /// floor or into a pool (its heights go to OUT/heights.csv).
         #[arg(long)]
         scenario: Option<String>,
         /// Particle count (sizes the scenario and the tank).
@@ -267,7 +270,10 @@ fn run(cli: Cli) -> Result<(), Error> {
             particles,
             ..
         }) => {
-            sets.extend(scenario.iter().map(|s| format!("scenario.kind=\"{s}\"")));
+            let sph_scenario = scenario
+                .iter()
+                .filter(|s| rutsubo::visitor::VisitorScene::parse(s).is_none());
+            sets.extend(sph_scenario.map(|s| format!("scenario.kind=\"{s}\"")));
             sets.extend(particles.iter().map(|n| format!("scenario.particles={n}")));
         }
         _ => {}
@@ -308,12 +314,21 @@ fn run(cli: Cli) -> Result<(), Error> {
             }
         }
         Some(Command::Simulate {
+            scenario,
             seconds,
             dump_every,
             out,
             ..
         }) => {
-            let summary = rutsubo::simulate::run(&load()?, seconds, dump_every, &out)?;
+            let visitor = scenario
+                .as_deref()
+                .and_then(rutsubo::visitor::VisitorScene::parse);
+            let summary = match visitor {
+                Some(scene) => {
+                    rutsubo::simulate::visitor(&load()?, scene, seconds, dump_every, &out)?
+                }
+                None => rutsubo::simulate::run(&load()?, seconds, dump_every, &out)?,
+            };
             println!("{summary}");
             Ok(())
         }

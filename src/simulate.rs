@@ -64,6 +64,37 @@ pub fn run(config: &Config, seconds: f32, dump_every: f32, out: &Path) -> Result
     ))
 }
 
+/// Runs a visitor scene for `seconds`, writing the body's length after each
+/// frame to `out/heights.csv` and, every `dump_every` seconds (0: never),
+/// the particles as [`run`] dumps them; returns its summary.
+pub fn visitor(
+    config: &Config,
+    scene: crate::visitor::VisitorScene,
+    seconds: f32,
+    dump_every: f32,
+    out: &Path,
+) -> Result<String, Error> {
+    std::fs::create_dir_all(out).map_err(|source| Error::File {
+        path: out.to_path_buf(),
+        source,
+    })?;
+    let every = (dump_every / config.show.frame_dt).round() as usize;
+    let mut failed = Ok(());
+    let run = crate::visitor::run(config, scene, seconds, |f, tank| {
+        if every > 0 && f % every == 0 && failed.is_ok() {
+            failed = dump(tank.particles(), &out.join(format!("dump_{:04}.csv", f / every)));
+        }
+    });
+    failed?;
+    let path = out.join("heights.csv");
+    let mut text = String::from("frame,height_m\n");
+    for (f, h) in run.heights.iter().enumerate() {
+        text.push_str(&format!("{f},{h}\n"));
+    }
+    std::fs::write(&path, text).map_err(|source| Error::File { path, source })?;
+    Ok(run.summary(scene))
+}
+
 fn dump(p: &sph_core::Particles, path: &Path) -> Result<(), Error> {
     let err = |source| Error::File {
         path: path.to_path_buf(),

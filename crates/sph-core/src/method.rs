@@ -12,13 +12,15 @@ use crate::params::Params;
 use crate::particles::Particles;
 use crate::solid::KinematicSolid;
 
-/// Other physics acting on some of the particles (the springs of jelly):
-/// accelerations at positions and velocities the solver gives, and a bound
-/// on how fast they can make the particles oscillate. The solver owns the
-/// time stepping: WCSPH adds the accelerations to its forces each substep,
-/// FLIP sub-cycles them inside each substep ([`crate::passes::SubCycle`]);
-/// neither knows what the forces are. `()` couples nothing. (`Send`: a frame
-/// runs on a thread of the rayon pool, see [`crate::Solver::step_frame_around`].)
+/// Other physics acting on some of the particles (the jelly's links): it
+/// moves its particles over a step itself, from the state the method gave
+/// them. The method owns the flow: each substep it moves every particle
+/// (its forces and gravity in the velocity), then hands the coupled ones to
+/// [`Self::advance`] from where that substep started them, and puts them
+/// back before its walls and the solid's push-out. The coupling's own
+/// stiffness sets no limit on the method's step: it must stay stable at any
+/// `dt` it is given. `()` couples nothing. (`Send`: a frame runs on a
+/// thread of the rayon pool, see [`crate::Solver::step_frame_around`].)
 pub trait Coupling: Send {
     /// Brings the coupling up to date with `particles` (their indices move
     /// when particles are added, removed or reordered), before a substep
@@ -33,19 +35,17 @@ pub trait Coupling: Send {
         &[]
     }
 
-    /// Writes the accelerations [m/s²] of the coupled particles, for
-    /// particles of mass `particle_mass` [kg] at positions `pos` [m] with
-    /// velocities `vel` [m/s]: all three indexed like [`Self::coupled`].
-    fn accelerations(&self, pos: &[Vec2], vel: &[Vec2], particle_mass: f32, acc: &mut [Vec2]) {
-        let _ = (pos, vel, particle_mass);
-        acc.fill(Vec2::ZERO);
-    }
-
-    /// Highest angular frequency [rad/s] these forces can excite: a solver
-    /// keeps the steps in which it integrates them short against it.
-    fn max_angular_frequency(&self, particle_mass: f32) -> f32 {
+    /// Moves the coupled particles (indexed like [`Self::coupled`]) over
+    /// `dt` seconds: they start at `pos` [m] with the velocities `vel`
+    /// [m/s] the method gave them, and leave where the coupling's own
+    /// constraints hold, with the velocities that took them there.
+    /// Particles have mass `particle_mass` [kg]. Without constraints, each
+    /// moves on at its velocity.
+    fn advance(&self, pos: &mut [Vec2], vel: &mut [Vec2], particle_mass: f32, dt: f32) {
         let _ = particle_mass;
-        0.0
+        for (x, v) in pos.iter_mut().zip(vel.iter()) {
+            *x += *v * dt;
+        }
     }
 }
 

@@ -1,7 +1,7 @@
 //! The passes every solver calls: the substep planner, depth damping
 //! (section 2.5.2), walls (section 2.5.1), the divergence guard, the push
-//! out of a moving solid, the coupling's particles gathered and sub-cycled
-//! ([`SubCycle`]), and the particles' copy in cell order ([`CellOrdered`]).
+//! out of a moving solid, the coupling's particles gathered and moved
+//! ([`CoupledState`]), and the particles' copy in cell order ([`CellOrdered`]).
 //!
 //! Each is a gather over particles or grid columns, so its result does not
 //! depend on the number of threads.
@@ -28,29 +28,18 @@ pub fn max_speed(particles: &Particles, params: &Params) -> f32 {
         .min(params.max_speed)
 }
 
-/// Phase [rad] a coupling's fastest mode turns through in one sub-cycle at
-/// most: symplectic Euler is stable below 2; with the springs' bound (itself
-/// about 1.4 times their lattice's fastest mode) a margin of about 1.9.
-const SUB_CYCLE_PHASE: f32 = 1.5;
-
-/// Most sub-cycles in one substep (a coupling stiffer than that gets
-/// longer sub-cycles than its bound asks for).
-const MAX_SUB_CYCLES: usize = 256;
-
 /// The particles a [`Coupling`] acts on, gathered out of the particles
-/// (positions, velocities, accelerations indexed like
-/// [`Coupling::coupled`]), for a solver to step them under its forces and
-/// write them back.
+/// (positions and velocities indexed like [`Coupling::coupled`]), for the
+/// coupling to move them over a substep and a solver to write them back.
 #[derive(Clone, Debug, Default)]
-pub struct SubCycle {
+pub struct CoupledState {
     /// Positions [m].
     pub pos: Vec<Vec2>,
     /// Velocities [m/s].
     pub vel: Vec<Vec2>,
-    acc: Vec<Vec2>,
 }
 
-impl SubCycle {
+impl CoupledState {
     /// Gathers the coupled particles' positions and velocities from
     /// `particles` (after [`Coupling::prepare`]).
     pub fn gather(&mut self, coupling: &dyn Coupling, particles: &Particles) {
@@ -81,39 +70,22 @@ impl SubCycle {
         }
     }
 
-    /// The coupling's accelerations at the gathered state [m/s²], indexed
-    /// like [`Coupling::coupled`].
-    pub fn accelerations(&mut self, coupling: &dyn Coupling, particle_mass: f32) -> &[Vec2] {
-        self.acc.resize(self.pos.len(), Vec2::ZERO);
-        coupling.accelerations(&self.pos, &self.vel, particle_mass, &mut self.acc);
-        &self.acc
+    /// The coupled particles' move over `dt` again, by the coupling: from
+    /// where the method's move over `dt` at their present velocities
+    /// started them (it moved each by its velocity times `dt`).
+    pub fn redo_move(&mut self, coupling: &dyn Coupling, particle_mass: f32, dt: f32) {
+        for (x, v) in self.pos.iter_mut().zip(&self.vel) {
+            *x -= *v * dt;
+        }
+        coupling.advance(&mut self.pos, &mut self.vel, particle_mass, dt);
     }
 
-    /// Steps the gathered particles over `dt` under the coupling's forces
-    /// alone, in sub-cycles of symplectic Euler short enough for its fastest
-    /// mode: each sub-cycle the accelerations at this sub-cycle's positions,
-    /// the velocities, then the positions.
-    pub fn run(&mut self, coupling: &dyn Coupling, particle_mass: f32, dt: f32) {
-        if self.pos.is_empty() || dt <= 0.0 {
-            return;
-        }
-        let omega = coupling.max_angular_frequency(particle_mass);
-        let cycles = ((omega * dt / SUB_CYCLE_PHASE).ceil() as usize).clamp(1, MAX_SUB_CYCLES);
-        let h = dt / cycles as f32;
-        for _ in 0..cycles {
-            // All accelerations first, at this sub-cycle's positions; then
-            // each particle moves on its own.
-            self.accelerations(coupling, particle_mass);
-            self.vel
-                .par_iter_mut()
-                .zip(self.pos.par_iter_mut())
-                .zip(&self.acc)
-                .with_min_len(2048)
-                .for_each(|((v, x), a)| {
-                    *v += *a * h;
-                    *x += *v * h;
-                });
-        }
+    /// Takes the coupled particles' velocities from `particles`, keeping
+    /// the gathered positions.
+    pub fn take_velocities(&mut self, coupling: &dyn Coupling, particles: &Particles) {
+        self.vel.clear();
+        self.vel
+            .extend(coupling.coupled().iter().map(|&i| particles.vel[i as usize]));
     }
 
     /// Writes the gathered positions and velocities back into `particles`.

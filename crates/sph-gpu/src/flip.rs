@@ -4,12 +4,12 @@
 //! transfer to the grid, gravity and walls, the pressure solve, the drift
 //! solve and separation in the last substep, the transfer back), and reads
 //! back the particles' state and the frame's counters: one wait a frame,
-//! and one more a substep only while a coupling (the springs) acts, whose
-//! forces the CPU computes. Anything that goes wrong on the device hands
+//! and one more a substep only while a coupling (the jelly's links) acts,
+//! which moves its particles on the CPU. Anything that goes wrong on the device hands
 //! the frame, and every later one, to the CPU FLIP.
 
 use glam::Vec2;
-use sph_core::passes::{self, SubCycle};
+use sph_core::passes::{self, CoupledState};
 use sph_core::solvers::flip::{self as cpu_flip, Flip};
 use sph_core::{Counters, Coupling, FrameReport, KinematicSolid, Method, Params, Particles};
 use std::time::Instant;
@@ -529,7 +529,7 @@ struct Coupled {
     state: wgpu::Buffer,
     readback: wgpu::Buffer,
     bind: wgpu::BindGroup,
-    sub: SubCycle,
+    sub: CoupledState,
     /// The sub-cycled state on its way back to the device.
     staged: Vec<[f32; 4]>,
 }
@@ -667,8 +667,7 @@ impl Device {
         let (nx, ny, dx) = cpu_flip::grid_for(params);
         let n = particles.len();
         self.fit(n, nx, ny);
-        let omega = coupling.max_angular_frequency(params.particle_mass());
-        let report = cpu_flip::plan(particles, params, (dx, self.grid_speed), frame_dt, omega);
+        let report = cpu_flip::plan(particles, params, (dx, self.grid_speed), frame_dt);
         if n == 0 || report.substeps == 0 {
             return Ok(report);
         }
@@ -690,8 +689,8 @@ impl Device {
             let last = k + 1 == report.substeps;
             encoder = self.substep(encoder, n, last, params)?;
             if coupled > 0 {
-                // The coupled particles' move over again under the
-                // coupling's forces, on the CPU.
+                // The coupled particles' move over again by the coupling,
+                // on the CPU.
                 encoder = self.sub_cycle(encoder, coupling, params, report.dt)?;
             }
             if last {
@@ -794,7 +793,7 @@ impl Device {
                 state,
                 readback,
                 bind,
-                sub: SubCycle::default(),
+                sub: CoupledState::default(),
                 staged: Vec::new(),
             });
         }
@@ -1058,7 +1057,7 @@ impl Device {
     }
 
     /// Reads the coupled particles back after the transfer, moves them
-    /// under the coupling's forces from where the transfer started them
+    /// by the coupling from where the transfer started them
     /// (as the CPU FLIP does), and writes them back; returns the encoder
     /// the substep goes on in.
     fn sub_cycle(
@@ -1084,12 +1083,11 @@ impl Device {
             sub.pos.clear();
             sub.vel.clear();
             for s in state {
-                let v = Vec2::new(s[2], s[3]);
-                sub.pos.push(Vec2::new(s[0], s[1]) - v * dt);
-                sub.vel.push(v);
+                sub.pos.push(Vec2::new(s[0], s[1]));
+                sub.vel.push(Vec2::new(s[2], s[3]));
             }
         })?;
-        sub.run(coupling, params.particle_mass(), dt);
+        sub.redo_move(coupling, params.particle_mass(), dt);
         c.staged.clear();
         c.staged.extend(
             sub.pos

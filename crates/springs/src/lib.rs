@@ -1,14 +1,21 @@
-//! Jelly: spring links between the particles of one body (paper section 2.4,
-//! eq. 9). Springs are an `sph-core` `Coupling`: the linked particles, their
-//! eq. (9) accelerations at the positions a solver gives, and the fastest
-//! mode of the network (Gershgorin); the solver integrates them as it
-//! integrates everything else (WCSPH each substep, FLIP in sub-cycles).
-//! Jelly particles are fluid particles too, so
-//! the solver's pressure makes jellies collide with each other and with water.
+//! Jelly: links between the particles of one body (paper section 2.4,
+//! eq. 9), moved as position constraints. Each link is the paper's spring
+//! (stiffness k, rest length, tearing), solved as a compliant distance
+//! constraint (XPBD: Macklin, Müller and Chentanez 2016) in short steps of
+//! the lattice alone inside each step a solver hands it (Macklin et al.,
+//! "Small steps in physics simulation", 2019), and held between a least and
+//! a greatest length (strain limiting, Provot 1995), so an impact faster
+//! than the lattice's own waves squashes a body instead of crushing it.
+//! Springs are an `sph-core` `Coupling`: a solver moves every particle,
+//! then the links move theirs again from where that step started; nothing
+//! of the links limits the solver's step. Jelly particles are fluid
+//! particles too, so the solver's pressure makes jellies collide with each
+//! other and with water.
 //!
-//! Guarantees: forces are gathers over a per-particle adjacency (CSR), so a
-//! step gives the same bits for any number of threads; after
-//! [`Springs::remap`] no link points at a removed particle.
+//! Guarantees: each body's links are solved in a fixed order on one
+//! thread, bodies side by side, so a step gives the same bits for any
+//! number of threads; after [`Springs::remap`] no link points at a removed
+//! particle.
 
 use glam::Vec2;
 use rayon::prelude::*;
@@ -51,23 +58,28 @@ pub struct SpringParams {
     /// A link whose length exceeds its rest length by this fraction breaks
     /// (the jelly tears). 0 disables tearing.
     pub tear_strain: f32,
+    /// Strain limit: the most a link is stretched (as a fraction of its
+    /// rest length) before it stops giving and holds like a rope.
+    pub max_stretch: f32,
+    /// Strain limit: the most a link is squeezed (as a fraction of its
+    /// rest length) before it holds like a rod.
+    pub max_compression: f32,
+    /// How fast each piece of a body turns back to its shape as a whole
+    /// [Hz]: shape matching pulls every particle towards where the piece's
+    /// rest shape, turned and moved to fit, puts it, as a spring of this
+    /// frequency would (0: off, the links alone hold it).
+    pub shape_frequency_hz: f32,
 }
 
 impl Default for SpringParams {
     fn default() -> Self {
-        // 80 Hz: a body 30 cm tall dropped from 1 m squashes to 63% of its
-        // height and wobbles back to within 2% of its height at rest
-        // (springs' `a_dropped_body_squashes_and_springs_back`), and sags 4%
-        // lying on the floor, at FLIP's three substeps a frame with jelly.
-        // 60 Hz sags 5.5% and tears in that drop; 40 Hz (two substeps) sags
-        // 11% and falls apart; 100 Hz takes four substeps.
-        // Tearing is on: a jelly that hits the floor harder splits into
-        // chunks; at 1.5 a link must stretch to 2.5 times its length first
-        // (at 1.0 the 1 m drop tore 2% of the links).
         Self {
             link_radius: 1.5,
             stiffness: Stiffness::FrequencyHz(80.0),
             tear_strain: 1.5,
+            max_stretch: 0.3,
+            max_compression: 0.5,
+            shape_frequency_hz: 8.0,
         }
     }
 }
@@ -107,6 +119,26 @@ impl SpringParams {
                 "must be zero (off) or positive",
             );
         }
+        if !(self.shape_frequency_hz.is_finite() && self.shape_frequency_hz >= 0.0) {
+            return bad(
+                "springs.shape_frequency_hz",
+                self.shape_frequency_hz,
+                "must be zero (off) or positive",
+            );
+        }
+        if !(self.max_stretch.is_finite() && self.max_stretch > 0.0) {
+            return bad("springs.max_stretch", self.max_stretch, "must be positive");
+        }
+        if !(self.max_compression.is_finite()
+            && self.max_compression > 0.0
+            && self.max_compression < 1.0)
+        {
+            return bad(
+                "springs.max_compression",
+                self.max_compression,
+                "must lie in (0, 1): a fraction of the rest length",
+            );
+        }
         Ok(())
     }
 }
@@ -131,17 +163,30 @@ pub struct Springs {
     /// CSR adjacency: particle i's links are `adj[offsets[i]..offsets[i + 1]]`.
     offsets: Vec<u32>,
     adj: Vec<(u32, f32)>,
-    max_degree: u32,
     dirty: bool,
     /// Links broken by tearing since creation.
     pub torn: u64,
     grid: Grid,
     local: Vec<Vec2>,
-    /// Particles with at least one link, in index order, and their
-    /// adjacency in indices of that list (for the sub-cycled forces).
+    /// Particles with at least one link, in index order (the coupled ones).
     linked: Vec<u32>,
-    local_offsets: Vec<u32>,
-    local_adj: Vec<(u32, f32)>,
+    /// Each particle's place in its body's shape at rest [m] (where it was
+    /// linked), by particle index.
+    shape: Vec<Vec2>,
+    /// The linked particles piece by piece (the particles its links hold
+    /// together), each piece's own lattice to solve.
+    bodies: Vec<BodyLattice>,
+}
+
+/// One piece of a body (particles its links hold together), as its own
+/// small problem: its particles (indices into the linked list, ascending),
+/// their places in the shape at rest less its centroid, and its links
+/// between them (indices into `members`), in the order they were made.
+#[derive(Clone, Debug, Default)]
+struct BodyLattice {
+    members: Vec<u32>,
+    shape: Vec<Vec2>,
+    links: Vec<(u32, u32, f32)>,
 }
 
 impl Springs {
@@ -173,6 +218,10 @@ impl Springs {
         let max = pos
             .iter()
             .fold(Vec2::splat(f32::NEG_INFINITY), |m, p| m.max(*p));
+        if self.shape.len() < body.end {
+            self.shape.resize(body.end, Vec2::ZERO);
+        }
+        self.shape[body.clone()].copy_from_slice(pos);
         self.local.clear();
         self.local.extend(pos.iter().map(|p| *p - min));
         let extent = (max - min).max(Vec2::splat(radius));
@@ -197,6 +246,14 @@ impl Springs {
     /// Follows a removal: `remap[old]` is the new index or [`REMOVED`].
     /// Links touching a removed particle are dropped.
     pub fn remap(&mut self, remap: &[u32]) {
+        let kept = remap.iter().filter(|&&n| n != REMOVED).count();
+        let mut shape = vec![Vec2::ZERO; kept];
+        for (old, &new) in remap.iter().enumerate() {
+            if let (Some(slot), Some(&p)) = (shape.get_mut(new as usize), self.shape.get(old)) {
+                *slot = p;
+            }
+        }
+        self.shape = shape;
         self.links.retain_mut(|l| {
             let (a, b) = (remap[l.a as usize], remap[l.b as usize]);
             l.a = a;
@@ -249,7 +306,7 @@ impl Springs {
 
     /// Spring forces of eq. (9) on every particle [N], by particle index.
     pub fn forces(&mut self, particles: &Particles, mass: f32, out: &mut Vec<Vec2>) {
-        self.rebuild(particles.len());
+        self.rebuild(particles);
         out.clear();
         out.resize(particles.len(), Vec2::ZERO);
         let k = self.params.stiffness.spring_constant(mass);
@@ -267,7 +324,8 @@ impl Springs {
             });
     }
 
-    fn rebuild(&mut self, n: usize) {
+    fn rebuild(&mut self, particles: &Particles) {
+        let n = particles.len();
         if !self.dirty && self.offsets.len() == n + 1 {
             return;
         }
@@ -277,10 +335,8 @@ impl Springs {
             self.offsets[l.a as usize + 1] += 1;
             self.offsets[l.b as usize + 1] += 1;
         }
-        self.max_degree = 0;
         self.linked.clear();
         for i in 0..n {
-            self.max_degree = self.max_degree.max(self.offsets[i + 1]);
             if self.offsets[i + 1] > 0 {
                 self.linked.push(i as u32);
             }
@@ -297,23 +353,144 @@ impl Springs {
                 *c += 1;
             }
         }
-        // The same rows over the linked particles only: every link partner
-        // is linked itself.
-        let mut local = vec![u32::MAX; n];
+        self.group_by_body(particles.body());
+        self.dirty = false;
+    }
+
+    /// Splits the linked particles and their links into pieces, the sets
+    /// of particles links join (a torn body is several), each piece in
+    /// order of its first particle, its links in the list's order.
+    fn group_by_body(&mut self, _body: &[u32]) {
+        let n = self.linked.len();
+        let mut local = vec![u32::MAX; self.offsets.len().saturating_sub(1)];
         for (k, &i) in self.linked.iter().enumerate() {
             local[i as usize] = k as u32;
         }
-        self.local_offsets.clear();
-        self.local_offsets.push(0);
-        self.local_adj.clear();
-        for &i in &self.linked {
-            let i = i as usize;
-            let row = &self.adj[self.offsets[i] as usize..self.offsets[i + 1] as usize];
-            self.local_adj
-                .extend(row.iter().map(|&(j, rest)| (local[j as usize], rest)));
-            self.local_offsets.push(self.local_adj.len() as u32);
+        // Union-find over the linked particles, the root the least index.
+        let mut parent: Vec<u32> = (0..n as u32).collect();
+        fn root(parent: &mut [u32], mut k: u32) -> u32 {
+            while parent[k as usize] != k {
+                let up = parent[parent[k as usize] as usize];
+                parent[k as usize] = up;
+                k = up;
+            }
+            k
         }
-        self.dirty = false;
+        for l in &self.links {
+            let (a, b) = (root(&mut parent, local[l.a as usize]), root(&mut parent, local[l.b as usize]));
+            let (lo, hi) = (a.min(b), a.max(b));
+            parent[hi as usize] = lo;
+        }
+        let mut piece = vec![u32::MAX; n];
+        let mut place = vec![0u32; n];
+        self.bodies.clear();
+        for k in 0..n {
+            let r = root(&mut parent, k as u32) as usize;
+            if piece[r] == u32::MAX {
+                piece[r] = self.bodies.len() as u32;
+                self.bodies.push(BodyLattice::default());
+            }
+            let g = piece[r];
+            piece[k] = g;
+            let body = &mut self.bodies[g as usize];
+            place[k] = body.members.len() as u32;
+            body.members.push(k as u32);
+            let i = self.linked[k] as usize;
+            body.shape.push(self.shape.get(i).copied().unwrap_or(Vec2::ZERO));
+        }
+        for body in &mut self.bodies {
+            let c = body.shape.iter().fold(Vec2::ZERO, |a, b| a + *b) / body.shape.len() as f32;
+            for q in &mut body.shape {
+                *q -= c;
+            }
+        }
+        for l in &self.links {
+            let (a, b) = (local[l.a as usize] as usize, local[l.b as usize] as usize);
+            self.bodies[piece[a] as usize].links.push((place[a], place[b], l.rest));
+        }
+    }
+}
+
+/// Longest step [s] the lattice takes alone: a step a solver hands
+/// [`Coupling::advance`] is cut into as many equal ones as need be.
+const LATTICE_STEP: f32 = 1.0 / 600.0;
+
+/// The limits of a link's length [m] for rest length `rest` and the
+/// fractions `(stretch, compression)`.
+#[inline]
+fn limits(rest: f32, (stretch, compression): (f32, f32)) -> (f32, f32) {
+    (rest * (1.0 - compression), rest * (1.0 + stretch))
+}
+
+impl BodyLattice {
+    /// Shape matching (Müller et al. 2005), rigid: moves each particle
+    /// `alpha` of the way to where the piece's shape at rest, turned and
+    /// moved to fit the particles best, puts it, and adds that move over
+    /// `dt` to its velocity. The fit keeps the centroid, so the moves sum
+    /// to zero: momentum is kept.
+    fn match_shape(&self, x: &mut [Vec2], v: &mut [Vec2], alpha: f32, dt: f32) {
+        if self.members.len() < 2 || alpha <= 0.0 {
+            return;
+        }
+        let c = x.iter().fold(Vec2::ZERO, |a, b| a + *b) / x.len() as f32;
+        // The rotation that fits best: the angle of Σ (x - c) against the
+        // rest offsets q, from Σ q·p and Σ q×p.
+        let (mut dot, mut cross) = (0.0f32, 0.0f32);
+        for (p, q) in x.iter().zip(&self.shape) {
+            let p = *p - c;
+            dot += q.dot(p);
+            cross += q.perp_dot(p);
+        }
+        let len = (dot * dot + cross * cross).sqrt();
+        if len <= 0.0 {
+            return;
+        }
+        let (cos, sin) = (dot / len, cross / len);
+        let inv_dt = 1.0 / dt;
+        for ((xi, vi), q) in x.iter_mut().zip(v.iter_mut()).zip(&self.shape) {
+            let goal = c + Vec2::new(cos * q.x - sin * q.y, sin * q.x + cos * q.y);
+            let d = (goal - *xi) * alpha;
+            *xi += d;
+            *vi += d * inv_dt;
+        }
+    }
+
+    /// Moves the body's particles over `steps` steps of `h` seconds from
+    /// `x`, `v` (its members' positions and velocities, in order): each
+    /// step every particle moves at its velocity, then each link in turn
+    /// (forward, then backward the next step, so no direction is favoured)
+    /// moves its two ends along it by `soft` of its stretch each (XPBD's
+    /// correction of a compliant constraint in one iteration) and then
+    /// into its strain limits; the velocity is the step's displacement.
+    fn advance(&self, x: &mut [Vec2], v: &mut [Vec2], steps: usize, h: f32, soft: f32, bounds: (f32, f32)) {
+        let mut start = x.to_vec();
+        let inv_h = 1.0 / h;
+        for step in 0..steps {
+            start.copy_from_slice(x);
+            for (xi, vi) in x.iter_mut().zip(v.iter()) {
+                *xi += *vi * h;
+            }
+            let mut project = |&(a, b, rest): &(u32, u32, f32)| {
+                let (a, b) = (a as usize, b as usize);
+                let d = x[b] - x[a];
+                let len = d.length();
+                if len > 0.0 {
+                    let (lo, hi) = limits(rest, bounds);
+                    let target = (len - 2.0 * soft * (len - rest)).clamp(lo, hi);
+                    let shift = d * (0.5 * (len - target) / len);
+                    x[a] += shift;
+                    x[b] -= shift;
+                }
+            };
+            if step % 2 == 0 {
+                self.links.iter().for_each(&mut project);
+            } else {
+                self.links.iter().rev().for_each(&mut project);
+            }
+            for ((vi, xi), x0) in v.iter_mut().zip(x.iter()).zip(&start) {
+                *vi = (*xi - *x0) * inv_h;
+            }
+        }
     }
 }
 
@@ -330,12 +507,11 @@ fn spring_force(pos: &[Vec2], i: usize, links: &[(u32, f32)], k: f32) -> Vec2 {
     f
 }
 
-/// The links as a coupling: eq. (9) accelerations of the linked particles,
-/// which the solver integrates (it knows nothing of springs). Gathers over a
-/// fixed list: the same bits for any thread count.
+/// The links as a coupling: the linked particles, moved over a solver's
+/// step by the lattice ([`BodyLattice::advance`]), each body on its own.
 impl Coupling for Springs {
     fn prepare(&mut self, particles: &Particles) {
-        self.rebuild(particles.len());
+        self.rebuild(particles);
     }
 
     /// The particles with at least one link.
@@ -347,29 +523,37 @@ impl Coupling for Springs {
         }
     }
 
-    fn accelerations(&self, pos: &[Vec2], _vel: &[Vec2], particle_mass: f32, acc: &mut [Vec2]) {
-        let k_m = self.params.stiffness.spring_constant(particle_mass) / particle_mass;
-        let (offsets, adj) = (&self.local_offsets, &self.local_adj);
-        acc.par_iter_mut()
-            .enumerate()
-            .with_min_len(2048)
-            .for_each(|(k, a)| {
-                let row = &adj[offsets[k] as usize..offsets[k + 1] as usize];
-                *a = spring_force(pos, k, row, k_m);
-            });
-    }
-
-    fn max_angular_frequency(&self, particle_mass: f32) -> f32 {
-        if self.links.is_empty() {
-            return 0.0;
+    /// In steps of at most [`LATTICE_STEP`], each link's compliance 1/k of
+    /// eq. (9): one XPBD iteration a step moves each end by
+    /// β / (1 + 2β) of the link's stretch, β = k h² / m.
+    fn advance(&self, pos: &mut [Vec2], vel: &mut [Vec2], particle_mass: f32, dt: f32) {
+        if dt <= 0.0 || self.bodies.is_empty() {
+            return;
         }
-        // Gershgorin: no mode of the network is faster than sqrt(2 d k / m)
-        // for the largest number d of links on one particle.
-        let d = if self.dirty {
-            8
-        } else {
-            self.max_degree.max(1)
-        } as f32;
-        (2.0 * d * self.params.stiffness.spring_constant(particle_mass) / particle_mass).sqrt()
+        let steps = ((dt / LATTICE_STEP).ceil() as usize).max(1);
+        let h = dt / steps as f32;
+        let beta = self.params.stiffness.spring_constant(particle_mass) * h * h / particle_mass;
+        let soft = beta / (1.0 + 2.0 * beta);
+        let bounds = (self.params.max_stretch, self.params.max_compression);
+        let alpha = (2.0 * PI * self.params.shape_frequency_hz * dt)
+            .powi(2)
+            .min(1.0);
+        let moved: Vec<(Vec<Vec2>, Vec<Vec2>)> = self
+            .bodies
+            .par_iter()
+            .map(|body| {
+                let mut x: Vec<Vec2> = body.members.iter().map(|&k| pos[k as usize]).collect();
+                let mut v: Vec<Vec2> = body.members.iter().map(|&k| vel[k as usize]).collect();
+                body.advance(&mut x, &mut v, steps, h, soft, bounds);
+                body.match_shape(&mut x, &mut v, alpha, dt);
+                (x, v)
+            })
+            .collect();
+        for (body, (x, v)) in self.bodies.iter().zip(moved) {
+            for ((&k, x), v) in body.members.iter().zip(x).zip(v) {
+                pos[k as usize] = x;
+                vel[k as usize] = v;
+            }
+        }
     }
 }

@@ -9,8 +9,9 @@
 //! drift compensation, a second solve on the same matrix, moves particles
 //! (positions only, no energy) out of cells holding more than at rest and into
 //! underfull cells inside the water; separation pushes apart particles closer
-//! than their spacing. A coupling's forces (the springs) are sub-cycled for
-//! its particles inside each substep ([`passes::SubCycle`]).
+//! than their spacing. A coupling (the jelly's links) moves its particles
+//! again each substep from where the transfer started them
+//! ([`passes::CoupledState`]); its stiffness sets no limit on the substep.
 //!
 //! Every pass is a gather that writes only its own slot (a grid row, a
 //! particle), so the result is the same bit for bit for any number of threads.
@@ -50,17 +51,6 @@ const CONTRACT_DEAD_BAND: f32 = 0.03;
 /// push a current into the shadow (0.5 mm/s at 25 cm depth, which carried a
 /// jelly body 8 mm towards a still block in 10 s).
 pub const SOLID_LEAK: f32 = 1e-3;
-
-/// Largest phase [rad] a coupling's fastest mode may turn through in one
-/// substep. A coupling's forces are sub-cycled ([`passes::SubCycle`]), but
-/// they meet the pressure solve once a substep, and that meeting feeds
-/// energy into a jelly body pressed against water when the substep is long
-/// against its springs' period. At 60 Hz links (bound 4 ω₀ with eight links
-/// a particle) a neutral body beside the water rose 12 cm and the pool
-/// stirred at 5 cm/s with one substep a frame (25 rad); with two (12.6 rad)
-/// it crept; with three (8.4 rad), and at every link frequency from 20 to
-/// 240 Hz under this bound, it stayed at rest for 20 s.
-const COUPLED_PHASE: f32 = 8.5;
 
 /// What the tuning panel offers of FLIP.
 pub const CONTROLS: &[Control] = &[
@@ -263,8 +253,8 @@ pub struct Flip {
     grid_speed: f32,
     /// Separation's push on each sorted particle [m].
     shift: Vec<Vec2>,
-    /// The coupling's particles, sub-cycled after the transfer.
-    coupled: passes::SubCycle,
+    /// The coupling's particles, moved again after the transfer.
+    coupled: passes::CoupledState,
 }
 impl Method for Flip {
     fn step_frame(
@@ -278,8 +268,7 @@ impl Method for Flip {
     ) -> FrameReport {
         passes::walls_and_guard(particles, params, counters);
         self.fit_grid(params);
-        let omega = coupling.max_angular_frequency(params.particle_mass());
-        let report = self.plan_frame(particles, params, frame_dt, omega);
+        let report = self.plan_frame(particles, params, frame_dt);
         for k in 0..report.substeps {
             let last = k + 1 == report.substeps;
             self.substep(
@@ -306,16 +295,14 @@ impl Method for Flip {
 }
 
 /// The substeps of a FLIP frame on cells `dx` wide: no particle moves more
-/// than `flip.cfl` cells, counting what gravity adds over the frame, and a
-/// coupling whose fastest mode is `omega` [rad/s] turns at most
-/// [`COUPLED_PHASE`] in a substep. `grid_speed` is the largest face speed
+/// than `flip.cfl` cells, counting what gravity adds over the frame.
+/// `grid_speed` is the largest face speed
 /// of the last substep, where there was one (on this grid).
 pub fn plan(
     particles: &Particles,
     params: &Params,
     (dx, grid_speed): (f32, Option<f32>),
     frame_dt: f32,
-    omega: f32,
 ) -> FrameReport {
     // The grid's speed of the last substep, where there is one: a few
     // particles of a splash outrun the flow, and moving them more than a
@@ -325,14 +312,11 @@ pub fn plan(
         _ => passes::max_speed(particles, params),
     };
     let v = flow + params.gravity.length() * frame_dt;
-    let mut limit = if v > 0.0 {
+    let limit = if v > 0.0 {
         params.flip.cfl * dx / v
     } else {
         frame_dt
     };
-    if omega > 0.0 {
-        limit = limit.min(COUPLED_PHASE / omega);
-    }
     passes::plan_substeps(frame_dt, limit, params.time_stepping.max_substeps)
 }
 
@@ -368,10 +352,9 @@ impl Flip {
         particles: &Particles,
         params: &Params,
         frame_dt: f32,
-        omega: f32,
     ) -> FrameReport {
         let grid_speed = (self.u.vel.len() == self.shape.u_faces()).then_some(self.grid_speed);
-        plan(particles, params, (self.dx, grid_speed), frame_dt, omega)
+        plan(particles, params, (self.dx, grid_speed), frame_dt)
     }
 
     /// One substep of `dt` seconds on the grid [`Self::fit_grid`] fitted, its
@@ -404,27 +387,31 @@ impl Flip {
         let t = counters.lap("p2g", t);
         self.project(params, dt, last, counters);
         let t = counters.lap("pressure", t);
+        coupling.prepare(particles);
+        let coupled = !coupling.coupled().is_empty();
+        if coupled {
+            // Where the coupled particles start the substep, before the
+            // transfer moves them: their move is the coupling's, from here
+            // at the velocity the transfer gives them. Drift compensation
+            // and separation, which keep water spread, leave them alone:
+            // their links keep their spacing, and a shift the links took
+            // back in one of their short steps would become a velocity.
+            let rank = self.grid.rank();
+            self.coupled.gather_sorted(&*coupling, &self.sorted, rank);
+        }
         self.grid_to_particles(particles, params, dt);
         let t = counters.lap("g2p", t);
-        coupling.prepare(particles);
-        if !coupling.coupled().is_empty() {
-            // The coupled particles' move over again, under the coupling's
-            // forces: from where the transfer started them (it moved every
-            // particle by its new velocity over dt, after the drift shift),
-            // with that velocity.
-            let (coupling, sub) = (&*coupling, &mut self.coupled);
-            sub.gather(coupling, particles);
-            for (x, v) in sub.pos.iter_mut().zip(&sub.vel) {
-                *x -= *v * dt;
-            }
-            sub.run(coupling, params.particle_mass(), dt);
-            sub.scatter(coupling, particles);
-        }
-        let t = counters.lap("springs", t);
         if last {
             self.separate(particles, params);
         }
         let t = counters.lap("separation", t);
+        if coupled {
+            let (coupling, state) = (&*coupling, &mut self.coupled);
+            state.take_velocities(coupling, particles);
+            coupling.advance(&mut state.pos, &mut state.vel, params.particle_mass(), dt);
+            state.scatter(coupling, particles);
+        }
+        let t = counters.lap("springs", t);
         passes::walls_and_guard(particles, params, counters);
         if let Some(solid) = solid {
             counters.touched += passes::push_out_of_solid(particles, solid, params);

@@ -71,8 +71,8 @@ pub struct Wcsph {
     /// cell order.
     ax: Vec<f32>,
     ay: Vec<f32>,
-    /// The coupling's particles, gathered for its accelerations.
-    coupled: passes::SubCycle,
+    /// The coupling's particles, gathered for it to move them.
+    coupled: passes::CoupledState,
     /// Sorted position of each particle (by particle index), for writing back.
     slot: Vec<u32>,
     /// Particles found broken this frame, by particle index.
@@ -155,12 +155,7 @@ impl Method for Wcsph {
         let mass = params.particle_mass();
         // State edited between frames (spawns, user forces) is checked too.
         passes::walls_and_guard(particles, params, counters);
-        let report = self.plan_frame(
-            particles,
-            params,
-            frame_dt,
-            coupling.max_angular_frequency(mass),
-        );
+        let report = self.plan_frame(particles, params, frame_dt);
         if particles.is_empty() {
             for _ in 0..report.substeps {
                 counters.count_substep(0);
@@ -197,24 +192,14 @@ impl Method for Wcsph {
 
 impl Wcsph {
     /// Chooses the number of substeps for a frame: a CFL limit on sound and
-    /// particle speed, a viscous limit and the extra forces' frequency.
-    pub fn plan_frame(
-        &self,
-        particles: &Particles,
-        params: &Params,
-        frame_dt: f32,
-        omega: f32,
-    ) -> FrameReport {
+    /// particle speed and a viscous limit.
+    pub fn plan_frame(&self, particles: &Particles, params: &Params, frame_dt: f32) -> FrameReport {
         let h = params.support_radius;
         let v_max = passes::max_speed(particles, params);
         let mut dt = params.wcsph.cfl * h / (params.sound_speed() + v_max);
         if params.wcsph.viscosity > 0.0 {
             let nu = params.wcsph.viscosity / params.rest_density;
             dt = dt.min(0.125 * h * h / nu);
-        }
-        if omega > 0.0 {
-            // Semi-implicit Euler is stable for ω dt < 2; keep a margin of 2.
-            dt = dt.min(1.0 / omega);
         }
         passes::plan_substeps(frame_dt, dt, params.time_stepping.max_substeps)
     }
@@ -262,15 +247,24 @@ impl Wcsph {
         coupling.prepare(particles);
         if !coupling.coupled().is_empty() {
             // The coupling's particles, read at their sorted positions
-            // (`slot`); added to the force stage's there.
+            // (`slot`), moved over dt by the coupling from the velocity the
+            // force stage gives them; the change of velocity it made is
+            // their acceleration, which the integration then applies (at
+            // WCSPH's short substeps the links take one step of their own,
+            // which ends where the integration puts the particle).
             self.sorted.slots(&mut self.slot);
-            let (coupling, sub) = (&*coupling, &mut self.coupled);
-            sub.gather_sorted(coupling, &self.sorted, &self.slot);
-            let acc = sub.accelerations(coupling, mass);
-            for (&i, a) in coupling.coupled().iter().zip(acc) {
+            let (coupling, state) = (&*coupling, &mut self.coupled);
+            state.gather_sorted(coupling, &self.sorted, &self.slot);
+            let start = state.vel.clone();
+            for (&i, v) in coupling.coupled().iter().zip(&mut state.vel) {
                 let k = self.slot[i as usize] as usize;
-                self.ax[k] += a.x;
-                self.ay[k] += a.y;
+                *v += Vec2::new(self.ax[k], self.ay[k]) * dt;
+            }
+            coupling.advance(&mut state.pos, &mut state.vel, mass, dt);
+            for ((&i, v), v0) in coupling.coupled().iter().zip(&state.vel).zip(&start) {
+                let k = self.slot[i as usize] as usize;
+                let a = (*v - *v0) / dt;
+                (self.ax[k], self.ay[k]) = (a.x, a.y);
             }
         }
         let t = counters.lap("springs", t);
