@@ -311,6 +311,10 @@ fn widgets(ui: &mut egui::Ui, c: &mut Config) -> egui::Response {
     if let Stiffness::FrequencyHz(f) = &mut c.springs.stiffness {
         ui.add(egui::Slider::new(f, 5.0..=120.0).text("jelly stiffness [Hz]"));
     }
+    ui.add(
+        egui::Slider::new(&mut c.springs.shape_frequency_hz, 0.0..=20.0)
+            .text("jelly shape [Hz] (0: links alone)"),
+    );
     ui.separator();
     ui.horizontal(|ui| {
         ui.label("bodies");

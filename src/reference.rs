@@ -215,6 +215,24 @@ pub const KEYS: &[KeyDoc] = &[
         ">= 0",
     ),
     k(
+        "springs.max_stretch",
+        "strain limit: a link stretched by this fraction of its rest length holds like a rope",
+        "",
+        "> 0",
+    ),
+    k(
+        "springs.max_compression",
+        "strain limit: a link squeezed by this fraction of its rest length holds like a rod",
+        "",
+        "0 < x < 1",
+    ),
+    k(
+        "springs.shape_frequency_hz",
+        "how fast a jelly body springs back to its shape as a whole (shape matching; 0: off)",
+        "Hz",
+        ">= 0",
+    ),
+    k(
         "springs.stiffness.frequency_hz",
         "jelly stiffness as the frequency two linked particles would oscillate at (replaces spring_constant)",
         "Hz",

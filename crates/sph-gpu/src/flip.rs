@@ -521,7 +521,7 @@ impl Multigrid {
 }
 
 /// The particles a coupling moves: their indices and state on the device,
-/// and the CPU's sub-cycling of them.
+/// and the coupling's move of them on the CPU.
 #[derive(Debug)]
 struct Coupled {
     capacity: usize,
@@ -530,7 +530,7 @@ struct Coupled {
     readback: wgpu::Buffer,
     bind: wgpu::BindGroup,
     sub: CoupledState,
-    /// The sub-cycled state on its way back to the device.
+    /// The moved state on its way back to the device.
     staged: Vec<[f32; 4]>,
 }
 
@@ -691,7 +691,7 @@ impl Device {
             if coupled > 0 {
                 // The coupled particles' move over again by the coupling,
                 // on the CPU.
-                encoder = self.sub_cycle(encoder, coupling, params, report.dt)?;
+                encoder = self.move_coupled(encoder, coupling, params, report.dt)?;
             }
             if last {
                 self.encode_separation(&mut encoder, n, params);
@@ -1060,7 +1060,7 @@ impl Device {
     /// by the coupling from where the transfer started them
     /// (as the CPU FLIP does), and writes them back; returns the encoder
     /// the substep goes on in.
-    fn sub_cycle(
+    fn move_coupled(
         &mut self,
         mut encoder: wgpu::CommandEncoder,
         coupling: &dyn Coupling,
