@@ -128,8 +128,10 @@ fn solver_stages(c: &mut Criterion) {
             b.iter_custom(|iters| {
                 in_pool(iters, || {
                     state.gather(&s.springs, &s.particles);
+                    let tank = Vec2::new(s.params.tank.width, s.params.tank.height);
+                    let bounds = sph_core::Bounds { solid: None, tank };
                     s.springs
-                        .advance(&mut state.pos, &mut state.vel, s.mass, dt);
+                        .advance(&mut state.pos, &mut state.vel, s.mass, dt, &bounds);
                 })
             })
         });

@@ -82,7 +82,10 @@ pub fn visitor(
     let mut failed = Ok(());
     let run = crate::visitor::run(config, scene, seconds, |f, tank| {
         if every > 0 && f % every == 0 && failed.is_ok() {
-            failed = dump(tank.particles(), &out.join(format!("dump_{:04}.csv", f / every)));
+            failed = dump(
+                tank.particles(),
+                &out.join(format!("dump_{:04}.csv", f / every)),
+            );
         }
     });
     failed?;

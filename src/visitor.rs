@@ -75,7 +75,10 @@ impl VisitorRun {
     /// The body's least height after landing, over its height at spawn.
     pub fn lowest(&self) -> f32 {
         let from = self.landed.unwrap_or(0);
-        let low = self.heights[from..].iter().copied().fold(f32::MAX, f32::min);
+        let low = self.heights[from..]
+            .iter()
+            .copied()
+            .fold(f32::MAX, f32::min);
         low / self.heights[0]
     }
 
@@ -114,7 +117,12 @@ impl VisitorRun {
 
     /// The `summary:` line of `rutsubo simulate`.
     pub fn summary(&self, scene: VisitorScene) -> String {
-        let turns: Vec<String> = self.turns().iter().take(6).map(|t| format!("{t:.3}")).collect();
+        let turns: Vec<String> = self
+            .turns()
+            .iter()
+            .take(6)
+            .map(|t| format!("{t:.3}"))
+            .collect();
         format!(
             "summary: scenario={} particles={} links={} links_kept={} triangles={} triangles_kept={} \
              lowest={:.3} settled={:.3} rest_m={:.3} turns_m={} frames={} substeps={} wall_s={:.3} ms_per_frame={:.2}",
@@ -221,7 +229,10 @@ impl Figure {
             k
         }
         for l in tank.springs().links() {
-            let (a, b) = (root(&mut parent, l.a as usize), root(&mut parent, l.b as usize));
+            let (a, b) = (
+                root(&mut parent, l.a as usize),
+                root(&mut parent, l.b as usize),
+            );
             parent[a.max(b)] = a.min(b);
         }
         let mut size = vec![0usize; n];
@@ -229,7 +240,9 @@ impl Figure {
         for i in (0..n).filter(|&i| body[i] == id) {
             size[root(&mut parent, i)] += 1;
         }
-        let main = (0..n).max_by_key(|&r| (size[r], std::cmp::Reverse(r))).unwrap_or(0);
+        let main = (0..n)
+            .max_by_key(|&r| (size[r], std::cmp::Reverse(r)))
+            .unwrap_or(0);
         let cells: std::collections::HashSet<[u16; 2]> = (0..n)
             .filter(|&i| body[i] == id && root(&mut parent, i) == main)
             .map(|i| tank.lattice()[i])

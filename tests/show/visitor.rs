@@ -19,7 +19,11 @@ fn run(scene: VisitorScene, solver: SolverKind) -> VisitorRun {
 /// What every landing keeps: links and triangles, and a whole number of
 /// particles (none lost).
 fn check_whole(run: &VisitorRun, what: &str) {
-    assert_eq!((run.particles, run.links), (1202, 4169), "{what}: not the demo's whole visitor");
+    assert_eq!(
+        (run.particles, run.links),
+        (1202, 4169),
+        "{what}: not the demo's whole visitor"
+    );
     assert!(
         run.links_kept as f32 >= 0.99 * run.links as f32,
         "{what}: {} of {} links kept",
@@ -39,7 +43,11 @@ fn check_whole(run: &VisitorRun, what: &str) {
 /// within 5% of its length at rest 1.5 s later, and it wobbles: at least
 /// two rebounds (a least length, then a greatest, twice).
 fn check_wobble(run: &VisitorRun, what: &str) {
-    assert!(run.lowest() <= 0.9, "{what}: squashed only to {:.3} of its length", run.lowest());
+    assert!(
+        run.lowest() <= 0.9,
+        "{what}: squashed only to {:.3} of its length",
+        run.lowest()
+    );
     assert!(
         (run.settled() - 1.0).abs() <= 0.05,
         "{what}: 1.5 s after landing at {:.3} of its length at rest",

@@ -41,7 +41,7 @@ pub use glam::Vec2;
 pub use grid::Grid;
 pub use kernels::{KernelNorm, Kernels};
 pub use material::MaterialProps;
-pub use method::{Control, Coupling, FrameReport, Method};
+pub use method::{Bounds, Control, Coupling, FrameReport, Method};
 pub use params::{
     DepthDamping, FlipParams, ParamError, Params, PressureForm, SolverKind, Tank, TimeStepping,
     WcsphParams,

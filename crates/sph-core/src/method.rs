@@ -39,10 +39,18 @@ pub trait Coupling: Send {
     /// `dt` seconds: they start at `pos` [m] with the velocities `vel`
     /// [m/s] the method gave them, and leave where the coupling's own
     /// constraints hold, with the velocities that took them there.
-    /// Particles have mass `particle_mass` [kg]. Without constraints, each
-    /// moves on at its velocity.
-    fn advance(&self, pos: &mut [Vec2], vel: &mut [Vec2], particle_mass: f32, dt: f32) {
-        let _ = particle_mass;
+    /// Particles have mass `particle_mass` [kg]. Its own steps keep them
+    /// out of `bounds` (the moving solid as it stands this frame, inside
+    /// the tank). Without constraints, each moves on at its velocity.
+    fn advance(
+        &self,
+        pos: &mut [Vec2],
+        vel: &mut [Vec2],
+        particle_mass: f32,
+        dt: f32,
+        bounds: &Bounds,
+    ) {
+        let _ = (particle_mass, bounds);
         for (x, v) in pos.iter_mut().zip(vel.iter()) {
             *x += *v * dt;
         }
@@ -50,6 +58,28 @@ pub trait Coupling: Send {
 }
 
 impl Coupling for () {}
+
+/// What a coupling's particles must stay out of while it moves them: the
+/// moving solid, where there is one, and the outside of the tank.
+#[derive(Clone, Copy, Debug)]
+pub struct Bounds<'a> {
+    /// The solid, as it stands this frame.
+    pub solid: Option<&'a KinematicSolid>,
+    /// The tank's far corner [m] (its near one is the origin).
+    pub tank: Vec2,
+}
+
+impl Bounds<'_> {
+    /// Puts a particle at `x` moving at `v` back on the solid's surface
+    /// where it is inside it (its velocity into the surface taken away),
+    /// then inside the tank.
+    pub fn keep_out(&self, x: &mut Vec2, v: &mut Vec2) {
+        if let Some(solid) = self.solid.filter(|s| !s.is_empty()) {
+            crate::passes::push_one_out(x, v, solid, self.tank);
+        }
+        *x = x.clamp(Vec2::ZERO, self.tank);
+    }
+}
 
 /// What one frame did.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]

@@ -691,7 +691,7 @@ impl Device {
             if coupled > 0 {
                 // The coupled particles' move over again by the coupling,
                 // on the CPU.
-                encoder = self.move_coupled(encoder, coupling, params, report.dt)?;
+                encoder = self.move_coupled(encoder, (coupling, solid), params, report.dt)?;
             }
             if last {
                 self.encode_separation(&mut encoder, n, params);
@@ -1063,7 +1063,7 @@ impl Device {
     fn move_coupled(
         &mut self,
         mut encoder: wgpu::CommandEncoder,
-        coupling: &dyn Coupling,
+        (coupling, solid): (&dyn Coupling, Option<&KinematicSolid>),
         params: &Params,
         dt: f32,
     ) -> Result<wgpu::CommandEncoder, GpuError> {
@@ -1087,7 +1087,11 @@ impl Device {
                 sub.vel.push(Vec2::new(s[2], s[3]));
             }
         })?;
-        sub.redo_move(coupling, params.particle_mass(), dt);
+        let bounds = sph_core::Bounds {
+            solid,
+            tank: Vec2::new(params.tank.width, params.tank.height),
+        };
+        sub.redo_move(coupling, params.particle_mass(), dt, &bounds);
         c.staged.clear();
         c.staged.extend(
             sub.pos

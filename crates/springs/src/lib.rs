@@ -20,7 +20,7 @@
 use glam::Vec2;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
-use sph_core::{Coupling, Grid, Particles, REMOVED};
+use sph_core::{Bounds, Coupling, Grid, Particles, REMOVED};
 use std::f32::consts::PI;
 use std::ops::Range;
 
@@ -377,7 +377,10 @@ impl Springs {
             k
         }
         for l in &self.links {
-            let (a, b) = (root(&mut parent, local[l.a as usize]), root(&mut parent, local[l.b as usize]));
+            let (a, b) = (
+                root(&mut parent, local[l.a as usize]),
+                root(&mut parent, local[l.b as usize]),
+            );
             let (lo, hi) = (a.min(b), a.max(b));
             parent[hi as usize] = lo;
         }
@@ -396,7 +399,8 @@ impl Springs {
             place[k] = body.members.len() as u32;
             body.members.push(k as u32);
             let i = self.linked[k] as usize;
-            body.shape.push(self.shape.get(i).copied().unwrap_or(Vec2::ZERO));
+            body.shape
+                .push(self.shape.get(i).copied().unwrap_or(Vec2::ZERO));
         }
         for body in &mut self.bodies {
             let c = body.shape.iter().fold(Vec2::ZERO, |a, b| a + *b) / body.shape.len() as f32;
@@ -406,7 +410,9 @@ impl Springs {
         }
         for l in &self.links {
             let (a, b) = (local[l.a as usize] as usize, local[l.b as usize] as usize);
-            self.bodies[piece[a] as usize].links.push((place[a], place[b], l.rest));
+            self.bodies[piece[a] as usize]
+                .links
+                .push((place[a], place[b], l.rest));
         }
     }
 }
@@ -461,8 +467,16 @@ impl BodyLattice {
     /// (forward, then backward the next step, so no direction is favoured)
     /// moves its two ends along it by `soft` of its stretch each (XPBD's
     /// correction of a compliant constraint in one iteration) and then
-    /// into its strain limits; the velocity is the step's displacement.
-    fn advance(&self, x: &mut [Vec2], v: &mut [Vec2], steps: usize, h: f32, soft: f32, bounds: (f32, f32)) {
+    /// into its strain limits; then every particle out of `bounds`; the
+    /// velocity is the step's displacement.
+    fn advance(
+        &self,
+        x: &mut [Vec2],
+        v: &mut [Vec2],
+        (steps, h): (usize, f32),
+        (soft, strain): (f32, (f32, f32)),
+        bounds: &Bounds,
+    ) {
         let mut start = x.to_vec();
         let inv_h = 1.0 / h;
         for step in 0..steps {
@@ -475,7 +489,7 @@ impl BodyLattice {
                 let d = x[b] - x[a];
                 let len = d.length();
                 if len > 0.0 {
-                    let (lo, hi) = limits(rest, bounds);
+                    let (lo, hi) = limits(rest, strain);
                     let target = (len - 2.0 * soft * (len - rest)).clamp(lo, hi);
                     let shift = d * (0.5 * (len - target) / len);
                     x[a] += shift;
@@ -487,8 +501,9 @@ impl BodyLattice {
             } else {
                 self.links.iter().rev().for_each(&mut project);
             }
-            for ((vi, xi), x0) in v.iter_mut().zip(x.iter()).zip(&start) {
+            for ((vi, xi), x0) in v.iter_mut().zip(x.iter_mut()).zip(&start) {
                 *vi = (*xi - *x0) * inv_h;
+                bounds.keep_out(xi, vi);
             }
         }
     }
@@ -526,7 +541,14 @@ impl Coupling for Springs {
     /// In steps of at most [`LATTICE_STEP`], each link's compliance 1/k of
     /// eq. (9): one XPBD iteration a step moves each end by
     /// β / (1 + 2β) of the link's stretch, β = k h² / m.
-    fn advance(&self, pos: &mut [Vec2], vel: &mut [Vec2], particle_mass: f32, dt: f32) {
+    fn advance(
+        &self,
+        pos: &mut [Vec2],
+        vel: &mut [Vec2],
+        particle_mass: f32,
+        dt: f32,
+        bounds: &Bounds,
+    ) {
         if dt <= 0.0 || self.bodies.is_empty() {
             return;
         }
@@ -534,7 +556,7 @@ impl Coupling for Springs {
         let h = dt / steps as f32;
         let beta = self.params.stiffness.spring_constant(particle_mass) * h * h / particle_mass;
         let soft = beta / (1.0 + 2.0 * beta);
-        let bounds = (self.params.max_stretch, self.params.max_compression);
+        let limits = (self.params.max_stretch, self.params.max_compression);
         let alpha = (2.0 * PI * self.params.shape_frequency_hz * dt)
             .powi(2)
             .min(1.0);
@@ -544,7 +566,7 @@ impl Coupling for Springs {
             .map(|body| {
                 let mut x: Vec<Vec2> = body.members.iter().map(|&k| pos[k as usize]).collect();
                 let mut v: Vec<Vec2> = body.members.iter().map(|&k| vel[k as usize]).collect();
-                body.advance(&mut x, &mut v, steps, h, soft, bounds);
+                body.advance(&mut x, &mut v, (steps, h), (soft, limits), bounds);
                 body.match_shape(&mut x, &mut v, alpha, dt);
                 (x, v)
             })

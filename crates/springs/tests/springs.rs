@@ -496,6 +496,9 @@ fn a_body_thrown_hard_into_a_wall_tears_and_a_soft_throw_does_not() {
     let (hard, links) = thrown_at_the_wall(15.0);
     let (soft, _) = thrown_at_the_wall(3.0);
     eprintln!("of {links} links, a throw at 15 m/s tore {hard}, at 3 m/s {soft}");
-    assert!(hard > links / 100, "a throw at 15 m/s tore only {hard} of {links} links");
+    assert!(
+        hard > links / 100,
+        "a throw at 15 m/s tore only {hard} of {links} links"
+    );
     assert_eq!(soft, 0, "a throw at 3 m/s tore {soft} links");
 }

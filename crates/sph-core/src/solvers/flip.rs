@@ -25,7 +25,7 @@ use super::poisson::{Poisson, SolveReport, Workspace};
 use crate::counters::Counters;
 use crate::grid::Grid;
 use crate::lanes::{self, Lanes};
-use crate::method::{Control, Coupling, FrameReport, Method};
+use crate::method::{Bounds, Control, Coupling, FrameReport, Method};
 use crate::params::Params;
 use crate::particles::Particles;
 use crate::passes::{self, CellOrdered, Surface};
@@ -347,12 +347,7 @@ impl Flip {
     }
 
     /// Substeps for a frame on this grid ([`plan`]).
-    pub fn plan_frame(
-        &self,
-        particles: &Particles,
-        params: &Params,
-        frame_dt: f32,
-    ) -> FrameReport {
+    pub fn plan_frame(&self, particles: &Particles, params: &Params, frame_dt: f32) -> FrameReport {
         let grid_speed = (self.u.vel.len() == self.shape.u_faces()).then_some(self.grid_speed);
         plan(particles, params, (self.dx, grid_speed), frame_dt)
     }
@@ -408,7 +403,12 @@ impl Flip {
         if coupled {
             let (coupling, state) = (&*coupling, &mut self.coupled);
             state.take_velocities(coupling, particles);
-            coupling.advance(&mut state.pos, &mut state.vel, params.particle_mass(), dt);
+            let bounds = Bounds {
+                solid,
+                tank: Vec2::new(params.tank.width, params.tank.height),
+            };
+            let mass = params.particle_mass();
+            coupling.advance(&mut state.pos, &mut state.vel, mass, dt, &bounds);
             state.scatter(coupling, particles);
         }
         let t = counters.lap("springs", t);

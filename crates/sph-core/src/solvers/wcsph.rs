@@ -260,7 +260,11 @@ impl Wcsph {
                 let k = self.slot[i as usize] as usize;
                 *v += Vec2::new(self.ax[k], self.ay[k]) * dt;
             }
-            coupling.advance(&mut state.pos, &mut state.vel, mass, dt);
+            let bounds = crate::method::Bounds {
+                solid,
+                tank: Vec2::new(params.tank.width, params.tank.height),
+            };
+            coupling.advance(&mut state.pos, &mut state.vel, mass, dt, &bounds);
             for ((&i, v), v0) in coupling.coupled().iter().zip(&state.vel).zip(&start) {
                 let k = self.slot[i as usize] as usize;
                 let a = (*v - *v0) / dt;
