@@ -321,9 +321,10 @@ mod tests {
     #[test]
     fn a_torn_link_takes_its_triangles_with_it() {
         let sph = Params::default();
-        // Links that tear at 60% stretch: landing tears some.
+        // Links that tear at 12% stretch, under their strain limit: landing
+        // tears some.
         let params = SpringParams {
-            tear_strain: 0.6,
+            tear_strain: 0.12,
             ..SpringParams::default()
         };
         let mut tank = Tank::new(&sph, params, 1000);
