@@ -182,12 +182,31 @@ pub struct Springs {
 /// small problem: its particles (indices into the linked list, ascending),
 /// their places in the shape at rest less its centroid, and its links
 /// between them (indices into `members`), in the order they were made.
+///
+/// A large piece is cut into bands of rows of its rest shape
+/// ([`BodyLattice::cut_into_bands`]), its members ordered band by band:
+/// each band's own links are solved side by side with the other bands',
+/// then the links between bands. The bands follow from the piece alone, so
+/// the result is the same for any number of threads.
 #[derive(Clone, Debug, Default)]
 struct BodyLattice {
     members: Vec<u32>,
     shape: Vec<Vec2>,
     links: Vec<(u32, u32, f32)>,
+    /// Each band's members and its links (ranges of `members`, `links`).
+    bands: Vec<(Range<usize>, Range<usize>)>,
+    /// The links between bands (a range of `links`, after every band's).
+    seams: Range<usize>,
 }
+
+/// Particles a band of a piece holds at least: a piece smaller than two
+/// bands is solved whole on one thread, as a visitor's body is (a lattice
+/// step of a band is a few microseconds, about what handing it to
+/// another thread costs).
+const BAND_PARTICLES: usize = 2048;
+
+/// Most bands a piece is cut into.
+const MAX_BANDS: usize = 16;
 
 impl Springs {
     /// An empty network.
@@ -414,6 +433,9 @@ impl Springs {
                 .links
                 .push((place[a], place[b], l.rest));
         }
+        for body in &mut self.bodies {
+            body.cut_into_bands();
+        }
     }
 }
 
@@ -429,6 +451,52 @@ fn limits(rest: f32, (stretch, compression): (f32, f32)) -> (f32, f32) {
 }
 
 impl BodyLattice {
+    /// Cuts the piece into bands of equal height of its rest shape, one
+    /// for every [`BAND_PARTICLES`] particles (at most [`MAX_BANDS`]):
+    /// members reordered band by band (in their order within a band),
+    /// links grouped by band in their order, the links between bands last.
+    fn cut_into_bands(&mut self) {
+        let n = self.members.len();
+        let count = (n / BAND_PARTICLES).clamp(1, MAX_BANDS);
+        let (lo, hi) = self.shape.iter().fold((f32::MAX, f32::MIN), |(lo, hi), q| {
+            (lo.min(q.y), hi.max(q.y))
+        });
+        let height = (hi - lo).max(f32::MIN_POSITIVE);
+        let band_of: Vec<usize> = self
+            .shape
+            .iter()
+            .map(|q| (((q.y - lo) / height * count as f32) as usize).min(count - 1))
+            .collect();
+        let mut order: Vec<usize> = (0..n).collect();
+        order.sort_by_key(|&k| band_of[k]);
+        let mut place = vec![0u32; n];
+        for (new, &old) in order.iter().enumerate() {
+            place[old] = new as u32;
+        }
+        self.members = order.iter().map(|&k| self.members[k]).collect();
+        self.shape = order.iter().map(|&k| self.shape[k]).collect();
+        let mut grouped: Vec<Vec<(u32, u32, f32)>> = vec![Vec::new(); count + 1];
+        for &(a, b, rest) in &self.links {
+            let (ba, bb) = (band_of[a as usize], band_of[b as usize]);
+            let group = if ba == bb { ba } else { count };
+            grouped[group].push((place[a as usize], place[b as usize], rest));
+        }
+        self.links.clear();
+        self.bands.clear();
+        let mut first = 0;
+        for (band, links) in grouped.iter().take(count).enumerate() {
+            let members = band_of.iter().filter(|&&b| b == band).count();
+            let start = self.links.len();
+            self.links.extend_from_slice(links);
+            self.bands
+                .push((first..first + members, start..self.links.len()));
+            first += members;
+        }
+        let start = self.links.len();
+        self.links.extend_from_slice(&grouped[count]);
+        self.seams = start..self.links.len();
+    }
+
     /// Shape matching (Müller et al. 2005), rigid: moves each particle
     /// `alpha` of the way to where the piece's shape at rest, turned and
     /// moved to fit the particles best, puts it, and adds that move over
@@ -464,10 +532,11 @@ impl BodyLattice {
     /// Moves the body's particles over `steps` steps of `h` seconds from
     /// `x`, `v` (its members' positions and velocities, in order): each
     /// step every particle moves at its velocity, then each link in turn
-    /// (forward, then backward the next step, so no direction is favoured)
-    /// moves its two ends along it by `soft` of its stretch each (XPBD's
-    /// correction of a compliant constraint in one iteration) and then
-    /// into its strain limits; then every particle out of `bounds`; the
+    /// (forward, then backward the next step, so no direction is favoured:
+    /// the bands side by side, then the seams between them; backward, the
+    /// seams first) moves its two ends along it by `soft` of its stretch
+    /// each (XPBD's correction of a compliant constraint in one iteration)
+    /// and then into its strain limits; then every particle out of `bounds`; the
     /// velocity is the step's displacement.
     fn advance(
         &self,
@@ -484,28 +553,62 @@ impl BodyLattice {
             for (xi, vi) in x.iter_mut().zip(v.iter()) {
                 *xi += *vi * h;
             }
-            let mut project = |&(a, b, rest): &(u32, u32, f32)| {
-                let (a, b) = (a as usize, b as usize);
-                let d = x[b] - x[a];
-                let len = d.length();
-                if len > 0.0 {
-                    let (lo, hi) = limits(rest, strain);
-                    let target = (len - 2.0 * soft * (len - rest)).clamp(lo, hi);
-                    let shift = d * (0.5 * (len - target) / len);
-                    x[a] += shift;
-                    x[b] -= shift;
-                }
-            };
-            if step % 2 == 0 {
-                self.links.iter().for_each(&mut project);
+            let forward = step % 2 == 0;
+            let seams = &self.links[self.seams.clone()];
+            if !forward {
+                project(x, seams, 0, (soft, strain), forward);
+            }
+            if let [(_, links)] = &self.bands[..] {
+                project(x, &self.links[links.clone()], 0, (soft, strain), forward);
             } else {
-                self.links.iter().rev().for_each(&mut project);
+                let mut parts = Vec::with_capacity(self.bands.len());
+                let mut rest = &mut x[..];
+                for (members, links) in &self.bands {
+                    let (part, tail) = rest.split_at_mut(members.len());
+                    parts.push((part, members.start, &self.links[links.clone()]));
+                    rest = tail;
+                }
+                parts.into_par_iter().for_each(|(part, first, links)| {
+                    project(part, links, first, (soft, strain), forward);
+                });
+            }
+            if forward {
+                project(x, seams, 0, (soft, strain), forward);
             }
             for ((vi, xi), x0) in v.iter_mut().zip(x.iter_mut()).zip(&start) {
                 *vi = (*xi - *x0) * inv_h;
                 bounds.keep_out(xi, vi);
             }
         }
+    }
+}
+
+/// Moves the two ends of each of `links` in turn (forward or backward) along
+/// it by `soft` of its stretch each, then into its strain limits; `x` holds
+/// the members from `first` on.
+fn project(
+    x: &mut [Vec2],
+    links: &[(u32, u32, f32)],
+    first: usize,
+    (soft, strain): (f32, (f32, f32)),
+    forward: bool,
+) {
+    let mut one = |&(a, b, rest): &(u32, u32, f32)| {
+        let (a, b) = (a as usize - first, b as usize - first);
+        let d = x[b] - x[a];
+        let len = d.length();
+        if len > 0.0 {
+            let (lo, hi) = limits(rest, strain);
+            let target = (len - 2.0 * soft * (len - rest)).clamp(lo, hi);
+            let shift = d * (0.5 * (len - target) / len);
+            x[a] += shift;
+            x[b] -= shift;
+        }
+    };
+    if forward {
+        links.iter().for_each(&mut one);
+    } else {
+        links.iter().rev().for_each(&mut one);
     }
 }
 

@@ -502,3 +502,47 @@ fn a_body_thrown_hard_into_a_wall_tears_and_a_soft_throw_does_not() {
     );
     assert_eq!(soft, 0, "a throw at 3 m/s tore {soft} links");
 }
+
+/// A jelly body of 10,000 particles (a square 1 m a side: four bands of
+/// its lattice solved side by side) dropped 20 cm, 40 frames on a pool of
+/// `threads` threads: its positions, velocities and links.
+fn big_body_on(threads: usize) -> (Vec<Vec2>, Vec<Vec2>, usize) {
+    let mut params = Params::default();
+    params.tank = Tank {
+        width: 2.0,
+        height: 1.6,
+    };
+    let s = params.particle_spacing;
+    let mut p = Particles::default();
+    let r = body(&mut p, Vec2::new(0.5, 0.2), 100, 10_000, s, Material::Jelly);
+    let mut springs = Springs::new(SpringParams::default());
+    springs.link_body(&p, r, s);
+    let mut solver = Solver::for_params(&params);
+    solver.use_own_pool(threads).unwrap();
+    for _ in 0..40 {
+        solver.step_frame_with(&mut p, &params, 1.0 / 60.0, &mut springs);
+        springs.tear(&p);
+    }
+    (p.pos().to_vec(), p.vel().to_vec(), springs.links().len())
+}
+
+#[test]
+fn a_large_body_gives_the_same_bits_on_one_thread_and_on_two() {
+    let one = big_body_on(1);
+    let two = big_body_on(2);
+    assert_eq!(one.2, two.2, "links kept");
+    let bits = |v: &[Vec2]| {
+        v.iter()
+            .flat_map(|q| [q.x.to_bits(), q.y.to_bits()])
+            .collect::<Vec<_>>()
+    };
+    assert!(
+        bits(&one.0) == bits(&two.0),
+        "positions differ between 1 and 2 threads"
+    );
+    assert!(
+        bits(&one.1) == bits(&two.1),
+        "velocities differ between 1 and 2 threads"
+    );
+    assert!(one.0.iter().all(|q| q.is_finite()));
+}
