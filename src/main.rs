@@ -166,7 +166,8 @@ enum Command {
         /// dam-break, settled-tank, block or collapse-box (overrides
         /// scenario.kind); or visitor-drop or visitor-splash: the demo's
         /// whole visitor as jelly, dropped where the show spawns it onto the
-        /// floor or into a pool (its heights go to OUT/heights.csv).
+        /// floor or into a pool (its length head to feet, frame by frame, goes
+        /// to OUT/heights.csv).
         #[arg(long)]
         scenario: Option<String>,
         /// Particle count (sizes the scenario and the tank).

@@ -90,7 +90,7 @@ pub fn visitor(
     });
     failed?;
     let path = out.join("heights.csv");
-    let mut text = String::from("frame,height_m\n");
+    let mut text = String::from("frame,length_m\n");
     for (f, h) in run.heights.iter().enumerate() {
         text.push_str(&format!("{f},{h}\n"));
     }
