@@ -456,17 +456,7 @@ impl Show {
             &self.config.sph,
             self.config.show.spawn_margin,
         );
-        let lattice: Vec<[u16; 2]> = self
-            .silhouette
-            .cells
-            .iter()
-            .map(|c| {
-                [
-                    c.col.min(u16::MAX as u32) as u16,
-                    c.row.min(u16::MAX as u32) as u16,
-                ]
-            })
-            .collect();
+        let lattice = placement::cells(&self.silhouette);
         let id = self.tank.spawn(body, &lattice, material, &self.config.sph);
         if self.config.sph.material(material).linked {
             let grid = (self.silhouette.cols, self.silhouette.rows);

@@ -167,7 +167,7 @@ enum Command {
         /// scenario.kind); or visitor-drop or visitor-splash: the demo's
         /// whole visitor as jelly, dropped where the show spawns it onto the
         /// floor or into a pool (its length head to feet, frame by frame, goes
-        /// to OUT/heights.csv).
+        /// to OUT/lengths.csv).
         #[arg(long)]
         scenario: Option<String>,
         /// Particle count (sizes the scenario and the tank).

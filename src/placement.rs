@@ -44,6 +44,13 @@ pub fn body(sil: &Silhouette, sph: &Params, margin: f32) -> Vec<NewParticle> {
         .collect()
 }
 
+/// Each cell's (column, row) in `sil`'s grid, in the order of its cells (of
+/// [`body`]'s particles): where a body's picture is pinned to it.
+pub fn cells(sil: &Silhouette) -> Vec<[u16; 2]> {
+    let at = |v: u32| v.min(u32::from(u16::MAX)) as u16;
+    sil.cells.iter().map(|c| [at(c.col), at(c.row)]).collect()
+}
+
 /// The live shadow's grid in the tank: lower-left corner [m] of the frame's
 /// bottom-left cell, the frame's bottom row `base` metres above the tank
 /// floor; the cell edge is the particle spacing. `None` for an empty

@@ -65,7 +65,7 @@ pub fn run(config: &Config, seconds: f32, dump_every: f32, out: &Path) -> Result
 }
 
 /// Runs a visitor scene for `seconds`, writing the body's length after each
-/// frame to `out/heights.csv` and, every `dump_every` seconds (0: never),
+/// frame to `out/lengths.csv` and, every `dump_every` seconds (0: never),
 /// the particles as [`run`] dumps them; returns its summary.
 pub fn visitor(
     config: &Config,
@@ -89,9 +89,9 @@ pub fn visitor(
         }
     });
     failed?;
-    let path = out.join("heights.csv");
+    let path = out.join("lengths.csv");
     let mut text = String::from("frame,length_m\n");
-    for (f, h) in run.heights.iter().enumerate() {
+    for (f, h) in run.lengths.iter().enumerate() {
         text.push_str(&format!("{f},{h}\n"));
     }
     std::fs::write(&path, text).map_err(|source| Error::File { path, source })?;

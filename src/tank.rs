@@ -97,6 +97,12 @@ impl Tank {
         &self.lattice
     }
 
+    /// The jelly's pieces: the sets of particles their links join (particle
+    /// indices, ascending), as the tank stands now.
+    pub fn linked_pieces(&mut self) -> Vec<Vec<u32>> {
+        self.springs.pieces(&self.particles)
+    }
+
     /// Changes whenever particles come or go, change order, or links tear.
     pub fn generation(&self) -> u64 {
         self.generation

@@ -57,7 +57,7 @@ pub struct VisitorRun {
     pub triangles_kept: usize,
     /// The body's length head to feet [m] ([`Figure::measure`]) at spawn and after
     /// each frame.
-    pub heights: Vec<f32>,
+    pub lengths: Vec<f32>,
     /// Its length at rest on the floor [m] (the same body set down there,
     /// after 1.5 s).
     pub rest: f32,
@@ -72,28 +72,28 @@ pub struct VisitorRun {
 }
 
 impl VisitorRun {
-    /// The body's least height after landing, over its height at spawn.
+    /// The body's least length after landing, over its length at spawn.
     pub fn lowest(&self) -> f32 {
         let from = self.landed.unwrap_or(0);
-        let low = self.heights[from..]
+        let low = self.lengths[from..]
             .iter()
             .copied()
             .fold(f32::MAX, f32::min);
-        low / self.heights[0]
+        low / self.lengths[0]
     }
 
     /// Its height [`SETTLE_FRAMES`] after landing over its height at rest.
     pub fn settled(&self) -> f32 {
         let at = self.landed.unwrap_or(0) + SETTLE_FRAMES;
-        self.heights[at.min(self.heights.len() - 1)] / self.rest
+        self.lengths[at.min(self.lengths.len() - 1)] / self.rest
     }
 
-    /// The heights [m] at the turns of its wobble after landing (least,
+    /// The lengths [m] at the turns of its wobble after landing (least,
     /// greatest, least, ...), each turn at least 1% of the rest height from
     /// the last: the squash and the rebounds.
     pub fn turns(&self) -> Vec<f32> {
         let from = self.landed.unwrap_or(0);
-        let h = &self.heights[from..];
+        let h = &self.lengths[from..];
         let tol = 0.01 * self.rest;
         let mut turns = Vec::new();
         let (mut falling, mut extreme) = (true, h[0]);
@@ -189,12 +189,7 @@ fn tank_with_body(
             p.pos.y -= low - 0.5 * sph.particle_spacing;
         }
     }
-    let lattice: Vec<[u16; 2]> = sil
-        .cells
-        .iter()
-        .map(|c| [c.col.min(65535) as u16, c.row.min(65535) as u16])
-        .collect();
-    let id = tank.spawn(body, &lattice, Material::Jelly, sph);
+    let id = tank.spawn(body, &placement::cells(sil), Material::Jelly, sph);
     let mut pictures = Pictures::default();
     if let Some(made) = Pictures::cut_out(sil) {
         pictures.keep(id, made, (sil.cols, sil.rows));
@@ -218,34 +213,17 @@ struct Figure {
 }
 
 impl Figure {
-    fn new(tank: &Tank, id: u32) -> Self {
-        let n = tank.len();
-        let mut parent: Vec<usize> = (0..n).collect();
-        fn root(parent: &mut [usize], mut k: usize) -> usize {
-            while parent[k] != k {
-                parent[k] = parent[parent[k]];
-                k = parent[k];
-            }
-            k
-        }
-        for l in tank.springs().links() {
-            let (a, b) = (
-                root(&mut parent, l.a as usize),
-                root(&mut parent, l.b as usize),
-            );
-            parent[a.max(b)] = a.min(b);
-        }
-        let mut size = vec![0usize; n];
+    fn new(tank: &mut Tank, id: u32) -> Self {
+        let pieces = tank.linked_pieces();
         let body = tank.particles().body();
-        for i in (0..n).filter(|&i| body[i] == id) {
-            size[root(&mut parent, i)] += 1;
-        }
-        let main = (0..n)
-            .max_by_key(|&r| (size[r], std::cmp::Reverse(r)))
-            .unwrap_or(0);
-        let cells: std::collections::HashSet<[u16; 2]> = (0..n)
-            .filter(|&i| body[i] == id && root(&mut parent, i) == main)
-            .map(|i| tank.lattice()[i])
+        let main = pieces
+            .iter()
+            .filter(|p| p.first().is_some_and(|&i| body[i as usize] == id))
+            .max_by_key(|p| p.len());
+        let cells: std::collections::HashSet<[u16; 2]> = main
+            .into_iter()
+            .flatten()
+            .map(|&i| tank.lattice()[i as usize])
             .collect();
         let top = cells.iter().map(|c| c[1]).min().unwrap_or(0);
         let bottom = cells.iter().map(|c| c[1]).max().unwrap_or(0);
@@ -296,7 +274,7 @@ pub fn run(
     let s = sph.particle_spacing;
     // Its height at rest: the same body set on the floor, after 1.5 s.
     let (mut lying, id, _) = tank_with_body(config, &sil, None, true);
-    let figure = Figure::new(&lying, id);
+    let figure = Figure::new(&mut lying, id);
     for _ in 0..SETTLE_FRAMES {
         lying.step(sph, dt, None);
     }
@@ -313,8 +291,8 @@ pub fn run(
         rest,
         ..Default::default()
     };
-    let figure = Figure::new(&tank, id);
-    run.heights.push(figure.measure(&tank).0);
+    let figure = Figure::new(&mut tank, id);
+    run.lengths.push(figure.measure(&tank).0);
     let frames = (seconds / dt).round().max(1.0) as usize;
     let start = std::time::Instant::now();
     for f in 0..frames {
@@ -323,7 +301,7 @@ pub fn run(
         run.substeps += u64::from(report.substeps);
         each_frame(f + 1, &tank);
         let (height, low) = figure.measure(&tank);
-        run.heights.push(height);
+        run.lengths.push(height);
         if run.landed.is_none() && low <= floor + s {
             run.landed = Some(f + 1);
         }

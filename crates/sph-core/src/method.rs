@@ -43,7 +43,7 @@ pub trait Coupling: Send {
     /// out of `bounds` (the moving solid as it stands this frame, inside
     /// the tank). Without constraints, each moves on at its velocity.
     fn advance(
-        &self,
+        &mut self,
         pos: &mut [Vec2],
         vel: &mut [Vec2],
         particle_mass: f32,

@@ -75,7 +75,7 @@ impl CoupledState {
     /// started them (it moved each by its velocity times `dt`).
     pub fn redo_move(
         &mut self,
-        coupling: &dyn Coupling,
+        coupling: &mut dyn Coupling,
         particle_mass: f32,
         dt: f32,
         bounds: &crate::method::Bounds,

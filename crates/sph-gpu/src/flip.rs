@@ -1063,7 +1063,7 @@ impl Device {
     fn move_coupled(
         &mut self,
         mut encoder: wgpu::CommandEncoder,
-        (coupling, solid): (&dyn Coupling, Option<&KinematicSolid>),
+        (coupling, solid): (&mut dyn Coupling, Option<&KinematicSolid>),
         params: &Params,
         dt: f32,
     ) -> Result<wgpu::CommandEncoder, GpuError> {

@@ -12,9 +12,9 @@
 //! particles too, so the solver's pressure makes jellies collide with each
 //! other and with water.
 //!
-//! Guarantees: each body's links are solved in a fixed order on one
-//! thread, bodies side by side, so a step gives the same bits for any
-//! number of threads; after [`Springs::remap`] no link points at a removed
+//! Guarantees: each piece's links are solved in a fixed order (a large
+//! piece's bands side by side, the links between them after), pieces side
+//! by side, so a step gives the same bits for any number of threads; after [`Springs::remap`] no link points at a removed
 //! particle.
 
 use glam::Vec2;
@@ -160,9 +160,8 @@ pub struct Springs {
     /// Parameters in use.
     pub params: SpringParams,
     links: Vec<Link>,
-    /// CSR adjacency: particle i's links are `adj[offsets[i]..offsets[i + 1]]`.
-    offsets: Vec<u32>,
-    adj: Vec<(u32, f32)>,
+    /// The particle count the pieces were last found for.
+    built_for: usize,
     dirty: bool,
     /// Links broken by tearing since creation.
     pub torn: u64,
@@ -197,6 +196,11 @@ struct BodyLattice {
     bands: Vec<(Range<usize>, Range<usize>)>,
     /// The links between bands (a range of `links`, after every band's).
     seams: Range<usize>,
+    /// Scratch of [`Coupling::advance`]: the members' positions and
+    /// velocities, and their positions at the start of a lattice step.
+    x: Vec<Vec2>,
+    v: Vec<Vec2>,
+    start: Vec<Vec2>,
 }
 
 /// Particles a band of a piece holds at least: a piece smaller than two
@@ -323,65 +327,55 @@ impl Springs {
         (sum / self.links.len() as f64) as f32
     }
 
-    /// Spring forces of eq. (9) on every particle [N], by particle index.
-    pub fn forces(&mut self, particles: &Particles, mass: f32, out: &mut Vec<Vec2>) {
-        self.rebuild(particles);
+    /// Spring forces of eq. (9) on every particle [N], by particle index
+    /// (the material's law; the show moves the links as constraints).
+    pub fn forces(&self, particles: &Particles, mass: f32, out: &mut Vec<Vec2>) {
         out.clear();
         out.resize(particles.len(), Vec2::ZERO);
         let k = self.params.stiffness.spring_constant(mass);
-        let (offsets, adj, pos) = (&self.offsets, &self.adj, particles.pos());
-        out.par_iter_mut()
-            .enumerate()
-            .with_min_len(1024)
-            .for_each(|(i, f)| {
-                *f = spring_force(
-                    pos,
-                    i,
-                    &adj[offsets[i] as usize..offsets[i + 1] as usize],
-                    k,
-                );
-            });
+        let pos = particles.pos();
+        for l in &self.links {
+            let (a, b) = (l.a as usize, l.b as usize);
+            out[a] -= spring_force(pos[a] - pos[b], l.rest, k);
+            out[b] -= spring_force(pos[b] - pos[a], l.rest, k);
+        }
     }
 
-    fn rebuild(&mut self, particles: &Particles) {
-        let n = particles.len();
-        if !self.dirty && self.offsets.len() == n + 1 {
+    /// The linked particles piece by piece (particle indices, ascending):
+    /// the sets of particles their links join, as the tank stands now.
+    pub fn pieces(&mut self, particles: &Particles) -> Vec<Vec<u32>> {
+        self.rebuild(particles.len());
+        self.bodies
+            .iter()
+            .map(|b| b.members.iter().map(|&k| self.linked[k as usize]).collect())
+            .collect()
+    }
+
+    /// Finds the linked particles and their pieces again after particles
+    /// or links changed.
+    fn rebuild(&mut self, n: usize) {
+        if !self.dirty && self.built_for == n {
             return;
         }
-        self.offsets.clear();
-        self.offsets.resize(n + 1, 0);
+        let mut linked = vec![false; n];
         for l in &self.links {
-            self.offsets[l.a as usize + 1] += 1;
-            self.offsets[l.b as usize + 1] += 1;
+            linked[l.a as usize] = true;
+            linked[l.b as usize] = true;
         }
         self.linked.clear();
-        for i in 0..n {
-            if self.offsets[i + 1] > 0 {
-                self.linked.push(i as u32);
-            }
-            self.offsets[i + 1] += self.offsets[i];
-        }
-        self.adj.clear();
-        self.adj.resize(self.offsets[n] as usize, (0, 0.0));
-        let mut cursor = self.offsets.clone();
-        // Links are visited in a fixed order, so each row's order is fixed too.
-        for l in &self.links {
-            for (from, to) in [(l.a, l.b), (l.b, l.a)] {
-                let c = &mut cursor[from as usize];
-                self.adj[*c as usize] = (to, l.rest);
-                *c += 1;
-            }
-        }
-        self.group_by_body(particles.body());
+        self.linked
+            .extend((0..n as u32).filter(|&i| linked[i as usize]));
+        self.find_pieces(n);
+        self.built_for = n;
         self.dirty = false;
     }
 
     /// Splits the linked particles and their links into pieces, the sets
     /// of particles links join (a torn body is several), each piece in
     /// order of its first particle, its links in the list's order.
-    fn group_by_body(&mut self, _body: &[u32]) {
+    fn find_pieces(&mut self, particles: usize) {
         let n = self.linked.len();
-        let mut local = vec![u32::MAX; self.offsets.len().saturating_sub(1)];
+        let mut local = vec![u32::MAX; particles];
         for (k, &i) in self.linked.iter().enumerate() {
             local[i as usize] = k as u32;
         }
@@ -502,8 +496,9 @@ impl BodyLattice {
     /// moved to fit the particles best, puts it, and adds that move over
     /// `dt` to its velocity. The fit keeps the centroid, so the moves sum
     /// to zero: momentum is kept.
-    fn match_shape(&self, x: &mut [Vec2], v: &mut [Vec2], alpha: f32, dt: f32) {
-        if self.members.len() < 2 || alpha <= 0.0 {
+    fn match_shape(&mut self, alpha: f32, dt: f32) {
+        let (x, v) = (&mut self.x, &mut self.v);
+        if x.len() < 2 || alpha <= 0.0 {
             return;
         }
         let c = x.iter().fold(Vec2::ZERO, |a, b| a + *b) / x.len() as f32;
@@ -539,14 +534,13 @@ impl BodyLattice {
     /// and then into its strain limits; then every particle out of `bounds`; the
     /// velocity is the step's displacement.
     fn advance(
-        &self,
-        x: &mut [Vec2],
-        v: &mut [Vec2],
+        &mut self,
         (steps, h): (usize, f32),
         (soft, strain): (f32, (f32, f32)),
         bounds: &Bounds,
     ) {
-        let mut start = x.to_vec();
+        let (x, v, start) = (&mut self.x, &mut self.v, &mut self.start);
+        start.resize(x.len(), Vec2::ZERO);
         let inv_h = 1.0 / h;
         for step in 0..steps {
             start.copy_from_slice(x);
@@ -575,7 +569,7 @@ impl BodyLattice {
             if forward {
                 project(x, seams, 0, (soft, strain), forward);
             }
-            for ((vi, xi), x0) in v.iter_mut().zip(x.iter_mut()).zip(&start) {
+            for ((vi, xi), x0) in v.iter_mut().zip(x.iter_mut()).zip(start.iter()) {
                 *vi = (*xi - *x0) * inv_h;
                 bounds.keep_out(xi, vi);
             }
@@ -612,24 +606,22 @@ fn project(
     }
 }
 
-/// eq. (9): f_i = -Σ_l k (|r_il| - r0_il) r_il / |r_il|, r_il = r_i - r_l.
-fn spring_force(pos: &[Vec2], i: usize, links: &[(u32, f32)], k: f32) -> Vec2 {
-    let mut f = Vec2::ZERO;
-    for &(l, rest) in links {
-        let r = pos[i] - pos[l as usize];
-        let len = r.length();
-        if len > 0.0 {
-            f -= k * (len - rest) * (r / len);
-        }
+/// One link's term of eq. (9), f_i = -Σ_l k (|r_il| - r0_il) r_il / |r_il|,
+/// without its sign: k (|r| - r0) r / |r| for r = r_i - r_l.
+fn spring_force(r: Vec2, rest: f32, k: f32) -> Vec2 {
+    let len = r.length();
+    if len > 0.0 {
+        k * (len - rest) * (r / len)
+    } else {
+        Vec2::ZERO
     }
-    f
 }
 
 /// The links as a coupling: the linked particles, moved over a solver's
 /// step by the lattice ([`BodyLattice::advance`]), each body on its own.
 impl Coupling for Springs {
     fn prepare(&mut self, particles: &Particles) {
-        self.rebuild(particles);
+        self.rebuild(particles.len());
     }
 
     /// The particles with at least one link.
@@ -645,7 +637,7 @@ impl Coupling for Springs {
     /// eq. (9): one XPBD iteration a step moves each end by
     /// β / (1 + 2β) of the link's stretch, β = k h² / m.
     fn advance(
-        &self,
+        &mut self,
         pos: &mut [Vec2],
         vel: &mut [Vec2],
         particle_mass: f32,
@@ -663,21 +655,21 @@ impl Coupling for Springs {
         let alpha = (2.0 * PI * self.params.shape_frequency_hz * dt)
             .powi(2)
             .min(1.0);
-        let moved: Vec<(Vec<Vec2>, Vec<Vec2>)> = self
-            .bodies
-            .par_iter()
-            .map(|body| {
-                let mut x: Vec<Vec2> = body.members.iter().map(|&k| pos[k as usize]).collect();
-                let mut v: Vec<Vec2> = body.members.iter().map(|&k| vel[k as usize]).collect();
-                body.advance(&mut x, &mut v, (steps, h), (soft, limits), bounds);
-                body.match_shape(&mut x, &mut v, alpha, dt);
-                (x, v)
-            })
-            .collect();
-        for (body, (x, v)) in self.bodies.iter().zip(moved) {
-            for ((&k, x), v) in body.members.iter().zip(x).zip(v) {
-                pos[k as usize] = x;
-                vel[k as usize] = v;
+        let (from_pos, from_vel) = (&*pos, &*vel);
+        self.bodies.par_iter_mut().for_each(|body| {
+            body.x.clear();
+            body.x
+                .extend(body.members.iter().map(|&k| from_pos[k as usize]));
+            body.v.clear();
+            body.v
+                .extend(body.members.iter().map(|&k| from_vel[k as usize]));
+            body.advance((steps, h), (soft, limits), bounds);
+            body.match_shape(alpha, dt);
+        });
+        for body in &self.bodies {
+            for ((&k, x), v) in body.members.iter().zip(&body.x).zip(&body.v) {
+                pos[k as usize] = *x;
+                vel[k as usize] = *v;
             }
         }
     }

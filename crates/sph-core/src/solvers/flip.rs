@@ -401,8 +401,8 @@ impl Flip {
         }
         let t = counters.lap("separation", t);
         if coupled {
-            let (coupling, state) = (&*coupling, &mut self.coupled);
-            state.take_velocities(coupling, particles);
+            let state = &mut self.coupled;
+            state.take_velocities(&*coupling, particles);
             let bounds = Bounds {
                 solid,
                 tank: Vec2::new(params.tank.width, params.tank.height),

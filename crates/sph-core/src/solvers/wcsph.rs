@@ -71,8 +71,10 @@ pub struct Wcsph {
     /// cell order.
     ax: Vec<f32>,
     ay: Vec<f32>,
-    /// The coupling's particles, gathered for it to move them.
+    /// The coupling's particles, gathered for it to move them, and their
+    /// velocities before it did.
     coupled: passes::CoupledState,
+    coupled_start: Vec<Vec2>,
     /// Sorted position of each particle (by particle index), for writing back.
     slot: Vec<u32>,
     /// Particles found broken this frame, by particle index.
@@ -253,9 +255,11 @@ impl Wcsph {
             // WCSPH's short substeps the links take one step of their own,
             // which ends where the integration puts the particle).
             self.sorted.slots(&mut self.slot);
-            let (coupling, state) = (&*coupling, &mut self.coupled);
-            state.gather_sorted(coupling, &self.sorted, &self.slot);
-            let start = state.vel.clone();
+            let state = &mut self.coupled;
+            state.gather_sorted(&*coupling, &self.sorted, &self.slot);
+            let start = &mut self.coupled_start;
+            start.clear();
+            start.extend_from_slice(&state.vel);
             for (&i, v) in coupling.coupled().iter().zip(&mut state.vel) {
                 let k = self.slot[i as usize] as usize;
                 *v += Vec2::new(self.ax[k], self.ay[k]) * dt;
@@ -265,7 +269,7 @@ impl Wcsph {
                 tank: Vec2::new(params.tank.width, params.tank.height),
             };
             coupling.advance(&mut state.pos, &mut state.vel, mass, dt, &bounds);
-            for ((&i, v), v0) in coupling.coupled().iter().zip(&state.vel).zip(&start) {
+            for ((&i, v), v0) in coupling.coupled().iter().zip(&state.vel).zip(start.iter()) {
                 let k = self.slot[i as usize] as usize;
                 let a = (*v - *v0) / dt;
                 (self.ax[k], self.ay[k]) = (a.x, a.y);
