@@ -345,7 +345,7 @@ fn style_cost(gpu: &Gpu, style: DrawStyle, size: (u32, u32), n: usize, quick: bo
     let particles = scenario::settled_tank_with(&mut params, n);
     let mut instances = Vec::new();
     let radius = config.show.particle_radius * params.particle_spacing;
-    rutsubo::view::push_particles(&particles, radius, &mut instances);
+    rutsubo::show::view::push_particles(&particles, radius, &mut instances);
     let view = ViewStyle {
         style,
         ..config.view
@@ -354,10 +354,10 @@ fn style_cost(gpu: &Gpu, style: DrawStyle, size: (u32, u32), n: usize, quick: bo
     let mut pipeline = Offscreen::pipeline(gpu);
     let target = Offscreen::new(gpu, size.0, size.1);
     let (warmup, frames) = if quick { (1, 3) } else { (2, 9) };
-    let slot = rutsubo::pictures::SLOT;
+    let slot = rutsubo::show::pictures::SLOT;
     let atlas = (
-        slot.0 * rutsubo::pictures::SLOTS.0,
-        slot.1 * rutsubo::pictures::SLOTS.1,
+        slot.0 * rutsubo::show::pictures::SLOTS.0,
+        slot.1 * rutsubo::show::pictures::SLOTS.1,
     );
     let picture: Vec<u8> = (0..slot.0 * slot.1)
         .flat_map(|i| [(i % 251) as u8, (i / slot.0 % 253) as u8, 128, 255])

@@ -256,7 +256,7 @@ fn instance_build(c: &mut Criterion) {
         g.bench_with_input(BenchmarkId::from_parameter(n), &n, |b, _| {
             b.iter(|| {
                 out.clear();
-                rutsubo::view::push_particles(&s.particles, 0.006, &mut out)
+                rutsubo::show::view::push_particles(&s.particles, 0.006, &mut out)
             })
         });
     }
@@ -285,7 +285,7 @@ fn render(c: &mut Criterion) {
         let mut params = Params::default();
         let (particles, _) = scenario::pool_with_falling_body(&mut params, n);
         let mut instances = Vec::new();
-        rutsubo::view::push_particles(&particles, 0.0062, &mut instances);
+        rutsubo::show::view::push_particles(&particles, 0.0062, &mut instances);
         let tank = [params.tank.width, params.tank.height];
         g.throughput(Throughput::Elements(n as u64));
         g.bench_with_input(BenchmarkId::from_parameter(n), &n, |b, _| {

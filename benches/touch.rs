@@ -19,7 +19,7 @@
 use capture::{DemoSource, FrameSource, PixelizeParams, Segmenter, Silhouette};
 use criterion::{Criterion, criterion_group, criterion_main};
 use rutsubo::TouchParams;
-use rutsubo::touch::Touch;
+use rutsubo::show::touch::Touch;
 use sph_core::{Params, Solver, passes, scenario};
 use std::time::Duration;
 
@@ -126,7 +126,7 @@ fn capture_frame(c: &mut Criterion) {
                 k += 1;
                 seg.process(&frames[(k % 2) as usize], &mut sil)
                     .expect("a good frame");
-                let body = rutsubo::placement::body(&sil, &sph, 0.0);
+                let body = rutsubo::show::placement::body(&sil, &sph, 0.0);
                 touch.update(&sil, true, k as f64 / 30.0, &sph, &params);
                 std::hint::black_box(body.len())
             })

@@ -3,9 +3,9 @@
 //! `list-cameras`, `print-config`).
 
 use clap::{Args, CommandFactory, FromArgMatches, Parser, Subcommand};
-use rutsubo::driver::{Clock, Driver, Tape};
-use rutsubo::headless::Output;
-use rutsubo::window::WindowOptions;
+use rutsubo::io::driver::{Clock, Driver, Tape};
+use rutsubo::run::headless::Output;
+use rutsubo::run::window::WindowOptions;
 use rutsubo::{CaptureMode, Config, Error, Show};
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -273,7 +273,7 @@ fn run(cli: Cli) -> Result<(), Error> {
         }) => {
             let sph_scenario = scenario
                 .iter()
-                .filter(|s| rutsubo::visitor::VisitorScene::parse(s).is_none());
+                .filter(|s| rutsubo::show::visitor::VisitorScene::parse(s).is_none());
             sets.extend(sph_scenario.map(|s| format!("scenario.kind=\"{s}\"")));
             sets.extend(particles.iter().map(|n| format!("scenario.particles={n}")));
         }
@@ -299,13 +299,13 @@ fn run(cli: Cli) -> Result<(), Error> {
             render_every,
             seed,
         }) => {
-            let options = rutsubo::soak::SoakOptions {
+            let options = rutsubo::run::soak::SoakOptions {
                 minutes,
                 render_every,
                 seed,
                 ..Default::default()
             };
-            let report = rutsubo::soak::run(load()?, &sets, options)?;
+            let report = rutsubo::run::soak::run(load()?, &sets, options)?;
             println!("{report}");
             let failures = report.failures();
             if failures.is_empty() {
@@ -323,12 +323,12 @@ fn run(cli: Cli) -> Result<(), Error> {
         }) => {
             let visitor = scenario
                 .as_deref()
-                .and_then(rutsubo::visitor::VisitorScene::parse);
+                .and_then(rutsubo::show::visitor::VisitorScene::parse);
             let summary = match visitor {
                 Some(scene) => {
-                    rutsubo::simulate::visitor(&load()?, scene, seconds, dump_every, &out)?
+                    rutsubo::run::simulate::visitor(&load()?, scene, seconds, dump_every, &out)?
                 }
-                None => rutsubo::simulate::run(&load()?, seconds, dump_every, &out)?,
+                None => rutsubo::run::simulate::run(&load()?, seconds, dump_every, &out)?,
             };
             println!("{summary}");
             Ok(())
@@ -336,16 +336,19 @@ fn run(cli: Cli) -> Result<(), Error> {
         Some(Command::ListDisplays) => {
             print!(
                 "{}",
-                rutsubo::display::listing(&rutsubo::window::list_displays()?)
+                rutsubo::run::display::listing(&rutsubo::run::window::list_displays()?)
             );
             Ok(())
         }
         Some(Command::ListCameras) => {
-            print!("{}", rutsubo::list_cameras()?);
+            print!("{}", rutsubo::io::source::list_cameras()?);
             Ok(())
         }
         Some(Command::PrintConfig) => {
-            print!("{}", rutsubo::reference::annotate(&load()?.to_toml()));
+            print!(
+                "{}",
+                rutsubo::config::reference::annotate(&load()?.to_toml())
+            );
             Ok(())
         }
     }
@@ -356,8 +359,8 @@ fn run(cli: Cli) -> Result<(), Error> {
 struct Live {
     source: Box<dyn capture::FrameSource>,
     fallback: Option<Box<dyn capture::FrameSource>>,
-    osc: Option<rutsubo::osc::Listener>,
-    osc_out: Option<rutsubo::osc::Publisher>,
+    osc: Option<rutsubo::io::osc::Listener>,
+    osc_out: Option<rutsubo::io::osc::Publisher>,
     tape: Tape,
 }
 
@@ -365,32 +368,36 @@ impl Live {
     fn open(show: &ShowArgs, config: &Config) -> Result<Self, Error> {
         let tape = match &show.record {
             Some(dir) => {
-                let r = rutsubo::record::Recorder::start(dir, config, show.record_max_mb)?;
+                let r = rutsubo::io::record::Recorder::start(dir, config, show.record_max_mb)?;
                 eprintln!("rutsubo: recording into {}", dir.display());
                 Tape::Record(r)
             }
             None => Tape::None,
         };
         let osc = match &show.osc {
-            Some(spec) => Some(rutsubo::osc::Listener::bind(rutsubo::osc::address(spec)?)?),
+            Some(spec) => Some(rutsubo::io::osc::Listener::bind(
+                rutsubo::io::osc::address(spec)?,
+            )?),
             None => None,
         };
         if let Some(o) = &osc {
             eprintln!("rutsubo: OSC on {}", o.local_addr());
         }
         let osc_out = match &show.osc_out {
-            Some(spec) => Some(rutsubo::osc::Publisher::connect(rutsubo::osc::address_of(
-                "--osc-out",
-                spec,
-            )?)?),
+            Some(spec) => Some(rutsubo::io::osc::Publisher::connect(
+                rutsubo::io::osc::address_of("--osc-out", spec)?,
+            )?),
             None => None,
         };
         if let Some(o) = &osc_out {
             eprintln!("rutsubo: OSC events to {}", o.peer());
         }
         let (cw, ch) = pair::<u32>("--camera-size", &show.camera_size)?;
-        let (source, live) =
-            rutsubo::open_source(&show.source, show.sequence_fps, (cw, ch, show.camera_fps))?;
+        let (source, live) = rutsubo::io::source::open_source(
+            &show.source,
+            show.sequence_fps,
+            (cw, ch, show.camera_fps),
+        )?;
         let fallback = live.then(|| Box::new(capture::DemoSource::default()) as _);
         Ok(Self {
             source,
@@ -433,7 +440,7 @@ fn exhibition(
     // Saved edits of the config file reach the running show.
     let watch =
         file.map(|path| rutsubo::config::ConfigWatch::new(path, sets, Duration::from_secs(1)));
-    let report = rutsubo::window::run(show, options, driver.with_watch(watch))?;
+    let report = rutsubo::run::window::run(show, options, driver.with_watch(watch))?;
     println!("{report}");
     Ok(())
 }
@@ -451,7 +458,7 @@ fn render(
     let live = Live::open(args, &config)?;
     let (mut show, mut driver) =
         live.start(config, CaptureMode::Inline, Clock::Fixed { rate: 60.0 });
-    let written = rutsubo::headless::run(&mut show, &mut driver, u64::from(frames), &output)?;
+    let written = rutsubo::run::headless::run(&mut show, &mut driver, u64::from(frames), &output)?;
     println!(
         "wrote {} frames to {} ({} particles at the end)",
         written.len(),
@@ -484,7 +491,7 @@ fn window_options(
             .display
             .as_deref()
             .or(configured)
-            .map(rutsubo::display::DisplayChoice::parse),
+            .map(rutsubo::run::display::DisplayChoice::parse),
         vsync: !window.no_vsync,
         frames: window.frames.map(u64::from),
         drill,
@@ -499,19 +506,19 @@ fn replay(
     window: &WindowArgs,
     output: &OutArgs,
 ) -> Result<(), Error> {
-    let (config, replay) = rutsubo::record::Replay::open(dir)?;
-    let source = Box::new(rutsubo::record::NoCamera);
+    let (config, replay) = rutsubo::io::record::Replay::open(dir)?;
+    let source = Box::new(rutsubo::io::record::NoCamera);
     let options = window_options(window, &config.show, false, false);
     let mut show = Show::new(config, source, None, CaptureMode::Inline);
     let mut driver = Driver::new(Clock::real()).with_tape(Tape::Replay(replay));
     let Some(out) = out else {
-        let report = rutsubo::window::run(show, options, driver)?;
+        let report = rutsubo::run::window::run(show, options, driver)?;
         println!("{report}");
         return Ok(());
     };
     let output = headless_output(out, output)?;
     let frames = window.frames.map_or(u64::MAX, u64::from);
-    let written = rutsubo::headless::run(&mut show, &mut driver, frames, &output)?;
+    let written = rutsubo::run::headless::run(&mut show, &mut driver, frames, &output)?;
     println!(
         "replayed {} frames, wrote {} to {} ({} particles at the end)",
         driver.frames(),

@@ -5,7 +5,7 @@
 //! once, and come back when good frames do.
 
 use capture::{CaptureError, Frame, FrameSource, PixelizeParams, Silhouette};
-use rutsubo::capture_link::{CaptureLink, CaptureMode};
+use rutsubo::show::capture_link::{CaptureLink, CaptureMode};
 use rutsubo::{Config, Show};
 use sph_core::SolverKind;
 use std::sync::Mutex;

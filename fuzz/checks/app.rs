@@ -6,8 +6,8 @@
 #![allow(dead_code)]
 
 use rutsubo::Config;
-use rutsubo::osc::{Command, parse};
-use rutsubo::record::Replay;
+use rutsubo::io::osc::{Command, parse};
+use rutsubo::io::record::Replay;
 
 /// Any UDP payload into the OSC listener's parser, and each `/rutsubo/set`
 /// it yields into the configuration as the show would apply it.

@@ -7,7 +7,7 @@ use rutsubo::Config;
 
 /// Every leaf key of the default configuration, as `section.key` paths.
 fn keys() -> Vec<String> {
-    rutsubo::reference::config_keys(&Config::default())
+    rutsubo::config::reference::config_keys(&Config::default())
 }
 
 /// Values a person might type, or mistype.

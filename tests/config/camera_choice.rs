@@ -3,7 +3,7 @@
 //! (which has the camera). No camera here: the parsing, the refusals, the
 //! listing and the fallback to the demo are what is checked.
 
-use rutsubo::CameraRequest;
+use rutsubo::io::source::CameraRequest;
 use std::process::Command;
 
 #[test]

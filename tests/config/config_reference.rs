@@ -1,10 +1,10 @@
-//! The config reference (`rutsubo::reference`, printed by `rutsubo print-config`)
+//! The config reference (`rutsubo::config::reference`, printed by `rutsubo print-config`)
 //! and the config agree: every key the config has is documented, every
 //! documented key is one the config takes, and the annotated print reads
 //! back as the config it printed.
 
 use rutsubo::Config;
-use rutsubo::reference::{KEYS, annotate, config_keys};
+use rutsubo::config::reference::{KEYS, annotate, config_keys};
 use std::collections::BTreeSet;
 
 #[test]

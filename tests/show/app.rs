@@ -2,8 +2,8 @@
 //! errors, the fps-based reset and the particle cap on a fake clock, and the
 //! simulate command's determinism across thread counts.
 
-use rutsubo::driver::{Clock, Driver};
-use rutsubo::headless::Output;
+use rutsubo::io::driver::{Clock, Driver};
+use rutsubo::run::headless::Output;
 use rutsubo::{CaptureMode, Config, Show};
 
 fn demo_show(config: Config) -> Show {
@@ -69,7 +69,7 @@ fn headless_demo_draws_coloured_particles_at_the_bottom() {
         every: 140,
         size: (384, 256),
     };
-    let written = rutsubo::headless::run(&mut show, &mut driver, 420, &output)
+    let written = rutsubo::run::headless::run(&mut show, &mut driver, 420, &output)
         .unwrap_or_else(|e| panic!("{e}"));
     assert_eq!(written.len(), 3);
     check_pile(&show);

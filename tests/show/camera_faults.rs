@@ -9,7 +9,7 @@
 use capture::decode::Encoding;
 use capture::device::{Device, DeviceSource, Opener};
 use capture::{CaptureError, DemoSource, Frame, FrameSource, PixelizeParams};
-use rutsubo::capture_link::{CaptureLink, CaptureMode};
+use rutsubo::show::capture_link::{CaptureLink, CaptureMode};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 

@@ -22,7 +22,11 @@ fn liquid_leaves_no_gaps_inside_a_settled_pool() {
     }
     let s = params.particle_spacing;
     let mut instances = Vec::new();
-    rutsubo::view::push_particles(&particles, config.show.particle_radius * s, &mut instances);
+    rutsubo::show::view::push_particles(
+        &particles,
+        config.show.particle_radius * s,
+        &mut instances,
+    );
     // The inside: two spacings from the walls and from the lowest surface
     // of any 10 cm column (the pool's own waves stay out).
     let (w, h) = (params.tank.width, params.tank.height);

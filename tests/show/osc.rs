@@ -3,7 +3,7 @@
 //! the show or waits on the network.
 
 use rosc::{OscBundle, OscMessage, OscPacket, OscTime, OscType};
-use rutsubo::osc::Listener;
+use rutsubo::io::osc::Listener;
 use rutsubo::{CaptureMode, Config, Mode, Show, SpawnPolicy};
 use std::net::UdpSocket;
 use std::time::{Duration, Instant};
@@ -173,8 +173,8 @@ fn received(socket: &UdpSocket) -> Vec<(String, Vec<OscType>)> {
 
 #[test]
 fn the_shows_events_go_out_over_udp_to_a_show_controller() {
-    use rutsubo::driver::{Clock, Driver};
-    use rutsubo::osc::Publisher;
+    use rutsubo::io::driver::{Clock, Driver};
+    use rutsubo::io::osc::Publisher;
     let controller = UdpSocket::bind("127.0.0.1:0").unwrap();
     controller.set_nonblocking(true).unwrap();
     let publisher = Publisher::connect(controller.local_addr().unwrap()).unwrap();
@@ -228,9 +228,9 @@ fn the_shows_events_go_out_over_udp_to_a_show_controller() {
 
 #[test]
 fn a_reset_is_told_apart_from_a_clear() {
-    use rutsubo::frame::FramePanic;
-    use rutsubo::osc::events;
-    use rutsubo::view::FrameStats;
+    use rutsubo::io::osc::events;
+    use rutsubo::show::frame::FramePanic;
+    use rutsubo::show::view::FrameStats;
     let addrs = |stats: &FrameStats, panic: Option<&FramePanic>, report| {
         events(stats, panic, report)
             .into_iter()

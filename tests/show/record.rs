@@ -3,7 +3,7 @@
 //! (a dragged slider too), stops at its cap, a broken one is named, and the
 //! recordings of earlier formats still play.
 
-use rutsubo::record::{NoCamera, Recorder, Replay};
+use rutsubo::io::record::{NoCamera, Recorder, Replay};
 use rutsubo::{CaptureMode, Config, Mode, Show};
 use std::path::Path;
 

@@ -5,7 +5,7 @@
 //! squash visibly and spring back, and cost FLIP no extra substeps.
 
 use rutsubo::Config;
-use rutsubo::visitor::{self, VisitorRun, VisitorScene};
+use rutsubo::show::visitor::{self, VisitorRun, VisitorScene};
 use sph_core::SolverKind;
 
 fn run(scene: VisitorScene, solver: SolverKind) -> VisitorRun {

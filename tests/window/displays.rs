@@ -8,7 +8,7 @@
 //! one display only.
 
 use crate::common::{report, under_xvfb_screens, under_xvfb_script};
-use rutsubo::display::{Display, DisplayChoice, choose, listing};
+use rutsubo::run::display::{Display, DisplayChoice, choose, listing};
 
 // -noreset: the server stays up between the script's clients.
 const TWO_SCREENS: &str = "-noreset -screen 0 1280x720x24 -screen 1 800x600x24";

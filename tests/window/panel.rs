@@ -19,7 +19,7 @@ fn a_click_on_the_panel_changes_the_show_and_save_writes_the_file() {
     std::fs::write(&cfg, defaults.to_toml()).unwrap();
     assert!(defaults.show.touch, "touch is on by default");
     let script = format!(
-        r#"RUTSUBO_PANEL_LAYOUT=1 {exe} --source demo --config {cfg} 2>{err} & pid=$!
+        r#"RUTSUBO_WINDOW_PROBE=1 {exe} --source demo --config {cfg} 2>{err} & pid=$!
 wid=$(xdotool search --sync --name '^Rutsubo' | head -1)
 # wait_for PATTERN: until the show has printed it (or 60 s have passed).
 wait_for() {{

@@ -12,17 +12,17 @@ use render::ParticleInstance;
 use sph_core::{Material, Particles};
 use std::time::Instant;
 
-use crate::capture_link::{CaptureCommand, CaptureLink, CaptureMode};
 use crate::config::{Config, ConfigChanges, Mode};
-use crate::journal::Event;
-use crate::pictures::Pictures;
-use crate::placement;
-use crate::policy::{Inputs, Policy};
-use crate::tank::Tank;
-use crate::touch::Touch;
-use crate::view::{self, OverlayFacts};
+use crate::show::capture_link::{CaptureCommand, CaptureLink, CaptureMode};
+use crate::show::journal::Event;
+use crate::show::pictures::Pictures;
+use crate::show::placement;
+use crate::show::policy::{Inputs, Policy};
+use crate::show::tank::Tank;
+use crate::show::touch::Touch;
+use crate::show::view::{self, OverlayFacts};
 
-pub use crate::view::FrameStats;
+pub use crate::show::view::FrameStats;
 
 /// Room kept in the tank's columns beyond the particle cap (a body spawned
 /// at the cap).
@@ -336,7 +336,7 @@ impl Show {
         }));
         result.map_err(|panic| {
             let e = FramePanic {
-                message: crate::panic::message(&*panic),
+                message: crate::show::panic::message(&*panic),
             };
             log::error!("{e}; starting the tank afresh");
             self.recover();

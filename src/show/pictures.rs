@@ -12,7 +12,7 @@ use std::collections::{HashMap, HashSet};
 use capture::{Picture, PictureAtlas, Silhouette, picture};
 use render::{PictureSlot, PictureVertex};
 
-use crate::tank::Tank;
+use crate::show::tank::Tank;
 
 /// One slot of the atlas [px]: a 64 x 96 grid at four pixels a cell, about
 /// a 640 x 480 camera's crop of a standing visitor.
@@ -264,7 +264,7 @@ mod tests {
     }
 
     fn spawn(tank: &mut Tank, sil: &Silhouette, sph: &Params) -> u32 {
-        let body = crate::placement::body(sil, sph, 0.05);
+        let body = crate::show::placement::body(sil, sph, 0.05);
         let lattice: Vec<[u16; 2]> = sil
             .cells
             .iter()

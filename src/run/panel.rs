@@ -15,9 +15,9 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 use winit::window::Window;
 
+use crate::config::file::SaveError;
 use crate::config::{Config, ConfigChanges, ConfigError, Mode, ShadowStyle, SpawnPolicy};
-use crate::config_file::SaveError;
-use crate::frame::Show;
+use crate::show::frame::Show;
 
 /// The panel's state between frames.
 pub struct Panel {
@@ -265,7 +265,7 @@ impl Unsaved {
 fn save(path: &Path, unsaved: &mut Unsaved, config: &Config) -> Result<String, SaveError> {
     config.validate()?;
     let changes = unsaved.changes(config)?;
-    crate::config_file::write_changes(path, &changes)?;
+    crate::config::file::write_changes(path, &changes)?;
     *unsaved = Unsaved::default();
     let keys: Vec<&str> = changes.iter().map(|(k, _)| k).collect();
     Ok(if keys.is_empty() {

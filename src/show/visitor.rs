@@ -7,9 +7,10 @@
 
 use sph_core::{Material, Particles, scenario};
 
-use crate::pictures::Pictures;
-use crate::tank::Tank;
-use crate::{CaptureMode, Config, Show, placement};
+use crate::show::pictures::Pictures;
+use crate::show::placement;
+use crate::show::tank::Tank;
+use crate::{CaptureMode, Config, Show};
 
 /// Which of the two.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

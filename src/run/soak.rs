@@ -13,7 +13,7 @@
 
 mod venue;
 
-use crate::driver::{Clock, Driver};
+use crate::io::driver::{Clock, Driver};
 use crate::{CaptureMode, Config, Error, Mode, Show};
 use render::{Gpu, Offscreen};
 use std::sync::atomic::{AtomicU64, Ordering};

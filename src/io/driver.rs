@@ -6,8 +6,8 @@
 //! inputs here do, so a recording holds them all the same way.
 
 use crate::config::ConfigWatch;
-use crate::osc::{Listener, Publisher};
-use crate::record::{Recorder, Replay};
+use crate::io::osc::{Listener, Publisher};
+use crate::io::record::{Recorder, Replay};
 use crate::{Error, Show};
 use std::time::Instant;
 

@@ -27,8 +27,8 @@ use std::path::{Path, PathBuf};
 
 use crate::Error;
 use crate::config::{Config, ConfigChanges, Mode};
-use crate::frame::Show;
-use crate::journal::Event;
+use crate::show::frame::Show;
+use crate::show::journal::Event;
 
 /// First bytes of `show.rec` once unpacked, with the format's version:
 /// version 4 keeps the picture each jelly body was given.

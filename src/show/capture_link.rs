@@ -80,7 +80,7 @@ impl Pump {
         .unwrap_or_else(|panic| {
             Err(CaptureError::Camera(format!(
                 "the source panicked: {}",
-                crate::panic::message(&panic)
+                crate::show::panic::message(&panic)
             )))
         });
         if !matches!(result, Ok(false)) {

@@ -6,7 +6,7 @@
 //! drawn from a seed, so a soak that failed runs the same way again.
 
 use crate::config::ConfigWatch;
-use crate::osc::Listener;
+use crate::io::osc::Listener;
 use crate::{Config, Error};
 use std::net::{Ipv4Addr, SocketAddr, UdpSocket};
 use std::path::PathBuf;

@@ -17,7 +17,7 @@ pub fn run(config: &Config, seconds: f32, dump_every: f32, out: &Path) -> Result
     let mut particles = config.scenario.build(&mut params);
     params.validate()?;
     let mut solver = sph_core::Solver::for_params(&params);
-    let mut gpu = crate::gpu_solver::GpuSolvers::default();
+    let mut gpu = crate::show::gpu_solver::GpuSolvers::default();
     gpu.provide(&mut solver, &params);
     if let Some(choice) = gpu.choice() {
         eprintln!("rutsubo: {choice}");
@@ -69,7 +69,7 @@ pub fn run(config: &Config, seconds: f32, dump_every: f32, out: &Path) -> Result
 /// the particles as [`run`] dumps them; returns its summary.
 pub fn visitor(
     config: &Config,
-    scene: crate::visitor::VisitorScene,
+    scene: crate::show::visitor::VisitorScene,
     seconds: f32,
     dump_every: f32,
     out: &Path,
@@ -80,7 +80,7 @@ pub fn visitor(
     })?;
     let every = (dump_every / config.show.frame_dt).round() as usize;
     let mut failed = Ok(());
-    let run = crate::visitor::run(config, scene, seconds, |f, tank| {
+    let run = crate::show::visitor::run(config, scene, seconds, |f, tank| {
         if every > 0 && f % every == 0 && failed.is_ok() {
             failed = dump(
                 tank.particles(),

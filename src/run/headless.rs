@@ -1,7 +1,7 @@
 //! Headless runs: the show stepped by a [`Driver`], rendered offscreen, and
 //! frames written as PNG.
 
-use crate::driver::{Driver, Step};
+use crate::io::driver::{Driver, Step};
 use crate::{Error, Show};
 use render::{Gpu, Offscreen};
 use std::path::{Path, PathBuf};

@@ -1,10 +1,17 @@
 //! The exhibition window: winit 0.30 event loop, keys, fullscreen, and a
 //! render path that survives minimising, zero sizes and lost surfaces.
 
-use crate::display::{Display, DisplayChoice};
-use crate::driver::{Driver, Step};
-use crate::panel::Panel;
+mod drill;
+mod probe;
+
+pub use probe::PROBE_ENV;
+
+use crate::io::driver::{Driver, Step};
+use crate::run::display::{Display, DisplayChoice};
+use crate::run::panel::Panel;
 use crate::{Error, Mode, Show};
+use drill::drill_step;
+use probe::Probe;
 use render::{Gpu, ParticlePipeline, TextOverlay, UiLayer, WindowTarget};
 use std::sync::Arc;
 use std::time::Instant;
@@ -33,19 +40,6 @@ pub struct WindowOptions {
     /// Open the tuning panel at start (T toggles it).
     pub panel: bool,
 }
-
-/// Set, the window prints to stderr what the window test waits on instead of
-/// waiting a set time: `window: presenting` after the first frame shown,
-/// `window: focused` when it gets the keyboard,
-/// where the panel's touch switch and save button are (physical pixels) at
-/// each change, `panel: settled ...` once they have stayed put for
-/// [`SETTLED_FRAMES`] frames, `panel: pointer at X Y` as the pointer moves,
-/// and how many edits the panel has applied.
-pub const PANEL_LAYOUT_ENV: &str = "RUTSUBO_PANEL_LAYOUT";
-
-/// Frames the panel's layout stays the same before the test hook calls it
-/// settled ([`PANEL_LAYOUT_ENV`]).
-const SETTLED_FRAMES: u32 = 10;
 
 /// What a window run did, printed when it ends.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -86,9 +80,9 @@ impl std::fmt::Display for WindowReport {
 }
 
 /// The window's GPU side.
-struct Target {
-    window: WindowTarget,
-    gpu: Gpu,
+pub(crate) struct Target {
+    pub(crate) window: WindowTarget,
+    pub(crate) gpu: Gpu,
     particles: ParticlePipeline,
     overlay: TextOverlay,
     ui: UiLayer,
@@ -115,14 +109,8 @@ struct App {
     panel: Option<Panel>,
     /// Where the panel saves.
     panel_path: std::path::PathBuf,
-    /// Whether the window test's lines are printed ([`PANEL_LAYOUT_ENV`]).
-    test_lines: bool,
-    /// The panel's widget places, as last printed for the window test, and
-    /// for how many frames they have stayed there.
-    panel_layout: Option<[(i32, i32); 2]>,
-    panel_layout_frames: u32,
-    /// The panel's edits last printed for the window test.
-    panel_edits_shown: u64,
+    /// What the window test watches, when it asked ([`PROBE_ENV`]).
+    probe: Option<Probe>,
 }
 
 /// Runs the show in a window, stepped by `driver` (its clock, inputs and
@@ -150,10 +138,7 @@ pub fn run(show: Show, options: WindowOptions, driver: Driver) -> Result<WindowR
         status: None,
         panel: None,
         panel_path,
-        panel_layout: None,
-        test_lines: std::env::var_os(PANEL_LAYOUT_ENV).is_some(),
-        panel_layout_frames: 0,
-        panel_edits_shown: 0,
+        probe: Probe::installed(),
     };
     event_loop.run_app(&mut app).map_err(Error::EventLoop)?;
     app.report.panel_edits = app.panel.as_ref().map_or(0, |p| p.applied);
@@ -170,7 +155,7 @@ impl App {
         let list: Vec<Display> = found.iter().map(|(d, _)| d.clone()).collect();
         let pick = match &self.options.display {
             None => 0,
-            Some(choice) => crate::display::choose(&list, choice).unwrap_or_else(|why| {
+            Some(choice) => crate::run::display::choose(&list, choice).unwrap_or_else(|why| {
                 log::warn!("{why}; fullscreen on the first display");
                 0
             }),
@@ -250,7 +235,7 @@ impl App {
         // second, unless the window was closed, which ends the show.
         let drawn = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| self.draw()));
         if let Err(panic) = drawn {
-            let msg = crate::panic::message(&*panic);
+            let msg = crate::show::panic::message(&*panic);
             log::error!("rendering panicked ({msg}); opening the window again");
             let dead = self.target.take();
             let _ = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| drop(dead)));
@@ -293,30 +278,8 @@ impl App {
         ];
         if let Some(panel) = &mut self.panel {
             panel.run(&t.window.window, &mut self.show);
-            if !panel.is_open() {
-                self.panel_layout = None;
-            }
-            if self.test_lines
-                && let Some([a, b]) = panel.layout()
-            {
-                let now = [(a.0 as i32, a.1 as i32), (b.0 as i32, b.1 as i32)];
-                let places = format!(
-                    "touch at {} {} save at {} {}",
-                    now[0].0, now[0].1, now[1].0, now[1].1
-                );
-                if self.panel_layout != Some(now) {
-                    self.panel_layout = Some(now);
-                    self.panel_layout_frames = 0;
-                    eprintln!("panel: {places}");
-                }
-                self.panel_layout_frames += 1;
-                if self.panel_layout_frames == SETTLED_FRAMES {
-                    eprintln!("panel: settled {places}");
-                }
-                if panel.applied > self.panel_edits_shown {
-                    self.panel_edits_shown = panel.applied;
-                    eprintln!("panel: edits {}", panel.applied);
-                }
+            if let Some(probe) = &mut self.probe {
+                probe.panel(panel);
             }
         }
         let ui = self.panel.as_ref().and_then(|p| p.frame());
@@ -337,8 +300,10 @@ impl App {
         }
         self.render_ms = t0.elapsed().as_secs_f32() * 1e3;
         if shown {
-            if self.report.presented == 0 && self.test_lines {
-                eprintln!("window: presenting");
+            if self.report.presented == 0
+                && let Some(probe) = &self.probe
+            {
+                probe.presenting();
             }
             self.report.presented += 1;
             let style = 1 << self.show.config().view.style as u32;
@@ -415,27 +380,6 @@ impl App {
     }
 }
 
-/// The window drill, one step per frame number: what an exhibition window
-/// lives through (a technician shrinking or minimising it, a display that
-/// goes away), each followed by frames that must reach the screen again.
-fn drill_step(t: &mut Target, frame: u64) {
-    let window = &t.window.window;
-    let size = |w, h| {
-        let _ = window.request_inner_size(winit::dpi::PhysicalSize::new(w, h));
-    };
-    match frame {
-        20 => size(1, 1),
-        40 => window.set_minimized(true),
-        60 => window.set_minimized(false),
-        // What a zero-sized window reports, then a surface that was lost.
-        80 => t.window.resize(&t.gpu, 0, 0),
-        90 => t.window.reconfigure(&t.gpu),
-        100 => size(640, 360),
-        120 => size(1280, 720),
-        _ => {}
-    }
-}
-
 /// The keys, on the overlay's last line.
 const KEYS: &str = "Space spawn | C clear | 1 water 2 jelly 3 mixed | B background | M mirror | T panel | R reload config | P pause | V style | O overlay | F fullscreen | Q quit";
 
@@ -472,14 +416,11 @@ impl ApplicationHandler for App {
                 ..
             } => self.key(event_loop, &logical_key),
             WindowEvent::RedrawRequested => self.redraw(event_loop),
-            WindowEvent::Focused(true) if self.test_lines => {
-                eprintln!("window: focused");
-            }
-            WindowEvent::CursorMoved { position, .. } if self.test_lines => {
-                eprintln!(
-                    "panel: pointer at {} {}",
-                    position.x as i32, position.y as i32
-                );
+            WindowEvent::Focused(true) => self.probe.iter().for_each(Probe::focused),
+            WindowEvent::CursorMoved { position, .. } => {
+                if let Some(probe) = &self.probe {
+                    probe.pointer(position.x, position.y);
+                }
             }
             _ => {}
         }

@@ -30,15 +30,19 @@
 //! Sending never waits: a message the system cannot take at once is
 //! dropped, and a failure is logged as the listener's problems are.
 
+mod listen;
+mod publish;
+
+pub use listen::Listener;
+pub use publish::{Publisher, events};
+
 use rosc::{OscMessage, OscPacket, OscType};
-use std::net::{SocketAddr, UdpSocket};
-use std::sync::mpsc::{Receiver, Sender, TryRecvError, channel};
+use std::net::SocketAddr;
 use std::time::{Duration, Instant};
 
 use crate::Error;
 use crate::config::{ConfigError, Mode};
-use crate::frame::{FramePanic, Show};
-use crate::view::FrameStats;
+use crate::show::frame::Show;
 
 /// What a message asks the show to do.
 #[derive(Clone, Debug, PartialEq)]
@@ -193,6 +197,26 @@ pub fn apply(show: &mut Show, command: Command) -> Result<(), OscError> {
     Ok(())
 }
 
+/// The address `--osc` names: `PORT` (on 127.0.0.1) or `HOST:PORT`.
+pub fn address(spec: &str) -> Result<SocketAddr, Error> {
+    address_of("--osc", spec)
+}
+
+/// The address `flag` names: `PORT` (on 127.0.0.1) or `HOST:PORT`.
+pub fn address_of(flag: &'static str, spec: &str) -> Result<SocketAddr, Error> {
+    let spec = spec.trim();
+    let full = if spec.parse::<u16>().is_ok() {
+        format!("127.0.0.1:{spec}")
+    } else {
+        spec.to_string()
+    };
+    full.parse().map_err(|_| Error::Arg {
+        flag,
+        value: spec.to_string(),
+        reason: "expected PORT or HOST:PORT, e.g. 127.0.0.1:9000",
+    })
+}
+
 /// Logs problems: the first at once, then one line every `every` with how
 /// many were left out in between.
 #[derive(Debug)]
@@ -219,138 +243,6 @@ impl RateLimited {
         }
         self.last = Some(now);
         self.held = 0;
-    }
-}
-
-/// A UDP socket read on its own thread; [`Listener::poll`] takes what
-/// arrived without waiting. Dropping it stops the thread within a
-/// tenth of a second.
-#[derive(Debug)]
-pub struct Listener {
-    rx: Receiver<Result<Command, OscError>>,
-    addr: SocketAddr,
-    stop: std::sync::Arc<std::sync::atomic::AtomicBool>,
-    problems: RateLimited,
-    /// Commands refused so far (malformed, unknown, bad value).
-    pub refused: u64,
-    /// Commands done so far.
-    pub done: u64,
-}
-
-/// The address `--osc` names: `PORT` (on 127.0.0.1) or `HOST:PORT`.
-pub fn address(spec: &str) -> Result<SocketAddr, Error> {
-    address_of("--osc", spec)
-}
-
-/// The address `flag` names: `PORT` (on 127.0.0.1) or `HOST:PORT`.
-pub fn address_of(flag: &'static str, spec: &str) -> Result<SocketAddr, Error> {
-    let spec = spec.trim();
-    let full = if spec.parse::<u16>().is_ok() {
-        format!("127.0.0.1:{spec}")
-    } else {
-        spec.to_string()
-    };
-    full.parse().map_err(|_| Error::Arg {
-        flag,
-        value: spec.to_string(),
-        reason: "expected PORT or HOST:PORT, e.g. 127.0.0.1:9000",
-    })
-}
-
-impl Listener {
-    /// Listens on `addr` (port 0: any free port).
-    pub fn bind(addr: SocketAddr) -> Result<Self, Error> {
-        let fail = |source| Error::Osc { addr, source };
-        let socket = UdpSocket::bind(addr).map_err(fail)?;
-        let addr = socket.local_addr().map_err(fail)?;
-        socket
-            .set_read_timeout(Some(Duration::from_millis(100)))
-            .map_err(fail)?;
-        let (tx, rx) = channel();
-        let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
-        let stopped = stop.clone();
-        std::thread::Builder::new()
-            .name("osc".into())
-            .spawn(move || receive(socket, tx, &stopped))
-            .map_err(fail)?;
-        Ok(Self {
-            rx,
-            addr,
-            stop,
-            problems: RateLimited {
-                every: Duration::from_secs(10),
-                last: None,
-                held: 0,
-            },
-            refused: 0,
-            done: 0,
-        })
-    }
-
-    /// Where it listens.
-    pub fn local_addr(&self) -> SocketAddr {
-        self.addr
-    }
-
-    /// Does to `show` every command that arrived since the last poll; never
-    /// waits. Problems are logged, rate-limited.
-    pub fn poll(&mut self, show: &mut Show) {
-        loop {
-            let item = match self.rx.try_recv() {
-                Ok(item) => item,
-                Err(TryRecvError::Empty | TryRecvError::Disconnected) => return,
-            };
-            match item.and_then(|c| apply(show, c)) {
-                Ok(()) => self.done += 1,
-                Err(e) => {
-                    self.refused += 1;
-                    self.problems.log(&e);
-                }
-            }
-        }
-    }
-}
-
-impl Drop for Listener {
-    fn drop(&mut self) {
-        self.stop.store(true, std::sync::atomic::Ordering::Relaxed);
-    }
-}
-
-fn receive(
-    socket: UdpSocket,
-    tx: Sender<Result<Command, OscError>>,
-    stop: &std::sync::atomic::AtomicBool,
-) {
-    let mut buf = vec![0u8; 65536];
-    while !stop.load(std::sync::atomic::Ordering::Relaxed) {
-        let n = match socket.recv_from(&mut buf) {
-            Ok((n, _)) => n,
-            Err(e)
-                if matches!(
-                    e.kind(),
-                    std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut
-                ) =>
-            {
-                continue;
-            }
-            Err(e) => {
-                // A transient socket error (ICMP port unreachable on some
-                // systems); wait a moment and go on.
-                log::debug!("osc: {e}");
-                std::thread::sleep(Duration::from_millis(10));
-                continue;
-            }
-        };
-        let items = match parse(&buf[..n]) {
-            Ok(commands) => commands.into_iter().map(Ok).collect(),
-            Err(e) => vec![Err(e)],
-        };
-        for item in items {
-            if tx.send(item).is_err() {
-                return;
-            }
-        }
     }
 }
 
@@ -462,121 +354,4 @@ mod tests {
                 .contains("--osc nine")
         );
     }
-}
-
-/// Sends the show's events to one address over UDP (`--osc-out`).
-#[derive(Debug)]
-pub struct Publisher {
-    socket: UdpSocket,
-    to: SocketAddr,
-    /// Show time of the next `/rutsubo/fps` and `/rutsubo/particles` [s].
-    next_report: Option<f64>,
-    problems: RateLimited,
-    /// Messages sent so far.
-    pub sent: u64,
-    /// Messages dropped so far (the system could not take them at once, or
-    /// refused them).
-    pub dropped: u64,
-}
-
-impl Publisher {
-    /// Sends to `to` from a free port of the matching family.
-    pub fn connect(to: SocketAddr) -> Result<Self, Error> {
-        let fail = |source| Error::OscOut { addr: to, source };
-        let any: SocketAddr = if to.is_ipv4() {
-            ([0, 0, 0, 0], 0).into()
-        } else {
-            (std::net::Ipv6Addr::UNSPECIFIED, 0).into()
-        };
-        let socket = UdpSocket::bind(any).map_err(fail)?;
-        socket.set_nonblocking(true).map_err(fail)?;
-        Ok(Self {
-            socket,
-            to,
-            next_report: None,
-            problems: RateLimited {
-                every: Duration::from_secs(10),
-                last: None,
-                held: 0,
-            },
-            sent: 0,
-            dropped: 0,
-        })
-    }
-
-    /// Where it sends.
-    pub fn peer(&self) -> SocketAddr {
-        self.to
-    }
-
-    /// Sends what the frame at show time `wall` did: its `stats`, or the
-    /// panic it was started afresh after.
-    pub fn after_frame(&mut self, wall: f64, stats: &FrameStats, panicked: Option<&FramePanic>) {
-        let report = self.next_report.is_none_or(|at| wall >= at);
-        if report {
-            // Once a second of show time, on a grid of whole seconds from
-            // the first frame.
-            let due = *self.next_report.get_or_insert(wall);
-            self.next_report = Some(due + (wall - due).floor() + 1.0);
-        }
-        for message in events(stats, panicked, report) {
-            self.send(message);
-        }
-    }
-
-    fn send(&mut self, message: OscMessage) {
-        let address = message.addr.clone();
-        let bytes = match rosc::encoder::encode(&OscPacket::Message(message)) {
-            Ok(bytes) => bytes,
-            Err(e) => {
-                log::warn!("osc: cannot encode {address}: {e}");
-                self.dropped += 1;
-                return;
-            }
-        };
-        match self.socket.send_to(&bytes, self.to) {
-            Ok(_) => self.sent += 1,
-            Err(source) => {
-                self.dropped += 1;
-                if source.kind() != std::io::ErrorKind::WouldBlock {
-                    self.problems.log(&OscError::Send {
-                        address,
-                        to: self.to,
-                        source,
-                    });
-                }
-            }
-        }
-    }
-}
-
-/// The messages a frame's `stats` (or its caught panic) make, with the
-/// once-a-second report when `report`.
-pub fn events(stats: &FrameStats, panicked: Option<&FramePanic>, report: bool) -> Vec<OscMessage> {
-    let message = |addr: &str, arg: OscType| OscMessage {
-        addr: addr.into(),
-        args: vec![arg],
-    };
-    let count = |n: usize| OscType::Int(i32::try_from(n).unwrap_or(i32::MAX));
-    let mut out = Vec::new();
-    if panicked.is_some() {
-        // The frame's stats are the last good frame's: only the reset is news.
-        out.push(message("/rutsubo/reset", OscType::String("panic".into())));
-    } else {
-        match stats.cleared {
-            Some(why @ "low frame rate") => {
-                out.push(message("/rutsubo/reset", OscType::String(why.into())));
-            }
-            Some(why) => out.push(message("/rutsubo/cleared", OscType::String(why.into()))),
-            None => {}
-        }
-        if stats.spawned {
-            out.push(message("/rutsubo/spawned", count(stats.particles)));
-        }
-    }
-    if report {
-        out.push(message("/rutsubo/fps", OscType::Float(stats.fps)));
-        out.push(message("/rutsubo/particles", count(stats.particles)));
-    }
-    out
 }

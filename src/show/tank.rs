@@ -10,7 +10,7 @@ use sph_core::{
 };
 use springs::{SpringParams, Springs};
 
-use crate::gpu_solver::GpuSolvers;
+use crate::show::gpu_solver::GpuSolvers;
 
 /// Frames between two reorders of the particles into the solver's cell
 /// order ([`Solver::reorder`]): about a second of the show. Water moves

@@ -1,5 +1,5 @@
 //! Visitors touch the water: the newest silhouette, placed in the tank as a
-//! spawn would place it but standing on the floor ([`crate::placement`]),
+//! spawn would place it but standing on the floor ([`crate::show::placement`]),
 //! becomes a moving solid ([`sph_core::KinematicSolid`]) every solver flows around.
 //!
 //! Its velocity comes from how the shadow's distance field changed since the
@@ -21,7 +21,7 @@ use rayon::prelude::*;
 use sph_core::{KinematicSolid, Params, Vec2};
 
 use crate::config::TouchParams;
-use crate::placement;
+use crate::show::placement;
 
 /// Without a new silhouette for this long [s], the shadow is taken as still.
 const HOLD: f64 = 0.25;
