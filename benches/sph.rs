@@ -6,7 +6,7 @@
 //! gravity). Throughput is particles; substeps per frame are printed beside.
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
-use sph_core::{Material, Params, Solver, SolverKind, scenario};
+use sph_core::{Frame, Material, Params, Solver, SolverKind, scenario};
 use springs::{SpringParams, Springs};
 use std::time::Duration;
 
@@ -126,11 +126,13 @@ fn jelly_against_water(c: &mut Criterion) {
             springs.link_body(&particles, 0..particles.len(), params.particle_spacing);
         }
         let mut solver = Solver::for_params(&params);
-        solver.step_frame_with(&mut particles, &params, 1.0 / 60.0, &mut springs);
+        solver.step(Frame::new(&mut particles, &params, 1.0 / 60.0).coupled(&mut springs));
         solver.counters.reset();
         group.throughput(Throughput::Elements(25_000));
         group.bench_function(format!("{material:?}").to_lowercase(), |b| {
-            b.iter(|| solver.step_frame_with(&mut particles, &params, 1.0 / 60.0, &mut springs))
+            b.iter(|| {
+                solver.step(Frame::new(&mut particles, &params, 1.0 / 60.0).coupled(&mut springs))
+            })
         });
         eprintln!("{material:?}: {}", solver.counters);
     }

@@ -16,7 +16,7 @@ use springs::{SpringParams, Springs};
 use std::time::{Duration, Instant};
 
 /// Times `iters` calls of `pass` on a thread of rayon's pool, as a frame
-/// runs its passes (`Solver::step_frame_around`): called from criterion's
+/// runs its passes (`Solver::step`): called from criterion's
 /// thread, each call would also be handed to the pool and waited for.
 fn in_pool(iters: u64, mut pass: impl FnMut() + Send) -> Duration {
     rayon::scope(|_| {
@@ -78,11 +78,7 @@ fn scene(n: usize) -> Scene {
         .link_body(&s.particles, body, s.params.particle_spacing);
     for _ in 0..5 {
         let r = s.solver.step_frame(
-            &mut s.particles,
-            &s.params,
-            1.0 / 60.0,
-            &mut s.springs,
-            None,
+            sph_core::Frame::new(&mut s.particles, &s.params, 1.0 / 60.0).coupled(&mut s.springs),
             &mut s.counters,
         );
         s.dt = r.dt;

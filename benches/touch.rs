@@ -90,7 +90,7 @@ fn push(c: &mut Criterion) {
     // Settle the pool around the shadow, so the push does a frame's work.
     let mut solver = Solver::for_params(&sph);
     for _ in 0..30 {
-        solver.step_frame_around(&mut pool, &sph, 1.0 / 60.0, &mut (), Some(&solid));
+        solver.step(sph_core::Frame::new(&mut pool, &sph, 1.0 / 60.0).around(Some(&solid)));
     }
     g.bench_function("push_50k", |bench| {
         bench.iter(|| passes::push_out_of_solid(&mut pool, &solid, &sph))

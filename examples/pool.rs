@@ -25,7 +25,8 @@ fn main() {
     let mut ms = Vec::new();
     for _ in 0..(seconds * 60.0) as usize {
         let t = Instant::now();
-        solver.step_frame_with(&mut particles, &params, 1.0 / 60.0, &mut springs);
+        solver
+            .step(sph_core::Frame::new(&mut particles, &params, 1.0 / 60.0).coupled(&mut springs));
         springs.tear(&particles);
         ms.push(t.elapsed().as_secs_f64() * 1e3);
     }

@@ -292,7 +292,7 @@ fn widgets(ui: &mut egui::Ui, c: &mut Config) -> egui::Response {
     // appears here without a line of the panel changing.
     ui.horizontal(|ui| {
         ui.label("solver");
-        for method in sph_core::solver::REGISTRY {
+        for method in sph_core::solver::registry() {
             ui.radio_value(&mut c.sph.solver, method.kind, method.name);
         }
     });

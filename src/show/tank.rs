@@ -5,8 +5,8 @@
 //! body's picture ([`Tank::lattice`]) follow the particles' new indices.
 
 use sph_core::{
-    Counters, FrameReport, KinematicSolid, Material, NewParticle, Params, Particles, REMOVED,
-    Solver,
+    Counters, Frame, FrameReport, KinematicSolid, Material, NewParticle, Params, Particles,
+    REMOVED, Solver,
 };
 use springs::{SpringParams, Springs};
 
@@ -204,9 +204,11 @@ impl Tank {
     /// the divergence guard gave up on go, links with them.
     pub fn step(&mut self, sph: &Params, dt: f32, solid: Option<&KinematicSolid>) -> FrameReport {
         self.gpu.provide(&mut self.solver, sph);
-        let report =
-            self.solver
-                .step_frame_around(&mut self.particles, sph, dt, &mut self.springs, solid);
+        let report = self.solver.step(
+            Frame::new(&mut self.particles, sph, dt)
+                .coupled(&mut self.springs)
+                .around(solid),
+        );
         if self.springs.tear(&self.particles) > 0 {
             self.generation += 1;
         }

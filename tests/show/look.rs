@@ -18,7 +18,7 @@ fn liquid_leaves_no_gaps_inside_a_settled_pool() {
     let mut particles = sph_core::scenario::settled_tank(&params, 0.4);
     let mut solver = Solver::for_params(&params);
     for _ in 0..120 {
-        solver.step_frame_with(&mut particles, &params, 1.0 / 60.0, &mut ());
+        solver.step_frame(&mut particles, &params, 1.0 / 60.0);
     }
     let s = params.particle_spacing;
     let mut instances = Vec::new();
@@ -28,7 +28,7 @@ fn liquid_leaves_no_gaps_inside_a_settled_pool() {
         &mut instances,
     );
     // The inside: two spacings from the walls and from the lowest surface
-    // of any 10 cm column (the pool's own waves stay out).
+    // of any 10 cm column (the pool's own waves stay out)).
     let (w, h) = (params.tank.width, params.tank.height);
     let columns = (w / 0.1).ceil() as usize;
     let mut tops = vec![0.0f32; columns];

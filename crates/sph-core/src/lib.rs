@@ -1,8 +1,8 @@
 //! Particle fluids in two dimensions for Rutsubo (Hirato and Kawaguchi 2009)
 //! behind one seam, [`Solver`]: the paper's weakly compressible SPH, eqs.
-//! (1)-(8) and section 2.5 (`solvers/wcsph.rs`), and the default, FLIP, whose
+//! (1)-(8) and section 2.5 (`solvers/wcsph/`), and the default, FLIP, whose
 //! grid pressure solve keeps water incompressible at real gravity with time
-//! steps that follow the flow (`solvers/flip.rs`). Walls, deep-water damping
+//! steps that follow the flow (`solvers/flip/`). Walls, deep-water damping
 //! and the divergence guard are shared passes (`passes.rs`).
 //!
 //! Guarantees: every pass is a gather, so a step gives the same bits for any
@@ -33,7 +33,6 @@ pub mod simd;
 pub mod solid;
 pub mod solver;
 pub mod solvers;
-pub mod walls;
 mod windows;
 
 pub use counters::Counters;
@@ -41,7 +40,7 @@ pub use glam::Vec2;
 pub use grid::Grid;
 pub use kernels::{KernelNorm, Kernels};
 pub use material::MaterialProps;
-pub use method::{Bounds, Control, Coupling, FrameReport, Method};
+pub use method::{Bounds, Control, Coupling, Frame, FrameReport, Method};
 pub use params::{
     DepthDamping, FlipParams, ParamError, Params, PressureForm, SolverKind, Tank, TimeStepping,
     WcsphParams,

@@ -20,7 +20,7 @@ use crate::solid::KinematicSolid;
 /// back before its walls and the solid's push-out. The coupling's own
 /// stiffness sets no limit on the method's step: it must stay stable at any
 /// `dt` it is given. `()` couples nothing. (`Send`: a frame runs on a
-/// thread of the rayon pool, see [`crate::Solver::step_frame_around`].)
+/// thread of the rayon pool, see [`crate::Solver::step`].)
 pub trait Coupling: Send {
     /// Brings the coupling up to date with `particles` (their indices move
     /// when particles are added, removed or reordered), before a substep
@@ -81,6 +81,68 @@ impl Bounds<'_> {
     }
 }
 
+/// One frame's world, as the program hands it to [`crate::Solver::step`]
+/// and the solver to its method: the particles, the parameters, the frame's
+/// length, the coupling and the solid.
+pub struct Frame<'a> {
+    /// The particles to advance.
+    pub particles: &'a mut Particles,
+    /// The parameters of every crate's physics.
+    pub params: &'a Params,
+    /// The frame's length [s].
+    pub dt: f32,
+    /// Other physics acting on some particles (`()`: none).
+    pub coupling: &'a mut dyn Coupling,
+    /// A moving solid the water flows around, where there is one.
+    pub solid: Option<&'a KinematicSolid>,
+}
+
+impl<'a> Frame<'a> {
+    /// A frame of `dt` seconds with nothing coupled and no solid.
+    pub fn new(particles: &'a mut Particles, params: &'a Params, dt: f32) -> Self {
+        Self {
+            particles,
+            params,
+            dt,
+            // `()` is of size zero: leaking one allocates nothing.
+            coupling: Box::leak(Box::new(())),
+            solid: None,
+        }
+    }
+
+    /// This frame with `coupling` plugged in.
+    pub fn coupled(self, coupling: &'a mut dyn Coupling) -> Self {
+        Self { coupling, ..self }
+    }
+
+    /// The same frame borrowed again, to hand on and keep (a method that
+    /// falls back on another when the first fails).
+    pub fn reborrow(&mut self) -> Frame<'_> {
+        Frame {
+            particles: self.particles,
+            params: self.params,
+            dt: self.dt,
+            coupling: self.coupling,
+            solid: self.solid,
+        }
+    }
+
+    /// This frame around `solid` (a visitor's shadow), where there is one.
+    pub fn around(self, solid: Option<&'a KinematicSolid>) -> Self {
+        Self { solid, ..self }
+    }
+}
+
+impl Debug for Frame<'_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Frame")
+            .field("particles", &self.particles.len())
+            .field("dt", &self.dt)
+            .field("solid", &self.solid.is_some())
+            .finish_non_exhaustive()
+    }
+}
+
 /// What one frame did.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct FrameReport {
@@ -95,22 +157,14 @@ pub struct FrameReport {
 /// One way of advancing particles by a frame. Implementations hold only
 /// scratch; the world state comes in as arguments.
 pub trait Method: Debug + Send {
-    /// Advances `particles` by `frame_dt` seconds in as many substeps as the
-    /// method needs (up to `params.time_stepping.max_substeps`), with
-    /// `coupling` plugged in and around `solid` when there is one, timing
-    /// its stages in `counters`. The solid is a boundary, not a coupling:
-    /// its motion is given, and every substep ends with no particle inside
-    /// it ([`crate::passes::push_out_of_solid`]); a grid method also closes
-    /// its faces at its velocity.
-    fn step_frame(
-        &mut self,
-        particles: &mut Particles,
-        params: &Params,
-        frame_dt: f32,
-        coupling: &mut dyn Coupling,
-        solid: Option<&KinematicSolid>,
-        counters: &mut Counters,
-    ) -> FrameReport;
+    /// Advances the frame's particles by its `dt` in as many substeps as
+    /// the method needs (up to `params.time_stepping.max_substeps`), with
+    /// its coupling plugged in and around its solid when there is one,
+    /// timing its stages in `counters`. The solid is a boundary, not a
+    /// coupling: its motion is given, and every substep ends with no
+    /// particle inside it ([`crate::passes::push_out_of_solid`]); a grid
+    /// method also closes its faces at its velocity.
+    fn step_frame(&mut self, frame: Frame<'_>, counters: &mut Counters) -> FrameReport;
 
     /// The particle indices in the order of the method's last sort into
     /// cells, if it keeps one (see [`Solver::reorder`]).

@@ -91,8 +91,11 @@ impl Default for TimeStepping {
     }
 }
 
-/// Which method advances the particles (see `solvers/`).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize, Default)]
+/// Which method advances the particles (see `solvers/`; each has its entry
+/// in [`crate::solver::registration`]).
+#[derive(
+    Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize, Default, strum::VariantArray,
+)]
 #[serde(rename_all = "kebab-case")]
 pub enum SolverKind {
     /// FLIP on a hardware GPU where the program has one, else on the CPU.
@@ -133,7 +136,7 @@ pub struct WcsphParams {
     pub pressure_form: PressureForm,
     /// Count the walls as fluid at rest density in the density and pressure
     /// sums, so particles near a wall are not short of neighbours (see
-    /// `walls.rs`). Off reproduces the paper's bare clamping.
+    /// `solvers/wcsph/walls.rs`). Off reproduces the paper's bare clamping.
     pub wall_compensation: bool,
     /// Courant number: a substep lets sound travel at most this fraction of
     /// the support radius. Dimensionless.

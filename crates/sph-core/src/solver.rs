@@ -2,17 +2,17 @@
 //! benches and the tests call, whatever method `Params::solver` names.
 //!
 //! A method is a [`Method`] (`method.rs`, the seam's traits) in `solvers/`;
-//! adding one is a new file there, its variant of [`SolverKind`] and its
-//! `[sph.<name>]` section in `params.rs`, and one line in [`REGISTRY`].
+//! adding one is a new folder there, its variant of [`SolverKind`] and its
+//! `[sph.<name>]` section in `params.rs`, and its entry in
+//! [`registration`] (the compiler asks for it).
 //! Every method keeps the guarantees of the crate:
 //! the same bits for any number of threads, no particle outside the tank, a
 //! non-finite particle parked and queued for removal.
 
 use crate::counters::Counters;
-use crate::method::{Control, Coupling, FrameReport, Method};
+use crate::method::{Control, Frame, FrameReport, Method};
 use crate::params::{Params, SolverKind};
 use crate::particles::Particles;
-use crate::solid::KinematicSolid;
 use crate::solvers;
 
 /// A method's entry in the registry.
@@ -31,42 +31,49 @@ pub struct Registration {
     make: Option<fn() -> Box<dyn Method>>,
 }
 
-/// Every method, one line each.
-pub const REGISTRY: &[Registration] = &[
-    Registration {
-        kind: SolverKind::Flip,
-        name: "flip",
-        section: "flip",
-        controls: solvers::flip::CONTROLS,
-        make: Some(|| Box::new(solvers::flip::Flip::default())),
-    },
-    Registration {
-        kind: SolverKind::GpuFlip,
-        name: "gpu-flip",
-        section: "flip",
-        controls: solvers::flip::CONTROLS,
-        make: None,
-    },
-    Registration {
-        kind: SolverKind::Wcsph,
-        name: "wcsph",
-        section: "wcsph",
-        controls: solvers::wcsph::CONTROLS,
-        make: Some(|| Box::new(solvers::wcsph::Wcsph::default())),
-    },
-];
+const FLIP: Registration = Registration {
+    kind: SolverKind::Flip,
+    name: "flip",
+    section: "flip",
+    controls: solvers::flip::CONTROLS,
+    make: Some(|| Box::new(solvers::flip::Flip::default())),
+};
 
-/// The registry's entry for `kind`; `auto` has the entry of `flip`, what
-/// it runs on the CPU.
+const GPU_FLIP: Registration = Registration {
+    kind: SolverKind::GpuFlip,
+    name: "gpu-flip",
+    section: "flip",
+    controls: solvers::flip::CONTROLS,
+    make: None,
+};
+
+const WCSPH: Registration = Registration {
+    kind: SolverKind::Wcsph,
+    name: "wcsph",
+    section: "wcsph",
+    controls: solvers::wcsph::CONTROLS,
+    make: Some(|| Box::new(solvers::wcsph::Wcsph::default())),
+};
+
+/// Every method's entry, one arm each: a new [`SolverKind`] does not
+/// compile until it has one. `auto` has the entry of `flip`, what it runs
+/// on the CPU.
 pub fn registration(kind: SolverKind) -> &'static Registration {
-    let kind = match kind {
-        SolverKind::Auto => SolverKind::Flip,
-        other => other,
-    };
-    REGISTRY
+    match kind {
+        SolverKind::Auto | SolverKind::Flip => &FLIP,
+        SolverKind::GpuFlip => &GPU_FLIP,
+        SolverKind::Wcsph => &WCSPH,
+    }
+}
+
+/// Every method's entry, in the order [`SolverKind`] declares them
+/// (`auto`, which is not a method, left out): what the panel offers.
+pub fn registry() -> impl Iterator<Item = &'static Registration> {
+    use strum::VariantArray;
+    SolverKind::VARIANTS
         .iter()
-        .find(|r| r.kind == kind)
-        .expect("every SolverKind is registered (tested)")
+        .filter(|&&k| k != SolverKind::Auto)
+        .map(|&k| registration(k))
 }
 
 /// The method of `kind` this crate makes (`auto`: `flip`), or `None` where
@@ -159,56 +166,39 @@ impl Solver {
             .map_or_else(rayon::current_num_threads, |p| p.current_num_threads())
     }
 
-    /// Advances `particles` by `frame_dt` seconds with nothing coupled.
+    /// Advances `particles` by `frame_dt` seconds with nothing coupled and
+    /// no solid.
     pub fn step_frame(
         &mut self,
         particles: &mut Particles,
         params: &Params,
         frame_dt: f32,
     ) -> FrameReport {
-        self.step_frame_with(particles, params, frame_dt, &mut ())
+        self.step(Frame::new(particles, params, frame_dt))
     }
 
-    /// Advances `particles` by `frame_dt` seconds with `coupling` (springs)
-    /// plugged in. When `params.solver` names another method than the last
-    /// frame's, the new one takes over with fresh scratch (one this crate
-    /// makes; see [`Self::wanted_from_outside`] for the others).
-    pub fn step_frame_with(
-        &mut self,
-        particles: &mut Particles,
-        params: &Params,
-        frame_dt: f32,
-        coupling: &mut dyn Coupling,
-    ) -> FrameReport {
-        self.step_frame_around(particles, params, frame_dt, coupling, None)
-    }
-
-    /// [`Self::step_frame_with`] around a moving `solid` (a visitor's
-    /// shadow): the water flows around it and takes its push.
-    pub fn step_frame_around(
-        &mut self,
-        particles: &mut Particles,
-        params: &Params,
-        frame_dt: f32,
-        coupling: &mut dyn Coupling,
-        solid: Option<&KinematicSolid>,
-    ) -> FrameReport {
-        if !params.solver.is_met_by(self.kind)
-            && let Some((kind, method)) = method_for(params.solver)
+    /// Advances the `frame`'s particles with its coupling (springs) plugged
+    /// in, around its solid (a visitor's shadow: the water flows around it
+    /// and takes its push). When `params.solver` names another method than
+    /// the last frame's, the new one takes over with fresh scratch (one
+    /// this crate makes; see [`Self::wanted_from_outside`] for the others).
+    pub fn step(&mut self, frame: Frame<'_>) -> FrameReport {
+        if !frame.params.solver.is_met_by(self.kind)
+            && let Some((kind, method)) = method_for(frame.params.solver)
         {
             self.kind = kind;
             self.method = method;
         }
-        let solid = solid.filter(|s| !s.is_empty());
+        let solid = frame.solid.filter(|s| !s.is_empty());
+        let frame = Frame { solid, ..frame };
         let (method, counters) = (&mut self.method, &mut self.counters);
         // The whole frame runs on a thread of the solver's pool, or of the
-        // caller's (at once where the caller is one of its threads). Called from another thread, each of the
-        // frame's parallel loops would be sent to the pool and waited for
-        // on its own, which costs a wake-up of a worker and of the caller
-        // each time: tens of microseconds on a virtual machine, several
-        // times a substep.
-        let mut frame =
-            || method.step_frame(particles, params, frame_dt, coupling, solid, counters);
+        // caller's (at once where the caller is one of its threads). Called
+        // from another thread, each of the frame's parallel loops would be
+        // sent to the pool and waited for on its own, which costs a wake-up
+        // of a worker and of the caller each time: tens of microseconds on
+        // a virtual machine, several times a substep.
+        let frame = || method.step_frame(frame, counters);
         let report = match &self.pool {
             Some(pool) => pool.install(frame),
             None => rayon::scope(move |_| frame()),
@@ -235,14 +225,19 @@ impl Solver {
 mod tests {
     use super::*;
 
-    /// Every kind but `auto` has one entry, spelt as the config spells it,
-    /// and its controls edit keys of its own section.
+    /// Every kind (the enum walked, not a list) has an entry of its own
+    /// kind, spelt as the config spells it, and its controls edit keys of
+    /// its own section; `auto` has flip's.
     #[test]
-    fn every_kind_is_registered_once_under_its_config_name() {
-        for kind in [SolverKind::Flip, SolverKind::GpuFlip, SolverKind::Wcsph] {
-            let entries: Vec<_> = REGISTRY.iter().filter(|r| r.kind == kind).collect();
-            assert_eq!(entries.len(), 1, "{kind:?}");
-            let r = entries[0];
+    fn every_kind_is_registered_under_its_config_name() {
+        use strum::VariantArray;
+        for &kind in SolverKind::VARIANTS {
+            let r = registration(kind);
+            if kind == SolverKind::Auto {
+                assert_eq!(r.kind, SolverKind::Flip);
+                continue;
+            }
+            assert_eq!(r.kind, kind);
             let spelt: String = toml::Value::try_from(kind).unwrap().try_into().unwrap();
             assert_eq!(r.name, spelt);
             let mut params = Params::default();
@@ -259,7 +254,6 @@ mod tests {
                     .unwrap_or_else(|e| panic!("{}: {e}", c.key));
             }
         }
-        assert_eq!(registration(SolverKind::Auto).kind, SolverKind::Flip);
     }
 
     /// `auto` runs FLIP, on the CPU here; a GPU kind is left to the program

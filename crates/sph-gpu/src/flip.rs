@@ -11,7 +11,7 @@
 use glam::Vec2;
 use sph_core::passes::{self, CoupledState};
 use sph_core::solvers::flip::{self as cpu_flip, Flip};
-use sph_core::{Counters, Coupling, FrameReport, KinematicSolid, Method, Params, Particles};
+use sph_core::{Counters, Coupling, Frame, FrameReport, KinematicSolid, Method, Params, Particles};
 use std::time::Instant;
 
 use crate::device::{Compute, GpuError};
@@ -593,19 +593,11 @@ impl GpuFlip {
 }
 
 impl Method for GpuFlip {
-    fn step_frame(
-        &mut self,
-        particles: &mut Particles,
-        params: &Params,
-        frame_dt: f32,
-        coupling: &mut dyn Coupling,
-        solid: Option<&KinematicSolid>,
-        counters: &mut Counters,
-    ) -> FrameReport {
+    fn step_frame(&mut self, mut frame: Frame<'_>, counters: &mut Counters) -> FrameReport {
         if self.lost.is_none()
             && let Some(device) = &mut self.device
         {
-            match device.step_frame(particles, params, frame_dt, coupling, solid, counters) {
+            match device.step_frame(frame.reborrow(), counters) {
                 Ok(report) => return report,
                 Err(e) => {
                     log::error!("{e}; the simulation goes on on the CPU, every particle kept");
@@ -614,8 +606,7 @@ impl Method for GpuFlip {
                 }
             }
         }
-        self.cpu
-            .step_frame(particles, params, frame_dt, coupling, solid, counters)
+        self.cpu.step_frame(frame, counters)
     }
 }
 
@@ -655,13 +646,16 @@ fn read_back(
 impl Device {
     fn step_frame(
         &mut self,
-        particles: &mut Particles,
-        params: &Params,
-        frame_dt: f32,
-        coupling: &mut dyn Coupling,
-        solid: Option<&KinematicSolid>,
+        frame: Frame<'_>,
         counters: &mut Counters,
     ) -> Result<FrameReport, GpuError> {
+        let Frame {
+            particles,
+            params,
+            dt: frame_dt,
+            coupling,
+            solid,
+        } = frame;
         self.compute.check()?;
         passes::walls_and_guard(particles, params, counters);
         let (nx, ny, dx) = cpu_flip::grid_for(params);

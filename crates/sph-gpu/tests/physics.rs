@@ -11,8 +11,8 @@
 #![allow(clippy::field_reassign_with_default)]
 
 use sph_core::{
-    KinematicSolid, Material, Params, Particles, Solver, SolverKind, Tank, Vec2, diagnostics,
-    scenario,
+    Frame, KinematicSolid, Material, Params, Particles, Solver, SolverKind, Tank, Vec2,
+    diagnostics, scenario,
 };
 use sph_gpu::{Compute, GpuFlip};
 use springs::{SpringParams, Springs};
@@ -217,7 +217,7 @@ fn jelly_keeps_its_shape_and_floats_or_sinks_by_density() {
         let links = springs.links().len();
         let mut solver = gpu_solver();
         for _ in 0..240 {
-            solver.step_frame_with(&mut p, &params, FRAME, &mut springs);
+            solver.step(Frame::new(&mut p, &params, FRAME).coupled(&mut springs));
             springs.tear(&p);
         }
         assert!(
@@ -282,7 +282,7 @@ fn a_moving_solid_pushes_water_and_leaves_none_inside() {
     for frame in 0..60 {
         let centre = Vec2::new(0.3 + 0.5 * frame as f32 * FRAME, 0.15);
         let solid = moving_disc(centre);
-        solver.step_frame_around(&mut p, &params, FRAME, &mut (), Some(&solid));
+        solver.step(Frame::new(&mut p, &params, FRAME).around(Some(&solid)));
         let inside = p
             .pos()
             .iter()
@@ -328,7 +328,11 @@ fn two_runs_give_the_same_bits() {
             let mut solver = gpu_solver();
             for frame in 0..90 {
                 let solid = moving_disc(Vec2::new(0.2 + 0.5 * frame as f32 * FRAME, 0.2));
-                solver.step_frame_around(&mut p, &params, FRAME, &mut springs, Some(&solid));
+                solver.step(
+                    Frame::new(&mut p, &params, FRAME)
+                        .coupled(&mut springs)
+                        .around(Some(&solid)),
+                );
                 springs.tear(&p);
             }
             assert!(solver.counters.stage("gpu") > std::time::Duration::ZERO);
@@ -354,14 +358,14 @@ fn a_lost_device_hands_the_frames_to_the_cpu_with_every_particle() {
     let mut counters = sph_core::Counters::default();
     use sph_core::Method;
     for _ in 0..10 {
-        gpu.step_frame(&mut p, &params, FRAME, &mut (), None, &mut counters);
+        gpu.step_frame(Frame::new(&mut p, &params, FRAME), &mut counters);
     }
     assert!(gpu.lost().is_none());
     // What a driver reset does to the device.
     device.destroy();
     let before = fingerprint(&p);
     for _ in 0..30 {
-        gpu.step_frame(&mut p, &params, FRAME, &mut (), None, &mut counters);
+        gpu.step_frame(Frame::new(&mut p, &params, FRAME), &mut counters);
     }
     let lost = gpu.lost().expect("the loss noticed");
     eprintln!("{lost}");

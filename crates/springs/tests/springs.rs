@@ -5,7 +5,7 @@
 // an assignment.
 #![allow(clippy::field_reassign_with_default)]
 
-use sph_core::{Material, NewParticle, Params, Particles, Solver, Tank, Vec2, scenario};
+use sph_core::{Frame, Material, NewParticle, Params, Particles, Solver, Tank, Vec2, scenario};
 use springs::{SpringParams, Springs, Stiffness};
 
 fn body(
@@ -151,7 +151,7 @@ fn drop_square(mut params: Params, material: Material) -> (f32, f32, f32) {
     let w0 = width(&p);
     let mut solver = Solver::for_params(&params);
     for _ in 0..180 {
-        solver.step_frame_with(&mut p, &params, 1.0 / 60.0, &mut springs);
+        solver.step(Frame::new(&mut p, &params, 1.0 / 60.0).coupled(&mut springs));
         springs.tear(&p);
         assert!(
             p.vel().iter().all(|v| v.is_finite() && v.length() < 5.0),
@@ -237,7 +237,7 @@ fn two_jellies_stay_apart(mut params: Params) {
     springs.link_body(&p, b.clone(), s);
     let mut solver = Solver::for_params(&params);
     for _ in 0..150 {
-        solver.step_frame_with(&mut p, &params, 1.0 / 60.0, &mut springs);
+        solver.step(Frame::new(&mut p, &params, 1.0 / 60.0).coupled(&mut springs));
         springs.tear(&p);
     }
     assert!(
@@ -361,7 +361,7 @@ fn jelly_in_a_pool(density: f32) -> f32 {
     springs.link_body(&particles, range.clone(), s);
     let mut solver = Solver::for_params(&params);
     for _ in 0..240 {
-        solver.step_frame_with(&mut particles, &params, 1.0 / 60.0, &mut springs);
+        solver.step(Frame::new(&mut particles, &params, 1.0 / 60.0).coupled(&mut springs));
         springs.tear(&particles);
     }
     particles.pos()[range.clone()]
@@ -419,7 +419,7 @@ fn heights_of_a_body(bottom: f32, frames: usize) -> (Vec<f32>, usize, usize) {
     let mut solver = Solver::for_params(&params);
     let mut heights = vec![height(&p)];
     for _ in 0..frames {
-        solver.step_frame_with(&mut p, &params, 1.0 / 60.0, &mut springs);
+        solver.step(Frame::new(&mut p, &params, 1.0 / 60.0).coupled(&mut springs));
         springs.tear(&p);
         heights.push(height(&p));
     }
@@ -485,7 +485,7 @@ fn thrown_at_the_wall(speed: f32) -> (usize, usize) {
     let links = springs.links().len();
     let mut solver = Solver::for_params(&params);
     for _ in 0..60 {
-        solver.step_frame_with(&mut p, &params, 1.0 / 60.0, &mut springs);
+        solver.step(Frame::new(&mut p, &params, 1.0 / 60.0).coupled(&mut springs));
         springs.tear(&p);
     }
     (links - springs.links().len(), links)
@@ -520,7 +520,7 @@ fn big_body_on(threads: usize) -> (Vec<Vec2>, Vec<Vec2>, usize) {
     let mut solver = Solver::for_params(&params);
     solver.use_own_pool(threads).unwrap();
     for _ in 0..40 {
-        solver.step_frame_with(&mut p, &params, 1.0 / 60.0, &mut springs);
+        solver.step(Frame::new(&mut p, &params, 1.0 / 60.0).coupled(&mut springs));
         springs.tear(&p);
     }
     (p.pos().to_vec(), p.vel().to_vec(), springs.links().len())

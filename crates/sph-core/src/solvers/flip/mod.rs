@@ -16,21 +16,24 @@
 //! Every pass is a gather that writes only its own slot (a grid row, a
 //! particle), so the result is the same bit for bit for any number of threads.
 
+pub mod poisson;
+mod team;
+
 use glam::Vec2;
 use rayon::prelude::*;
 use std::ops::Range;
 use std::time::Instant;
 
-use super::poisson::{Poisson, SolveReport, Workspace};
 use crate::counters::Counters;
 use crate::grid::Grid;
 use crate::lanes::{self, Lanes};
-use crate::method::{Bounds, Control, Coupling, FrameReport, Method};
+use crate::method::{Bounds, Control, Coupling, Frame, FrameReport, Method};
 use crate::params::Params;
 use crate::particles::Particles;
 use crate::passes::{self, CellOrdered, Surface};
 use crate::solid::KinematicSolid;
 use crate::windows::{Candidates, Group, Visit, for_each_group, for_each_window};
+use poisson::{Poisson, SolveReport, Workspace};
 use wide::{CmpGt, CmpLe, CmpLt, f32x4};
 
 /// Most excess density (as a fraction of rest) drift compensation answers at
@@ -257,15 +260,14 @@ pub struct Flip {
     coupled: passes::CoupledState,
 }
 impl Method for Flip {
-    fn step_frame(
-        &mut self,
-        particles: &mut Particles,
-        params: &Params,
-        frame_dt: f32,
-        coupling: &mut dyn Coupling,
-        solid: Option<&KinematicSolid>,
-        counters: &mut Counters,
-    ) -> FrameReport {
+    fn step_frame(&mut self, frame: Frame<'_>, counters: &mut Counters) -> FrameReport {
+        let Frame {
+            particles,
+            params,
+            dt: frame_dt,
+            coupling,
+            solid,
+        } = frame;
         passes::walls_and_guard(particles, params, counters);
         self.fit_grid(params);
         let report = self.plan_frame(particles, params, frame_dt);

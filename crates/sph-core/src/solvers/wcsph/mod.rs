@@ -12,6 +12,8 @@
 //! path gives the same bits), and every other pass streams over it too. The particles are written back once
 //! a frame, or before the coupling where it acts on any.
 
+pub mod walls;
+
 use glam::Vec2;
 use rayon::prelude::*;
 use std::ops::Range;
@@ -22,14 +24,14 @@ use crate::counters::Counters;
 use crate::grid::Grid;
 use crate::kernels::Kernels;
 use crate::lanes::{LANES, Lane, Plain};
-use crate::method::{Control, Coupling, FrameReport, Method};
+use crate::method::{Control, Coupling, Frame, FrameReport, Method};
 use crate::params::{Params, PressureForm};
 use crate::particles::Particles;
 use crate::passes::{self, CellOrdered, Surface, pad_to};
 use crate::simd;
 use crate::solid::KinematicSolid;
-use crate::walls::WallTable;
 use crate::windows::for_each_row_group;
+use walls::WallTable;
 
 /// What the tuning panel offers of WCSPH.
 pub const CONTROLS: &[Control] = &[
@@ -145,15 +147,14 @@ fn copy_run<T: Copy>(to: &mut [T], k: usize, from: &[T], j: usize, len: usize) {
 }
 
 impl Method for Wcsph {
-    fn step_frame(
-        &mut self,
-        particles: &mut Particles,
-        params: &Params,
-        frame_dt: f32,
-        coupling: &mut dyn Coupling,
-        solid: Option<&KinematicSolid>,
-        counters: &mut Counters,
-    ) -> FrameReport {
+    fn step_frame(&mut self, frame: Frame<'_>, counters: &mut Counters) -> FrameReport {
+        let Frame {
+            particles,
+            params,
+            dt: frame_dt,
+            coupling,
+            solid,
+        } = frame;
         let mass = params.particle_mass();
         // State edited between frames (spawns, user forces) is checked too.
         passes::walls_and_guard(particles, params, counters);
@@ -874,11 +875,7 @@ mod tests {
         let mut counters = Counters::default();
         for _ in 0..20 {
             solver.step_frame(
-                &mut particles,
-                &params,
-                1.0 / 60.0,
-                &mut (),
-                None,
+                Frame::new(&mut particles, &params, 1.0 / 60.0),
                 &mut counters,
             );
         }
