@@ -410,7 +410,10 @@ fn style_costs(gpu: &Gpu, adapter: &str, dir: &std::path::Path, quick: bool) {
     let mut text = String::from("adapter,width,height,particles,style,render_ms\n");
     for size in [(1280, 720), (1920, 1080)] {
         for n in [10_000, 50_000, 200_000] {
-            let costs = DrawStyle::ALL.map(|style| (style, style_cost(gpu, style, size, n, quick)));
+            let costs: Vec<_> = DrawStyle::ALL
+                .iter()
+                .map(|&style| (style, style_cost(gpu, style, size, n, quick)))
+                .collect();
             let line: Vec<String> = costs
                 .iter()
                 .map(|(style, ms)| format!("{} {ms:.2} ms", style.name()))

@@ -12,7 +12,56 @@ pub struct KeyDoc {
     /// SI unit, or "" for a pure number, a switch or a name.
     pub unit: &'static str,
     /// The values the config accepts (its validation's rule).
-    pub range: &'static str,
+    pub range: Allowed,
+}
+
+/// The values a key accepts: a rule, or the names of the kinds an enum
+/// declares (listed from the declaration, so a new kind is documented
+/// where it is declared).
+#[derive(Clone, Copy, Debug)]
+pub enum Allowed {
+    /// A rule in words, e.g. `> 0`.
+    Rule(&'static str),
+    /// Made from the declaration of the names it lists.
+    Listed(fn() -> String),
+}
+
+impl Allowed {
+    /// As the reference writes it.
+    pub fn text(&self) -> std::borrow::Cow<'static, str> {
+        match self {
+            Allowed::Rule(rule) => (*rule).into(),
+            Allowed::Listed(list) => list().into(),
+        }
+    }
+}
+
+/// `a, b or c`.
+pub fn or_list(items: impl IntoIterator<Item = String>) -> String {
+    let items: Vec<String> = items.into_iter().collect();
+    match items.split_last() {
+        Some((last, [])) => last.clone(),
+        Some((last, rest)) => format!("{} or {last}", rest.join(", ")),
+        None => String::new(),
+    }
+}
+
+/// `sph.solver`'s values: `auto`, then every registered method.
+fn solvers() -> String {
+    let auto = "\"auto\" (the default: gpu-flip where the machine has a hardware GPU, else flip)";
+    or_list(
+        std::iter::once(auto.to_string())
+            .chain(sph_core::solver::registry().map(|r| format!("\"{}\" ({})", r.name, r.about))),
+    )
+}
+
+/// `view.style`'s values: every drawing style.
+fn styles() -> String {
+    or_list(
+        render::DrawStyle::ALL
+            .iter()
+            .map(|s| format!("\"{}\" ({})", s.name(), s.about())),
+    )
 }
 
 const fn k(
@@ -25,7 +74,17 @@ const fn k(
         key,
         meaning,
         unit,
-        range,
+        range: Allowed::Rule(range),
+    }
+}
+
+/// A key whose values are the names of an enum's kinds.
+const fn listed(key: &'static str, meaning: &'static str, list: fn() -> String) -> KeyDoc {
+    KeyDoc {
+        key,
+        meaning,
+        unit: "",
+        range: Allowed::Listed(list),
     }
 }
 
@@ -33,12 +92,7 @@ const fn k(
 /// variant than the default's (`springs.stiffness.spring_constant`) are
 /// listed too.
 pub const KEYS: &[KeyDoc] = &[
-    k(
-        "sph.solver",
-        "which solver runs",
-        "",
-        "\"flip\" (default: water at real gravity, incompressible) or \"wcsph\" (the paper's SPH)",
-    ),
+    listed("sph.solver", "which solver runs", solvers),
     k(
         "sph.particle_spacing",
         "distance between neighbouring particles when spawned; one camera cell becomes one particle",
@@ -322,11 +376,10 @@ pub const KEYS: &[KeyDoc] = &[
         "m",
         ">= 0",
     ),
-    k(
+    listed(
         "view.style",
-        "how the particles are drawn (panel, OSC /rutsubo/style)",
-        "",
-        "\"liquid\" (water as one smooth liquid, colours mixing where bodies meet), \"picture\" (the liquid, each jelly body drawn as the visitor's picture on its wobbling lattice) or \"hexagons\" (each particle a hexagon, as the paper drew them)",
+        "how the particles are drawn (panel, key V, OSC /rutsubo/style)",
+        styles,
     ),
     k(
         "view.highlight",
@@ -537,7 +590,7 @@ pub fn annotate(toml: &str) -> String {
                 } else {
                     format!("unit: {}; ", d.unit)
                 };
-                out.push_str(&format!("# {unit}allowed: {}\n", d.range));
+                out.push_str(&format!("# {unit}allowed: {}\n", d.range.text()));
             }
             open = value.ends_with('[');
         } else if open && t == "]" {

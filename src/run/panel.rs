@@ -366,11 +366,11 @@ fn widgets(ui: &mut egui::Ui, c: &mut Config) -> egui::Response {
     });
     ui.horizontal(|ui| {
         ui.label("style");
-        for style in render::DrawStyle::ALL {
+        for &style in render::DrawStyle::ALL {
             ui.radio_value(&mut c.view.style, style, style.name());
         }
     });
-    if c.view.style != render::DrawStyle::Hexagons {
+    if c.view.style.layers().liquid {
         ui.add(egui::Slider::new(&mut c.view.highlight, 0.0..=1.0).text("surface highlight"));
     }
     touch

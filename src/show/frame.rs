@@ -487,7 +487,7 @@ impl Show {
             );
         }
         view::push_particles(self.tank.particles(), radius, &mut self.instances);
-        if self.config.view.style == render::DrawStyle::Picture {
+        if self.config.view.style.layers().pictures {
             self.pictures.build(&self.tank);
         }
     }

@@ -19,7 +19,11 @@ fn every_key_of_the_config_is_documented() {
         "keys without an entry in the reference: {missing:?}"
     );
     for d in KEYS {
-        assert!(!d.meaning.is_empty() && !d.range.is_empty(), "{}", d.key);
+        assert!(
+            !d.meaning.is_empty() && !d.range.text().is_empty(),
+            "{}",
+            d.key
+        );
     }
     let mut seen = BTreeSet::new();
     for d in KEYS {

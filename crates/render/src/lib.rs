@@ -4,8 +4,8 @@
 //! be read back as an RGBA image.
 //!
 //! The renderer knows nothing of SPH: it takes positions, radii and colours
-//! in tank coordinates. A style is a pipeline inside [`ParticlePipeline`]
-//! drawing the same instances.
+//! in tank coordinates. A style ([`DrawStyle`], declared once in `style.rs`)
+//! is a set of layers [`ParticlePipeline`] draws from the same instances.
 
 mod buffers;
 mod gpu;
@@ -13,6 +13,7 @@ mod liquid;
 mod offscreen;
 mod pictures;
 mod pipeline;
+mod style;
 mod text;
 mod ui;
 mod window;
@@ -20,7 +21,8 @@ mod window;
 pub use gpu::{Gpu, RenderError};
 pub use offscreen::Offscreen;
 pub use pictures::{PictureSlot, PictureVertex};
-pub use pipeline::{DrawStyle, ParticleInstance, ParticlePipeline, ViewStyle};
+pub use pipeline::{ParticleInstance, ParticlePipeline, ViewStyle};
+pub use style::{DrawStyle, Layers};
 pub use text::{TextOverlay, TextRect, layout as layout_text};
 pub use ui::{UiFrame, UiLayer};
 pub use window::{WindowTarget, pick_format};

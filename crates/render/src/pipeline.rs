@@ -7,6 +7,7 @@
 use crate::buffers::{InstanceBuffer, Uniform};
 use crate::liquid::{Liquid, field_size};
 use crate::pictures::{PictureSlot, PictureVertex, Pictures};
+use crate::style::DrawStyle;
 use bytemuck::{Pod, Zeroable};
 use wgpu::util::DeviceExt;
 
@@ -23,49 +24,6 @@ pub struct ParticleInstance {
     /// as a hexagon in every style (the visitor's shadow). Drawn colours are
     /// opaque either way.
     pub color: [u8; 4],
-}
-
-/// How the particles are drawn (`view.style`).
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum DrawStyle {
-    /// Every particle an unshaded hexagon, as the paper drew them.
-    Hexagons,
-    /// The particles as one continuous liquid: a smooth surface, no gaps
-    /// inside, colours mixing where bodies meet.
-    Liquid,
-    /// The liquid, with each jelly body that has a picture drawn as the
-    /// visitor's picture on its deforming lattice (what
-    /// [`ParticlePipeline::set_pictures`] was given). The default: side by
-    /// side with `liquid`, a body reads as the visitor (hair, hands, the
-    /// lines of their clothes) instead of a blur of their colours.
-    #[default]
-    Picture,
-}
-
-impl DrawStyle {
-    /// Every style, in the order the panel offers them.
-    pub const ALL: [DrawStyle; 3] = [DrawStyle::Hexagons, DrawStyle::Liquid, DrawStyle::Picture];
-
-    /// The style after this one in [`Self::ALL`], round again (key V).
-    pub fn next(self) -> DrawStyle {
-        let at = Self::ALL.iter().position(|&s| s == self).unwrap_or(0);
-        Self::ALL[(at + 1) % Self::ALL.len()]
-    }
-
-    /// The name `view.style` takes.
-    pub fn name(self) -> &'static str {
-        match self {
-            DrawStyle::Hexagons => "hexagons",
-            DrawStyle::Liquid => "liquid",
-            DrawStyle::Picture => "picture",
-        }
-    }
-
-    /// Whether the water is drawn as a liquid (every style but hexagons).
-    fn liquid(self) -> bool {
-        self != DrawStyle::Hexagons
-    }
 }
 
 /// How the tank is framed.
@@ -263,8 +221,8 @@ impl ParticlePipeline {
             0,
             bytemuck::bytes_of(&view_uniform(size, tank, style)),
         );
-        let liquid = style.style.liquid();
-        if liquid {
+        let layers = style.style.layers();
+        if layers.liquid {
             self.liquid.splat(
                 device,
                 encoder,
@@ -298,10 +256,10 @@ impl ParticlePipeline {
             pass.set_vertex_buffer(1, self.instances.buffer.slice(..));
             pass.draw(0..18, 0..particles.len() as u32);
         }
-        if liquid {
+        if layers.liquid {
             self.liquid.composite(&mut pass, &self.uniform);
         }
-        if style.style == DrawStyle::Picture {
+        if layers.pictures {
             self.pictures.draw(&mut pass, &self.uniform);
         }
     }
@@ -340,7 +298,7 @@ fn view_uniform(size: (u32, u32), tank: [f32; 2], style: &ViewStyle) -> ViewUnif
         outline: style.outline,
         tank,
         outline_width: style.outline_width,
-        solids_only: f32::from(u8::from(style.style != DrawStyle::Hexagons)),
+        solids_only: f32::from(u8::from(style.style.layers().liquid)),
         liquid: [SPLAT_RADII, EDGE.0, EDGE.1, style.highlight],
         screen: {
             let (fw, fh) = field_size(size);

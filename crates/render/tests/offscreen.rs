@@ -272,7 +272,7 @@ fn golden_images_of_each_style() {
         [w as f32 / 64.0, h as f32 / 64.0],
     );
     pipe.set_pictures(&gpu.device, &gpu.queue, (64, 64), &[slot], &mesh);
-    for style in DrawStyle::ALL {
+    for &style in DrawStyle::ALL {
         let img = target
             .render(&gpu, &mut pipe, [4.0, 3.0], &styled(style), &pool())
             .unwrap();

@@ -22,6 +22,8 @@ pub struct Registration {
     pub kind: SolverKind,
     /// Its name as `sph.solver` spells it.
     pub name: &'static str,
+    /// What it is, for the config reference.
+    pub about: &'static str,
     /// The `[sph.<section>]` its parameters live in.
     pub section: &'static str,
     /// The tunables it offers the panel.
@@ -34,6 +36,7 @@ pub struct Registration {
 const FLIP: Registration = Registration {
     kind: SolverKind::Flip,
     name: "flip",
+    about: "FLIP on the CPU: water at real gravity, incompressible",
     section: "flip",
     controls: solvers::flip::CONTROLS,
     make: Some(|| Box::new(solvers::flip::Flip::default())),
@@ -42,6 +45,7 @@ const FLIP: Registration = Registration {
 const GPU_FLIP: Registration = Registration {
     kind: SolverKind::GpuFlip,
     name: "gpu-flip",
+    about: "FLIP in compute shaders on the GPU; flip where there is none",
     section: "flip",
     controls: solvers::flip::CONTROLS,
     make: None,
@@ -50,6 +54,7 @@ const GPU_FLIP: Registration = Registration {
 const WCSPH: Registration = Registration {
     kind: SolverKind::Wcsph,
     name: "wcsph",
+    about: "the paper's weakly compressible SPH",
     section: "wcsph",
     controls: solvers::wcsph::CONTROLS,
     make: Some(|| Box::new(solvers::wcsph::Wcsph::default())),

@@ -8,7 +8,7 @@
 //! | `/rutsubo/clear` | | clears the tank |
 //! | `/rutsubo/mode` | `water`, `jelly` or `mixed` | material of the next bodies |
 //! | `/rutsubo/pause` | none (toggle), or 1 / 0, true / false | pauses or resumes |
-//! | `/rutsubo/style` | `liquid`, `picture` or `hexagons` | how the particles are drawn (`view.style`) |
+//! | `/rutsubo/style` | a style's name (`hexagons`, `liquid`, `picture`: [`render::DrawStyle`]) | how the particles are drawn (`view.style`) |
 //! | `/rutsubo/set` | key, value (or one `key=value` string) | any config key, validated as `--set` is |
 //!
 //! Bundles are opened. A malformed packet, an unknown address or a bad value
@@ -41,6 +41,7 @@ use std::net::SocketAddr;
 use std::time::{Duration, Instant};
 
 use crate::Error;
+use crate::config::reference::or_list;
 use crate::config::{ConfigError, Mode};
 use crate::show::frame::Show;
 
@@ -74,7 +75,7 @@ pub enum OscError {
         /// The message's address.
         address: String,
         /// What it takes.
-        takes: &'static str,
+        takes: std::borrow::Cow<'static, str>,
     },
     /// A mode that is none of the three.
     #[error("/rutsubo/mode {0:?}: expected water, jelly or mixed")]
@@ -120,9 +121,9 @@ fn collect(packet: OscPacket, out: &mut Vec<Command>) -> Result<(), OscError> {
 
 fn command(m: &OscMessage) -> Result<Command, OscError> {
     let args = &m.args;
-    let takes = |takes| OscError::Arguments {
+    let takes = |takes: &'static str| OscError::Arguments {
         address: m.addr.clone(),
-        takes,
+        takes: takes.into(),
     };
     let no_args = |c: Command| {
         if args.is_empty() {
@@ -152,7 +153,14 @@ fn command(m: &OscMessage) -> Result<Command, OscError> {
         },
         "/rutsubo/style" => match args.as_slice() {
             [OscType::String(s)] => Ok(Command::Set(format!("view.style={s}"))),
-            _ => Err(takes("one string: liquid, picture or hexagons")),
+            _ => Err(OscError::Arguments {
+                address: m.addr.clone(),
+                takes: format!(
+                    "one string: {}",
+                    or_list(render::DrawStyle::ALL.iter().map(|s| s.name().to_string()))
+                )
+                .into(),
+            }),
         },
         "/rutsubo/set" => match args.as_slice() {
             [OscType::String(kv)] if kv.contains('=') => Ok(Command::Set(kv.clone())),
@@ -314,7 +322,7 @@ mod tests {
         let err = parse(&packet("/rutsubo/style", vec![OscType::Int(2)])).unwrap_err();
         assert_eq!(
             err.to_string(),
-            "/rutsubo/style takes one string: liquid, picture or hexagons"
+            "/rutsubo/style takes one string: hexagons, liquid or picture"
         );
         let err = parse(&packet(
             "/rutsubo/mode",

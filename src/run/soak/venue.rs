@@ -43,16 +43,19 @@ const EDITS: &[(&str, &[&str])] = &[
 /// OSC messages the controller sends, as (address, arguments).
 fn messages() -> Vec<(&'static str, Vec<rosc::OscType>)> {
     use rosc::OscType::{Float, Int, String as Str};
-    vec![
+    let styles = render::DrawStyle::ALL
+        .iter()
+        .map(|s| ("/rutsubo/style", vec![Str(s.name().into())]));
+    let mut all = vec![
         ("/rutsubo/spawn", vec![]),
         ("/rutsubo/spawn", vec![Int(3)]),
         ("/rutsubo/clear", vec![]),
         ("/rutsubo/mode", vec![Str("water".into())]),
         ("/rutsubo/mode", vec![Str("jelly".into())]),
         ("/rutsubo/mode", vec![Str("lava".into())]),
-        ("/rutsubo/style", vec![Str("liquid".into())]),
-        ("/rutsubo/style", vec![Str("hexagons".into())]),
-        ("/rutsubo/style", vec![Str("picture".into())]),
+    ];
+    all.extend(styles);
+    all.extend([
         ("/rutsubo/set", vec![Str("view.highlight=0.3".into())]),
         (
             "/rutsubo/set",
@@ -66,7 +69,8 @@ fn messages() -> Vec<(&'static str, Vec<rosc::OscType>)> {
         ("/rutsubo/set", vec![Str("no.such.key=1".into())]),
         ("/rutsubo/pause", vec![Str("maybe".into())]),
         ("/rutsubo/launch", vec![]),
-    ]
+    ]);
+    all
 }
 
 /// What the venue did, for the soak's line.
