@@ -15,7 +15,7 @@ mod venue;
 
 use crate::io::driver::{Clock, Driver};
 use crate::{CaptureMode, Config, Error, Mode, Show};
-use render::{Gpu, Offscreen};
+use render::{Gpu, Offscreen, ParticlePipeline, TextOverlay};
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Instant;
 
@@ -189,41 +189,115 @@ fn count_panics() {
     });
 }
 
+/// The soak's offscreen drawing, where there is an adapter.
+struct Drawing {
+    gpu: Gpu,
+    pipeline: ParticlePipeline,
+    overlay: TextOverlay,
+    target: Offscreen,
+}
+
+impl Drawing {
+    /// An offscreen target of `size` pixels; `None` (said once) without an
+    /// adapter, unless one is required.
+    fn open(size: (u32, u32)) -> Result<Option<Self>, Error> {
+        match Gpu::headless() {
+            Ok(gpu) => Ok(Some(Self {
+                pipeline: Offscreen::pipeline(&gpu),
+                overlay: Offscreen::overlay(&gpu),
+                target: Offscreen::new(&gpu, size.0, size.1),
+                gpu,
+            })),
+            Err(e) if std::env::var_os(render::REQUIRE_GPU_ENV).is_some() => {
+                Err(Error::GpuRequired(e))
+            }
+            Err(e) => {
+                log::warn!("soak: {e}; running without rendering");
+                Ok(None)
+            }
+        }
+    }
+
+    /// Draws the show's frame `f` with its overlay and reads it back;
+    /// whether that worked (a failure is logged).
+    fn draw(&mut self, show: &Show, f: u64) -> bool {
+        let lines = show.overlay_lines();
+        self.overlay.set_text(&[&lines[0], &lines[1]], 1);
+        show.set_pictures(&self.gpu, &mut self.pipeline);
+        let tank = show.config().sph.tank;
+        let img = self.target.render_with_overlay(
+            &self.gpu,
+            &mut self.pipeline,
+            Some(&mut self.overlay),
+            [tank.width, tank.height],
+            &show.config().view,
+            show.instances(),
+        );
+        img.map_err(|e| log::error!("soak: frame {f}: {e}")).is_ok()
+    }
+}
+
+/// Adds to `report` the show's particles that are not finite or outside
+/// the tank this frame.
+fn check_particles(show: &Show, report: &mut SoakReport) {
+    let tank = show.config().sph.tank;
+    let (w, h) = (tank.width, tank.height);
+    let p = show.particles();
+    report.max_particles = report.max_particles.max(p.len());
+    report.nan += p
+        .pos()
+        .iter()
+        .zip(p.vel())
+        .filter(|(x, v)| !(x.is_finite() && v.is_finite()))
+        .count() as u64;
+    report.escaped += p
+        .pos()
+        .iter()
+        .filter(|x| x.is_finite() && !((0.0..=w).contains(&x.x) && (0.0..=h).contains(&x.y)))
+        .count() as u64;
+}
+
+/// The soak's frames, counted in show time.
+#[derive(Clone, Copy, Debug)]
+struct Schedule {
+    /// Frames to run.
+    frames: u64,
+    /// Frames a second.
+    second: u64,
+    /// Frames each mode runs before the next.
+    mode_frames: u64,
+    /// Frames of warm-up before the memory plateau is measured (the first
+    /// quarter of the run, at most two minutes of show time); it is
+    /// measured up to half-time.
+    warmup: u64,
+}
+
+impl Schedule {
+    fn new(frame_dt: f64, options: &SoakOptions) -> Self {
+        let frames = (options.minutes as f64 * 60.0 / frame_dt).round().max(1.0) as u64;
+        let second = ((1.0 / frame_dt).round() as u64).max(1);
+        Self {
+            frames,
+            second,
+            mode_frames: ((options.mode_period as f64 / frame_dt).round() as u64).max(1),
+            warmup: (frames / 4).min(120 * second),
+        }
+    }
+}
+
 /// Runs the soak on `config` (loaded with `sets` on top, which the venue's
 /// config edits keep); `Err` only when it cannot start (no adapter while one
 /// is required, no loopback socket, no temporary folder).
 pub fn run(config: Config, sets: &[String], options: SoakOptions) -> Result<SoakReport, Error> {
     count_panics();
     let panics_before = PANICS.load(Ordering::Relaxed);
-    let gpu = match Gpu::headless() {
-        Ok(g) => Some(g),
-        Err(e) if std::env::var_os(render::REQUIRE_GPU_ENV).is_some() => {
-            return Err(Error::GpuRequired(e));
-        }
-        Err(e) => {
-            log::warn!("soak: {e}; running without rendering");
-            None
-        }
-    };
-    let mut render = gpu.as_ref().map(|g| {
-        (
-            Offscreen::pipeline(g),
-            Offscreen::overlay(g),
-            Offscreen::new(g, options.size.0, options.size.1),
-        )
-    });
+    let mut drawing = Drawing::open(options.size)?;
     let frame_dt = config.show.frame_dt as f64;
-    let frames = (options.minutes as f64 * 60.0 / frame_dt).round().max(1.0) as u64;
-    let (w, h) = (config.sph.tank.width, config.sph.tank.height);
+    let plan = Schedule::new(frame_dt, &options);
     let (mut venue, (listener, watch)) = venue::Venue::open(&config, sets, options.seed)?;
     let source = Box::new(capture::DemoSource::default());
     let mut show = Show::new(config, source, None, CaptureMode::Thread);
     let modes = [Mode::Water, Mode::Jelly, Mode::Mixed];
-    let mode_frames = ((options.mode_period as f64 / frame_dt).round() as u64).max(1);
-    // The plateau is measured after the warm-up (the first quarter of the
-    // run, at most two minutes of show time) and up to half-time.
-    let second = ((1.0 / frame_dt).round() as u64).max(1);
-    let warmup = (frames / 4).min(120 * second);
     let mut report = SoakReport {
         rss_start_mb: rss_mb(),
         ..Default::default()
@@ -232,63 +306,38 @@ pub fn run(config: Config, sets: &[String], options: SoakOptions) -> Result<Soak
     let mut driver = Driver::new(Clock::Real(start))
         .with_osc(Some(listener))
         .with_watch(Some(watch));
-    for f in 0..frames {
+    for f in 0..plan.frames {
         if crate::quit_requested() {
             log::info!("soak: quit requested after {f} frames");
             break;
         }
-        show.set_mode(modes[(f / mode_frames) as usize % modes.len()]);
-        if venue.before_frame(f, second, &mut show) {
+        show.set_mode(modes[(f / plan.mode_frames) as usize % modes.len()]);
+        if venue.before_frame(f, plan.second, &mut show) {
             let said = driver.reload(&mut show, false);
             venue.reloaded(said.as_deref());
         }
         // A frame that panics is logged, and counted by the hook.
         driver.step(&mut show)?;
         report.frames += 1;
-        let p = show.particles();
-        report.max_particles = report.max_particles.max(p.len());
-        report.nan += p
-            .pos()
-            .iter()
-            .zip(p.vel())
-            .filter(|(x, v)| !(x.is_finite() && v.is_finite()))
-            .count() as u64;
-        report.escaped += p
-            .pos()
-            .iter()
-            .filter(|x| x.is_finite() && !((0.0..=w).contains(&x.x) && (0.0..=h).contains(&x.y)))
-            .count() as u64;
+        check_particles(&show, &mut report);
         let render_now =
             options.render_every > 0 && (f + 1).is_multiple_of(options.render_every as u64);
-        if let (Some(g), Some((pipeline, overlay, target))) = (&gpu, &mut render)
+        if let Some(drawing) = &mut drawing
             && render_now
+            && drawing.draw(&show, f)
         {
-            let lines = show.overlay_lines();
-            overlay.set_text(&[&lines[0], &lines[1]], 1);
-            show.set_pictures(g, pipeline);
-            let img = target.render_with_overlay(
-                g,
-                pipeline,
-                Some(overlay),
-                [w, h],
-                &show.config().view,
-                show.instances(),
-            );
-            match img {
-                Ok(_) => report.rendered += 1,
-                Err(e) => log::error!("soak: frame {f}: {e}"),
-            }
+            report.rendered += 1;
         }
         // Memory once a second of show time: reading /proc every frame
         // would be work in the loop being measured.
-        if f.is_multiple_of(second) {
+        if f.is_multiple_of(plan.second) {
             let rss = rss_mb();
             report.rss_max_mb = report.rss_max_mb.max(rss);
-            if f >= warmup && f <= frames / 2 {
+            if f >= plan.warmup && f <= plan.frames / 2 {
                 report.rss_plateau_mb = report.rss_plateau_mb.max(rss);
             }
         }
-        if f > 0 && f.is_multiple_of(600 * second) {
+        if f > 0 && f.is_multiple_of(600 * plan.second) {
             // Every ten minutes of show time, for long runs.
             log::info!(
                 "soak: {:.0} min: {}",
@@ -299,14 +348,20 @@ pub fn run(config: Config, sets: &[String], options: SoakOptions) -> Result<Soak
     }
     report.wall_s = start.elapsed().as_secs_f64();
     report.sim_minutes = report.frames as f64 * frame_dt / 60.0;
+    report.panics = PANICS.load(Ordering::Relaxed) - panics_before;
+    finish(&mut report, &mut show, &mut driver, &venue);
+    Ok(report)
+}
+
+/// Fills in what the show, the remote control and the venue counted over
+/// the run, once the packets still in flight had a moment to arrive.
+fn finish(report: &mut SoakReport, show: &mut Show, driver: &mut Driver, venue: &venue::Venue) {
     report.spawns = show.spawns();
     report.clears = show.clears();
     report.diverged = show.tank().counters().diverged;
-    report.panics = PANICS.load(Ordering::Relaxed) - panics_before;
     report.rss_end_mb = rss_mb();
-    // Packets still in flight get a moment to arrive and be answered.
     std::thread::sleep(std::time::Duration::from_millis(200));
-    driver.poll_osc(&mut show);
+    driver.poll_osc(show);
     let counts = venue.counts();
     (report.osc_sent, report.edits) = (counts.osc_sent, counts.edits);
     (report.reloads, report.reloads_refused) = (counts.reloads, counts.reloads_refused);
@@ -315,5 +370,4 @@ pub fn run(config: Config, sets: &[String], options: SoakOptions) -> Result<Soak
     }
     report.rss_max_mb = report.rss_max_mb.max(report.rss_end_mb);
     report.fps = report.frames as f64 / report.wall_s.max(1e-9);
-    Ok(report)
 }

@@ -53,6 +53,93 @@ fn header_reads(f: &Path) -> Result<(), image::ImageError> {
     Ok(())
 }
 
+/// A folder's frames: its `.png`/`.jpg`/`.jpeg` files in name order, those
+/// whose header does not read left out (named in a warning and added to
+/// `skipped`). The error is why the folder gives none.
+fn folder(path: &Path, skipped: &mut Vec<PathBuf>) -> Result<Frames, String> {
+    let mut files: Vec<PathBuf> = std::fs::read_dir(path)
+        .map_err(|e| format!("cannot list folder: {e}"))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| {
+            let ext = p
+                .extension()
+                .and_then(|e| e.to_str())
+                .map(str::to_ascii_lowercase);
+            matches!(ext.as_deref(), Some("png" | "jpg" | "jpeg"))
+        })
+        .collect();
+    files.sort();
+    if files.is_empty() {
+        return Err("folder holds no .png, .jpg or .jpeg frames".into());
+    }
+    files.retain(|f| match header_reads(f) {
+        Ok(()) => true,
+        Err(e) => {
+            log::warn!("skipping frame {}: {e}", f.display());
+            skipped.push(f.clone());
+            false
+        }
+    });
+    let bad = vec![false; files.len()];
+    Ok(Frames::Folder { files, bad })
+}
+
+/// A GIF's frames, decoded, up to [`MAX_GIF_BYTES`] in all; decoding stops
+/// (with a warning) at a corrupt or empty frame. The error is why the file
+/// is no readable GIF.
+fn gif(path: &Path) -> Result<Frames, String> {
+    let file = std::fs::File::open(path).map_err(|e| format!("cannot open: {e}"))?;
+    let mut decoder = image::codecs::gif::GifDecoder::new(std::io::BufReader::new(file))
+        .map_err(|e| format!("not a readable GIF: {e}"))?;
+    // A frame's own header may claim more than the picture: no frame may
+    // reserve more than the whole GIF may hold.
+    let mut limits = image::Limits::default();
+    limits.max_alloc = Some(MAX_GIF_BYTES as u64);
+    image::ImageDecoder::set_limits(&mut decoder, limits)
+        .map_err(|e| format!("not a readable GIF: {e}"))?;
+    // Each frame is decoded at the GIF's full size: a header that claims a
+    // huge picture must not reserve it (a 40-byte file claimed 43536 x
+    // 43690, 7.6 GB a frame).
+    let (w, h) = image::ImageDecoder::dimensions(&decoder);
+    if w as usize * h as usize * 4 > MAX_GIF_BYTES {
+        return Err(format!(
+            "a GIF of {w}x{h} is larger than {} MB a frame",
+            MAX_GIF_BYTES >> 20
+        ));
+    }
+    let mut frames = Vec::new();
+    let mut bytes = 0usize;
+    for frame in decoder.into_frames() {
+        let f = match frame {
+            Ok(f) => to_frame(image::DynamicImage::ImageRgba8(f.into_buffer())),
+            Err(e) => {
+                log::warn!("{}: stopping at a corrupt GIF frame: {e}", path.display());
+                break;
+            }
+        };
+        // A GIF of zero height or width has no picture to show.
+        if let Err(e) = f.validate() {
+            log::warn!(
+                "{}: stopping at a frame with no picture: {e}",
+                path.display()
+            );
+            break;
+        }
+        bytes += f.rgb.len();
+        if bytes > MAX_GIF_BYTES {
+            log::warn!(
+                "{}: playing the first {} frames; the rest would pass {} MB",
+                path.display(),
+                frames.len(),
+                MAX_GIF_BYTES >> 20
+            );
+            break;
+        }
+        frames.push(f);
+    }
+    Ok(Frames::Decoded(frames))
+}
+
 impl ImageSequence {
     /// Opens a folder of `.png`/`.jpg`/`.jpeg` files or a `.gif`. A missing
     /// path, an empty folder or one where no file reads is an error; an
@@ -68,84 +155,9 @@ impl ImageSequence {
         let meta = std::fs::metadata(path).map_err(|e| err(format!("cannot open: {e}")))?;
         let mut skipped = Vec::new();
         let frames = if meta.is_dir() {
-            let mut files: Vec<PathBuf> = std::fs::read_dir(path)
-                .map_err(|e| err(format!("cannot list folder: {e}")))?
-                .filter_map(|e| e.ok().map(|e| e.path()))
-                .filter(|p| {
-                    let ext = p
-                        .extension()
-                        .and_then(|e| e.to_str())
-                        .map(str::to_ascii_lowercase);
-                    matches!(ext.as_deref(), Some("png" | "jpg" | "jpeg"))
-                })
-                .collect();
-            files.sort();
-            if files.is_empty() {
-                return Err(err("folder holds no .png, .jpg or .jpeg frames".into()));
-            }
-            files.retain(|f| match header_reads(f) {
-                Ok(()) => true,
-                Err(e) => {
-                    log::warn!("skipping frame {}: {e}", f.display());
-                    skipped.push(f.clone());
-                    false
-                }
-            });
-            let bad = vec![false; files.len()];
-            Frames::Folder { files, bad }
+            folder(path, &mut skipped).map_err(err)?
         } else {
-            let file = std::fs::File::open(path).map_err(|e| err(format!("cannot open: {e}")))?;
-            let mut decoder = image::codecs::gif::GifDecoder::new(std::io::BufReader::new(file))
-                .map_err(|e| err(format!("not a readable GIF: {e}")))?;
-            // A frame's own header may claim more than the picture: no
-            // frame may reserve more than the whole GIF may hold.
-            let mut limits = image::Limits::default();
-            limits.max_alloc = Some(MAX_GIF_BYTES as u64);
-            image::ImageDecoder::set_limits(&mut decoder, limits)
-                .map_err(|e| err(format!("not a readable GIF: {e}")))?;
-            // Each frame is decoded at the GIF's full size: a header that
-            // claims a huge picture must not reserve it (a 40-byte file
-            // claimed 43536 x 43690, 7.6 GB a frame).
-            let (w, h) = image::ImageDecoder::dimensions(&decoder);
-            if w as usize * h as usize * 4 > MAX_GIF_BYTES {
-                return Err(err(format!(
-                    "a GIF of {w}x{h} is larger than {} MB a frame",
-                    MAX_GIF_BYTES >> 20
-                )));
-            }
-            let mut frames = Vec::new();
-            let mut bytes = 0usize;
-            for frame in decoder.into_frames() {
-                match frame {
-                    Ok(f) => {
-                        let f = to_frame(image::DynamicImage::ImageRgba8(f.into_buffer()));
-                        // A GIF of zero height or width has no picture to show.
-                        if let Err(e) = f.validate() {
-                            log::warn!(
-                                "{}: stopping at a frame with no picture: {e}",
-                                path.display()
-                            );
-                            break;
-                        }
-                        bytes += f.rgb.len();
-                        if bytes > MAX_GIF_BYTES {
-                            log::warn!(
-                                "{}: playing the first {} frames; the rest would pass {} MB",
-                                path.display(),
-                                frames.len(),
-                                MAX_GIF_BYTES >> 20
-                            );
-                            break;
-                        }
-                        frames.push(f);
-                    }
-                    Err(e) => {
-                        log::warn!("{}: stopping at a corrupt GIF frame: {e}", path.display());
-                        break;
-                    }
-                }
-            }
-            Frames::Decoded(frames)
+            gif(path).map_err(err)?
         };
         let seq = Self {
             name: path.display().to_string(),
