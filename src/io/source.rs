@@ -60,27 +60,64 @@ impl CameraRequest {
     }
 }
 
-/// The frame source named on the command line: `demo`, `camera[:N|:NAME]`,
-/// or a folder / GIF of frames. Falls back to the demo when a camera cannot
-/// be had, and says so.
+/// A frame source as the command line names it (`--source`). Each kind is
+/// declared here once: its spelling in [`Self::parse`] and its opening in
+/// [`Self::open`], both exhaustive, so a new kind does not compile until
+/// both know it. The source itself is a [`capture::FrameSource`] in the
+/// capture crate, a file of its own.
+#[derive(Clone, Debug, PartialEq)]
+pub enum SourceSpec {
+    /// `demo`: the built-in drawn visitors.
+    Demo,
+    /// `camera`, `camera:N` or `camera:NAME`.
+    Camera(CameraRequest),
+    /// Anything else: a folder of `.png`/`.jpg` frames or a `.gif`.
+    Files(std::path::PathBuf),
+}
+
+impl SourceSpec {
+    /// What `--source` takes, for its help.
+    pub const HELP: &str =
+        "`camera`, `camera:N`, `camera:NAME`, `demo`, or a folder / GIF of frames";
+
+    /// The source `spec` names; a camera asked for in `camera` (width,
+    /// height, frames a second).
+    pub fn parse(spec: &str, camera: (u32, u32, u32)) -> Result<Self, Error> {
+        if spec == "demo" {
+            Ok(Self::Demo)
+        } else if spec.starts_with("camera") {
+            CameraRequest::parse(spec, (camera.0, camera.1), camera.2).map(Self::Camera)
+        } else {
+            Ok(Self::Files(spec.into()))
+        }
+    }
+
+    /// Opens it, frames of a sequence played at `fps`; whether it is live
+    /// (a camera or files, not the demo). A camera that cannot be had falls
+    /// back to the demo, and says so.
+    pub fn open(&self, fps: f64) -> Result<(Box<dyn capture::FrameSource>, bool), Error> {
+        let demo = || Box::new(capture::DemoSource::default()) as Box<dyn capture::FrameSource>;
+        match self {
+            Self::Demo => Ok((demo(), false)),
+            Self::Camera(request) => Ok(open_camera(request).unwrap_or_else(|why| {
+                log::warn!("{why}: running on the built-in demo source");
+                (demo(), false)
+            })),
+            Self::Files(path) => {
+                let seq = capture::ImageSequence::open(path, fps)?;
+                Ok((Box::new(seq), true))
+            }
+        }
+    }
+}
+
+/// The frame source named on the command line ([`SourceSpec`]), opened.
 pub fn open_source(
     spec: &str,
     fps: f64,
     camera: (u32, u32, u32),
 ) -> Result<(Box<dyn capture::FrameSource>, bool), Error> {
-    let demo = || Box::new(capture::DemoSource::default()) as Box<dyn capture::FrameSource>;
-    if spec == "demo" {
-        return Ok((demo(), false));
-    }
-    if spec.starts_with("camera") {
-        let request = CameraRequest::parse(spec, (camera.0, camera.1), camera.2)?;
-        return Ok(open_camera(&request).unwrap_or_else(|why| {
-            log::warn!("{why}: running on the built-in demo source");
-            (demo(), false)
-        }));
-    }
-    let seq = capture::ImageSequence::open(std::path::Path::new(spec), fps)?;
-    Ok((Box::new(seq), true))
+    SourceSpec::parse(spec, camera)?.open(fps)
 }
 
 fn open_camera(r: &CameraRequest) -> Result<(Box<dyn capture::FrameSource>, bool), Error> {
