@@ -1,9 +1,13 @@
 //! FLIP in wgpu compute shaders, behind sph-core's solver seam
 //! ([`sph_core::Method`]): `sph.solver = "gpu-flip"`, or `"auto"` on a
-//! hardware adapter. The same physics as sph-core's CPU FLIP (MAC grid,
-//! transfers both ways, a pressure solve to the same tolerance, drift
-//! compensation, separation, walls, the moving solid, couplings such as the
-//! springs of jelly), in WGSL under `shaders/`.
+//! hardware adapter. FLIP after sph-core's CPU FLIP (MAC grid, transfers
+//! both ways, a pressure solve to the same tolerance, drift compensation,
+//! separation, walls, the moving solid, couplings such as the springs of
+//! jelly), in WGSL under `shaders/`. It is not yet the same physics: it has
+//! no depth damping, ties every solid face to the air (the CPU only those
+//! of closed pockets), runs the walls, the guard and the solid's push-out
+//! once a frame (the CPU every substep), moves the jelly from the end of
+//! the transfer rather than from before it, and tunes its multigrid apart.
 //!
 //! Guarantees: the same inputs give the same bits on the same adapter and
 //! driver, run after run (the transfer to the grid sums in fixed-point
