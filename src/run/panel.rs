@@ -159,22 +159,26 @@ impl Panel {
         // Kept until a frame that reached the screen uploaded them.
         self.textures.append(output.textures_delta);
         self.unsaved.note(&before, &draft);
-        match action {
-            Some(Action::Save) => self.save(&draft),
+        let wanted = match action {
+            Some(Action::Save) => {
+                self.save(&draft);
+                own_edits(&before, &draft, show.config())
+            }
             Some(Action::Revert) => {
                 draft = self.saved.clone();
                 self.unsaved = Unsaved::default();
+                Ok(draft.clone())
             }
-            None => {}
-        }
-        if draft != *show.config() {
-            match draft.validate() {
-                Ok(()) => {
-                    show.apply_config(draft.clone());
-                    self.applied += 1;
-                }
-                Err(e) => self.message = Some((e.to_string(), Instant::now())),
+            None => own_edits(&before, &draft, show.config()),
+        };
+        match wanted.and_then(|c| c.validate().map(|()| c)) {
+            Ok(wanted) if wanted != *show.config() => {
+                show.apply_config(wanted.clone());
+                self.applied += 1;
+                draft = wanted;
             }
+            Ok(_) => {}
+            Err(e) => self.message = Some((e.to_string(), Instant::now())),
         }
         self.draft = draft;
     }
@@ -258,6 +262,17 @@ impl Unsaved {
         let before = self.before.applied_to(now)?;
         ConfigChanges::between(&before, now)
     }
+}
+
+/// The show's configuration `now` with only what the panel's widgets changed
+/// this frame (`before` to `after`) applied: a key, an OSC command or a
+/// reload that changed something else meanwhile (during a slider's drag,
+/// when the panel's draft is not refreshed) is kept, not undone.
+fn own_edits(before: &Config, after: &Config, now: &Config) -> Result<Config, ConfigError> {
+    if before == after {
+        return Ok(now.clone());
+    }
+    ConfigChanges::between(before, after)?.applied_to(now)
 }
 
 /// Writes the changes `unsaved` holds, as they are in `config`, into the
@@ -379,6 +394,23 @@ fn widgets(ui: &mut egui::Ui, c: &mut Config) -> egui::Response {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A slider dragged while a key changed the mode and OSC the style: the
+    /// show takes the slider's value and keeps the other two.
+    #[test]
+    fn the_panel_applies_only_what_its_widgets_changed() {
+        let before = Config::default();
+        let mut after = before.clone();
+        after.view.highlight = 0.7;
+        let mut now = before.clone();
+        now.show.mode = crate::Mode::Jelly;
+        now.view.style = render::DrawStyle::Hexagons;
+        let applied = own_edits(&before, &after, &now).unwrap();
+        assert_eq!(applied.view.highlight, 0.7);
+        assert_eq!(applied.show.mode, crate::Mode::Jelly);
+        assert_eq!(applied.view.style, render::DrawStyle::Hexagons);
+        assert_eq!(own_edits(&before, &before, &now).unwrap(), now);
+    }
 
     /// A config file as a technician keeps it: comments, a key the panel
     /// does not show, a section the panel leaves alone.
