@@ -403,11 +403,11 @@ mod tests {
         let mut after = before.clone();
         after.view.highlight = 0.7;
         let mut now = before.clone();
-        now.show.mode = crate::Mode::Jelly;
+        now.show.mode = crate::Mode::Water;
         now.view.style = render::DrawStyle::Hexagons;
         let applied = own_edits(&before, &after, &now).unwrap();
         assert_eq!(applied.view.highlight, 0.7);
-        assert_eq!(applied.show.mode, crate::Mode::Jelly);
+        assert_eq!(applied.show.mode, crate::Mode::Water);
         assert_eq!(applied.view.style, render::DrawStyle::Hexagons);
         assert_eq!(own_edits(&before, &before, &now).unwrap(), now);
     }

@@ -248,146 +248,32 @@ impl Grid {
     fn sort_into_cells(&mut self, from_last: bool) {
         let cells = self.nx * self.ny;
         let n = self.cell_of.len();
-        let (by_index, sc) = (&self.cell_of, &mut self.scratch);
+        let sc = &mut self.scratch;
         // The input's cells, and the particle at each input position.
         let (cell_of, labels) = if from_last {
-            (&self.last_order_cells, Some(&self.last_order))
+            (&self.last_order_cells[..], Some(&self.last_order[..]))
         } else {
-            (by_index, None)
+            (&self.cell_of[..], None)
         };
-        sc.blocks.clear();
-        sc.blocks.par_extend(cell_of.par_chunks(BLOCK).map(|b| {
-            b.iter()
-                .fold((u32::MAX, 0), |(lo, hi), &c| (lo.min(c), hi.max(c)))
-        }));
-        // Only the cells from the lowest occupied to the highest are counted
-        // and placed; the starts of those below are 0 and of those above n,
-        // a fill (in a tank that is mostly air, most of its cells).
-        let (lowest, highest) = sc
-            .blocks
-            .iter()
-            .fold((u32::MAX, 0), |(lo, hi), b| (lo.min(b.0), hi.max(b.1)));
-        let occupied = if n == 0 { 0..0 } else { lowest..highest + 1 };
-        // Cut those cells so that each task gets about as many positions
-        // (any cut gives the same result). Where the input is nearly in cell
-        // order (its blocks' spans add up to little more than the occupied
-        // range), it cuts evenly where it is cut evenly; otherwise (FLIP's
-        // particle order in a stirred tank) a sorted sample of its cells
-        // gives the cut.
-        let tasks = rayon::current_num_threads().clamp(1, 16).min(n / BLOCK + 1);
-        let ordered = || {
-            let spans: u64 = sc.blocks.iter().map(|b| u64::from(b.1 - b.0)).sum();
-            spans <= 4 * u64::from(occupied.end - occupied.start) + sc.blocks.len() as u64
+        let input = SortInput {
+            cell_of,
+            labels,
+            by_index: &self.cell_of,
         };
-        let unordered = tasks > 1 && !ordered();
-        sc.samples.clear();
-        if unordered {
-            sc.samples.extend(cell_of.iter().step_by(SAMPLE));
-            sc.samples.sort_unstable();
-        }
-        sc.splits.clear();
-        sc.splits.push(occupied.start);
-        for t in 1..tasks {
-            let at = if sc.samples.is_empty() {
-                cell_of[t * n / tasks]
-            } else {
-                sc.samples[t * sc.samples.len() / tasks]
-            };
-            sc.splits.push(at.max(sc.splits[t - 1]));
-        }
-        sc.splits.push(occupied.end);
+        let occupied = sc.note_blocks(cell_of);
+        sc.cut(cell_of, occupied.clone());
         self.cell_start.resize(cells + 1, 0);
-        let (first, last) = (occupied.start as usize, occupied.end as usize);
-        // Below the occupied cells the starts are 0, from their end on n:
-        // written only where the last sort left something else (the cells
-        // it had occupied, or all where it sorted another shape or count).
-        let before = match &sc.filled {
-            (c, was, m) if (*c, *m) == (cells, n) => was.clone(),
-            _ => 0..cells + 1,
-        };
-        if before.start < first {
-            self.cell_start[before.start..first].fill(0);
-        }
-        if last < before.end {
-            self.cell_start[last..before.end].fill(n as u32);
-        }
-        sc.filled = (cells, first..last, n);
-        sc.offsets.clear();
-        sc.offsets.resize(tasks + 1, 0);
-        // Count each task's cells, as starts within the task.
-        let (blocks, splits) = (&sc.blocks, &sc.splits);
-        let count = |t: usize, starts: &mut [u32]| {
-            let lo = splits[t];
-            starts.fill(0);
-            for_each_run(cell_of, blocks, lo..splits[t + 1], |c, run| {
-                starts[(c - lo) as usize] += run.len() as u32;
-            });
-            let mut sum = 0;
-            for s in starts {
-                (*s, sum) = (sum, sum + *s);
-            }
-            sum
-        };
-        for_each_task(
-            0..tasks,
-            (&mut self.cell_start[first..last], &mut sc.offsets[1..]),
-            &|(starts, totals): (&mut [u32], &mut [u32]), first, mid| {
-                let (s0, s1) = starts.split_at_mut((splits[mid] - splits[first]) as usize);
-                let (t0, t1) = totals.split_at_mut(mid - first);
-                ((s0, t0), (s1, t1))
-            },
-            &|t, (starts, totals)| totals[0] = count(t, starts),
-        );
-        for t in 0..tasks {
-            sc.offsets[t + 1] += sc.offsets[t];
-        }
-        // Place each task's particles.
+        let occupied = occupied.start as usize..occupied.end as usize;
+        sc.fill_unoccupied(&mut self.cell_start, occupied.clone(), n);
+        sc.count(cell_of, &mut self.cell_start[occupied.clone()]);
         self.order.resize(n, 0);
         self.sorted_cell.resize(n, 0);
         sc.cursor.resize(cells, 0);
-        let offsets = &sc.offsets;
-        let place = |t: usize, parts: Parts| {
-            let (lo, first) = (splits[t], offsets[t]);
-            for s in parts.starts.iter_mut() {
-                *s += first;
-            }
-            parts.cursor.copy_from_slice(parts.starts);
-            for_each_run(cell_of, blocks, lo..splits[t + 1], |c, run| {
-                let next = &mut parts.cursor[(c - lo) as usize];
-                let k = (*next - first) as usize;
-                let len = run.len();
-                let slots = &mut parts.order[k..k + len];
-                match labels {
-                    Some(labels) => slots.copy_from_slice(&labels[run]),
-                    None => {
-                        for (slot, i) in slots.iter_mut().zip(run) {
-                            *slot = i as u32;
-                        }
-                    }
-                }
-                *next += len as u32;
-            });
-            // Each position's cell, read through the order in one stream
-            // (filled run by run, a short run cost a call to `memset`).
-            for (cell, &i) in parts.cells.iter_mut().zip(&*parts.order) {
-                *cell = by_index[i as usize];
-            }
-        };
-        for_each_task(
-            0..tasks,
-            Parts {
-                starts: &mut self.cell_start[first..last],
-                cursor: &mut sc.cursor[..last - first],
-                order: &mut self.order,
-                cells: &mut self.sorted_cell,
-            },
-            &|parts: Parts, first, mid| {
-                parts.split_at(
-                    (splits[mid] - splits[first]) as usize,
-                    (offsets[mid] - offsets[first]) as usize,
-                )
-            },
-            &place,
+        sc.place(
+            input,
+            &mut self.cell_start[occupied],
+            &mut self.order,
+            &mut self.sorted_cell,
         );
     }
 
@@ -457,6 +343,145 @@ impl Grid {
                 }
             }
         }
+    }
+}
+
+impl SortScratch {
+    /// Notes the lowest and highest cell of each block of the input's cells
+    /// `cell_of`; returns the occupied cells, from the lowest to the highest
+    /// (none without positions).
+    fn note_blocks(&mut self, cell_of: &[u32]) -> Range<u32> {
+        self.blocks.clear();
+        self.blocks.par_extend(cell_of.par_chunks(BLOCK).map(|b| {
+            b.iter()
+                .fold((u32::MAX, 0), |(lo, hi), &c| (lo.min(c), hi.max(c)))
+        }));
+        // Only the cells from the lowest occupied to the highest are counted
+        // and placed; the starts of those below are 0 and of those above n,
+        // a fill (in a tank that is mostly air, most of its cells).
+        let (lowest, highest) = self
+            .blocks
+            .iter()
+            .fold((u32::MAX, 0), |(lo, hi), b| (lo.min(b.0), hi.max(b.1)));
+        if cell_of.is_empty() {
+            0..0
+        } else {
+            lowest..highest + 1
+        }
+    }
+
+    /// Cuts the `occupied` cells into `splits`, one range of cells a task, so
+    /// that each task gets about as many of the input positions `cell_of`.
+    fn cut(&mut self, cell_of: &[u32], occupied: Range<u32>) {
+        let n = cell_of.len();
+        // Any cut gives the same result. Where the input is nearly in cell
+        // order (its blocks' spans add up to little more than the occupied
+        // range), it cuts evenly where it is cut evenly; otherwise (FLIP's
+        // particle order in a stirred tank) a sorted sample of its cells
+        // gives the cut.
+        let tasks = rayon::current_num_threads().clamp(1, 16).min(n / BLOCK + 1);
+        let ordered = || {
+            let spans: u64 = self.blocks.iter().map(|b| u64::from(b.1 - b.0)).sum();
+            spans <= 4 * u64::from(occupied.end - occupied.start) + self.blocks.len() as u64
+        };
+        let unordered = tasks > 1 && !ordered();
+        self.samples.clear();
+        if unordered {
+            self.samples.extend(cell_of.iter().step_by(SAMPLE));
+            self.samples.sort_unstable();
+        }
+        self.splits.clear();
+        self.splits.push(occupied.start);
+        for t in 1..tasks {
+            let at = if self.samples.is_empty() {
+                cell_of[t * n / tasks]
+            } else {
+                self.samples[t * self.samples.len() / tasks]
+            };
+            self.splits.push(at.max(self.splits[t - 1]));
+        }
+        self.splits.push(occupied.end);
+    }
+
+    /// How many tasks the last [`Self::cut`] made.
+    fn tasks(&self) -> usize {
+        self.splits.len() - 1
+    }
+
+    /// Sets the starts (`cell_start`, one a cell and one more) of the cells
+    /// below `occupied` to 0 and from its end on to `n`, the count of
+    /// particles, and notes what it leaves for the next sort.
+    fn fill_unoccupied(&mut self, cell_start: &mut [u32], occupied: Range<usize>, n: usize) {
+        let cells = cell_start.len() - 1;
+        let (first, last) = (occupied.start, occupied.end);
+        // Written only where the last sort left something else (the cells
+        // it had occupied, or all where it sorted another shape or count).
+        let before = match &self.filled {
+            (c, was, m) if (*c, *m) == (cells, n) => was.clone(),
+            _ => 0..cells + 1,
+        };
+        if before.start < first {
+            cell_start[before.start..first].fill(0);
+        }
+        if last < before.end {
+            cell_start[last..before.end].fill(n as u32);
+        }
+        self.filled = (cells, occupied, n);
+    }
+
+    /// Counts each task's cells of the input `cell_of` into `starts` (of the
+    /// occupied cells), as starts within the task, and each task's first
+    /// sorted position into `offsets`.
+    fn count(&mut self, cell_of: &[u32], starts: &mut [u32]) {
+        let tasks = self.tasks();
+        self.offsets.clear();
+        self.offsets.resize(tasks + 1, 0);
+        let (blocks, splits) = (&self.blocks, &self.splits);
+        for_each_task(
+            0..tasks,
+            (starts, &mut self.offsets[1..]),
+            &|(starts, totals): (&mut [u32], &mut [u32]), first, mid| {
+                let (s0, s1) = starts.split_at_mut((splits[mid] - splits[first]) as usize);
+                let (t0, t1) = totals.split_at_mut(mid - first);
+                ((s0, t0), (s1, t1))
+            },
+            &|t, (starts, totals)| {
+                totals[0] = count_cells(cell_of, blocks, splits[t]..splits[t + 1], starts);
+            },
+        );
+        for t in 0..tasks {
+            self.offsets[t + 1] += self.offsets[t];
+        }
+    }
+
+    /// Places each task's particles: makes the counted `starts` (of the
+    /// occupied cells) sorted positions, and writes the particle into
+    /// `order` and its cell into `sorted_cell` at each sorted position.
+    fn place(
+        &mut self,
+        input: SortInput<'_>,
+        starts: &mut [u32],
+        order: &mut [u32],
+        sorted_cell: &mut [u32],
+    ) {
+        let tasks = self.tasks();
+        let (blocks, splits, offsets) = (&self.blocks, &self.splits, &self.offsets);
+        for_each_task(
+            0..tasks,
+            Parts {
+                cursor: &mut self.cursor[..starts.len()],
+                starts,
+                order,
+                cells: sorted_cell,
+            },
+            &|parts: Parts, first, mid| {
+                parts.split_at(
+                    (splits[mid] - splits[first]) as usize,
+                    (offsets[mid] - offsets[first]) as usize,
+                )
+            },
+            &|t, parts| place_cells(input, blocks, splits[t]..splits[t + 1], offsets[t], parts),
+        );
     }
 }
 
@@ -560,6 +585,73 @@ fn run_starts(cell_of: &[u32], span: Range<usize>) -> u64 {
         }
     }
     bits
+}
+
+/// What the sort reads: the input's cells, the particle at each input
+/// position (`None`: the position is the particle), and the cell of each
+/// particle by index.
+#[derive(Clone, Copy)]
+struct SortInput<'a> {
+    cell_of: &'a [u32],
+    labels: Option<&'a [u32]>,
+    by_index: &'a [u32],
+}
+
+/// Counts the input positions of each of the cells `cells` into `starts`,
+/// makes the counts starts from the first of those cells, and returns how
+/// many positions they hold (one task of the sort's count).
+fn count_cells(
+    cell_of: &[u32],
+    blocks: &[(u32, u32)],
+    cells: Range<u32>,
+    starts: &mut [u32],
+) -> u32 {
+    let lo = cells.start;
+    starts.fill(0);
+    for_each_run(cell_of, blocks, cells, |c, run| {
+        starts[(c - lo) as usize] += run.len() as u32;
+    });
+    let mut sum = 0;
+    for s in starts {
+        (*s, sum) = (sum, sum + *s);
+    }
+    sum
+}
+
+/// Places the particles of the cells `cells`, whose sorted positions begin
+/// at `first`, into `parts` (one task of the sort's placing).
+fn place_cells(
+    input: SortInput<'_>,
+    blocks: &[(u32, u32)],
+    cells: Range<u32>,
+    first: u32,
+    parts: Parts,
+) {
+    let lo = cells.start;
+    for s in parts.starts.iter_mut() {
+        *s += first;
+    }
+    parts.cursor.copy_from_slice(parts.starts);
+    for_each_run(input.cell_of, blocks, cells, |c, run| {
+        let next = &mut parts.cursor[(c - lo) as usize];
+        let k = (*next - first) as usize;
+        let len = run.len();
+        let slots = &mut parts.order[k..k + len];
+        match input.labels {
+            Some(labels) => slots.copy_from_slice(&labels[run]),
+            None => {
+                for (slot, i) in slots.iter_mut().zip(run) {
+                    *slot = i as u32;
+                }
+            }
+        }
+        *next += len as u32;
+    });
+    // Each position's cell, read through the order in one stream (filled
+    // run by run, a short run cost a call to `memset`).
+    for (cell, &i) in parts.cells.iter_mut().zip(&*parts.order) {
+        *cell = input.by_index[i as usize];
+    }
 }
 
 /// Calls `f(t, share)` for the tasks `tasks` in parallel (by halves, with

@@ -5,6 +5,7 @@
 
 use glam::Vec2;
 use serde::{Deserialize, Serialize};
+use std::ops::RangeInclusive;
 
 use crate::kernels::KernelNorm;
 use crate::material::{Material, MaterialProps};
@@ -325,173 +326,212 @@ pub fn check(
     }
 }
 
+/// One rule of [`Params::validate`], as [`check`]'s arguments: the key, its
+/// value, whether the value passes, and what it must be.
+type Rule = (&'static str, f32, bool, &'static str);
+
+/// [`check`] of each rule in turn: the first that fails is the error.
+fn check_all(rules: &[Rule]) -> Result<(), ParamError> {
+    rules
+        .iter()
+        .try_for_each(|&(key, value, ok, reason)| check(key, value, ok, reason))
+}
+
+/// The rule that `value` is finite, which [`check`] asks of every value.
+fn finite(key: &'static str, value: f32, reason: &'static str) -> Rule {
+    (key, value, true, reason)
+}
+
+/// The rule that `value` is greater than zero.
+fn positive(key: &'static str, value: f32, reason: &'static str) -> Rule {
+    (key, value, value > 0.0, reason)
+}
+
+/// The rule that `value` is zero or greater.
+fn not_negative(key: &'static str, value: f32, reason: &'static str) -> Rule {
+    (key, value, value >= 0.0, reason)
+}
+
+/// The rule that `value` lies in `range`.
+fn within(key: &'static str, value: f32, range: RangeInclusive<f32>, reason: &'static str) -> Rule {
+    (key, value, range.contains(&value), reason)
+}
+
+/// The rule that `value` is a fraction, in 0..=1.
+fn fraction(key: &'static str, value: f32) -> Rule {
+    within(key, value, 0.0..=1.0, "must lie in 0..=1")
+}
+
+/// The rule that `value` lies in (0, `max`].
+fn positive_up_to(key: &'static str, value: f32, max: f32, reason: &'static str) -> Rule {
+    (key, value, value > 0.0 && value <= max, reason)
+}
+
+/// The rule that the count `value` lies in `range`.
+fn count_within(
+    key: &'static str,
+    value: u32,
+    range: RangeInclusive<u32>,
+    reason: &'static str,
+) -> Rule {
+    (key, value as f32, range.contains(&value), reason)
+}
+
 impl Params {
     /// Checks every value; the first bad one is named in the error.
     pub fn validate(&self) -> Result<(), ParamError> {
-        let p = self;
-        check(
-            "sph.tank.width",
-            p.tank.width,
-            p.tank.width > 0.0,
-            "must be a positive length in metres",
-        )?;
-        check(
-            "sph.tank.height",
-            p.tank.height,
-            p.tank.height > 0.0,
-            "must be a positive length in metres",
-        )?;
-        check(
-            "sph.particle_spacing",
-            p.particle_spacing,
-            p.particle_spacing > 0.0,
-            "must be positive [m]",
-        )?;
-        check(
-            "sph.support_radius",
-            p.support_radius,
-            p.support_radius >= p.particle_spacing && p.support_radius <= 4.0 * p.particle_spacing,
-            "must lie between 1 and 4 times sph.particle_spacing [m]",
-        )?;
-        let cells =
-            (p.tank.width / p.support_radius) as f64 * (p.tank.height / p.support_radius) as f64;
-        // Name the side that is out of proportion.
-        let (side, value) = if p.tank.height > p.tank.width {
-            ("sph.tank.height", p.tank.height)
+        check_all(&self.shared_rules())?;
+        check_all(&self.damping_and_limit_rules())?;
+        check_all(&self.wcsph_rules())?;
+        check_all(&self.flip_rules())
+    }
+
+    /// The rules of what every solver shares: the tank, the particles, the
+    /// kernel and its grid, gravity and the walls.
+    fn shared_rules(&self) -> [Rule; 9] {
+        let (spacing, radius) = (self.particle_spacing, self.support_radius);
+        let (side, length) = self.longer_side();
+        [
+            positive(
+                "sph.tank.width",
+                self.tank.width,
+                "must be a positive length in metres",
+            ),
+            positive(
+                "sph.tank.height",
+                self.tank.height,
+                "must be a positive length in metres",
+            ),
+            positive("sph.particle_spacing", spacing, "must be positive [m]"),
+            (
+                "sph.support_radius",
+                radius,
+                radius >= spacing && radius <= 4.0 * spacing,
+                "must lie between 1 and 4 times sph.particle_spacing [m]",
+            ),
+            (
+                side,
+                length,
+                self.cells_of_edge(radius) <= 64.0e6,
+                "tank too large for the support radius (more than 64 million grid cells)",
+            ),
+            positive(
+                "sph.rest_density",
+                self.rest_density,
+                "must be positive [kg/m²]",
+            ),
+            finite("sph.gravity.x", self.gravity.x, "must be finite [m/s²]"),
+            finite("sph.gravity.y", self.gravity.y, "must be finite [m/s²]"),
+            fraction("sph.wall_friction", self.wall_friction),
+        ]
+    }
+
+    /// The rules of deep-water damping, of substepping and of the speed limit.
+    fn damping_and_limit_rules(&self) -> [Rule; 5] {
+        let d = &self.depth_damping;
+        [
+            not_negative(
+                "sph.depth_damping.start_depth",
+                d.start_depth,
+                "must be zero or positive [m]",
+            ),
+            (
+                "sph.depth_damping.full_depth",
+                d.full_depth,
+                d.full_depth > d.start_depth,
+                "must be greater than depth_damping.start_depth [m]",
+            ),
+            positive(
+                "sph.depth_damping.half_life",
+                d.half_life,
+                "must be positive [s]",
+            ),
+            count_within(
+                "sph.time_stepping.max_substeps",
+                self.time_stepping.max_substeps,
+                1..=1000,
+                "must lie in 1..=1000",
+            ),
+            positive("sph.max_speed", self.max_speed, "must be positive [m/s]"),
+        ]
+    }
+
+    /// The rules of the WCSPH section.
+    fn wcsph_rules(&self) -> [Rule; 3] {
+        let w = &self.wcsph;
+        [
+            positive(
+                "sph.wcsph.pressure_stiffness",
+                w.pressure_stiffness,
+                "must be positive [m²/s²]",
+            ),
+            positive_up_to("sph.wcsph.cfl", w.cfl, 1.0, "must lie in (0, 1]"),
+            not_negative(
+                "sph.wcsph.viscosity",
+                w.viscosity,
+                "must be zero or positive [kg/s]",
+            ),
+        ]
+    }
+
+    /// The rules of the FLIP section.
+    fn flip_rules(&self) -> [Rule; 9] {
+        let f = &self.flip;
+        // Named like the kernel grid's rule: the tank side, with the cell
+        // size in the reason, so a tank set too large is named as such.
+        let (side, length) = self.longer_side();
+        let pressure_cells = self.cells_of_edge(f.cell_size * self.particle_spacing);
+        [
+            within(
+                "sph.flip.cell_size",
+                f.cell_size,
+                1.0..=4.0,
+                "must lie in 1..=4 particle spacings",
+            ),
+            (
+                side,
+                length,
+                pressure_cells <= 16.0e6,
+                "tank too large for sph.flip.cell_size (more than 16 million pressure cells)",
+            ),
+            fraction("sph.flip.flip_ratio", f.flip_ratio),
+            positive_up_to("sph.flip.cfl", f.cfl, 5.0, "must lie in (0, 5] grid cells"),
+            positive_up_to(
+                "sph.flip.pressure_tolerance",
+                f.pressure_tolerance,
+                0.1,
+                "must lie in (0, 0.1]",
+            ),
+            count_within(
+                "sph.flip.max_iterations",
+                f.max_iterations,
+                1..=10_000,
+                "must lie in 1..=10000",
+            ),
+            fraction("sph.flip.drift_compensation", f.drift_compensation),
+            fraction("sph.flip.separation", f.separation),
+            within(
+                "sph.flip.jelly_density",
+                f.jelly_density,
+                0.2..=5.0,
+                "must lie in 0.2..=5 (times the rest density of water)",
+            ),
+        ]
+    }
+
+    /// The key and length [m] of the tank's longer side (the width when
+    /// they are equal): the side that a rule on the tank's cell count names.
+    fn longer_side(&self) -> (&'static str, f32) {
+        if self.tank.height > self.tank.width {
+            ("sph.tank.height", self.tank.height)
         } else {
-            ("sph.tank.width", p.tank.width)
-        };
-        check(
-            side,
-            value,
-            cells <= 64.0e6,
-            "tank too large for the support radius (more than 64 million grid cells)",
-        )?;
-        check(
-            "sph.rest_density",
-            p.rest_density,
-            p.rest_density > 0.0,
-            "must be positive [kg/m²]",
-        )?;
-        check("sph.gravity.x", p.gravity.x, true, "must be finite [m/s²]")?;
-        check("sph.gravity.y", p.gravity.y, true, "must be finite [m/s²]")?;
-        check(
-            "sph.wall_friction",
-            p.wall_friction,
-            (0.0..=1.0).contains(&p.wall_friction),
-            "must lie in 0..=1",
-        )?;
-        let d = &p.depth_damping;
-        check(
-            "sph.depth_damping.start_depth",
-            d.start_depth,
-            d.start_depth >= 0.0,
-            "must be zero or positive [m]",
-        )?;
-        check(
-            "sph.depth_damping.full_depth",
-            d.full_depth,
-            d.full_depth > d.start_depth,
-            "must be greater than depth_damping.start_depth [m]",
-        )?;
-        check(
-            "sph.depth_damping.half_life",
-            d.half_life,
-            d.half_life > 0.0,
-            "must be positive [s]",
-        )?;
-        let t = &p.time_stepping;
-        check(
-            "sph.time_stepping.max_substeps",
-            t.max_substeps as f32,
-            (1..=1000).contains(&t.max_substeps),
-            "must lie in 1..=1000",
-        )?;
-        check(
-            "sph.max_speed",
-            p.max_speed,
-            p.max_speed > 0.0,
-            "must be positive [m/s]",
-        )?;
-        let w = &p.wcsph;
-        check(
-            "sph.wcsph.pressure_stiffness",
-            w.pressure_stiffness,
-            w.pressure_stiffness > 0.0,
-            "must be positive [m²/s²]",
-        )?;
-        check(
-            "sph.wcsph.cfl",
-            w.cfl,
-            w.cfl > 0.0 && w.cfl <= 1.0,
-            "must lie in (0, 1]",
-        )?;
-        check(
-            "sph.wcsph.viscosity",
-            w.viscosity,
-            w.viscosity >= 0.0,
-            "must be zero or positive [kg/s]",
-        )?;
-        let f = &p.flip;
-        check(
-            "sph.flip.cell_size",
-            f.cell_size,
-            (1.0..=4.0).contains(&f.cell_size),
-            "must lie in 1..=4 particle spacings",
-        )?;
-        let cells = (p.tank.width / (f.cell_size * p.particle_spacing)) as f64
-            * (p.tank.height / (f.cell_size * p.particle_spacing)) as f64;
-        // Named like the grid check above: the tank side, with the cell size
-        // in the reason, so a tank set too large is named as such.
-        check(
-            side,
-            value,
-            cells <= 16.0e6,
-            "tank too large for sph.flip.cell_size (more than 16 million pressure cells)",
-        )?;
-        check(
-            "sph.flip.flip_ratio",
-            f.flip_ratio,
-            (0.0..=1.0).contains(&f.flip_ratio),
-            "must lie in 0..=1",
-        )?;
-        check(
-            "sph.flip.cfl",
-            f.cfl,
-            f.cfl > 0.0 && f.cfl <= 5.0,
-            "must lie in (0, 5] grid cells",
-        )?;
-        check(
-            "sph.flip.pressure_tolerance",
-            f.pressure_tolerance,
-            f.pressure_tolerance > 0.0 && f.pressure_tolerance <= 0.1,
-            "must lie in (0, 0.1]",
-        )?;
-        check(
-            "sph.flip.max_iterations",
-            f.max_iterations as f32,
-            (1..=10_000).contains(&f.max_iterations),
-            "must lie in 1..=10000",
-        )?;
-        check(
-            "sph.flip.drift_compensation",
-            f.drift_compensation,
-            (0.0..=1.0).contains(&f.drift_compensation),
-            "must lie in 0..=1",
-        )?;
-        check(
-            "sph.flip.separation",
-            f.separation,
-            (0.0..=1.0).contains(&f.separation),
-            "must lie in 0..=1",
-        )?;
-        check(
-            "sph.flip.jelly_density",
-            f.jelly_density,
-            (0.2..=5.0).contains(&f.jelly_density),
-            "must lie in 0.2..=5 (times the rest density of water)",
-        )?;
-        Ok(())
+            ("sph.tank.width", self.tank.width)
+        }
+    }
+
+    /// How many square cells of edge `cell` [m] cover the tank.
+    fn cells_of_edge(&self, cell: f32) -> f64 {
+        (self.tank.width / cell) as f64 * (self.tank.height / cell) as f64
     }
 
     /// Speed of sound c = sqrt(k) of the linear equation of state [m/s].

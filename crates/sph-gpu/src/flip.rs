@@ -303,9 +303,61 @@ struct Binds {
 
 impl Binds {
     fn new(device: &wgpu::Device, programs: &Programs, b: &Buffers) -> Self {
-        let pcg = |k: usize, x: &wgpu::Buffer, old: &wgpu::Buffer, new: &wgpu::Buffer| {
+        Self {
+            p2g: Self::p2g(device, &programs.p2g, b),
+            grid: Self::grid(device, &programs.grid, b),
+            pcg: Self::pcg(device, &programs.pcg, b),
+            g2p: Self::g2p(device, &programs.g2p, b),
+            mg: Self::mg(device, &programs.mg, b),
+            separate: Self::separate(device, &programs.separate, b),
+        }
+    }
+
+    /// The transfer to the grid's: the particles, and the face and cell sums
+    /// they add to.
+    fn p2g(device: &wgpu::Device, p2g: &Program, b: &Buffers) -> wgpu::BindGroup {
+        p2g.bind(
+            device,
+            &[
+                &b.sim,
+                &b.pos,
+                &b.vel,
+                &b.ratio,
+                &b.u_sums,
+                &b.v_sums,
+                &b.fill_sums,
+                &b.counts,
+            ],
+        )
+    }
+
+    /// The grid's: the sums, and the faces and cells made of them and of
+    /// the solid.
+    fn grid(device: &wgpu::Device, grid: &Program, b: &Buffers) -> wgpu::BindGroup {
+        grid.bind(
+            device,
+            &[
+                &b.sim,
+                &b.u_sums,
+                &b.v_sums,
+                &b.fill_sums,
+                &b.counts,
+                &b.u_faces,
+                &b.v_faces,
+                &b.solid_u,
+                &b.solid_v,
+                &b.solid_cells,
+                &b.cell_data,
+            ],
+        )
+    }
+
+    /// The pressure solve's (unknown `phi`) and the drift solve's (`psi`),
+    /// each with the partial sums both ways round.
+    fn pcg(device: &wgpu::Device, pcg: &Program, b: &Buffers) -> [[wgpu::BindGroup; 2]; 2] {
+        let bind = |k: usize, x: &wgpu::Buffer, old: &wgpu::Buffer, new: &wgpu::Buffer| {
             let (constants, state) = &b.solves[k];
-            programs.pcg.bind(
+            pcg.bind(
                 device,
                 &[
                     &b.sim,
@@ -328,93 +380,74 @@ impl Binds {
             )
         };
         let (a, z) = (&b.partial_a, &b.partial_b);
-        Self {
-            p2g: programs.p2g.bind(
-                device,
-                &[
-                    &b.sim,
-                    &b.pos,
-                    &b.vel,
-                    &b.ratio,
-                    &b.u_sums,
-                    &b.v_sums,
-                    &b.fill_sums,
-                    &b.counts,
-                ],
-            ),
-            grid: programs.grid.bind(
-                device,
-                &[
-                    &b.sim,
-                    &b.u_sums,
-                    &b.v_sums,
-                    &b.fill_sums,
-                    &b.counts,
-                    &b.u_faces,
-                    &b.v_faces,
-                    &b.solid_u,
-                    &b.solid_v,
-                    &b.solid_cells,
-                    &b.cell_data,
-                ],
-            ),
-            pcg: [
-                [pcg(0, &b.phi, a, z), pcg(0, &b.phi, z, a)],
-                [pcg(1, &b.psi, a, z), pcg(1, &b.psi, z, a)],
+        [
+            [bind(0, &b.phi, a, z), bind(0, &b.phi, z, a)],
+            [bind(1, &b.psi, a, z), bind(1, &b.psi, z, a)],
+        ]
+    }
+
+    /// The transfer back's: the particles, and the faces, cells and pressure
+    /// they read.
+    fn g2p(device: &wgpu::Device, g2p: &Program, b: &Buffers) -> wgpu::BindGroup {
+        g2p.bind(
+            device,
+            &[
+                &b.sim,
+                &b.pos,
+                &b.vel,
+                &b.u_faces,
+                &b.v_faces,
+                &b.cell_data,
+                &b.phi,
+                &b.dens,
             ],
-            g2p: programs.g2p.bind(
-                device,
-                &[
-                    &b.sim,
-                    &b.pos,
-                    &b.vel,
-                    &b.u_faces,
-                    &b.v_faces,
-                    &b.cell_data,
-                    &b.phi,
-                    &b.dens,
-                ],
-            ),
-            mg: b
-                .mg
-                .uniforms
-                .iter()
-                .map(|level| {
-                    let m = &b.mg;
-                    programs.mg.bind(
-                        device,
-                        &[
-                            &b.sim,
-                            level,
-                            &m.diag,
-                            &m.kx,
-                            &m.ky,
-                            &m.rhs,
-                            &m.z,
-                            &m.res,
-                            &b.u_faces,
-                            &b.v_faces,
-                            &b.cell_data,
-                            &b.r,
-                            &b.z,
-                        ],
-                    )
-                })
-                .collect(),
-            separate: programs.separate.bind(
-                device,
-                &[
-                    &b.sim,
-                    &b.pos,
-                    &b.sep_counts,
-                    &b.starts,
-                    &b.cursor,
-                    &b.list,
-                    &b.block_sums,
-                    &b.shift,
-                ],
-            ),
-        }
+        )
+    }
+
+    /// The multigrid preconditioner's, one a level.
+    fn mg(device: &wgpu::Device, mg: &Program, b: &Buffers) -> Vec<wgpu::BindGroup> {
+        let m = &b.mg;
+        m.uniforms
+            .iter()
+            .map(|level| {
+                mg.bind(
+                    device,
+                    &[
+                        &b.sim,
+                        level,
+                        &m.diag,
+                        &m.kx,
+                        &m.ky,
+                        &m.rhs,
+                        &m.z,
+                        &m.res,
+                        &b.u_faces,
+                        &b.v_faces,
+                        &b.cell_data,
+                        &b.r,
+                        &b.z,
+                    ],
+                )
+            })
+            .collect()
+    }
+
+    /// Separation's: the positions, the particles listed by cell, and the
+    /// shifts.
+    fn separate(device: &wgpu::Device, separate: &Program, b: &Buffers) -> wgpu::BindGroup {
+        separate.bind(
+            device,
+            &[
+                &b.sim,
+                &b.pos,
+                &b.sep_counts,
+                &b.starts,
+                &b.cursor,
+                &b.list,
+                &b.block_sums,
+                &b.shift,
+            ],
+        )
     }
 }
 
