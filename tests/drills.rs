@@ -369,18 +369,44 @@ fn a_diverging_simulation_is_contained_wcsph() {
     diverging_simulation_is_contained(SolverKind::Wcsph);
 }
 
-/// Sends SIGINT (what Ctrl-C sends) to a running `rutsubo` after `after`,
-/// and returns its exit status and stdout once it has finished (at most
-/// 30 s later, else the test fails).
-fn interrupt(args: &[&str], after: Duration) -> (std::process::ExitStatus, String) {
-    use std::io::Read;
+/// Sends SIGINT (what Ctrl-C sends) to a running `rutsubo` once its stderr
+/// has said `ready` (its loop has started: the handler is in place), and
+/// returns its exit status and stdout once it has finished (at most 30 s
+/// later, else the test fails).
+fn interrupt(args: &[&str], ready: &str) -> (std::process::ExitStatus, String) {
+    use std::io::{BufRead, Read};
     let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_rutsubo"))
         .args(args)
         .stdout(std::process::Stdio::piped())
-        .stderr(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
         .spawn()
         .expect("the binary starts");
-    std::thread::sleep(after);
+    // Stderr is read to its end on a thread of its own, so the child never
+    // blocks on a full pipe; its lines come here.
+    let stderr = child.stderr.take().unwrap();
+    let (lines, said) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        for line in std::io::BufReader::new(stderr)
+            .lines()
+            .map_while(Result::ok)
+        {
+            let _ = lines.send(line);
+        }
+    });
+    let started = Instant::now();
+    loop {
+        match said.recv_timeout(Duration::from_secs(120)) {
+            Ok(line) if line.contains(ready) => break,
+            Ok(_) => {}
+            Err(e) => {
+                let _ = child.kill();
+                panic!(
+                    "{args:?} never said {ready:?} ({e:?} after {:?})",
+                    started.elapsed()
+                );
+            }
+        }
+    }
     let sent = std::process::Command::new("kill")
         .args(["-INT", &child.id().to_string()])
         .status()
@@ -411,7 +437,7 @@ fn interrupt(args: &[&str], after: Duration) -> (std::process::ExitStatus, Strin
 fn ctrl_c_ends_a_soak_cleanly_with_code_0() {
     let (status, out) = interrupt(
         &["soak", "--minutes", "600", "--render-every", "0"],
-        Duration::from_secs(3),
+        "soak: started",
     );
     assert!(status.success(), "soak exited with {status:?}: {out}");
     let line = out
@@ -439,7 +465,7 @@ fn ctrl_c_ends_a_headless_run_cleanly_with_code_0() {
         .copied()
         .chain([dir.to_str().unwrap()])
         .collect::<Vec<_>>(),
-        Duration::from_secs(3),
+        "rutsubo: source:",
     );
     let _ = std::fs::remove_dir_all(&dir);
     assert!(status.success(), "headless exited with {status:?}: {out}");

@@ -302,6 +302,10 @@ pub fn run(config: Config, sets: &[String], options: SoakOptions) -> Result<Soak
         rss_start_mb: rss_mb(),
         ..Default::default()
     };
+    eprintln!(
+        "soak: started: {} frames, {} min of show time",
+        plan.frames, options.minutes
+    );
     let start = Instant::now();
     let mut driver = Driver::new(Clock::Real(start))
         .with_osc(Some(listener))
