@@ -2,7 +2,7 @@
 //! feature): nokhwa's camera is one [`Device`], opened and reopened by a
 //! [`CameraOpener`].
 
-use super::{CameraConfig, CameraListing};
+use super::request::{CameraConfig, CameraListing};
 use crate::decode::{Packed, mjpeg_to_rgb, packed_to_rgb, yuyv_to_rgb};
 use crate::device::{Device, DeviceSource, Opener};
 use crate::{CaptureError, Frame};

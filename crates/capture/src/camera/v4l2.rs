@@ -3,7 +3,7 @@
 //! camera is a `/dev/videoN` node (index N) that can capture video; it
 //! streams through memory-mapped buffers in MJPEG or YUYV, decoded here.
 
-use super::{CameraConfig, CameraListing, Mode, nearest, sort_for_listing};
+use super::request::{CameraConfig, CameraListing, Mode, nearest, sort_for_listing};
 use crate::decode::Encoding;
 use crate::device::{Device, DeviceSource, Opener};
 use crate::{CaptureError, Frame};
