@@ -191,10 +191,14 @@ fn the_shows_events_go_out_over_udp_to_a_show_controller() {
         driver.step(&mut show).unwrap();
         got.extend(received(&controller));
     }
-    // The loopback delivers at once; whatever was still in flight comes now.
-    std::thread::sleep(Duration::from_millis(50));
-    got.extend(received(&controller));
+    // What was still in flight: waited for until every message sent has
+    // come (the loopback loses none), not for a set time.
     let out = driver.osc_out().unwrap();
+    let start = Instant::now();
+    while got.len() < out.sent as usize && start.elapsed() < Duration::from_secs(10) {
+        got.extend(received(&controller));
+        std::thread::yield_now();
+    }
     assert_eq!(out.dropped, 0);
     assert_eq!(out.sent as usize, got.len(), "{got:?}");
     let at = |addr: &str| got.iter().filter(|(a, _)| a == addr).collect::<Vec<_>>();

@@ -59,20 +59,39 @@ pub fn report(out: &Output) -> std::collections::HashMap<String, u64> {
         .collect()
 }
 
+/// A bash function for a script run under Xvfb: `wait_for PATTERN FILE
+/// [COUNT]` returns once FILE holds COUNT (default 1) lines matching
+/// PATTERN, or fails after 60 s. The show prints what the tests wait on to
+/// stderr when `RUTSUBO_WINDOW_PROBE` is set (`src/run/window/probe.rs`).
+pub const WAIT_FOR: &str = r#"wait_for() {
+  for i in $(seq 1 600); do
+    [ "$(grep -c -- "$1" "$2" 2>/dev/null)" -ge "${3:-1}" ] && return 0; sleep 0.1
+  done
+  echo "never saw: $1"; return 1
+}"#;
+
 /// Runs the show under Xvfb and drives it with xdotool (real X input
 /// events): `action` is the xdotool command line that should end it, with
-/// `WID` standing for the window.
+/// `WID` standing for the window; it may wait for what the show prints
+/// (`wait_for PATTERN "$err"`, see [`WAIT_FOR`]). The action starts once
+/// the window presents frames and has the keyboard.
 pub fn quit_by(action: &str) -> Output {
     have("xdotool", "version");
     let script = format!(
-        r#"{exe} --source demo & pid=$!
+        r#"{wait_for}
+err=$(mktemp)
+RUTSUBO_WINDOW_PROBE=1 {exe} --source demo 2>"$err" & pid=$!
 wid=$(xdotool search --sync --name '^Rutsubo' | head -1)
-sleep 1
+wait_for 'window: presenting' "$err"
 xdotool windowfocus --sync "$wid"
+wait_for 'window: focused' "$err"
 {action}
 for i in $(seq 1 200); do kill -0 $pid 2>/dev/null || break; sleep 0.1; done
 if kill -0 $pid 2>/dev/null; then echo "still running"; kill -9 $pid; fi
-wait $pid"#,
+wait $pid; status=$?
+cat "$err" >&2; rm -f "$err"
+exit $status"#,
+        wait_for = WAIT_FOR,
         exe = env!("CARGO_BIN_EXE_rutsubo"),
         action = action.replace("WID", "\"$wid\""),
     );

@@ -7,7 +7,7 @@
 //! is tested on lists (`display.rs`'s own tests), as Xvfb gives a screen
 //! one display only.
 
-use crate::common::{report, under_xvfb_screens, under_xvfb_script};
+use crate::common::{WAIT_FOR, report, under_xvfb_screens, under_xvfb_script};
 use rutsubo::run::display::{Display, DisplayChoice, choose, listing};
 
 // -noreset: the server stays up between the script's clients.
@@ -139,11 +139,16 @@ print("cursor %dx%d visible_pixels=%d" % (c.width, c.height, sum(1 for p in c.cu
 )]
 fn the_pointer_is_hidden_over_the_fullscreen_show_and_shown_over_a_window() {
     let script = format!(
-        r#"for mode in --fullscreen --no-vsync; do
-            "$RUTSUBO" --source demo $mode --frames 400 > /dev/null 2>&1 &
-            sleep 4; xdotool mousemove 300 200; sleep 0.5; xdotool mousemove 320 220; sleep 0.5
+        r#"{WAIT_FOR}
+        for mode in --fullscreen --no-vsync; do
+            err=$(mktemp)
+            RUTSUBO_WINDOW_PROBE=1 "$RUTSUBO" --source demo $mode --frames 400 > /dev/null 2>"$err" &
+            wait_for 'window: presenting' "$err" || exit 1
+            xdotool mousemove 300 200; wait_for 'panel: pointer at' "$err" 1 || exit 1
+            xdotool mousemove 320 220; wait_for 'panel: pointer at' "$err" 2 || exit 1
             echo "$mode $({READ_CURSOR})"
             wait || exit 1
+            rm -f "$err"
         done"#
     );
     let out = under_xvfb_script(&script);

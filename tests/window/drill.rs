@@ -82,7 +82,9 @@ fn q_and_escape_quit_with_code_0() {
 )]
 fn v_switches_the_style_in_the_running_window() {
     let out = quit_by(
-        "xdotool key --clearmodifiers v; sleep 1; xdotool key --clearmodifiers v; sleep 1; xdotool key --clearmodifiers q",
+        "xdotool key --clearmodifiers v; wait_for 'window: style hexagons shown' \"$err\"; \
+         xdotool key --clearmodifiers v; wait_for 'window: style liquid shown' \"$err\"; \
+         xdotool key --clearmodifiers q",
     );
     let r = report(&out);
     assert!(out.status.success(), "{:?}: {r:?}", out.status);

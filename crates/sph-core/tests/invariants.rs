@@ -340,6 +340,11 @@ fn a_non_finite_particle_is_parked_and_queued_not_spread() {
         solver.step_frame(&mut particles, &params, FRAME);
         assert!(particles.is_marked(7), "{kind:?}");
         assert_eq!(solver.counters.diverged, 1, "{kind:?}");
+        // Parked, it is not found again in the frames before the show
+        // removes it: the count is of particles, not of detections.
+        solver.step_frame(&mut particles, &params, FRAME);
+        solver.step_frame(&mut particles, &params, FRAME);
+        assert_eq!(solver.counters.diverged, 1, "{kind:?}: counted again");
         assert!(
             particles
                 .pos()

@@ -306,10 +306,13 @@ impl App {
                 probe.presenting();
             }
             self.report.presented += 1;
-            let style = 1 << self.show.config().view.style as u32;
-            if self.styles_shown & style == 0 {
-                self.styles_shown |= style;
+            let style = self.show.config().view.style;
+            if self.styles_shown & (1 << style as u32) == 0 {
+                self.styles_shown |= 1 << style as u32;
                 self.report.styles += 1;
+                if let Some(probe) = &self.probe {
+                    probe.style_shown(style.name());
+                }
             }
             self.report.last_presented = self.report.frames;
         }

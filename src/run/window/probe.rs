@@ -5,7 +5,8 @@
 use crate::run::panel::Panel;
 
 /// Set, the window prints to stderr: `window: presenting` after the first
-/// frame shown, `window: focused` when it gets the keyboard, where the
+/// frame shown, `window: style NAME shown` when a style first reaches the
+/// screen, `window: focused` when it gets the keyboard, where the
 /// panel's touch switch and save button are (physical pixels) at each
 /// change, `panel: settled ...` once they have stayed put for
 /// [`SETTLED_FRAMES`] frames, `panel: pointer at X Y` as the pointer moves,
@@ -36,6 +37,11 @@ impl Probe {
     /// The first frame reached the screen.
     pub(super) fn presenting(&self) {
         eprintln!("window: presenting");
+    }
+
+    /// A style reached the screen for the first time.
+    pub(super) fn style_shown(&self, name: &str) {
+        eprintln!("window: style {name} shown");
     }
 
     /// The window got the keyboard.
