@@ -111,8 +111,8 @@ pub enum SolverKind {
     /// FLIP: particles carry velocity, a grid solves the pressure Poisson
     /// equation to convergence; the time step follows the flow.
     Flip,
-    /// FLIP in compute shaders (the `sph-gpu` crate), the same physics as
-    /// `flip`; a program without it runs `flip`.
+    /// FLIP in compute shaders (the `sph-gpu` crate), after `flip` (its
+    /// crate says where they differ); a program without it runs `flip`.
     GpuFlip,
 }
 

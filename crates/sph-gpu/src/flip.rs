@@ -3,9 +3,11 @@
 //! A frame uploads the particles, runs its substeps on the device (the
 //! transfer to the grid, gravity and walls, the pressure solve, the drift
 //! solve and separation in the last substep, the transfer back), and reads
-//! back the particles' state and the frame's counters: one wait a frame,
-//! and one more a substep only while a coupling (the jelly's links) acts,
-//! which moves its particles on the CPU. Anything that goes wrong on the device hands
+//! back the particles' state and the frame's counters. It waits on the
+//! device several times a frame: after each chunk of a pressure or drift
+//! solve's iterations (to see whether it converged), for the particles at
+//! the end, and once more a substep while a coupling (the jelly's links)
+//! acts, which moves its particles on the CPU. Anything that goes wrong on the device hands
 //! the frame, and every later one, to the CPU FLIP.
 
 use glam::Vec2;
