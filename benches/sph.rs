@@ -1,7 +1,8 @@
 //! Frame cost of every solver: one 1/60-s frame (all substeps) of a dam break
 //! at exhibition spacing, a settled tank of 50,000 at rest, the common dam
 //! break (a 2 x 2 m block in a 4 x 4 m box) at 50,000 during its flow, and
-//! jelly against water at 25,000 particles. Each solver runs at its own
+//! jelly against water at 25,000 particles; and the colours' melting pass
+//! at 50,000. Each solver runs at its own
 //! defaults: FLIP at real gravity, WCSPH as the paper ran it (slow-motion
 //! gravity). Throughput is particles; substeps per frame are printed beside.
 
@@ -139,11 +140,35 @@ fn jelly_against_water(c: &mut Criterion) {
     group.finish();
 }
 
+/// The colours' melting pass (the tank's, after each frame) over 50,000
+/// particles of the common dam break in its flow, so that every particle
+/// stirs: a call a frame, the work done at every other one, so the time an
+/// iteration takes is the cost a frame on average.
+fn melt_pass(c: &mut Criterion) {
+    let mut group = c.benchmark_group("melt_50k_flow");
+    group
+        .sample_size(20)
+        .measurement_time(Duration::from_secs(if quick() { 2 } else { 5 }));
+    let mut params = Params::default();
+    let mut particles = scenario::collapse_box(&mut params, 50_000);
+    let mut solver = Solver::for_params(&params);
+    for _ in 0..30 {
+        solver.step_frame(&mut particles, &params, 1.0 / 60.0);
+    }
+    let mut melt = sph_core::Melt::default();
+    group.throughput(Throughput::Elements(50_000));
+    group.bench_function("melt", |b| {
+        b.iter(|| melt.apply(&mut particles, &params, 1.0 / 60.0))
+    });
+    group.finish();
+}
+
 criterion_group!(
     benches,
     dam_break_frame,
     settled_at_rest,
     collapse_flow,
-    jelly_against_water
+    jelly_against_water,
+    melt_pass
 );
 criterion_main!(benches);

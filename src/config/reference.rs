@@ -257,6 +257,24 @@ pub const KEYS: &[KeyDoc] = &[
         "0.2 ..= 5",
     ),
     k(
+        "sph.melt.rate",
+        "how fast the water's colours melt together where it mixes (panel: colour melt); jelly keeps its own",
+        "1/s",
+        "0 (off) ..= 100",
+    ),
+    k(
+        "sph.melt.mixing_speed",
+        "how much faster or slower than the water around it a particle must move to mix fully; water at rest or moving as one keeps its colours",
+        "m/s",
+        "(0, 100]",
+    ),
+    k(
+        "sph.melt.reach",
+        "how far a colour melts across at once: the width of the cells whose particles meet (at least sph.support_radius)",
+        "m",
+        "(0, 1]",
+    ),
+    k(
         "springs.link_radius",
         "link every pair of one jelly body closer than this at spawn (1.5: the 8-neighbourhood)",
         "particle spacings",

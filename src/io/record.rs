@@ -266,6 +266,19 @@ impl std::fmt::Debug for Replay {
     }
 }
 
+/// A recorded configuration as the build that recorded it ran: one written
+/// before the water's colours melted together (its text has no
+/// `[sph.melt]`) replays with melting off, so that it replays as shown.
+fn as_recorded(text: &str, mut config: Config) -> Config {
+    let melt = toml::from_str::<toml::Table>(text)
+        .ok()
+        .and_then(|t| t.get("sph")?.get("melt").cloned());
+    if melt.is_none() {
+        config.sph.melt.rate = 0.0;
+    }
+    config
+}
+
 impl Replay {
     /// Opens the recording in `dir`: its configuration and its frames.
     pub fn open(dir: &Path) -> Result<(Config, Self), Error> {
@@ -275,6 +288,8 @@ impl Replay {
                 dir: dir.to_path_buf(),
                 source,
             })?;
+        let text = std::fs::read_to_string(&config_path).unwrap_or_default();
+        let config = as_recorded(&text, config);
         let path = dir.join("show.rec");
         let fail = |source| Error::Replay {
             path: path.clone(),
@@ -382,9 +397,10 @@ impl Replay {
                 }),
                 3 => Event::Pause,
                 4 => {
+                    let text = read_text(r)?;
                     let config: Config =
-                        toml::from_str(&read_text(r)?).map_err(|e| bad(&format!("config: {e}")))?;
-                    Event::Config(Box::new(config))
+                        toml::from_str(&text).map_err(|e| bad(&format!("config: {e}")))?;
+                    Event::Config(Box::new(as_recorded(&text, config)))
                 }
                 TAG_RECALIBRATE if version >= 3 => Event::Recalibrate,
                 TAG_MIRROR if version >= 3 => Event::Mirror,

@@ -290,9 +290,21 @@ fn save(path: &Path, unsaved: &mut Unsaved, config: &Config) -> Result<String, S
     })
 }
 
-/// The widgets; returns the touch switch's response (its place is logged
-/// for the window test).
+/// The widgets, a section each; returns the touch switch's response (its
+/// place is logged for the window test).
 fn widgets(ui: &mut egui::Ui, c: &mut Config) -> egui::Response {
+    let touch = touch_widgets(ui, c);
+    ui.separator();
+    physics_widgets(ui, c);
+    ui.separator();
+    show_widgets(ui, c);
+    ui.separator();
+    look_widgets(ui, c);
+    touch
+}
+
+/// The touch: the switch (returned), its strength, its shadow.
+fn touch_widgets(ui: &mut egui::Ui, c: &mut Config) -> egui::Response {
     let touch = ui.checkbox(&mut c.show.touch, "visitors touch the water");
     ui.add(egui::Slider::new(&mut c.touch.strength, 0.0..=4.0).text("touch strength"));
     egui::ComboBox::from_label("touch shadow")
@@ -302,7 +314,12 @@ fn widgets(ui: &mut egui::Ui, c: &mut Config) -> egui::Response {
                 ui.selectable_value(&mut c.touch.shadow, s, format!("{s:?}").to_lowercase());
             }
         });
-    ui.separator();
+    touch
+}
+
+/// The physics: the solver and its sliders, gravity, the jelly, the
+/// colours' melting.
+fn physics_widgets(ui: &mut egui::Ui, c: &mut Config) {
     // Each method says what it offers (sph_core's registry): a new solver
     // appears here without a line of the panel changing.
     ui.horizontal(|ui| {
@@ -330,7 +347,11 @@ fn widgets(ui: &mut egui::Ui, c: &mut Config) -> egui::Response {
         egui::Slider::new(&mut c.springs.shape_frequency_hz, 0.0..=20.0)
             .text("jelly shape [Hz] (0: links alone)"),
     );
-    ui.separator();
+    ui.add(egui::Slider::new(&mut c.sph.melt.rate, 0.0..=4.0).text("colour melt [1/s] (0: off)"));
+}
+
+/// The show: what bodies are made of, when they come, how many.
+fn show_widgets(ui: &mut egui::Ui, c: &mut Config) {
     ui.horizontal(|ui| {
         ui.label("bodies");
         ui.radio_value(&mut c.show.mode, Mode::Water, "water");
@@ -350,7 +371,10 @@ fn widgets(ui: &mut egui::Ui, c: &mut Config) -> egui::Response {
             .text("particle cap"),
     );
     ui.add(egui::Slider::new(&mut c.show.particle_radius, 0.3..=1.5).text("particle size"));
-    ui.separator();
+}
+
+/// Capture and the picture: threshold, background, mirror, colours, style.
+fn look_widgets(ui: &mut egui::Ui, c: &mut Config) {
     ui.add(egui::Slider::new(&mut c.capture.threshold, 0.0..=1.0).text("capture threshold"));
     ui.horizontal(|ui| {
         ui.label("background");
@@ -388,7 +412,6 @@ fn widgets(ui: &mut egui::Ui, c: &mut Config) -> egui::Response {
     if c.view.style.layers().liquid {
         ui.add(egui::Slider::new(&mut c.view.highlight, 0.0..=1.0).text("surface highlight"));
     }
-    touch
 }
 
 #[cfg(test)]

@@ -5,7 +5,7 @@
 //! body's picture ([`Tank::lattice`]) follow the particles' new indices.
 
 use sph_core::{
-    Counters, Frame, FrameReport, KinematicSolid, Material, NewParticle, Params, Particles,
+    Counters, Frame, FrameReport, KinematicSolid, Material, Melt, NewParticle, Params, Particles,
     REMOVED, Solver,
 };
 use springs::{SpringParams, Springs};
@@ -36,6 +36,8 @@ pub struct Tank {
     /// Counts every change of which particles there are, their order or
     /// their links, so that what is built from them is built again.
     generation: u64,
+    /// The water's colours melting together, after each frame.
+    melt: Melt,
 }
 
 impl Tank {
@@ -56,6 +58,7 @@ impl Tank {
             gpu,
             lattice: Vec::with_capacity(capacity),
             generation: 0,
+            melt: Melt::default(),
         };
         tank.gpu.provide(&mut tank.solver, sph);
         tank
@@ -213,6 +216,9 @@ impl Tank {
             self.generation += 1;
         }
         self.remove_marked();
+        let t = std::time::Instant::now();
+        self.melt.apply(&mut self.particles, sph, dt);
+        self.solver.counters.lap("melt", t);
         self.frames += 1;
         if self.frames.is_multiple_of(REORDER_EVERY) {
             self.reorder();

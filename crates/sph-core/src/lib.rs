@@ -24,6 +24,7 @@ pub mod grid;
 pub mod kernels;
 mod lanes;
 pub mod material;
+pub mod melt;
 pub mod method;
 pub mod params;
 pub mod particles;
@@ -40,6 +41,7 @@ pub use glam::Vec2;
 pub use grid::Grid;
 pub use kernels::{KernelNorm, Kernels};
 pub use material::MaterialProps;
+pub use melt::{Melt, MeltParams};
 pub use method::{Bounds, Control, Coupling, Frame, FrameReport, Method};
 pub use params::{
     DepthDamping, FlipParams, ParamError, Params, PressureForm, SolverKind, Tank, TimeStepping,

@@ -9,6 +9,7 @@ use std::ops::RangeInclusive;
 
 use crate::kernels::KernelNorm;
 use crate::material::{Material, MaterialProps};
+use crate::melt::MeltParams;
 
 /// Which discretisation of the pressure force, eq. (4), the solver uses.
 ///
@@ -238,6 +239,9 @@ pub struct Params {
     pub wcsph: WcsphParams,
     /// FLIP.
     pub flip: FlipParams,
+    /// Colours melting together where the water mixes (the tank's pass
+    /// after each frame, [`crate::melt`]).
+    pub melt: MeltParams,
 }
 
 impl Default for Params {
@@ -259,6 +263,7 @@ impl Default for Params {
             max_speed: 20.0,
             wcsph: WcsphParams::default(),
             flip: FlipParams::default(),
+            melt: MeltParams::default(),
         }
     }
 }
@@ -383,7 +388,32 @@ impl Params {
         check_all(&self.shared_rules())?;
         check_all(&self.damping_and_limit_rules())?;
         check_all(&self.wcsph_rules())?;
-        check_all(&self.flip_rules())
+        check_all(&self.flip_rules())?;
+        check_all(&self.melt_rules())
+    }
+
+    /// The rules of the colours' melting.
+    fn melt_rules(&self) -> [Rule; 3] {
+        [
+            within(
+                "sph.melt.rate",
+                self.melt.rate,
+                0.0..=100.0,
+                "must lie in 0..=100 per second (0: off)",
+            ),
+            positive_up_to(
+                "sph.melt.mixing_speed",
+                self.melt.mixing_speed,
+                100.0,
+                "must lie in (0, 100] m/s",
+            ),
+            positive_up_to(
+                "sph.melt.reach",
+                self.melt.reach,
+                1.0,
+                "must lie in (0, 1] m",
+            ),
+        ]
     }
 
     /// The rules of what every solver shares: the tank, the particles, the

@@ -126,6 +126,11 @@ impl Particles {
         &mut self.vel
     }
 
+    /// Colours to edit in place.
+    pub fn color_mut(&mut self) -> &mut [[f32; 3]] {
+        &mut self.color
+    }
+
     /// Positions and velocities to edit together.
     pub fn pos_vel_mut(&mut self) -> (&mut [Vec2], &mut [Vec2]) {
         (&mut self.pos, &mut self.vel)
