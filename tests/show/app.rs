@@ -286,12 +286,15 @@ fn auto_says_which_solver_it_chose_and_why() {
         .filter(|l| l.starts_with("rutsubo: simulation: "))
         .collect();
     assert_eq!(lines.len(), 1, "{log}");
-    // Here the adapter is lavapipe (software) or there is none: the CPU.
-    assert!(
-        lines[0].contains("flip on the CPU (sph.solver = \"auto\": "),
-        "{}",
-        lines[0]
-    );
+    // What `auto` must choose on this machine's adapter, whichever it is:
+    // the CPU's FLIP on a software adapter or none (here, lavapipe), the
+    // GPU's on a hardware one.
+    let compute = sph_gpu::Compute::open();
+    let adapter = compute
+        .as_ref()
+        .map(|c| (c.info.name.as_str(), c.is_hardware()));
+    let (_, expected) = rutsubo::show::gpu_solver::verdict(sph_core::SolverKind::Auto, adapter);
+    assert_eq!(lines[0], format!("rutsubo: {expected}"));
 }
 
 #[test]

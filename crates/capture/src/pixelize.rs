@@ -257,7 +257,20 @@ impl Segmenter {
     pub fn process(&mut self, frame: &Frame, out: &mut Silhouette) -> Result<(), CaptureError> {
         let p = self.params;
         pixelize(frame, p.cols, p.rows, p.mirror, &mut self.cells)?;
-        let n = self.cells.len();
+        self.calibrate_if_asked();
+        self.segment();
+        self.remove_noise();
+        self.write_silhouette(out);
+        if !out.present {
+            self.adapt_background();
+        }
+        Ok(())
+    }
+
+    /// Takes this frame's cells as the background when the calibrated
+    /// rule asks for one (a request, none yet, or another grid).
+    fn calibrate_if_asked(&mut self) {
+        let p = self.params;
         let grid_changed = self
             .background
             .as_ref()
@@ -272,6 +285,13 @@ impl Segmenter {
             });
             self.recalibrate = false;
         }
+    }
+
+    /// The mask of visitor cells: those unlike the calibrated background, or
+    /// (the paper's rule) those whose red, green and blue are all below the
+    /// threshold.
+    fn segment(&mut self) {
+        let p = self.params;
         self.mask.clear();
         match (&self.background, p.background) {
             (Some(bg), BackgroundMode::Calibrated) => {
@@ -287,9 +307,14 @@ impl Segmenter {
                     .map(|c| c.iter().all(|&v| v < p.threshold)),
             ),
         }
-        // Noise: drop object cells with too few object neighbours.
+    }
+
+    /// Noise: the mask without the visitor cells that have too few visitor
+    /// neighbours, into `clean`.
+    fn remove_noise(&mut self) {
+        let p = self.params;
         self.clean.clear();
-        self.clean.resize(n, false);
+        self.clean.resize(self.cells.len(), false);
         let (cols, rows) = (p.cols as i64, p.rows as i64);
         for r in 0..rows {
             for c in 0..cols {
@@ -310,6 +335,12 @@ impl Segmenter {
                 self.clean[i] = nb >= p.min_neighbours;
             }
         }
+    }
+
+    /// The clean mask's cells with their colours into `out`, whether a
+    /// visitor is present, and how many cells changed since the last frame.
+    fn write_silhouette(&mut self, out: &mut Silhouette) {
+        let p = self.params;
         out.cols = p.cols;
         out.rows = p.rows;
         out.mirror = p.mirror;
@@ -325,7 +356,7 @@ impl Segmenter {
             }
         }
         out.present = out.cells.len() as u32 >= p.presence_min_cells.max(1);
-        out.changed_cells = if self.previous.len() == n {
+        out.changed_cells = if self.previous.len() == self.clean.len() {
             self.previous
                 .iter()
                 .zip(&self.clean)
@@ -335,15 +366,17 @@ impl Segmenter {
             out.cells.len() as u32
         };
         self.previous.clone_from(&self.clean);
-        // Follow slow light changes while the scene is empty.
-        if let (Some(bg), false) = (&mut self.background, out.present) {
-            let a = p.background_adapt_rate;
+    }
+
+    /// Follows slow light changes while the scene is empty.
+    fn adapt_background(&mut self) {
+        let a = self.params.background_adapt_rate;
+        if let Some(bg) = &mut self.background {
             for (b, c) in bg.cells.iter_mut().zip(&self.cells) {
                 for k in 0..3 {
                     b[k] += a * (c[k] - b[k]);
                 }
             }
         }
-        Ok(())
     }
 }
