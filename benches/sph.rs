@@ -158,7 +158,7 @@ fn melt_pass(c: &mut Criterion) {
     let mut melt = sph_core::Melt::default();
     group.throughput(Throughput::Elements(50_000));
     group.bench_function("melt", |b| {
-        b.iter(|| melt.apply(&mut particles, &params, 1.0 / 60.0))
+        b.iter(|| solver.on_pool(|| melt.apply(&mut particles, &params, 1.0 / 60.0)))
     });
     group.finish();
 }

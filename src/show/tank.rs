@@ -217,7 +217,8 @@ impl Tank {
         }
         self.remove_marked();
         let t = std::time::Instant::now();
-        self.melt.apply(&mut self.particles, sph, dt);
+        let (melt, particles) = (&mut self.melt, &mut self.particles);
+        self.solver.on_pool(|| melt.apply(particles, sph, dt));
         self.solver.counters.lap("melt", t);
         self.frames += 1;
         if self.frames.is_multiple_of(REORDER_EVERY) {

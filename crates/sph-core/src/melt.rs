@@ -14,10 +14,13 @@
 //! rounding; the test holds it). Jelly takes no part: a body keeps its
 //! colours (and its picture) while it lives.
 //!
-//! One pass in particle order on one thread: the same bits for any number
-//! of threads, on any processor (no fused operations, no estimates).
+//! Each particle's own work is a gather; the cells' sums are taken by
+//! fixed chunks of particles and added in chunk order: the same bits for
+//! any number of threads, on any processor (no fused operations, no
+//! estimates).
 
 use glam::Vec2;
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use wide::f32x4;
 
@@ -82,20 +85,21 @@ pub struct Melt {
     mean: Vec<[f32; 3]>,
     /// Each particle's cell ([`NONE`] for jelly).
     cell_of: Vec<u32>,
+    /// Each chunk's cell sums, before they are added up.
+    partial: Vec<[f32; 4]>,
     stir: Vec<f32>,
 }
 
-/// Adds each particle's four `values` into its cell's sums (`cells`, a
-/// particle's cell in `cell_of`; [`NONE`] adds nothing). Neighbouring
-/// particles mostly share a cell: a run of them is summed in a register
-/// and the run's total added to its cell when the run ends (a sum kept in
-/// memory would make each add wait for the last one's store); the order is
-/// fixed by the particles' order alone, so the bits are the same on every
-/// run.
-fn sum_runs(cell_of: &[u32], values: impl Iterator<Item = [f32; 4]>, cells: &mut [[f32; 4]]) {
+/// Adds each particle's four values into its cell's sums (`cells`; a
+/// particle of cell [`NONE`] adds nothing). Neighbouring particles mostly
+/// share a cell: a run of them is summed in a register and the run's total
+/// added to its cell when the run ends (a sum kept in memory would make
+/// each add wait for the last one's store); the order is fixed by the
+/// particles' order alone, so the bits are the same on every run.
+fn sum_runs(each: impl Iterator<Item = (u32, [f32; 4])>, cells: &mut [[f32; 4]]) {
     let mut run = NONE;
     let mut sum = f32x4::ZERO;
-    for (&c, value) in cell_of.iter().zip(values) {
+    for (c, value) in each {
         if c != run {
             if run != NONE {
                 let cell = &mut cells[run as usize];
@@ -108,6 +112,46 @@ fn sum_runs(cell_of: &[u32], values: impl Iterator<Item = [f32; 4]>, cells: &mut
     if run != NONE {
         let cell = &mut cells[run as usize];
         *cell = (f32x4::from(*cell) + sum).into();
+    }
+}
+
+/// Particles a task of the pass takes at once. Fixed, not one share a
+/// thread: each chunk sums into cell sums of its own and the chunks' sums
+/// are added in chunk order, so the bits are the same for any number of
+/// threads.
+const CHUNK: usize = 8192;
+
+/// One pass over the particles in parallel: `each(i, slot)` writes
+/// particle `i`'s own `slot` of `column` and gives its cell and four
+/// values, which are summed into `cells`, the chunks of [`CHUNK`]
+/// particles side by side into `partial` (scratch), then added in chunk
+/// order.
+fn sum_cells<T: Send>(
+    column: &mut [T],
+    each: impl Fn(usize, &mut T) -> (u32, [f32; 4]) + Sync,
+    partial: &mut Vec<[f32; 4]>,
+    cells: &mut [[f32; 4]],
+) {
+    let n_cells = cells.len();
+    let chunks = column.len().div_ceil(CHUNK);
+    partial.clear();
+    partial.resize(chunks * n_cells, [0.0; 4]);
+    partial
+        .par_chunks_mut(n_cells)
+        .zip(column.par_chunks_mut(CHUNK))
+        .enumerate()
+        .for_each(|(k, (sums, slots))| {
+            let first = k * CHUNK;
+            let each = slots
+                .iter_mut()
+                .enumerate()
+                .map(|(j, slot)| each(first + j, slot));
+            sum_runs(each, sums);
+        });
+    for sums in partial.chunks_exact(n_cells) {
+        for (cell, sum) in cells.iter_mut().zip(sums) {
+            *cell = (f32x4::from(*cell) + f32x4::from(*sum)).into();
+        }
     }
 }
 
@@ -153,20 +197,20 @@ impl Melt {
             sums.resize(cells, [0.0; 4]);
         }
         let inv = 1.0 / h;
-        self.cell_of.clear();
-        self.cell_of
-            .extend(particles.pos.iter().zip(&particles.kind).map(|(p, &kind)| {
-                // `as` saturates and takes NaN to 0: every particle has a cell.
-                let cx = ((p.x * inv + shift) as i32).clamp(0, nx as i32 - 1);
-                let cy = ((p.y * inv + shift) as i32).clamp(0, ny as i32 - 1);
-                if kind == Material::Water {
-                    (cy * nx as i32 + cx) as u32
-                } else {
-                    NONE
-                }
-            }));
-        let values = particles.vel.iter().map(|v| [v.x, v.y, 1.0, 0.0]);
-        sum_runs(&self.cell_of, values, &mut self.vel);
+        self.cell_of.resize(particles.len(), NONE);
+        let (pos, vel, kind) = (&particles.pos, &particles.vel, &particles.kind);
+        let each = |i: usize, cell: &mut u32| {
+            // `as` saturates and takes NaN to 0: every particle has a cell.
+            let cx = ((pos[i].x * inv + shift) as i32).clamp(0, nx as i32 - 1);
+            let cy = ((pos[i].y * inv + shift) as i32).clamp(0, ny as i32 - 1);
+            *cell = if kind[i] == Material::Water {
+                (cy * nx as i32 + cx) as u32
+            } else {
+                NONE
+            };
+            (*cell, [vel[i].x, vel[i].y, 1.0, 0.0])
+        };
+        sum_cells(&mut self.cell_of, each, &mut self.partial, &mut self.vel);
         (nx, ny)
     }
 
@@ -200,18 +244,21 @@ impl Melt {
     /// and from them each cell's colour.
     fn sum_colors(&mut self, particles: &Particles, mixing_speed: f32) {
         let inv_speed = 1.0 / mixing_speed;
-        self.stir.clear();
-        let each = self.cell_of.iter().zip(&particles.vel);
-        self.stir.extend(each.map(|(&c, &v)| {
+        self.stir.resize(particles.len(), 0.0);
+        let (around, cell_of) = (&self.around, &self.cell_of);
+        let (vel, color) = (&particles.vel, &particles.color);
+        let each = |i: usize, stir: &mut f32| {
+            let c = cell_of[i];
             if c == NONE {
-                0.0
-            } else {
-                ((v - self.around[c as usize]).length() * inv_speed).min(1.0)
+                *stir = 0.0;
+                return (NONE, [0.0; 4]);
             }
-        }));
-        let values = self.stir.iter().zip(&particles.color);
-        let values = values.map(|(&s, c)| [s * c[0], s * c[1], s * c[2], s]);
-        sum_runs(&self.cell_of, values, &mut self.color);
+            let s = ((vel[i] - around[c as usize]).length() * inv_speed).min(1.0);
+            *stir = s;
+            let color = color[i];
+            (c, [s * color[0], s * color[1], s * color[2], s])
+        };
+        sum_cells(&mut self.stir, each, &mut self.partial, &mut self.color);
         self.mean.clear();
         self.mean.extend(self.color.iter().map(|sum| {
             if sum[3] > 0.0 {
@@ -224,16 +271,20 @@ impl Melt {
 
     /// Moves each stirred particle `step · s` of the way to its cell's colour.
     fn blend(&self, particles: &mut Particles, step: f32) {
-        let each = self.cell_of.iter().zip(&self.stir);
-        for ((&c, &s), color) in each.zip(particles.color.iter_mut()) {
-            if s > 0.0 {
-                let mean = &self.mean[c as usize];
-                let k = step * s;
-                for (channel, &m) in color.iter_mut().zip(mean) {
-                    *channel += k * (m - *channel);
+        let each = self.cell_of.par_iter().zip(&self.stir);
+        particles
+            .color
+            .par_iter_mut()
+            .zip(each)
+            .for_each(|(color, (&c, &s))| {
+                if s > 0.0 {
+                    let mean = &self.mean[c as usize];
+                    let k = step * s;
+                    for (channel, &m) in color.iter_mut().zip(mean) {
+                        *channel += k * (m - *channel);
+                    }
                 }
-            }
-        }
+            });
     }
 }
 

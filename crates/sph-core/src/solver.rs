@@ -212,6 +212,17 @@ impl Solver {
         report
     }
 
+    /// Runs `f` as a frame runs: on a thread of the solver's pool, or of
+    /// the caller's where it has none (see [`Self::step`]), so that what
+    /// the program does to the particles between frames in parallel (the
+    /// tank's melting of colours) uses the same threads.
+    pub fn on_pool<R: Send>(&self, f: impl FnOnce() -> R + Send) -> R {
+        match &self.pool {
+            Some(pool) => pool.install(f),
+            None => rayon::scope(move |_| f()),
+        }
+    }
+
     /// Puts `particles` in the order of the method's last sort into cells,
     /// so that the next frames' gathers and write-backs run over memory
     /// nearly in order. (The index order of water stirred for long is

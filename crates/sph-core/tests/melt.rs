@@ -165,3 +165,30 @@ fn still_water_keeps_its_streaks() {
         spreads[10]
     );
 }
+
+#[test]
+fn melting_gives_the_same_bits_on_one_thread_and_on_two() {
+    let (params, start) = two_colour_dam_break();
+    let mut stirred = start.clone();
+    let mut solver = Solver::for_params(&params);
+    for _ in 0..60 {
+        solver.step_frame(&mut stirred, &params, FRAME);
+    }
+    let melted = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        let mut p = stirred.clone();
+        let mut melt = Melt::default();
+        pool.install(|| {
+            for _ in 0..20 {
+                melt.apply(&mut p, &params, FRAME);
+            }
+        });
+        p.color().to_vec()
+    };
+    let one = melted(1);
+    assert_ne!(one, stirred.color(), "nothing melted");
+    assert_eq!(one, melted(2));
+}
