@@ -2,7 +2,8 @@
 //! particle's colour diffuses to its neighbours' where the water mixes, and
 //! stays where it does not.
 //!
-//! The tank is cut into cells a support radius wide. Each frame, a water
+//! The tank is cut into cells `reach` wide (shifted by half a cell every
+//! other time). At every other frame, over both frames' time, a water
 //! particle's *stir* `s` is how far its velocity differs from the mean
 //! velocity of the water around it (its cell and the eight beside it), over
 //! `mixing_speed`, at most 1: water at rest, or moving as one (a body
