@@ -63,6 +63,18 @@ fn validate_view(view: &render::ViewStyle) -> Result<(), ParamError> {
 #[error("{0}")]
 pub struct ConfigError(pub String);
 
+impl From<ParamError> for ConfigError {
+    fn from(e: ParamError) -> Self {
+        Self(e.to_string())
+    }
+}
+
+impl From<capture::ParamError> for ConfigError {
+    fn from(e: capture::ParamError) -> Self {
+        Self(e.to_string())
+    }
+}
+
 impl Config {
     /// Reads `path` (when given), applies `sets`, validates.
     pub fn load(path: Option<&Path>, sets: &[String]) -> Result<Self, ConfigError> {
@@ -106,25 +118,13 @@ impl Config {
 
     /// Checks every section.
     pub fn validate(&self) -> Result<(), ConfigError> {
-        self.sph
-            .validate()
-            .map_err(|e| ConfigError(e.to_string()))?;
-        self.springs
-            .validate()
-            .map_err(|e| ConfigError(e.to_string()))?;
-        self.capture
-            .validate()
-            .map_err(|e| ConfigError(e.to_string()))?;
-        self.show
-            .validate()
-            .map_err(|e| ConfigError(e.to_string()))?;
-        self.touch
-            .validate()
-            .map_err(|e| ConfigError(e.to_string()))?;
-        self.scenario
-            .validate()
-            .map_err(|e| ConfigError(e.to_string()))?;
-        validate_view(&self.view).map_err(|e| ConfigError(e.to_string()))?;
+        self.sph.validate()?;
+        self.springs.validate()?;
+        self.capture.validate()?;
+        self.show.validate()?;
+        self.touch.validate()?;
+        self.scenario.validate()?;
+        validate_view(&self.view)?;
         Ok(())
     }
 

@@ -266,14 +266,11 @@ impl std::fmt::Debug for Replay {
     }
 }
 
-/// A recorded configuration as the build that recorded it ran: one written
-/// before the water's colours melted together (its text has no
-/// `[sph.melt]`) replays with melting off, so that it replays as shown.
-fn as_recorded(text: &str, mut config: Config) -> Config {
-    let melt = toml::from_str::<toml::Table>(text)
-        .ok()
-        .and_then(|t| t.get("sph")?.get("melt").cloned());
-    if melt.is_none() {
+/// A recorded configuration (`config`, read from `table`) as the build that
+/// recorded it ran: one written before the water's colours melted together
+/// (no `[sph.melt]`) replays with melting off, so that it replays as shown.
+fn as_recorded(table: &toml::Table, mut config: Config) -> Config {
+    if table.get("sph").and_then(|s| s.get("melt")).is_none() {
         config.sph.melt.rate = 0.0;
     }
     config
@@ -288,8 +285,11 @@ impl Replay {
                 dir: dir.to_path_buf(),
                 source,
             })?;
-        let text = std::fs::read_to_string(&config_path).unwrap_or_default();
-        let config = as_recorded(&text, config);
+        let table = std::fs::read_to_string(&config_path)
+            .ok()
+            .and_then(|text| toml::from_str(&text).ok())
+            .unwrap_or_default();
+        let config = as_recorded(&table, config);
         let path = dir.join("show.rec");
         let fail = |source| Error::Replay {
             path: path.clone(),
@@ -397,10 +397,11 @@ impl Replay {
                 }),
                 3 => Event::Pause,
                 4 => {
-                    let text = read_text(r)?;
+                    let table: toml::Table =
+                        toml::from_str(&read_text(r)?).map_err(|e| bad(&format!("config: {e}")))?;
                     let config: Config =
-                        toml::from_str(&text).map_err(|e| bad(&format!("config: {e}")))?;
-                    Event::Config(Box::new(as_recorded(&text, config)))
+                        (table.clone().try_into()).map_err(|e| bad(&format!("config: {e}")))?;
+                    Event::Config(Box::new(as_recorded(&table, config)))
                 }
                 TAG_RECALIBRATE if version >= 3 => Event::Recalibrate,
                 TAG_MIRROR if version >= 3 => Event::Mirror,

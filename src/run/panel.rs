@@ -159,26 +159,29 @@ impl Panel {
         // Kept until a frame that reached the screen uploaded them.
         self.textures.append(output.textures_delta);
         self.unsaved.note(&before, &draft);
-        let wanted = match action {
+        let reverted = match action {
             Some(Action::Save) => {
                 self.save(&draft);
-                own_edits(&before, &draft, show.config())
+                None
             }
             Some(Action::Revert) => {
                 draft = self.saved.clone();
                 self.unsaved = Unsaved::default();
-                Ok(draft.clone())
+                Some(Ok(draft.clone()))
             }
-            None => own_edits(&before, &draft, show.config()),
+            None => None,
         };
-        match wanted.and_then(|c| c.validate().map(|()| c)) {
-            Ok(wanted) if wanted != *show.config() => {
+        // Most frames the widgets change nothing: nothing to apply.
+        let wanted = reverted
+            .or_else(|| (before != draft).then(|| own_edits(&before, &draft, show.config())));
+        match wanted.map(|w| w.and_then(|c| c.validate().map(|()| c))) {
+            Some(Ok(wanted)) if wanted != *show.config() => {
                 show.apply_config(wanted.clone());
                 self.applied += 1;
                 draft = wanted;
             }
-            Ok(_) => {}
-            Err(e) => self.message = Some((e.to_string(), Instant::now())),
+            Some(Err(e)) => self.message = Some((e.to_string(), Instant::now())),
+            _ => {}
         }
         self.draft = draft;
     }

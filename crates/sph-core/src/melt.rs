@@ -69,13 +69,12 @@ const NONE: u32 = u32::MAX;
 #[derive(Clone, Debug, Default)]
 pub struct Melt {
     /// Calls so far: the colours melt at every other call, over the time
-    /// of both (the pass is cheap enough every frame only in half).
+    /// of both (the pass is cheap enough every frame only in half), and at
+    /// every other melt the cells are shifted by half a cell each way, so
+    /// that the grid's edges are no edges of the colours.
     calls: u64,
     /// Time since the colours last melted [s].
     pending: f32,
-    /// Melts so far: every other one the cells are shifted by half a cell
-    /// each way, so that the grid's edges are no edges of the colours.
-    melts: u64,
     /// Per cell, the sums of velocity [m/s] and count.
     vel: Vec<[f32; 4]>,
     /// Per cell, the sums of stir · colour and stir.
@@ -171,8 +170,11 @@ impl Melt {
         if !step.is_finite() || step <= 0.0 || particles.is_empty() {
             return;
         }
-        let shift = if self.melts % 2 == 1 { 0.5 } else { 0.0 };
-        self.melts += 1;
+        let shift = if self.calls.is_multiple_of(4) {
+            0.5
+        } else {
+            0.0
+        };
         let (nx, ny) = self.sum_velocities(particles, params, shift);
         self.blur_velocities(nx, ny);
         self.sum_colors(particles, params.melt.mixing_speed);
@@ -308,7 +310,7 @@ mod tests {
             },
             ..Params::default()
         };
-        let at = Vec2::new(1.01, 1.01);
+        let at = Vec2::new(1.005, 1.005);
         let spawn = |vel: [Vec2; 2]| {
             let mut p = Particles::default();
             p.spawn_body(

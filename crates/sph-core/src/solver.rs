@@ -203,11 +203,7 @@ impl Solver {
         // sent to the pool and waited for on its own, which costs a wake-up
         // of a worker and of the caller each time: tens of microseconds on
         // a virtual machine, several times a substep.
-        let frame = || method.step_frame(frame, counters);
-        let report = match &self.pool {
-            Some(pool) => pool.install(frame),
-            None => rayon::scope(move |_| frame()),
-        };
+        let report = on(self.pool.as_deref(), || method.step_frame(frame, counters));
         self.counters.frames += 1;
         report
     }
@@ -217,10 +213,7 @@ impl Solver {
     /// the program does to the particles between frames in parallel (the
     /// tank's melting of colours) uses the same threads.
     pub fn on_pool<R: Send>(&self, f: impl FnOnce() -> R + Send) -> R {
-        match &self.pool {
-            Some(pool) => pool.install(f),
-            None => rayon::scope(move |_| f()),
-        }
+        on(self.pool.as_deref(), f)
     }
 
     /// Puts `particles` in the order of the method's last sort into cells,
@@ -234,6 +227,15 @@ impl Solver {
         let remap = particles.reorder(self.method.cell_order()?)?;
         self.method.reordered(remap);
         Some(remap)
+    }
+}
+
+/// Runs `f` on a thread of `pool`, or of the caller's pool where there is
+/// none (at once where the caller is one of its threads).
+fn on<R: Send>(pool: Option<&rayon::ThreadPool>, f: impl FnOnce() -> R + Send) -> R {
+    match pool {
+        Some(pool) => pool.install(f),
+        None => rayon::scope(move |_| f()),
     }
 }
 
