@@ -31,6 +31,13 @@ struct Sim {
     has_solid: u32,
     // Particles a coupling (the springs) moves.
     coupled: u32,
+    // Depth damping (sph-core's `Damper`): on, the depth where it starts
+    // [m], 1 / the depth of its ramp [1/m], and the exponent of 2 of its
+    // factor at full depth over a substep.
+    damping: u32,
+    damp_start: f32,
+    damp_inv_ramp: f32,
+    damp_rate: f32,
     _pad0: u32,
     _pad1: u32,
     _pad2: u32,

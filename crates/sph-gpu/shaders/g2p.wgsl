@@ -11,6 +11,16 @@
 @group(0) @binding(6) var<storage, read_write> phi: array<f32>;
 // (density [kg/m²], pressure [Pa m]) of each particle's cell.
 @group(0) @binding(7) var<storage, read_write> dens: array<vec2<f32>>;
+// The surface above each cell [m] (grid.wgsl's `surface`).
+@group(0) @binding(8) var<storage, read_write> top: array<f32>;
+
+// Depth damping's factor at `depth` [m] under the surface over a substep
+// (sph-core's `Damper`): 1 above the start, ramping to full at the ramp's
+// end, where the speed halves every half-life.
+fn damping(depth: f32) -> f32 {
+    let ramp = clamp((depth - sim.damp_start) * sim.damp_inv_ramp, 0.0, 1.0);
+    return select(exp2(sim.damp_rate * ramp), 1.0, ramp <= 0.0);
+}
 
 // Integer part clamped to 0..=top and the fraction in 0..=1, along a face
 // grid's normal.
@@ -100,6 +110,9 @@ fn g2p(@builtin(global_invocation_id) id: vec3<u32>) {
     let pic = vec2<f32>(u.x, v.x);
     let flip = q + vec2<f32>(u.x - u.y, v.x - v.y);
     q = sim.flip_ratio * flip + (1.0 - sim.flip_ratio) * pic;
+    if (sim.damping != 0u) {
+        q = q * damping(top[c] - p.y - sim.dx);
+    }
     p = p + q * sim.dt + vec2<f32>(u.w, v.w);
     guard(&p, &q);
     pos[k] = p;

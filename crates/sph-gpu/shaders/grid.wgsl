@@ -16,12 +16,16 @@
 @group(0) @binding(9) var<storage, read_write> solid_cells: array<u32>;
 // Each cell: (diagonal, pressure rhs, drift rhs, fill); diagonal 0 off the fluid.
 @group(0) @binding(10) var<storage, read_write> cell_data: array<vec4<f32>>;
+// Depth damping's surface: the height [m] of the top of the run of
+// occupied cells (holding a particle) each cell belongs to, 0 where empty
+// (sph-core's `Surface`).
+@group(0) @binding(11) var<storage, read_write> top: array<f32>;
 
 // Most excess density (a fraction of rest) drift compensation answers at
-// once, and the dead band under rest where underfull cells do not contract
-// (sph-core's MAX_EXCESS and CONTRACT_DEAD_BAND).
-const MAX_EXCESS: f32 = 0.5;
-const CONTRACT_DEAD_BAND: f32 = 0.03;
+// once, and the dead band under rest where underfull cells do not contract:
+// sph-core's MAX_EXCESS and CONTRACT_DEAD_BAND, set by the pipeline.
+override MAX_EXCESS: f32;
+override CONTRACT_DEAD_BAND: f32;
 
 // (velocity, coefficient) of a face from its sums; weight > 0 reached.
 fn average(s: vec3<i32>) -> vec3<f32> {
@@ -127,4 +131,25 @@ fn cells(@builtin(global_invocation_id) id: vec3<u32>) {
             && is_fluid(i, j + 1u);
     }
     cell_data[c] = vec4<f32>(diag, -sim.dx * outflow, drift_flux(fill, surrounded), fill);
+}
+
+// The surface a column at a time, from the top row down: an occupied cell
+// takes the top of the cell above, or its own upper edge where that one is
+// empty.
+@compute @workgroup_size(256)
+fn surface(@builtin(global_invocation_id) id: vec3<u32>) {
+    let i = id.x;
+    if (i >= sim.nx) {
+        return;
+    }
+    var above = 0.0;
+    for (var j = sim.ny; j > 0u; j--) {
+        let c = cell(i, j - 1u);
+        var t = 0.0;
+        if (counts[c] > 0u) {
+            t = select(f32(j) * sim.dx, above, above > 0.0);
+        }
+        top[c] = t;
+        above = t;
+    }
 }

@@ -17,44 +17,58 @@ use sph_core::{Counters, Coupling, Frame, FrameReport, KinematicSolid, Method, P
 use std::time::Instant;
 
 use crate::device::{Compute, GpuError};
-use crate::kernels::{Program, Slot, groups};
+use crate::kernels::{Program, groups, shared_struct};
 
-/// The frame's constants, as `common.wgsl`'s `Sim`.
-#[repr(C)]
-#[derive(Clone, Copy, Debug, Default, bytemuck::Pod, bytemuck::Zeroable)]
-struct Sim {
-    nx: u32,
-    ny: u32,
-    n: u32,
-    groups: u32,
-    dx: f32,
-    inv_dx: f32,
-    dt: f32,
-    flip_ratio: f32,
-    gravity_x: f32,
-    gravity_y: f32,
-    width: f32,
-    height: f32,
-    friction: f32,
-    max_speed: f32,
-    spacing: f32,
-    separation: f32,
-    rest_fill: f32,
-    drift_scale: f32,
-    rest_density: f32,
-    has_solid: u32,
-    coupled: u32,
-    _pad: [u32; 3],
+shared_struct! {
+    /// The frame's constants, as `common.wgsl`'s `Sim`.
+    struct Sim {
+        nx: u32,
+        ny: u32,
+        n: u32,
+        groups: u32,
+        dx: f32,
+        inv_dx: f32,
+        dt: f32,
+        flip_ratio: f32,
+        gravity_x: f32,
+        gravity_y: f32,
+        width: f32,
+        height: f32,
+        friction: f32,
+        max_speed: f32,
+        spacing: f32,
+        separation: f32,
+        rest_fill: f32,
+        drift_scale: f32,
+        rest_density: f32,
+        has_solid: u32,
+        coupled: u32,
+        damping: u32,
+        damp_start: f32,
+        damp_inv_ramp: f32,
+        damp_rate: f32,
+        _pad: [u32; 3],
+    }
 }
 
-/// A solve's constants, as `pcg.wgsl`'s `Solve`.
-#[repr(C)]
-#[derive(Clone, Copy, Debug, Default, bytemuck::Pod, bytemuck::Zeroable)]
-struct SolveConstants {
-    tolerance: f32,
-    lane: u32,
-    max_iterations: u32,
-    pressure: u32,
+shared_struct! {
+    /// A solve's constants, as `pcg.wgsl`'s `Solve`.
+    struct SolveConstants {
+        tolerance: f32,
+        lane: u32,
+        max_iterations: u32,
+        pressure: u32,
+    }
+}
+
+shared_struct! {
+    /// A solve's progress, as `pcg.wgsl`'s `State`.
+    struct SolveState {
+        iterations: u32,
+        converged: u32,
+        rmax: f32,
+        _pad: u32,
+    }
 }
 
 /// The frame's counters as the kernels leave them: the largest face speed
@@ -85,6 +99,8 @@ struct Buffers {
     solid_v: wgpu::Buffer,
     solid_cells: wgpu::Buffer,
     cell_data: wgpu::Buffer,
+    /// Depth damping's surface above each cell.
+    top: wgpu::Buffer,
     phi: wgpu::Buffer,
     psi: wgpu::Buffer,
     r: wgpu::Buffer,
@@ -161,6 +177,7 @@ impl Buffers {
             solid_v: s("solid v", 8 * nv),
             solid_cells: s("solid cells", 4 * cells),
             cell_data: s("cell data", 16 * cells),
+            top: s("surface", 4 * cells),
             phi: s("phi", 4 * cells),
             psi: s("psi", 4 * cells),
             r: s("r", 4 * cells),
@@ -205,27 +222,28 @@ struct Programs {
 
 impl Programs {
     fn new(device: &wgpu::Device) -> Self {
-        use Slot::{Storage as S, Uniform as U};
-        Self {
-            p2g: Program::new(
-                device,
-                "p2g",
-                include_str!("../shaders/p2g.wgsl"),
-                &[U, S, S, S, S, S, S, S],
-                &["p2g"],
+        let program = |name, source, entries: &[&'static str], constants: &[(&str, f64)]| {
+            Program::new(device, name, source, entries, constants)
+        };
+        // The drift rule's constants, from the CPU FLIP's own.
+        let drift = [
+            ("MAX_EXCESS", f64::from(cpu_flip::MAX_EXCESS)),
+            (
+                "CONTRACT_DEAD_BAND",
+                f64::from(cpu_flip::CONTRACT_DEAD_BAND),
             ),
-            grid: Program::new(
-                device,
+        ];
+        Self {
+            p2g: program("p2g", include_str!("../shaders/p2g.wgsl"), &["p2g"], &[]),
+            grid: program(
                 "grid",
                 include_str!("../shaders/grid.wgsl"),
-                &[U, S, S, S, S, S, S, S, S, S, S],
-                &["faces", "cells"],
+                &["faces", "cells", "surface"],
+                &drift,
             ),
-            pcg: Program::new(
-                device,
+            pcg: program(
                 "pcg",
                 include_str!("../shaders/pcg.wgsl"),
-                &[U, U, S, S, S, S, S, S, S, S, S, S, S, S, S, S],
                 &[
                     "start",
                     "residual",
@@ -237,19 +255,12 @@ impl Programs {
                     "finish",
                     "gradient",
                 ],
+                &[],
             ),
-            g2p: Program::new(
-                device,
-                "g2p",
-                include_str!("../shaders/g2p.wgsl"),
-                &[U, S, S, S, S, S, S, S],
-                &["g2p"],
-            ),
-            separate: Program::new(
-                device,
+            g2p: program("g2p", include_str!("../shaders/g2p.wgsl"), &["g2p"], &[]),
+            separate: program(
                 "separate",
                 include_str!("../shaders/separate.wgsl"),
-                &[U, S, S, S, S, S, S, S],
                 &[
                     "count",
                     "scan_blocks",
@@ -259,19 +270,17 @@ impl Programs {
                     "push",
                     "apply_shift",
                 ],
+                &[],
             ),
-            coupled: Program::new(
-                device,
+            coupled: program(
                 "coupled",
                 include_str!("../shaders/coupled.wgsl"),
-                &[U, S, S, S, S],
                 &["gather", "scatter"],
+                &[],
             ),
-            mg: Program::new(
-                device,
+            mg: program(
                 "mg",
                 include_str!("../shaders/mg.wgsl"),
-                &[U, U, S, S, S, S, S, S, S, S, S, S, S],
                 &[
                     "setup_fine",
                     "setup_coarse",
@@ -283,6 +292,7 @@ impl Programs {
                     "up",
                     "store",
                 ],
+                &[],
             ),
         }
     }
@@ -321,14 +331,14 @@ impl Binds {
         p2g.bind(
             device,
             &[
-                &b.sim,
-                &b.pos,
-                &b.vel,
-                &b.ratio,
-                &b.u_sums,
-                &b.v_sums,
-                &b.fill_sums,
-                &b.counts,
+                ("sim", &b.sim),
+                ("pos", &b.pos),
+                ("vel", &b.vel),
+                ("ratio", &b.ratio),
+                ("u_sums", &b.u_sums),
+                ("v_sums", &b.v_sums),
+                ("fill_sums", &b.fill_sums),
+                ("counts", &b.counts),
             ],
         )
     }
@@ -339,17 +349,18 @@ impl Binds {
         grid.bind(
             device,
             &[
-                &b.sim,
-                &b.u_sums,
-                &b.v_sums,
-                &b.fill_sums,
-                &b.counts,
-                &b.u_faces,
-                &b.v_faces,
-                &b.solid_u,
-                &b.solid_v,
-                &b.solid_cells,
-                &b.cell_data,
+                ("sim", &b.sim),
+                ("u_sums", &b.u_sums),
+                ("v_sums", &b.v_sums),
+                ("fill_sums", &b.fill_sums),
+                ("counts", &b.counts),
+                ("u_faces", &b.u_faces),
+                ("v_faces", &b.v_faces),
+                ("solid_u", &b.solid_u),
+                ("solid_v", &b.solid_v),
+                ("solid_cells", &b.solid_cells),
+                ("cell_data", &b.cell_data),
+                ("top", &b.top),
             ],
         )
     }
@@ -362,22 +373,22 @@ impl Binds {
             pcg.bind(
                 device,
                 &[
-                    &b.sim,
-                    constants,
-                    &b.u_faces,
-                    &b.v_faces,
-                    &b.cell_data,
-                    x,
-                    &b.r,
-                    &b.p,
-                    &b.ap,
-                    &b.partial_pap,
-                    old,
-                    new,
-                    state,
-                    &b.solid_cells,
-                    &b.stats,
-                    &b.z,
+                    ("sim", &b.sim),
+                    ("solve", constants),
+                    ("u_faces", &b.u_faces),
+                    ("v_faces", &b.v_faces),
+                    ("cell_data", &b.cell_data),
+                    ("x", x),
+                    ("r", &b.r),
+                    ("p", &b.p),
+                    ("ap", &b.ap),
+                    ("partial_pap", &b.partial_pap),
+                    ("partial_old", old),
+                    ("partial_new", new),
+                    ("state", state),
+                    ("solid_cells", &b.solid_cells),
+                    ("stats", &b.stats),
+                    ("z", &b.z),
                 ],
             )
         };
@@ -394,14 +405,15 @@ impl Binds {
         g2p.bind(
             device,
             &[
-                &b.sim,
-                &b.pos,
-                &b.vel,
-                &b.u_faces,
-                &b.v_faces,
-                &b.cell_data,
-                &b.phi,
-                &b.dens,
+                ("sim", &b.sim),
+                ("pos", &b.pos),
+                ("vel", &b.vel),
+                ("u_faces", &b.u_faces),
+                ("v_faces", &b.v_faces),
+                ("cell_data", &b.cell_data),
+                ("phi", &b.phi),
+                ("dens", &b.dens),
+                ("top", &b.top),
             ],
         )
     }
@@ -415,19 +427,19 @@ impl Binds {
                 mg.bind(
                     device,
                     &[
-                        &b.sim,
-                        level,
-                        &m.diag,
-                        &m.kx,
-                        &m.ky,
-                        &m.rhs,
-                        &m.z,
-                        &m.res,
-                        &b.u_faces,
-                        &b.v_faces,
-                        &b.cell_data,
-                        &b.r,
-                        &b.z,
+                        ("sim", &b.sim),
+                        ("level", level),
+                        ("diag", &m.diag),
+                        ("kx", &m.kx),
+                        ("ky", &m.ky),
+                        ("rhs", &m.rhs),
+                        ("z", &m.z),
+                        ("res", &m.res),
+                        ("u_faces", &b.u_faces),
+                        ("v_faces", &b.v_faces),
+                        ("cell_data", &b.cell_data),
+                        ("cg_r", &b.r),
+                        ("cg_z", &b.z),
                     ],
                 )
             })
@@ -440,14 +452,14 @@ impl Binds {
         separate.bind(
             device,
             &[
-                &b.sim,
-                &b.pos,
-                &b.sep_counts,
-                &b.starts,
-                &b.cursor,
-                &b.list,
-                &b.block_sums,
-                &b.shift,
+                ("sim", &b.sim),
+                ("pos", &b.pos),
+                ("counts", &b.sep_counts),
+                ("starts", &b.starts),
+                ("cursor", &b.cursor),
+                ("list", &b.list),
+                ("block_sums", &b.block_sums),
+                ("shift", &b.shift),
             ],
         )
     }
@@ -459,18 +471,18 @@ const OMEGA: f32 = 0.6;
 /// Cells of the coarsest multigrid level at most (one workgroup solves it).
 const COARSEST_CELLS: usize = 256;
 
-/// One multigrid level's shape, as `mg.wgsl`'s `Level`.
-#[repr(C)]
-#[derive(Clone, Copy, Debug, Default, bytemuck::Pod, bytemuck::Zeroable)]
-struct Level {
-    nx: u32,
-    ny: u32,
-    off: u32,
-    cnx: u32,
-    cny: u32,
-    coff: u32,
-    omega: f32,
-    _pad: u32,
+shared_struct! {
+    /// One multigrid level's shape, as `mg.wgsl`'s `Level`.
+    struct Level {
+        nx: u32,
+        ny: u32,
+        off: u32,
+        cnx: u32,
+        cny: u32,
+        coff: u32,
+        omega: f32,
+        _pad: u32,
+    }
 }
 
 impl Level {
@@ -814,7 +826,13 @@ impl Device {
             );
             let bind = self.programs.coupled.bind(
                 device,
-                &[&buffers.sim, &buffers.pos, &buffers.vel, &index, &state],
+                &[
+                    ("sim", &buffers.sim),
+                    ("pos", &buffers.pos),
+                    ("vel", &buffers.vel),
+                    ("index", &index),
+                    ("state", &state),
+                ],
             );
             self.coupled = Some(Coupled {
                 capacity,
@@ -846,6 +864,7 @@ impl Device {
         let (buffers, _) = self.buffers.as_ref().expect("fitted");
         let queue = &self.compute.queue;
         let cells = nx * ny;
+        let damping = params.depth_damping;
         let sim = Sim {
             nx: nx as u32,
             ny: ny as u32,
@@ -868,6 +887,10 @@ impl Device {
             rest_density: params.rest_density,
             has_solid: solid.is_some() as u32,
             coupled: coupled as u32,
+            damping: damping.enabled as u32,
+            damp_start: damping.start_depth,
+            damp_inv_ramp: 1.0 / (damping.full_depth - damping.start_depth),
+            damp_rate: -dt / damping.half_life,
             _pad: [0; 3],
         };
         queue.write_buffer(&buffers.sim, 0, bytemuck::bytes_of(&sim));
@@ -920,11 +943,19 @@ impl Device {
             // The largest face speed is the last substep's.
             encoder.clear_buffer(&b.stats, 0, Some(4));
             let mut pass = encoder.begin_compute_pass(&Default::default());
+            let surface =
+                params
+                    .depth_damping
+                    .enabled
+                    .then_some((&p.grid, "surface", &binds.grid, b.nx));
             for (program, entry, bind, items) in [
                 (&p.p2g, "p2g", &binds.p2g, n),
                 (&p.grid, "faces", &binds.grid, faces),
                 (&p.grid, "cells", &binds.grid, cells),
-            ] {
+            ]
+            .into_iter()
+            .chain(surface)
+            {
                 pass.set_pipeline(program.pipeline(entry));
                 pass.set_bind_group(0, bind, &[]);
                 pass.dispatch_workgroups(groups(items), 1, 1);
@@ -997,16 +1028,17 @@ impl Device {
             }
             encoder.copy_buffer_to_buffer(&b.solves[k].1, 0, &b.state_readback, 0, 16);
             self.compute.queue.submit([encoder.finish()]);
-            let mut state = [0u32; 4];
-            read_back(&self.compute, &b.state_readback, 16, |data| {
-                state.copy_from_slice(bytemuck::cast_slice(data));
+            let mut state = SolveState::default();
+            let size = std::mem::size_of::<SolveState>() as u64;
+            read_back(&self.compute, &b.state_readback, size, |data| {
+                state = bytemuck::pod_read_unaligned(data);
             })?;
             encoder = self
                 .compute
                 .device
                 .create_command_encoder(&Default::default());
-            if state[1] != 0 {
-                taken = state[0];
+            if state.converged != 0 {
+                taken = state.iterations;
                 break;
             }
         }
@@ -1189,6 +1221,108 @@ impl SolidFaces {
             cells: inside.into_iter().map(u32::from).collect(),
             u,
             v,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::kernels;
+
+    /// (name, offset) of each member of WGSL struct `name` in `text` (a
+    /// whole module), and its size.
+    fn layout_in(text: &str, name: &str) -> (Vec<(String, usize)>, usize) {
+        let module = naga::front::wgsl::parse_str(text).expect("the shader parses");
+        module
+            .types
+            .iter()
+            .find_map(|(_, ty)| match (&ty.name, &ty.inner) {
+                (Some(n), naga::TypeInner::Struct { members, span }) if n == name => {
+                    let fields = members
+                        .iter()
+                        .map(|m| (m.name.clone().unwrap_or_default(), m.offset as usize))
+                        .collect();
+                    Some((fields, *span as usize))
+                }
+                _ => None,
+            })
+            .unwrap_or_else(|| panic!("no WGSL struct {name}"))
+    }
+
+    /// [`layout_in`] a shader's `source` after the common part.
+    fn wgsl_layout(source: &str, name: &str) -> (Vec<(String, usize)>, usize) {
+        layout_in(&kernels::module(name, source).0, name)
+    }
+
+    /// Whether a Rust struct's fields and size are the WGSL struct's, the
+    /// padding's names aside.
+    fn same_layout(
+        rust: &[(&str, usize)],
+        size: usize,
+        (wgsl, span): (Vec<(String, usize)>, usize),
+    ) -> Result<(), String> {
+        let named = |n: &str| !n.starts_with('_');
+        let rust: Vec<(String, usize)> = rust
+            .iter()
+            .filter(|(n, _)| named(n))
+            .map(|(n, o)| (n.to_string(), *o))
+            .collect();
+        let wgsl: Vec<_> = wgsl.into_iter().filter(|(n, _)| named(n)).collect();
+        if rust != wgsl {
+            return Err(format!("fields differ:\n Rust {rust:?}\n WGSL {wgsl:?}"));
+        }
+        if size != span {
+            return Err(format!("Rust {size} bytes, WGSL {span}"));
+        }
+        Ok(())
+    }
+
+    #[test]
+    fn the_structs_the_shaders_share_have_one_layout() {
+        let size = std::mem::size_of::<Sim>();
+        same_layout(Sim::FIELDS, size, wgsl_layout("", "Sim")).expect("Sim");
+        let pcg = include_str!("../shaders/pcg.wgsl");
+        let (rust, size) = (SolveConstants::FIELDS, size_of::<SolveConstants>());
+        same_layout(rust, size, wgsl_layout(pcg, "Solve")).expect("Solve");
+        let (rust, size) = (SolveState::FIELDS, size_of::<SolveState>());
+        same_layout(rust, size, wgsl_layout(pcg, "State")).expect("State");
+        let mg = include_str!("../shaders/mg.wgsl");
+        same_layout(Level::FIELDS, size_of::<Level>(), wgsl_layout(mg, "Level")).expect("Level");
+    }
+
+    #[test]
+    fn a_field_on_one_side_only_fails_the_layout_test() {
+        // One more field in Rust, where WGSL has padding.
+        let mut rust = Sim::FIELDS.to_vec();
+        let pad = rust.pop().expect("padding");
+        rust.extend([("extra", pad.1), ("_pad", pad.1 + 4)]);
+        let size = size_of::<Sim>();
+        assert!(same_layout(&rust, size, wgsl_layout("", "Sim")).is_err());
+        // One more field in WGSL, in place of padding.
+        let common = kernels::COMMON.replace("_pad0: u32,", "extra: u32,");
+        assert_ne!(common, kernels::COMMON);
+        assert!(same_layout(Sim::FIELDS, size, layout_in(&common, "Sim")).is_err());
+    }
+
+    #[test]
+    fn every_shader_parses_and_binds_the_frame_constants_first() {
+        for (name, source) in [
+            ("p2g", include_str!("../shaders/p2g.wgsl")),
+            ("grid", include_str!("../shaders/grid.wgsl")),
+            ("pcg", include_str!("../shaders/pcg.wgsl")),
+            ("g2p", include_str!("../shaders/g2p.wgsl")),
+            ("separate", include_str!("../shaders/separate.wgsl")),
+            ("coupled", include_str!("../shaders/coupled.wgsl")),
+            ("mg", include_str!("../shaders/mg.wgsl")),
+        ] {
+            let (_, module) = kernels::module(name, source);
+            let sim = module
+                .global_variables
+                .iter()
+                .find_map(|(_, v)| (v.name.as_deref() == Some("sim")).then_some(v.binding));
+            let binding = sim.flatten().expect("sim is bound");
+            assert_eq!((binding.group, binding.binding), (0, 0), "{name}");
         }
     }
 }

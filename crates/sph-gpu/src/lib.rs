@@ -3,9 +3,11 @@
 //! hardware adapter. FLIP after sph-core's CPU FLIP (MAC grid, transfers
 //! both ways, a pressure solve to the same tolerance, drift compensation,
 //! separation, walls, the moving solid, couplings such as the springs of
-//! jelly), in WGSL under `shaders/`. It is not yet the same physics: it has
-//! no depth damping, ties every solid face to the air (the CPU only those
-//! of closed pockets), runs the walls, the guard and the solid's push-out
+//! jelly), depth damping, in WGSL under `shaders/`. The structs and
+//! constants both sides share have one source (a test reflects each WGSL
+//! struct's layout with naga and holds it against the Rust one; buffers bind
+//! by the shader's names). It is not yet the same physics: it ties every
+//! solid face to the air (the CPU only those of closed pockets), runs the walls, the guard and the solid's push-out
 //! once a frame (the CPU every substep), moves the jelly from the end of
 //! the transfer rather than from before it, and tunes its multigrid apart.
 //!

@@ -174,6 +174,64 @@ fn the_common_dam_break_comes_back_together_and_agrees_with_the_cpu() {
     );
 }
 
+/// The median of the particles' SPH densities [kg/m³], and the mean of
+/// the density of their cells (the solver's own, [`Particles::density`]).
+fn densities(p: &Particles, params: &Params) -> (f32, f32) {
+    let mut rho = diagnostics::density_from_positions(p, params);
+    rho.sort_by(f32::total_cmp);
+    let cells = p.density().iter().sum::<f32>() / p.len() as f32;
+    (rho[rho.len() / 2], cells)
+}
+
+#[test]
+#[cfg_attr(
+    rutsubo_no_gpu,
+    ignore = "needs a graphics driver (Debian: mesa-vulkan-drivers, libvulkan1)"
+)]
+fn the_two_flips_agree_on_a_damped_dam_break() {
+    // `rutsubo simulate --scenario dam-break` at 3,000 particles, with the
+    // show's depth damping, 0.4 s: the surge is crossing the floor, where
+    // each solver's own physics shows and rounding has not yet parted the
+    // flows. Tolerances: the front within 1 cm (a third of a cell), mean
+    // speed within 5%, density within 0.5%: the median of the SPH sums and
+    // the mean over the cells (the mean of the SPH sums is not a measure:
+    // a few particles the surge stacks in one spot, at 4 to 5 times rest,
+    // move it by percents). The undamped run agrees to a millimetre and
+    // 0.3%; depth damping left out on the GPU put its front 25 cm ahead and
+    // its speed 30% up.
+    let mut params = Params::default();
+    params.depth_damping.enabled = true;
+    let mut p = scenario::dam_break_with(&mut params, 3000);
+    let mut q = p.clone();
+    let mut gpu = gpu_solver();
+    let mut cpu = Solver::new(SolverKind::Flip);
+    run(&mut gpu, &mut p, &params, 24);
+    for _ in 0..24 {
+        cpu.step_frame(&mut q, &params, FRAME);
+    }
+    let front = |p: &Particles| p.pos().iter().map(|x| x.x).fold(0.0, f32::max);
+    let (fg, fc) = (front(&p), front(&q));
+    let (sg, sc) = (diagnostics::mean_speed(&p), diagnostics::mean_speed(&q));
+    let ((mg, cg), (mc, cc)) = (densities(&p, &params), densities(&q, &params));
+    eprintln!(
+        "GPU front {fg:.4} m, speed {sg:.4} m/s, density {mg:.2} / {cg:.2}; \
+         CPU {fc:.4}, {sc:.4}, {mc:.2} / {cc:.2}"
+    );
+    assert!((fg - fc).abs() < 0.01, "fronts at {fg:.4} and {fc:.4} m");
+    assert!(
+        (sg / sc - 1.0).abs() < 0.05,
+        "mean speeds {sg:.4} and {sc:.4} m/s"
+    );
+    assert!(
+        (mg / mc - 1.0).abs() < 0.005,
+        "median densities {mg:.2} and {mc:.2}"
+    );
+    assert!(
+        (cg / cc - 1.0).abs() < 0.005,
+        "cells' densities {cg:.2} and {cc:.2}"
+    );
+}
+
 /// A square body of `material` (side `side` particles) in a pool, with its
 /// links; the tank, the particles, the body's range and the springs.
 fn pool_with_body(

@@ -38,11 +38,11 @@ use wide::{CmpGt, CmpLe, CmpLt, f32x4};
 
 /// Most excess density (as a fraction of rest) drift compensation answers at
 /// once, so a body spawned into water spreads out over a few substeps.
-const MAX_EXCESS: f32 = 0.5;
+pub const MAX_EXCESS: f32 = 0.5;
 
 /// Underfull cells inside the water contract only below this fraction
 /// under their rest count.
-const CONTRACT_DEAD_BAND: f32 = 0.03;
+pub const CONTRACT_DEAD_BAND: f32 = 0.03;
 
 /// Coefficient of a face a moving solid closes, against 1 for an open one,
 /// in the pressure matrix only (the face itself keeps the solid's velocity),
