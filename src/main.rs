@@ -45,6 +45,10 @@ struct ConfigArgs {
     /// Override one config key: --set sph.wcsph.viscosity=3.0 (repeatable).
     #[arg(long = "set", value_name = "KEY=VALUE", global = true)]
     sets: Vec<String>,
+    /// Measure again which FLIP is faster for sph.solver = "auto" (the
+    /// verdict is kept per adapter, build and configuration).
+    #[arg(long, global = true)]
+    recalibrate: bool,
 }
 
 /// The live show: where frames come from, what they become, the inputs.
@@ -261,6 +265,9 @@ fn show_sets(show: &ShowArgs, sets: &mut Vec<String>) -> Result<(), Error> {
 }
 
 fn run(cli: Cli) -> Result<(), Error> {
+    if cli.config.recalibrate {
+        rutsubo::show::gpu_solver::calibration::recalibrate();
+    }
     let mut sets = cli.config.sets.clone();
     let file = cli.config.config.as_deref();
     match &cli.command {
@@ -509,7 +516,16 @@ fn replay(
     let (config, replay) = rutsubo::io::record::Replay::open(dir)?;
     let source = Box::new(rutsubo::io::record::NoCamera);
     let options = window_options(window, &config.show, false, false);
+    let recorded = config.sph.solver;
     let mut show = Show::new(config, source, None, CaptureMode::Inline);
+    if !recorded.is_met_by(show.solver_kind()) {
+        eprintln!(
+            "rutsubo: the recording ran {}, which cannot run here; replaying on {}: the \
+             frames will differ from the recorded show's",
+            sph_core::solver::registration(recorded).name,
+            sph_core::solver::registration(show.solver_kind()).name
+        );
+    }
     let mut driver = Driver::new(Clock::real()).with_tape(Tape::Replay(replay));
     let Some(out) = out else {
         let report = rutsubo::run::window::run(show, options, driver)?;

@@ -48,7 +48,8 @@ pub fn or_list(items: impl IntoIterator<Item = String>) -> String {
 
 /// `sph.solver`'s values: `auto`, then every registered method.
 fn solvers() -> String {
-    let auto = "\"auto\" (the default: gpu-flip where the machine has a hardware GPU, else flip)";
+    let auto = "\"auto\" (the default: the faster of flip and gpu-flip, measured at the first start \
+                and kept per adapter, build and configuration; --recalibrate measures again)";
     or_list(
         std::iter::once(auto.to_string())
             .chain(sph_core::solver::registry().map(|r| format!("\"{}\" ({})", r.name, r.about))),

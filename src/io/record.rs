@@ -4,7 +4,7 @@
 //! frame; any report from an exhibition becomes a case to reproduce.
 //!
 //! A recording is a folder: `config.toml` (the effective configuration at the
-//! start) and `show.rec`, a gzip stream of one record per frame: the
+//! start, `sph.solver` the method that ran: for `auto`, the one it chose) and `show.rec`, a gzip stream of one record per frame: the
 //! wall-clock time the frame was given (the low-frame-rate rule reads it),
 //! the verbs called before it ([`Event`]: keys, B and M included, OSC,
 //! config reloads and the panel's edits, a new configuration as the keys
@@ -82,6 +82,8 @@ pub struct Recorder {
     cap_bytes: u64,
     frames: u64,
     scratch: Vec<u8>,
+    /// Whether `config.toml` names the solver that ran.
+    solver_noted: bool,
 }
 
 impl std::fmt::Debug for Recorder {
@@ -119,6 +121,7 @@ impl Recorder {
             cap_bytes: cap_mb.saturating_mul(1 << 20),
             frames: 0,
             scratch: Vec::new(),
+            solver_noted: false,
         })
     }
 
@@ -140,6 +143,9 @@ impl Recorder {
     /// Records the frame `show` just took at wall-clock time `wall`: the
     /// verbs called before it and the silhouette it took, if new.
     pub fn record(&mut self, wall: f64, show: &mut Show) {
+        if !std::mem::replace(&mut self.solver_noted, true) {
+            self.note_solver(show.solver_kind());
+        }
         let events = show.take_journal();
         let Some(out) = &mut self.out else { return };
         self.scratch.clear();
@@ -161,6 +167,22 @@ impl Recorder {
                 self.dir.display()
             );
             self.finish();
+        }
+    }
+
+    /// Writes the method that ran as `sph.solver` into the recording's
+    /// configuration (for `auto`, what it chose here), so that a replay
+    /// runs the same one.
+    fn note_solver(&self, ran: sph_core::SolverKind) {
+        let path = self.dir.join("config.toml");
+        let note = || -> Result<(), String> {
+            let text = std::fs::read_to_string(&path).map_err(|e| e.to_string())?;
+            let mut doc: toml_edit::DocumentMut = text.parse().map_err(|e| format!("{e}"))?;
+            doc["sph"]["solver"] = toml_edit::value(sph_core::solver::registration(ran).name);
+            std::fs::write(&path, doc.to_string()).map_err(|e| e.to_string())
+        };
+        if let Err(e) = note() {
+            log::warn!("{}: cannot note the solver that ran ({e})", path.display());
         }
     }
 

@@ -18,7 +18,7 @@ pub fn run(config: &Config, seconds: f32, dump_every: f32, out: &Path) -> Result
     params.validate()?;
     let mut solver = sph_core::Solver::for_params(&params);
     let mut gpu = crate::show::gpu_solver::GpuSolvers::default();
-    gpu.provide(&mut solver, &params);
+    gpu.provide(&mut solver, &params, particles.len());
     if let Some(choice) = gpu.choice() {
         eprintln!("rutsubo: {choice}");
     }

@@ -219,6 +219,11 @@ impl Show {
         self.tank.solver_choice()
     }
 
+    /// The method the simulation runs (for `auto`, the one it chose).
+    pub fn solver_kind(&self) -> sph_core::SolverKind {
+        self.tank.solver_kind()
+    }
+
     /// Name of the frame source in use.
     pub fn source_name(&self) -> &str {
         self.capture.source_name()

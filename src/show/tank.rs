@@ -31,6 +31,9 @@ pub struct Tank {
     frames: u64,
     /// The GPU's solver, where `sph.solver` asks for it.
     gpu: GpuSolvers,
+    /// The particles it has room for: the show's size, which `auto`
+    /// measures the solvers at.
+    capacity: usize,
     /// Each particle's cell (column, row) in its body's picture grid.
     lattice: Vec<[u16; 2]>,
     /// Counts every change of which particles there are, their order or
@@ -56,11 +59,12 @@ impl Tank {
             threads: None,
             frames: 0,
             gpu,
+            capacity,
             lattice: Vec::with_capacity(capacity),
             generation: 0,
             melt: Melt::default(),
         };
-        tank.gpu.provide(&mut tank.solver, sph);
+        tank.gpu.provide(&mut tank.solver, sph, capacity);
         tank
     }
 
@@ -68,6 +72,11 @@ impl Tank {
     /// `gpu-flip` (see [`GpuSolvers::choice`]).
     pub fn solver_choice(&self) -> Option<&str> {
         self.gpu.choice()
+    }
+
+    /// The method the solver runs (for `auto`, the one it chose).
+    pub fn solver_kind(&self) -> sph_core::SolverKind {
+        self.solver.kind()
     }
 
     /// Runs the solver on a pool of its own with `threads` workers (0: one
@@ -206,7 +215,7 @@ impl Tank {
     /// (a visitor's live shadow); over-stretched links tear and particles
     /// the divergence guard gave up on go, links with them.
     pub fn step(&mut self, sph: &Params, dt: f32, solid: Option<&KinematicSolid>) -> FrameReport {
-        self.gpu.provide(&mut self.solver, sph);
+        self.gpu.provide(&mut self.solver, sph, self.capacity);
         let report = self.solver.step(
             Frame::new(&mut self.particles, sph, dt)
                 .coupled(&mut self.springs)

@@ -278,23 +278,68 @@ fn simulate_dam_break(args: &[&str], dir: &str) -> (String, Vec<u8>) {
     (log, dump)
 }
 
+/// The times in `line` ("3.1 ms ... 7.9 ms"), in order.
+fn times_ms(line: &str) -> Vec<f64> {
+    let words: Vec<&str> = line.split_whitespace().collect();
+    words
+        .windows(2)
+        .filter(|w| w[1].starts_with("ms"))
+        .filter_map(|w| w[0].parse().ok())
+        .collect()
+}
+
 #[test]
-fn auto_says_which_solver_it_chose_and_why() {
-    let (log, _) = simulate_dam_break(&[], "auto");
-    let lines: Vec<&str> = log
-        .lines()
-        .filter(|l| l.starts_with("rutsubo: simulation: "))
-        .collect();
-    assert_eq!(lines.len(), 1, "{log}");
-    // What `auto` must choose on this machine's adapter, whichever it is:
-    // the CPU's FLIP on a software adapter or none (here, lavapipe), the
-    // GPU's on a hardware one.
-    let compute = sph_gpu::Compute::open();
-    let adapter = compute
-        .as_ref()
-        .map(|c| (c.info.name.as_str(), c.is_hardware()));
-    let (_, expected) = rutsubo::show::gpu_solver::verdict(sph_core::SolverKind::Auto, adapter);
-    assert_eq!(lines[0], format!("rutsubo: {expected}"));
+fn auto_measures_both_flips_takes_the_faster_and_keeps_the_verdict() {
+    let cache = std::env::temp_dir().join(format!("rutsubo-auto-cache-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&cache);
+    let choice = |extra: &[&str]| {
+        let out = cache.join("out");
+        let o = std::process::Command::new(env!("CARGO_BIN_EXE_rutsubo"))
+            .args(["simulate", "--scenario", "dam-break", "--particles", "2000"])
+            .args(["--seconds", "0.05", "--out"])
+            .arg(&out)
+            .args(extra)
+            .env("RUTSUBO_CACHE_DIR", &cache)
+            .output()
+            .unwrap();
+        let log = String::from_utf8_lossy(&o.stderr).to_string();
+        assert!(o.status.success(), "{log}");
+        let lines: Vec<String> = log
+            .lines()
+            .filter(|l| l.starts_with("rutsubo: simulation: "))
+            .map(String::from)
+            .collect();
+        assert_eq!(lines.len(), 1, "{log}");
+        lines[0].clone()
+    };
+    let first = choice(&[]);
+    if sph_gpu::Compute::open().is_err() {
+        // No adapter (none installed): the CPU's FLIP, and why.
+        assert!(first.contains("flip on the CPU") && first.contains("no graphics adapter"));
+        return;
+    }
+    // On this machine's adapter, whichever it is (lavapipe here, a
+    // hardware GPU at the venue): both times named, the faster first.
+    let times = times_ms(&first);
+    assert_eq!(times.len(), 2, "{first}");
+    assert!(times[0] <= times[1], "{first}");
+    let gpu = first.starts_with("rutsubo: simulation: gpu-flip on ");
+    assert!(
+        gpu || first.starts_with("rutsubo: simulation: flip on the CPU ("),
+        "{first}"
+    );
+    assert!(first.contains(" particles)"), "{first}");
+    assert!(!first.contains("earlier start"), "{first}");
+    // A restart reads the verdict kept, the same one.
+    let again = choice(&[]);
+    assert!(again.contains("measured on an earlier start"), "{again}");
+    assert_eq!(times_ms(&again), times, "{again}");
+    assert!(cache.join("solver.toml").exists());
+    // --recalibrate measures again.
+    let fresh = choice(&["--recalibrate"]);
+    assert!(!fresh.contains("earlier start"), "{fresh}");
+    assert_eq!(times_ms(&fresh).len(), 2, "{fresh}");
+    let _ = std::fs::remove_dir_all(&cache);
 }
 
 #[test]

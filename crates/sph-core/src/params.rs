@@ -100,8 +100,8 @@ impl Default for TimeStepping {
 )]
 #[serde(rename_all = "kebab-case")]
 pub enum SolverKind {
-    /// FLIP on a hardware GPU where the program has one, else on the CPU.
-    /// This crate knows no GPU: a [`crate::Solver`] alone runs `flip`, and
+    /// FLIP on the GPU where the program has one and it measures faster
+    /// than the CPU, else on the CPU. This crate knows no GPU: a [`crate::Solver`] alone runs `flip`, and
     /// the program that has a GPU solver installs it
     /// ([`crate::Solver::install`]).
     #[default]

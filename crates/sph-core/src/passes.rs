@@ -70,22 +70,6 @@ impl CoupledState {
         }
     }
 
-    /// The coupled particles' move over `dt` again, by the coupling: from
-    /// where the method's move over `dt` at their present velocities
-    /// started them (it moved each by its velocity times `dt`).
-    pub fn redo_move(
-        &mut self,
-        coupling: &mut dyn Coupling,
-        particle_mass: f32,
-        dt: f32,
-        bounds: &crate::method::Bounds,
-    ) {
-        for (x, v) in self.pos.iter_mut().zip(&self.vel) {
-            *x -= *v * dt;
-        }
-        coupling.advance(&mut self.pos, &mut self.vel, particle_mass, dt, bounds);
-    }
-
     /// Takes the coupled particles' velocities from `particles`, keeping
     /// the gathered positions.
     pub fn take_velocities(&mut self, coupling: &dyn Coupling, particles: &Particles) {

@@ -16,7 +16,7 @@ const FAR: f32 = 1.0e6;
 
 /// Below this speed [m/s] a solid pushes what is inside it out to the
 /// nearest face; above it, out of the face ahead when the nearest one trails.
-const SWEEP_SPEED: f32 = 0.05;
+pub const SWEEP_SPEED: f32 = 0.05;
 
 /// A solid whose motion is given, not computed (kinematic, as in rigid-body
 /// engines: the visitor moves it). The water takes its push and gives

@@ -7,12 +7,21 @@
 // (position, velocity) of each coupled particle.
 @group(0) @binding(4) var<storage, read_write> state: array<vec4<f32>>;
 
+// Their positions at the start of a substep, before the transfer.
 @compute @workgroup_size(256)
-fn gather(@builtin(global_invocation_id) id: vec3<u32>) {
+fn gather_positions(@builtin(global_invocation_id) id: vec3<u32>) {
     let k = id.x;
     if (k < sim.coupled) {
-        let i = index[k];
-        state[k] = vec4<f32>(pos[i], vel[i]);
+        state[k] = vec4<f32>(pos[index[k]], 0.0, 0.0);
+    }
+}
+
+// Their velocities after the transfer, beside those positions.
+@compute @workgroup_size(256)
+fn gather_velocities(@builtin(global_invocation_id) id: vec3<u32>) {
+    let k = id.x;
+    if (k < sim.coupled) {
+        state[k] = vec4<f32>(state[k].xy, vel[index[k]]);
     }
 }
 

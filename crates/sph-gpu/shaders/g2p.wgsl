@@ -118,3 +118,20 @@ fn g2p(@builtin(global_invocation_id) id: vec3<u32>) {
     pos[k] = p;
     vel[k] = q;
 }
+
+// The walls and the speed limit again, after separation's push (the last
+// substep's), as the CPU FLIP's walls pass ends every substep.
+@compute @workgroup_size(256)
+fn walls(@builtin(global_invocation_id) id: vec3<u32>) {
+    let k = id.x;
+    if (k >= sim.n) {
+        return;
+    }
+    var p = pos[k];
+    var q = vel[k];
+    if (finite2(p) && finite2(q)) {
+        guard(&p, &q);
+        pos[k] = p;
+        vel[k] = q;
+    }
+}

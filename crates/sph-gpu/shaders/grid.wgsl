@@ -20,6 +20,21 @@
 // occupied cells (holding a particle) each cell belongs to, 0 where empty
 // (sph-core's `Surface`).
 @group(0) @binding(11) var<storage, read_write> top: array<f32>;
+// The pockets' flood: 1 where a cell reaches the air through open faces.
+@group(0) @binding(12) var<storage, read_write> open: array<u32>;
+
+// The weak tie of a pocket's faces to the solid (sph-core's SOLID_LEAK),
+// set by the pipeline.
+override SOLID_LEAK: f32;
+// Rounds of the flood at most: each sweeps whole rows (or whole columns)
+// both ways, so a round carries it around a corner; a pocket's water the
+// flood has not reached by then is tied like a pocket's.
+const FLOOD_ROUNDS: u32 = 64u;
+
+// Whether any thread's sweep of this round opened a cell, and that word
+// read by all.
+var<workgroup> spread: atomic<u32>;
+var<workgroup> spread_all: u32;
 
 // Most excess density (a fraction of rest) drift compensation answers at
 // once, and the dead band under rest where underfull cells do not contract:
@@ -151,5 +166,114 @@ fn surface(@builtin(global_invocation_id) id: vec3<u32>) {
         }
         top[c] = t;
         above = t;
+    }
+}
+
+// Whether the flood goes on into cell (i, j) through a face of
+// coefficient k.
+fn floods(i: u32, j: u32, k: f32) -> bool {
+    return k > 0.0 && open[cell(i, j)] == 0u && is_fluid(i, j);
+}
+
+// The flood of one row both ways (a round of rows); whether it opened a cell.
+fn flood_row(j: u32) -> bool {
+    var opened = false;
+    for (var i = 1u; i < sim.nx; i++) {
+        if (open[cell(i - 1u, j)] != 0u && floods(i, j, u_faces[u_face(i, j)].z)) {
+            open[cell(i, j)] = 1u;
+            opened = true;
+        }
+    }
+    for (var i = sim.nx - 1u; i > 0u; i--) {
+        if (open[cell(i, j)] != 0u && floods(i - 1u, j, u_faces[u_face(i, j)].z)) {
+            open[cell(i - 1u, j)] = 1u;
+            opened = true;
+        }
+    }
+    return opened;
+}
+
+// The flood of one column both ways (a round of columns).
+fn flood_column(i: u32) -> bool {
+    var opened = false;
+    for (var j = 1u; j < sim.ny; j++) {
+        if (open[cell(i, j - 1u)] != 0u && floods(i, j, v_faces[v_face(i, j)].z)) {
+            open[cell(i, j)] = 1u;
+            opened = true;
+        }
+    }
+    for (var j = sim.ny - 1u; j > 0u; j--) {
+        if (open[cell(i, j)] != 0u && floods(i, j - 1u, v_faces[v_face(i, j)].z)) {
+            open[cell(i, j - 1u)] = 1u;
+            opened = true;
+        }
+    }
+    return opened;
+}
+
+// The water a moving solid shuts off from the air (sph-core's
+// `tie_pockets`), one workgroup between `faces` and `cells`: a flood from
+// the air cells and the open top through faces with a coefficient, then
+// each face between a pocket's cell and the solid gets SOLID_LEAK. The
+// rounds alternate rows and columns, each thread a row (column) of its own,
+// until a round opens nothing (after the first, that is the whole flood:
+// the same cells as the CPU's, in any order).
+@compute @workgroup_size(256)
+fn pockets(@builtin(local_invocation_index) t: u32) {
+    let cells = sim.nx * sim.ny;
+    for (var c = t; c < cells; c += WG) {
+        let i = c % sim.nx;
+        let j = c / sim.nx;
+        let fluid = is_fluid(i, j);
+        let air = !fluid && solid_cells[c] == 0u;
+        let top = j == sim.ny - 1u && fluid && v_faces[v_face(i, sim.ny)].z > 0.0;
+        open[c] = u32(air || top);
+    }
+    for (var round = 0u; round < FLOOD_ROUNDS; round++) {
+        if (t == 0u) {
+            atomicStore(&spread, 0u);
+        }
+        storageBarrier();
+        workgroupBarrier();
+        var opened = false;
+        if (round % 2u == 0u) {
+            for (var j = t; j < sim.ny; j += WG) {
+                opened = flood_row(j) || opened;
+            }
+        } else {
+            for (var i = t; i < sim.nx; i += WG) {
+                opened = flood_column(i) || opened;
+            }
+        }
+        if (opened) {
+            atomicStore(&spread, 1u);
+        }
+        storageBarrier();
+        workgroupBarrier();
+        if (t == 0u) {
+            spread_all = atomicLoad(&spread);
+        }
+        if (workgroupUniformLoad(&spread_all) == 0u && round > 0u) {
+            break;
+        }
+    }
+    for (var c = t; c < cells; c += WG) {
+        let i = c % sim.nx;
+        let j = c / sim.nx;
+        if (!is_fluid(i, j) || open[c] != 0u) {
+            continue;
+        }
+        if (i > 0u && solid_cells[c - 1u] != 0u) {
+            u_faces[u_face(i, j)].z = SOLID_LEAK;
+        }
+        if (i + 1u < sim.nx && solid_cells[c + 1u] != 0u) {
+            u_faces[u_face(i + 1u, j)].z = SOLID_LEAK;
+        }
+        if (j > 0u && solid_cells[c - sim.nx] != 0u) {
+            v_faces[v_face(i, j)].z = SOLID_LEAK;
+        }
+        if (j + 1u < sim.ny && solid_cells[c + sim.nx] != 0u) {
+            v_faces[v_face(i, j + 1u)].z = SOLID_LEAK;
+        }
     }
 }

@@ -1,8 +1,9 @@
 //! [`GpuFlip`]: the frame of sph-core's FLIP, each pass a compute kernel.
 //!
 //! A frame uploads the particles, runs its substeps on the device (the
-//! transfer to the grid, gravity and walls, the pressure solve, the drift
-//! solve and separation in the last substep, the transfer back), and reads
+//! transfer to the grid, gravity and walls, the moving solid's pockets, the
+//! pressure solve, the drift solve and separation in the last substep, the
+//! transfer back with depth damping), and reads
 //! back the particles' state and the frame's counters. It waits on the
 //! device several times a frame: after each chunk of a pressure or drift
 //! solve's iterations (to see whether it converged), for the particles at
@@ -71,9 +72,21 @@ shared_struct! {
     }
 }
 
+shared_struct! {
+    /// The moving solid's field, as `solid.wgsl`'s `SolidGrid`.
+    struct SolidGrid {
+        origin: [f32; 2],
+        cell: f32,
+        cols: u32,
+        rows: u32,
+        inside: u32,
+        _pad: [u32; 2],
+    }
+}
+
 /// The frame's counters as the kernels leave them: the largest face speed
 /// after the last projection (f32 bits), pressure iterations, unconverged
-/// solves.
+/// solves, particles the solid pushed out.
 const STATS: u64 = 16;
 
 /// The device's buffers for `capacity` particles on an `nx` x `ny` grid.
@@ -101,6 +114,8 @@ struct Buffers {
     cell_data: wgpu::Buffer,
     /// Depth damping's surface above each cell.
     top: wgpu::Buffer,
+    /// The pockets' flood, a flag a cell.
+    open: wgpu::Buffer,
     phi: wgpu::Buffer,
     psi: wgpu::Buffer,
     r: wgpu::Buffer,
@@ -178,6 +193,7 @@ impl Buffers {
             solid_cells: s("solid cells", 4 * cells),
             cell_data: s("cell data", 16 * cells),
             top: s("surface", 4 * cells),
+            open: s("flood", 4 * cells),
             phi: s("phi", 4 * cells),
             psi: s("psi", 4 * cells),
             r: s("r", 4 * cells),
@@ -218,6 +234,7 @@ struct Programs {
     separate: Program,
     coupled: Program,
     mg: Program,
+    solid: Program,
 }
 
 impl Programs {
@@ -225,21 +242,22 @@ impl Programs {
         let program = |name, source, entries: &[&'static str], constants: &[(&str, f64)]| {
             Program::new(device, name, source, entries, constants)
         };
-        // The drift rule's constants, from the CPU FLIP's own.
-        let drift = [
+        // The drift rule's and the pockets' constants, from the CPU FLIP's.
+        let grid = [
             ("MAX_EXCESS", f64::from(cpu_flip::MAX_EXCESS)),
             (
                 "CONTRACT_DEAD_BAND",
                 f64::from(cpu_flip::CONTRACT_DEAD_BAND),
             ),
+            ("SOLID_LEAK", f64::from(cpu_flip::SOLID_LEAK)),
         ];
         Self {
             p2g: program("p2g", include_str!("../shaders/p2g.wgsl"), &["p2g"], &[]),
             grid: program(
                 "grid",
                 include_str!("../shaders/grid.wgsl"),
-                &["faces", "cells", "surface"],
-                &drift,
+                &["faces", "pockets", "cells", "surface"],
+                &grid,
             ),
             pcg: program(
                 "pcg",
@@ -257,7 +275,12 @@ impl Programs {
                 ],
                 &[],
             ),
-            g2p: program("g2p", include_str!("../shaders/g2p.wgsl"), &["g2p"], &[]),
+            g2p: program(
+                "g2p",
+                include_str!("../shaders/g2p.wgsl"),
+                &["g2p", "walls"],
+                &[],
+            ),
             separate: program(
                 "separate",
                 include_str!("../shaders/separate.wgsl"),
@@ -275,8 +298,14 @@ impl Programs {
             coupled: program(
                 "coupled",
                 include_str!("../shaders/coupled.wgsl"),
-                &["gather", "scatter"],
+                &["gather_positions", "gather_velocities", "scatter"],
                 &[],
+            ),
+            solid: program(
+                "solid",
+                include_str!("../shaders/solid.wgsl"),
+                &["push"],
+                &[("SWEEP_SPEED", f64::from(sph_core::solid::SWEEP_SPEED))],
             ),
             mg: program(
                 "mg",
@@ -361,6 +390,7 @@ impl Binds {
                 ("solid_cells", &b.solid_cells),
                 ("cell_data", &b.cell_data),
                 ("top", &b.top),
+                ("open", &b.open),
             ],
         )
     }
@@ -588,6 +618,8 @@ struct Device {
     programs: Programs,
     buffers: Option<(Buffers, Binds)>,
     coupled: Option<Coupled>,
+    /// The moving solid's field on the device, while there is one.
+    solid: Option<SolidField>,
     /// The largest face speed after the last frame's last projection, on
     /// the grid of that frame.
     grid_speed: Option<f32>,
@@ -619,6 +651,7 @@ impl GpuFlip {
                 programs,
                 buffers: None,
                 coupled: None,
+                solid: None,
                 grid_speed: None,
                 last_iterations: [0; 2],
                 ratio: Vec::new(),
@@ -728,14 +761,16 @@ impl Device {
         for k in 0..report.substeps {
             counters.count_substep(n);
             let last = k + 1 == report.substeps;
-            encoder = self.substep(encoder, n, last, params)?;
-            if coupled > 0 {
-                // The coupled particles' move over again by the coupling,
-                // on the CPU.
-                encoder = self.move_coupled(encoder, (coupling, solid), params, report.dt)?;
-            }
+            encoder = self.substep(encoder, (n, coupled), (last, solid.is_some()), params)?;
             if last {
                 self.encode_separation(&mut encoder, n, params);
+            }
+            if coupled > 0 {
+                // The coupled particles' move, by the coupling, on the CPU.
+                encoder = self.move_coupled(encoder, (coupling, solid), params, report.dt)?;
+            }
+            if solid.is_some() {
+                self.encode_push_out(&mut encoder, n);
             }
         }
         let (buffers, _) = self.buffers.as_ref().expect("fitted");
@@ -770,11 +805,11 @@ impl Device {
         self.grid_speed = Some(f32::from_bits(stats[0]));
         counters.pressure_iterations += stats[1] as u64;
         counters.pressure_unconverged += stats[2] as u64;
+        counters.touched += stats[3] as u64;
         let t = counters.lap("gpu", t);
+        // Parks what the device left non-finite (the device kept the
+        // walls and the solid every substep).
         passes::walls_and_guard(particles, params, counters);
-        if let Some(solid) = solid {
-            counters.touched += passes::push_out_of_solid(particles, solid, params);
-        }
         counters.lap("walls", t);
         Ok(report)
     }
@@ -793,6 +828,7 @@ impl Device {
             let binds = Binds::new(device, &self.programs, &buffers);
             self.buffers = Some((buffers, binds));
             self.coupled = None;
+            self.solid = None;
             self.grid_speed = None;
         }
     }
@@ -916,6 +952,9 @@ impl Device {
         );
         queue.write_buffer(&buffers.ratio, 0, bytemuck::cast_slice(ratio));
         if let Some(solid) = solid {
+            self.upload_field(solid);
+            let (buffers, _) = self.buffers.as_ref().expect("fitted");
+            let queue = &self.compute.queue;
             let faces = SolidFaces::new(solid, nx, ny, dx);
             queue.write_buffer(&buffers.solid_cells, 0, bytemuck::cast_slice(&faces.cells));
             queue.write_buffer(&buffers.solid_u, 0, bytemuck::cast_slice(&faces.u));
@@ -929,8 +968,8 @@ impl Device {
     fn substep(
         &mut self,
         mut encoder: wgpu::CommandEncoder,
-        n: usize,
-        last: bool,
+        (n, coupled): (usize, usize),
+        (last, solid): (bool, bool),
         params: &Params,
     ) -> Result<wgpu::CommandEncoder, GpuError> {
         {
@@ -948,12 +987,15 @@ impl Device {
                     .depth_damping
                     .enabled
                     .then_some((&p.grid, "surface", &binds.grid, b.nx));
+            // One workgroup floods the pockets (256 items: one group).
+            let pockets = solid.then_some((&p.grid, "pockets", &binds.grid, 256));
             for (program, entry, bind, items) in [
                 (&p.p2g, "p2g", &binds.p2g, n),
                 (&p.grid, "faces", &binds.grid, faces),
-                (&p.grid, "cells", &binds.grid, cells),
             ]
             .into_iter()
+            .chain(pockets)
+            .chain([(&p.grid, "cells", &binds.grid, cells)])
             .chain(surface)
             {
                 pass.set_pipeline(program.pipeline(entry));
@@ -971,6 +1013,15 @@ impl Device {
         {
             let (_, binds) = self.buffers.as_ref().expect("fitted");
             let mut pass = encoder.begin_compute_pass(&Default::default());
+            if let Some(c) = &self.coupled
+                && coupled > 0
+            {
+                // Where the coupled particles start the substep, before
+                // the transfer moves them: their move is the coupling's.
+                pass.set_pipeline(self.programs.coupled.pipeline("gather_positions"));
+                pass.set_bind_group(0, &c.bind, &[]);
+                pass.dispatch_workgroups(groups(coupled), 1, 1);
+            }
             pass.set_pipeline(self.programs.g2p.pipeline("g2p"));
             pass.set_bind_group(0, &binds.g2p, &[]);
             pass.dispatch_workgroups(groups(n), 1, 1);
@@ -1091,7 +1142,46 @@ impl Device {
         run("store", 0, groups(levels[0].cells()));
     }
 
-    /// Separation, in the last substep.
+    /// Writes the solid's field (buffers made to fit it, kept while it
+    /// fits).
+    fn upload_field(&mut self, solid: &KinematicSolid) {
+        let (cols, rows, cell, origin) = solid.layout();
+        let cells = (cols * rows).max(1);
+        let fits = self.solid.as_ref().is_some_and(|f| f.cells >= cells);
+        if !fits {
+            let (buffers, _) = self.buffers.as_ref().expect("fitted");
+            self.solid = Some(SolidField::new(
+                &self.compute.device,
+                &self.programs.solid,
+                buffers,
+                cells.next_power_of_two(),
+            ));
+        }
+        let field = self.solid.as_ref().expect("made");
+        let grid = SolidGrid {
+            origin: origin.to_array(),
+            cell,
+            cols: cols as u32,
+            rows: rows as u32,
+            inside: solid.inside_cells() as u32,
+            _pad: [0; 2],
+        };
+        let queue = &self.compute.queue;
+        queue.write_buffer(&field.grid, 0, bytemuck::bytes_of(&grid));
+        queue.write_buffer(&field.phi, 0, bytemuck::cast_slice(solid.distances()));
+        queue.write_buffer(&field.vel, 0, bytemuck::cast_slice(solid.velocities()));
+    }
+
+    /// The solid's push-out of every particle inside it, at a substep's end.
+    fn encode_push_out(&self, encoder: &mut wgpu::CommandEncoder, n: usize) {
+        let field = self.solid.as_ref().expect("uploaded");
+        let mut pass = encoder.begin_compute_pass(&Default::default());
+        pass.set_pipeline(self.programs.solid.pipeline("push"));
+        pass.set_bind_group(0, &field.bind, &[]);
+        pass.dispatch_workgroups(groups(n), 1, 1);
+    }
+
+    /// Separation, in the last substep, and the walls after it.
     fn encode_separation(&self, encoder: &mut wgpu::CommandEncoder, n: usize, params: &Params) {
         if params.flip.separation <= 0.0 {
             return;
@@ -1115,12 +1205,16 @@ impl Device {
             pass.set_pipeline(program.pipeline(entry));
             pass.dispatch_workgroups(size, 1, 1);
         }
+        pass.set_pipeline(self.programs.g2p.pipeline("walls"));
+        pass.set_bind_group(0, &binds.g2p, &[]);
+        pass.dispatch_workgroups(groups(n), 1, 1);
     }
 
-    /// Reads the coupled particles back after the transfer, moves them
-    /// by the coupling from where the transfer started them
-    /// (as the CPU FLIP does), and writes them back; returns the encoder
-    /// the substep goes on in.
+    /// Reads the coupled particles back after the transfer and separation
+    /// (their positions from before the transfer, their velocities from
+    /// after), moves them by the coupling from there (as the CPU FLIP
+    /// does: drift compensation and separation leave them alone), and
+    /// writes them back; returns the encoder the substep goes on in.
     fn move_coupled(
         &mut self,
         mut encoder: wgpu::CommandEncoder,
@@ -1132,7 +1226,7 @@ impl Device {
         let m = coupling.coupled().len();
         {
             let mut pass = encoder.begin_compute_pass(&Default::default());
-            pass.set_pipeline(self.programs.coupled.pipeline("gather"));
+            pass.set_pipeline(self.programs.coupled.pipeline("gather_velocities"));
             pass.set_bind_group(0, &c.bind, &[]);
             pass.dispatch_workgroups(groups(m), 1, 1);
         }
@@ -1152,7 +1246,13 @@ impl Device {
             solid,
             tank: Vec2::new(params.tank.width, params.tank.height),
         };
-        sub.redo_move(coupling, params.particle_mass(), dt, &bounds);
+        coupling.advance(
+            &mut sub.pos,
+            &mut sub.vel,
+            params.particle_mass(),
+            dt,
+            &bounds,
+        );
         c.staged.clear();
         c.staged.extend(
             sub.pos
@@ -1177,11 +1277,60 @@ impl Device {
     }
 }
 
+/// The moving solid's distance field and velocities on the device.
+#[derive(Debug)]
+struct SolidField {
+    /// Cells the buffers hold.
+    cells: usize,
+    grid: wgpu::Buffer,
+    phi: wgpu::Buffer,
+    vel: wgpu::Buffer,
+    bind: wgpu::BindGroup,
+}
+
+impl SolidField {
+    fn new(device: &wgpu::Device, program: &Program, b: &Buffers, cells: usize) -> Self {
+        let make = |label: &str, size: usize, usage: wgpu::BufferUsages| {
+            device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some(label),
+                size: size as u64,
+                usage: usage | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            })
+        };
+        let grid = make(
+            "solid grid",
+            std::mem::size_of::<SolidGrid>(),
+            wgpu::BufferUsages::UNIFORM,
+        );
+        let phi = make("solid field", 4 * cells, wgpu::BufferUsages::STORAGE);
+        let vel = make("solid velocity", 8 * cells, wgpu::BufferUsages::STORAGE);
+        let bind = program.bind(
+            device,
+            &[
+                ("sim", &b.sim),
+                ("solid", &grid),
+                ("pos", &b.pos),
+                ("vel", &b.vel),
+                ("field", &phi),
+                ("field_vel", &vel),
+                ("stats", &b.stats),
+            ],
+        );
+        Self {
+            cells,
+            grid,
+            phi,
+            vel,
+            bind,
+        }
+    }
+}
+
 /// A moving solid on the MAC grid: the cells whose centre lies inside it,
-/// and the faces next to them closed with its velocity. Every such face
-/// keeps a weak tie ([`cpu_flip::SOLID_LEAK`]), so that water
-/// the solid shuts off from the air still has a pressure (the CPU FLIP
-/// ties only such pockets, which a flood over the cells finds).
+/// and the faces next to them closed with its velocity (coefficient 0;
+/// `grid.wgsl`'s `pockets` gives the faces of water the solid shuts off
+/// from the air the weak tie [`cpu_flip::SOLID_LEAK`], as the CPU FLIP does).
 struct SolidFaces {
     cells: Vec<u32>,
     /// (coefficient, velocity) of each face; a negative coefficient: open.
@@ -1197,13 +1346,12 @@ impl SolidFaces {
                 solid.distance(centre).is_some_and(|d| d < 0.0)
             })
             .collect();
-        let leak = cpu_flip::SOLID_LEAK;
         let mut u = vec![[-1.0, 0.0]; (nx + 1) * ny];
         for j in 0..ny {
             for i in 1..nx {
                 if inside[j * nx + i - 1] || inside[j * nx + i] {
                     let face = Vec2::new(i as f32, j as f32 + 0.5) * dx;
-                    u[j * (nx + 1) + i] = [leak, solid.velocity(face).x];
+                    u[j * (nx + 1) + i] = [0.0, solid.velocity(face).x];
                 }
             }
         }
@@ -1213,7 +1361,7 @@ impl SolidFaces {
                 let above = j < ny && inside[j * nx + i];
                 if above || inside[(j - 1) * nx + i] {
                     let face = Vec2::new(i as f32 + 0.5, j as f32) * dx;
-                    v[j * nx + i] = [leak, solid.velocity(face).y];
+                    v[j * nx + i] = [0.0, solid.velocity(face).y];
                 }
             }
         }
@@ -1289,6 +1437,9 @@ mod tests {
         same_layout(rust, size, wgsl_layout(pcg, "State")).expect("State");
         let mg = include_str!("../shaders/mg.wgsl");
         same_layout(Level::FIELDS, size_of::<Level>(), wgsl_layout(mg, "Level")).expect("Level");
+        let solid = include_str!("../shaders/solid.wgsl");
+        let (rust, size) = (SolidGrid::FIELDS, size_of::<SolidGrid>());
+        same_layout(rust, size, wgsl_layout(solid, "SolidGrid")).expect("SolidGrid");
     }
 
     #[test]
@@ -1315,6 +1466,7 @@ mod tests {
             ("separate", include_str!("../shaders/separate.wgsl")),
             ("coupled", include_str!("../shaders/coupled.wgsl")),
             ("mg", include_str!("../shaders/mg.wgsl")),
+            ("solid", include_str!("../shaders/solid.wgsl")),
         ] {
             let (_, module) = kernels::module(name, source);
             let sim = module

@@ -1,15 +1,17 @@
 //! FLIP in wgpu compute shaders, behind sph-core's solver seam
-//! ([`sph_core::Method`]): `sph.solver = "gpu-flip"`, or `"auto"` on a
-//! hardware adapter. FLIP after sph-core's CPU FLIP (MAC grid, transfers
-//! both ways, a pressure solve to the same tolerance, drift compensation,
-//! separation, walls, the moving solid, couplings such as the springs of
-//! jelly), depth damping, in WGSL under `shaders/`. The structs and
-//! constants both sides share have one source (a test reflects each WGSL
-//! struct's layout with naga and holds it against the Rust one; buffers bind
-//! by the shader's names). It is not yet the same physics: it ties every
-//! solid face to the air (the CPU only those of closed pockets), runs the walls, the guard and the solid's push-out
-//! once a frame (the CPU every substep), moves the jelly from the end of
-//! the transfer rather than from before it, and tunes its multigrid apart.
+//! ([`sph_core::Method`]): `sph.solver = "gpu-flip"`, or `"auto"` where it
+//! measures faster than the CPU's. FLIP after sph-core's CPU FLIP, pass for
+//! pass in WGSL under `shaders/`: the MAC grid, transfers both ways, a
+//! pressure solve to the same tolerance, drift compensation, separation,
+//! depth damping, walls, the moving solid (its pockets' faces alone tied
+//! to the air, its push-out every substep), couplings such as the springs
+//! of jelly (moved from before the transfer, after separation). The structs
+//! and constants both sides share have one source: a test reflects each
+//! WGSL struct with naga and holds its layout against the Rust one, buffers
+//! bind by the shader's names, and sph-core's constants reach the shaders
+//! as overrides. Where it still differs: the multigrid preconditioner is
+//! tuned apart (ω 0.6 and one sweep, the CPU's 0.8 and two; both solve to
+//! the same tolerance).
 //!
 //! Guarantees: the same inputs give the same bits on the same adapter and
 //! driver, run after run (the transfer to the grid sums in fixed-point

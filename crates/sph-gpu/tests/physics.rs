@@ -11,8 +11,8 @@
 #![allow(clippy::field_reassign_with_default)]
 
 use sph_core::{
-    Frame, KinematicSolid, Material, Params, Particles, Solver, SolverKind, Tank, Vec2,
-    diagnostics, scenario,
+    Bounds, Coupling, Frame, KinematicSolid, Material, Params, Particles, Solver, SolverKind, Tank,
+    Vec2, diagnostics, scenario,
 };
 use sph_gpu::{Compute, GpuFlip};
 use springs::{SpringParams, Springs};
@@ -307,6 +307,78 @@ fn jelly_keeps_its_shape_and_floats_or_sinks_by_density() {
     );
 }
 
+/// A still block 10 cm wide standing on the floor of a pool 25 cm deep
+/// (1 m wide), through its surface, the water where it stands taken out.
+fn pool_beside_a_block(params: &mut Params) -> (Particles, KinematicSolid) {
+    params.tank.width = 1.0;
+    params.tank.height = 0.6;
+    let (cell, cols, rows) = (0.01, 100, 60);
+    let inside = |c: Vec2| (0.45..0.55).contains(&c.x) && c.y < 0.4;
+    let mask: Vec<bool> = (0..cols * rows)
+        .map(|k| inside(Vec2::new((k % cols) as f32 + 0.5, (k / cols) as f32 + 0.5) * cell))
+        .collect();
+    let mut solid = KinematicSolid::default();
+    solid.set_mask(Vec2::ZERO, cell, cols, rows, &mask);
+    let mut p = scenario::settled_tank(params, 0.25);
+    for i in 0..p.len() {
+        if (0.44..0.56).contains(&p.pos()[i].x) {
+            p.mark_removed(i);
+        }
+    }
+    p.apply_removals();
+    (p, solid)
+}
+
+/// The mean current toward the block [m/s] of the water within 5 cm of
+/// its sides, over the second second, after a second to settle.
+fn current_toward_block(solver: &mut Solver, params: &Params) -> f32 {
+    let (mut p, solid) = {
+        let mut params = *params;
+        pool_beside_a_block(&mut params)
+    };
+    let mut sum = 0.0;
+    let mut count = 0usize;
+    for frame in 0..120 {
+        solver.step(Frame::new(&mut p, params, FRAME).around(Some(&solid)));
+        if frame >= 60 {
+            for (x, v) in p.pos().iter().zip(p.vel()) {
+                if (0.40..0.45).contains(&x.x) {
+                    sum += v.x;
+                    count += 1;
+                } else if (0.55..0.60).contains(&x.x) {
+                    sum -= v.x;
+                    count += 1;
+                }
+            }
+        }
+    }
+    sum / count.max(1) as f32
+}
+
+#[test]
+#[cfg_attr(
+    rutsubo_no_gpu,
+    ignore = "needs a graphics driver (Debian: mesa-vulkan-drivers, libvulkan1)"
+)]
+fn water_open_to_the_air_beside_a_still_block_stays_at_rest() {
+    let mut params = Params::default();
+    params.tank.width = 1.0;
+    params.tank.height = 0.6;
+    let gpu = current_toward_block(&mut gpu_solver(), &params);
+    let cpu = current_toward_block(&mut Solver::new(SolverKind::Flip), &params);
+    eprintln!("current toward the block: GPU {gpu:.2e} m/s, CPU {cpu:.2e} m/s");
+    // A weak tie on every face of the block (not only those of pockets cut
+    // off from the air) lets the pool's hydrostatic pressure push a current
+    // into the shadow: 2.8e-4 m/s here, the CPU FLIP 1.7e-5. A tenth of a
+    // millimetre a second is within the pool's own noise (the water at
+    // rest moves under a millimetre a second).
+    assert!(gpu < 1e-4, "a current of {gpu:.2e} m/s into the shadow");
+    assert!(
+        gpu.abs() < 1e-3,
+        "a current of {gpu:.2e} m/s beside a still block"
+    );
+}
+
 /// A disc 10 cm across moving right at 0.5 m/s through water.
 fn moving_disc(centre: Vec2) -> KinematicSolid {
     let (cell, cols, rows) = (0.01, 120, 60);
@@ -320,6 +392,82 @@ fn moving_disc(centre: Vec2) -> KinematicSolid {
     solid.set_mask(Vec2::ZERO, cell, cols, rows, &mask);
     solid.velocities_mut().fill(Vec2::new(0.5, 0.0));
     solid
+}
+
+/// A coupling of every particle that holds nothing (each moves on at its
+/// velocity) and counts the particles that start a substep inside `solid`,
+/// every substep of a frame after its first.
+struct InsideProbe {
+    all: Vec<u32>,
+    solid: KinematicSolid,
+    substep: usize,
+    inside: usize,
+}
+
+impl Coupling for InsideProbe {
+    fn coupled(&self) -> &[u32] {
+        &self.all
+    }
+
+    fn advance(&mut self, pos: &mut [Vec2], vel: &mut [Vec2], _: f32, dt: f32, _: &Bounds) {
+        if self.substep > 0 {
+            let solid = &self.solid;
+            let inside = pos
+                .iter()
+                .filter(|x| solid.distance(**x).is_some_and(|d| d < -1e-3));
+            self.inside += inside.count();
+        }
+        self.substep += 1;
+        for (x, v) in pos.iter_mut().zip(vel.iter()) {
+            *x += *v * dt;
+        }
+    }
+}
+
+/// Particles that started a substep (after a frame's first) inside a disc
+/// moving through a pool at 0.5 m/s, over 20 frames of 2 or more substeps.
+fn inside_at_substeps(solver: &mut Solver) -> usize {
+    let mut params = Params::default();
+    params.tank = Tank {
+        width: 1.2,
+        height: 0.6,
+    };
+    params.flip.cfl = 0.05;
+    let mut p = scenario::settled_tank(&params, 0.3);
+    let mut probe = InsideProbe {
+        all: (0..p.len() as u32).collect(),
+        solid: KinematicSolid::default(),
+        substep: 0,
+        inside: 0,
+    };
+    for frame in 0..20 {
+        let solid = moving_disc(Vec2::new(0.3 + 0.5 * frame as f32 * FRAME, 0.15));
+        probe.solid = solid.clone();
+        probe.substep = 0;
+        let report = solver.step(
+            Frame::new(&mut p, &params, FRAME)
+                .coupled(&mut probe)
+                .around(Some(&solid)),
+        );
+        assert!(report.substeps >= 2, "{} substeps", report.substeps);
+    }
+    probe.inside
+}
+
+#[test]
+#[cfg_attr(
+    rutsubo_no_gpu,
+    ignore = "needs a graphics driver (Debian: mesa-vulkan-drivers, libvulkan1)"
+)]
+fn every_substep_ends_with_no_particle_inside_the_moving_solid() {
+    // The Method contract, which the CPU FLIP keeps: the push-out ends every
+    // substep, not only the frame (a disc moving 0.5 m/s covers new water
+    // every substep).
+    let cpu = inside_at_substeps(&mut Solver::new(SolverKind::Flip));
+    let gpu = inside_at_substeps(&mut gpu_solver());
+    eprintln!("particles inside at a substep's start: CPU {cpu}, GPU {gpu}");
+    assert_eq!(cpu, 0);
+    assert_eq!(gpu, 0);
 }
 
 #[test]
