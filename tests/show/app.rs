@@ -284,7 +284,7 @@ fn times_ms(line: &str) -> Vec<f64> {
     words
         .windows(2)
         .filter(|w| w[1].starts_with("ms"))
-        .filter_map(|w| w[0].parse().ok())
+        .filter_map(|w| w[0].trim_start_matches('(').parse().ok())
         .collect()
 }
 

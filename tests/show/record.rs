@@ -73,7 +73,10 @@ fn record(dir: &Path, frames: u32, cap_mb: u64) -> (Vec<u32>, Config, u64, u64) 
         "the show did something: {} spawns",
         show.spawns()
     );
-    (dump(&show), show.config().clone(), bytes, recorded)
+    // The recording names the method that ran (for `auto`, its choice).
+    let mut config = show.config().clone();
+    config.sph.solver = show.solver_kind();
+    (dump(&show), config, bytes, recorded)
 }
 
 fn replay(dir: &Path) -> (Vec<u32>, Config, u64) {
@@ -157,6 +160,60 @@ fn a_cut_recording_ends_at_its_last_whole_frame_and_garbage_is_named() {
     let err = Replay::open(&dir).unwrap_err().to_string();
     assert!(err.contains("show.rec"), "{err}");
     std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+#[cfg(target_os = "linux")]
+#[cfg_attr(
+    rutsubo_no_gpu,
+    ignore = "needs a graphics driver (Debian: mesa-vulkan-drivers, libvulkan1)"
+)]
+fn a_recording_names_the_solver_that_ran_and_a_replay_says_when_it_cannot_run_it() {
+    let base = std::env::temp_dir().join(format!("rutsubo-rec-solver-{}", std::process::id()));
+    let (rec, out) = (base.join("rec"), base.join("out"));
+    let run = |args: &[&str], backend: Option<&str>| {
+        let mut command = std::process::Command::new(env!("CARGO_BIN_EXE_rutsubo"));
+        command
+            .args(args)
+            .env("RUTSUBO_CACHE_DIR", base.join("cache"));
+        if let Some(b) = backend {
+            command.env("WGPU_BACKEND", b);
+        }
+        let o = command.output().unwrap();
+        (
+            o.status.success(),
+            String::from_utf8_lossy(&o.stderr).to_string(),
+        )
+    };
+    let dirs = [rec.to_str().unwrap(), out.to_str().unwrap()];
+    let render = [
+        "render", "--source", "demo", "--frames", "2", "--size", "64x64",
+    ];
+    let args: Vec<&str> = render
+        .into_iter()
+        .chain(["--out", dirs[1], "--record", dirs[0]])
+        .collect();
+    let (ok, text) = run(&args, None);
+    assert!(ok, "{text}");
+    // `auto` chose, and the recording names its choice.
+    let config = std::fs::read_to_string(rec.join("config.toml")).unwrap();
+    let table: toml::Table = toml::from_str(&config).unwrap();
+    let solver = table["sph"]["solver"].as_str().unwrap().to_string();
+    assert!(
+        solver == "flip" || solver == "gpu-flip",
+        "sph.solver = {solver}"
+    );
+    // Where the recorded method cannot run (no adapter: a backend this
+    // build lacks), the replay says so and which it runs instead (and then
+    // cannot draw: no adapter).
+    let gpu = config.replace(&format!("solver = \"{solver}\""), "solver = \"gpu-flip\"");
+    std::fs::write(rec.join("config.toml"), gpu).unwrap();
+    let (_, text) = run(&["replay", dirs[0], "--out", dirs[1]], Some("dx12"));
+    assert!(
+        text.contains("the recording ran gpu-flip, which cannot run here; replaying on flip"),
+        "{text}"
+    );
+    let _ = std::fs::remove_dir_all(&base);
 }
 
 #[test]
