@@ -1,10 +1,13 @@
-//! The CPU FLIP's physics, checked against `gpu-flip` on whatever adapter
-//! wgpu finds (lavapipe in CI: small tanks, for correctness, not speed):
-//! a deep tank at rest and incompressible, the common dam break back
-//! together, the two solvers agreeing on a dam break, jelly keeping its
-//! shape and floating or sinking by density, a moving solid pushing water
-//! with no particle left inside, the same bits run after run, and a lost
-//! device handing the show to the CPU with every particle kept.
+//! One physics suite for both FLIPs: each check runs against `flip` and
+//! `gpu-flip` (on whatever adapter wgpu finds; lavapipe in CI: small tanks,
+//! for correctness, not speed), and where the two are compared they are
+//! held to each other tightly. A deep tank at rest and incompressible, the
+//! common dam break back together, a damped dam break the same on both,
+//! jelly keeping its shape and floating or sinking by density, a moving
+//! solid pushing water with none left inside at any substep's end, water
+//! beside a still block at rest, the same bits run after run, and a lost
+//! device handing the show to the CPU with every particle kept. (WCSPH, at
+//! real gravity a dozen substeps a frame, has its own in sph-core.)
 
 // Tests start from the defaults and change one thing, which reads best as
 // an assignment.
@@ -33,6 +36,29 @@ fn gpu_solver() -> Solver {
     solver
 }
 
+/// How a check makes a solver of the method it checks.
+type MakeSolver = fn() -> Solver;
+
+/// The methods the suite checks: each with a name and a solver of it.
+fn methods() -> [(&'static str, MakeSolver); 2] {
+    [
+        ("flip", || Solver::new(SolverKind::Flip)),
+        ("gpu-flip", gpu_solver),
+    ]
+}
+
+/// Panics where `solver`, a `name` solver, did not run as one: gpu-flip
+/// that fell back to the CPU shows the CPU's stages, not "gpu".
+fn ran_as(name: &str, solver: &Solver) {
+    if name == "gpu-flip" {
+        assert!(
+            solver.counters.stage("gpu") > std::time::Duration::ZERO,
+            "the frames did not run on the GPU: {}",
+            solver.counters
+        );
+    }
+}
+
 /// Hash of every particle's position and velocity bits.
 fn fingerprint(p: &Particles) -> u64 {
     let mut h = 0xcbf2_9ce4_8422_2325u64;
@@ -44,17 +70,11 @@ fn fingerprint(p: &Particles) -> u64 {
     h
 }
 
-/// The gpu-flip solver stepped `frames` frames; panics where it fell back
-/// to the CPU (the counters then show the CPU's stages, not "gpu").
+/// `solver` stepped `frames` frames.
 fn run(solver: &mut Solver, p: &mut Particles, params: &Params, frames: usize) {
     for _ in 0..frames {
         solver.step_frame(p, params, FRAME);
     }
-    assert!(
-        solver.counters.stage("gpu") > std::time::Duration::ZERO,
-        "the frames did not run on the GPU: {}",
-        solver.counters
-    );
 }
 
 #[test]
@@ -66,53 +86,57 @@ fn a_deep_tank_is_incompressible_and_at_rest() {
     // The CPU test's tank (0.4 m wide, 1.3 m deep, 5,200 particles started
     // a quarter spacing off the lattice), ten seconds measured after five
     // (the CPU test measures fifty: lavapipe is slow).
-    let mut params = Params::default();
-    params.depth_damping.enabled = false;
-    let s = params.particle_spacing;
-    params.tank.width = 0.4;
-    params.tank.height = 1.95;
-    let cols = (params.tank.width / s).round() as usize;
-    let mut p = scenario::settled_tank_with(&mut params, cols * 130);
-    scenario::jitter(&mut p, 0.25 * s, 7);
-    let n = p.len();
-    let mut solver = gpu_solver();
-    run(&mut solver, &mut p, &params, 300);
-    let mut speeds = Vec::new();
-    for _ in 0..10 {
-        let mut sum = 0.0;
-        for _ in 0..60 {
-            let r = solver.step_frame(&mut p, &params, FRAME);
-            assert_eq!(r.substeps, 1, "a tank at rest took {} substeps", r.substeps);
-            sum += diagnostics::mean_speed(&p);
+    for (name, make) in methods() {
+        let mut params = Params::default();
+        params.depth_damping.enabled = false;
+        let s = params.particle_spacing;
+        params.tank.width = 0.4;
+        params.tank.height = 1.95;
+        let cols = (params.tank.width / s).round() as usize;
+        let mut p = scenario::settled_tank_with(&mut params, cols * 130);
+        scenario::jitter(&mut p, 0.25 * s, 7);
+        let n = p.len();
+        let mut solver = make();
+        run(&mut solver, &mut p, &params, 300);
+        let mut speeds = Vec::new();
+        for _ in 0..10 {
+            let mut sum = 0.0;
+            for _ in 0..60 {
+                let r = solver.step_frame(&mut p, &params, FRAME);
+                assert_eq!(
+                    r.substeps, 1,
+                    "{name}: a tank at rest took {} substeps",
+                    r.substeps
+                );
+                sum += diagnostics::mean_speed(&p);
+            }
+            speeds.push(sum / 60.0);
         }
-        speeds.push(sum / 60.0);
+        ran_as(name, &solver);
+        assert_eq!(p.len(), n);
+        let c = &solver.counters;
+        assert_eq!(c.pressure_unconverged, 0, "{name}: {c}");
+        let worst = speeds.iter().copied().fold(0.0, f32::max);
+        eprintln!("{name}: mean speed per second: {speeds:?}; {c}");
+        // 1 mm/s is a hundredth of a spacing a frame: invisible.
+        assert!(worst < 1e-3, "{name}: mean speed rose to {worst:.2e} m/s");
+        let (first, last): (f32, f32) = (speeds[..3].iter().sum(), speeds[7..].iter().sum());
+        assert!(
+            last <= first.max(3e-4),
+            "{name}: speed crept up from {first:.2e} to {last:.2e} (sums over three seconds)"
+        );
+        let d = diagnostics::density_report(&p, &params, 2.0 * params.support_radius);
+        assert!(
+            d.interior_mean_error.abs() < 0.03,
+            "{name}: interior density {:+.2}% off rest",
+            d.interior_mean_error * 100.0
+        );
+        assert!(
+            (d.surface / 1.3 - 1.0).abs() < 0.03,
+            "{name}: surface at {:.3} m, rest height 1.3 m",
+            d.surface
+        );
     }
-    assert_eq!(p.len(), n);
-    assert_eq!(
-        solver.counters.pressure_unconverged, 0,
-        "{}",
-        solver.counters
-    );
-    let worst = speeds.iter().copied().fold(0.0, f32::max);
-    eprintln!("mean speed per second: {speeds:?}; {}", solver.counters);
-    // 1 mm/s is a hundredth of a spacing a frame: invisible.
-    assert!(worst < 1e-3, "mean speed rose to {worst:.2e} m/s");
-    let (first, last): (f32, f32) = (speeds[..3].iter().sum(), speeds[7..].iter().sum());
-    assert!(
-        last <= first.max(3e-4),
-        "speed crept up from {first:.2e} to {last:.2e} (sums over three seconds)"
-    );
-    let d = diagnostics::density_report(&p, &params, 2.0 * params.support_radius);
-    assert!(
-        d.interior_mean_error.abs() < 0.03,
-        "interior density {:+.2}% off rest",
-        d.interior_mean_error * 100.0
-    );
-    assert!(
-        (d.surface / 1.3 - 1.0).abs() < 0.03,
-        "surface at {:.3} m, rest height 1.3 m",
-        d.surface
-    );
 }
 
 #[test]
@@ -206,6 +230,7 @@ fn the_two_flips_agree_on_a_damped_dam_break() {
     let mut gpu = gpu_solver();
     let mut cpu = Solver::new(SolverKind::Flip);
     run(&mut gpu, &mut p, &params, 24);
+    ran_as("gpu-flip", &gpu);
     for _ in 0..24 {
         cpu.step_frame(&mut q, &params, FRAME);
     }
@@ -267,44 +292,46 @@ fn mean_y(p: &Particles, range: &std::ops::Range<usize>) -> f32 {
     ignore = "needs a graphics driver (Debian: mesa-vulkan-drivers, libvulkan1)"
 )]
 fn jelly_keeps_its_shape_and_floats_or_sinks_by_density() {
-    let mut ends = Vec::new();
-    for density in [0.5, 2.0] {
-        let mut params = Params::default();
-        params.flip.jelly_density = density;
-        let (mut p, range, mut springs) = pool_with_body(&mut params, Material::Jelly);
-        let links = springs.links().len();
-        let mut solver = gpu_solver();
-        for _ in 0..240 {
-            solver.step(Frame::new(&mut p, &params, FRAME).coupled(&mut springs));
-            springs.tear(&p);
+    for (name, make) in methods() {
+        let mut ends = Vec::new();
+        for density in [0.5, 2.0] {
+            let mut params = Params::default();
+            params.flip.jelly_density = density;
+            let (mut p, range, mut springs) = pool_with_body(&mut params, Material::Jelly);
+            let links = springs.links().len();
+            let mut solver = make();
+            for _ in 0..240 {
+                solver.step(Frame::new(&mut p, &params, FRAME).coupled(&mut springs));
+                springs.tear(&p);
+            }
+            ran_as(name, &solver);
+            let strain = springs.mean_strain(&p);
+            let kept = springs.links().len();
+            eprintln!(
+                "{name}, density {density}: body at {:.3} m, {kept} of {links} links, mean \
+                 strain {strain:.3}",
+                mean_y(&p, &range),
+            );
+            assert!(
+                kept * 10 >= links * 9,
+                "{name}: {kept} of {links} links left"
+            );
+            assert!(strain < 0.1, "{name}: mean strain {strain:.3}");
+            ends.push(mean_y(&p, &range));
         }
+        // The pool is 0.3 m deep: a light body rides on it, a heavy one
+        // lies on the floor.
         assert!(
-            solver.counters.stage("gpu") > std::time::Duration::ZERO,
-            "{}",
-            solver.counters
-        );
-        let strain = springs.mean_strain(&p);
-        eprintln!(
-            "density {density}: body at {:.3} m, {} of {links} links, mean strain {strain:.3}",
-            mean_y(&p, &range),
-            springs.links().len()
+            ends[0] > 0.3,
+            "{name}: the light body's centre at {:.3} m",
+            ends[0]
         );
         assert!(
-            springs.links().len() * 10 >= links * 9,
-            "{} of {links} links left",
-            springs.links().len()
+            ends[1] < 0.15,
+            "{name}: the heavy body's centre at {:.3} m",
+            ends[1]
         );
-        assert!(strain < 0.1, "mean strain {strain:.3}");
-        ends.push(mean_y(&p, &range));
     }
-    // The pool is 0.3 m deep: a light body rides on it, a heavy one lies
-    // on the floor.
-    assert!(ends[0] > 0.3, "the light body's centre at {:.3} m", ends[0]);
-    assert!(
-        ends[1] < 0.15,
-        "the heavy body's centre at {:.3} m",
-        ends[1]
-    );
 }
 
 /// A still block 10 cm wide standing on the floor of a pool 25 cm deep
@@ -372,11 +399,16 @@ fn water_open_to_the_air_beside_a_still_block_stays_at_rest() {
     // into the shadow: 2.8e-4 m/s here, the CPU FLIP 1.7e-5. A tenth of a
     // millimetre a second is within the pool's own noise (the water at
     // rest moves under a millimetre a second).
-    assert!(gpu < 1e-4, "a current of {gpu:.2e} m/s into the shadow");
-    assert!(
-        gpu.abs() < 1e-3,
-        "a current of {gpu:.2e} m/s beside a still block"
-    );
+    for (name, current) in [("flip", cpu), ("gpu-flip", gpu)] {
+        assert!(
+            current < 1e-4,
+            "{name}: a current of {current:.2e} m/s into the shadow"
+        );
+        assert!(
+            current.abs() < 1e-3,
+            "{name}: {current:.2e} m/s beside a still block"
+        );
+    }
 }
 
 /// A disc 10 cm across moving right at 0.5 m/s through water.
@@ -476,47 +508,53 @@ fn every_substep_ends_with_no_particle_inside_the_moving_solid() {
     ignore = "needs a graphics driver (Debian: mesa-vulkan-drivers, libvulkan1)"
 )]
 fn a_moving_solid_pushes_water_and_leaves_none_inside() {
-    let mut params = Params::default();
-    params.tank = Tank {
-        width: 1.2,
-        height: 0.6,
-    };
-    let mut p = scenario::settled_tank(&params, 0.3);
-    let mut solver = gpu_solver();
-    run(&mut solver, &mut p, &params, 30);
-    let mut ahead = Vec::new();
-    for frame in 0..60 {
-        let centre = Vec2::new(0.3 + 0.5 * frame as f32 * FRAME, 0.15);
-        let solid = moving_disc(centre);
-        solver.step(Frame::new(&mut p, &params, FRAME).around(Some(&solid)));
-        let inside = p
-            .pos()
-            .iter()
-            .filter(|x| solid.distance(**x).is_some_and(|d| d < -1e-3))
-            .count();
-        assert_eq!(
-            inside, 0,
-            "frame {frame}: {inside} particles inside the solid"
+    for (name, make) in methods() {
+        let mut params = Params::default();
+        params.tank = Tank {
+            width: 1.2,
+            height: 0.6,
+        };
+        let mut p = scenario::settled_tank(&params, 0.3);
+        let mut solver = make();
+        run(&mut solver, &mut p, &params, 30);
+        let mut ahead = Vec::new();
+        for frame in 0..60 {
+            let centre = Vec2::new(0.3 + 0.5 * frame as f32 * FRAME, 0.15);
+            let solid = moving_disc(centre);
+            solver.step(Frame::new(&mut p, &params, FRAME).around(Some(&solid)));
+            let inside = p
+                .pos()
+                .iter()
+                .filter(|x| solid.distance(**x).is_some_and(|d| d < -1e-3))
+                .count();
+            assert_eq!(
+                inside, 0,
+                "{name}, frame {frame}: {inside} particles inside the solid"
+            );
+            // The water just ahead of the disc, on its path.
+            let front: Vec<f32> = p
+                .pos()
+                .iter()
+                .zip(p.vel())
+                .filter(|(x, _)| {
+                    let d = **x - centre;
+                    d.x > 0.05 && d.x < 0.08 && d.y.abs() < 0.02
+                })
+                .map(|(_, v)| v.x)
+                .collect();
+            ahead.push(front.iter().sum::<f32>() / front.len().max(1) as f32);
+        }
+        let pushed = ahead[30..].iter().sum::<f32>() / 30.0;
+        eprintln!("{name}: water ahead of the disc moves at {pushed:.3} m/s (the disc at 0.5 m/s)");
+        // The water ahead is pushed along at a good part of the disc's speed
+        // (it also flows round it).
+        assert!(
+            pushed > 0.15,
+            "{name}: the water ahead moves at {pushed:.3} m/s"
         );
-        // The water just ahead of the disc, on its path.
-        let front: Vec<f32> = p
-            .pos()
-            .iter()
-            .zip(p.vel())
-            .filter(|(x, _)| {
-                let d = **x - centre;
-                d.x > 0.05 && d.x < 0.08 && d.y.abs() < 0.02
-            })
-            .map(|(_, v)| v.x)
-            .collect();
-        ahead.push(front.iter().sum::<f32>() / front.len().max(1) as f32);
+        ran_as(name, &solver);
+        assert!(p.pos().iter().all(|x| x.is_finite()));
     }
-    let pushed = ahead[30..].iter().sum::<f32>() / 30.0;
-    eprintln!("water ahead of the disc moves at {pushed:.3} m/s (the disc at 0.5 m/s)");
-    // The water ahead is pushed along at a good part of the disc's speed
-    // (it also flows round it).
-    assert!(pushed > 0.15, "the water ahead moves at {pushed:.3} m/s");
-    assert!(p.pos().iter().all(|x| x.is_finite()));
 }
 
 #[test]
@@ -525,27 +563,32 @@ fn a_moving_solid_pushes_water_and_leaves_none_inside() {
     ignore = "needs a graphics driver (Debian: mesa-vulkan-drivers, libvulkan1)"
 )]
 fn two_runs_give_the_same_bits() {
-    // Everything at once: a dam break's splash, a jelly body and its
-    // springs, a moving solid.
-    let runs: Vec<u64> = (0..2)
-        .map(|_| {
-            let mut params = Params::default();
-            let (mut p, _, mut springs) = pool_with_body(&mut params, Material::Jelly);
-            let mut solver = gpu_solver();
-            for frame in 0..90 {
-                let solid = moving_disc(Vec2::new(0.2 + 0.5 * frame as f32 * FRAME, 0.2));
-                solver.step(
-                    Frame::new(&mut p, &params, FRAME)
-                        .coupled(&mut springs)
-                        .around(Some(&solid)),
-                );
-                springs.tear(&p);
-            }
-            assert!(solver.counters.stage("gpu") > std::time::Duration::ZERO);
-            fingerprint(&p)
-        })
-        .collect();
-    assert_eq!(runs[0], runs[1], "two runs of the same inputs differ");
+    for (name, make) in methods() {
+        // Everything at once: a dam break's splash, a jelly body and its
+        // springs, a moving solid.
+        let runs: Vec<u64> = (0..2)
+            .map(|_| {
+                let mut params = Params::default();
+                let (mut p, _, mut springs) = pool_with_body(&mut params, Material::Jelly);
+                let mut solver = make();
+                for frame in 0..90 {
+                    let solid = moving_disc(Vec2::new(0.2 + 0.5 * frame as f32 * FRAME, 0.2));
+                    solver.step(
+                        Frame::new(&mut p, &params, FRAME)
+                            .coupled(&mut springs)
+                            .around(Some(&solid)),
+                    );
+                    springs.tear(&p);
+                }
+                ran_as(name, &solver);
+                fingerprint(&p)
+            })
+            .collect();
+        assert_eq!(
+            runs[0], runs[1],
+            "{name}: two runs of the same inputs differ"
+        );
+    }
 }
 
 #[test]
