@@ -70,6 +70,9 @@ pub struct VisitorRun {
     pub substeps: u64,
     /// Wall time of the stepping [s].
     pub wall_s: f64,
+    /// The method that ran (for `auto`, its choice; `flip` where the GPU
+    /// asked for was not to be had).
+    pub ran: sph_core::SolverKind,
 }
 
 impl VisitorRun {
@@ -308,6 +311,7 @@ pub fn run(
         }
     }
     run.wall_s = start.elapsed().as_secs_f64();
+    run.ran = tank.solver_kind();
     pictures.follow(&tank);
     run.links_kept = tank.springs().links().len();
     run.triangles_kept = pictures.build(&tank).len() / 3;

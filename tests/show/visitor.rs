@@ -2,7 +2,8 @@
 //! 4,169 links, 0.79 m) spawned where the show spawns it, falling about
 //! 1.8 m onto the floor and into a pool, with each solver. It must land
 //! whole (99% of its links and of its picture's triangles kept after 5 s),
-//! squash visibly and spring back, and cost FLIP no extra substeps.
+//! squash visibly and spring back, and cost FLIP no extra substeps; the
+//! drop under gpu-flip too.
 
 use rutsubo::Config;
 use rutsubo::show::visitor::{self, VisitorRun, VisitorScene};
@@ -71,6 +72,25 @@ fn a_whole_visitor_lands_on_the_floor_whole_and_wobbles_back() {
             assert!(per_frame <= 1.5, "{what}: {per_frame} substeps a frame");
         }
     }
+}
+
+#[test]
+#[cfg_attr(
+    rutsubo_no_gpu,
+    ignore = "needs a graphics driver (Debian: mesa-vulkan-drivers, libvulkan1)"
+)]
+fn a_whole_visitor_lands_whole_under_gpu_flip_as_under_flip() {
+    // The drop alone (1,202 particles, no pool: lavapipe's frames are slow),
+    // held to what flip keeps.
+    let run = run(VisitorScene::Drop, SolverKind::GpuFlip);
+    assert_eq!(run.ran, SolverKind::GpuFlip, "the GPU's FLIP did not run");
+    check_whole(&run, "GpuFlip drop");
+    check_wobble(&run, "GpuFlip drop");
+    let per_frame = run.substeps as f32 / run.frames as f32;
+    assert!(
+        per_frame <= 1.5,
+        "GpuFlip drop: {per_frame} substeps a frame"
+    );
 }
 
 #[test]

@@ -42,7 +42,9 @@ pub use grid::Grid;
 pub use kernels::{KernelNorm, Kernels};
 pub use material::MaterialProps;
 pub use melt::{Melt, MeltParams};
-pub use method::{Bounds, Control, Coupling, Frame, FrameReport, Method};
+pub use method::{
+    Bounds, Control, Coupling, Frame, FrameReport, Lattice, LatticePiece, LatticeSteps, Method,
+};
 pub use params::{
     DepthDamping, FlipParams, ParamError, Params, PressureForm, SolverKind, Tank, TimeStepping,
     WcsphParams,

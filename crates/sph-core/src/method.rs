@@ -7,6 +7,8 @@
 use glam::Vec2;
 use std::fmt::Debug;
 
+use std::ops::Range;
+
 use crate::counters::Counters;
 use crate::params::Params;
 use crate::particles::Particles;
@@ -55,9 +57,74 @@ pub trait Coupling: Send {
             *x += *v * dt;
         }
     }
+
+    /// Its [`Self::advance`] as plain data, for a method that runs it
+    /// itself (on a device), with the steps it takes over `dt` for
+    /// particles of `particle_mass`; `None`: only `advance` moves them.
+    fn lattice(&self, particle_mass: f32, dt: f32) -> Option<(&Lattice, LatticeSteps)> {
+        let _ = (particle_mass, dt);
+        None
+    }
 }
 
 impl Coupling for () {}
+
+/// A coupling's move as plain data ([`Coupling::lattice`]): the coupled
+/// particles in pieces, each moved over a solver's step in short steps
+/// ([`LatticeSteps`]). Each short step every particle moves at its
+/// velocity; then, by turns forward and backward (first step forward), each
+/// link in turn moves its two ends along it by `soft` of its stretch each
+/// and into its strain limits: a piece's bands side by side, then the links
+/// between them (backward: those first); then every particle out of the
+/// solid and into the tank, its velocity the step's displacement. After the
+/// steps each piece is matched to its rest shape, turned and moved to fit
+/// best (rigid shape matching): each particle goes `alpha` of the way to its
+/// place there, the move over the solver's step added to its velocity. The
+/// coupling's own `advance` does exactly this.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Lattice {
+    /// Changes whenever anything else here does.
+    pub generation: u64,
+    /// The members of every piece, piece by piece and band by band: slots
+    /// of [`Coupling::coupled`].
+    pub members: Vec<u32>,
+    /// Each member's place in its piece's rest shape, less the piece's
+    /// centroid [m].
+    pub shape: Vec<Vec2>,
+    /// The links: two members (indices into `members`) and a rest length
+    /// [m], each band's together, a piece's bands in order, then its seams.
+    pub links: Vec<(u32, u32, f32)>,
+    /// The bands: their members and their links (ranges of `members` and
+    /// `links`).
+    pub bands: Vec<(Range<u32>, Range<u32>)>,
+    /// The pieces: their members, their bands (a range of `bands`) and the
+    /// links between their bands (a range of `links`).
+    pub pieces: Vec<LatticePiece>,
+}
+
+/// One piece of a [`Lattice`].
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct LatticePiece {
+    pub members: Range<u32>,
+    pub bands: Range<u32>,
+    pub seams: Range<u32>,
+}
+
+/// The steps a [`Lattice`] takes over one solver step.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct LatticeSteps {
+    /// Short steps, and each one's length [s].
+    pub steps: u32,
+    pub h: f32,
+    /// The part of a link's stretch each end moves a step.
+    pub soft: f32,
+    /// A link's length stays within (1 - compression, 1 + stretch) times
+    /// its rest length.
+    pub compression: f32,
+    pub stretch: f32,
+    /// The way to the rest shape each particle goes after the steps.
+    pub alpha: f32,
+}
 
 /// What a coupling's particles must stay out of while it moves them: the
 /// moving solid, where there is one, and the outside of the tank.

@@ -6,9 +6,10 @@
 //! transfer back with depth damping), and reads
 //! back the particles' state and the frame's counters. It waits on the
 //! device several times a frame: after each chunk of a pressure or drift
-//! solve's iterations (to see whether it converged), for the particles at
-//! the end, and once more a substep while a coupling (the jelly's links)
-//! acts, which moves its particles on the CPU. Anything that goes wrong on the device hands
+//! solve's iterations (to see whether it converged), and for the particles
+//! at the end. The jelly's lattice runs on the device; a coupling that does
+//! not describe itself ([`sph_core::Coupling::lattice`]) moves its
+//! particles on the CPU, a wait more a substep. Anything that goes wrong on the device hands
 //! the frame, and every later one, to the CPU FLIP.
 
 use glam::Vec2;
@@ -69,6 +70,23 @@ shared_struct! {
         converged: u32,
         rmax: f32,
         _pad: u32,
+    }
+}
+
+shared_struct! {
+    /// The jelly lattice's steps over a substep, as `jelly.wgsl`'s `Steps`.
+    struct Steps {
+        steps: u32,
+        h: f32,
+        soft: f32,
+        compression: f32,
+        stretch: f32,
+        alpha: f32,
+        dt: f32,
+        members: u32,
+        bands: u32,
+        pieces: u32,
+        _pad: [u32; 2],
     }
 }
 
@@ -235,6 +253,7 @@ struct Programs {
     coupled: Program,
     mg: Program,
     solid: Program,
+    jelly: Program,
 }
 
 impl Programs {
@@ -305,6 +324,23 @@ impl Programs {
                 "solid",
                 include_str!("../shaders/solid.wgsl"),
                 &["push"],
+                &[("SWEEP_SPEED", f64::from(sph_core::solid::SWEEP_SPEED))],
+            ),
+            jelly: program(
+                "jelly",
+                concat!(
+                    include_str!("../shaders/solid.wgsl"),
+                    include_str!("../shaders/jelly.wgsl")
+                ),
+                &[
+                    "lattice_move",
+                    "lattice_bands_forward",
+                    "lattice_bands_backward",
+                    "lattice_seams_forward",
+                    "lattice_seams_backward",
+                    "lattice_finish",
+                    "lattice_match",
+                ],
                 &[("SWEEP_SPEED", f64::from(sph_core::solid::SWEEP_SPEED))],
             ),
             mg: program(
@@ -604,6 +640,8 @@ struct Coupled {
     capacity: usize,
     index: wgpu::Buffer,
     state: wgpu::Buffer,
+    /// Each coupled particle's position at the start of a lattice step.
+    start: wgpu::Buffer,
     readback: wgpu::Buffer,
     bind: wgpu::BindGroup,
     sub: CoupledState,
@@ -620,6 +658,8 @@ struct Device {
     coupled: Option<Coupled>,
     /// The moving solid's field on the device, while there is one.
     solid: Option<SolidField>,
+    /// The jelly's lattice on the device, while a coupling describes one.
+    jelly: Option<Jelly>,
     /// The largest face speed after the last frame's last projection, on
     /// the grid of that frame.
     grid_speed: Option<f32>,
@@ -652,6 +692,7 @@ impl GpuFlip {
                 buffers: None,
                 coupled: None,
                 solid: None,
+                jelly: None,
                 grid_speed: None,
                 last_iterations: [0; 2],
                 ratio: Vec::new(),
@@ -752,6 +793,8 @@ impl Device {
         if coupled > 0 {
             self.fit_coupled(coupling.coupled());
         }
+        // The jelly on the device where the coupling describes itself.
+        let lattice = self.fit_lattice(&*coupling, params, report.dt, solid);
         let (buffers, _) = self.buffers.as_ref().expect("fitted");
         let mut encoder = self
             .compute
@@ -765,7 +808,9 @@ impl Device {
             if last {
                 self.encode_separation(&mut encoder, n, params);
             }
-            if coupled > 0 {
+            if let Some(steps) = lattice {
+                self.encode_lattice(&mut encoder, coupled, steps);
+            } else if coupled > 0 {
                 // The coupled particles' move, by the coupling, on the CPU.
                 encoder = self.move_coupled(encoder, (coupling, solid), params, report.dt)?;
             }
@@ -829,6 +874,7 @@ impl Device {
             self.buffers = Some((buffers, binds));
             self.coupled = None;
             self.solid = None;
+            self.jelly = None;
             self.grid_speed = None;
         }
     }
@@ -856,6 +902,7 @@ impl Device {
                 | wgpu::BufferUsages::COPY_SRC;
             let index = make(4 * capacity, storage);
             let state = make(16 * capacity, storage);
+            let start = make(8 * capacity, storage);
             let readback = make(
                 16 * capacity,
                 wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
@@ -874,6 +921,7 @@ impl Device {
                 capacity,
                 index,
                 state,
+                start,
                 readback,
                 bind,
                 sub: CoupledState::default(),
@@ -952,7 +1000,7 @@ impl Device {
         );
         queue.write_buffer(&buffers.ratio, 0, bytemuck::cast_slice(ratio));
         if let Some(solid) = solid {
-            self.upload_field(solid);
+            self.upload_field(Some(solid));
             let (buffers, _) = self.buffers.as_ref().expect("fitted");
             let queue = &self.compute.queue;
             let faces = SolidFaces::new(solid, nx, ny, dx);
@@ -1143,8 +1191,10 @@ impl Device {
     }
 
     /// Writes the solid's field (buffers made to fit it, kept while it
-    /// fits).
-    fn upload_field(&mut self, solid: &KinematicSolid) {
+    /// fits); with no solid, a field with nothing inside.
+    fn upload_field(&mut self, solid: Option<&KinematicSolid>) {
+        let none = KinematicSolid::default();
+        let solid = solid.unwrap_or(&none);
         let (cols, rows, cell, origin) = solid.layout();
         let cells = (cols * rows).max(1);
         let fits = self.solid.as_ref().is_some_and(|f| f.cells >= cells);
@@ -1170,6 +1220,119 @@ impl Device {
         queue.write_buffer(&field.grid, 0, bytemuck::bytes_of(&grid));
         queue.write_buffer(&field.phi, 0, bytemuck::cast_slice(solid.distances()));
         queue.write_buffer(&field.vel, 0, bytemuck::cast_slice(solid.velocities()));
+    }
+
+    /// The coupling's lattice on the device where it describes one
+    /// ([`sph_core::Coupling::lattice`]): written when it changed, its steps
+    /// over a substep of `dt` each frame, and its bind group; returns the
+    /// steps a substep takes, or `None` (the coupling moves its particles
+    /// on the CPU).
+    fn fit_lattice(
+        &mut self,
+        coupling: &dyn sph_core::Coupling,
+        params: &Params,
+        dt: f32,
+        solid: Option<&KinematicSolid>,
+    ) -> Option<u32> {
+        let (lattice, steps) = coupling.lattice(params.particle_mass(), dt)?;
+        if steps.steps == 0 || coupling.coupled().is_empty() {
+            return None;
+        }
+        if solid.is_none() {
+            // The push-out of the lattice's steps reads the field: empty.
+            self.upload_field(None);
+        }
+        let device = &self.compute.device;
+        let fits = self.jelly.as_ref().is_some_and(|j| j.fits(lattice));
+        if !fits {
+            self.jelly = Some(Jelly::new(device, lattice));
+        }
+        let jelly = self.jelly.as_mut().expect("made");
+        let queue = &self.compute.queue;
+        if jelly.generation != Some(lattice.generation) {
+            jelly.write(queue, lattice);
+        }
+        let uniform = Steps {
+            steps: steps.steps,
+            h: steps.h,
+            soft: steps.soft,
+            compression: steps.compression,
+            stretch: steps.stretch,
+            alpha: steps.alpha,
+            dt,
+            members: lattice.members.len() as u32,
+            bands: lattice.bands.len() as u32,
+            pieces: lattice.pieces.len() as u32,
+            _pad: [0; 2],
+        };
+        queue.write_buffer(&jelly.steps, 0, bytemuck::bytes_of(&uniform));
+        jelly.counts = (
+            lattice.members.len(),
+            lattice.bands.len(),
+            lattice.pieces.len(),
+        );
+        let (b, _) = self.buffers.as_ref().expect("fitted");
+        let (c, field) = (self.coupled.as_ref()?, self.solid.as_ref()?);
+        jelly.bind = Some(self.programs.jelly.bind(
+            device,
+            &[
+                ("sim", &b.sim),
+                ("solid", &field.grid),
+                ("pos", &b.pos),
+                ("vel", &b.vel),
+                ("field", &field.phi),
+                ("field_vel", &field.vel),
+                ("stats", &b.stats),
+                ("lattice", &jelly.steps),
+                ("state", &c.state),
+                ("members", &jelly.members),
+                ("shape", &jelly.shape),
+                ("links", &jelly.links),
+                ("bands", &jelly.bands),
+                ("pieces", &jelly.pieces),
+                ("start", &c.start),
+            ],
+        ));
+        Some(steps.steps)
+    }
+
+    /// One substep of the jelly's lattice on the device, after the
+    /// transfer and separation: the coupled particles' velocities gathered
+    /// beside their positions from before the transfer, `steps` short
+    /// steps, the shape matching, and the coupled particles written back.
+    fn encode_lattice(&self, encoder: &mut wgpu::CommandEncoder, coupled: usize, steps: u32) {
+        let (c, jelly) = (
+            self.coupled.as_ref().expect("fitted"),
+            self.jelly.as_ref().expect("fitted"),
+        );
+        let bind = jelly.bind.as_ref().expect("bound");
+        let (members, bands, pieces) = jelly.counts;
+        let mut pass = encoder.begin_compute_pass(&Default::default());
+        let coupled_pass = |pass: &mut wgpu::ComputePass<'_>, entry: &str| {
+            pass.set_pipeline(self.programs.coupled.pipeline(entry));
+            pass.set_bind_group(0, &c.bind, &[]);
+            pass.dispatch_workgroups(groups(coupled), 1, 1);
+        };
+        coupled_pass(&mut pass, "gather_velocities");
+        let run = |pass: &mut wgpu::ComputePass<'_>, entry: &str, items: usize| {
+            pass.set_pipeline(self.programs.jelly.pipeline(entry));
+            pass.set_bind_group(0, bind, &[]);
+            pass.dispatch_workgroups(groups(items), 1, 1);
+        };
+        for step in 0..steps {
+            let forward = step % 2 == 0;
+            run(&mut pass, "lattice_move", members);
+            if forward {
+                run(&mut pass, "lattice_bands_forward", bands);
+                run(&mut pass, "lattice_seams_forward", pieces);
+            } else {
+                run(&mut pass, "lattice_seams_backward", pieces);
+                run(&mut pass, "lattice_bands_backward", bands);
+            }
+            run(&mut pass, "lattice_finish", members);
+        }
+        run(&mut pass, "lattice_match", pieces);
+        coupled_pass(&mut pass, "scatter");
     }
 
     /// The solid's push-out of every particle inside it, at a substep's end.
@@ -1274,6 +1437,106 @@ impl Device {
             pass.dispatch_workgroups(groups(m), 1, 1);
         }
         Ok(encoder)
+    }
+}
+
+/// A coupling's lattice on the device ([`sph_core::Lattice`]), buffers made
+/// to fit it and written when its generation changes.
+#[derive(Debug)]
+struct Jelly {
+    /// The lattice's generation written, if any.
+    generation: Option<u64>,
+    /// Members, links, bands and pieces the buffers hold.
+    capacity: (usize, usize, usize, usize),
+    /// Members, bands and pieces of the lattice written.
+    counts: (usize, usize, usize),
+    steps: wgpu::Buffer,
+    members: wgpu::Buffer,
+    shape: wgpu::Buffer,
+    links: wgpu::Buffer,
+    bands: wgpu::Buffer,
+    pieces: wgpu::Buffer,
+    bind: Option<wgpu::BindGroup>,
+}
+
+impl Jelly {
+    fn new(device: &wgpu::Device, lattice: &sph_core::Lattice) -> Self {
+        let sizes = |l: &sph_core::Lattice| {
+            let grown = |n: usize| n.next_power_of_two().max(64);
+            (
+                grown(l.members.len()),
+                grown(l.links.len()),
+                grown(l.bands.len()),
+                grown(l.pieces.len()),
+            )
+        };
+        let capacity = sizes(lattice);
+        let make = |label: &str, size: usize, usage: wgpu::BufferUsages| {
+            device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some(label),
+                size: size as u64,
+                usage: usage | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            })
+        };
+        let storage = wgpu::BufferUsages::STORAGE;
+        let (m, l, b, p) = capacity;
+        Self {
+            generation: None,
+            capacity,
+            counts: (0, 0, 0),
+            steps: make(
+                "lattice steps",
+                std::mem::size_of::<Steps>(),
+                wgpu::BufferUsages::UNIFORM,
+            ),
+            members: make("lattice members", 4 * m, storage),
+            shape: make("lattice shape", 8 * m, storage),
+            links: make("lattice links", 16 * l, storage),
+            bands: make("lattice bands", 16 * b, storage),
+            pieces: make("lattice pieces", 32 * p, storage),
+            bind: None,
+        }
+    }
+
+    /// Whether `lattice` fits the buffers.
+    fn fits(&self, lattice: &sph_core::Lattice) -> bool {
+        let (m, l, b, p) = self.capacity;
+        lattice.members.len() <= m
+            && lattice.links.len() <= l
+            && lattice.bands.len() <= b
+            && lattice.pieces.len() <= p
+    }
+
+    /// Writes `lattice` into the buffers.
+    fn write(&mut self, queue: &wgpu::Queue, lattice: &sph_core::Lattice) {
+        queue.write_buffer(&self.members, 0, bytemuck::cast_slice(&lattice.members));
+        let shape: Vec<[f32; 2]> = lattice.shape.iter().map(|q| q.to_array()).collect();
+        queue.write_buffer(&self.shape, 0, bytemuck::cast_slice(&shape));
+        let links: Vec<[u32; 4]> = lattice
+            .links
+            .iter()
+            .map(|&(a, b, rest)| [a, b, rest.to_bits(), 0])
+            .collect();
+        queue.write_buffer(&self.links, 0, bytemuck::cast_slice(&links));
+        let bands: Vec<[u32; 4]> = lattice
+            .bands
+            .iter()
+            .map(|(m, l)| [m.start, m.end, l.start, l.end])
+            .collect();
+        queue.write_buffer(&self.bands, 0, bytemuck::cast_slice(&bands));
+        let pieces: Vec<[u32; 4]> = lattice
+            .pieces
+            .iter()
+            .flat_map(|p| {
+                [
+                    [p.members.start, p.members.end, p.bands.start, p.bands.end],
+                    [p.seams.start, p.seams.end, 0, 0],
+                ]
+            })
+            .collect();
+        queue.write_buffer(&self.pieces, 0, bytemuck::cast_slice(&pieces));
+        self.generation = Some(lattice.generation);
     }
 }
 
@@ -1437,6 +1700,16 @@ mod tests {
         same_layout(rust, size, wgsl_layout(pcg, "State")).expect("State");
         let mg = include_str!("../shaders/mg.wgsl");
         same_layout(Level::FIELDS, size_of::<Level>(), wgsl_layout(mg, "Level")).expect("Level");
+        let jelly = concat!(
+            include_str!("../shaders/solid.wgsl"),
+            include_str!("../shaders/jelly.wgsl")
+        );
+        same_layout(
+            Steps::FIELDS,
+            size_of::<Steps>(),
+            wgsl_layout(jelly, "Steps"),
+        )
+        .expect("Steps");
         let solid = include_str!("../shaders/solid.wgsl");
         let (rust, size) = (SolidGrid::FIELDS, size_of::<SolidGrid>());
         same_layout(rust, size, wgsl_layout(solid, "SolidGrid")).expect("SolidGrid");
@@ -1467,6 +1740,13 @@ mod tests {
             ("coupled", include_str!("../shaders/coupled.wgsl")),
             ("mg", include_str!("../shaders/mg.wgsl")),
             ("solid", include_str!("../shaders/solid.wgsl")),
+            (
+                "jelly",
+                concat!(
+                    include_str!("../shaders/solid.wgsl"),
+                    include_str!("../shaders/jelly.wgsl")
+                ),
+            ),
         ] {
             let (_, module) = kernels::module(name, source);
             let sim = module

@@ -4,8 +4,10 @@
 //! pass in WGSL under `shaders/`: the MAC grid, transfers both ways, a
 //! pressure solve to the same tolerance, drift compensation, separation,
 //! depth damping, walls, the moving solid (its pockets' faces alone tied
-//! to the air, its push-out every substep), couplings such as the springs
-//! of jelly (moved from before the transfer, after separation). The structs
+//! to the air, its push-out every substep), the jelly's lattice (XPBD links
+//! in short steps, strain limits, shape matching: `shaders/jelly.wgsl`,
+//! from the springs' own description, moved from before the transfer and
+//! after separation). The structs
 //! and constants both sides share have one source: a test reflects each
 //! WGSL struct with naga and holds its layout against the Rust one, buffers
 //! bind by the shader's names, and sph-core's constants reach the shaders

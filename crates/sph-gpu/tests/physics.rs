@@ -334,6 +334,127 @@ fn jelly_keeps_its_shape_and_floats_or_sinks_by_density() {
     }
 }
 
+#[test]
+#[cfg_attr(
+    rutsubo_no_gpu,
+    ignore = "needs a graphics driver (Debian: mesa-vulkan-drivers, libvulkan1)"
+)]
+fn the_jelly_lattice_on_the_device_moves_as_the_springs_do() {
+    // A jelly body (400 particles, 1,482 links) flung through the air
+    // spinning at 5 rad/s and sheared, for 12 frames before it lands: its
+    // links, strain limits and shape matching work against the spin and
+    // the shear; the springs' lattice moves it on the CPU, the device's
+    // under gpu-flip. The bodies agree particle by particle to a tenth of a
+    // millimetre (the same arithmetic, rounded in another order; the flow
+    // around them, air, adds nothing), and keep the same links.
+    let mut ends = Vec::new();
+    for (name, make) in methods() {
+        let mut params = Params::default();
+        params.tank = Tank {
+            width: 1.0,
+            height: 0.8,
+        };
+        let s = params.particle_spacing;
+        let mut p = Particles::default();
+        // Off the cells' edges: a lattice on them, thrown, parts the two
+        // FLIPs at its first frame (noted apart).
+        let centre = Vec2::new(0.3037 + 0.095, 0.4037 + 0.095);
+        let body = scenario::lattice(Vec2::new(0.3037, 0.4037), 20, 400, s).map(|mut n| {
+            let r = n.pos - centre;
+            n.vel = Vec2::new(1.0 + 2.0 * r.y, 0.5) + 5.0 * r.perp();
+            n
+        });
+        let (_, range) = p.spawn_body(body, Material::Jelly, params.rest_density);
+        let mut springs = Springs::new(SpringParams::default());
+        springs.link_body(&p, range, s);
+        let mut solver = make();
+        for _ in 0..12 {
+            solver.step(Frame::new(&mut p, &params, FRAME).coupled(&mut springs));
+            springs.tear(&p);
+        }
+        ran_as(name, &solver);
+        let low = p.pos().iter().map(|x| x.y).fold(f32::MAX, f32::min);
+        assert!(low > 0.05, "{name}: the body reached the floor");
+        eprintln!(
+            "{name}: {} links, mean strain {:.4}",
+            springs.links().len(),
+            springs.mean_strain(&p)
+        );
+        ends.push((p.pos().to_vec(), springs.links().len()));
+    }
+    let worst = ends[0]
+        .0
+        .iter()
+        .zip(&ends[1].0)
+        .map(|(a, b)| a.distance(*b))
+        .fold(0.0, f32::max);
+    eprintln!("the two bodies' particles at most {worst:.2e} m apart");
+    assert!(worst < 1e-4, "particles {worst:.2e} m apart");
+    assert_eq!(ends[0].1, ends[1].1, "links kept");
+}
+
+/// A square jelly body 20 cm a side inside a pool 30 cm deep, where the
+/// pool's particles would be (taken out), with its links.
+fn submerged_body(params: &mut Params) -> (Particles, std::ops::Range<usize>, Springs) {
+    params.tank = Tank {
+        width: 1.2,
+        height: 0.9,
+    };
+    let s = params.particle_spacing;
+    let cols = (params.tank.width / s).floor() as usize;
+    let pool = scenario::lattice(Vec2::splat(0.5 * s), cols, cols * 30, s);
+    let inside = |x: Vec2| (0.5..0.7).contains(&x.x) && (0.05..0.25).contains(&x.y);
+    let water: Vec<_> = pool.filter(|n| !inside(n.pos)).collect();
+    let mut p = Particles::default();
+    p.spawn_body(water, Material::Water, params.rest_density);
+    let body = scenario::lattice(Vec2::new(0.5 + 0.5 * s, 0.05 + 0.5 * s), 20, 400, s);
+    let (_, range) = p.spawn_body(body, Material::Jelly, params.rest_density);
+    let mut springs = Springs::new(SpringParams::default());
+    springs.link_body(&p, range.clone(), s);
+    (p, range, springs)
+}
+
+#[test]
+#[cfg_attr(
+    rutsubo_no_gpu,
+    ignore = "needs a graphics driver (Debian: mesa-vulkan-drivers, libvulkan1)"
+)]
+fn neutral_jelly_in_water_at_rest_stays_put() {
+    // As dense as the water (`flip.jelly_density` 1): 4 s later its centre
+    // has moved less than 5 mm (half a spacing), on both FLIPs, and they
+    // agree to 2 mm; every link is kept.
+    let mut centres = Vec::new();
+    for (name, make) in methods() {
+        let mut params = Params::default();
+        params.flip.jelly_density = 1.0;
+        let (mut p, range, mut springs) = submerged_body(&mut params);
+        let links = springs.links().len();
+        let centre = |p: &Particles| {
+            let sum = p.pos()[range.clone()]
+                .iter()
+                .fold(Vec2::ZERO, |a, b| a + *b);
+            sum / range.len() as f32
+        };
+        let start = centre(&p);
+        let mut solver = make();
+        for _ in 0..240 {
+            solver.step(Frame::new(&mut p, &params, FRAME).coupled(&mut springs));
+            springs.tear(&p);
+        }
+        ran_as(name, &solver);
+        let moved = centre(&p) - start;
+        eprintln!("{name}: the neutral body moved {moved:?} m in 4 s");
+        assert!(
+            moved.length() < 0.005,
+            "{name}: the neutral body moved {moved:?} m"
+        );
+        assert_eq!(springs.links().len(), links, "{name}: links torn");
+        centres.push(centre(&p));
+    }
+    let apart = centres[0].distance(centres[1]);
+    assert!(apart < 0.002, "the FLIPs' bodies {apart:.4} m apart");
+}
+
 /// A still block 10 cm wide standing on the floor of a pool 25 cm deep
 /// (1 m wide), through its surface, the water where it stands taken out.
 fn pool_beside_a_block(params: &mut Params) -> (Particles, KinematicSolid) {

@@ -20,7 +20,7 @@
 use glam::Vec2;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
-use sph_core::{Bounds, Coupling, Grid, Particles, REMOVED};
+use sph_core::{Bounds, Coupling, Grid, Lattice, LatticePiece, LatticeSteps, Particles, REMOVED};
 use std::f32::consts::PI;
 use std::ops::Range;
 
@@ -175,6 +175,9 @@ pub struct Springs {
     /// The linked particles piece by piece (the particles its links hold
     /// together), each piece's own lattice to solve.
     bodies: Vec<BodyLattice>,
+    /// The pieces as one plain description, for a solver that moves them
+    /// on a device ([`Coupling::lattice`]).
+    lattice: Lattice,
 }
 
 /// One piece of a body (particles its links hold together), as its own
@@ -366,8 +369,42 @@ impl Springs {
         self.linked
             .extend((0..n as u32).filter(|&i| linked[i as usize]));
         self.find_pieces(n);
+        self.describe_lattice();
         self.built_for = n;
         self.dirty = false;
+    }
+
+    /// [`Self::lattice`] from the pieces just found: their members, links,
+    /// bands and seams one after another, indices made global.
+    fn describe_lattice(&mut self) {
+        let l = &mut self.lattice;
+        l.generation += 1;
+        l.members.clear();
+        l.shape.clear();
+        l.links.clear();
+        l.bands.clear();
+        l.pieces.clear();
+        let at = |start: usize, r: &Range<usize>| (start + r.start) as u32..(start + r.end) as u32;
+        for body in &self.bodies {
+            let (m0, l0, b0) = (l.members.len(), l.links.len(), l.bands.len());
+            l.members.extend_from_slice(&body.members);
+            l.shape.extend_from_slice(&body.shape);
+            l.links.extend(
+                body.links
+                    .iter()
+                    .map(|&(a, b, rest)| (a + m0 as u32, b + m0 as u32, rest)),
+            );
+            l.bands.extend(
+                body.bands
+                    .iter()
+                    .map(|(members, links)| (at(m0, members), at(l0, links))),
+            );
+            l.pieces.push(LatticePiece {
+                members: m0 as u32..l.members.len() as u32,
+                bands: b0 as u32..l.bands.len() as u32,
+                seams: at(l0, &body.seams),
+            });
+        }
     }
 
     /// Splits the linked particles and their links into pieces, the sets
@@ -617,6 +654,26 @@ fn spring_force(r: Vec2, rest: f32, k: f32) -> Vec2 {
     }
 }
 
+impl Springs {
+    /// The lattice's steps over a solver's step of `dt` for particles of
+    /// `particle_mass`.
+    fn steps(&self, particle_mass: f32, dt: f32) -> LatticeSteps {
+        let steps = ((dt / LATTICE_STEP).ceil() as usize).max(1);
+        let h = dt / steps as f32;
+        let beta = self.params.stiffness.spring_constant(particle_mass) * h * h / particle_mass;
+        LatticeSteps {
+            steps: steps as u32,
+            h,
+            soft: beta / (1.0 + 2.0 * beta),
+            compression: self.params.max_compression,
+            stretch: self.params.max_stretch,
+            alpha: (2.0 * PI * self.params.shape_frequency_hz * dt)
+                .powi(2)
+                .min(1.0),
+        }
+    }
+}
+
 /// The links as a coupling: the linked particles, moved over a solver's
 /// step by the lattice ([`BodyLattice::advance`]), each body on its own.
 impl Coupling for Springs {
@@ -633,6 +690,11 @@ impl Coupling for Springs {
         }
     }
 
+    /// The pieces and the steps [`Coupling::advance`] takes over `dt`.
+    fn lattice(&self, particle_mass: f32, dt: f32) -> Option<(&Lattice, LatticeSteps)> {
+        (!self.links.is_empty()).then(|| (&self.lattice, self.steps(particle_mass, dt)))
+    }
+
     /// In steps of at most [`LATTICE_STEP`], each link's compliance 1/k of
     /// eq. (9): one XPBD iteration a step moves each end by
     /// β / (1 + 2β) of the link's stretch, β = k h² / m.
@@ -647,14 +709,15 @@ impl Coupling for Springs {
         if dt <= 0.0 || self.bodies.is_empty() {
             return;
         }
-        let steps = ((dt / LATTICE_STEP).ceil() as usize).max(1);
-        let h = dt / steps as f32;
-        let beta = self.params.stiffness.spring_constant(particle_mass) * h * h / particle_mass;
-        let soft = beta / (1.0 + 2.0 * beta);
-        let limits = (self.params.max_stretch, self.params.max_compression);
-        let alpha = (2.0 * PI * self.params.shape_frequency_hz * dt)
-            .powi(2)
-            .min(1.0);
+        let LatticeSteps {
+            steps,
+            h,
+            soft,
+            compression,
+            stretch,
+            alpha,
+        } = self.steps(particle_mass, dt);
+        let (steps, limits) = (steps as usize, (stretch, compression));
         let (from_pos, from_vel) = (&*pos, &*vel);
         self.bodies.par_iter_mut().for_each(|body| {
             body.x.clear();
