@@ -1,11 +1,14 @@
 // The preconditioner of the pressure solve: a multigrid V-cycle over the
 // cells, coarsened 2 x 2 at a time with the Galerkin operator of piecewise
 // constant prolongation (an aggregate's coupling to its neighbour is the
-// sum of its cells' couplings across the border), one damped Jacobi sweep
-// down and one up, and damped Jacobi on the coarsest level (at most 256
-// cells, one workgroup). Each sweep is the same diagonal scaling on the
-// way down and up, so the cycle is symmetric, as conjugate gradients needs.
-// Every level lives in the same buffers, at its offset.
+// sum of its cells' couplings across the border), damped Jacobi sweeps down
+// and up (sph-core's OMEGA and SWEEPS: `down` is the first from zero,
+// `relax` and `up` each further one; the last sweep up is taken by the
+// finer level's `prolong`, or by `store`), and damped Jacobi on the
+// coarsest level (COARSEST_SWEEPS, at most 256 cells, one workgroup). The
+// sweeps are the same on the way down and up, so the cycle is symmetric,
+// as conjugate gradients needs. Every level lives in the same buffers, at
+// its offset.
 
 struct Level {
     nx: u32,
@@ -34,6 +37,9 @@ struct Level {
 // Conjugate gradients' residual in, preconditioned residual out.
 @group(0) @binding(11) var<storage, read_write> cg_r: array<f32>;
 @group(0) @binding(12) var<storage, read_write> cg_z: array<f32>;
+
+// Jacobi sweeps on the coarsest level (sph-core's COARSEST_SWEEPS).
+override COARSEST_SWEEPS: u32;
 
 var<workgroup> coarse_z: array<f32, 256>;
 var<workgroup> coarse_t: array<f32, 256>;
@@ -206,7 +212,7 @@ fn coarsest(@builtin(local_invocation_index) lid: u32) {
     }
     coarse_z[lid] = 0.0;
     workgroupBarrier();
-    for (var sweep = 0u; sweep < 32u; sweep++) {
+    for (var sweep = 0u; sweep < COARSEST_SWEEPS; sweep++) {
         var t = 0.0;
         if (on && d > 0.0) {
             let i = lid % level.nx;
@@ -273,6 +279,21 @@ fn up(@builtin(global_invocation_id) id: vec3<u32>) {
     if (j > 0u) { zd = z[o + c - level.nx]; }
     if (j + 1u < level.ny) { zu = z[o + c + level.nx]; }
     res[o + c] = select(0.0, rhs[o + c] - (d * z[o + c] - neighbours_sum(c, zl, zr, zd, zu)), d > 0.0);
+}
+
+// One more damped Jacobi sweep from the residual `up` left: z plus omega
+// times the residual over the diagonal.
+@compute @workgroup_size(256)
+fn relax(@builtin(global_invocation_id) id: vec3<u32>) {
+    let c = id.x;
+    if (c >= level.nx * level.ny) {
+        return;
+    }
+    let o = level.off;
+    let d = diag[o + c];
+    if (d > 0.0) {
+        z[o + c] = z[o + c] + level.omega * res[o + c] / d;
+    }
 }
 
 // Level 0's last sweep, into conjugate gradients' z.

@@ -351,13 +351,14 @@ impl Programs {
                     "setup_coarse",
                     "load",
                     "down",
+                    "relax",
                     "coarsen",
                     "coarsest",
                     "prolong",
                     "up",
                     "store",
                 ],
-                &[],
+                &[("COARSEST_SWEEPS", cpu_flip::poisson::COARSEST_SWEEPS as f64)],
             ),
         }
     }
@@ -531,9 +532,6 @@ impl Binds {
     }
 }
 
-/// Damping of the multigrid's Jacobi sweeps.
-const OMEGA: f32 = 0.6;
-
 /// Cells of the coarsest multigrid level at most (one workgroup solves it).
 const COARSEST_CELLS: usize = 256;
 
@@ -596,7 +594,7 @@ impl Multigrid {
                     cnx: shapes[c].0 as u32,
                     cny: shapes[c].1 as u32,
                     coff: offsets[c] as u32,
-                    omega: OMEGA,
+                    omega: cpu_flip::poisson::OMEGA,
                     _pad: 0,
                 }
             })
@@ -1177,15 +1175,27 @@ impl Device {
             pass.set_bind_group(0, &binds.mg[l], &[]);
             pass.dispatch_workgroups(size, 1, 1);
         };
+        // The sweeps past the first, down and up (the CPU's multigrid's).
+        let more = cpu_flip::poisson::SWEEPS - 1;
         run("load", 0, groups(levels[0].cells()));
         for l in 0..coarsest {
-            run("down", l, groups(levels[l].cells()));
+            let cells = groups(levels[l].cells());
+            run("down", l, cells);
+            for _ in 0..more {
+                run("relax", l, cells);
+                run("up", l, cells);
+            }
             run("coarsen", l, groups(levels[l + 1].cells()));
         }
         run("coarsest", coarsest, 1);
         for l in (0..coarsest).rev() {
-            run("prolong", l, groups(levels[l].cells()));
-            run("up", l, groups(levels[l].cells()));
+            let cells = groups(levels[l].cells());
+            run("prolong", l, cells);
+            run("up", l, cells);
+            for _ in 0..more {
+                run("relax", l, cells);
+                run("up", l, cells);
+            }
         }
         run("store", 0, groups(levels[0].cells()));
     }

@@ -10,10 +10,11 @@
 //! after separation). The structs
 //! and constants both sides share have one source: a test reflects each
 //! WGSL struct with naga and holds its layout against the Rust one, buffers
-//! bind by the shader's names, and sph-core's constants reach the shaders
-//! as overrides. Where it still differs: the multigrid preconditioner is
-//! tuned apart (ω 0.6 and one sweep, the CPU's 0.8 and two; both solve to
-//! the same tolerance).
+//! bind by the shader's names, and sph-core's constants (the drift rule's,
+//! the pockets' tie, the solid's sweep speed, the multigrid's ω and sweeps)
+//! reach the shaders as overrides or uniforms. Where it still differs: the
+//! multigrid stops coarsening at 256 cells (one workgroup solves the
+//! coarsest), the CPU's at 4x4; both solve to the same tolerance.
 //!
 //! Guarantees: the same inputs give the same bits on the same adapter and
 //! driver, run after run (the transfer to the grid sums in fixed-point

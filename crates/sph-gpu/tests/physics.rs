@@ -455,21 +455,21 @@ fn neutral_jelly_in_water_at_rest_stays_put() {
     assert!(apart < 0.002, "the FLIPs' bodies {apart:.4} m apart");
 }
 
-/// A still block 10 cm wide standing on the floor of a pool 25 cm deep
+/// A still block 10 cm wide standing on the floor of a pool 50 cm deep
 /// (1 m wide), through its surface, the water where it stands taken out.
 fn pool_beside_a_block(params: &mut Params) -> (Particles, KinematicSolid) {
     params.tank.width = 1.0;
-    params.tank.height = 0.6;
-    let (cell, cols, rows) = (0.01, 100, 60);
-    let inside = |c: Vec2| (0.45..0.55).contains(&c.x) && c.y < 0.4;
+    params.tank.height = 0.85;
+    let (cell, cols, rows) = (0.01, 100, 85);
+    let inside = |c: Vec2| (0.45..0.55).contains(&c.x) && c.y < 0.65;
     let mask: Vec<bool> = (0..cols * rows)
         .map(|k| inside(Vec2::new((k % cols) as f32 + 0.5, (k / cols) as f32 + 0.5) * cell))
         .collect();
     let mut solid = KinematicSolid::default();
     solid.set_mask(Vec2::ZERO, cell, cols, rows, &mask);
-    let mut p = scenario::settled_tank(params, 0.25);
+    let mut p = scenario::settled_tank(params, 0.5);
     for i in 0..p.len() {
-        if (0.44..0.56).contains(&p.pos()[i].x) {
+        if (0.45..0.55).contains(&p.pos()[i].x) {
             p.mark_removed(i);
         }
     }
@@ -511,15 +511,15 @@ fn current_toward_block(solver: &mut Solver, params: &Params) -> f32 {
 fn water_open_to_the_air_beside_a_still_block_stays_at_rest() {
     let mut params = Params::default();
     params.tank.width = 1.0;
-    params.tank.height = 0.6;
+    params.tank.height = 0.85;
     let gpu = current_toward_block(&mut gpu_solver(), &params);
     let cpu = current_toward_block(&mut Solver::new(SolverKind::Flip), &params);
     eprintln!("current toward the block: GPU {gpu:.2e} m/s, CPU {cpu:.2e} m/s");
     // A weak tie on every face of the block (not only those of pockets cut
     // off from the air) lets the pool's hydrostatic pressure push a current
-    // into the shadow: 2.8e-4 m/s here, the CPU FLIP 1.7e-5. A tenth of a
-    // millimetre a second is within the pool's own noise (the water at
-    // rest moves under a millimetre a second).
+    // into the shadow: 1.8e-3 m/s here (the old gpu-flip); ties on the
+    // pockets' faces alone leave 4e-6 (the CPU FLIP: 3e-7). The bound, a
+    // tenth of a millimetre a second, lies far from both.
     for (name, current) in [("flip", cpu), ("gpu-flip", gpu)] {
         assert!(
             current < 1e-4,

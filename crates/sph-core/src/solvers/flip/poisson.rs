@@ -40,12 +40,12 @@ use std::ops::Range;
 use std::sync::{Mutex, RwLock};
 use wide::{CmpGt, f32x8};
 
-/// Jacobi damping of the smoother.
-const OMEGA: f32 = 0.8;
+/// Jacobi damping of the smoother (the GPU's multigrid shares it).
+pub const OMEGA: f32 = 0.8;
 /// Smoothing sweeps before and after each coarse correction.
-const SWEEPS: usize = 2;
+pub const SWEEPS: usize = 2;
 /// Jacobi sweeps on the coarsest level (a few cells): near an exact solve.
-const COARSEST_SWEEPS: usize = 40;
+pub const COARSEST_SWEEPS: usize = 40;
 /// A finest level with fewer cells than this is solved on one thread (at
 /// 20,000 cells, a team of two gained less than two solves side by side).
 const TEAM_CELLS: usize = 16_384;
