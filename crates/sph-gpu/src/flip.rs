@@ -256,12 +256,56 @@ struct Programs {
     jelly: Program,
 }
 
+/// The entry points of each program's shader.
+const PCG_ENTRIES: &[&str] = &[
+    "start",
+    "residual",
+    "first",
+    "apply",
+    "update",
+    "rz",
+    "direction",
+    "finish",
+    "gradient",
+];
+const SEPARATE_ENTRIES: &[&str] = &[
+    "count",
+    "scan_blocks",
+    "scan_sums",
+    "scan_add",
+    "scatter",
+    "push",
+    "apply_shift",
+];
+const JELLY_ENTRIES: &[&str] = &[
+    "lattice_move",
+    "lattice_bands_forward",
+    "lattice_bands_backward",
+    "lattice_seams_forward",
+    "lattice_seams_backward",
+    "lattice_finish",
+    "lattice_match",
+];
+const MG_ENTRIES: &[&str] = &[
+    "setup_fine",
+    "setup_coarse",
+    "load",
+    "down",
+    "relax",
+    "coarsen",
+    "coarsest",
+    "prolong",
+    "up",
+    "store",
+];
+
 impl Programs {
     fn new(device: &wgpu::Device) -> Self {
         let program = |name, source, entries: &[&'static str], constants: &[(&str, f64)]| {
             Program::new(device, name, source, entries, constants)
         };
-        // The drift rule's and the pockets' constants, from the CPU FLIP's.
+        // sph-core's constants the shaders share: the drift rule's, the
+        // pockets' tie, the solid's sweep speed, the coarsest level's sweeps.
         let grid = [
             ("MAX_EXCESS", f64::from(cpu_flip::MAX_EXCESS)),
             (
@@ -270,6 +314,13 @@ impl Programs {
             ),
             ("SOLID_LEAK", f64::from(cpu_flip::SOLID_LEAK)),
         ];
+        let sweep = [("SWEEP_SPEED", f64::from(sph_core::solid::SWEEP_SPEED))];
+        let coarsest = [("COARSEST_SWEEPS", cpu_flip::poisson::COARSEST_SWEEPS as f64)];
+        let solid = include_str!("../shaders/solid.wgsl");
+        let jelly = concat!(
+            include_str!("../shaders/solid.wgsl"),
+            include_str!("../shaders/jelly.wgsl")
+        );
         Self {
             p2g: program("p2g", include_str!("../shaders/p2g.wgsl"), &["p2g"], &[]),
             grid: program(
@@ -278,22 +329,7 @@ impl Programs {
                 &["faces", "pockets", "cells", "surface"],
                 &grid,
             ),
-            pcg: program(
-                "pcg",
-                include_str!("../shaders/pcg.wgsl"),
-                &[
-                    "start",
-                    "residual",
-                    "first",
-                    "apply",
-                    "update",
-                    "rz",
-                    "direction",
-                    "finish",
-                    "gradient",
-                ],
-                &[],
-            ),
+            pcg: program("pcg", include_str!("../shaders/pcg.wgsl"), PCG_ENTRIES, &[]),
             g2p: program(
                 "g2p",
                 include_str!("../shaders/g2p.wgsl"),
@@ -303,15 +339,7 @@ impl Programs {
             separate: program(
                 "separate",
                 include_str!("../shaders/separate.wgsl"),
-                &[
-                    "count",
-                    "scan_blocks",
-                    "scan_sums",
-                    "scan_add",
-                    "scatter",
-                    "push",
-                    "apply_shift",
-                ],
+                SEPARATE_ENTRIES,
                 &[],
             ),
             coupled: program(
@@ -320,45 +348,13 @@ impl Programs {
                 &["gather_positions", "gather_velocities", "scatter"],
                 &[],
             ),
-            solid: program(
-                "solid",
-                include_str!("../shaders/solid.wgsl"),
-                &["push"],
-                &[("SWEEP_SPEED", f64::from(sph_core::solid::SWEEP_SPEED))],
-            ),
-            jelly: program(
-                "jelly",
-                concat!(
-                    include_str!("../shaders/solid.wgsl"),
-                    include_str!("../shaders/jelly.wgsl")
-                ),
-                &[
-                    "lattice_move",
-                    "lattice_bands_forward",
-                    "lattice_bands_backward",
-                    "lattice_seams_forward",
-                    "lattice_seams_backward",
-                    "lattice_finish",
-                    "lattice_match",
-                ],
-                &[("SWEEP_SPEED", f64::from(sph_core::solid::SWEEP_SPEED))],
-            ),
+            solid: program("solid", solid, &["push"], &sweep),
+            jelly: program("jelly", jelly, JELLY_ENTRIES, &sweep),
             mg: program(
                 "mg",
                 include_str!("../shaders/mg.wgsl"),
-                &[
-                    "setup_fine",
-                    "setup_coarse",
-                    "load",
-                    "down",
-                    "relax",
-                    "coarsen",
-                    "coarsest",
-                    "prolong",
-                    "up",
-                    "store",
-                ],
-                &[("COARSEST_SWEEPS", cpu_flip::poisson::COARSEST_SWEEPS as f64)],
+                MG_ENTRIES,
+                &coarsest,
             ),
         }
     }
