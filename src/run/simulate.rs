@@ -54,13 +54,15 @@ pub fn run(config: &Config, seconds: f32, dump_every: f32, out: &Path) -> Result
     let c = &solver.counters;
     eprintln!("{c}");
     Ok(format!(
-        "summary: particles={} frames={} substeps={} wall_s={wall:.3} dump_s={:.3} frames_per_s={:.2} particle_substeps_per_s={:.0}",
+        "summary: particles={} frames={} substeps={} wall_s={wall:.3} dump_s={:.3} frames_per_s={:.2} particle_substeps_per_s={:.0} bus_bytes_per_frame={:.0} waits_per_frame={:.2}",
         particles.len(),
         c.frames,
         c.substeps,
         dumping.as_secs_f64(),
         c.frames as f64 / wall,
-        c.particle_substeps as f64 / wall
+        c.particle_substeps as f64 / wall,
+        c.bus_bytes as f64 / c.frames.max(1) as f64,
+        c.device_waits as f64 / c.frames.max(1) as f64,
     ))
 }
 

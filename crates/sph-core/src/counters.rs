@@ -29,6 +29,11 @@ pub struct Counters {
     pub diverged: u64,
     /// Particles pushed out of a moving solid (summed over substeps).
     pub touched: u64,
+    /// Bytes that crossed the bus to and from a device (a GPU method's
+    /// uploads and readbacks).
+    pub bus_bytes: u64,
+    /// Times the host waited on a device (for a readback).
+    pub device_waits: u64,
 }
 
 impl Counters {
@@ -107,6 +112,13 @@ impl fmt::Display for Counters {
         )?;
         if self.touched > 0 {
             write!(f, ", {} pushed by a solid", self.touched)?;
+        }
+        if self.device_waits > 0 {
+            write!(
+                f,
+                ", {} bytes across the bus in {} waits",
+                self.bus_bytes, self.device_waits
+            )?;
         }
         Ok(())
     }

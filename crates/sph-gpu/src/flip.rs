@@ -643,6 +643,35 @@ struct Coupled {
     staged: Vec<[f32; 4]>,
 }
 
+/// What crosses the bus: bytes written to the device and read back, and
+/// the waits for a readback (tallied through a frame, then handed to the
+/// counters).
+#[derive(Debug, Default)]
+struct Bus {
+    bytes: std::cell::Cell<u64>,
+    waits: std::cell::Cell<u64>,
+}
+
+impl Bus {
+    /// Writes `data` at the start of `buffer`, counted.
+    fn write(&self, queue: &wgpu::Queue, buffer: &wgpu::Buffer, data: &[u8]) {
+        self.bytes.set(self.bytes.get() + data.len() as u64);
+        queue.write_buffer(buffer, 0, data);
+    }
+
+    /// A wait for `bytes` read back.
+    fn waited(&self, bytes: u64) {
+        self.bytes.set(self.bytes.get() + bytes);
+        self.waits.set(self.waits.get() + 1);
+    }
+
+    /// Adds the tally to `counters`, and starts again.
+    fn hand_to(&self, counters: &mut Counters) {
+        counters.bus_bytes += self.bytes.take();
+        counters.device_waits += self.waits.take();
+    }
+}
+
 /// The device side of the solver.
 #[derive(Debug)]
 struct Device {
@@ -654,6 +683,8 @@ struct Device {
     solid: Option<SolidField>,
     /// The jelly's lattice on the device, while a coupling describes one.
     jelly: Option<Jelly>,
+    /// What crossed the bus this frame.
+    bus: Bus,
     /// The largest face speed after the last frame's last projection, on
     /// the grid of that frame.
     grid_speed: Option<f32>,
@@ -687,6 +718,7 @@ impl GpuFlip {
                 coupled: None,
                 solid: None,
                 jelly: None,
+                bus: Bus::default(),
                 grid_speed: None,
                 last_iterations: [0; 2],
                 ratio: Vec::new(),
@@ -728,11 +760,12 @@ impl Method for GpuFlip {
 /// Blocks until `buffer`'s first `size` bytes can be read, then hands them
 /// to `read`.
 fn read_back(
-    compute: &Compute,
+    (compute, bus): (&Compute, &Bus),
     buffer: &wgpu::Buffer,
     size: u64,
     read: impl FnOnce(&[u8]),
 ) -> Result<(), GpuError> {
+    bus.waited(size);
     let slice = buffer.slice(..size);
     let (tx, rx) = std::sync::mpsc::channel();
     slice.map_async(wgpu::MapMode::Read, move |r| {
@@ -821,7 +854,7 @@ impl Device {
         self.compute.queue.submit([encoder.finish()]);
         let mut stats = [0u32; 4];
         read_back(
-            &self.compute,
+            (&self.compute, &self.bus),
             &buffers.readback,
             3 * bytes + STATS,
             |data| {
@@ -845,6 +878,7 @@ impl Device {
         counters.pressure_iterations += stats[1] as u64;
         counters.pressure_unconverged += stats[2] as u64;
         counters.touched += stats[3] as u64;
+        self.bus.hand_to(counters);
         let t = counters.lap("gpu", t);
         // Parks what the device left non-finite (the device kept the
         // walls and the solid every substep).
@@ -923,9 +957,8 @@ impl Device {
             });
         }
         let c = self.coupled.as_ref().expect("made");
-        self.compute
-            .queue
-            .write_buffer(&c.index, 0, bytemuck::cast_slice(index));
+        self.bus
+            .write(&self.compute.queue, &c.index, bytemuck::cast_slice(index));
     }
 
     /// Writes the frame's constants, the particles, their density ratios
@@ -940,7 +973,7 @@ impl Device {
         coupled: usize,
     ) {
         let (buffers, _) = self.buffers.as_ref().expect("fitted");
-        let queue = &self.compute.queue;
+        let (queue, bus) = (&self.compute.queue, &self.bus);
         let cells = nx * ny;
         let damping = params.depth_damping;
         let sim = Sim {
@@ -971,7 +1004,7 @@ impl Device {
             damp_rate: -dt / damping.half_life,
             _pad: [0; 3],
         };
-        queue.write_buffer(&buffers.sim, 0, bytemuck::bytes_of(&sim));
+        bus.write(queue, &buffers.sim, bytemuck::bytes_of(&sim));
         let tolerance = params.flip.pressure_tolerance * dx * dx;
         for (k, (constants, ..)) in buffers.solves.iter().enumerate() {
             let c = SolveConstants {
@@ -980,10 +1013,10 @@ impl Device {
                 max_iterations: params.flip.max_iterations,
                 pressure: (k == 0) as u32,
             };
-            queue.write_buffer(constants, 0, bytemuck::bytes_of(&c));
+            bus.write(queue, constants, bytemuck::bytes_of(&c));
         }
-        queue.write_buffer(&buffers.pos, 0, bytemuck::cast_slice(particles.pos()));
-        queue.write_buffer(&buffers.vel, 0, bytemuck::cast_slice(particles.vel()));
+        bus.write(queue, &buffers.pos, bytemuck::cast_slice(particles.pos()));
+        bus.write(queue, &buffers.vel, bytemuck::cast_slice(particles.vel()));
         let ratio = &mut self.ratio;
         ratio.clear();
         ratio.extend(
@@ -992,15 +1025,19 @@ impl Device {
                 .iter()
                 .map(|&m| params.material(m).density_ratio),
         );
-        queue.write_buffer(&buffers.ratio, 0, bytemuck::cast_slice(ratio));
+        bus.write(queue, &buffers.ratio, bytemuck::cast_slice(ratio));
         if let Some(solid) = solid {
             self.upload_field(Some(solid));
             let (buffers, _) = self.buffers.as_ref().expect("fitted");
-            let queue = &self.compute.queue;
+            let (queue, bus) = (&self.compute.queue, &self.bus);
             let faces = SolidFaces::new(solid, nx, ny, dx);
-            queue.write_buffer(&buffers.solid_cells, 0, bytemuck::cast_slice(&faces.cells));
-            queue.write_buffer(&buffers.solid_u, 0, bytemuck::cast_slice(&faces.u));
-            queue.write_buffer(&buffers.solid_v, 0, bytemuck::cast_slice(&faces.v));
+            bus.write(
+                queue,
+                &buffers.solid_cells,
+                bytemuck::cast_slice(&faces.cells),
+            );
+            bus.write(queue, &buffers.solid_u, bytemuck::cast_slice(&faces.u));
+            bus.write(queue, &buffers.solid_v, bytemuck::cast_slice(&faces.v));
         }
     }
 
@@ -1123,9 +1160,14 @@ impl Device {
             self.compute.queue.submit([encoder.finish()]);
             let mut state = SolveState::default();
             let size = std::mem::size_of::<SolveState>() as u64;
-            read_back(&self.compute, &b.state_readback, size, |data| {
-                state = bytemuck::pod_read_unaligned(data);
-            })?;
+            read_back(
+                (&self.compute, &self.bus),
+                &b.state_readback,
+                size,
+                |data| {
+                    state = bytemuck::pod_read_unaligned(data);
+                },
+            )?;
             encoder = self
                 .compute
                 .device
@@ -1222,10 +1264,10 @@ impl Device {
             inside: solid.inside_cells() as u32,
             _pad: [0; 2],
         };
-        let queue = &self.compute.queue;
-        queue.write_buffer(&field.grid, 0, bytemuck::bytes_of(&grid));
-        queue.write_buffer(&field.phi, 0, bytemuck::cast_slice(solid.distances()));
-        queue.write_buffer(&field.vel, 0, bytemuck::cast_slice(solid.velocities()));
+        let (queue, bus) = (&self.compute.queue, &self.bus);
+        bus.write(queue, &field.grid, bytemuck::bytes_of(&grid));
+        bus.write(queue, &field.phi, bytemuck::cast_slice(solid.distances()));
+        bus.write(queue, &field.vel, bytemuck::cast_slice(solid.velocities()));
     }
 
     /// The coupling's lattice on the device where it describes one
@@ -1254,9 +1296,9 @@ impl Device {
             self.jelly = Some(Jelly::new(device, lattice));
         }
         let jelly = self.jelly.as_mut().expect("made");
-        let queue = &self.compute.queue;
+        let (queue, bus) = (&self.compute.queue, &self.bus);
         if jelly.generation != Some(lattice.generation) {
-            jelly.write(queue, lattice);
+            jelly.write((queue, bus), lattice);
         }
         let uniform = Steps {
             steps: steps.steps,
@@ -1271,7 +1313,7 @@ impl Device {
             pieces: lattice.pieces.len() as u32,
             _pad: [0; 2],
         };
-        queue.write_buffer(&jelly.steps, 0, bytemuck::bytes_of(&uniform));
+        bus.write(queue, &jelly.steps, bytemuck::bytes_of(&uniform));
         jelly.counts = (
             lattice.members.len(),
             lattice.bands.len(),
@@ -1402,15 +1444,20 @@ impl Device {
         encoder.copy_buffer_to_buffer(&c.state, 0, &c.readback, 0, 16 * m as u64);
         self.compute.queue.submit([encoder.finish()]);
         let sub = &mut c.sub;
-        read_back(&self.compute, &c.readback, 16 * m as u64, |data| {
-            let state: &[[f32; 4]] = bytemuck::cast_slice(data);
-            sub.pos.clear();
-            sub.vel.clear();
-            for s in state {
-                sub.pos.push(Vec2::new(s[0], s[1]));
-                sub.vel.push(Vec2::new(s[2], s[3]));
-            }
-        })?;
+        read_back(
+            (&self.compute, &self.bus),
+            &c.readback,
+            16 * m as u64,
+            |data| {
+                let state: &[[f32; 4]] = bytemuck::cast_slice(data);
+                sub.pos.clear();
+                sub.vel.clear();
+                for s in state {
+                    sub.pos.push(Vec2::new(s[0], s[1]));
+                    sub.vel.push(Vec2::new(s[2], s[3]));
+                }
+            },
+        )?;
         let bounds = sph_core::Bounds {
             solid,
             tank: Vec2::new(params.tank.width, params.tank.height),
@@ -1429,9 +1476,11 @@ impl Device {
                 .zip(&sub.vel)
                 .map(|(x, v)| [x.x, x.y, v.x, v.y]),
         );
-        self.compute
-            .queue
-            .write_buffer(&c.state, 0, bytemuck::cast_slice(&c.staged));
+        self.bus.write(
+            &self.compute.queue,
+            &c.state,
+            bytemuck::cast_slice(&c.staged),
+        );
         let mut encoder = self
             .compute
             .device
@@ -1515,22 +1564,22 @@ impl Jelly {
     }
 
     /// Writes `lattice` into the buffers.
-    fn write(&mut self, queue: &wgpu::Queue, lattice: &sph_core::Lattice) {
-        queue.write_buffer(&self.members, 0, bytemuck::cast_slice(&lattice.members));
+    fn write(&mut self, (queue, bus): (&wgpu::Queue, &Bus), lattice: &sph_core::Lattice) {
+        bus.write(queue, &self.members, bytemuck::cast_slice(&lattice.members));
         let shape: Vec<[f32; 2]> = lattice.shape.iter().map(|q| q.to_array()).collect();
-        queue.write_buffer(&self.shape, 0, bytemuck::cast_slice(&shape));
+        bus.write(queue, &self.shape, bytemuck::cast_slice(&shape));
         let links: Vec<[u32; 4]> = lattice
             .links
             .iter()
             .map(|&(a, b, rest)| [a, b, rest.to_bits(), 0])
             .collect();
-        queue.write_buffer(&self.links, 0, bytemuck::cast_slice(&links));
+        bus.write(queue, &self.links, bytemuck::cast_slice(&links));
         let bands: Vec<[u32; 4]> = lattice
             .bands
             .iter()
             .map(|(m, l)| [m.start, m.end, l.start, l.end])
             .collect();
-        queue.write_buffer(&self.bands, 0, bytemuck::cast_slice(&bands));
+        bus.write(queue, &self.bands, bytemuck::cast_slice(&bands));
         let pieces: Vec<[u32; 4]> = lattice
             .pieces
             .iter()
@@ -1541,7 +1590,7 @@ impl Jelly {
                 ]
             })
             .collect();
-        queue.write_buffer(&self.pieces, 0, bytemuck::cast_slice(&pieces));
+        bus.write(queue, &self.pieces, bytemuck::cast_slice(&pieces));
         self.generation = Some(lattice.generation);
     }
 }

@@ -231,9 +231,18 @@ fn the_two_flips_agree_on_a_damped_dam_break() {
     let mut cpu = Solver::new(SolverKind::Flip);
     run(&mut gpu, &mut p, &params, 24);
     ran_as("gpu-flip", &gpu);
+    // What crossed the bus: at least the particles up and back each frame
+    // (positions, velocities, density ratio up; positions, velocities,
+    // density and pressure back: 44 bytes a particle), and a wait for them;
+    // the CPU's FLIP moves nothing across.
+    let (bytes, waits) = (gpu.counters.bus_bytes, gpu.counters.device_waits);
+    eprintln!("gpu-flip: {bytes} bytes across the bus in {waits} waits over 24 frames");
+    assert!(bytes >= 24 * 44 * p.len() as u64, "{bytes} bytes");
+    assert!(waits >= 24, "{waits} waits");
     for _ in 0..24 {
         cpu.step_frame(&mut q, &params, FRAME);
     }
+    assert_eq!((cpu.counters.bus_bytes, cpu.counters.device_waits), (0, 0));
     let front = |p: &Particles| p.pos().iter().map(|x| x.x).fold(0.0, f32::max);
     let (fg, fc) = (front(&p), front(&q));
     let (sg, sc) = (diagnostics::mean_speed(&p), diagnostics::mean_speed(&q));
