@@ -126,18 +126,9 @@ fn lattice_finish(@builtin(global_invocation_id) id: vec3<u32>) {
     let s = members[id.x];
     var x = state[s].xy;
     var v = (x - start[s]) * (1.0 / lattice.h);
-    let tank = vec2<f32>(sim.width, sim.height);
-    if (solid.inside > 0u) {
-        let r = push_out(x);
-        if (r.ok) {
-            x = clamp(r.x, vec2<f32>(0.0), tank);
-            let into = dot(v - r.c.velocity, r.c.normal);
-            if (into < 0.0) {
-                v = v - into * r.c.normal;
-            }
-        }
-    }
-    state[s] = vec4<f32>(clamp(x, vec2<f32>(0.0), tank), v);
+    // (No solid: `push_out` finds nothing inside.)
+    push_one_out(&x, &v);
+    state[s] = vec4<f32>(clamp(x, vec2<f32>(0.0), vec2<f32>(sim.width, sim.height)), v);
 }
 
 // Rigid shape matching, a piece a thread: the rest shape turned to fit the

@@ -198,22 +198,34 @@ fn push_out(p: vec2<f32>) -> Pushed {
     return Pushed(true, x, c);
 }
 
+// A particle at x moving at v pushed out where it is inside the solid
+// (sph-core's `push_one_out`): put back on the surface and into the tank,
+// its velocity into the surface, relative to the solid's, taken away;
+// whether it was inside.
+fn push_one_out(x: ptr<function, vec2<f32>>, v: ptr<function, vec2<f32>>) -> bool {
+    let r = push_out(*x);
+    if (!r.ok) {
+        return false;
+    }
+    *x = clamp(r.x, vec2<f32>(0.0), vec2<f32>(sim.width, sim.height));
+    let into = dot(*v - r.c.velocity, r.c.normal);
+    if (into < 0.0) {
+        *v = *v - into * r.c.normal;
+    }
+    return true;
+}
+
 @compute @workgroup_size(256)
 fn push(@builtin(global_invocation_id) id: vec3<u32>) {
     let k = id.x;
     if (k >= sim.n) {
         return;
     }
-    var q = vel[k];
-    let r = push_out(pos[k]);
-    if (!r.ok || !finite2(q)) {
-        return;
+    var x = pos[k];
+    var v = vel[k];
+    if (finite2(v) && push_one_out(&x, &v)) {
+        pos[k] = x;
+        vel[k] = v;
+        atomicAdd(&stats[3], 1u);
     }
-    pos[k] = clamp(r.x, vec2<f32>(0.0), vec2<f32>(sim.width, sim.height));
-    let into = dot(q - r.c.velocity, r.c.normal);
-    if (into < 0.0) {
-        q = q - into * r.c.normal;
-    }
-    vel[k] = q;
-    atomicAdd(&stats[3], 1u);
 }

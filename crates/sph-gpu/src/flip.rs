@@ -945,6 +945,10 @@ impl Device {
                     ("state", &state),
                 ],
             );
+            // The jelly's bind group names the old state buffer.
+            if let Some(jelly) = &mut self.jelly {
+                jelly.bind = None;
+            }
             self.coupled = Some(Coupled {
                 capacity,
                 index,
@@ -1248,6 +1252,9 @@ impl Device {
         let fits = self.solid.as_ref().is_some_and(|f| f.cells >= cells);
         if !fits {
             let (buffers, _) = self.buffers.as_ref().expect("fitted");
+            if let Some(jelly) = &mut self.jelly {
+                jelly.bind = None;
+            }
             self.solid = Some(SolidField::new(
                 &self.compute.device,
                 &self.programs.solid,
@@ -1272,7 +1279,8 @@ impl Device {
 
     /// The coupling's lattice on the device where it describes one
     /// ([`sph_core::Coupling::lattice`]): written when it changed, its steps
-    /// over a substep of `dt` each frame, and its bind group; returns the
+    /// over a substep of `dt` each frame, its bind group made when a buffer
+    /// it names is new; returns the
     /// steps a substep takes, or `None` (the coupling moves its particles
     /// on the CPU).
     fn fit_lattice(
@@ -1319,6 +1327,10 @@ impl Device {
             lattice.bands.len(),
             lattice.pieces.len(),
         );
+        if jelly.bind.is_some() {
+            return Some(steps.steps);
+        }
+        // Made again only with a buffer it names.
         let (b, _) = self.buffers.as_ref().expect("fitted");
         let (c, field) = (self.coupled.as_ref()?, self.solid.as_ref()?);
         jelly.bind = Some(self.programs.jelly.bind(

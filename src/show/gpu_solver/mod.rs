@@ -22,15 +22,14 @@ pub struct GpuSolvers {
     choice: Option<String>,
 }
 
-/// What `auto` gets from the adapter wgpu opened (its name) or from why
-/// none opened, and from measuring both FLIPs there (or why it could not):
+/// What `auto` gets from the adapter wgpu opened (its name, and both FLIPs
+/// measured there or why they could not be) or from why none opened:
 /// whether the GPU's FLIP runs, and the line that says so, both times in it.
 pub fn auto_verdict(
-    adapter: Result<&str, &GpuError>,
-    measured: Result<Measured, String>,
+    adapter: Result<(&str, Result<Measured, String>), &GpuError>,
 ) -> (bool, String) {
-    let name = match adapter {
-        Ok(name) => name,
+    let (name, measured) = match adapter {
+        Ok(found) => found,
         Err(e) => {
             return (
                 false,
@@ -101,12 +100,10 @@ impl GpuSolvers {
                 Some(decided) => decided,
                 None => {
                     let compute = self.compute.get_or_insert_with(Compute::open);
-                    let (use_gpu, line) = match compute {
-                        Ok(c) => {
-                            auto_verdict(Ok(&c.info.name), calibration::verdict_for(c, params, cap))
-                        }
-                        Err(e) => auto_verdict(Err(e), Err(String::new())),
-                    };
+                    let (use_gpu, line) = auto_verdict(match compute {
+                        Ok(c) => Ok((&c.info.name, calibration::verdict_for(c, params, cap))),
+                        Err(e) => Err(&*e),
+                    });
                     log::info!("{line}");
                     self.choice = Some(line);
                     self.auto = Some(use_gpu);
@@ -157,14 +154,14 @@ mod tests {
             particles: 20_000,
             cached: false,
         };
-        let (gpu, line) = auto_verdict(Ok("NVIDIA H100"), Ok(m(7.9, 3.1)));
+        let (gpu, line) = auto_verdict(Ok(("NVIDIA H100", Ok(m(7.9, 3.1)))));
         assert!(gpu, "{line}");
         assert_eq!(
             line,
             "simulation: gpu-flip on NVIDIA H100 (3.1 ms a frame against flip 7.9 ms at 20,000 \
              particles)"
         );
-        let (gpu, line) = auto_verdict(Ok("llvmpipe"), Ok(m(4.0, 600.0)));
+        let (gpu, line) = auto_verdict(Ok(("llvmpipe", Ok(m(4.0, 600.0)))));
         assert!(!gpu, "{line}");
         assert!(
             line.starts_with(
@@ -176,15 +173,15 @@ mod tests {
             cached: true,
             ..m(4.0, 600.0)
         };
-        let (_, line) = auto_verdict(Ok("llvmpipe"), Ok(cached));
+        let (_, line) = auto_verdict(Ok(("llvmpipe", Ok(cached))));
         assert!(line.contains("earlier start, --recalibrate"), "{line}");
-        let (gpu, line) = auto_verdict(Ok("llvmpipe"), Err("lost".into()));
+        let (gpu, line) = auto_verdict(Ok(("llvmpipe", Err("lost".into()))));
         assert!(
             !gpu && line.contains("could not be measured: lost"),
             "{line}"
         );
         let none = GpuError::NoAdapter("none".into());
-        let (gpu, line) = auto_verdict(Err(&none), Err(String::new()));
+        let (gpu, line) = auto_verdict(Err(&none));
         assert!(!gpu && line.contains("no graphics adapter"), "{line}");
         let (gpu, line) = gpu_flip_verdict(Ok(("llvmpipe", false)));
         assert!(gpu && line.contains("software adapter"), "{line}");
