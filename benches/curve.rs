@@ -11,7 +11,10 @@
 //!
 //! `gpu-flip` rows appear where wgpu opens an adapter: at 100,000 to
 //! 2,000,000 particles on a hardware GPU, at 1,000 to 16,000 on a software
-//! one (lavapipe), where they say only that the GPU's solver runs.
+//! one (lavapipe), where they say only that the GPU's solver runs. Each
+//! row also has the solver's bytes across the bus and blocking waits a
+//! frame (medians; 0 for the CPU's solvers; the renderer's uploads are not
+//! in them).
 //!
 //! Writes `target/curve/curve.csv` and `target/curve/curve.svg` and prints
 //! where, with the counts at which the full frame falls to 60, 30 and 10 fps.
@@ -57,6 +60,11 @@ struct Point {
     render_ms: f64,
     substeps: f64,
     sim_worst_ms: f64,
+    /// The solver's bytes to and from the device a frame (gpu-flip; the
+    /// renderer's uploads are not counted).
+    bus_bytes: f64,
+    /// The solver's blocking waits on the device a frame (gpu-flip).
+    waits: f64,
 }
 
 /// The solvers, each at its own defaults: the CPU's FLIP, the GPU's where
@@ -103,6 +111,7 @@ fn measure(solver: (&'static str, Params), n: usize, gpu: Option<&Gpu>, quick: b
     };
     let (mut sim, mut build, mut draw, mut full, mut substeps) =
         (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    let (mut bus, mut waits) = (Vec::new(), Vec::new());
     let start = Instant::now();
     for f in 0.. {
         let t0 = Instant::now();
@@ -124,6 +133,8 @@ fn measure(solver: (&'static str, Params), n: usize, gpu: Option<&Gpu>, quick: b
         draw.push((t2 - t1).as_secs_f64() * 1e3);
         full.push((t2 - t0).as_secs_f64() * 1e3);
         substeps.push(stats.substeps as f64);
+        bus.push(stats.bus_bytes as f64);
+        waits.push(stats.device_waits as f64);
         if sim.len() >= min_frames && start.elapsed() > budget {
             break;
         }
@@ -146,6 +157,8 @@ fn measure(solver: (&'static str, Params), n: usize, gpu: Option<&Gpu>, quick: b
         build_ms: median(&mut build),
         render_ms,
         substeps: median(&mut substeps),
+        bus_bytes: median(&mut bus),
+        waits: median(&mut waits),
     }
 }
 
@@ -190,11 +203,11 @@ fn out_dir() -> PathBuf {
 
 fn write_csv(path: &std::path::Path, points: &[Point]) -> std::io::Result<()> {
     let mut text = String::from(
-        "solver,particles,sim_fps,frame_fps,sim_ms,build_ms,render_ms,substeps,sim_worst_ms\n",
+        "solver,particles,sim_fps,frame_fps,sim_ms,build_ms,render_ms,substeps,sim_worst_ms,bus_bytes,waits\n",
     );
     for p in points {
         text += &format!(
-            "{},{},{:.2},{:.2},{:.3},{:.3},{:.3},{:.1},{:.3}\n",
+            "{},{},{:.2},{:.2},{:.3},{:.3},{:.3},{:.1},{:.3},{:.0},{:.1}\n",
             p.solver,
             p.particles,
             p.sim_fps,
@@ -203,7 +216,9 @@ fn write_csv(path: &std::path::Path, points: &[Point]) -> std::io::Result<()> {
             p.build_ms,
             p.render_ms,
             p.substeps,
-            p.sim_worst_ms
+            p.sim_worst_ms,
+            p.bus_bytes,
+            p.waits
         );
     }
     std::fs::write(path, text)
@@ -524,7 +539,7 @@ fn main() {
         }) {
             let p = measure(solver, n, gpu.as_ref(), quick);
             eprintln!(
-                "curve: {} {:>7} particles: sim {:7.1} fps ({:.2} ms, worst {:.2} ms, {:.0} substeps), frame {:7.1} fps (build {:.2} ms, render {:.2} ms)",
+                "curve: {} {:>7} particles: sim {:7.1} fps ({:.2} ms, worst {:.2} ms, {:.0} substeps), frame {:7.1} fps (build {:.2} ms, render {:.2} ms), bus {:.0} B and {:.1} waits a frame",
                 p.solver,
                 p.particles,
                 p.sim_fps,
@@ -533,7 +548,9 @@ fn main() {
                 p.substeps,
                 p.frame_fps,
                 p.build_ms,
-                p.render_ms
+                p.render_ms,
+                p.bus_bytes,
+                p.waits
             );
             mine.push(p);
         }

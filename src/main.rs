@@ -472,6 +472,17 @@ fn render(
         output.dir.display(),
         show.particles().len()
     );
+    let c = show.tank().counters();
+    let per_frame = |v: u64| v as f64 / c.frames.max(1) as f64;
+    println!(
+        "summary: frames={} spawns={} particles={} substeps={} bus_bytes_per_frame={:.0} waits_per_frame={:.2}",
+        c.frames,
+        show.spawns(),
+        show.particles().len(),
+        c.substeps,
+        per_frame(c.bus_bytes),
+        per_frame(c.device_waits)
+    );
     Ok(())
 }
 

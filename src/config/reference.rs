@@ -336,10 +336,10 @@ pub const KEYS: &[KeyDoc] = &[
         "0 ..= 1",
     ),
     k(
-        "capture.background",
-        "segmentation rule",
+        "capture.segmentation",
+        "how a visitor is told from the room",
         "",
-        "\"white-wall\" (the paper's) or \"calibrated\" (against a captured empty scene: key B)",
+        "\"white-wall\" (the paper's), \"calibrated\" (against a captured empty scene: key B) or \"person\" (a neural network finds people)",
     ),
     k(
         "capture.background_tolerance",
@@ -351,6 +351,24 @@ pub const KEYS: &[KeyDoc] = &[
         "capture.background_adapt_rate",
         "calibrated rule: while nobody is there, the background follows the scene at this rate (0: never)",
         "per frame",
+        "0 ..= 1",
+    ),
+    k(
+        "capture.person_smoothing",
+        "person rule: weight of the earlier frames in a cell's probability, against flicker (0: this frame only)",
+        "",
+        "0 ..< 1",
+    ),
+    k(
+        "capture.person_confidence",
+        "person rule: least mean probability over a body's cells for it to be a person",
+        "",
+        "0 ..= 1",
+    ),
+    k(
+        "capture.person_min_area",
+        "person rule: least fraction of the grid a body covers for it to be a visitor",
+        "",
         "0 ..= 1",
     ),
     k(

@@ -36,9 +36,9 @@ fn same_kind(old: &toml::Value, new: toml::Value) -> Result<toml::Value, &'stati
 }
 
 /// Keys of an earlier version that live elsewhere now (the solver seam
-/// split `[sph]`; each method's own parameters are in its section), and
-/// where.
-const MOVED_KEYS: [(&str, &str); 7] = [
+/// split `[sph]`; each method's own parameters are in its section; the
+/// segmentation rule is not only a background), and where.
+const MOVED_KEYS: [(&str, &str); 8] = [
     ("sph.pressure_stiffness", "sph.wcsph.pressure_stiffness"),
     (
         "sph.clamp_negative_pressure",
@@ -52,6 +52,7 @@ const MOVED_KEYS: [(&str, &str); 7] = [
         "sph.time_stepping.cfl",
         "sph.wcsph.cfl (sound) or sph.flip.cfl (flow)",
     ),
+    ("capture.background", "capture.segmentation"),
 ];
 
 /// Where a key of an earlier version lives now, as a hint after "unknown

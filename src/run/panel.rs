@@ -9,7 +9,7 @@
 //! other keys stay, and `--set` overrides, keys, OSC and reloads are not
 //! baked in.
 
-use capture::BackgroundMode;
+use capture::Segmentation;
 use springs::Stiffness;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -376,21 +376,22 @@ fn show_widgets(ui: &mut egui::Ui, c: &mut Config) {
     ui.add(egui::Slider::new(&mut c.show.particle_radius, 0.3..=1.5).text("particle size"));
 }
 
-/// Capture and the picture: threshold, background, mirror, colours, style.
+/// Capture and the picture: threshold, segmentation rule, mirror, colours, style.
 fn look_widgets(ui: &mut egui::Ui, c: &mut Config) {
     ui.add(egui::Slider::new(&mut c.capture.threshold, 0.0..=1.0).text("capture threshold"));
     ui.horizontal(|ui| {
-        ui.label("background");
+        ui.label("visitors by");
         ui.radio_value(
-            &mut c.capture.background,
-            BackgroundMode::WhiteWall,
+            &mut c.capture.segmentation,
+            Segmentation::WhiteWall,
             "white wall",
         );
         ui.radio_value(
-            &mut c.capture.background,
-            BackgroundMode::Calibrated,
+            &mut c.capture.segmentation,
+            Segmentation::Calibrated,
             "calibrated",
         );
+        ui.radio_value(&mut c.capture.segmentation, Segmentation::Person, "person");
     });
     ui.checkbox(&mut c.capture.mirror, "mirror");
     ui.horizontal(|ui| {

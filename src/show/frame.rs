@@ -278,8 +278,8 @@ impl Show {
         // last load (the show's config is the one place the state lives).
         let mut new = new;
         let from_file = new.capture;
-        if new.capture.background == self.file_capture.background {
-            new.capture.background = self.config.capture.background;
+        if new.capture.segmentation == self.file_capture.segmentation {
+            new.capture.segmentation = self.config.capture.segmentation;
         }
         if new.capture.mirror == self.file_capture.mirror {
             new.capture.mirror = self.config.capture.mirror;
@@ -301,7 +301,7 @@ impl Show {
     /// rule to a calibrated background, in the show's config too).
     pub fn recalibrate(&mut self) {
         self.note(Event::Recalibrate);
-        self.config.capture.background = capture::BackgroundMode::Calibrated;
+        self.config.capture.segmentation = capture::Segmentation::Calibrated;
         self.capture.command(CaptureCommand::Recalibrate);
     }
 
@@ -403,7 +403,10 @@ impl Show {
         let t1 = Instant::now();
 
         let mut substeps = 0;
-        let touched_before = self.tank.counters().touched;
+        let before = {
+            let c = self.tank.counters();
+            (c.touched, c.bus_bytes, c.device_waits)
+        };
         if !self.paused {
             let dt = self.config.show.frame_dt;
             let report = self.tank.step(&self.config.sph, dt, self.touch.solid());
@@ -422,7 +425,9 @@ impl Show {
             fps: self.policy.fps(),
             capture_ms: self.capture.busy_ms(),
             touch_ms: ms(touch_start, t1),
-            touched: self.tank.counters().touched - touched_before,
+            touched: self.tank.counters().touched - before.0,
+            bus_bytes: self.tank.counters().bus_bytes.saturating_sub(before.1),
+            device_waits: self.tank.counters().device_waits.saturating_sub(before.2),
             // The structural edit and the step, as before touch came in.
             sim_ms: ms(t0, touch_start) + ms(t1, t2),
             build_ms: ms(t2, t3),

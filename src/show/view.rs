@@ -85,6 +85,10 @@ pub struct FrameStats {
     pub sim_ms: f32,
     /// Instance building [ms].
     pub build_ms: f32,
+    /// Bytes the solver moved to and from a device this frame (a GPU method).
+    pub bus_bytes: u64,
+    /// Times the solver waited on a device this frame (a GPU method).
+    pub device_waits: u64,
 }
 
 /// What the overlay says about the show.
@@ -102,11 +106,21 @@ pub struct OverlayFacts<'a> {
     pub touch: bool,
 }
 
-/// The overlay's lines: rate, count, mode, source; per-stage timings.
+/// The overlay's lines: rate, count, mode, source; per-stage timings (and
+/// what crossed the bus, where the solver runs on a device).
 pub fn overlay_lines(f: OverlayFacts<'_>) -> [String; 2] {
     let s = f.stats;
     let paused = if f.paused { " | paused" } else { "" };
     let touch = if f.touch { " | touch" } else { "" };
+    let bus = if s.bus_bytes > 0 || s.device_waits > 0 {
+        format!(
+            " | bus {:.1} KiB, {} waits",
+            s.bus_bytes as f64 / 1024.0,
+            s.device_waits
+        )
+    } else {
+        String::new()
+    };
     [
         format!(
             "{:.0} fps | {} particles | {} | source: {}{touch}{paused}",
@@ -116,7 +130,7 @@ pub fn overlay_lines(f: OverlayFacts<'_>) -> [String; 2] {
             f.source,
         ),
         format!(
-            "capture {:.1} ms | touch {:.1} ms | sim {:.1} ms ({} substeps) | build {:.1} ms",
+            "capture {:.1} ms | touch {:.1} ms | sim {:.1} ms ({} substeps) | build {:.1} ms{bus}",
             s.capture_ms, s.touch_ms, s.sim_ms, s.substeps, s.build_ms
         ),
     ]

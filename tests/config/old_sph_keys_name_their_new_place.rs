@@ -1,5 +1,5 @@
 //! The solver seam moved each method's keys into its section (`[sph.wcsph]`,
-//! `[sph.flip]`); a config or
+//! `[sph.flip]`), and `capture.background` became `capture.segmentation`; a config or
 //! `--set` of an earlier version must say where a key went, not just that it
 //! is unknown.
 
@@ -41,6 +41,11 @@ fn a_moved_key_in_a_config_file_names_the_file_and_its_new_place() {
             "[sph.time_stepping]\ncfl = 0.4\n",
             "sph.time_stepping.cfl",
             "moved to sph.wcsph.cfl (sound) or sph.flip.cfl (flow)",
+        ),
+        (
+            "[capture]\nbackground = \"calibrated\"\n",
+            "capture.background",
+            "moved to capture.segmentation",
         ),
     ];
     for (k, (text, key, hint)) in cases.into_iter().enumerate() {

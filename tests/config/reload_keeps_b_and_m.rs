@@ -4,7 +4,7 @@
 //! show's config now holds that state, and a reload changes it only when the
 //! file itself changed the key.
 
-use capture::BackgroundMode;
+use capture::Segmentation;
 use rutsubo::{CaptureMode, Config, Show};
 
 fn show() -> Show {
@@ -20,15 +20,15 @@ fn show() -> Show {
 fn a_reload_touching_capture_keeps_the_background_that_b_calibrated() {
     let mut show = show();
     show.recalibrate();
-    assert_eq!(show.config().capture.background, BackgroundMode::Calibrated);
+    assert_eq!(show.config().capture.segmentation, Segmentation::Calibrated);
     // The file (still white-wall) changes another capture key.
     let mut edited = Config::default();
     edited.capture.threshold = 0.6;
     show.apply_config(edited);
     assert_eq!(show.config().capture.threshold, 0.6);
     assert_eq!(
-        show.config().capture.background,
-        BackgroundMode::Calibrated,
+        show.config().capture.segmentation,
+        Segmentation::Calibrated,
         "the reload undid B"
     );
 }
@@ -51,9 +51,9 @@ fn a_reload_that_changes_the_background_key_itself_is_followed() {
     // The file says calibrated, then white-wall: the second edit is the
     // operator's word and wins over the earlier B.
     let mut calibrated = Config::default();
-    calibrated.capture.background = BackgroundMode::Calibrated;
+    calibrated.capture.segmentation = Segmentation::Calibrated;
     show.apply_config(calibrated);
-    assert_eq!(show.config().capture.background, BackgroundMode::Calibrated);
+    assert_eq!(show.config().capture.segmentation, Segmentation::Calibrated);
     show.apply_config(Config::default());
-    assert_eq!(show.config().capture.background, BackgroundMode::WhiteWall);
+    assert_eq!(show.config().capture.segmentation, Segmentation::WhiteWall);
 }

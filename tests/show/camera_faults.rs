@@ -5,6 +5,8 @@
 //! Driven through an unplug and its return, a 10 s hang, changes of size
 //! and encoding mid-stream, garbage, and delivery at 5 and 120 fps; the
 //! frame loop's side is polled at 60 Hz of real time, as the window would.
+//! The unplug, the hang and the garbage also under the person rule, its
+//! network on the capture thread.
 
 use capture::decode::Encoding;
 use capture::device::{Device, DeviceSource, Opener};
@@ -157,18 +159,32 @@ impl Opener for FakeOpener {
     }
 }
 
-/// The fake camera linked as the window links a camera, falling back to
-/// the demo after `timeout` seconds without a good frame.
-fn link(world: &Arc<Mutex<World>>, timeout: f32) -> CaptureLink {
+/// The fake camera linked as the window links a camera, segmented by
+/// `params`, falling back to the demo after `timeout` seconds without a
+/// good frame.
+fn link_with(world: &Arc<Mutex<World>>, timeout: f32, params: PixelizeParams) -> CaptureLink {
     let camera = DeviceSource::start(FakeOpener(world.clone())).expect("opens");
     assert_eq!(camera.name(), CAMERA);
     CaptureLink::new(
         CaptureMode::Thread,
         Box::new(camera),
         Some(Box::new(DemoSource::default())),
-        PixelizeParams::default(),
+        params,
         timeout,
     )
+}
+
+/// [`link_with`] the default (white-wall) rule.
+fn link(world: &Arc<Mutex<World>>, timeout: f32) -> CaptureLink {
+    link_with(world, timeout, PixelizeParams::default())
+}
+
+/// The person rule: its network runs on the capture thread for every frame.
+fn person() -> PixelizeParams {
+    PixelizeParams {
+        segmentation: capture::Segmentation::Person,
+        ..PixelizeParams::default()
+    }
 }
 
 /// What one poll saw.
@@ -230,9 +246,18 @@ fn silhouettes(ticks: &[Tick], from: f64, to: f64) -> usize {
 
 #[test]
 fn an_unplugged_camera_gives_way_to_the_demo_and_is_back_within_2_s_of_its_return() {
+    unplugged(PixelizeParams::default());
+}
+
+#[test]
+fn an_unplugged_camera_under_the_person_rule_gives_way_and_is_back() {
+    unplugged(person());
+}
+
+fn unplugged(params: PixelizeParams) {
     let world = World::new(30.0);
     let start = Instant::now();
-    let mut link = link(&world, 1.0);
+    let mut link = link_with(&world, 1.0, params);
     let (unplug, replug) = (1.0, 3.5);
     let ticks = poll_for(&mut link, start, 6.0, |at| {
         world.lock().unwrap().plug(!(unplug..replug).contains(&at));
@@ -264,9 +289,18 @@ fn an_unplugged_camera_gives_way_to_the_demo_and_is_back_within_2_s_of_its_retur
 
 #[test]
 fn a_camera_that_hangs_for_10_s_never_stalls_the_picture() {
+    hangs(PixelizeParams::default());
+}
+
+#[test]
+fn a_camera_that_hangs_under_the_person_rule_never_stalls_the_picture() {
+    hangs(person());
+}
+
+fn hangs(params: PixelizeParams) {
     let world = World::new(30.0);
     let start = Instant::now();
-    let mut link = link(&world, 1.0);
+    let mut link = link_with(&world, 1.0, params);
     let hang_at = 0.5;
     let mut hung = false;
     let ticks = poll_for(&mut link, start, 13.0, |at| {
@@ -343,9 +377,18 @@ fn size_and_encoding_changing_mid_stream_keep_the_silhouettes_coming() {
 
 #[test]
 fn garbage_frames_keep_the_last_silhouette_and_good_ones_follow_at_once() {
+    garbage_bursts(PixelizeParams::default());
+}
+
+#[test]
+fn garbage_frames_under_the_person_rule_keep_the_last_silhouette() {
+    garbage_bursts(person());
+}
+
+fn garbage_bursts(params: PixelizeParams) {
     let world = World::new(30.0);
     let start = Instant::now();
-    let mut link = link(&world, 1.0);
+    let mut link = link_with(&world, 1.0, params);
     let mut sent = [false; 2];
     // 12 garbage YUYV buffers at 0.5 s (0.4 s of them), 12 garbage MJPEG
     // buffers at 1.5 s: each burst shorter than the timeout.

@@ -1,7 +1,7 @@
 //! Everything between light and particles (paper section 2.3): frame
 //! sources (a camera: V4L2 on Linux, nokhwa elsewhere, image sequences and GIFs,
 //! a built-in demo of people walking in front of a white wall), background
-//! models, and the pixelizer that turns a frame into a silhouette of cells.
+//! models, a person segmenter, and the pixelizer that turns a frame into a silhouette of cells.
 //!
 //! Capture knows nothing of SPH: it hands out grid coordinates and colours.
 
@@ -9,6 +9,7 @@ pub mod camera;
 pub mod decode;
 pub mod demo;
 pub mod device;
+pub mod person;
 pub mod picture;
 pub mod pixelize;
 pub mod sequence;
@@ -16,7 +17,7 @@ pub mod sequence;
 pub use demo::DemoSource;
 pub use picture::{Picture, PictureAtlas};
 pub use pixelize::{
-    Background, BackgroundMode, ObjectCell, ParamError, PixelizeParams, Segmenter, Silhouette,
+    Background, ObjectCell, ParamError, PixelizeParams, Segmentation, Segmenter, Silhouette,
 };
 pub use sequence::ImageSequence;
 
@@ -90,6 +91,9 @@ pub enum CaptureError {
     /// The camera could not be opened or stopped delivering.
     #[error("camera: {0}")]
     Camera(String),
+    /// The person segmenter's network could not be loaded or run.
+    #[error("person segmenter: {0}")]
+    Model(String),
 }
 
 /// How long a source waits before trying again after `error`: a device
@@ -99,7 +103,7 @@ pub enum CaptureError {
 pub fn retry_after(error: &CaptureError) -> Option<std::time::Duration> {
     match error {
         CaptureError::Camera(_) => Some(std::time::Duration::from_secs(1)),
-        CaptureError::BadFrame(_) | CaptureError::Path { .. } => None,
+        CaptureError::BadFrame(_) | CaptureError::Path { .. } | CaptureError::Model(_) => None,
     }
 }
 

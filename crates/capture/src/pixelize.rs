@@ -1,24 +1,29 @@
 //! From a frame to a silhouette: average into cells, segment against a white
-//! wall (the paper's rule) or a calibrated background, remove noise.
+//! wall (the paper's rule), a calibrated background or by a network that
+//! finds people ([`crate::person`]), remove noise.
 //!
 //! Aspect: the frame is centre-cropped to the grid's aspect ratio (cells are
 //! square in the picture), so nothing is stretched; the cropped-off margins
 //! are ignored.
 
+use crate::person::{self, PersonNet};
 use crate::{CaptureError, Frame};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-/// How object cells are told from the wall.
+/// How a visitor's cells are told from the room.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "kebab-case")]
-pub enum BackgroundMode {
+pub enum Segmentation {
     /// The paper: a cell is an object when R, G and B are all below the threshold.
     #[default]
     WhiteWall,
     /// Against a captured empty scene: a cell is an object when its colour
     /// differs from the background by more than `background_tolerance`.
     Calibrated,
+    /// A neural network's person probability above one half, smoothed over
+    /// frames; nobody unless the body is large and confident enough.
+    Person,
 }
 
 /// Pixelizer and segmenter settings.
@@ -32,7 +37,7 @@ pub struct PixelizeParams {
     /// White-wall threshold on each channel, 0..1.
     pub threshold: f32,
     /// Segmentation rule.
-    pub background: BackgroundMode,
+    pub segmentation: Segmentation,
     /// Calibrated mode: largest per-channel difference still counted as wall, 0..1.
     pub background_tolerance: f32,
     /// Calibrated mode: while nobody is present, the background follows the
@@ -44,6 +49,15 @@ pub struct PixelizeParams {
     pub mirror: bool,
     /// Someone is present when at least this many object cells remain.
     pub presence_min_cells: u32,
+    /// Person rule: the weight of the earlier frames in a cell's
+    /// probability (0: this frame only), so an outline does not flicker.
+    pub person_smoothing: f32,
+    /// Person rule: the least mean probability over a body's cells for it
+    /// to be a person (the network is surer of people than of objects).
+    pub person_confidence: f32,
+    /// Person rule: the least fraction of the grid a body covers for it to
+    /// be a visitor (a small distant figure is not).
+    pub person_min_area: f32,
 }
 
 impl Default for PixelizeParams {
@@ -52,12 +66,15 @@ impl Default for PixelizeParams {
             cols: 64,
             rows: 96,
             threshold: 0.9,
-            background: BackgroundMode::WhiteWall,
+            segmentation: Segmentation::WhiteWall,
             background_tolerance: 0.12,
             background_adapt_rate: 0.02,
             min_neighbours: 2,
             mirror: true,
             presence_min_cells: 60,
+            person_smoothing: 0.5,
+            person_confidence: 0.85,
+            person_min_area: 0.05,
         }
     }
 }
@@ -96,10 +113,20 @@ impl PixelizeParams {
             ("capture.threshold", self.threshold),
             ("capture.background_tolerance", self.background_tolerance),
             ("capture.background_adapt_rate", self.background_adapt_rate),
+            ("capture.person_confidence", self.person_confidence),
+            ("capture.person_min_area", self.person_min_area),
         ] {
             if !(v.is_finite() && (0.0..=1.0).contains(&v)) {
                 return bad(key, v.to_string(), "must lie in 0..=1");
             }
+        }
+        let s = self.person_smoothing;
+        if !(s.is_finite() && (0.0..1.0).contains(&s)) {
+            return bad(
+                "capture.person_smoothing",
+                s.to_string(),
+                "must lie in 0..1 (1 would never change)",
+            );
         }
         if self.min_neighbours > 8 {
             let value = self.min_neighbours.to_string();
@@ -215,6 +242,20 @@ pub struct Segmenter {
     clean: Vec<bool>,
     previous: Vec<bool>,
     recalibrate: bool,
+    people: People,
+}
+
+/// The person rule's network and its smoothed cells.
+#[derive(Debug, Default)]
+struct People {
+    /// Loaded at the first frame that needs it.
+    net: Option<PersonNet>,
+    /// This frame's probabilities over the network's picture.
+    pixels: Vec<f32>,
+    /// This frame's probabilities over the cells.
+    fresh: Vec<f32>,
+    /// The cells' probabilities smoothed over frames.
+    cells: Vec<f32>,
 }
 
 impl Segmenter {
@@ -231,9 +272,9 @@ impl Segmenter {
     /// that is not white enough is what a technician presses the key for).
     pub fn request_calibration(&mut self) {
         self.recalibrate = true;
-        if self.params.background != BackgroundMode::Calibrated {
+        if self.params.segmentation != Segmentation::Calibrated {
             log::info!("background: switching from the white-wall rule to a calibrated background");
-            self.params.background = BackgroundMode::Calibrated;
+            self.params.segmentation = Segmentation::Calibrated;
         }
     }
 
@@ -257,14 +298,59 @@ impl Segmenter {
     pub fn process(&mut self, frame: &Frame, out: &mut Silhouette) -> Result<(), CaptureError> {
         let p = self.params;
         pixelize(frame, p.cols, p.rows, p.mirror, &mut self.cells)?;
+        if p.segmentation == Segmentation::Person {
+            self.find_people(frame)?;
+        }
         self.calibrate_if_asked();
         self.segment();
         self.remove_noise();
+        if p.segmentation == Segmentation::Person {
+            self.keep_only_a_person();
+        }
         self.write_silhouette(out);
         if !out.present {
             self.adapt_background();
         }
         Ok(())
+    }
+
+    /// The network's person probability of each cell, smoothed with the
+    /// earlier frames'. A frame the network fails on changes nothing.
+    fn find_people(&mut self, frame: &Frame) -> Result<(), CaptureError> {
+        let p = self.params;
+        let people = &mut self.people;
+        let net = match &mut people.net {
+            Some(net) => net,
+            None => people.net.insert(PersonNet::load()?),
+        };
+        net.run(frame, p.cols, p.rows, &mut people.pixels)?;
+        person::cell_probabilities(&people.pixels, p.cols, p.rows, p.mirror, &mut people.fresh);
+        if people.cells.len() == people.fresh.len() {
+            let keep = p.person_smoothing;
+            for (s, &f) in people.cells.iter_mut().zip(&people.fresh) {
+                *s = keep * *s + (1.0 - keep) * f;
+            }
+        } else {
+            people.cells.clone_from(&people.fresh);
+        }
+        Ok(())
+    }
+
+    /// The person rule's verdict on the clean mask: a body too small or
+    /// too uncertain to be a person is nobody, and leaves no cell.
+    fn keep_only_a_person(&mut self) {
+        let p = self.params;
+        let (count, sum) = self
+            .clean
+            .iter()
+            .zip(&self.people.cells)
+            .filter(|(on, _)| **on)
+            .fold((0usize, 0.0f32), |(n, s), (_, &prob)| (n + 1, s + prob));
+        let large = count as f32 >= p.person_min_area * self.clean.len() as f32;
+        let sure = count > 0 && sum / count as f32 >= p.person_confidence;
+        if !(large && sure) {
+            self.clean.fill(false);
+        }
     }
 
     /// Takes this frame's cells as the background when the calibrated
@@ -275,7 +361,7 @@ impl Segmenter {
             .background
             .as_ref()
             .is_some_and(|b| b.cols != p.cols || b.rows != p.rows);
-        if p.background == BackgroundMode::Calibrated
+        if p.segmentation == Segmentation::Calibrated
             && (self.recalibrate || self.background.is_none() || grid_changed)
         {
             self.background = Some(Background {
@@ -293,15 +379,19 @@ impl Segmenter {
     fn segment(&mut self) {
         let p = self.params;
         self.mask.clear();
-        match (&self.background, p.background) {
-            (Some(bg), BackgroundMode::Calibrated) => {
+        match (&self.background, p.segmentation) {
+            (_, Segmentation::Person) => self
+                .mask
+                .extend(self.people.cells.iter().map(|&prob| prob > 0.5)),
+            (Some(bg), Segmentation::Calibrated) => {
                 self.mask
                     .extend(self.cells.iter().zip(&bg.cells).map(|(c, b)| {
                         (0..3).map(|k| (c[k] - b[k]).abs()).fold(0.0, f32::max)
                             > p.background_tolerance
                     }))
             }
-            _ => self.mask.extend(
+            // A calibrated rule always has its background by now.
+            (_, Segmentation::WhiteWall) | (None, Segmentation::Calibrated) => self.mask.extend(
                 self.cells
                     .iter()
                     .map(|c| c.iter().all(|&v| v < p.threshold)),

@@ -2,7 +2,7 @@
 //! calibration, the demo source, image sequences and buffer decoding.
 
 use capture::decode::{mjpeg_to_rgb, yuyv_to_rgb};
-use capture::pixelize::BackgroundMode;
+use capture::pixelize::Segmentation;
 use capture::{
     DemoSource, Frame, FrameSource, ImageSequence, PixelizeParams, Segmenter, Silhouette,
 };
@@ -149,7 +149,7 @@ fn isolated_noise_cells_are_removed() {
 
 fn calibrated(wall: &Frame, scene: &Frame) -> Silhouette {
     let mut s = Segmenter::new(PixelizeParams {
-        background: BackgroundMode::Calibrated,
+        segmentation: Segmentation::Calibrated,
         ..params(64, 96)
     });
     let mut out = Silhouette::default();
@@ -203,7 +203,7 @@ fn the_background_key_turns_the_white_wall_rule_into_a_calibration() {
     s.process(&wall, &mut out).unwrap();
     assert_eq!(out.cells.len(), 64 * 96);
     s.request_calibration();
-    assert_eq!(s.params.background, BackgroundMode::Calibrated);
+    assert_eq!(s.params.segmentation, Segmentation::Calibrated);
     s.process(&wall, &mut out).unwrap();
     assert!(out.cells.is_empty(), "the wall is now the background");
     let mut scene = wall.clone();

@@ -2,7 +2,7 @@
 //! of cases: never a panic, and every rejection says which frame and why.
 
 use capture::decode::{Packed, mjpeg_to_rgb, packed_to_rgb, yuyv_to_rgb};
-use capture::pixelize::BackgroundMode;
+use capture::pixelize::Segmentation;
 use capture::{Frame, PixelizeParams, Segmenter, Silhouette};
 use proptest::prelude::*;
 
@@ -85,7 +85,7 @@ proptest! {
             cols,
             rows,
             mirror,
-            background: if calibrated { BackgroundMode::Calibrated } else { BackgroundMode::WhiteWall },
+            segmentation: if calibrated { Segmentation::Calibrated } else { Segmentation::WhiteWall },
             ..Default::default()
         };
         prop_assert!(params.validate().is_ok());
