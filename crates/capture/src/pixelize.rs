@@ -202,32 +202,48 @@ pub fn pixelize(
     let (x0, y0) = ((fw - cw) / 2, (fh - ch) / 2);
     out.clear();
     out.resize((cols * rows) as usize, [0.0; 3]);
+    // Each cell's pixel columns [xa, xb), the same for every row of cells.
+    let spans: Vec<(usize, usize)> = (0..cols as u64)
+        .map(|c| {
+            let xa = x0 + c * cw / cols as u64;
+            let xb = (x0 + (c + 1) * cw / cols as u64).max(xa + 1).min(fw);
+            (xa as usize, xb as usize)
+        })
+        .collect();
+    // The spans only grow, so the cropped pixels lie in [first.0, last.1).
+    let (lo, hi) = (spans[0].0, spans[spans.len() - 1].1);
     let stride = frame.width as usize * 3;
-    out.par_chunks_mut(cols as usize)
-        .enumerate()
-        .for_each(|(r, line)| {
+    out.par_chunks_mut(cols as usize).enumerate().for_each_init(
+        Vec::new,
+        |sums: &mut Vec<u32>, (r, line)| {
             let ya = y0 + r as u64 * ch / rows as u64;
             let yb = (y0 + (r as u64 + 1) * ch / rows as u64).max(ya + 1).min(fh);
-            for (c, cell) in line.iter_mut().enumerate() {
-                let xa = x0 + c as u64 * cw / cols as u64;
-                let xb = (x0 + (c as u64 + 1) * cw / cols as u64).max(xa + 1).min(fw);
-                let mut sum = [0u32; 3];
-                for y in ya..yb {
-                    let row = &frame.rgb[y as usize * stride..];
-                    for x in xa..xb {
-                        let p = &row[x as usize * 3..x as usize * 3 + 3];
-                        sum[0] += p[0] as u32;
-                        sum[1] += p[1] as u32;
-                        sum[2] += p[2] as u32;
-                    }
+            // Each channel of each cropped pixel column summed over the
+            // cell row's pixel rows: one pass over the pixels in memory
+            // order; integer sums, so the order does not change them.
+            sums.clear();
+            sums.resize((hi - lo) * 3, 0);
+            for y in ya as usize..yb as usize {
+                let pixels = &frame.rgb[y * stride + lo * 3..y * stride + hi * 3];
+                for (sum, &v) in sums.iter_mut().zip(pixels) {
+                    *sum += u32::from(v);
                 }
-                let n = ((yb - ya) * (xb - xa)) as f32 * 255.0;
+            }
+            for (cell, &(xa, xb)) in line.iter_mut().zip(&spans) {
+                let mut sum = [0u32; 3];
+                for p in sums[(xa - lo) * 3..(xb - lo) * 3].chunks_exact(3) {
+                    sum[0] += p[0];
+                    sum[1] += p[1];
+                    sum[2] += p[2];
+                }
+                let n = ((yb - ya) as usize * (xb - xa)) as f32 * 255.0;
                 *cell = [sum[0] as f32 / n, sum[1] as f32 / n, sum[2] as f32 / n];
             }
             if mirror {
                 line.reverse();
             }
-        });
+        },
+    );
     Ok(())
 }
 
@@ -239,6 +255,8 @@ pub struct Segmenter {
     background: Option<Background>,
     cells: Vec<[f32; 3]>,
     mask: Vec<bool>,
+    /// Visitor cells among each cell and its left and right neighbours.
+    across: Vec<u8>,
     clean: Vec<bool>,
     previous: Vec<bool>,
     recalibrate: bool,
@@ -400,30 +418,31 @@ impl Segmenter {
     }
 
     /// Noise: the mask without the visitor cells that have too few visitor
-    /// neighbours, into `clean`.
+    /// neighbours, into `clean`. A cell's nine are three rows' sums of three
+    /// cells side by side (`across`, with a row of zeros above and below the
+    /// grid), less its own.
     fn remove_noise(&mut self) {
         let p = self.params;
+        let cols = p.cols as usize;
+        self.across.clear();
+        self.across.resize(cols, 0);
+        for row in self.mask.chunks_exact(cols) {
+            self.across.extend((0..cols).map(|c| {
+                let left = c > 0 && row[c - 1];
+                let right = c + 1 < cols && row[c + 1];
+                u8::from(left) + u8::from(row[c]) + u8::from(right)
+            }));
+        }
+        self.across.resize(self.across.len() + cols, 0);
         self.clean.clear();
-        self.clean.resize(self.cells.len(), false);
-        let (cols, rows) = (p.cols as i64, p.rows as i64);
-        for r in 0..rows {
-            for c in 0..cols {
-                let i = (r * cols + c) as usize;
-                if !self.mask[i] {
-                    continue;
-                }
-                let mut nb = 0;
-                for dr in -1..=1 {
-                    for dc in -1..=1 {
-                        let (rr, cc) = (r + dr, c + dc);
-                        if (dr, dc) != (0, 0) && (0..rows).contains(&rr) && (0..cols).contains(&cc)
-                        {
-                            nb += self.mask[(rr * cols + cc) as usize] as u32;
-                        }
-                    }
-                }
-                self.clean[i] = nb >= p.min_neighbours;
-            }
+        for (r, row) in self.mask.chunks_exact(cols).enumerate() {
+            let three = |k: usize| &self.across[(r + k) * cols..(r + k + 1) * cols];
+            let (above, middle, below) = (three(0), three(1), three(2));
+            self.clean.extend(row.iter().enumerate().map(|(c, &m)| {
+                let nine = u32::from(above[c] + middle[c] + below[c]);
+                // Its own cell is one of the nine.
+                m && nine > p.min_neighbours
+            }));
         }
     }
 
@@ -436,13 +455,20 @@ impl Segmenter {
         out.mirror = p.mirror;
         out.frame = None;
         out.cells.clear();
-        for (i, (&obj, &color)) in self.clean.iter().zip(&self.cells).enumerate() {
-            if obj {
-                out.cells.push(ObjectCell {
-                    col: i as u32 % p.cols,
-                    row: i as u32 / p.cols,
-                    color,
-                });
+        let cols = p.cols as usize;
+        let rows = self
+            .clean
+            .chunks_exact(cols)
+            .zip(self.cells.chunks_exact(cols));
+        for (row, (clean, colors)) in rows.enumerate() {
+            for (col, (&obj, &color)) in clean.iter().zip(colors).enumerate() {
+                if obj {
+                    out.cells.push(ObjectCell {
+                        col: col as u32,
+                        row: row as u32,
+                        color,
+                    });
+                }
             }
         }
         out.present = out.cells.len() as u32 >= p.presence_min_cells.max(1);
@@ -455,7 +481,8 @@ impl Segmenter {
         } else {
             out.cells.len() as u32
         };
-        self.previous.clone_from(&self.clean);
+        // `clean` is made afresh each frame: its buffer is next frame's.
+        std::mem::swap(&mut self.previous, &mut self.clean);
     }
 
     /// Follows slow light changes while the scene is empty.
