@@ -3,14 +3,14 @@
 //! A frame uploads the particles, runs its substeps on the device (the
 //! transfer to the grid, gravity and walls, the moving solid's pockets, the
 //! pressure solve, the drift solve and separation in the last substep, the
-//! transfer back with depth damping), and reads
-//! back the particles' state and the frame's counters. It waits on the
-//! device several times a frame: after each chunk of a pressure or drift
-//! solve's iterations (to see whether it converged), and for the particles
-//! at the end. The jelly's lattice runs on the device; a coupling that does
-//! not describe itself ([`sph_core::Coupling::lattice`]) moves its
-//! particles on the CPU, a wait more a substep. Anything that goes wrong on the device hands
-//! the frame, and every later one, to the CPU FLIP.
+//! transfer back with depth damping), and reads back the particles' state,
+//! the frame's counters and the solves' iterations. It waits on the device
+//! once a frame, for that readback: the solves run blocks of iterations
+//! that stop themselves on the device once converged (see `Device::solve`).
+//! The jelly's lattice runs on the device; a coupling that does not
+//! describe itself ([`sph_core::Coupling::lattice`]) moves its particles on
+//! the CPU, a wait more a substep. Anything that goes wrong on the device
+//! hands the frame, and every later one, to the CPU FLIP.
 
 use glam::Vec2;
 use sph_core::passes::{self, CoupledState};
@@ -107,6 +107,10 @@ shared_struct! {
 /// solves, particles the solid pushed out.
 const STATS: u64 = 16;
 
+/// What the readback holds past the particles: the counters, then the
+/// pressure solve's and the drift solve's last state.
+const READBACK_TAIL: u64 = STATS + 2 * std::mem::size_of::<SolveState>() as u64;
+
 /// The device's buffers for `capacity` particles on an `nx` x `ny` grid.
 #[derive(Debug)]
 struct Buffers {
@@ -150,16 +154,41 @@ struct Buffers {
     /// The preconditioned residual.
     z: wgpu::Buffer,
     mg: Multigrid,
-    /// The pressure solve's and the drift solve's constants, state and
-    /// indirect dispatch size.
+    /// The pressure solve's and the drift solve's constants and state.
     solves: [(wgpu::Buffer, wgpu::Buffer); 2],
+    /// A solve iteration's indirect dispatch sizes ([`Gate`]), zero once
+    /// the solve has converged, and what they are while it has not.
+    gates: wgpu::Buffer,
+    gate_sizes: wgpu::Buffer,
     readback: wgpu::Buffer,
-    /// A solve's state, read every few iterations.
-    state_readback: wgpu::Buffer,
+}
+
+/// The dispatch sizes a solve iteration takes from `Buffers::gates`.
+#[derive(Clone, Copy, Debug)]
+enum Gate {
+    /// The grid's cells, for the conjugate gradients' kernels.
+    Cells,
+    /// Multigrid level `l`'s cells.
+    Level(usize),
+    /// One workgroup (the coarsest level's solve).
+    One,
+}
+
+impl Gate {
+    /// Where its three `u32`s lie in `Buffers::gates`, for `levels` levels.
+    fn offset(self, levels: usize) -> u64 {
+        let index = match self {
+            Gate::Cells => 0,
+            Gate::Level(l) => 1 + l,
+            Gate::One => 1 + levels,
+        };
+        12 * index as u64
+    }
 }
 
 impl Buffers {
     fn new(device: &wgpu::Device, capacity: usize, nx: usize, ny: usize) -> Self {
+        use wgpu::util::DeviceExt;
         let storage = wgpu::BufferUsages::STORAGE
             | wgpu::BufferUsages::COPY_DST
             | wgpu::BufferUsages::COPY_SRC;
@@ -175,6 +204,14 @@ impl Buffers {
         let cells = nx * ny;
         let (nu, nv) = ((nx + 1) * ny, nx * (ny + 1));
         let blocks = groups(cells) as usize;
+        let mg = Multigrid::new(device, nx, ny);
+        // Each gate's (x, y, z) workgroups while a solve moves, in
+        // `Gate::offset`'s order.
+        let gate_sizes: Vec<u32> = std::iter::once(groups(cells))
+            .chain(mg.levels.iter().map(|level| groups(level.cells())))
+            .chain([1])
+            .flat_map(|x| [x, 1, 1])
+            .collect();
         let solve = |name: &str| {
             (
                 make(
@@ -226,16 +263,21 @@ impl Buffers {
             block_sums: s("block sums", 4 * blocks),
             stats: s("stats", STATS as usize),
             z: s("z", 4 * cells),
-            mg: Multigrid::new(device, nx, ny),
+            mg,
             solves: [solve("pressure"), solve("drift")],
-            state_readback: make(
-                "state readback",
-                16,
-                wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+            gates: make(
+                "gates",
+                4 * gate_sizes.len(),
+                wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::INDIRECT,
             ),
+            gate_sizes: device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some("gate sizes"),
+                contents: bytemuck::cast_slice(&gate_sizes),
+                usage: wgpu::BufferUsages::STORAGE,
+            }),
             readback: make(
                 "readback",
-                24 * capacity + STATS as usize,
+                24 * capacity + READBACK_TAIL as usize,
                 wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
             ),
         }
@@ -265,6 +307,7 @@ const PCG_ENTRIES: &[&str] = &[
     "update",
     "rz",
     "direction",
+    "gate",
     "finish",
     "gradient",
 ];
@@ -452,6 +495,8 @@ impl Binds {
                     ("solid_cells", &b.solid_cells),
                     ("stats", &b.stats),
                     ("z", &b.z),
+                    ("gates", &b.gates),
+                    ("gate_sizes", &b.gate_sizes),
                 ],
             )
         };
@@ -688,8 +733,9 @@ struct Device {
     /// The largest face speed after the last frame's last projection, on
     /// the grid of that frame.
     grid_speed: Option<f32>,
-    /// Iterations the last pressure and drift solves took.
-    last_iterations: [u32; 2],
+    /// Iterations the last pressure and drift solves took (none yet on
+    /// this grid).
+    last_iterations: [Option<u32>; 2],
     /// Each particle's density over rest, uploaded a frame.
     ratio: Vec<f32>,
 }
@@ -720,7 +766,7 @@ impl GpuFlip {
                 jelly: None,
                 bus: Bus::default(),
                 grid_speed: None,
-                last_iterations: [0; 2],
+                last_iterations: [None; 2],
                 ratio: Vec::new(),
             }),
             cpu: Flip::default(),
@@ -851,12 +897,18 @@ impl Device {
         encoder.copy_buffer_to_buffer(&buffers.vel, 0, &buffers.readback, bytes, bytes);
         encoder.copy_buffer_to_buffer(&buffers.dens, 0, &buffers.readback, 2 * bytes, bytes);
         encoder.copy_buffer_to_buffer(&buffers.stats, 0, &buffers.readback, 3 * bytes, STATS);
+        let state = std::mem::size_of::<SolveState>() as u64;
+        for (k, (_, solve)) in buffers.solves.iter().enumerate() {
+            let at = 3 * bytes + STATS + k as u64 * state;
+            encoder.copy_buffer_to_buffer(solve, 0, &buffers.readback, at, state);
+        }
         self.compute.queue.submit([encoder.finish()]);
         let mut stats = [0u32; 4];
+        let mut solves = [SolveState::default(); 2];
         read_back(
             (&self.compute, &self.bus),
             &buffers.readback,
-            3 * bytes + STATS,
+            3 * bytes + READBACK_TAIL,
             |data| {
                 let (pos, vel, density, pressure) = particles.state_mut();
                 let floats: &[f32] = bytemuck::cast_slice(&data[..3 * bytes as usize]);
@@ -871,9 +923,17 @@ impl Device {
                 for (k, (rho, pr)) in density.iter_mut().zip(pressure.iter_mut()).enumerate() {
                     (*rho, *pr) = (d[2 * k], d[2 * k + 1]);
                 }
-                stats.copy_from_slice(bytemuck::cast_slice(&data[3 * bytes as usize..][..16]));
+                let tail = &data[3 * bytes as usize..];
+                stats.copy_from_slice(bytemuck::cast_slice(&tail[..STATS as usize]));
+                for (k, solve) in solves.iter_mut().enumerate() {
+                    let at = STATS as usize + k * state as usize;
+                    *solve = bytemuck::pod_read_unaligned(&tail[at..at + state as usize]);
+                }
             },
         )?;
+        // The blocks of the next frame's solves (the drift solve's state
+        // is its last substep's, as is the pressure's).
+        self.last_iterations = solves.map(|s| Some(s.iterations));
         self.grid_speed = Some(f32::from_bits(stats[0]));
         counters.pressure_iterations += stats[1] as u64;
         counters.pressure_unconverged += stats[2] as u64;
@@ -904,6 +964,7 @@ impl Device {
             self.solid = None;
             self.jelly = None;
             self.grid_speed = None;
+            self.last_iterations = [None; 2];
         }
     }
 
@@ -1089,9 +1150,9 @@ impl Device {
             let mut pass = encoder.begin_compute_pass(&Default::default());
             self.setup_multigrid(&mut pass);
         }
-        encoder = self.solve(encoder, 0, params.flip.max_iterations)?;
+        self.solve(&mut encoder, 0, params.flip.max_iterations);
         if last && params.flip.drift_compensation > 0.0 {
-            encoder = self.solve(encoder, 1, params.flip.max_iterations)?;
+            self.solve(&mut encoder, 1, params.flip.max_iterations);
         }
         {
             let (_, binds) = self.buffers.as_ref().expect("fitted");
@@ -1113,81 +1174,48 @@ impl Device {
     }
 
     /// Solve `k` (0 pressure, 1 drift) to its tolerance in at most
-    /// `max_iterations`, and its gradient applied to the faces. The
-    /// iterations go in chunks of about as many as the last solve of the
-    /// kind took, and the state is read after each chunk: one wait per
-    /// solve where the warm start holds, none per iteration.
-    fn solve(
-        &mut self,
-        mut encoder: wgpu::CommandEncoder,
-        k: usize,
-        max_iterations: u32,
-    ) -> Result<wgpu::CommandEncoder, GpuError> {
+    /// `max_iterations`, and its gradient applied to the faces, with no
+    /// wait: a block of iterations is recorded, twice as many as the last
+    /// solve of the kind took and 16 more (all `max_iterations` when there
+    /// was none), each gated on the device ([`Gate`]) so those past
+    /// convergence do nothing. A solve that needs more than its block stops
+    /// there, counted as unconverged, and the next frame's block is larger.
+    fn solve(&self, encoder: &mut wgpu::CommandEncoder, k: usize, max_iterations: u32) {
         let (b, binds) = self.buffers.as_ref().expect("fitted");
         let pcg = &self.programs.pcg;
         let (cells, faces) = (b.nx * b.ny, (b.nx + 1) * b.ny + b.nx * (b.ny + 1));
-        let chunk = (self.last_iterations[k] + 2).clamp(4, max_iterations.max(4));
-        let run = |pass: &mut wgpu::ComputePass<'_>, entry: &str, parity: usize, size: u32| {
-            pass.set_pipeline(pcg.pipeline(entry));
-            pass.set_bind_group(0, &binds.pcg[k][parity], &[]);
-            pass.dispatch_workgroups(size, 1, 1);
-        };
-        let cycle = |pass: &mut wgpu::ComputePass<'_>| self.precondition(pass);
-        {
-            let mut pass = encoder.begin_compute_pass(&Default::default());
-            run(&mut pass, "start", 0, groups(cells));
-            run(&mut pass, "residual", 0, groups(cells));
-            cycle(&mut pass);
-            // Writes the partial sums iteration 0 starts from.
-            run(&mut pass, "first", 1, groups(cells));
-        }
-        let mut done = 0;
-        let mut taken = max_iterations;
-        while done < max_iterations {
-            let todo = chunk.min(max_iterations - done);
-            {
-                let mut pass = encoder.begin_compute_pass(&Default::default());
-                for i in done..done + todo {
-                    let parity = (i % 2) as usize;
-                    run(&mut pass, "apply", parity, groups(cells));
-                    run(&mut pass, "update", parity, groups(cells));
-                    cycle(&mut pass);
-                    run(&mut pass, "rz", parity, groups(cells));
-                    run(&mut pass, "direction", parity, groups(cells));
+        let block = self.last_iterations[k]
+            .map_or(max_iterations, |last| (2 * last + 16).min(max_iterations));
+        let cells_gate = Gate::Cells.offset(b.mg.levels.len());
+        // `size` workgroups, or those the gates give the conjugate
+        // gradients' kernels.
+        let run =
+            |pass: &mut wgpu::ComputePass<'_>, entry: &str, parity: usize, size: Option<u32>| {
+                pass.set_pipeline(pcg.pipeline(entry));
+                pass.set_bind_group(0, &binds.pcg[k][parity], &[]);
+                match size {
+                    Some(size) => pass.dispatch_workgroups(size, 1, 1),
+                    None => pass.dispatch_workgroups_indirect(&b.gates, cells_gate),
                 }
-            }
-            done += todo;
-            if done >= max_iterations {
-                break;
-            }
-            encoder.copy_buffer_to_buffer(&b.solves[k].1, 0, &b.state_readback, 0, 16);
-            self.compute.queue.submit([encoder.finish()]);
-            let mut state = SolveState::default();
-            let size = std::mem::size_of::<SolveState>() as u64;
-            read_back(
-                (&self.compute, &self.bus),
-                &b.state_readback,
-                size,
-                |data| {
-                    state = bytemuck::pod_read_unaligned(data);
-                },
-            )?;
-            encoder = self
-                .compute
-                .device
-                .create_command_encoder(&Default::default());
-            if state.converged != 0 {
-                taken = state.iterations;
-                break;
-            }
+            };
+        let mut pass = encoder.begin_compute_pass(&Default::default());
+        run(&mut pass, "start", 0, Some(groups(cells)));
+        run(&mut pass, "residual", 0, Some(groups(cells)));
+        run(&mut pass, "gate", 0, Some(1));
+        self.precondition(&mut pass);
+        // Writes the partial sums iteration 0 starts from.
+        run(&mut pass, "first", 1, None);
+        for i in 0..block {
+            let parity = (i % 2) as usize;
+            run(&mut pass, "gate", parity, Some(1));
+            run(&mut pass, "apply", parity, None);
+            run(&mut pass, "update", parity, None);
+            self.precondition(&mut pass);
+            run(&mut pass, "rz", parity, None);
+            run(&mut pass, "direction", parity, None);
         }
-        {
-            let mut pass = encoder.begin_compute_pass(&Default::default());
-            run(&mut pass, "finish", 0, 1);
-            run(&mut pass, "gradient", 0, groups(faces));
-        }
-        self.last_iterations[k] = taken;
-        Ok(encoder)
+        run(&mut pass, "finish", 0, Some(1));
+        run(&mut pass, "gradient", 0, Some(groups(faces)));
     }
 
     /// The multigrid levels' operators from the pressure matrix of this
@@ -1210,36 +1238,35 @@ impl Device {
     fn precondition(&self, pass: &mut wgpu::ComputePass<'_>) {
         let (b, binds) = self.buffers.as_ref().expect("fitted");
         let mg = &self.programs.mg;
-        let levels = &b.mg.levels;
-        let coarsest = levels.len() - 1;
-        let mut run = |entry: &str, l: usize, size: u32| {
+        let levels = b.mg.levels.len();
+        let coarsest = levels - 1;
+        // Sized by the gates: nothing once the solve has converged.
+        let mut run = |entry: &str, l: usize, size: Gate| {
             pass.set_pipeline(mg.pipeline(entry));
             pass.set_bind_group(0, &binds.mg[l], &[]);
-            pass.dispatch_workgroups(size, 1, 1);
+            pass.dispatch_workgroups_indirect(&b.gates, size.offset(levels));
         };
         // The sweeps past the first, down and up (the CPU's multigrid's).
         let more = cpu_flip::poisson::SWEEPS - 1;
-        run("load", 0, groups(levels[0].cells()));
+        run("load", 0, Gate::Level(0));
         for l in 0..coarsest {
-            let cells = groups(levels[l].cells());
-            run("down", l, cells);
+            run("down", l, Gate::Level(l));
             for _ in 0..more {
-                run("relax", l, cells);
-                run("up", l, cells);
+                run("relax", l, Gate::Level(l));
+                run("up", l, Gate::Level(l));
             }
-            run("coarsen", l, groups(levels[l + 1].cells()));
+            run("coarsen", l, Gate::Level(l + 1));
         }
-        run("coarsest", coarsest, 1);
+        run("coarsest", coarsest, Gate::One);
         for l in (0..coarsest).rev() {
-            let cells = groups(levels[l].cells());
-            run("prolong", l, cells);
-            run("up", l, cells);
+            run("prolong", l, Gate::Level(l));
+            run("up", l, Gate::Level(l));
             for _ in 0..more {
-                run("relax", l, cells);
-                run("up", l, cells);
+                run("relax", l, Gate::Level(l));
+                run("up", l, Gate::Level(l));
             }
         }
-        run("store", 0, groups(levels[0].cells()));
+        run("store", 0, Gate::Level(0));
     }
 
     /// Writes the solid's field (buffers made to fit it, kept while it

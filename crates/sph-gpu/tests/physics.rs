@@ -233,12 +233,12 @@ fn the_two_flips_agree_on_a_damped_dam_break() {
     ran_as("gpu-flip", &gpu);
     // What crossed the bus: at least the particles up and back each frame
     // (positions, velocities, density ratio up; positions, velocities,
-    // density and pressure back: 44 bytes a particle), and a wait for them;
-    // the CPU's FLIP moves nothing across.
+    // density and pressure back: 44 bytes a particle), and one wait for
+    // them, none for the solves; the CPU's FLIP moves nothing across.
     let (bytes, waits) = (gpu.counters.bus_bytes, gpu.counters.device_waits);
     eprintln!("gpu-flip: {bytes} bytes across the bus in {waits} waits over 24 frames");
     assert!(bytes >= 24 * 44 * p.len() as u64, "{bytes} bytes");
-    assert!(waits >= 24, "{waits} waits");
+    assert_eq!(waits, 24, "one wait a frame");
     for _ in 0..24 {
         cpu.step_frame(&mut q, &params, FRAME);
     }
