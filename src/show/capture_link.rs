@@ -207,7 +207,8 @@ impl Drop for Worker {
 }
 
 enum Backend {
-    Inline(Pump),
+    /// Boxed: a pump (its segmenter) is much larger than a worker's handle.
+    Inline(Box<Pump>),
     Thread(Worker),
 }
 
@@ -215,7 +216,7 @@ impl Backend {
     fn new(mode: CaptureMode, source: Box<dyn FrameSource>, params: PixelizeParams) -> Self {
         let pump = Pump::new(source, params);
         match mode {
-            CaptureMode::Inline => Backend::Inline(pump),
+            CaptureMode::Inline => Backend::Inline(Box::new(pump)),
             CaptureMode::Thread => Backend::Thread(Worker::start(pump)),
         }
     }

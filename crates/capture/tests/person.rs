@@ -44,9 +44,12 @@ fn marked(s: &Silhouette, (x, y): (f32, f32)) -> bool {
     s.cells.iter().any(|c| (c.col, c.row) == (col, row))
 }
 
+/// Points on the grid as fractions across and down.
+type Points = &'static [(f32, f32)];
+
 /// Points on the grid (the photograph's centred 2:3 crop) that surely show
 /// the person, and that surely do not, read off the photographs.
-const PEOPLE: [(&str, &[(f32, f32)], &[(f32, f32)]); 3] = [
+const PEOPLE: [(&str, Points, Points); 3] = [
     (
         "people/astronaut.jpg",
         &[

@@ -4,9 +4,10 @@
 // it needs of the last one's workgroup partials itself (every workgroup
 // the same sum in the same order, so the same bits, and no dispatch of a
 // single thread). The host records a block of iterations and never waits
-// on them: each begins with `gate`, which sets the block's dispatch sizes
-// to nothing once the residual is under the tolerance, so the iterations
-// past convergence cost an empty dispatch each and change nothing.
+// on them: each begins with gate.wgsl's `gate`, which sets the iteration's
+// dispatch sizes to nothing once the residual is under the tolerance, so
+// the iterations past convergence cost an empty dispatch each and change
+// nothing.
 
 struct Solve {
     // Largest residual accepted [m²/s or m²].
@@ -46,10 +47,6 @@ struct State {
 @group(0) @binding(14) var<storage, read_write> stats: array<atomic<u32>>;
 // The preconditioned residual.
 @group(0) @binding(15) var<storage, read_write> z: array<f32>;
-// The iteration's indirect dispatch sizes (x, y, z each), and what they are
-// while the solve moves.
-@group(0) @binding(16) var<storage, read_write> gates: array<u32>;
-@group(0) @binding(17) var<storage, read> gate_sizes: array<u32>;
 
 var<workgroup> sums: array<f32, 256>;
 var<workgroup> maxes: array<f32, 256>;
@@ -262,16 +259,6 @@ fn direction(
     if (c == 0u) {
         state.converged = u32(done);
         state.rmax = fresh.y;
-    }
-}
-
-// Opens the iteration's dispatches while the solve has not converged, and
-// closes them (zero workgroups) once it has.
-@compute @workgroup_size(1)
-fn gate() {
-    let open = state.converged == 0u;
-    for (var i = 0u; i < arrayLength(&gate_sizes); i = i + 1u) {
-        gates[i] = select(0u, gate_sizes[i], open);
     }
 }
 

@@ -290,6 +290,7 @@ struct Programs {
     p2g: Program,
     grid: Program,
     pcg: Program,
+    gate: Program,
     g2p: Program,
     separate: Program,
     coupled: Program,
@@ -307,7 +308,6 @@ const PCG_ENTRIES: &[&str] = &[
     "update",
     "rz",
     "direction",
-    "gate",
     "finish",
     "gradient",
 ];
@@ -373,6 +373,7 @@ impl Programs {
                 &grid,
             ),
             pcg: program("pcg", include_str!("../shaders/pcg.wgsl"), PCG_ENTRIES, &[]),
+            gate: program("gate", include_str!("../shaders/gate.wgsl"), &["gate"], &[]),
             g2p: program(
                 "g2p",
                 include_str!("../shaders/g2p.wgsl"),
@@ -412,6 +413,8 @@ struct Binds {
     /// sums of an iteration's start in one buffer and of its end in the
     /// other, and the other way round (every other iteration).
     pcg: [[wgpu::BindGroup; 2]; 2],
+    /// Each solve's gate.
+    gate: [wgpu::BindGroup; 2],
     g2p: wgpu::BindGroup,
     separate: wgpu::BindGroup,
     /// One a multigrid level.
@@ -424,6 +427,17 @@ impl Binds {
             p2g: Self::p2g(device, &programs.p2g, b),
             grid: Self::grid(device, &programs.grid, b),
             pcg: Self::pcg(device, &programs.pcg, b),
+            gate: [0, 1].map(|k| {
+                programs.gate.bind(
+                    device,
+                    &[
+                        ("sim", &b.sim),
+                        ("state", &b.solves[k].1),
+                        ("gates", &b.gates),
+                        ("gate_sizes", &b.gate_sizes),
+                    ],
+                )
+            }),
             g2p: Self::g2p(device, &programs.g2p, b),
             mg: Self::mg(device, &programs.mg, b),
             separate: Self::separate(device, &programs.separate, b),
@@ -495,8 +509,6 @@ impl Binds {
                     ("solid_cells", &b.solid_cells),
                     ("stats", &b.stats),
                     ("z", &b.z),
-                    ("gates", &b.gates),
-                    ("gate_sizes", &b.gate_sizes),
                 ],
             )
         };
@@ -1198,16 +1210,21 @@ impl Device {
                     None => pass.dispatch_workgroups_indirect(&b.gates, cells_gate),
                 }
             };
+        let gate = |pass: &mut wgpu::ComputePass<'_>| {
+            pass.set_pipeline(self.programs.gate.pipeline("gate"));
+            pass.set_bind_group(0, &binds.gate[k], &[]);
+            pass.dispatch_workgroups(1, 1, 1);
+        };
         let mut pass = encoder.begin_compute_pass(&Default::default());
         run(&mut pass, "start", 0, Some(groups(cells)));
         run(&mut pass, "residual", 0, Some(groups(cells)));
-        run(&mut pass, "gate", 0, Some(1));
+        gate(&mut pass);
         self.precondition(&mut pass);
         // Writes the partial sums iteration 0 starts from.
         run(&mut pass, "first", 1, None);
         for i in 0..block {
             let parity = (i % 2) as usize;
-            run(&mut pass, "gate", parity, Some(1));
+            gate(&mut pass);
             run(&mut pass, "apply", parity, None);
             run(&mut pass, "update", parity, None);
             self.precondition(&mut pass);
@@ -1792,6 +1809,8 @@ mod tests {
         same_layout(rust, size, wgsl_layout(pcg, "Solve")).expect("Solve");
         let (rust, size) = (SolveState::FIELDS, size_of::<SolveState>());
         same_layout(rust, size, wgsl_layout(pcg, "State")).expect("State");
+        let gate = include_str!("../shaders/gate.wgsl");
+        same_layout(rust, size, wgsl_layout(gate, "State")).expect("gate's State");
         let mg = include_str!("../shaders/mg.wgsl");
         same_layout(Level::FIELDS, size_of::<Level>(), wgsl_layout(mg, "Level")).expect("Level");
         let jelly = concat!(
@@ -1829,6 +1848,7 @@ mod tests {
             ("p2g", include_str!("../shaders/p2g.wgsl")),
             ("grid", include_str!("../shaders/grid.wgsl")),
             ("pcg", include_str!("../shaders/pcg.wgsl")),
+            ("gate", include_str!("../shaders/gate.wgsl")),
             ("g2p", include_str!("../shaders/g2p.wgsl")),
             ("separate", include_str!("../shaders/separate.wgsl")),
             ("coupled", include_str!("../shaders/coupled.wgsl")),
