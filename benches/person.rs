@@ -1,6 +1,8 @@
 //! The person rule (issue 47): what the neural segmenter costs the capture
 //! thread a camera frame.
 //!
+//! - `person/load`: reading and optimising the built-in network, what the
+//!   first frame under the rule waits for.
 //! - `person/network_256`: the network alone on its 256x256 input, from a
 //!   1280x720 camera frame (averaging the crop into the input included).
 //! - `person/capture_64x96` and `person/capture_256x384`: a whole frame of
@@ -50,6 +52,9 @@ fn person(c: &mut Criterion) {
     g.sample_size(if quick() { 10 } else { 30 })
         .warm_up_time(Duration::from_millis(if quick() { 300 } else { 1000 }))
         .measurement_time(Duration::from_secs(if quick() { 2 } else { 6 }));
+    g.bench_function("load", |b| {
+        b.iter(|| PersonNet::load().expect("the built-in network"))
+    });
     let mut net = PersonNet::load().expect("the built-in network");
     let mut probs = Vec::new();
     g.bench_function("network_256", |b| {
