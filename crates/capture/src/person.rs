@@ -32,6 +32,16 @@ pub struct PersonNet {
     plan: Arc<TypedRunnableModel>,
     /// The network's input, reused: `INPUT * INPUT * 3` values.
     input: Vec<f32>,
+    /// Scratch for the input, reused.
+    scratch: Scratch,
+}
+
+/// What filling the input needs from frame to frame: each input column's
+/// span of the crop, and one input row's sums of the crop's columns.
+#[derive(Debug, Default)]
+struct Scratch {
+    columns: Vec<(usize, usize)>,
+    line: Vec<u32>,
 }
 
 impl std::fmt::Debug for PersonNet {
@@ -57,6 +67,7 @@ impl PersonNet {
         Ok(Self {
             plan,
             input: Vec::with_capacity(INPUT * INPUT * 3),
+            scratch: Scratch::default(),
         })
     }
 
@@ -71,11 +82,8 @@ impl PersonNet {
         out: &mut Vec<f32>,
     ) -> Result<(), CaptureError> {
         frame.validate()?;
-        fill_input(
-            frame,
-            crop(frame.width, frame.height, cols, rows),
-            &mut self.input,
-        );
+        let crop = crop(frame.width, frame.height, cols, rows);
+        fill_input(frame, crop, &mut self.scratch, &mut self.input);
         let fail = |e: TractError| CaptureError::Model(format!("{e:#}"));
         let input = Tensor::from_shape(&[1, INPUT, INPUT, 3], &self.input).map_err(fail)?;
         let result = self.plan.run(tvec!(input.into())).map_err(fail)?;
@@ -95,8 +103,9 @@ impl PersonNet {
 }
 
 /// The span of source pixels that output pixel `k` of `n` averages over a
-/// source of `len` pixels: at least one.
-fn span(k: usize, n: usize, len: usize) -> (usize, usize) {
+/// source of `len` pixels: at least one (the picture's cut-out takes the
+/// same spans).
+pub(crate) fn span(k: usize, n: usize, len: usize) -> (usize, usize) {
     let a = k * len / n;
     let b = ((k + 1) * len / n).max(a + 1).min(len);
     (a, b)
@@ -104,12 +113,18 @@ fn span(k: usize, n: usize, len: usize) -> (usize, usize) {
 
 /// The crop `(x0, y0, w, h)` of `frame` averaged into `INPUT` x `INPUT`
 /// RGB values in 0..1, interleaved (the network's NHWC layout).
-fn fill_input(frame: &Frame, (x0, y0, w, h): (u32, u32, u32, u32), input: &mut Vec<f32>) {
+fn fill_input(
+    frame: &Frame,
+    (x0, y0, w, h): (u32, u32, u32, u32),
+    Scratch { columns, line }: &mut Scratch,
+    input: &mut Vec<f32>,
+) {
     let (x0, y0, w, h) = (x0 as usize, y0 as usize, w as usize, h as usize);
     let stride = frame.width as usize * 3;
-    let columns: Vec<(usize, usize)> = (0..INPUT).map(|x| span(x, INPUT, w)).collect();
+    columns.clear();
+    columns.extend((0..INPUT).map(|x| span(x, INPUT, w)));
+    line.resize(w * 3, 0);
     input.clear();
-    let mut line = vec![0u32; w * 3];
     for y in 0..INPUT {
         let (ya, yb) = span(y, INPUT, h);
         // The rows of this output row summed first, then each column span.
@@ -120,7 +135,7 @@ fn fill_input(frame: &Frame, (x0, y0, w, h): (u32, u32, u32, u32), input: &mut V
                 *sum += u32::from(v);
             }
         }
-        for &(xa, xb) in &columns {
+        for &(xa, xb) in columns.iter() {
             let n = ((yb - ya) * (xb - xa)) as f32 * 255.0;
             for k in 0..3 {
                 let s: u32 = (xa..xb).map(|x| line[x * 3 + k]).sum();
@@ -168,7 +183,12 @@ mod tests {
             }
         }
         let mut input = Vec::new();
-        fill_input(&frame, crop(300, 300, 64, 96), &mut input);
+        fill_input(
+            &frame,
+            crop(300, 300, 64, 96),
+            &mut Scratch::default(),
+            &mut input,
+        );
         assert_eq!(input.len(), INPUT * INPUT * 3);
         let at = |x: usize, y: usize| input[(y * INPUT + x) * 3];
         assert_eq!(at(10, 100), 0.0);

@@ -75,11 +75,8 @@ pub fn cut_out(frame: &Frame, silhouette: &Silhouette, max: (u32, u32)) -> Optio
     let stride = frame.width as usize * 3;
     // Source span of output pixel k of n over a crop of `len` pixels.
     let span = |k: u32, n: u32, len: u32| {
-        let a = (k as u64 * len as u64 / n as u64) as u32;
-        let b = (((k + 1) as u64 * len as u64 / n as u64) as u32)
-            .max(a + 1)
-            .min(len);
-        (a, b)
+        let (a, b) = crate::person::span(k as usize, n as usize, len as usize);
+        (a as u32, b as u32)
     };
     for y in 0..h {
         let row = (y as u64 * rows as u64 / h as u64) as usize;
