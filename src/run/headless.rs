@@ -31,8 +31,9 @@ pub fn run(
         path: dir.clone(),
         source,
     })?;
-    let gpu = Gpu::headless()?;
+    let gpu = Gpu::headless_with_limits(&crate::show::gpu_solver::solver_limits)?;
     log::info!("headless rendering on {}", gpu.adapter_name());
+    show.share_device(&gpu);
     let mut pipeline = Offscreen::pipeline(&gpu);
     let target = Offscreen::try_new(&gpu, out.size.0, out.size.1).map_err(Error::ImageSize)?;
     let mut written = Vec::new();

@@ -219,6 +219,26 @@ impl Show {
         self.tank.solver_choice()
     }
 
+    /// Simulates on `gpu`'s device from now on where the GPU's solver runs
+    /// or is chosen later: one device for simulation and drawing, the one
+    /// the window presents from. Its errors stop the solver as its own
+    /// device's would (the frames go on on the CPU). A device opened
+    /// without the solver's limits is left to drawing.
+    pub fn share_device(&mut self, gpu: &render::Gpu) {
+        let shared = sph_gpu::Compute::shared(
+            gpu.device.clone(),
+            gpu.queue.clone(),
+            gpu.adapter.get_info(),
+        );
+        match shared {
+            Ok(compute) => {
+                gpu.on_error(compute.error_listener());
+                self.tank.share_device(compute);
+            }
+            Err(e) => log::info!("the GPU's solver keeps a device of its own: {e}"),
+        }
+    }
+
     /// The method the simulation runs (for `auto`, the one it chose).
     pub fn solver_kind(&self) -> sph_core::SolverKind {
         self.tank.solver_kind()

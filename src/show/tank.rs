@@ -74,6 +74,17 @@ impl Tank {
         self.gpu.choice()
     }
 
+    /// Runs the GPU's solver on `compute`, the renderer's device
+    /// ([`GpuSolvers::adopt`]).
+    pub fn share_device(&mut self, compute: sph_gpu::Compute) {
+        self.gpu.adopt(compute, &mut self.solver);
+    }
+
+    /// The device the GPU's solver runs on, once one was opened.
+    pub fn solver_device(&self) -> Option<&wgpu::Device> {
+        self.gpu.device()
+    }
+
     /// The method the solver runs (for `auto`, the one it chose).
     pub fn solver_kind(&self) -> sph_core::SolverKind {
         self.solver.kind()

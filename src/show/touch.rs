@@ -37,7 +37,6 @@ pub struct Touch {
     now: KinematicSolid,
     before: KinematicSolid,
     mask: Vec<bool>,
-    vel: Vec<Vec2>,
     /// Show time of the silhouette `now` was made of [s].
     updated: Option<f64>,
 }
@@ -86,8 +85,7 @@ impl Touch {
             .set_mask(origin, sph.particle_spacing, cols, rows, &self.mask);
         match dt {
             Some(dt) if dt > 0.0 && dt <= HOLD as f32 && !self.before.is_empty() => {
-                estimate_velocity(&self.now, &self.before, dt, params, &mut self.vel);
-                self.now.velocities_mut().copy_from_slice(&self.vel);
+                estimate_velocity(&mut self.now, &self.before, dt, params);
             }
             // The first shadow, or one after a pause: it only displaces.
             _ => {}
@@ -96,52 +94,119 @@ impl Touch {
 }
 
 /// Velocity of each cell of `now` near its surface, from how the distance
-/// field changed since `before`, `dt` seconds earlier, into `vel` (one row
-/// per task: the same result for any number of threads).
+/// field changed since `before`, `dt` seconds earlier, into `now`'s
+/// velocities (zero elsewhere, as a new mask leaves them; one row per task:
+/// the same result for any number of threads).
 fn estimate_velocity(
-    now: &KinematicSolid,
+    now: &mut KinematicSolid,
     before: &KinematicSolid,
     dt: f32,
     params: &TouchParams,
-    vel: &mut Vec<Vec2>,
 ) {
-    let (cols, rows, cell, _) = now.layout();
+    let (cols, rows, cell, origin) = now.layout();
     let band = BAND_CELLS * cell + params.max_speed * dt;
     let keep = if params.smoothing > 0.0 {
         (-dt / params.smoothing).exp()
     } else {
         0.0
     };
-    let max = params.max_speed;
-    let phi = now.distances();
-    let at = |i: usize, j: usize| phi[j * cols + i];
+    let rule = Rule {
+        near: 2.0 * cell,
+        band,
+        dt,
+        max: params.max_speed,
+        strength: params.strength,
+        keep,
+    };
     let earlier = Earlier::new(now, before, band);
-    vel.clear();
-    vel.resize(cols * rows, Vec2::ZERO);
+    let (phi, vel) = now.distances_and_velocities_mut();
+    let line = |j: usize| &phi[j * cols..(j + 1) * cols];
     vel.par_chunks_mut(cols)
         .enumerate()
         .with_min_len(32)
-        .for_each(|(j, row)| {
-            for (i, out) in row.iter_mut().enumerate() {
-                let p = at(i, j);
-                // Only cells a particle can touch: inside as deep as the shadow
-                // moves in a frame, outside as far as the bilinear sample reaches.
-                if p > 2.0 * cell || p < -band {
-                    continue;
-                }
-                let (was, old) = earlier.at(now, i, j);
-                let was = was.min(band);
-                // The field's gradient (a unit normal, where it is defined).
-                let gx = at((i + 1).min(cols - 1), j) - at(i.saturating_sub(1), j);
-                let gy = at(i, (j + 1).min(rows - 1)) - at(i, j.saturating_sub(1));
-                let Some(normal) = Vec2::new(gx, gy).try_normalize() else {
-                    continue;
-                };
-                let speed = (-(p - was) / dt).clamp(-max, max);
-                let raw = normal * speed * params.strength;
-                *out = raw + (old - raw) * keep;
+        .for_each_init(Samples::default, |earlier_row, (j, out)| {
+            let (here, below, above) = (
+                line(j),
+                line(j.saturating_sub(1)),
+                line((j + 1).min(rows - 1)),
+            );
+            let e = earlier_row;
+            earlier.row(origin, cell, cols, j, e);
+            // The field's gradient: central differences, one-sided at the
+            // grid's sides, which are taken apart so the loop between them
+            // has no branch; each component in a row of its own, so the
+            // loop vectorises.
+            let last = cols - 1;
+            let (was, ox, oy) = (&e.distance[..cols], &e.vx[..cols], &e.vy[..cols]);
+            let (above, below) = (&above[..cols], &below[..cols]);
+            e.out_x.resize(cols, 0.0);
+            e.out_y.resize(cols, 0.0);
+            let (vx, vy) = (&mut e.out_x[..cols], &mut e.out_y[..cols]);
+            let mut put = |i: usize, p: f32, gx: f32| {
+                (vx[i], vy[i]) = rule.velocity(p, was[i], ox[i], oy[i], gx, above[i] - below[i]);
+            };
+            put(0, here[0], here[1.min(last)] - here[0]);
+            if last > 0 {
+                put(last, here[last], here[last] - here[last - 1]);
+            }
+            for i in 1..last {
+                let gx = here[i + 1] - here[i - 1];
+                (vx[i], vy[i]) =
+                    rule.velocity(here[i], was[i], ox[i], oy[i], gx, above[i] - below[i]);
+            }
+            for (o, (&x, &y)) in out.iter_mut().zip(vx.iter().zip(vy.iter())) {
+                *o = Vec2::new(x, y);
             }
         });
+}
+
+/// How a cell's velocity follows from its field now and before.
+struct Rule {
+    /// Farthest outside a particle samples the field from [m].
+    near: f32,
+    /// Deepest inside the shadow moves in a frame [m].
+    band: f32,
+    dt: f32,
+    max: f32,
+    strength: f32,
+    /// Share of the earlier velocity kept.
+    keep: f32,
+}
+
+impl Rule {
+    /// The velocity of a cell whose field is `p` now and `was` before,
+    /// with the earlier velocity (`ox`, `oy`) and the field's differences `gx`,
+    /// `gy` (twice its gradient, or once at a side): along the normal at
+    /// `-(p - was) / dt`, clamped and smoothed; zero where no particle can
+    /// touch the cell or the field has no slope. Computed whole and chosen
+    /// at the end, so a row of cells runs without branches.
+    #[inline(always)]
+    fn velocity(&self, p: f32, was: f32, ox: f32, oy: f32, gx: f32, gy: f32) -> (f32, f32) {
+        let was = was.min(self.band);
+        // A unit normal where the gradient has a length (as `try_normalize`).
+        let rcp = 1.0 / (gx * gx + gy * gy).sqrt();
+        let (nx, ny) = (gx * rcp, gy * rcp);
+        // As `clamp` (the field is finite), without its check in the loop.
+        let speed = (-(p - was) / self.dt).max(-self.max).min(self.max);
+        let (rx, ry) = (nx * speed * self.strength, ny * speed * self.strength);
+        let (vx, vy) = (rx + (ox - rx) * self.keep, ry + (oy - ry) * self.keep);
+        // Only cells a particle can touch: inside as deep as the shadow
+        // moves in a frame, outside as far as the bilinear sample reaches.
+        let touched = !(p > self.near || p < -self.band);
+        let moving = touched && rcp.is_finite() && rcp > 0.0;
+        (if moving { vx } else { 0.0 }, if moving { vy } else { 0.0 })
+    }
+}
+
+/// One row of the earlier shadow sampled at the new grid's cells (its
+/// distance and velocity), and the row's new velocities, a component each.
+#[derive(Default)]
+struct Samples {
+    distance: Vec<f32>,
+    vx: Vec<f32>,
+    vy: Vec<f32>,
+    out_x: Vec<f32>,
+    out_y: Vec<f32>,
 }
 
 /// The previous shadow's field and velocity at the cells of the new one.
@@ -179,11 +244,69 @@ impl<'a> Earlier<'a> {
         }
     }
 
-    /// Distance and velocity at cell (`i`, `j`) of `now`.
-    fn at(&self, now: &KinematicSolid, i: usize, j: usize) -> (f32, Vec2) {
+    /// Distance and velocity at the `cols` cells of row `j` of the new grid
+    /// into `out`: [`Self::at`] at each, the cells whose four samples all
+    /// lie on the old grid (nearly all) in one loop over two rows of it.
+    fn row(&self, origin: Vec2, cell: f32, cols: usize, j: usize, out: &mut Samples) {
+        out.distance.clear();
+        out.vx.clear();
+        out.vy.clear();
+        let scalar = |out: &mut Samples, cells: std::ops::Range<usize>| {
+            for i in cells {
+                let (d, v) = self.at(origin, cell, i, j);
+                out.distance.push(d);
+                out.vx.push(v.x);
+                out.vy.push(v.y);
+            }
+        };
+        let Earlier::Shifted {
+            before,
+            di,
+            dj,
+            fx,
+            fy,
+            ..
+        } = *self
+        else {
+            return scalar(out, 0..cols);
+        };
+        let rows = before.layout().1;
+        let j0 = j as isize + dj;
+        if j0 < 0 || j0 + 1 >= rows as isize {
+            return scalar(out, 0..cols);
+        }
+        // Cells i with i + di and i + di + 1 both on the old grid.
+        let lo = (-di).clamp(0, cols as isize) as usize;
+        let hi = (cols as isize - 1 - di).clamp(lo as isize, cols as isize) as usize;
+        scalar(out, 0..lo);
+        let k = (lo as isize + di) as usize;
+        let n = hi - lo;
+        let line = |f: &'a [f32], r: usize| &f[r * cols + k..r * cols + k + n + 1];
+        let (phi, vel) = (before.distances(), before.velocities());
+        let (b0, b1) = (line(phi, j0 as usize), line(phi, j0 as usize + 1));
+        let vline = |r: usize| &vel[r * cols + k..r * cols + k + n + 1];
+        let (v0, v1) = (vline(j0 as usize), vline(j0 as usize + 1));
+        let w = taps(fx, fy);
+        out.distance.extend(
+            (0..n).map(|i| w[0] * b0[i] + w[1] * b0[i + 1] + w[2] * b1[i] + w[3] * b1[i + 1]),
+        );
+        out.vx
+            .extend((0..n).map(|i| {
+                w[0] * v0[i].x + w[1] * v0[i + 1].x + w[2] * v1[i].x + w[3] * v1[i + 1].x
+            }));
+        out.vy
+            .extend((0..n).map(|i| {
+                w[0] * v0[i].y + w[1] * v0[i + 1].y + w[2] * v1[i].y + w[3] * v1[i + 1].y
+            }));
+        scalar(out, hi..cols);
+    }
+
+    /// Distance and velocity at cell (`i`, `j`) of the new grid, whose
+    /// lower-left corner is `origin` and cell `cell` metres wide.
+    fn at(&self, origin: Vec2, cell: f32, i: usize, j: usize) -> (f32, Vec2) {
         match *self {
             Earlier::Other(before, far) => {
-                let x = now.cell_centre(i, j);
+                let x = origin + (Vec2::new(i as f32, j as f32) + 0.5) * cell;
                 (before.distance(x).unwrap_or(far), before.velocity(x))
             }
             Earlier::Shifted {
@@ -199,12 +322,10 @@ impl<'a> Earlier<'a> {
                 let (i0, j0) = (i as isize + di, j as isize + dj);
                 let mut d = 0.0;
                 let mut v = Vec2::ZERO;
-                for (a, b, w) in [
-                    (0, 0, (1.0 - fx) * (1.0 - fy)),
-                    (1, 0, fx * (1.0 - fy)),
-                    (0, 1, (1.0 - fx) * fy),
-                    (1, 1, fx * fy),
-                ] {
+                for ((a, b), w) in [(0, 0), (1, 0), (0, 1), (1, 1)]
+                    .into_iter()
+                    .zip(taps(fx, fy))
+                {
                     let (ci, cj) = (i0 + a, j0 + b);
                     if ci < 0 || cj < 0 || ci >= cols as isize || cj >= rows as isize {
                         // Beyond the old grid: no shadow there.
@@ -219,6 +340,17 @@ impl<'a> Earlier<'a> {
             }
         }
     }
+}
+
+/// The bilinear weights of the four cells (lower left, lower right, upper
+/// left, upper right) at fractions `fx`, `fy`.
+fn taps(fx: f32, fy: f32) -> [f32; 4] {
+    [
+        (1.0 - fx) * (1.0 - fy),
+        fx * (1.0 - fy),
+        (1.0 - fx) * fy,
+        fx * fy,
+    ]
 }
 
 #[cfg(test)]
@@ -276,6 +408,35 @@ mod tests {
             "{v} vs {want} m/s (cols {cols})"
         );
         assert!(v.y.abs() < 0.1 * want, "{v}");
+    }
+
+    #[test]
+    fn a_finer_or_coarser_grid_between_two_frames_still_gives_the_motion() {
+        // The grid changes with capture.cols/rows (a reload, the panel):
+        // the earlier shadow is sampled where its cells lie in the tank.
+        let sph = Params::default();
+        let params = TouchParams {
+            smoothing: 0.0,
+            ..TouchParams::default()
+        };
+        for (a, b) in [((64, 96), (32, 48)), ((32, 48), (64, 96))] {
+            let mut touch = Touch::default();
+            touch.update(&block(a.0, a.1, a.0 / 4, a.0 / 6), true, 0.0, &sph, &params);
+            touch.update(
+                &block(b.0, b.1, b.0 / 4 + 2, b.0 / 6),
+                true,
+                0.03,
+                &sph,
+                &params,
+            );
+            let solid = touch.solid().expect("a shadow");
+            assert_eq!(solid.layout().0, b.0 as usize);
+            assert!(solid.velocities().iter().all(|v| v.is_finite()));
+            assert!(
+                solid.velocities().iter().any(|v| *v != Vec2::ZERO),
+                "{a:?} to {b:?}"
+            );
+        }
     }
 
     #[test]

@@ -360,3 +360,44 @@ fn gpu_flip_runs_when_asked_and_gives_the_same_dump_twice() {
     assert_eq!(one, two, "two runs of gpu-flip differ");
     assert_eq!(one.iter().filter(|&&b| b == b'\n').count(), 2001);
 }
+
+#[test]
+#[cfg_attr(
+    rutsubo_no_gpu,
+    ignore = "needs a graphics driver (Debian: mesa-vulkan-drivers, libvulkan1)"
+)]
+fn the_gpu_solver_simulates_on_the_device_that_draws() {
+    let mut config = demo_config();
+    config.sph.solver = sph_core::SolverKind::GpuFlip;
+    let mut show = demo_show(config);
+    let wanted = rutsubo::show::gpu_solver::solver_limits;
+    let gpu = render::Gpu::headless_with_limits(&wanted).expect("an adapter");
+    show.share_device(&gpu);
+    assert_eq!(show.tank().solver_device(), Some(&gpu.device));
+    let mut pipeline = render::Offscreen::pipeline(&gpu);
+    let target = render::Offscreen::new(&gpu, 128, 96);
+    let tank = [show.config().sph.tank.width, show.config().sph.tank.height];
+    let mut waits = Vec::new();
+    for f in 0..240 {
+        show.frame(f as f64 / 60.0);
+        if f % 60 == 59 {
+            // Drawn on the same device between the solver's frames.
+            show.set_pictures(&gpu, &mut pipeline);
+            let view = show.config().view.clone();
+            target
+                .render(&gpu, &mut pipeline, tank, &view, show.instances())
+                .expect("a frame drawn");
+            waits.push(show.tank().counters().device_waits);
+        }
+    }
+    assert!(
+        show.particles().len() > 1000,
+        "{} particles",
+        show.particles().len()
+    );
+    assert_eq!(show.solver_kind(), sph_core::SolverKind::GpuFlip);
+    // Still on the device at the end (a failed device hands the frames to
+    // the CPU, whose frames do not wait).
+    assert!(waits.windows(2).all(|w| w[1] > w[0]), "waits {waits:?}");
+    assert_eq!(gpu.errors(), 0, "graphics errors");
+}

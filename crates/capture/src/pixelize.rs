@@ -200,7 +200,7 @@ pub fn pixelize(
     };
     let (cw, ch) = (cw.max(1), ch.max(1));
     let (x0, y0) = ((fw - cw) / 2, (fh - ch) / 2);
-    out.clear();
+    // Every cell is written: the buffer is only sized.
     out.resize((cols * rows) as usize, [0.0; 3]);
     // Each cell's pixel columns [xa, xb), the same for every row of cells.
     let spans: Vec<(usize, usize)> = (0..cols as u64)
@@ -214,8 +214,9 @@ pub fn pixelize(
     let (lo, hi) = (spans[0].0, spans[spans.len() - 1].1);
     let stride = frame.width as usize * 3;
     out.par_chunks_mut(cols as usize).enumerate().for_each_init(
-        Vec::new,
-        |sums: &mut Vec<u32>, (r, line)| {
+        CellRow::default,
+        |row: &mut CellRow, (r, line)| {
+            let sums = &mut row.sums;
             let ya = y0 + r as u64 * ch / rows as u64;
             let yb = (y0 + (r as u64 + 1) * ch / rows as u64).max(ya + 1).min(fh);
             // Each channel of each cropped pixel column summed over the
@@ -229,7 +230,12 @@ pub fn pixelize(
                     *sum += u32::from(v);
                 }
             }
-            for (cell, &(xa, xb)) in line.iter_mut().zip(&spans) {
+            // Each cell's three sums and its pixel count (times 255),
+            // then every channel divided in one flat loop (it vectorises;
+            // the arithmetic is the cell-by-cell one).
+            row.totals.clear();
+            row.counts.clear();
+            for &(xa, xb) in &spans {
                 let mut sum = [0u32; 3];
                 for p in sums[(xa - lo) * 3..(xb - lo) * 3].chunks_exact(3) {
                     sum[0] += p[0];
@@ -237,7 +243,12 @@ pub fn pixelize(
                     sum[2] += p[2];
                 }
                 let n = ((yb - ya) as usize * (xb - xa)) as f32 * 255.0;
-                *cell = [sum[0] as f32 / n, sum[1] as f32 / n, sum[2] as f32 / n];
+                row.totals.extend(sum.map(|v| v as f32));
+                row.counts.extend([n; 3]);
+            }
+            let channels = line.as_flattened_mut().iter_mut();
+            for ((c, &total), &n) in channels.zip(&row.totals).zip(&row.counts) {
+                *c = total / n;
             }
             if mirror {
                 line.reverse();
@@ -245,6 +256,17 @@ pub fn pixelize(
         },
     );
     Ok(())
+}
+
+/// Scratch of one row of cells in [`pixelize`].
+#[derive(Default)]
+struct CellRow {
+    /// Each cropped pixel column's channels summed over the row's pixels.
+    sums: Vec<u32>,
+    /// Each cell's channel sums.
+    totals: Vec<f32>,
+    /// Each cell's pixel count times 255, once a channel.
+    counts: Vec<f32>,
 }
 
 /// Stateful segmentation: background model, noise removal, presence and change.

@@ -1,7 +1,7 @@
 //! Adapter and device selection; software adapters (lavapipe, llvmpipe) work.
 
-use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::{Arc, Mutex};
 
 /// Errors of the renderer.
 #[derive(Debug, thiserror::Error)]
@@ -32,6 +32,25 @@ pub enum RenderError {
     },
 }
 
+/// What a device must offer beyond drawing, asked of the chosen adapter:
+/// the limits to request (what the GPU's solver needs where it shares the
+/// device), or `None` where the adapter cannot give them.
+pub type Wanted<'a> = &'a dyn Fn(&wgpu::Adapter) -> Option<wgpu::Limits>;
+
+/// A listener of the device's errors besides the renderer's log.
+pub type ErrorListener = Arc<dyn Fn(&wgpu::Error) + Send + Sync>;
+
+/// Who else hears of the device's errors (a solver that shares it).
+#[derive(Clone, Default)]
+struct Listeners(Arc<Mutex<Vec<ErrorListener>>>);
+
+impl std::fmt::Debug for Listeners {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let n = self.0.lock().map(|l| l.len()).unwrap_or(0);
+        write!(f, "{n} error listeners")
+    }
+}
+
 /// One adapter, its device and queue.
 #[derive(Debug)]
 pub struct Gpu {
@@ -44,6 +63,8 @@ pub struct Gpu {
     /// Its queue.
     pub queue: wgpu::Queue,
     errors: Arc<AtomicU64>,
+    listeners: Listeners,
+    drawing: wgpu::Limits,
 }
 
 impl Gpu {
@@ -52,6 +73,17 @@ impl Gpu {
     pub fn new(
         instance: wgpu::Instance,
         surface: Option<&wgpu::Surface<'_>>,
+    ) -> Result<Self, RenderError> {
+        Self::with_limits(instance, surface, &|_| None)
+    }
+
+    /// [`Self::new`], the device opened with the limits `wanted` asks of
+    /// the adapter where it gives them (else with drawing's own, and the
+    /// log says so).
+    pub fn with_limits(
+        instance: wgpu::Instance,
+        surface: Option<&wgpu::Surface<'_>>,
+        wanted: Wanted<'_>,
     ) -> Result<Self, RenderError> {
         let adapter = pollster::block_on(instance.request_adapter(&wgpu::RequestAdapterOptions {
             power_preference: wgpu::PowerPreference::HighPerformance,
@@ -67,20 +99,35 @@ impl Gpu {
             info.device_type,
             info.backend
         );
-        let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
-            label: Some("rutsubo"),
-            required_limits: wgpu::Limits::downlevel_defaults().using_resolution(adapter.limits()),
-            ..Default::default()
-        }))
-        .map_err(|e| RenderError::Device(e.to_string()))?;
+        let open = |required_limits| {
+            pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
+                label: Some("rutsubo"),
+                required_limits,
+                ..Default::default()
+            }))
+        };
+        let own = wgpu::Limits::downlevel_defaults().using_resolution(adapter.limits());
+        let opened = match wanted(&adapter) {
+            Some(limits) => open(limits).or_else(|e| {
+                log::info!("the graphics device draws only ({e}): the GPU's solver opens its own");
+                open(own.clone())
+            }),
+            None => open(own.clone()),
+        };
+        let (device, queue) = opened.map_err(|e| RenderError::Device(e.to_string()))?;
         let errors = Arc::new(AtomicU64::new(0));
-        let count = errors.clone();
+        let listeners = Listeners::default();
+        let (count, others) = (errors.clone(), listeners.clone());
         // wgpu's default turns any validation error into a panic; a show that
         // runs for days logs it and goes on with the next frame instead.
         device.on_uncaptured_error(Arc::new(move |e: wgpu::Error| {
             let n = count.fetch_add(1, Ordering::Relaxed);
             if n < 10 || n.is_power_of_two() {
                 log::error!("graphics error #{}: {e}", n + 1);
+            }
+            let others = others.0.lock().map(|l| l.clone()).unwrap_or_default();
+            for listener in others {
+                listener(&e);
             }
         }));
         Ok(Self {
@@ -89,6 +136,8 @@ impl Gpu {
             device,
             queue,
             errors,
+            listeners,
+            drawing: own,
         })
     }
 
@@ -97,6 +146,11 @@ impl Gpu {
     /// where none of them gives an adapter: probing OpenGL's EGL logs driver
     /// errors even on a machine whose Vulkan works.
     pub fn headless() -> Result<Self, RenderError> {
+        Self::headless_with_limits(&|_| None)
+    }
+
+    /// [`Self::headless`] with the limits `wanted` asks ([`Self::with_limits`]).
+    pub fn headless_with_limits(wanted: Wanted<'_>) -> Result<Self, RenderError> {
         let instance = |backends: Option<wgpu::Backends>| {
             let mut desc = wgpu::InstanceDescriptor::new_without_display_handle_from_env();
             if let Some(backends) = backends {
@@ -105,10 +159,24 @@ impl Gpu {
             wgpu::Instance::new(desc)
         };
         if std::env::var_os("WGPU_BACKEND").is_some() {
-            return Self::new(instance(None), None);
+            return Self::with_limits(instance(None), None, wanted);
         }
-        Self::new(instance(Some(wgpu::Backends::PRIMARY)), None)
-            .or_else(|_| Self::new(instance(Some(wgpu::Backends::all())), None))
+        Self::with_limits(instance(Some(wgpu::Backends::PRIMARY)), None, wanted)
+            .or_else(|_| Self::with_limits(instance(Some(wgpu::Backends::all())), None, wanted))
+    }
+
+    /// Hands every later graphics error to `listener` as well (a solver
+    /// sharing the device, which stops at its first).
+    pub fn on_error(&self, listener: ErrorListener) {
+        if let Ok(mut l) = self.listeners.0.lock() {
+            l.push(listener);
+        }
+    }
+
+    /// The limits drawing keeps to (a device shared with the solver may
+    /// allow more): what an offscreen target and its readback may take.
+    pub fn drawing_limits(&self) -> &wgpu::Limits {
+        &self.drawing
     }
 
     /// Graphics errors reported by wgpu since the device was opened (logged,

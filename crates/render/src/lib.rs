@@ -18,7 +18,7 @@ mod text;
 mod ui;
 mod window;
 
-pub use gpu::{Gpu, RenderError};
+pub use gpu::{ErrorListener, Gpu, RenderError, Wanted};
 pub use offscreen::Offscreen;
 pub use pictures::{PictureSlot, PictureVertex};
 pub use pipeline::{ParticleInstance, ParticlePipeline, ViewStyle};

@@ -26,7 +26,7 @@ impl Offscreen {
 
     /// Whether `gpu` can hold a `width` x `height` target and its readback.
     pub fn check_size(gpu: &Gpu, width: u32, height: u32) -> Result<(), RenderError> {
-        let limits = gpu.device.limits();
+        let limits = gpu.drawing_limits();
         let bad = |reason: String| {
             Err(RenderError::Size {
                 width,

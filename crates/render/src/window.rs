@@ -18,15 +18,20 @@ pub struct WindowTarget {
 }
 
 impl WindowTarget {
-    /// Creates the surface, opens a compatible adapter and configures it.
-    pub fn new(window: Arc<Window>, vsync: bool) -> Result<(Self, Gpu), RenderError> {
+    /// Creates the surface, opens a compatible adapter (its device with
+    /// the limits `wanted` asks, [`Gpu::with_limits`]) and configures it.
+    pub fn new(
+        window: Arc<Window>,
+        vsync: bool,
+        wanted: crate::Wanted<'_>,
+    ) -> Result<(Self, Gpu), RenderError> {
         let desc =
             wgpu::InstanceDescriptor::new_with_display_handle_from_env(Box::new(window.clone()));
         let instance = wgpu::Instance::new(desc);
         let surface = instance
             .create_surface(window.clone())
             .map_err(|e| RenderError::Surface(e.to_string()))?;
-        let gpu = Gpu::new(instance, Some(&surface))?;
+        let gpu = Gpu::with_limits(instance, Some(&surface), wanted)?;
         let caps = surface.get_capabilities(&gpu.adapter);
         // Colours are camera sRGB values: prefer a non-sRGB format so they
         // reach the screen unchanged, as in the offscreen image.

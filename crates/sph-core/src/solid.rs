@@ -50,8 +50,9 @@ pub struct Contact {
 
 #[derive(Clone, Debug, Default, PartialEq)]
 struct Scratch {
-    far_in: Vec<f32>,
-    far_out: Vec<f32>,
+    /// Squared distance [cells²] from each cell to the nearest cell of the
+    /// other kind (inside for a cell outside, outside for one inside).
+    other: Vec<f32>,
 }
 
 impl KinematicSolid {
@@ -67,20 +68,11 @@ impl KinematicSolid {
         self.rows = rows;
         self.inside = mask.iter().filter(|&&m| m).count();
         let n = cols * rows;
-        let s = &mut self.scratch;
-        // Squared distance [cells²] to the nearest cell inside (for outside
-        // cells) and to the nearest cell outside (for inside cells).
-        for (grid, want) in [(&mut s.far_in, true), (&mut s.far_out, false)] {
-            column_distances(mask, want, cols, rows, grid);
-            rows_transform(grid, cols);
-        }
-        // Between centres a surface lies half a cell from each side.
-        self.phi.clear();
-        self.phi.extend(mask.iter().enumerate().map(|(c, &m)| {
-            let d = if m { s.far_out[c] } else { s.far_in[c] };
-            let d = if d >= FAR { FAR } else { d.sqrt() - 0.5 };
-            if m { -d * cell } else { d * cell }
-        }));
+        let other = &mut self.scratch.other;
+        column_distances(mask, cols, rows, other);
+        // Every value is written: the buffer is only sized.
+        self.phi.resize(n, 0.0);
+        rows_transform(other, mask, cols, cell, &mut self.phi);
         self.vel.clear();
         self.vel.resize(n, Vec2::ZERO);
     }
@@ -118,6 +110,12 @@ impl KinematicSolid {
     /// moves the solid.
     pub fn velocities_mut(&mut self) -> &mut [Vec2] {
         &mut self.vel
+    }
+
+    /// The signed distances with the velocities to set, at once (a
+    /// velocity computed from the field goes straight into place).
+    pub fn distances_and_velocities_mut(&mut self) -> (&[f32], &mut [Vec2]) {
+        (&self.phi, &mut self.vel)
     }
 
     /// The solid's velocity at each cell centre [m/s].
@@ -276,35 +274,30 @@ fn lerp(a: f32, b: f32, t: f32) -> f32 {
 }
 
 /// First pass of the distance transform (Meijster et al. 2000): per column,
-/// the squared distance [cells²] to the nearest cell whose mask is `want`,
-/// by a sweep up and one down; every column at once, so the sweeps run
-/// along rows and vectorise.
-fn column_distances(mask: &[bool], want: bool, cols: usize, rows: usize, out: &mut Vec<f32>) {
+/// the squared distance [cells²] from each cell to the nearest cell of the
+/// other kind, by a sweep up and one down; every column at once, so the
+/// sweeps run along rows and vectorise.
+fn column_distances(mask: &[bool], cols: usize, rows: usize, out: &mut Vec<f32>) {
     const NONE: f32 = 1.0e4;
-    out.clear();
+    // Every value is written: the buffer is only sized.
     out.resize(cols * rows, NONE);
-    for j in 0..rows {
+    out[..cols].fill(NONE);
+    // The next cell is of the other kind, or as far from one as that cell
+    // plus one.
+    let step = |next: f32, same: bool| if same { next + 1.0 } else { 1.0 };
+    for j in 1..rows {
         let (done, row) = out.split_at_mut(j * cols);
-        let below = if j > 0 {
-            &done[(j - 1) * cols..]
-        } else {
-            &[][..]
-        };
-        let m = &mask[j * cols..(j + 1) * cols];
-        for i in 0..cols {
-            row[i] = if m[i] == want {
-                0.0
-            } else if j > 0 {
-                below[i] + 1.0
-            } else {
-                NONE
-            };
+        let below = &done[(j - 1) * cols..];
+        let (m0, m1) = (&mask[(j - 1) * cols..], &mask[j * cols..]);
+        for (((d, &b), &k0), &k1) in row[..cols].iter_mut().zip(below).zip(m0).zip(m1) {
+            *d = step(b, k0 == k1);
         }
     }
     for j in (0..rows.saturating_sub(1)).rev() {
         let (row, above) = out[j * cols..].split_at_mut(cols);
-        for (d, a) in row.iter_mut().zip(&above[..cols]) {
-            *d = d.min(*a + 1.0);
+        let (m0, m1) = (&mask[j * cols..], &mask[(j + 1) * cols..]);
+        for (((d, &a), &k0), &k1) in row.iter_mut().zip(&above[..cols]).zip(m0).zip(m1) {
+            *d = d.min(step(a, k0 == k1));
         }
     }
     for d in out.iter_mut() {
@@ -313,12 +306,30 @@ fn column_distances(mask: &[bool], want: bool, cols: usize, rows: usize, out: &m
 }
 
 /// Second pass: along each row, the lower envelope of the columns'
-/// parabolas. Rows are independent, so they run in parallel with the same
-/// result.
-fn rows_transform(grid: &mut [f32], cols: usize) {
+/// parabolas, one run of cells of a kind at a time. The cells of the other
+/// kind on either side of a run are at distance zero from what the run's
+/// cells look for, and nearer than any cell past them, so a run's envelope
+/// needs only its own cells and those two. Then the signed distance [m] of
+/// each cell `cell` metres wide into `phi`. Rows are independent, so they
+/// run in parallel with the same result.
+fn rows_transform(grid: &mut [f32], mask: &[bool], cols: usize, cell: f32, phi: &mut [f32]) {
     grid.par_chunks_mut(cols)
+        .zip(mask.par_chunks(cols))
+        .zip(phi.par_chunks_mut(cols))
         .with_min_len(128)
-        .for_each_init(Line::default, |line, values| line.transform(values));
+        .for_each_init(Line::default, |line, ((values, kinds), phi)| {
+            let mut a = 0;
+            while a < cols {
+                let b = a + kinds[a..].iter().take_while(|&&k| k == kinds[a]).count();
+                line.transform_run(values, a, b);
+                a = b;
+            }
+            // Between centres a surface lies half a cell from each side.
+            for ((p, &d), &inside) in phi.iter_mut().zip(&*values).zip(kinds) {
+                let d = if d >= FAR { FAR } else { d.sqrt() - 0.5 };
+                *p = if inside { -d * cell } else { d * cell };
+            }
+        });
 }
 
 /// Scratch of a 1-D transform.
@@ -331,11 +342,21 @@ struct Line {
 }
 
 impl Line {
-    fn transform(&mut self, values: &mut [f32]) {
+    /// The transform of the run `values[a..b]`, between the cells of the
+    /// other kind at `a - 1` and `b` where the row has them.
+    fn transform_run(&mut self, values: &mut [f32], a: usize, b: usize) {
+        let lo = a.saturating_sub(1);
+        let hi = (b + 1).min(values.len());
         self.input.clear();
-        self.input.extend_from_slice(values);
+        self.input.extend_from_slice(&values[lo..hi]);
+        if lo < a {
+            self.input[0] = 0.0;
+        }
+        if hi > b {
+            *self.input.last_mut().expect("the cell past the run") = 0.0;
+        }
         squared_distance_1d(&self.input, &mut self.out, &mut self.hull, &mut self.bounds);
-        values.copy_from_slice(&self.out);
+        values[a..b].copy_from_slice(&self.out[a - lo..b - lo]);
     }
 }
 
@@ -439,6 +460,33 @@ mod tests {
             assert!((got - want).abs() < 1e-6, "cell {c}: {got} vs {want}");
         }
         assert_eq!(solid.inside_cells(), mask.iter().filter(|&&m| m).count());
+    }
+
+    #[test]
+    fn distances_are_exact_on_random_masks_and_thin_grids() {
+        // Noise, blobs and edges of every kind: runs that touch the grid's
+        // sides, single-cell runs, rows and columns of one kind.
+        let mut seed = 0x9e37_79b9_u32;
+        let mut next = move || {
+            seed ^= seed << 13;
+            seed ^= seed >> 17;
+            seed ^= seed << 5;
+            seed
+        };
+        for (cols, rows, fill) in [(19, 13, 2), (13, 19, 5), (1, 9, 3), (9, 1, 3), (16, 16, 8)] {
+            for _ in 0..4 {
+                let mask: Vec<bool> = (0..cols * rows).map(|_| next() % 10 < fill).collect();
+                let mut solid = KinematicSolid::default();
+                solid.set_mask(Vec2::ZERO, 1.0, cols, rows, &mask);
+                let want = brute(&mask, cols, rows, 1.0);
+                for (c, (got, want)) in solid.distances().iter().zip(&want).enumerate() {
+                    assert!(
+                        (got - want).abs() < 1e-4 * want.abs().max(1.0),
+                        "{cols}x{rows}, cell {c}: {got} vs {want}"
+                    );
+                }
+            }
+        }
     }
 
     #[test]

@@ -130,6 +130,26 @@ impl Compute {
 
     /// Opens a device on `adapter` with the limits the solver needs.
     pub fn on(adapter: &wgpu::Adapter) -> Result<Self, GpuError> {
+        let limits = Self::limits_for(adapter)?;
+        let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
+            label: Some("rutsubo compute"),
+            required_limits: limits,
+            ..Default::default()
+        }))
+        .map_err(|e| GpuError::Device(e.to_string()))?;
+        let compute = Self::shared(device, queue, adapter.get_info())?;
+        // A validation or out-of-memory error would panic by default; the
+        // solver hands its frames to the CPU instead.
+        let listener = compute.error_listener();
+        compute
+            .device
+            .on_uncaptured_error(Arc::new(move |e: wgpu::Error| listener(&e)));
+        Ok(compute)
+    }
+
+    /// The limits the solver needs of `adapter` (drawing's own among
+    /// them): refused with the limit named where the adapter lacks one.
+    pub fn limits_for(adapter: &wgpu::Adapter) -> Result<wgpu::Limits, GpuError> {
         let info = adapter.get_info();
         let name = format!("{} ({:?}, {:?})", info.name, info.device_type, info.backend);
         let has = adapter.limits();
@@ -143,12 +163,21 @@ impl Compute {
         limits.max_storage_buffer_binding_size = has.max_storage_buffer_binding_size;
         limits.max_buffer_size = has.max_buffer_size;
         limits.max_compute_workgroups_per_dimension = has.max_compute_workgroups_per_dimension;
-        let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
-            label: Some("rutsubo compute"),
-            required_limits: limits,
-            ..Default::default()
-        }))
-        .map_err(|e| GpuError::Device(e.to_string()))?;
+        Ok(limits)
+    }
+
+    /// The solver on a device opened elsewhere (the renderer's: one device
+    /// for simulation and drawing) with at least [`Self::limits_for`]'s
+    /// limits; refused with the limit named where it has less. Its errors
+    /// stop the solver where its owner hands them to
+    /// [`Self::error_listener`]; a lost device stops it in any case.
+    pub fn shared(
+        device: wgpu::Device,
+        queue: wgpu::Queue,
+        info: wgpu::AdapterInfo,
+    ) -> Result<Self, GpuError> {
+        let name = format!("{} ({:?}, {:?})", info.name, info.device_type, info.backend);
+        check_limits(&name, &device.limits())?;
         let failed = Arc::new(AtomicBool::new(false));
         let reason = Arc::new(std::sync::Mutex::new(String::new()));
         let (flag, why) = (failed.clone(), reason.clone());
@@ -156,21 +185,23 @@ impl Compute {
             flag.store(true, Ordering::SeqCst);
             *why.lock().unwrap_or_else(|e| e.into_inner()) = format!("lost ({r:?}): {message}");
         });
-        let (flag, why) = (failed.clone(), reason.clone());
-        // A validation or out-of-memory error would panic by default; the
-        // solver hands its frames to the CPU instead.
-        device.on_uncaptured_error(Arc::new(move |e: wgpu::Error| {
-            // The first error is the cause; later ones follow from it.
-            if !flag.swap(true, Ordering::SeqCst) {
-                *why.lock().unwrap_or_else(|e| e.into_inner()) = e.to_string();
-            }
-        }));
         Ok(Self {
             device,
             queue,
             info,
             failed,
             reason,
+        })
+    }
+
+    /// What marks the solver failed at a device error (the first error
+    /// is the cause; later ones follow from it).
+    pub fn error_listener(&self) -> Arc<dyn Fn(&wgpu::Error) + Send + Sync> {
+        let (flag, why) = (self.failed.clone(), self.reason.clone());
+        Arc::new(move |e: &wgpu::Error| {
+            if !flag.swap(true, Ordering::SeqCst) {
+                *why.lock().unwrap_or_else(|e| e.into_inner()) = e.to_string();
+            }
         })
     }
 

@@ -345,7 +345,9 @@ impl App {
             .and_then(|w| {
                 // No pointer over the picture in fullscreen.
                 w.set_cursor_visible(!self.options.fullscreen);
-                WindowTarget::new(Arc::new(w), self.options.vsync).map_err(Error::WindowSurface)
+                let wanted = crate::show::gpu_solver::solver_limits;
+                WindowTarget::new(Arc::new(w), self.options.vsync, &wanted)
+                    .map_err(Error::WindowSurface)
             });
         match made {
             Ok((window, gpu)) => {
@@ -354,6 +356,7 @@ impl App {
                     gpu.adapter_name(),
                     self.show.source_name()
                 );
+                self.show.share_device(&gpu);
                 let particles = ParticlePipeline::new(&gpu.device, window.format());
                 let overlay = TextOverlay::new(&gpu.device, window.format());
                 let ui = UiLayer::new(&gpu.device, window.format());

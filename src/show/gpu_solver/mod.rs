@@ -22,6 +22,13 @@ pub struct GpuSolvers {
     choice: Option<String>,
 }
 
+/// The limits the GPU's solver needs of `adapter`, for a device the
+/// renderer opens and shares ([`render::Gpu::with_limits`]); `None` where
+/// the adapter lacks one.
+pub fn solver_limits(adapter: &wgpu::Adapter) -> Option<wgpu::Limits> {
+    Compute::limits_for(adapter).ok()
+}
+
 /// What `auto` gets from the adapter wgpu opened (its name, and both FLIPs
 /// measured there or why they could not be) or from why none opened:
 /// whether the GPU's FLIP runs, and the line that says so, both times in it.
@@ -132,6 +139,28 @@ impl GpuSolvers {
             && let Some(Ok(compute)) = &self.compute
         {
             solver.install(SolverKind::GpuFlip, Box::new(GpuFlip::new(compute.clone())));
+        }
+    }
+
+    /// Runs the GPU's solver on `compute` from now on (the renderer's
+    /// device, shared): an installed one moves there, with the particles,
+    /// which live on the CPU between frames.
+    pub fn adopt(&mut self, compute: Compute, solver: &mut Solver) {
+        log::info!(
+            "simulation and drawing share one device: {}",
+            compute.describe()
+        );
+        if solver.kind() == SolverKind::GpuFlip {
+            solver.install(SolverKind::GpuFlip, Box::new(GpuFlip::new(compute.clone())));
+        }
+        self.compute = Some(Ok(compute));
+    }
+
+    /// The device the GPU's solver runs on, once opened.
+    pub fn device(&self) -> Option<&wgpu::Device> {
+        match &self.compute {
+            Some(Ok(c)) => Some(&c.device),
+            _ => None,
         }
     }
 
