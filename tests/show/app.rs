@@ -383,7 +383,7 @@ fn the_gpu_solver_simulates_on_the_device_that_draws() {
         if f % 60 == 59 {
             // Drawn on the same device between the solver's frames.
             show.set_pictures(&gpu, &mut pipeline);
-            let view = show.config().view.clone();
+            let view = show.config().view;
             target
                 .render(&gpu, &mut pipeline, tank, &view, show.instances())
                 .expect("a frame drawn");
