@@ -201,7 +201,7 @@ impl Drawing {
     /// An offscreen target of `size` pixels; `None` (said once) without an
     /// adapter, unless one is required.
     fn open(size: (u32, u32)) -> Result<Option<Self>, Error> {
-        match Gpu::headless() {
+        match Gpu::headless_with_limits(&crate::show::gpu_solver::solver_limits) {
             Ok(gpu) => Ok(Some(Self {
                 pipeline: Offscreen::pipeline(&gpu),
                 overlay: Offscreen::overlay(&gpu),
@@ -297,6 +297,10 @@ pub fn run(config: Config, sets: &[String], options: SoakOptions) -> Result<Soak
     let (mut venue, (listener, watch)) = venue::Venue::open(&config, sets, options.seed)?;
     let source = Box::new(capture::DemoSource::default());
     let mut show = Show::new(config, source, None, CaptureMode::Thread);
+    if let Some(d) = &drawing {
+        // Simulated where it is drawn, as in the window.
+        show.share_device(&d.gpu);
+    }
     let modes = [Mode::Water, Mode::Jelly, Mode::Mixed];
     let mut report = SoakReport {
         rss_start_mb: rss_mb(),
