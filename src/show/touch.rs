@@ -124,13 +124,12 @@ fn estimate_velocity(
     vel.par_chunks_mut(cols)
         .enumerate()
         .with_min_len(32)
-        .for_each_init(Samples::default, |earlier_row, (j, out)| {
+        .for_each_init(Samples::default, |e, (j, out)| {
             let (here, below, above) = (
                 line(j),
                 line(j.saturating_sub(1)),
                 line((j + 1).min(rows - 1)),
             );
-            let e = earlier_row;
             earlier.row(origin, cell, cols, j, e);
             // The field's gradient: central differences, one-sided at the
             // grid's sides, which are taken apart so the loop between them

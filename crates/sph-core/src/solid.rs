@@ -466,16 +466,16 @@ mod tests {
     fn distances_are_exact_on_random_masks_and_thin_grids() {
         // Noise, blobs and edges of every kind: runs that touch the grid's
         // sides, single-cell runs, rows and columns of one kind.
-        let mut seed = 0x9e37_79b9_u32;
-        let mut next = move || {
-            seed ^= seed << 13;
-            seed ^= seed >> 17;
-            seed ^= seed << 5;
-            seed
-        };
-        for (cols, rows, fill) in [(19, 13, 2), (13, 19, 5), (1, 9, 3), (9, 1, 3), (16, 16, 8)] {
+        let mut next = crate::testing::uniform(0x9e37_79b9);
+        for (cols, rows, fill) in [
+            (19, 13, 0.2),
+            (13, 19, 0.5),
+            (1, 9, 0.3),
+            (9, 1, 0.3),
+            (16, 16, 0.8),
+        ] {
             for _ in 0..4 {
-                let mask: Vec<bool> = (0..cols * rows).map(|_| next() % 10 < fill).collect();
+                let mask: Vec<bool> = (0..cols * rows).map(|_| next() < fill).collect();
                 let mut solid = KinematicSolid::default();
                 solid.set_mask(Vec2::ZERO, 1.0, cols, rows, &mask);
                 let want = brute(&mask, cols, rows, 1.0);
