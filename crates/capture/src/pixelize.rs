@@ -212,61 +212,68 @@ pub fn pixelize(
         .collect();
     // The spans only grow, so the cropped pixels lie in [first.0, last.1).
     let (lo, hi) = (spans[0].0, spans[spans.len() - 1].1);
+    // Each cell channel's place in a row's running sums (below), and its
+    // pixel columns times 255: one entry per value of a row of cells.
+    let channels: Vec<Channel> = spans
+        .iter()
+        .flat_map(|&(xa, xb)| {
+            (0..3).map(move |k| Channel {
+                start: (xa - lo) * 3 + k,
+                end: (xb - lo) * 3 + k,
+                width: (xb - xa) as f32 * 255.0,
+            })
+        })
+        .collect();
     let stride = frame.width as usize * 3;
-    out.par_chunks_mut(cols as usize).enumerate().for_each_init(
-        CellRow::default,
-        |row: &mut CellRow, (r, line)| {
-            let sums = &mut row.sums;
+    out.par_chunks_mut(cols as usize)
+        .enumerate()
+        .with_min_len(8)
+        .for_each_init(Vec::new, |sums: &mut Vec<u32>, (r, line)| {
             let ya = y0 + r as u64 * ch / rows as u64;
             let yb = (y0 + (r as u64 + 1) * ch / rows as u64).max(ya + 1).min(fh);
             // Each channel of each cropped pixel column summed over the
-            // cell row's pixel rows: one pass over the pixels in memory
-            // order; integer sums, so the order does not change them.
+            // cell row's pixel rows, after a pixel of zeros: one pass over
+            // the pixels in memory order; integer sums, so the order does
+            // not change them.
             sums.clear();
-            sums.resize((hi - lo) * 3, 0);
+            sums.resize((hi - lo + 1) * 3, 0);
             for y in ya as usize..yb as usize {
                 let pixels = &frame.rgb[y * stride + lo * 3..y * stride + hi * 3];
-                for (sum, &v) in sums.iter_mut().zip(pixels) {
+                for (sum, &v) in sums[3..].iter_mut().zip(pixels) {
                     *sum += u32::from(v);
                 }
             }
-            // Each cell's three sums and its pixel count (times 255),
-            // then every channel divided in one flat loop (it vectorises;
-            // the arithmetic is the cell-by-cell one).
-            row.totals.clear();
-            row.counts.clear();
-            for &(xa, xb) in &spans {
-                let mut sum = [0u32; 3];
-                for p in sums[(xa - lo) * 3..(xb - lo) * 3].chunks_exact(3) {
-                    sum[0] += p[0];
-                    sum[1] += p[1];
-                    sum[2] += p[2];
+            // Running sums along the row: a cell's channel is then the
+            // difference of two of them, whatever the cell's width. The
+            // difference is exact even where a running sum wraps.
+            let mut run = [0u32; 3];
+            for pixel in sums.chunks_exact_mut(3) {
+                for (r, s) in run.iter_mut().zip(pixel) {
+                    *r = r.wrapping_add(*s);
+                    *s = *r;
                 }
-                let n = ((yb - ya) as usize * (xb - xa)) as f32 * 255.0;
-                row.totals.extend(sum.map(|v| v as f32));
-                row.counts.extend([n; 3]);
             }
-            let channels = line.as_flattened_mut().iter_mut();
-            for ((c, &total), &n) in channels.zip(&row.totals).zip(&row.counts) {
-                *c = total / n;
+            // Each channel's sum over its pixel count times 255, in one
+            // flat loop. The count is exact in f32 (below 2^24 / 255 pixels
+            // a cell), so the division is the cell-by-cell one.
+            let n = (yb - ya) as f32;
+            let sums = &sums[..];
+            for (c, ch) in line.as_flattened_mut().iter_mut().zip(&channels) {
+                *c = sums[ch.end].wrapping_sub(sums[ch.start]) as f32 / (n * ch.width);
             }
             if mirror {
                 line.reverse();
             }
-        },
-    );
+        });
     Ok(())
 }
 
-/// Scratch of one row of cells in [`pixelize`].
-#[derive(Default)]
-struct CellRow {
-    /// Each cropped pixel column's channels summed over the row's pixels.
-    sums: Vec<u32>,
-    /// Each cell's channel sums.
-    totals: Vec<f32>,
-    /// Each cell's pixel count times 255, once a channel.
-    counts: Vec<f32>,
+/// Where one channel of one cell of [`pixelize`]'s rows lies in a row's
+/// running sums, and its pixel columns times 255.
+struct Channel {
+    start: usize,
+    end: usize,
+    width: f32,
 }
 
 /// Stateful segmentation: background model, noise removal, presence and change.

@@ -332,87 +332,80 @@ fn rows_transform(grid: &mut [f32], mask: &[bool], cols: usize, cell: f32, phi: 
         });
 }
 
-/// Scratch of a 1-D transform.
+/// The lower envelope of a run's parabolas, in the run's own coordinates
+/// (its first parabola at 0): the 1-D transform's scratch.
 #[derive(Default)]
 struct Line {
-    input: Vec<f32>,
-    out: Vec<f32>,
-    hull: Vec<usize>,
-    bounds: Vec<f32>,
+    hull: Vec<Parabola>,
+}
+
+/// A parabola of a 1-D transform: rooted at `at`, `height` above the axis,
+/// the lowest of the envelope from `from` on.
+#[derive(Clone, Copy)]
+struct Parabola {
+    at: f32,
+    height: f32,
+    from: f32,
 }
 
 impl Line {
-    /// The transform of the run `values[a..b]`, between the cells of the
-    /// other kind at `a - 1` and `b` where the row has them.
+    /// The transform of the run `values[a..b]` in place, between the cells
+    /// of the other kind at `a - 1` and `b` where the row has them.
     fn transform_run(&mut self, values: &mut [f32], a: usize, b: usize) {
-        let lo = a.saturating_sub(1);
-        let hi = (b + 1).min(values.len());
-        self.input.clear();
-        self.input.extend_from_slice(&values[lo..hi]);
-        if lo < a {
-            self.input[0] = 0.0;
+        // The run's first cell lies at 1 where a cell of the other kind
+        // precedes it, at 0 where the row starts with it.
+        let first = if a > 0 { 1.0 } else { 0.0 };
+        let after = b < values.len();
+        let run = &mut values[a..b];
+        self.hull.clear();
+        if a > 0 {
+            self.push(0.0, 0.0);
         }
-        if hi > b {
-            *self.input.last_mut().expect("the cell past the run") = 0.0;
-        }
-        squared_distance_1d(&self.input, &mut self.out, &mut self.hull, &mut self.bounds);
-        values[a..b].copy_from_slice(&self.out[a - lo..b - lo]);
-    }
-}
-
-/// The 1-D transform: the lower envelope of the parabolas (q, f[q]).
-fn squared_distance_1d(
-    f: &[f32],
-    out: &mut Vec<f32>,
-    hull: &mut Vec<usize>,
-    bounds: &mut Vec<f32>,
-) {
-    let n = f.len();
-    out.clear();
-    out.resize(n, FAR);
-    hull.clear();
-    bounds.clear();
-    for q in 0..n {
-        if f[q] >= FAR {
-            continue;
-        }
-        let mut placed = false;
-        while let Some(&v) = hull.last() {
-            let s = intersection(f, v, q);
-            if s <= *bounds.last().expect("one bound per hull parabola") {
-                hull.pop();
-                bounds.pop();
-            } else {
-                hull.push(q);
-                bounds.push(s);
-                placed = true;
-                break;
+        for (i, &v) in run.iter().enumerate() {
+            if v < FAR {
+                self.push(first + i as f32, v);
             }
         }
-        if !placed {
-            hull.push(q);
-            bounds.push(f32::NEG_INFINITY);
+        if after {
+            self.push(first + run.len() as f32, 0.0);
+        }
+        if self.hull.is_empty() {
+            // No cell of the other kind in the row or its columns: the run
+            // stays as far as its column distances say.
+            return;
+        }
+        // The envelope holds its parabolas' heights, so the run is
+        // overwritten as it is read.
+        let mut k = 0;
+        for (i, out) in run.iter_mut().enumerate() {
+            let x = first + i as f32;
+            while k + 1 < self.hull.len() && self.hull[k + 1].from < x {
+                k += 1;
+            }
+            let p = self.hull[k];
+            let d = x - p.at;
+            *out = (d * d + p.height).min(FAR);
         }
     }
-    if hull.is_empty() {
-        return;
-    }
-    let mut k = 0;
-    for (q, o) in out.iter_mut().enumerate() {
-        let x = q as f32;
-        while k + 1 < hull.len() && bounds[k + 1] < x {
-            k += 1;
-        }
-        let v = hull[k];
-        let d = x - v as f32;
-        *o = (d * d + f[v]).min(FAR);
-    }
-}
 
-/// Where the parabolas rooted at `p` and `q` (p < q) cross.
-fn intersection(f: &[f32], p: usize, q: usize) -> f32 {
-    let (pf, qf) = (p as f32, q as f32);
-    ((f[q] + qf * qf) - (f[p] + pf * pf)) / (2.0 * (qf - pf))
+    /// Adds the parabola at `at` (past every other) to the envelope,
+    /// dropping those it hides.
+    fn push(&mut self, at: f32, height: f32) {
+        while let Some(last) = self.hull.last() {
+            let from =
+                ((height + at * at) - (last.height + last.at * last.at)) / (2.0 * (at - last.at));
+            if from > last.from {
+                self.hull.push(Parabola { at, height, from });
+                return;
+            }
+            self.hull.pop();
+        }
+        self.hull.push(Parabola {
+            at,
+            height,
+            from: f32::NEG_INFINITY,
+        });
+    }
 }
 
 #[cfg(test)]
