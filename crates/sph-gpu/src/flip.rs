@@ -1,6 +1,7 @@
 //! [`GpuFlip`]: the frame of sph-core's FLIP, each pass a compute kernel.
 //!
-//! A frame uploads the particles, runs its substeps on the device (the
+//! A frame writes the particles (only where they differ from what the
+//! device holds: [`crate::mirror`]), runs its substeps on the device (the
 //! transfer to the grid, gravity and walls, the moving solid's pockets, the
 //! pressure solve, the drift solve and separation in the last substep, the
 //! transfer back with depth damping), and reads back the particles' state,
@@ -20,6 +21,7 @@ use std::time::Instant;
 
 use crate::device::{Compute, GpuError};
 use crate::kernels::{Program, groups, shared_struct};
+use crate::mirror::Mirror;
 
 shared_struct! {
     /// The frame's constants, as `common.wgsl`'s `Sim`.
@@ -716,6 +718,20 @@ impl Bus {
         queue.write_buffer(buffer, 0, data);
     }
 
+    /// Makes `buffer`'s start hold `data`, writing only what differs from
+    /// what `held` says it holds; counted.
+    fn write_changes(
+        &self,
+        queue: &wgpu::Queue,
+        (buffer, held): (&wgpu::Buffer, &mut Mirror),
+        data: &[u8],
+    ) {
+        held.write(data, |at, bytes| {
+            self.bytes.set(self.bytes.get() + bytes.len() as u64);
+            queue.write_buffer(buffer, at, bytes);
+        });
+    }
+
     /// A wait for `bytes` read back.
     fn waited(&self, bytes: u64) {
         self.bytes.set(self.bytes.get() + bytes);
@@ -750,6 +766,24 @@ struct Device {
     last_iterations: [Option<u32>; 2],
     /// Each particle's density over rest, uploaded a frame.
     ratio: Vec<f32>,
+    /// What the device holds of the buffers written each frame.
+    held: Held,
+}
+
+/// What the device holds of the buffers the CPU writes each frame, so that
+/// a frame writes only what changed: the particles as they were read back
+/// (a settled tank's go back as they came), their density ratios, the
+/// solid's faces and field (the same until the camera's next frame).
+#[derive(Debug, Default)]
+struct Held {
+    pos: Mirror,
+    vel: Mirror,
+    ratio: Mirror,
+    solid_cells: Mirror,
+    solid_u: Mirror,
+    solid_v: Mirror,
+    phi: Mirror,
+    field_vel: Mirror,
 }
 
 /// FLIP on the GPU: sph-core's FLIP frame in compute shaders. On a device
@@ -780,6 +814,7 @@ impl GpuFlip {
                 grid_speed: None,
                 last_iterations: [None; 2],
                 ratio: Vec::new(),
+                held: Held::default(),
             }),
             cpu: Flip::default(),
             lost,
@@ -917,13 +952,17 @@ impl Device {
         self.compute.queue.submit([encoder.finish()]);
         let mut stats = [0u32; 4];
         let mut solves = [SolveState::default(); 2];
+        let held = &mut self.held;
         read_back(
             (&self.compute, &self.bus),
             &buffers.readback,
             3 * bytes + READBACK_TAIL,
             |data| {
                 let (pos, vel, density, pressure) = particles.state_mut();
-                let floats: &[f32] = bytemuck::cast_slice(&data[..3 * bytes as usize]);
+                let b = bytes as usize;
+                held.pos.hold(&data[..b]);
+                held.vel.hold(&data[b..2 * b]);
+                let floats: &[f32] = bytemuck::cast_slice(&data[..3 * b]);
                 let (p, rest) = floats.split_at(2 * n);
                 let (v, d) = rest.split_at(2 * n);
                 for (k, x) in pos.iter_mut().enumerate() {
@@ -972,6 +1011,7 @@ impl Device {
             let buffers = Buffers::new(device, capacity, nx, ny);
             let binds = Binds::new(device, &self.programs, &buffers);
             self.buffers = Some((buffers, binds));
+            self.held = Held::default();
             self.coupled = None;
             self.solid = None;
             self.jelly = None;
@@ -1092,8 +1132,11 @@ impl Device {
             };
             bus.write(queue, constants, bytemuck::bytes_of(&c));
         }
-        bus.write(queue, &buffers.pos, bytemuck::cast_slice(particles.pos()));
-        bus.write(queue, &buffers.vel, bytemuck::cast_slice(particles.vel()));
+        let held = &mut self.held;
+        let pos = bytemuck::cast_slice(particles.pos());
+        bus.write_changes(queue, (&buffers.pos, &mut held.pos), pos);
+        let vel = bytemuck::cast_slice(particles.vel());
+        bus.write_changes(queue, (&buffers.vel, &mut held.vel), vel);
         let ratio = &mut self.ratio;
         ratio.clear();
         ratio.extend(
@@ -1102,19 +1145,20 @@ impl Device {
                 .iter()
                 .map(|&m| params.material(m).density_ratio),
         );
-        bus.write(queue, &buffers.ratio, bytemuck::cast_slice(ratio));
+        let ratio = bytemuck::cast_slice(ratio);
+        bus.write_changes(queue, (&buffers.ratio, &mut held.ratio), ratio);
         if let Some(solid) = solid {
             self.upload_field(Some(solid));
             let (buffers, _) = self.buffers.as_ref().expect("fitted");
             let (queue, bus) = (&self.compute.queue, &self.bus);
             let faces = SolidFaces::new(solid, nx, ny, dx);
-            bus.write(
-                queue,
-                &buffers.solid_cells,
-                bytemuck::cast_slice(&faces.cells),
-            );
-            bus.write(queue, &buffers.solid_u, bytemuck::cast_slice(&faces.u));
-            bus.write(queue, &buffers.solid_v, bytemuck::cast_slice(&faces.v));
+            let held = &mut self.held;
+            let cells = (&buffers.solid_cells, &mut held.solid_cells);
+            bus.write_changes(queue, cells, bytemuck::cast_slice(&faces.cells));
+            let u = (&buffers.solid_u, &mut held.solid_u);
+            bus.write_changes(queue, u, bytemuck::cast_slice(&faces.u));
+            let v = (&buffers.solid_v, &mut held.solid_v);
+            bus.write_changes(queue, v, bytemuck::cast_slice(&faces.v));
         }
     }
 
@@ -1305,6 +1349,8 @@ impl Device {
                 buffers,
                 cells.next_power_of_two(),
             ));
+            self.held.phi.forget();
+            self.held.field_vel.forget();
         }
         let field = self.solid.as_ref().expect("made");
         let grid = SolidGrid {
@@ -1317,8 +1363,11 @@ impl Device {
         };
         let (queue, bus) = (&self.compute.queue, &self.bus);
         bus.write(queue, &field.grid, bytemuck::bytes_of(&grid));
-        bus.write(queue, &field.phi, bytemuck::cast_slice(solid.distances()));
-        bus.write(queue, &field.vel, bytemuck::cast_slice(solid.velocities()));
+        let held = &mut self.held;
+        let phi = bytemuck::cast_slice(solid.distances());
+        bus.write_changes(queue, (&field.phi, &mut held.phi), phi);
+        let vel = bytemuck::cast_slice(solid.velocities());
+        bus.write_changes(queue, (&field.vel, &mut held.field_vel), vel);
     }
 
     /// The coupling's lattice on the device where it describes one

@@ -24,6 +24,7 @@
 mod device;
 mod flip;
 mod kernels;
+mod mirror;
 
 pub use device::{Compute, GpuError, check_limits, hardware};
 pub use flip::GpuFlip;

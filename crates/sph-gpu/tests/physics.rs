@@ -231,13 +231,19 @@ fn the_two_flips_agree_on_a_damped_dam_break() {
     let mut cpu = Solver::new(SolverKind::Flip);
     run(&mut gpu, &mut p, &params, 24);
     ran_as("gpu-flip", &gpu);
-    // What crossed the bus: at least the particles up and back each frame
-    // (positions, velocities, density ratio up; positions, velocities,
-    // density and pressure back: 44 bytes a particle), and one wait for
-    // them, none for the solves; the CPU's FLIP moves nothing across.
+    // What crossed the bus: the particles back each frame (positions,
+    // velocities, density and pressure: 24 bytes a particle) in one wait,
+    // none for the solves; up, the particles once (positions, velocities,
+    // density ratios: 20 bytes a particle), then only what the CPU changed
+    // since it read them back (the dam break's CPU changes next to none:
+    // fewer than a tenth of them a frame is the bound, every one of them a
+    // frame would be the old traffic); the CPU's FLIP moves nothing across.
     let (bytes, waits) = (gpu.counters.bus_bytes, gpu.counters.device_waits);
     eprintln!("gpu-flip: {bytes} bytes across the bus in {waits} waits over 24 frames");
-    assert!(bytes >= 24 * 44 * p.len() as u64, "{bytes} bytes");
+    let n = p.len() as u64;
+    let (back, first) = (24 * 24 * n, 20 * n);
+    assert!(bytes >= back + first, "{bytes} bytes");
+    assert!(bytes < back + first + 24 * 20 * n / 10, "{bytes} bytes");
     assert_eq!(waits, 24, "one wait a frame");
     for _ in 0..24 {
         cpu.step_frame(&mut q, &params, FRAME);
