@@ -90,6 +90,9 @@ impl Show {
         let file_capture = config.capture;
         let mut tank = Tank::new(&config.sph, config.springs, cap + HEADROOM);
         tank.set_threads(config.show.threads);
+        // Nothing in the show reads a particle's density or pressure: the
+        // GPU's solver leaves them on the device.
+        tank.keep_density_and_pressure(false);
         Self {
             capture: CaptureLink::new(mode, source, fallback, config.capture, timeout),
             tank,

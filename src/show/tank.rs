@@ -131,6 +131,13 @@ impl Tank {
         self.generation
     }
 
+    /// Whether each particle's density and pressure are kept current after
+    /// a frame (on unless told otherwise: a dump reads them; the GPU's
+    /// solver then reads them back a frame, 8 bytes a particle).
+    pub fn keep_density_and_pressure(&mut self, keep: bool) {
+        self.solver.keep_density_and_pressure(keep);
+    }
+
     /// The solver's stage timers and guard counts.
     pub fn counters(&self) -> &Counters {
         &self.solver.counters
@@ -264,9 +271,11 @@ impl Tank {
         let threads = self.threads;
         let gpu = std::mem::take(&mut self.gpu);
         let generation = self.generation + 1;
+        let keep = self.solver.keeps_density_and_pressure();
         *self = Self::with_gpu(sph, springs, capacity, gpu);
         self.generation = generation;
         self.solver.counters = counters;
+        self.solver.keep_density_and_pressure(keep);
         if let Some(threads) = threads {
             self.set_threads(threads);
         }

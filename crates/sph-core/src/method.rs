@@ -244,6 +244,15 @@ pub trait Method: Debug + Send {
     fn reordered(&mut self, remap: &[u32]) {
         let _ = remap;
     }
+
+    /// Whether each particle's density and pressure must be the last
+    /// substep's after a frame (a dump reads them; the show does not). On
+    /// until told otherwise. A method that pays to bring them to the CPU
+    /// (the GPU's readback) leaves them as they were while this is off;
+    /// the CPU's methods compute them anyway.
+    fn keep_density_and_pressure(&mut self, keep: bool) {
+        let _ = keep;
+    }
 }
 
 /// One tunable a method offers the tuning panel, which draws it as a slider

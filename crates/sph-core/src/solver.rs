@@ -100,6 +100,9 @@ pub struct Solver {
     pool: Option<std::sync::Arc<rayon::ThreadPool>>,
     /// Stage timers and guard counts of every frame stepped.
     pub counters: Counters,
+    /// Whether the particles' density and pressure are kept current
+    /// ([`Method::keep_density_and_pressure`]), for every method it runs.
+    keep_density_and_pressure: bool,
 }
 
 impl Default for Solver {
@@ -119,6 +122,7 @@ impl Solver {
             method,
             pool: None,
             counters: Counters::default(),
+            keep_density_and_pressure: true,
         }
     }
 
@@ -128,6 +132,21 @@ impl Solver {
     pub fn install(&mut self, kind: SolverKind, method: Box<dyn Method>) {
         self.kind = kind;
         self.method = method;
+        self.method
+            .keep_density_and_pressure(self.keep_density_and_pressure);
+    }
+
+    /// Whether each particle's density and pressure must be the last
+    /// substep's after a frame, for this method and every later one (on
+    /// until told otherwise; see [`Method::keep_density_and_pressure`]).
+    pub fn keep_density_and_pressure(&mut self, keep: bool) {
+        self.keep_density_and_pressure = keep;
+        self.method.keep_density_and_pressure(keep);
+    }
+
+    /// Whether the particles' density and pressure are kept current.
+    pub fn keeps_density_and_pressure(&self) -> bool {
+        self.keep_density_and_pressure
     }
 
     /// The kind `params` asks for where the running method does not meet it
@@ -193,6 +212,8 @@ impl Solver {
         {
             self.kind = kind;
             self.method = method;
+            self.method
+                .keep_density_and_pressure(self.keep_density_and_pressure);
         }
         let solid = frame.solid.filter(|s| !s.is_empty());
         let frame = Frame { solid, ..frame };

@@ -768,6 +768,8 @@ struct Device {
     ratio: Vec<f32>,
     /// What the device holds of the buffers written each frame.
     held: Held,
+    /// Whether the particles' density and pressure come back each frame.
+    keep_density_and_pressure: bool,
 }
 
 /// What the device holds of the buffers the CPU writes each frame, so that
@@ -815,6 +817,7 @@ impl GpuFlip {
                 last_iterations: [None; 2],
                 ratio: Vec::new(),
                 held: Held::default(),
+                keep_density_and_pressure: true,
             }),
             cpu: Flip::default(),
             lost,
@@ -847,6 +850,12 @@ impl Method for GpuFlip {
             }
         }
         self.cpu.step_frame(frame, counters)
+    }
+
+    fn keep_density_and_pressure(&mut self, keep: bool) {
+        if let Some(device) = &mut self.device {
+            device.keep_density_and_pressure = keep;
+        }
     }
 }
 
@@ -939,14 +948,20 @@ impl Device {
             }
         }
         let (buffers, _) = self.buffers.as_ref().expect("fitted");
+        // The readback: positions, velocities, (density and pressure,)
+        // then the counters and the solves' states.
         let bytes = 8 * n as u64;
+        let fields = self.keep_density_and_pressure;
+        let tail = if fields { 3 * bytes } else { 2 * bytes };
         encoder.copy_buffer_to_buffer(&buffers.pos, 0, &buffers.readback, 0, bytes);
         encoder.copy_buffer_to_buffer(&buffers.vel, 0, &buffers.readback, bytes, bytes);
-        encoder.copy_buffer_to_buffer(&buffers.dens, 0, &buffers.readback, 2 * bytes, bytes);
-        encoder.copy_buffer_to_buffer(&buffers.stats, 0, &buffers.readback, 3 * bytes, STATS);
+        if fields {
+            encoder.copy_buffer_to_buffer(&buffers.dens, 0, &buffers.readback, 2 * bytes, bytes);
+        }
+        encoder.copy_buffer_to_buffer(&buffers.stats, 0, &buffers.readback, tail, STATS);
         let state = std::mem::size_of::<SolveState>() as u64;
         for (k, (_, solve)) in buffers.solves.iter().enumerate() {
-            let at = 3 * bytes + STATS + k as u64 * state;
+            let at = tail + STATS + k as u64 * state;
             encoder.copy_buffer_to_buffer(solve, 0, &buffers.readback, at, state);
         }
         self.compute.queue.submit([encoder.finish()]);
@@ -956,13 +971,13 @@ impl Device {
         read_back(
             (&self.compute, &self.bus),
             &buffers.readback,
-            3 * bytes + READBACK_TAIL,
+            tail + READBACK_TAIL,
             |data| {
                 let (pos, vel, density, pressure) = particles.state_mut();
                 let b = bytes as usize;
                 held.pos.hold(&data[..b]);
                 held.vel.hold(&data[b..2 * b]);
-                let floats: &[f32] = bytemuck::cast_slice(&data[..3 * b]);
+                let floats: &[f32] = bytemuck::cast_slice(&data[..tail as usize]);
                 let (p, rest) = floats.split_at(2 * n);
                 let (v, d) = rest.split_at(2 * n);
                 for (k, x) in pos.iter_mut().enumerate() {
@@ -971,10 +986,13 @@ impl Device {
                 for (k, x) in vel.iter_mut().enumerate() {
                     *x = Vec2::new(v[2 * k], v[2 * k + 1]);
                 }
-                for (k, (rho, pr)) in density.iter_mut().zip(pressure.iter_mut()).enumerate() {
-                    (*rho, *pr) = (d[2 * k], d[2 * k + 1]);
+                if fields {
+                    let both = density.iter_mut().zip(pressure.iter_mut());
+                    for (k, (rho, pr)) in both.enumerate() {
+                        (*rho, *pr) = (d[2 * k], d[2 * k + 1]);
+                    }
                 }
-                let tail = &data[3 * bytes as usize..];
+                let tail = &data[tail as usize..];
                 stats.copy_from_slice(bytemuck::cast_slice(&tail[..STATS as usize]));
                 for (k, solve) in solves.iter_mut().enumerate() {
                     let at = STATS as usize + k * state as usize;

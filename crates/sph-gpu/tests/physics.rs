@@ -732,6 +732,39 @@ fn two_runs_give_the_same_bits() {
     rutsubo_no_gpu,
     ignore = "needs a graphics driver (Debian: mesa-vulkan-drivers, libvulkan1)"
 )]
+fn leaving_density_and_pressure_on_the_device_changes_nothing_else() {
+    // A dam break's first frames, reading every particle's density and
+    // pressure back or not: the same motion bit for bit, 8 bytes a particle
+    // a frame fewer across the bus, and the densities left as they were.
+    let frames = 6;
+    let runs: Vec<(Particles, u64)> = [true, false]
+        .into_iter()
+        .map(|keep| {
+            let mut params = Params::default();
+            let mut p = scenario::dam_break_with(&mut params, 3000);
+            let mut gpu = gpu_solver();
+            gpu.keep_density_and_pressure(keep);
+            run(&mut gpu, &mut p, &params, frames);
+            ran_as("gpu-flip", &gpu);
+            (p, gpu.counters.bus_bytes)
+        })
+        .collect();
+    let [(kept, kept_bytes), (left, left_bytes)] = &runs[..] else {
+        unreachable!("two runs")
+    };
+    assert_eq!(fingerprint(kept), fingerprint(left), "the same motion");
+    let n = kept.len() as u64;
+    assert_eq!(kept_bytes - left_bytes, 8 * n * frames as u64);
+    let start = scenario::dam_break_with(&mut Params::default(), 3000);
+    assert_eq!(left.density(), start.density(), "left as they were");
+    assert_ne!(kept.density(), start.density(), "read back");
+}
+
+#[test]
+#[cfg_attr(
+    rutsubo_no_gpu,
+    ignore = "needs a graphics driver (Debian: mesa-vulkan-drivers, libvulkan1)"
+)]
 fn a_lost_device_hands_the_frames_to_the_cpu_with_every_particle() {
     let compute = Compute::open().expect("an adapter");
     let device = compute.device.clone();
