@@ -232,6 +232,12 @@ impl<'a> Earlier<'a> {
             return Earlier::Other(before, far);
         }
         let shift = (o1 - o0) / cell1;
+        // A shift as large as the grid (the tank resized, the shadow's
+        // base moved) leaves nothing of the old grid near: sampled as
+        // another grid's, which also keeps the row's indices in range.
+        if !(shift.x.abs() < c1 as f32 && shift.y.abs() < r1 as f32) {
+            return Earlier::Other(before, far);
+        }
         let (fi, fj) = (shift.x.floor(), shift.y.floor());
         Earlier::Shifted {
             before,
@@ -434,6 +440,44 @@ mod tests {
             assert!(
                 solid.velocities().iter().any(|v| *v != Vec2::ZERO),
                 "{a:?} to {b:?}"
+            );
+        }
+    }
+
+    #[test]
+    fn a_shadow_moved_further_than_its_grid_between_two_frames_is_a_new_one() {
+        // Its base or the tank changed between two frames (a reload, the
+        // panel, OSC): the earlier shadow is nowhere near, so the new one
+        // moves as a shadow that has just appeared (at most the top speed,
+        // outward), as when the grid changes size.
+        let params = TouchParams {
+            smoothing: 0.0,
+            ..TouchParams::default()
+        };
+        let sph = Params::default();
+        let mut wide = Params::default();
+        wide.tank.width *= 40.0;
+        let far_up = TouchParams {
+            base: 60.0,
+            ..params
+        };
+        let far_down = TouchParams {
+            base: -60.0,
+            ..params
+        };
+        for (second, touch_params) in [(&wide, &params), (&sph, &far_up), (&sph, &far_down)] {
+            let mut touch = Touch::default();
+            touch.update(&block(64, 96, 40, 10), true, 0.0, &sph, &params);
+            touch.update(&block(64, 96, 41, 10), true, 0.03, second, touch_params);
+            let solid = touch.solid().expect("a shadow");
+            let top = touch_params.max_speed * touch_params.strength * 1.001;
+            assert!(
+                solid
+                    .velocities()
+                    .iter()
+                    .all(|v| v.is_finite() && v.length() <= top),
+                "{:?}",
+                solid.layout()
             );
         }
     }

@@ -28,6 +28,9 @@ pub enum GpuError {
     /// The device was lost (a driver reset) or reported an error.
     #[error("the compute device was lost or failed: {0}")]
     Lost(String),
+    /// A wait for the device outlasted the watchdog ([`crate::WATCHDOG`]).
+    #[error("the compute device did not answer in {0:?}: taken as hung")]
+    Hung(std::time::Duration),
 }
 
 /// Whether an adapter of this type is a hardware GPU: software rasterisers

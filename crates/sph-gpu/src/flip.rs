@@ -17,7 +17,7 @@ use glam::Vec2;
 use sph_core::passes::{self, CoupledState};
 use sph_core::solvers::flip::{self as cpu_flip, Flip};
 use sph_core::{Counters, Coupling, Frame, FrameReport, KinematicSolid, Method, Params, Particles};
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 use crate::device::{Compute, GpuError};
 use crate::kernels::{Program, groups, shared_struct};
@@ -770,6 +770,8 @@ struct Device {
     held: Held,
     /// Whether the particles' density and pressure come back each frame.
     keep_density_and_pressure: bool,
+    /// How long a readback waits before the device is taken as hung.
+    watchdog: Duration,
 }
 
 /// What the device holds of the buffers the CPU writes each frame, so that
@@ -818,9 +820,18 @@ impl GpuFlip {
                 ratio: Vec::new(),
                 held: Held::default(),
                 keep_density_and_pressure: true,
+                watchdog: WATCHDOG,
             }),
             cpu: Flip::default(),
             lost,
+        }
+    }
+
+    /// How long a readback waits for the device before the device is taken
+    /// as hung ([`WATCHDOG`] unless set).
+    pub fn set_watchdog(&mut self, watchdog: Duration) {
+        if let Some(device) = &mut self.device {
+            device.watchdog = watchdog;
         }
     }
 
@@ -859,10 +870,17 @@ impl Method for GpuFlip {
     }
 }
 
+/// How long a readback waits for the device before it takes the device as
+/// hung and the frames go on on the CPU: far longer than a frame of a device
+/// that works (a software adapter's 20,000-particle frame takes a third of a
+/// second), short enough that the show does not stand still for long.
+pub const WATCHDOG: Duration = Duration::from_secs(5);
+
 /// Blocks until `buffer`'s first `size` bytes can be read, then hands them
-/// to `read`.
+/// to `read`; a device that has not answered after `watchdog` is marked
+/// failed, as hung.
 fn read_back(
-    (compute, bus): (&Compute, &Bus),
+    (compute, bus, watchdog): (&Compute, &Bus, Duration),
     buffer: &wgpu::Buffer,
     size: u64,
     read: impl FnOnce(&[u8]),
@@ -877,10 +895,17 @@ fn read_back(
         compute.fail(e.clone());
         GpuError::Lost(e)
     };
-    compute
-        .device
-        .poll(wgpu::PollType::wait_indefinitely())
-        .map_err(|e| lost(e.to_string()))?;
+    let wait = wgpu::PollType::Wait {
+        submission_index: None,
+        timeout: Some(watchdog),
+    };
+    compute.device.poll(wait).map_err(|e| match e {
+        wgpu::PollError::Timeout => {
+            compute.fail(format!("no answer in {watchdog:?}"));
+            GpuError::Hung(watchdog)
+        }
+        e => lost(e.to_string()),
+    })?;
     rx.recv()
         .map_err(|e| lost(e.to_string()))?
         .map_err(|e| lost(e.to_string()))?;
@@ -969,7 +994,7 @@ impl Device {
         let mut solves = [SolveState::default(); 2];
         let held = &mut self.held;
         read_back(
-            (&self.compute, &self.bus),
+            (&self.compute, &self.bus, self.watchdog),
             &buffers.readback,
             tail + READBACK_TAIL,
             |data| {
@@ -1568,7 +1593,7 @@ impl Device {
         self.compute.queue.submit([encoder.finish()]);
         let sub = &mut c.sub;
         read_back(
-            (&self.compute, &self.bus),
+            (&self.compute, &self.bus, self.watchdog),
             &c.readback,
             16 * m as u64,
             |data| {

@@ -19,7 +19,8 @@
 //! Guarantees: the same inputs give the same bits on the same adapter and
 //! driver, run after run (the transfer to the grid sums in fixed-point
 //! integer atomics, every other sum is a tree in a fixed order); a lost or
-//! failing device hands the frame to the CPU FLIP, with every particle kept.
+//! failing device, or one that does not answer within [`WATCHDOG`], hands
+//! the frame to the CPU FLIP, with every particle kept.
 
 mod device;
 mod flip;
@@ -27,4 +28,4 @@ mod kernels;
 mod mirror;
 
 pub use device::{Compute, GpuError, check_limits, hardware};
-pub use flip::GpuFlip;
+pub use flip::{GpuFlip, WATCHDOG};

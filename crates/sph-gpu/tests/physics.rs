@@ -792,3 +792,40 @@ fn a_lost_device_hands_the_frames_to_the_cpu_with_every_particle() {
     assert!(p.pos().iter().all(|x| x.is_finite()) && p.vel().iter().all(|v| v.is_finite()));
     assert_eq!(counters.diverged, 0);
 }
+
+#[test]
+#[cfg_attr(
+    rutsubo_no_gpu,
+    ignore = "needs a graphics driver (Debian: mesa-vulkan-drivers, libvulkan1)"
+)]
+fn a_hung_device_hands_the_frames_to_the_cpu_with_every_particle() {
+    let compute = Compute::open().expect("an adapter");
+    let mut gpu = GpuFlip::new(compute);
+    let mut params = Params::default();
+    params.wall_friction = 1.0;
+    let mut p = scenario::dam_break_with(&mut params, 1500);
+    let n = p.len();
+    let mut counters = sph_core::Counters::default();
+    use sph_core::Method;
+    for _ in 0..5 {
+        gpu.step_frame(Frame::new(&mut p, &params, FRAME), &mut counters);
+    }
+    assert!(gpu.lost().is_none());
+    // A device that does not answer within the watchdog is taken as hung:
+    // with a watchdog of a millisecond, the frame in flight (tens of
+    // milliseconds on lavapipe) outlasts it.
+    let watchdog = std::time::Duration::from_millis(1);
+    gpu.set_watchdog(watchdog);
+    gpu.step_frame(Frame::new(&mut p, &params, FRAME), &mut counters);
+    let hung = gpu.lost().expect("the hang noticed");
+    eprintln!("{hung}");
+    assert!(matches!(hung, sph_gpu::GpuError::Hung(_)), "{hung}");
+    let before = fingerprint(&p);
+    for _ in 0..20 {
+        gpu.step_frame(Frame::new(&mut p, &params, FRAME), &mut counters);
+    }
+    assert_eq!(p.len(), n, "particles lost with the device");
+    assert_ne!(fingerprint(&p), before, "the CPU did not take over");
+    assert!(p.pos().iter().all(|x| x.is_finite()) && p.vel().iter().all(|v| v.is_finite()));
+    assert_eq!(counters.diverged, 0);
+}
