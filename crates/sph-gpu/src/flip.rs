@@ -298,6 +298,8 @@ struct Programs {
     coupled: Program,
     mg: Program,
     solid: Program,
+    /// The solid's cells and faces on the MAC grid (`faces.wgsl`).
+    faces: Program,
     jelly: Program,
 }
 
@@ -366,6 +368,10 @@ impl Programs {
             include_str!("../shaders/solid.wgsl"),
             include_str!("../shaders/jelly.wgsl")
         );
+        let faces = concat!(
+            include_str!("../shaders/solid.wgsl"),
+            include_str!("../shaders/faces.wgsl")
+        );
         Self {
             p2g: program("p2g", include_str!("../shaders/p2g.wgsl"), &["p2g"], &[]),
             grid: program(
@@ -395,6 +401,7 @@ impl Programs {
                 &[],
             ),
             solid: program("solid", solid, &["push"], &sweep),
+            faces: program("faces", faces, &["cells", "faces"], &sweep),
             jelly: program("jelly", jelly, JELLY_ENTRIES, &sweep),
             mg: program(
                 "mg",
@@ -777,15 +784,12 @@ struct Device {
 /// What the device holds of the buffers the CPU writes each frame, so that
 /// a frame writes only what changed: the particles as they were read back
 /// (a settled tank's go back as they came), their density ratios, the
-/// solid's faces and field (the same until the camera's next frame).
+/// solid's field (the same until the camera's next frame).
 #[derive(Debug, Default)]
 struct Held {
     pos: Mirror,
     vel: Mirror,
     ratio: Mirror,
-    solid_cells: Mirror,
-    solid_u: Mirror,
-    solid_v: Mirror,
     phi: Mirror,
     field_vel: Mirror,
 }
@@ -955,6 +959,9 @@ impl Device {
             .device
             .create_command_encoder(&Default::default());
         encoder.clear_buffer(&buffers.stats, 0, None);
+        if solid.is_some() {
+            self.encode_faces(&mut encoder);
+        }
         for k in 0..report.substeps {
             counters.count_substep(n);
             let last = k + 1 == report.substeps;
@@ -1122,7 +1129,7 @@ impl Device {
     }
 
     /// Writes the frame's constants, the particles, their density ratios
-    /// and the solid's faces.
+    /// and the solid's field.
     fn upload(
         &mut self,
         particles: &Particles,
@@ -1192,17 +1199,21 @@ impl Device {
         bus.write_changes(queue, (&buffers.ratio, &mut held.ratio), ratio);
         if let Some(solid) = solid {
             self.upload_field(Some(solid));
-            let (buffers, _) = self.buffers.as_ref().expect("fitted");
-            let (queue, bus) = (&self.compute.queue, &self.bus);
-            let faces = SolidFaces::new(solid, nx, ny, dx);
-            let held = &mut self.held;
-            let cells = (&buffers.solid_cells, &mut held.solid_cells);
-            bus.write_changes(queue, cells, bytemuck::cast_slice(&faces.cells));
-            let u = (&buffers.solid_u, &mut held.solid_u);
-            bus.write_changes(queue, u, bytemuck::cast_slice(&faces.u));
-            let v = (&buffers.solid_v, &mut held.solid_v);
-            bus.write_changes(queue, v, bytemuck::cast_slice(&faces.v));
         }
+    }
+
+    /// The solid's cells and faces on the MAC grid, from its field (once a
+    /// frame, before the substeps: the field is the frame's).
+    fn encode_faces(&self, encoder: &mut wgpu::CommandEncoder) {
+        let (b, _) = self.buffers.as_ref().expect("fitted");
+        let field = self.solid.as_ref().expect("uploaded");
+        let faces = (b.nx + 1) * b.ny + b.nx * (b.ny + 1);
+        let mut pass = encoder.begin_compute_pass(&Default::default());
+        pass.set_bind_group(0, &field.faces, &[]);
+        pass.set_pipeline(self.programs.faces.pipeline("cells"));
+        pass.dispatch_workgroups(groups(b.nx * b.ny), 1, 1);
+        pass.set_pipeline(self.programs.faces.pipeline("faces"));
+        pass.dispatch_workgroups(groups(faces), 1, 1);
     }
 
     /// One substep's passes up to the transfer back (and the drift solve
@@ -1388,7 +1399,7 @@ impl Device {
             }
             self.solid = Some(SolidField::new(
                 &self.compute.device,
-                &self.programs.solid,
+                (&self.programs.solid, &self.programs.faces),
                 buffers,
                 cells.next_power_of_two(),
             ));
@@ -1752,10 +1763,17 @@ struct SolidField {
     phi: wgpu::Buffer,
     vel: wgpu::Buffer,
     bind: wgpu::BindGroup,
+    /// The bind group of `faces.wgsl`: the field's and the MAC grid's.
+    faces: wgpu::BindGroup,
 }
 
 impl SolidField {
-    fn new(device: &wgpu::Device, program: &Program, b: &Buffers, cells: usize) -> Self {
+    fn new(
+        device: &wgpu::Device,
+        (program, faces): (&Program, &Program),
+        b: &Buffers,
+        cells: usize,
+    ) -> Self {
         let make = |label: &str, size: usize, usage: wgpu::BufferUsages| {
             device.create_buffer(&wgpu::BufferDescriptor {
                 label: Some(label),
@@ -1771,70 +1789,29 @@ impl SolidField {
         );
         let phi = make("solid field", 4 * cells, wgpu::BufferUsages::STORAGE);
         let vel = make("solid velocity", 8 * cells, wgpu::BufferUsages::STORAGE);
-        let bind = program.bind(
-            device,
-            &[
-                ("sim", &b.sim),
-                ("solid", &grid),
-                ("pos", &b.pos),
-                ("vel", &b.vel),
-                ("field", &phi),
-                ("field_vel", &vel),
-                ("stats", &b.stats),
-            ],
-        );
+        let field = [
+            ("sim", &b.sim),
+            ("solid", &grid),
+            ("pos", &b.pos),
+            ("vel", &b.vel),
+            ("field", &phi),
+            ("field_vel", &vel),
+            ("stats", &b.stats),
+        ];
+        let bind = program.bind(device, &field);
+        let on_grid = [
+            ("solid_cells", &b.solid_cells),
+            ("solid_u", &b.solid_u),
+            ("solid_v", &b.solid_v),
+        ];
+        let faces = faces.bind(device, &[&field[..], &on_grid[..]].concat());
         Self {
             cells,
             grid,
             phi,
             vel,
             bind,
-        }
-    }
-}
-
-/// A moving solid on the MAC grid: the cells whose centre lies inside it,
-/// and the faces next to them closed with its velocity (coefficient 0;
-/// `grid.wgsl`'s `pockets` gives the faces of water the solid shuts off
-/// from the air the weak tie [`cpu_flip::SOLID_LEAK`], as the CPU FLIP does).
-struct SolidFaces {
-    cells: Vec<u32>,
-    /// (coefficient, velocity) of each face; a negative coefficient: open.
-    u: Vec<[f32; 2]>,
-    v: Vec<[f32; 2]>,
-}
-
-impl SolidFaces {
-    fn new(solid: &KinematicSolid, nx: usize, ny: usize, dx: f32) -> Self {
-        let inside: Vec<bool> = (0..nx * ny)
-            .map(|c| {
-                let centre = Vec2::new((c % nx) as f32 + 0.5, (c / nx) as f32 + 0.5) * dx;
-                solid.distance(centre).is_some_and(|d| d < 0.0)
-            })
-            .collect();
-        let mut u = vec![[-1.0, 0.0]; (nx + 1) * ny];
-        for j in 0..ny {
-            for i in 1..nx {
-                if inside[j * nx + i - 1] || inside[j * nx + i] {
-                    let face = Vec2::new(i as f32, j as f32 + 0.5) * dx;
-                    u[j * (nx + 1) + i] = [0.0, solid.velocity(face).x];
-                }
-            }
-        }
-        let mut v = vec![[-1.0, 0.0]; nx * (ny + 1)];
-        for j in 1..=ny {
-            for i in 0..nx {
-                let above = j < ny && inside[j * nx + i];
-                if above || inside[(j - 1) * nx + i] {
-                    let face = Vec2::new(i as f32 + 0.5, j as f32) * dx;
-                    v[j * nx + i] = [0.0, solid.velocity(face).y];
-                }
-            }
-        }
-        Self {
-            cells: inside.into_iter().map(u32::from).collect(),
-            u,
-            v,
+            faces,
         }
     }
 }
@@ -1951,6 +1928,13 @@ mod tests {
                 concat!(
                     include_str!("../shaders/solid.wgsl"),
                     include_str!("../shaders/jelly.wgsl")
+                ),
+            ),
+            (
+                "faces",
+                concat!(
+                    include_str!("../shaders/solid.wgsl"),
+                    include_str!("../shaders/faces.wgsl")
                 ),
             ),
         ] {
