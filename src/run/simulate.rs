@@ -39,11 +39,15 @@ pub fn run(config: &Config, seconds: f32, dump_every: f32, out: &Path) -> Result
             log::info!("simulate: quit requested after {} frames", f - 1);
             break;
         }
+        // A dump reads every particle's density and pressure: only the
+        // frames that end in one bring them back from a device.
+        let dumped = f % every == 0 || f == frames;
+        solver.keep_density_and_pressure(dumped);
         let start = Instant::now();
         solver.step_frame(&mut particles, &params, dt);
         particles.apply_removals();
         stepping += start.elapsed();
-        if f % every == 0 || f == frames {
+        if dumped {
             let start = Instant::now();
             dump(&particles, &out.join(format!("dump_{dumps:04}.csv")))?;
             dumping += start.elapsed();
