@@ -19,7 +19,7 @@ mod ui;
 mod window;
 
 pub use gpu::{ErrorListener, Gpu, RenderError, Wanted};
-pub use offscreen::Offscreen;
+pub use offscreen::{Offscreen, READBACK_PATIENCE};
 pub use pictures::{PictureSlot, PictureVertex};
 pub use pipeline::{ParticleInstance, ParticlePipeline, ViewStyle};
 pub use style::{DrawStyle, Layers};

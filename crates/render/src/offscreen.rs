@@ -2,6 +2,13 @@
 
 use crate::pipeline::record_frame;
 use crate::{Gpu, ParticleInstance, ParticlePipeline, RenderError, TextOverlay, ViewStyle};
+use std::time::Duration;
+
+/// How long a readback waits for the device before it gives up: far
+/// longer than a frame of a device that works takes (lavapipe draws the
+/// largest in a fraction of a second), so that `render` and the soak end
+/// with an error naming the hang instead of standing still.
+pub const READBACK_PATIENCE: Duration = Duration::from_secs(10);
 
 /// Offscreen colour target of a fixed size.
 #[derive(Debug)]
@@ -11,6 +18,8 @@ pub struct Offscreen {
     readback: wgpu::Buffer,
     size: (u32, u32),
     padded_row: u32,
+    /// How long a readback waits ([`READBACK_PATIENCE`] unless set).
+    patience: Duration,
 }
 
 /// Format of offscreen targets: plain RGBA8, so colours pass through exactly.
@@ -83,6 +92,7 @@ impl Offscreen {
             readback,
             size: (width, height),
             padded_row,
+            patience: READBACK_PATIENCE,
         }
     }
 
@@ -99,6 +109,12 @@ impl Offscreen {
     /// An overlay for this target's format.
     pub fn overlay(gpu: &Gpu) -> TextOverlay {
         TextOverlay::new(&gpu.device, OFFSCREEN_FORMAT)
+    }
+
+    /// How long a readback waits for the device before it fails as hung.
+    /// A target whose readback failed so is not used again.
+    pub fn set_patience(&mut self, patience: Duration) {
+        self.patience = patience;
     }
 
     /// Draws and reads the image back.
@@ -158,9 +174,17 @@ impl Offscreen {
         slice.map_async(wgpu::MapMode::Read, move |r| {
             let _ = tx.send(r);
         });
-        gpu.device
-            .poll(wgpu::PollType::wait_indefinitely())
-            .map_err(|e| RenderError::Readback(e.to_string()))?;
+        let wait = wgpu::PollType::Wait {
+            submission_index: None,
+            timeout: Some(self.patience),
+        };
+        gpu.device.poll(wait).map_err(|e| match e {
+            wgpu::PollError::Timeout => RenderError::Readback(format!(
+                "the device did not answer in {:?}: taken as hung",
+                self.patience
+            )),
+            e => RenderError::Readback(e.to_string()),
+        })?;
         rx.recv()
             .map_err(|e| RenderError::Readback(e.to_string()))?
             .map_err(|e| RenderError::Readback(e.to_string()))?;

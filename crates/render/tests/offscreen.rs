@@ -640,3 +640,30 @@ fn the_overlay_draws_readable_text_on_a_translucent_box() {
     assert_eq!(px(&img, 30, 90), [0, 0, 255, 255]);
     assert_eq!(gpu.errors(), 0, "wgpu reported errors");
 }
+
+#[test]
+#[cfg_attr(
+    rutsubo_no_gpu,
+    ignore = "needs a graphics driver (Debian: mesa-vulkan-drivers, libvulkan1)"
+)]
+fn a_device_that_does_not_answer_fails_the_readback_instead_of_freezing() {
+    // A readback waits at most its patience: with a microsecond, a frame of
+    // 2,000 x 2,000 pixels and 200,000 particles (milliseconds on lavapipe)
+    // is still in flight, and the readback fails naming the hang.
+    let gpu = gpu();
+    let mut pipe = Offscreen::pipeline(&gpu);
+    let many: Vec<ParticleInstance> = (0..200_000)
+        .map(|i| ParticleInstance {
+            pos: [(i % 500) as f32 * 0.002, (i / 500) as f32 * 0.002],
+            radius: 0.01,
+            color: [0, 128, 255, 255],
+        })
+        .collect();
+    let mut target = Offscreen::new(&gpu, 2000, 2000);
+    target.set_patience(std::time::Duration::from_micros(1));
+    let err = target
+        .render(&gpu, &mut pipe, [1.0, 1.0], &STYLE, &many)
+        .expect_err("the frame outlasts a microsecond");
+    eprintln!("{err}");
+    assert!(err.to_string().contains("did not answer"), "{err}");
+}
