@@ -203,20 +203,18 @@ pub fn pixelize(
     // Every cell is written: the buffer is only sized.
     out.resize((cols * rows) as usize, [0.0; 3]);
     // Each cell's pixel columns [xa, xb), the same for every row of cells.
-    let spans: Vec<(usize, usize)> = (0..cols as u64)
-        .map(|c| {
-            let xa = x0 + c * cw / cols as u64;
-            let xb = (x0 + (c + 1) * cw / cols as u64).max(xa + 1).min(fw);
-            (xa as usize, xb as usize)
-        })
-        .collect();
+    let span = |c: u64| {
+        let xa = x0 + c * cw / cols as u64;
+        let xb = (x0 + (c + 1) * cw / cols as u64).max(xa + 1).min(fw);
+        (xa as usize, xb as usize)
+    };
     // The spans only grow, so the cropped pixels lie in [first.0, last.1).
-    let (lo, hi) = (spans[0].0, spans[spans.len() - 1].1);
+    let (lo, hi) = (span(0).0, span(cols as u64 - 1).1);
     // Each cell channel's place in a row's running sums (below), and its
     // pixel columns times 255: one entry per value of a row of cells.
-    let channels: Vec<Channel> = spans
-        .iter()
-        .flat_map(|&(xa, xb)| {
+    let channels: Vec<Channel> = (0..cols as u64)
+        .map(span)
+        .flat_map(|(xa, xb)| {
             (0..3).map(move |k| Channel {
                 start: (xa - lo) * 3 + k,
                 end: (xb - lo) * 3 + k,

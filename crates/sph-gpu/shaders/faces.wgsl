@@ -11,14 +11,8 @@
 
 // Whether a point lies inside the solid (the field negative there).
 fn inside_at(p: vec2<f32>) -> bool {
-    let l = locate(p);
-    if (!l.ok) {
-        return false;
-    }
-    let k = corners(l.i, l.j);
-    let tx = l.t.x;
-    let phi = lerp(lerp(field[k.x], field[k.y], tx), lerp(field[k.z], field[k.w], tx), l.t.y);
-    return phi < 0.0;
+    let s = surface(p);
+    return s.ok && s.phi < 0.0;
 }
 
 // One thread a cell of the MAC grid: inside where its centre is.

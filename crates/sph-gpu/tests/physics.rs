@@ -760,6 +760,53 @@ fn leaving_density_and_pressure_on_the_device_changes_nothing_else() {
     assert_ne!(kept.density(), start.density(), "read back");
 }
 
+/// A GPU FLIP running a dam break of 1,500 particles, for the tests of
+/// its hand-over to the CPU.
+struct Handover {
+    gpu: GpuFlip,
+    params: Params,
+    p: Particles,
+    counters: sph_core::Counters,
+}
+
+impl Handover {
+    /// `frames` frames run on `compute`'s device, which is still in use.
+    fn start(compute: Compute, frames: usize) -> Self {
+        let mut params = Params::default();
+        params.wall_friction = 1.0;
+        let p = scenario::dam_break_with(&mut params, 1500);
+        let mut run = Self {
+            gpu: GpuFlip::new(compute),
+            params,
+            p,
+            counters: sph_core::Counters::default(),
+        };
+        run.step(frames);
+        assert!(run.gpu.lost().is_none());
+        run
+    }
+
+    fn step(&mut self, frames: usize) {
+        use sph_core::Method;
+        for _ in 0..frames {
+            let frame = Frame::new(&mut self.p, &self.params, FRAME);
+            self.gpu.step_frame(frame, &mut self.counters);
+        }
+    }
+
+    /// `frames` more frames, after which every particle is there, moved
+    /// (by the CPU) and finite.
+    fn goes_on_on_the_cpu(&mut self, frames: usize) {
+        let (n, before) = (self.p.len(), fingerprint(&self.p));
+        self.step(frames);
+        let p = &self.p;
+        assert_eq!(p.len(), n, "particles lost with the device");
+        assert_ne!(fingerprint(p), before, "the CPU did not take over");
+        assert!(p.pos().iter().all(|x| x.is_finite()) && p.vel().iter().all(|v| v.is_finite()));
+        assert_eq!(self.counters.diverged, 0);
+    }
+}
+
 #[test]
 #[cfg_attr(
     rutsubo_no_gpu,
@@ -768,29 +815,12 @@ fn leaving_density_and_pressure_on_the_device_changes_nothing_else() {
 fn a_lost_device_hands_the_frames_to_the_cpu_with_every_particle() {
     let compute = Compute::open().expect("an adapter");
     let device = compute.device.clone();
-    let mut gpu = GpuFlip::new(compute);
-    let mut params = Params::default();
-    params.wall_friction = 1.0;
-    let mut p = scenario::dam_break_with(&mut params, 1500);
-    let n = p.len();
-    let mut counters = sph_core::Counters::default();
-    use sph_core::Method;
-    for _ in 0..10 {
-        gpu.step_frame(Frame::new(&mut p, &params, FRAME), &mut counters);
-    }
-    assert!(gpu.lost().is_none());
+    let mut run = Handover::start(compute, 10);
     // What a driver reset does to the device.
     device.destroy();
-    let before = fingerprint(&p);
-    for _ in 0..30 {
-        gpu.step_frame(Frame::new(&mut p, &params, FRAME), &mut counters);
-    }
-    let lost = gpu.lost().expect("the loss noticed");
+    run.goes_on_on_the_cpu(30);
+    let lost = run.gpu.lost().expect("the loss noticed");
     eprintln!("{lost}");
-    assert_eq!(p.len(), n, "particles lost with the device");
-    assert_ne!(fingerprint(&p), before, "the CPU did not take over");
-    assert!(p.pos().iter().all(|x| x.is_finite()) && p.vel().iter().all(|v| v.is_finite()));
-    assert_eq!(counters.diverged, 0);
 }
 
 #[test]
@@ -799,33 +829,14 @@ fn a_lost_device_hands_the_frames_to_the_cpu_with_every_particle() {
     ignore = "needs a graphics driver (Debian: mesa-vulkan-drivers, libvulkan1)"
 )]
 fn a_hung_device_hands_the_frames_to_the_cpu_with_every_particle() {
-    let compute = Compute::open().expect("an adapter");
-    let mut gpu = GpuFlip::new(compute);
-    let mut params = Params::default();
-    params.wall_friction = 1.0;
-    let mut p = scenario::dam_break_with(&mut params, 1500);
-    let n = p.len();
-    let mut counters = sph_core::Counters::default();
-    use sph_core::Method;
-    for _ in 0..5 {
-        gpu.step_frame(Frame::new(&mut p, &params, FRAME), &mut counters);
-    }
-    assert!(gpu.lost().is_none());
+    let mut run = Handover::start(Compute::open().expect("an adapter"), 5);
     // A device that does not answer within the watchdog is taken as hung:
     // with a watchdog of a millisecond, the frame in flight (tens of
     // milliseconds on lavapipe) outlasts it.
-    let watchdog = std::time::Duration::from_millis(1);
-    gpu.set_watchdog(watchdog);
-    gpu.step_frame(Frame::new(&mut p, &params, FRAME), &mut counters);
-    let hung = gpu.lost().expect("the hang noticed");
+    run.gpu.set_watchdog(std::time::Duration::from_millis(1));
+    run.step(1);
+    let hung = run.gpu.lost().expect("the hang noticed");
     eprintln!("{hung}");
     assert!(matches!(hung, sph_gpu::GpuError::Hung(_)), "{hung}");
-    let before = fingerprint(&p);
-    for _ in 0..20 {
-        gpu.step_frame(Frame::new(&mut p, &params, FRAME), &mut counters);
-    }
-    assert_eq!(p.len(), n, "particles lost with the device");
-    assert_ne!(fingerprint(&p), before, "the CPU did not take over");
-    assert!(p.pos().iter().all(|x| x.is_finite()) && p.vel().iter().all(|v| v.is_finite()));
-    assert_eq!(counters.diverged, 0);
+    run.goes_on_on_the_cpu(20);
 }
