@@ -45,7 +45,7 @@ pub fn run(config: &Config, seconds: f32, dump_every: f32, out: &Path) -> Result
         solver.keep_density_and_pressure(dumped);
         let start = Instant::now();
         solver.step_frame(&mut particles, &params, dt);
-        particles.apply_removals();
+        solver.apply_removals(&mut particles);
         stepping += start.elapsed();
         if dumped {
             let start = Instant::now();

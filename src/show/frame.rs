@@ -91,8 +91,11 @@ impl Show {
         let mut tank = Tank::new(&config.sph, config.springs, cap + HEADROOM);
         tank.set_threads(config.show.threads);
         // Nothing in the show reads a particle's density or pressure: the
-        // GPU's solver leaves them on the device.
+        // GPU's solver leaves them on the device. What the show reads of
+        // the particles (to draw them, tear links, melt colours) may be a
+        // frame old: the GPU's frame never waits for its own readback.
         tank.keep_density_and_pressure(false);
+        tank.read_back_a_frame_late(true);
         Self {
             capture: CaptureLink::new(mode, source, fallback, config.capture, timeout),
             tank,

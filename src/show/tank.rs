@@ -138,6 +138,22 @@ impl Tank {
         self.solver.keep_density_and_pressure(keep);
     }
 
+    /// Whether the particles a frame leaves may be those of the frame
+    /// before, the device's readback landing at the start of the next
+    /// frame so that no frame waits for it (off unless told; see
+    /// [`Solver::read_back_a_frame_late`]). The tank's own verbs are the
+    /// only changes made to the particles between frames, and each reports
+    /// its moves to the solver.
+    pub fn read_back_a_frame_late(&mut self, late: bool) {
+        self.solver.read_back_a_frame_late(late);
+    }
+
+    /// Brings the particles up to the last frame where part of it is still
+    /// on its way back from the device (a dump, a test).
+    pub fn settle(&mut self) {
+        self.solver.settle(&mut self.particles);
+    }
+
     /// The solver's stage timers and guard counts.
     pub fn counters(&self) -> &Counters {
         &self.solver.counters
@@ -187,6 +203,7 @@ impl Tank {
     pub fn load(&mut self, particles: Particles, sph: &Params) {
         let spacing = sph.particle_spacing;
         self.particles = particles;
+        self.solver.replaced();
         self.lattice.clear();
         self.generation += 1;
         self.springs.clear();
@@ -217,7 +234,7 @@ impl Tank {
 
     /// Removes the particles queued for removal; links follow.
     pub fn remove_marked(&mut self) {
-        if let Some(remap) = self.particles.apply_removals() {
+        if let Some(remap) = self.solver.apply_removals(&mut self.particles) {
             self.springs.remap(remap);
             follow(&mut self.lattice, remap);
             self.generation += 1;
@@ -272,10 +289,12 @@ impl Tank {
         let gpu = std::mem::take(&mut self.gpu);
         let generation = self.generation + 1;
         let keep = self.solver.keeps_density_and_pressure();
+        let late = self.solver.reads_back_a_frame_late();
         *self = Self::with_gpu(sph, springs, capacity, gpu);
         self.generation = generation;
         self.solver.counters = counters;
         self.solver.keep_density_and_pressure(keep);
+        self.solver.read_back_a_frame_late(late);
         if let Some(threads) = threads {
             self.set_threads(threads);
         }

@@ -377,7 +377,7 @@ fn the_gpu_solver_simulates_on_the_device_that_draws() {
     let mut pipeline = render::Offscreen::pipeline(&gpu);
     let target = render::Offscreen::new(&gpu, 128, 96);
     let tank = [show.config().sph.tank.width, show.config().sph.tank.height];
-    let mut waits = Vec::new();
+    let mut bytes = Vec::new();
     for f in 0..240 {
         show.frame(f as f64 / 60.0);
         if f % 60 == 59 {
@@ -387,7 +387,7 @@ fn the_gpu_solver_simulates_on_the_device_that_draws() {
             target
                 .render(&gpu, &mut pipeline, tank, &view, show.instances())
                 .expect("a frame drawn");
-            waits.push(show.tank().counters().device_waits);
+            bytes.push(show.tank().counters().bus_bytes);
         }
     }
     assert!(
@@ -397,7 +397,7 @@ fn the_gpu_solver_simulates_on_the_device_that_draws() {
     );
     assert_eq!(show.solver_kind(), sph_core::SolverKind::GpuFlip);
     // Still on the device at the end (a failed device hands the frames to
-    // the CPU, whose frames do not wait).
-    assert!(waits.windows(2).all(|w| w[1] > w[0]), "waits {waits:?}");
+    // the CPU, which sends nothing across the bus).
+    assert!(bytes.windows(2).all(|w| w[1] > w[0]), "bytes {bytes:?}");
     assert_eq!(gpu.errors(), 0, "graphics errors");
 }

@@ -253,6 +253,31 @@ pub trait Method: Debug + Send {
     fn keep_density_and_pressure(&mut self, keep: bool) {
         let _ = keep;
     }
+
+    /// Whether a frame's particles may come back to the CPU a frame late:
+    /// landing at the start of the next frame (or at [`Self::settle`]), so
+    /// that no frame waits for the device it has just given work to. Off
+    /// until told otherwise; a method that computes on the CPU has nothing
+    /// to bring back. While it is on, the particles a frame leaves are
+    /// those of the frame before until they land, and the caller changes
+    /// them between frames only by adding particles at the end and by the
+    /// removals and reorders it reports ([`Self::moved`]).
+    fn read_back_a_frame_late(&mut self, late: bool) {
+        let _ = late;
+    }
+
+    /// Brings `particles` up to the method's last frame where part of it is
+    /// still on its way back, waiting for it if need be.
+    fn settle(&mut self, particles: &mut Particles, counters: &mut Counters) {
+        let _ = (particles, counters);
+    }
+
+    /// Particles were removed between frames (`remap[old]` is the new index
+    /// or [`crate::REMOVED`]), or, with `None`, all replaced: what is still
+    /// on its way back follows them to their new indices.
+    fn moved(&mut self, remap: Option<&[u32]>) {
+        let _ = remap;
+    }
 }
 
 /// One tunable a method offers the tuning panel, which draws it as a slider

@@ -103,6 +103,12 @@ pub struct Solver {
     /// Whether the particles' density and pressure are kept current
     /// ([`Method::keep_density_and_pressure`]), for every method it runs.
     keep_density_and_pressure: bool,
+    /// Whether the particles may come back a frame late
+    /// ([`Method::read_back_a_frame_late`]), for every method it runs.
+    frame_late: bool,
+    /// The method a new one replaced before the next frame, kept until that
+    /// frame lands what it left on its way back.
+    retired: Option<Box<dyn Method>>,
 }
 
 impl Default for Solver {
@@ -123,6 +129,8 @@ impl Solver {
             pool: None,
             counters: Counters::default(),
             keep_density_and_pressure: true,
+            frame_late: false,
+            retired: None,
         }
     }
 
@@ -131,9 +139,64 @@ impl Solver {
     /// they are, the method starts with fresh scratch.
     pub fn install(&mut self, kind: SolverKind, method: Box<dyn Method>) {
         self.kind = kind;
-        self.method = method;
+        let old = std::mem::replace(&mut self.method, method);
+        // One retired already: the method now replaced has not stepped since.
+        self.retired.get_or_insert(old);
+        self.configure();
+    }
+
+    /// Tells the running method what the solver was told.
+    fn configure(&mut self) {
         self.method
             .keep_density_and_pressure(self.keep_density_and_pressure);
+        self.method.read_back_a_frame_late(self.frame_late);
+    }
+
+    /// Whether the particles may come back to the CPU a frame late, for
+    /// this method and every later one (off until told otherwise; see
+    /// [`Method::read_back_a_frame_late`]: the caller then reports its
+    /// removals, [`Self::apply_removals`], and replacements,
+    /// [`Self::replaced`]).
+    pub fn read_back_a_frame_late(&mut self, late: bool) {
+        self.frame_late = late;
+        self.method.read_back_a_frame_late(late);
+    }
+
+    /// Whether the particles may come back a frame late.
+    pub fn reads_back_a_frame_late(&self) -> bool {
+        self.frame_late
+    }
+
+    /// Brings `particles` up to the last frame, where part of it is still
+    /// on its way back ([`Method::settle`]).
+    pub fn settle(&mut self, particles: &mut Particles) {
+        if let Some(mut retired) = self.retired.take() {
+            retired.settle(particles, &mut self.counters);
+        }
+        self.method.settle(particles, &mut self.counters);
+    }
+
+    /// Removes the particles queued for removal
+    /// ([`Particles::apply_removals`]) and tells the method where the
+    /// others went; returns the map from old index to new, or `None` when
+    /// nothing was queued.
+    pub fn apply_removals<'p>(&mut self, particles: &'p mut Particles) -> Option<&'p [u32]> {
+        let remap = particles.apply_removals()?;
+        self.moved(Some(remap));
+        Some(remap)
+    }
+
+    /// Tells the method that every particle was replaced (a scene loaded):
+    /// nothing on its way back lands on the new ones.
+    pub fn replaced(&mut self) {
+        self.moved(None);
+    }
+
+    fn moved(&mut self, remap: Option<&[u32]>) {
+        if let Some(retired) = &mut self.retired {
+            retired.moved(remap);
+        }
+        self.method.moved(remap);
     }
 
     /// Whether each particle's density and pressure must be the last
@@ -210,10 +273,12 @@ impl Solver {
         if !frame.params.solver.is_met_by(self.kind)
             && let Some((kind, method)) = method_for(frame.params.solver)
         {
-            self.kind = kind;
-            self.method = method;
-            self.method
-                .keep_density_and_pressure(self.keep_density_and_pressure);
+            self.install(kind, method);
+        }
+        // What the method a new one replaced left on its way back lands
+        // before the new one steps.
+        if let Some(mut retired) = self.retired.take() {
+            retired.settle(frame.particles, &mut self.counters);
         }
         let solid = frame.solid.filter(|s| !s.is_empty());
         let frame = Frame { solid, ..frame };
@@ -247,6 +312,9 @@ impl Solver {
     pub fn reorder<'p>(&mut self, particles: &'p mut Particles) -> Option<&'p [u32]> {
         let remap = particles.reorder(self.method.cell_order()?)?;
         self.method.reordered(remap);
+        if let Some(retired) = &mut self.retired {
+            retired.moved(Some(remap));
+        }
         Some(remap)
     }
 }

@@ -16,7 +16,9 @@
 use glam::Vec2;
 use sph_core::passes::{self, CoupledState};
 use sph_core::solvers::flip::{self as cpu_flip, Flip};
-use sph_core::{Counters, Coupling, Frame, FrameReport, KinematicSolid, Method, Params, Particles};
+use sph_core::{
+    Counters, Coupling, Frame, FrameReport, KinematicSolid, Method, Params, Particles, REMOVED,
+};
 use std::time::{Duration, Instant};
 
 use crate::device::{Compute, GpuError};
@@ -739,9 +741,13 @@ impl Bus {
         });
     }
 
-    /// A wait for `bytes` read back.
-    fn waited(&self, bytes: u64) {
+    /// `bytes` asked back from the device.
+    fn read(&self, bytes: u64) {
         self.bytes.set(self.bytes.get() + bytes);
+    }
+
+    /// A wait for the device, which had not answered when asked.
+    fn blocked(&self) {
         self.waits.set(self.waits.get() + 1);
     }
 
@@ -779,6 +785,141 @@ struct Device {
     keep_density_and_pressure: bool,
     /// How long a readback waits before the device is taken as hung.
     watchdog: Duration,
+    /// Whether a frame's readback lands at the start of the next frame
+    /// rather than at its own end.
+    frame_late: bool,
+    /// The last frame's readback, on its way.
+    in_flight: Option<InFlight>,
+}
+
+/// A frame's readback on its way to the CPU, landed at the start of the
+/// next frame or when settled ([`Method::read_back_a_frame_late`]).
+#[derive(Debug)]
+struct InFlight {
+    /// The particles it holds, in the order of the frame that made it.
+    n: usize,
+    /// Whether it holds their density and pressure too.
+    fields: bool,
+    /// The frame's parameters, for the guard.
+    params: Params,
+    mapping: Mapping,
+    /// Where its particles went since it was made.
+    moved: Moved,
+}
+
+/// Where the particles of a readback went between its frame and its
+/// landing.
+#[derive(Debug, PartialEq)]
+enum Moved {
+    /// Each where it was.
+    Not,
+    /// Particle `old` to `remap[old]`, or removed ([`REMOVED`]).
+    To(Vec<u32>),
+    /// Replaced by others: none of it lands.
+    Replaced,
+}
+
+impl Moved {
+    /// After a further move: `remap`, or (`None`) a replacement.
+    fn then(&mut self, remap: Option<&[u32]>) {
+        *self = match (std::mem::replace(self, Self::Not), remap) {
+            (Self::Replaced, _) | (_, None) => Self::Replaced,
+            (Self::Not, Some(remap)) => Self::To(remap.to_vec()),
+            (Self::To(mut first), Some(remap)) => {
+                for at in &mut first {
+                    *at = remap.get(*at as usize).copied().unwrap_or(REMOVED);
+                }
+                Self::To(first)
+            }
+        };
+    }
+
+    /// Where particle `old` is now, if it is.
+    fn at(&self, old: usize) -> Option<usize> {
+        match self {
+            Self::Not => Some(old),
+            Self::To(remap) => remap
+                .get(old)
+                .filter(|&&new| new != REMOVED)
+                .map(|&new| new as usize),
+            Self::Replaced => None,
+        }
+    }
+}
+
+/// A readback's mapping, asked for and not yet waited for.
+#[derive(Debug)]
+struct Mapping {
+    size: u64,
+    /// The submission whose end it waits for.
+    after: wgpu::SubmissionIndex,
+    answer: std::sync::mpsc::Receiver<Result<(), wgpu::BufferAsyncError>>,
+}
+
+impl Mapping {
+    /// Asks for `buffer`'s first `size` bytes to be mapped once the
+    /// submission `after` is done (counted on `bus`); nothing waits yet.
+    fn ask(bus: &Bus, buffer: &wgpu::Buffer, size: u64, after: wgpu::SubmissionIndex) -> Self {
+        bus.read(size);
+        let (tx, answer) = std::sync::mpsc::channel();
+        buffer
+            .slice(..size)
+            .map_async(wgpu::MapMode::Read, move |r| {
+                let _ = tx.send(r);
+            });
+        Self {
+            size,
+            after,
+            answer,
+        }
+    }
+
+    /// Hands the mapped bytes to `read` and unmaps `buffer`, waiting for
+    /// the device only where it has not answered yet (a wait counted on
+    /// `bus`); a device that has not answered after `watchdog` is marked
+    /// failed, as hung.
+    fn read(
+        self,
+        (compute, bus, watchdog): (&Compute, &Bus, Duration),
+        buffer: &wgpu::Buffer,
+        read: impl FnOnce(&[u8]),
+    ) -> Result<(), GpuError> {
+        let lost = |e: String| {
+            compute.fail(e.clone());
+            GpuError::Lost(e)
+        };
+        compute
+            .device
+            .poll(wgpu::PollType::Poll)
+            .map_err(|e| lost(e.to_string()))?;
+        let answer = match self.answer.try_recv() {
+            Ok(answer) => answer,
+            Err(_) => {
+                bus.blocked();
+                let wait = wgpu::PollType::Wait {
+                    submission_index: Some(self.after),
+                    timeout: Some(watchdog),
+                };
+                compute.device.poll(wait).map_err(|e| match e {
+                    wgpu::PollError::Timeout => {
+                        compute.fail(format!("no answer in {watchdog:?}"));
+                        GpuError::Hung(watchdog)
+                    }
+                    e => lost(e.to_string()),
+                })?;
+                self.answer.recv().map_err(|e| lost(e.to_string()))?
+            }
+        };
+        answer.map_err(|e| lost(e.to_string()))?;
+        compute.check()?;
+        {
+            let slice = buffer.slice(..self.size);
+            let data = slice.get_mapped_range().map_err(|e| lost(e.to_string()))?;
+            read(&data);
+        }
+        buffer.unmap();
+        Ok(())
+    }
 }
 
 /// What the device holds of the buffers the CPU writes each frame, so that
@@ -825,6 +966,8 @@ impl GpuFlip {
                 held: Held::default(),
                 keep_density_and_pressure: true,
                 watchdog: WATCHDOG,
+                frame_late: false,
+                in_flight: None,
             }),
             cpu: Flip::default(),
             lost,
@@ -848,6 +991,14 @@ impl GpuFlip {
     pub fn compute(&self) -> Option<&Compute> {
         self.device.as_ref().map(|d| &d.compute)
     }
+
+    /// Gives the device up for `e`: this frame and every later one run on
+    /// the CPU, from the particles as the CPU holds them.
+    fn give_up(&mut self, e: GpuError) {
+        log::error!("{e}; the simulation goes on on the CPU, every particle kept");
+        self.lost = Some(e);
+        self.device = None;
+    }
 }
 
 impl Method for GpuFlip {
@@ -857,11 +1008,7 @@ impl Method for GpuFlip {
         {
             match device.step_frame(frame.reborrow(), counters) {
                 Ok(report) => return report,
-                Err(e) => {
-                    log::error!("{e}; the simulation goes on on the CPU, every particle kept");
-                    self.lost = Some(e);
-                    self.device = None;
-                }
+                Err(e) => self.give_up(e),
             }
         }
         self.cpu.step_frame(frame, counters)
@@ -872,6 +1019,34 @@ impl Method for GpuFlip {
             device.keep_density_and_pressure = keep;
         }
     }
+
+    fn read_back_a_frame_late(&mut self, late: bool) {
+        if let Some(device) = &mut self.device {
+            device.frame_late = late;
+        }
+    }
+
+    fn settle(&mut self, particles: &mut Particles, counters: &mut Counters) {
+        if self.lost.is_none()
+            && let Some(device) = &mut self.device
+        {
+            let landed = device.land(particles, counters);
+            device.bus.hand_to(counters);
+            if let Err(e) = landed {
+                self.give_up(e);
+            }
+        }
+    }
+
+    fn moved(&mut self, remap: Option<&[u32]>) {
+        if let Some(flight) = self.device.as_mut().and_then(|d| d.in_flight.as_mut()) {
+            flight.moved.then(remap);
+        }
+    }
+
+    fn reordered(&mut self, remap: &[u32]) {
+        self.moved(Some(remap));
+    }
 }
 
 /// How long a readback waits for the device before it takes the device as
@@ -879,48 +1054,6 @@ impl Method for GpuFlip {
 /// that works (a software adapter's 20,000-particle frame takes a third of a
 /// second), short enough that the show does not stand still for long.
 pub const WATCHDOG: Duration = Duration::from_secs(5);
-
-/// Blocks until `buffer`'s first `size` bytes can be read, then hands them
-/// to `read`; a device that has not answered after `watchdog` is marked
-/// failed, as hung.
-fn read_back(
-    (compute, bus, watchdog): (&Compute, &Bus, Duration),
-    buffer: &wgpu::Buffer,
-    size: u64,
-    read: impl FnOnce(&[u8]),
-) -> Result<(), GpuError> {
-    bus.waited(size);
-    let slice = buffer.slice(..size);
-    let (tx, rx) = std::sync::mpsc::channel();
-    slice.map_async(wgpu::MapMode::Read, move |r| {
-        let _ = tx.send(r);
-    });
-    let lost = |e: String| {
-        compute.fail(e.clone());
-        GpuError::Lost(e)
-    };
-    let wait = wgpu::PollType::Wait {
-        submission_index: None,
-        timeout: Some(watchdog),
-    };
-    compute.device.poll(wait).map_err(|e| match e {
-        wgpu::PollError::Timeout => {
-            compute.fail(format!("no answer in {watchdog:?}"));
-            GpuError::Hung(watchdog)
-        }
-        e => lost(e.to_string()),
-    })?;
-    rx.recv()
-        .map_err(|e| lost(e.to_string()))?
-        .map_err(|e| lost(e.to_string()))?;
-    compute.check()?;
-    {
-        let data = slice.get_mapped_range().map_err(|e| lost(e.to_string()))?;
-        read(&data);
-    }
-    buffer.unmap();
-    Ok(())
-}
 
 impl Device {
     fn step_frame(
@@ -936,12 +1069,17 @@ impl Device {
             solid,
         } = frame;
         self.compute.check()?;
-        passes::walls_and_guard(particles, params, counters);
+        // The last frame's particles, where they are still on their way
+        // (the guard then runs on them with those added since).
+        if !self.land(particles, counters)? {
+            passes::walls_and_guard(particles, params, counters);
+        }
         let (nx, ny, dx) = cpu_flip::grid_for(params);
         let n = particles.len();
         self.fit(n, nx, ny);
         let report = cpu_flip::plan(particles, params, (dx, self.grid_speed), frame_dt);
         if n == 0 || report.substeps == 0 {
+            self.bus.hand_to(counters);
             return Ok(report);
         }
         let t = Instant::now();
@@ -996,39 +1134,83 @@ impl Device {
             let at = tail + STATS + k as u64 * state;
             encoder.copy_buffer_to_buffer(solve, 0, &buffers.readback, at, state);
         }
-        self.compute.queue.submit([encoder.finish()]);
+        let after = self.compute.queue.submit([encoder.finish()]);
+        let mapping = Mapping::ask(&self.bus, &buffers.readback, tail + READBACK_TAIL, after);
+        self.in_flight = Some(InFlight {
+            n,
+            fields,
+            params: *params,
+            mapping,
+            moved: Moved::Not,
+        });
+        counters.lap("gpu", t);
+        if !self.frame_late {
+            self.land(particles, counters)?;
+        }
+        self.bus.hand_to(counters);
+        Ok(report)
+    }
+
+    /// Lands the last frame's readback, where one is on its way: the
+    /// particles' state (at their new indices, where they moved since; a
+    /// particle added since keeps its own), the frame's counters and the
+    /// solves' states; then parks what the device left non-finite (the
+    /// device kept the walls and the solid every substep). Returns whether
+    /// one was on its way.
+    fn land(
+        &mut self,
+        particles: &mut Particles,
+        counters: &mut Counters,
+    ) -> Result<bool, GpuError> {
+        let Some(flight) = self.in_flight.take() else {
+            return Ok(false);
+        };
+        let t = Instant::now();
+        let (buffers, _) = self.buffers.as_ref().expect("fitted with the flight");
+        let InFlight {
+            n,
+            fields,
+            params,
+            mapping,
+            moved,
+        } = flight;
+        let bytes = 8 * n;
+        let tail = if fields { 3 * bytes } else { 2 * bytes };
         let mut stats = [0u32; 4];
         let mut solves = [SolveState::default(); 2];
+        let state = std::mem::size_of::<SolveState>();
         let held = &mut self.held;
-        read_back(
-            (&self.compute, &self.bus, self.watchdog),
+        let watchdog = self.watchdog;
+        mapping.read(
+            (&self.compute, &self.bus, watchdog),
             &buffers.readback,
-            tail + READBACK_TAIL,
             |data| {
-                let (pos, vel, density, pressure) = particles.state_mut();
-                let b = bytes as usize;
-                held.pos.hold(&data[..b]);
-                held.vel.hold(&data[b..2 * b]);
-                let floats: &[f32] = bytemuck::cast_slice(&data[..tail as usize]);
-                let (p, rest) = floats.split_at(2 * n);
-                let (v, d) = rest.split_at(2 * n);
-                for (k, x) in pos.iter_mut().enumerate() {
-                    *x = Vec2::new(p[2 * k], p[2 * k + 1]);
-                }
-                for (k, x) in vel.iter_mut().enumerate() {
-                    *x = Vec2::new(v[2 * k], v[2 * k + 1]);
-                }
-                if fields {
-                    let both = density.iter_mut().zip(pressure.iter_mut());
-                    for (k, (rho, pr)) in both.enumerate() {
-                        (*rho, *pr) = (d[2 * k], d[2 * k + 1]);
+                if moved == Moved::Replaced {
+                    // What the device holds is none of the particles now.
+                    *held = Held::default();
+                } else {
+                    held.pos.hold(&data[..bytes]);
+                    held.vel.hold(&data[bytes..2 * bytes]);
+                    let floats: &[f32] = bytemuck::cast_slice(&data[..tail]);
+                    let (p, rest) = floats.split_at(2 * n);
+                    let (v, d) = rest.split_at(2 * n);
+                    let (pos, vel, density, pressure) = particles.state_mut();
+                    for old in 0..n {
+                        let Some(i) = moved.at(old).filter(|&i| i < pos.len()) else {
+                            continue;
+                        };
+                        pos[i] = Vec2::new(p[2 * old], p[2 * old + 1]);
+                        vel[i] = Vec2::new(v[2 * old], v[2 * old + 1]);
+                        if fields {
+                            (density[i], pressure[i]) = (d[2 * old], d[2 * old + 1]);
+                        }
                     }
                 }
-                let tail = &data[tail as usize..];
+                let tail = &data[tail..];
                 stats.copy_from_slice(bytemuck::cast_slice(&tail[..STATS as usize]));
                 for (k, solve) in solves.iter_mut().enumerate() {
-                    let at = STATS as usize + k * state as usize;
-                    *solve = bytemuck::pod_read_unaligned(&tail[at..at + state as usize]);
+                    let at = STATS as usize + k * state;
+                    *solve = bytemuck::pod_read_unaligned(&tail[at..at + state]);
                 }
             },
         )?;
@@ -1039,13 +1221,10 @@ impl Device {
         counters.pressure_iterations += stats[1] as u64;
         counters.pressure_unconverged += stats[2] as u64;
         counters.touched += stats[3] as u64;
-        self.bus.hand_to(counters);
         let t = counters.lap("gpu", t);
-        // Parks what the device left non-finite (the device kept the
-        // walls and the solid every substep).
-        passes::walls_and_guard(particles, params, counters);
+        passes::walls_and_guard(particles, &params, counters);
         counters.lap("walls", t);
-        Ok(report)
+        Ok(true)
     }
 
     /// Buffers for `n` particles on an `nx` x `ny` grid (kept while they
@@ -1601,12 +1780,11 @@ impl Device {
             pass.dispatch_workgroups(groups(m), 1, 1);
         }
         encoder.copy_buffer_to_buffer(&c.state, 0, &c.readback, 0, 16 * m as u64);
-        self.compute.queue.submit([encoder.finish()]);
+        let after = self.compute.queue.submit([encoder.finish()]);
         let sub = &mut c.sub;
-        read_back(
+        Mapping::ask(&self.bus, &c.readback, 16 * m as u64, after).read(
             (&self.compute, &self.bus, self.watchdog),
             &c.readback,
-            16 * m as u64,
             |data| {
                 let state: &[[f32; 4]] = bytemuck::cast_slice(data);
                 sub.pos.clear();
@@ -1867,6 +2045,24 @@ mod tests {
             return Err(format!("Rust {size} bytes, WGSL {span}"));
         }
         Ok(())
+    }
+
+    /// Moves compose: a removal then a reorder take each particle where
+    /// the two together put it; a replacement leaves none to land.
+    #[test]
+    fn moves_since_a_readback_compose() {
+        let mut moved = Moved::Not;
+        assert_eq!(moved.at(3), Some(3));
+        // 0 1 2 3 4 -> 2 and 4 removed -> 0 1 3 at 0 1 2.
+        moved.then(Some(&[0, 1, REMOVED, 2, REMOVED]));
+        // Reversed: 0 1 2 -> 2 1 0.
+        moved.then(Some(&[2, 1, 0]));
+        let at: Vec<_> = (0..6).map(|i| moved.at(i)).collect();
+        assert_eq!(at, [Some(2), Some(1), None, Some(0), None, None]);
+        moved.then(None);
+        assert_eq!(moved, Moved::Replaced);
+        moved.then(Some(&[0]));
+        assert_eq!(moved.at(0), None);
     }
 
     #[test]

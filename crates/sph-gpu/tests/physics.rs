@@ -760,6 +760,56 @@ fn leaving_density_and_pressure_on_the_device_changes_nothing_else() {
     assert_ne!(kept.density(), start.density(), "read back");
 }
 
+#[test]
+#[cfg_attr(
+    rutsubo_no_gpu,
+    ignore = "needs a graphics driver (Debian: mesa-vulkan-drivers, libvulkan1)"
+)]
+fn reading_back_a_frame_late_lands_the_same_particles_a_frame_later() {
+    // A dam break stepped twice on the device: its readback landing at
+    // each frame's end, and landing at the next frame's start. Between
+    // frames the late run holds what the other held a frame before, with
+    // the particles removed and added between frames where they were put;
+    // settled, the two are the same bits, and the late run waited no more.
+    let mut params = Params::default();
+    let start = scenario::dam_break_with(&mut params, 3000);
+    let mut each = (gpu_solver(), start.clone());
+    let mut late = (gpu_solver(), start);
+    late.0.read_back_a_frame_late(true);
+    let mut before = fingerprint(&each.1);
+    for frame in 0..12 {
+        for (solver, p) in [&mut each, &mut late] {
+            solver.step_frame(p, &params, FRAME);
+        }
+        assert_eq!(fingerprint(&late.1), before, "frame {frame}: a frame late");
+        for (solver, p) in [&mut each, &mut late] {
+            if frame == 4 {
+                for i in (0..p.len()).step_by(7) {
+                    p.mark_removed(i);
+                }
+                solver.apply_removals(p);
+            }
+            if frame == 7 {
+                let drop = (0..200).map(|k| sph_core::NewParticle {
+                    pos: Vec2::new(0.8 + 0.01 * (k % 20) as f32, 0.5 + 0.01 * (k / 20) as f32),
+                    vel: Vec2::new(0.0, -1.0),
+                    color: [1.0; 3],
+                });
+                p.spawn_body(drop, Material::Water, params.rest_density);
+            }
+        }
+        before = fingerprint(&each.1);
+    }
+    late.0.settle(&mut late.1);
+    assert_eq!(late.1.len(), each.1.len(), "the same particles");
+    assert_eq!(fingerprint(&late.1), fingerprint(&each.1), "the same bits");
+    for (name, solver) in [("each", &each.0), ("late", &late.0)] {
+        ran_as("gpu-flip", solver);
+        eprintln!("{name}: {} waits", solver.counters.device_waits);
+    }
+    assert!(late.0.counters.device_waits <= each.0.counters.device_waits);
+}
+
 /// A GPU FLIP running a dam break of 1,500 particles, for the tests of
 /// its hand-over to the CPU.
 struct Handover {
