@@ -17,6 +17,8 @@ pub fn run(config: &Config, seconds: f32, dump_every: f32, out: &Path) -> Result
     let mut particles = config.scenario.build(&mut params);
     params.validate()?;
     let mut solver = sph_core::Solver::for_params(&params);
+    // A device's particles come back only for the dumps.
+    solver.set_readback(sph_core::Readback::WhenAsked);
     let mut gpu = crate::show::gpu_solver::GpuSolvers::default();
     gpu.provide(&mut solver, &params, particles.len());
     if let Some(choice) = gpu.choice() {
@@ -49,6 +51,7 @@ pub fn run(config: &Config, seconds: f32, dump_every: f32, out: &Path) -> Result
         stepping += start.elapsed();
         if dumped {
             let start = Instant::now();
+            solver.settle(&mut particles);
             dump(&particles, &out.join(format!("dump_{dumps:04}.csv")))?;
             dumping += start.elapsed();
             dumps += 1;

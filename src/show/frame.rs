@@ -95,7 +95,7 @@ impl Show {
         // the particles (to draw them, tear links, melt colours) may be a
         // frame old: the GPU's frame never waits for its own readback.
         tank.keep_density_and_pressure(false);
-        tank.read_back_a_frame_late(true);
+        tank.set_readback(sph_core::Readback::FrameLate);
         Self {
             capture: CaptureLink::new(mode, source, fallback, config.capture, timeout),
             tank,

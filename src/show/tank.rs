@@ -6,7 +6,7 @@
 
 use sph_core::{
     Counters, Frame, FrameReport, KinematicSolid, Material, Melt, NewParticle, Params, Particles,
-    REMOVED, Solver,
+    REMOVED, Readback, Solver,
 };
 use springs::{SpringParams, Springs};
 
@@ -138,14 +138,12 @@ impl Tank {
         self.solver.keep_density_and_pressure(keep);
     }
 
-    /// Whether the particles a frame leaves may be those of the frame
-    /// before, the device's readback landing at the start of the next
-    /// frame so that no frame waits for it (off unless told; see
-    /// [`Solver::read_back_a_frame_late`]). The tank's own verbs are the
-    /// only changes made to the particles between frames, and each reports
-    /// its moves to the solver.
-    pub fn read_back_a_frame_late(&mut self, late: bool) {
-        self.solver.read_back_a_frame_late(late);
+    /// When the particles come back from a device ([`Readback`]; each
+    /// frame unless told). The tank's own verbs are the only changes made
+    /// to the particles between frames, and each reports its moves to the
+    /// solver, as the other ways need.
+    pub fn set_readback(&mut self, readback: Readback) {
+        self.solver.set_readback(readback);
     }
 
     /// Brings the particles up to the last frame where part of it is still
@@ -289,12 +287,12 @@ impl Tank {
         let gpu = std::mem::take(&mut self.gpu);
         let generation = self.generation + 1;
         let keep = self.solver.keeps_density_and_pressure();
-        let late = self.solver.reads_back_a_frame_late();
+        let readback = self.solver.readback();
         *self = Self::with_gpu(sph, springs, capacity, gpu);
         self.generation = generation;
         self.solver.counters = counters;
         self.solver.keep_density_and_pressure(keep);
-        self.solver.read_back_a_frame_late(late);
+        self.solver.set_readback(readback);
         if let Some(threads) = threads {
             self.set_threads(threads);
         }

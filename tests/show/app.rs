@@ -352,10 +352,11 @@ fn gpu_flip_runs_when_asked_and_gives_the_same_dump_twice() {
     let (log, one) = simulate_dam_break(&set, "gpu-one");
     assert!(log.contains("simulation: gpu-flip on "), "{log}");
     // It ran on the device, not on the CPU it falls back to (a pipeline
-    // that fails validation falls back at once): one wait a frame.
-    let frames = log.split(" over ").nth(1).and_then(|s| s.split(' ').next());
-    let waits = format!("bytes across the bus in {} waits", frames.unwrap_or("?"));
-    assert!(log.contains(&waits), "{log}");
+    // that fails validation falls back at once): the frames' time is the
+    // device's, and their counters came back across the bus.
+    let counters = log.lines().find(|l| l.contains(" over ")).unwrap_or("");
+    assert!(counters.starts_with("gpu "), "{log}");
+    assert!(!counters.contains(" 0 bytes across the bus"), "{log}");
     let (_, two) = simulate_dam_break(&set, "gpu-two");
     assert_eq!(one, two, "two runs of gpu-flip differ");
     assert_eq!(one.iter().filter(|&&b| b == b'\n').count(), 2001);

@@ -44,6 +44,7 @@ pub use material::MaterialProps;
 pub use melt::{Melt, MeltParams};
 pub use method::{
     Bounds, Control, Coupling, Frame, FrameReport, Lattice, LatticePiece, LatticeSteps, Method,
+    Readback,
 };
 pub use params::{
     DepthDamping, FlipParams, ParamError, Params, PressureForm, SolverKind, Tank, TimeStepping,

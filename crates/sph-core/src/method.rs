@@ -221,6 +221,28 @@ pub struct FrameReport {
     pub capped: bool,
 }
 
+/// When a method that computes away from the CPU brings the particles'
+/// state back ([`Method::set_readback`]). But for [`Self::EachFrame`], the
+/// particles a frame leaves on the CPU may be older than the frame, and the
+/// caller changes them between frames only by adding particles at the end
+/// and by the removals and replacements it reports ([`Method::moved`]);
+/// [`Method::settle`] brings them up to the last frame.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Readback {
+    /// At each frame's end, waiting for the device: the particles a frame
+    /// leaves are its own, and the caller may change them in any way.
+    #[default]
+    EachFrame,
+    /// At the next frame's start: the particles a frame leaves are the
+    /// frame before's until then, so that no frame waits for the device it
+    /// has just given work to (the show, which draws them a frame late).
+    FrameLate,
+    /// Only when settled, or when the caller removed particles or some are
+    /// not finite (the CPU's guard parks them): a run that reads them only
+    /// for its dumps. The frame's counters come back each frame.
+    WhenAsked,
+}
+
 /// One way of advancing particles by a frame. Implementations hold only
 /// scratch; the world state comes in as arguments.
 pub trait Method: Debug + Send {
@@ -254,16 +276,11 @@ pub trait Method: Debug + Send {
         let _ = keep;
     }
 
-    /// Whether a frame's particles may come back to the CPU a frame late:
-    /// landing at the start of the next frame (or at [`Self::settle`]), so
-    /// that no frame waits for the device it has just given work to. Off
-    /// until told otherwise; a method that computes on the CPU has nothing
-    /// to bring back. While it is on, the particles a frame leaves are
-    /// those of the frame before until they land, and the caller changes
-    /// them between frames only by adding particles at the end and by the
-    /// removals and reorders it reports ([`Self::moved`]).
-    fn read_back_a_frame_late(&mut self, late: bool) {
-        let _ = late;
+    /// When the particles' state comes back to the CPU from where the
+    /// method computes it (a GPU's); a method that computes on the CPU has
+    /// nothing to bring back.
+    fn set_readback(&mut self, readback: Readback) {
+        let _ = readback;
     }
 
     /// Brings `particles` up to the method's last frame where part of it is

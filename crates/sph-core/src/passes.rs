@@ -269,20 +269,33 @@ impl Damper {
 /// normal velocity zeroed and its tangential velocity scaled by
 /// `wall_friction`; a non-finite particle is parked and queued for removal.
 pub fn walls_and_guard(particles: &mut Particles, params: &Params, counters: &mut Counters) {
+    walls_and_guard_from(particles, 0, params, counters);
+}
+
+/// [`walls_and_guard`] on the particles from index `first` on only (those
+/// added since a device last sent the others back).
+pub fn walls_and_guard_from(
+    particles: &mut Particles,
+    first: usize,
+    params: &Params,
+    counters: &mut Counters,
+) {
     let guard = Guard::new(params);
-    let (clamped, bad) = particles
-        .vel
+    let first = first.min(particles.len());
+    let (clamped, bad) = particles.vel[first..]
         .par_iter_mut()
-        .zip(particles.pos.par_iter_mut())
+        .zip(particles.pos[first..].par_iter_mut())
         .with_min_len(4096)
         .map(|(v, x)| guard.apply(x, v))
         .reduce(|| (0, 0), |a, b| (a.0 + b.0, a.1 + b.1));
     counters.speed_clamped += clamped;
     if bad > 0 {
         let mut broken = Vec::new();
-        let states = particles.pos.iter_mut().zip(particles.vel.iter_mut());
+        let states = particles.pos[first..]
+            .iter_mut()
+            .zip(&mut particles.vel[first..]);
         let states = states.map(|(x, v)| [&mut x.x, &mut x.y, &mut v.x, &mut v.y]);
-        guard.park_broken(states, |i| broken.push(i));
+        guard.park_broken(states, |i| broken.push(first + i));
         for i in broken {
             particles.mark_removed(i);
         }

@@ -10,7 +10,7 @@
 //! non-finite particle parked and queued for removal.
 
 use crate::counters::Counters;
-use crate::method::{Control, Frame, FrameReport, Method};
+use crate::method::{Control, Frame, FrameReport, Method, Readback};
 use crate::params::{Params, SolverKind};
 use crate::particles::Particles;
 use crate::solvers;
@@ -103,9 +103,9 @@ pub struct Solver {
     /// Whether the particles' density and pressure are kept current
     /// ([`Method::keep_density_and_pressure`]), for every method it runs.
     keep_density_and_pressure: bool,
-    /// Whether the particles may come back a frame late
-    /// ([`Method::read_back_a_frame_late`]), for every method it runs.
-    frame_late: bool,
+    /// When the particles come back from a device
+    /// ([`Method::set_readback`]), for every method it runs.
+    readback: Readback,
     /// The method a new one replaced before the next frame, kept until that
     /// frame lands what it left on its way back.
     retired: Option<Box<dyn Method>>,
@@ -129,7 +129,7 @@ impl Solver {
             pool: None,
             counters: Counters::default(),
             keep_density_and_pressure: true,
-            frame_late: false,
+            readback: Readback::EachFrame,
             retired: None,
         }
     }
@@ -149,22 +149,21 @@ impl Solver {
     fn configure(&mut self) {
         self.method
             .keep_density_and_pressure(self.keep_density_and_pressure);
-        self.method.read_back_a_frame_late(self.frame_late);
+        self.method.set_readback(self.readback);
     }
 
-    /// Whether the particles may come back to the CPU a frame late, for
-    /// this method and every later one (off until told otherwise; see
-    /// [`Method::read_back_a_frame_late`]: the caller then reports its
-    /// removals, [`Self::apply_removals`], and replacements,
-    /// [`Self::replaced`]).
-    pub fn read_back_a_frame_late(&mut self, late: bool) {
-        self.frame_late = late;
-        self.method.read_back_a_frame_late(late);
+    /// When the particles come back from a device, for this method and
+    /// every later one ([`Readback::EachFrame`] until told otherwise; for
+    /// the others the caller reports its removals,
+    /// [`Self::apply_removals`], and replacements, [`Self::replaced`]).
+    pub fn set_readback(&mut self, readback: Readback) {
+        self.readback = readback;
+        self.method.set_readback(readback);
     }
 
-    /// Whether the particles may come back a frame late.
-    pub fn reads_back_a_frame_late(&self) -> bool {
-        self.frame_late
+    /// When the particles come back from a device.
+    pub fn readback(&self) -> Readback {
+        self.readback
     }
 
     /// Brings `particles` up to the last frame, where part of it is still

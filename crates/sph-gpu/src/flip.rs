@@ -18,6 +18,7 @@ use sph_core::passes::{self, CoupledState};
 use sph_core::solvers::flip::{self as cpu_flip, Flip};
 use sph_core::{
     Counters, Coupling, Frame, FrameReport, KinematicSolid, Method, Params, Particles, REMOVED,
+    Readback,
 };
 use std::time::{Duration, Instant};
 
@@ -108,8 +109,10 @@ shared_struct! {
 
 /// The frame's counters as the kernels leave them: the largest face speed
 /// after the last projection (f32 bits), pressure iterations, unconverged
-/// solves, particles the solid pushed out.
-const STATS: u64 = 16;
+/// solves, particles the solid pushed out; where the particles stay on the
+/// device, their largest speed (f32 bits) and how many are not finite
+/// (`status.wgsl`); two words of padding.
+const STATS: u64 = 32;
 
 /// What the readback holds past the particles: the counters, then the
 /// pressure solve's and the drift solve's last state.
@@ -303,6 +306,9 @@ struct Programs {
     /// The solid's cells and faces on the MAC grid (`faces.wgsl`).
     faces: Program,
     jelly: Program,
+    /// What the CPU needs of particles that stay on the device
+    /// (`status.wgsl`).
+    status: Program,
 }
 
 /// The entry points of each program's shader.
@@ -405,6 +411,12 @@ impl Programs {
             solid: program("solid", solid, &["push"], &sweep),
             faces: program("faces", faces, &["cells", "faces"], &sweep),
             jelly: program("jelly", jelly, JELLY_ENTRIES, &sweep),
+            status: program(
+                "status",
+                include_str!("../shaders/status.wgsl"),
+                &["status"],
+                &[],
+            ),
             mg: program(
                 "mg",
                 include_str!("../shaders/mg.wgsl"),
@@ -428,6 +440,7 @@ struct Binds {
     gate: [wgpu::BindGroup; 2],
     g2p: wgpu::BindGroup,
     separate: wgpu::BindGroup,
+    status: wgpu::BindGroup,
     /// One a multigrid level.
     mg: Vec<wgpu::BindGroup>,
 }
@@ -452,6 +465,15 @@ impl Binds {
             g2p: Self::g2p(device, &programs.g2p, b),
             mg: Self::mg(device, &programs.mg, b),
             separate: Self::separate(device, &programs.separate, b),
+            status: programs.status.bind(
+                device,
+                &[
+                    ("sim", &b.sim),
+                    ("pos", &b.pos),
+                    ("vel", &b.vel),
+                    ("stats", &b.stats),
+                ],
+            ),
         }
     }
 
@@ -723,8 +745,16 @@ struct Bus {
 impl Bus {
     /// Writes `data` at the start of `buffer`, counted.
     fn write(&self, queue: &wgpu::Queue, buffer: &wgpu::Buffer, data: &[u8]) {
-        self.bytes.set(self.bytes.get() + data.len() as u64);
-        queue.write_buffer(buffer, 0, data);
+        self.write_at(queue, (buffer, 0), data);
+    }
+
+    /// Writes `data` into `buffer` from byte `at` on, counted (nothing
+    /// where `data` is empty).
+    fn write_at(&self, queue: &wgpu::Queue, (buffer, at): (&wgpu::Buffer, u64), data: &[u8]) {
+        if !data.is_empty() {
+            self.bytes.set(self.bytes.get() + data.len() as u64);
+            queue.write_buffer(buffer, at, data);
+        }
     }
 
     /// Makes `buffer`'s start hold `data`, writing only what differs from
@@ -785,21 +815,41 @@ struct Device {
     keep_density_and_pressure: bool,
     /// How long a readback waits before the device is taken as hung.
     watchdog: Duration,
-    /// Whether a frame's readback lands at the start of the next frame
-    /// rather than at its own end.
-    frame_late: bool,
+    /// When the particles come back.
+    readback: Readback,
     /// The last frame's readback, on its way.
     in_flight: Option<InFlight>,
+    /// The particles on the device that the CPU has not seen, where a
+    /// frame brought none back ([`Readback::WhenAsked`]).
+    behind: Option<Behind>,
+    /// The largest speed of those particles after the last frame, and how
+    /// many of them are not finite.
+    status: (f32, u32),
 }
 
-/// A frame's readback on its way to the CPU, landed at the start of the
-/// next frame or when settled ([`Method::read_back_a_frame_late`]).
+/// The particles of a frame that the CPU has not seen: `n` of them, and
+/// where they went on the CPU since.
+#[derive(Debug)]
+struct Behind {
+    n: usize,
+    moved: Moved,
+    /// The frame's parameters, for the guard.
+    params: Params,
+}
+
+/// A readback on its way to the CPU, landed at the end of its frame, at the
+/// start of the next or when settled ([`Readback`]): the particles'
+/// positions and velocities (and their density and pressure) where it
+/// carries them, then the frame's counters where it carries those.
 #[derive(Debug)]
 struct InFlight {
-    /// The particles it holds, in the order of the frame that made it.
+    /// The particles of its frame, in that frame's order.
     n: usize,
-    /// Whether it holds their density and pressure too.
+    /// Whether it carries the particles, and their density and pressure.
+    particles: bool,
     fields: bool,
+    /// Whether it carries the frame's counters and the solves' states.
+    status: bool,
     /// The frame's parameters, for the guard.
     params: Params,
     mapping: Mapping,
@@ -966,8 +1016,10 @@ impl GpuFlip {
                 held: Held::default(),
                 keep_density_and_pressure: true,
                 watchdog: WATCHDOG,
-                frame_late: false,
+                readback: Readback::EachFrame,
                 in_flight: None,
+                behind: None,
+                status: (0.0, 0),
             }),
             cpu: Flip::default(),
             lost,
@@ -1020,9 +1072,9 @@ impl Method for GpuFlip {
         }
     }
 
-    fn read_back_a_frame_late(&mut self, late: bool) {
+    fn set_readback(&mut self, readback: Readback) {
         if let Some(device) = &mut self.device {
-            device.frame_late = late;
+            device.readback = readback;
         }
     }
 
@@ -1030,7 +1082,9 @@ impl Method for GpuFlip {
         if self.lost.is_none()
             && let Some(device) = &mut self.device
         {
-            let landed = device.land(particles, counters);
+            let landed = device
+                .land(particles, counters)
+                .and_then(|_| device.catch_up(particles, counters));
             device.bus.hand_to(counters);
             if let Err(e) = landed {
                 self.give_up(e);
@@ -1039,8 +1093,14 @@ impl Method for GpuFlip {
     }
 
     fn moved(&mut self, remap: Option<&[u32]>) {
-        if let Some(flight) = self.device.as_mut().and_then(|d| d.in_flight.as_mut()) {
-            flight.moved.then(remap);
+        if let Some(device) = &mut self.device {
+            let flight = device.in_flight.as_mut().map(|f| &mut f.moved);
+            for moved in flight
+                .into_iter()
+                .chain(device.behind.as_mut().map(|b| &mut b.moved))
+            {
+                moved.then(remap);
+            }
         }
     }
 
@@ -1071,13 +1131,38 @@ impl Device {
         self.compute.check()?;
         // The last frame's particles, where they are still on their way
         // (the guard then runs on them with those added since).
-        if !self.land(particles, counters)? {
-            passes::walls_and_guard(particles, params, counters);
-        }
+        let mut landed = self.land(particles, counters)?;
         let (nx, ny, dx) = cpu_flip::grid_for(params);
         let n = particles.len();
+        // The CPU's copy brought up to the device's where it is behind and
+        // particles were removed since, some are not finite, or the
+        // device's buffers are made anew.
+        if let Some(behind) = &self.behind
+            && (behind.moved != Moved::Not || self.status.1 > 0 || !self.fits(n, nx, ny))
+        {
+            self.catch_up(particles, counters)?;
+            landed = true;
+        }
+        let report = match &self.behind {
+            None => {
+                if !landed {
+                    passes::walls_and_guard(particles, params, counters);
+                }
+                cpu_flip::plan(particles, params, (dx, self.grid_speed), frame_dt)
+            }
+            Some(behind) => {
+                // Only those added since are the CPU's to guard, and their
+                // speed joins that of the device's.
+                let added = behind.n;
+                passes::walls_and_guard_from(particles, added, params, counters);
+                let speed = particles.vel()[added..]
+                    .iter()
+                    .map(|v| v.length())
+                    .fold(self.status.0, f32::max);
+                cpu_flip::plan_at(speed, params, (dx, self.grid_speed), frame_dt)
+            }
+        };
         self.fit(n, nx, ny);
-        let report = cpu_flip::plan(particles, params, (dx, self.grid_speed), frame_dt);
         if n == 0 || report.substeps == 0 {
             self.bus.hand_to(counters);
             return Ok(report);
@@ -1119,14 +1204,27 @@ impl Device {
         }
         let (buffers, _) = self.buffers.as_ref().expect("fitted");
         // The readback: positions, velocities, (density and pressure,)
-        // then the counters and the solves' states.
+        // then the counters and the solves' states; or, where the
+        // particles stay on the device, what the CPU must know of them.
         let bytes = 8 * n as u64;
-        let fields = self.keep_density_and_pressure;
-        let tail = if fields { 3 * bytes } else { 2 * bytes };
-        encoder.copy_buffer_to_buffer(&buffers.pos, 0, &buffers.readback, 0, bytes);
-        encoder.copy_buffer_to_buffer(&buffers.vel, 0, &buffers.readback, bytes, bytes);
-        if fields {
-            encoder.copy_buffer_to_buffer(&buffers.dens, 0, &buffers.readback, 2 * bytes, bytes);
+        let carried = self.readback != Readback::WhenAsked;
+        let fields = carried && self.keep_density_and_pressure;
+        let tail = if carried {
+            (2 + fields as u64) * bytes
+        } else {
+            0
+        };
+        if carried {
+            let sources = [&buffers.pos, &buffers.vel, &buffers.dens];
+            for (k, from) in sources.into_iter().take(2 + fields as usize).enumerate() {
+                encoder.copy_buffer_to_buffer(from, 0, &buffers.readback, k as u64 * bytes, bytes);
+            }
+        } else {
+            let (_, binds) = self.buffers.as_ref().expect("fitted");
+            let mut pass = encoder.begin_compute_pass(&Default::default());
+            pass.set_pipeline(self.programs.status.pipeline("status"));
+            pass.set_bind_group(0, &binds.status, &[]);
+            pass.dispatch_workgroups(groups(n), 1, 1);
         }
         encoder.copy_buffer_to_buffer(&buffers.stats, 0, &buffers.readback, tail, STATS);
         let state = std::mem::size_of::<SolveState>() as u64;
@@ -1138,25 +1236,76 @@ impl Device {
         let mapping = Mapping::ask(&self.bus, &buffers.readback, tail + READBACK_TAIL, after);
         self.in_flight = Some(InFlight {
             n,
+            particles: carried,
             fields,
+            status: true,
             params: *params,
             mapping,
             moved: Moved::Not,
         });
         counters.lap("gpu", t);
-        if !self.frame_late {
+        if self.readback == Readback::EachFrame {
             self.land(particles, counters)?;
         }
         self.bus.hand_to(counters);
         Ok(report)
     }
 
-    /// Lands the last frame's readback, where one is on its way: the
-    /// particles' state (at their new indices, where they moved since; a
-    /// particle added since keeps its own), the frame's counters and the
-    /// solves' states; then parks what the device left non-finite (the
-    /// device kept the walls and the solid every substep). Returns whether
-    /// one was on its way.
+    /// Whether the buffers fit `n` particles on an `nx` x `ny` grid.
+    fn fits(&self, n: usize, nx: usize, ny: usize) -> bool {
+        self.buffers
+            .as_ref()
+            .is_some_and(|(b, _)| b.capacity >= n && (b.nx, b.ny) == (nx, ny))
+    }
+
+    /// Brings the CPU's particles up to the device's, where they are
+    /// behind: the device's read back (a wait) and landed where the
+    /// particles went since.
+    fn catch_up(
+        &mut self,
+        particles: &mut Particles,
+        counters: &mut Counters,
+    ) -> Result<(), GpuError> {
+        let Some(Behind { n, moved, params }) = self.behind.take() else {
+            return Ok(());
+        };
+        if moved == Moved::Replaced {
+            // None of the device's particles is on the CPU any more.
+            self.held = Held::default();
+            return Ok(());
+        }
+        let (buffers, _) = self.buffers.as_ref().expect("fitted while behind");
+        let fields = self.keep_density_and_pressure;
+        let bytes = 8 * n as u64;
+        let mut encoder = self
+            .compute
+            .device
+            .create_command_encoder(&Default::default());
+        let sources = [&buffers.pos, &buffers.vel, &buffers.dens];
+        for (k, from) in sources.into_iter().take(2 + fields as usize).enumerate() {
+            encoder.copy_buffer_to_buffer(from, 0, &buffers.readback, k as u64 * bytes, bytes);
+        }
+        let after = self.compute.queue.submit([encoder.finish()]);
+        let size = (2 + fields as u64) * bytes;
+        self.in_flight = Some(InFlight {
+            n,
+            particles: true,
+            fields,
+            status: false,
+            params,
+            mapping: Mapping::ask(&self.bus, &buffers.readback, size, after),
+            moved,
+        });
+        self.land(particles, counters).map(|_| ())
+    }
+
+    /// Lands the readback on its way, where there is one: the particles'
+    /// state where it carries it (at their new indices, where they moved
+    /// since; a particle added since keeps its own), then the guard, which
+    /// parks what the device left non-finite (the device kept the walls and
+    /// the solid every substep); the frame's counters and the solves'
+    /// states where it carries those. Returns whether it carried the
+    /// particles.
     fn land(
         &mut self,
         particles: &mut Particles,
@@ -1169,14 +1318,20 @@ impl Device {
         let (buffers, _) = self.buffers.as_ref().expect("fitted with the flight");
         let InFlight {
             n,
+            particles: carried,
             fields,
+            status,
             params,
             mapping,
             moved,
         } = flight;
         let bytes = 8 * n;
-        let tail = if fields { 3 * bytes } else { 2 * bytes };
-        let mut stats = [0u32; 4];
+        let tail = if carried {
+            (2 + fields as usize) * bytes
+        } else {
+            0
+        };
+        let mut stats = [0u32; STATS as usize / 4];
         let mut solves = [SolveState::default(); 2];
         let state = std::mem::size_of::<SolveState>();
         let held = &mut self.held;
@@ -1185,10 +1340,10 @@ impl Device {
             (&self.compute, &self.bus, watchdog),
             &buffers.readback,
             |data| {
-                if moved == Moved::Replaced {
+                if carried && moved == Moved::Replaced {
                     // What the device holds is none of the particles now.
                     *held = Held::default();
-                } else {
+                } else if carried {
                     held.pos.hold(&data[..bytes]);
                     held.vel.hold(&data[bytes..2 * bytes]);
                     let floats: &[f32] = bytemuck::cast_slice(&data[..tail]);
@@ -1206,22 +1361,32 @@ impl Device {
                         }
                     }
                 }
-                let tail = &data[tail..];
-                stats.copy_from_slice(bytemuck::cast_slice(&tail[..STATS as usize]));
-                for (k, solve) in solves.iter_mut().enumerate() {
-                    let at = STATS as usize + k * state;
-                    *solve = bytemuck::pod_read_unaligned(&tail[at..at + state]);
+                if status {
+                    let tail = &data[tail..];
+                    stats.copy_from_slice(bytemuck::cast_slice(&tail[..STATS as usize]));
+                    for (k, solve) in solves.iter_mut().enumerate() {
+                        let at = STATS as usize + k * state;
+                        *solve = bytemuck::pod_read_unaligned(&tail[at..at + state]);
+                    }
                 }
             },
         )?;
-        // The blocks of the next frame's solves (the drift solve's state
-        // is its last substep's, as is the pressure's).
-        self.last_iterations = solves.map(|s| Some(s.iterations));
-        self.grid_speed = Some(f32::from_bits(stats[0]));
-        counters.pressure_iterations += stats[1] as u64;
-        counters.pressure_unconverged += stats[2] as u64;
-        counters.touched += stats[3] as u64;
+        if status {
+            // The blocks of the next frame's solves (the drift solve's
+            // state is its last substep's, as is the pressure's).
+            self.last_iterations = solves.map(|s| Some(s.iterations));
+            self.grid_speed = Some(f32::from_bits(stats[0]));
+            counters.pressure_iterations += stats[1] as u64;
+            counters.pressure_unconverged += stats[2] as u64;
+            counters.touched += stats[3] as u64;
+            self.status = (f32::from_bits(stats[4]), stats[5]);
+        }
         let t = counters.lap("gpu", t);
+        if !carried {
+            self.behind = Some(Behind { n, moved, params });
+            return Ok(false);
+        }
+        self.behind = None;
         passes::walls_and_guard(particles, &params, counters);
         counters.lap("walls", t);
         Ok(true)
@@ -1230,11 +1395,7 @@ impl Device {
     /// Buffers for `n` particles on an `nx` x `ny` grid (kept while they
     /// fit; the pressure's warm start is lost with a new grid).
     fn fit(&mut self, n: usize, nx: usize, ny: usize) {
-        let fits = self
-            .buffers
-            .as_ref()
-            .is_some_and(|(b, _)| b.capacity >= n && (b.nx, b.ny) == (nx, ny));
-        if !fits {
+        if !self.fits(n, nx, ny) {
             let capacity = n.next_power_of_two().max(1024);
             let device = &self.compute.device;
             let buffers = Buffers::new(device, capacity, nx, ny);
@@ -1362,10 +1523,21 @@ impl Device {
             bus.write(queue, constants, bytemuck::bytes_of(&c));
         }
         let held = &mut self.held;
-        let pos = bytemuck::cast_slice(particles.pos());
-        bus.write_changes(queue, (&buffers.pos, &mut held.pos), pos);
-        let vel = bytemuck::cast_slice(particles.vel());
-        bus.write_changes(queue, (&buffers.vel, &mut held.vel), vel);
+        if let Some(behind) = &self.behind {
+            // The device's own particles are newer than the CPU's: only
+            // those added since go up.
+            let added = behind.n;
+            let at = 8 * added as u64;
+            let pos = bytemuck::cast_slice(&particles.pos()[added..]);
+            bus.write_at(queue, (&buffers.pos, at), pos);
+            let vel = bytemuck::cast_slice(&particles.vel()[added..]);
+            bus.write_at(queue, (&buffers.vel, at), vel);
+        } else {
+            let pos = bytemuck::cast_slice(particles.pos());
+            bus.write_changes(queue, (&buffers.pos, &mut held.pos), pos);
+            let vel = bytemuck::cast_slice(particles.vel());
+            bus.write_changes(queue, (&buffers.vel, &mut held.vel), vel);
+        }
         let ratio = &mut self.ratio;
         ratio.clear();
         ratio.extend(
@@ -2119,6 +2291,7 @@ mod tests {
             ("coupled", include_str!("../shaders/coupled.wgsl")),
             ("mg", include_str!("../shaders/mg.wgsl")),
             ("solid", include_str!("../shaders/solid.wgsl")),
+            ("status", include_str!("../shaders/status.wgsl")),
             (
                 "jelly",
                 concat!(

@@ -14,8 +14,8 @@
 #![allow(clippy::field_reassign_with_default)]
 
 use sph_core::{
-    Bounds, Coupling, Frame, KinematicSolid, Material, Params, Particles, Solver, SolverKind, Tank,
-    Vec2, diagnostics, scenario,
+    Bounds, Coupling, Frame, KinematicSolid, Material, Params, Particles, Readback, Solver,
+    SolverKind, Tank, Vec2, diagnostics, scenario,
 };
 use sph_gpu::{Compute, GpuFlip};
 use springs::{SpringParams, Springs};
@@ -765,24 +765,34 @@ fn leaving_density_and_pressure_on_the_device_changes_nothing_else() {
     rutsubo_no_gpu,
     ignore = "needs a graphics driver (Debian: mesa-vulkan-drivers, libvulkan1)"
 )]
-fn reading_back_a_frame_late_lands_the_same_particles_a_frame_later() {
-    // A dam break stepped twice on the device: its readback landing at
-    // each frame's end, and landing at the next frame's start. Between
-    // frames the late run holds what the other held a frame before, with
-    // the particles removed and added between frames where they were put;
-    // settled, the two are the same bits, and the late run waited no more.
+fn the_particles_land_the_same_whenever_they_come_back() {
+    // A dam break stepped on the device three times, its readback landing
+    // at each frame's end, at the next frame's start, and only when asked,
+    // with particles removed and added between frames: settled, the three
+    // are the same bits. Between frames the frame-late run holds what the
+    // first held a frame before; the one asked sends less than half the
+    // bytes (it brings the particles back twice, after the removal and at
+    // the end), and neither waits more than the first.
     let mut params = Params::default();
     let start = scenario::dam_break_with(&mut params, 3000);
-    let mut each = (gpu_solver(), start.clone());
-    let mut late = (gpu_solver(), start);
-    late.0.read_back_a_frame_late(true);
-    let mut before = fingerprint(&each.1);
+    let mut runs = [
+        Readback::EachFrame,
+        Readback::FrameLate,
+        Readback::WhenAsked,
+    ]
+    .map(|r| {
+        let mut solver = gpu_solver();
+        solver.set_readback(r);
+        (solver, start.clone())
+    });
+    let mut before = fingerprint(&start);
     for frame in 0..12 {
-        for (solver, p) in [&mut each, &mut late] {
+        for (solver, p) in &mut runs {
             solver.step_frame(p, &params, FRAME);
         }
-        assert_eq!(fingerprint(&late.1), before, "frame {frame}: a frame late");
-        for (solver, p) in [&mut each, &mut late] {
+        let late = fingerprint(&runs[1].1);
+        assert_eq!(late, before, "frame {frame}: a frame late");
+        for (solver, p) in &mut runs {
             if frame == 4 {
                 for i in (0..p.len()).step_by(7) {
                     p.mark_removed(i);
@@ -798,16 +808,28 @@ fn reading_back_a_frame_late_lands_the_same_particles_a_frame_later() {
                 p.spawn_body(drop, Material::Water, params.rest_density);
             }
         }
-        before = fingerprint(&each.1);
+        before = fingerprint(&runs[0].1);
     }
-    late.0.settle(&mut late.1);
-    assert_eq!(late.1.len(), each.1.len(), "the same particles");
-    assert_eq!(fingerprint(&late.1), fingerprint(&each.1), "the same bits");
-    for (name, solver) in [("each", &each.0), ("late", &late.0)] {
+    for (solver, p) in &mut runs {
+        solver.settle(p);
         ran_as("gpu-flip", solver);
-        eprintln!("{name}: {} waits", solver.counters.device_waits);
     }
-    assert!(late.0.counters.device_waits <= each.0.counters.device_waits);
+    let [(each, first), (late, _), (asked, _)] = &runs;
+    for (name, (solver, p)) in [("frame-late", &runs[1]), ("asked", &runs[2])] {
+        assert_eq!(p.len(), first.len(), "{name}: the same particles");
+        assert_eq!(fingerprint(p), fingerprint(first), "{name}: the same bits");
+        assert_eq!(p.density(), first.density(), "{name}: the same densities");
+        let c = &solver.counters;
+        eprintln!("{name}: {} waits, {} bytes", c.device_waits, c.bus_bytes);
+    }
+    let c = &each.counters;
+    eprintln!(
+        "each frame: {} waits, {} bytes",
+        c.device_waits, c.bus_bytes
+    );
+    assert!(late.counters.device_waits <= c.device_waits);
+    assert!(asked.counters.device_waits <= c.device_waits);
+    assert!(2 * asked.counters.bus_bytes < c.bus_bytes);
 }
 
 /// A GPU FLIP running a dam break of 1,500 particles, for the tests of

@@ -306,12 +306,25 @@ pub fn plan(
     (dx, grid_speed): (f32, Option<f32>),
     frame_dt: f32,
 ) -> FrameReport {
+    let fastest = passes::max_speed(particles, params);
+    plan_at(fastest, params, (dx, grid_speed), frame_dt)
+}
+
+/// [`plan`] for particles whose largest speed is `fastest` [m/s] (capped
+/// at `max_speed` here), where they are not at hand (on a device).
+pub fn plan_at(
+    fastest: f32,
+    params: &Params,
+    (dx, grid_speed): (f32, Option<f32>),
+    frame_dt: f32,
+) -> FrameReport {
+    let fastest = fastest.min(params.max_speed);
     // The grid's speed of the last substep, where there is one: a few
     // particles of a splash outrun the flow, and moving them more than a
     // cell a substep does no harm, while the flow itself must not.
     let flow = match grid_speed {
-        Some(g) if g > 0.0 => g.min(passes::max_speed(particles, params)),
-        _ => passes::max_speed(particles, params),
+        Some(g) if g > 0.0 => g.min(fastest),
+        _ => fastest,
     };
     let v = flow + params.gravity.length() * frame_dt;
     let limit = if v > 0.0 {
