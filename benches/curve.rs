@@ -6,7 +6,9 @@
 //! body falling into it, and the frame is drawn offscreen and read back, as
 //! the headless mode does. Two rates per count, medians over the measured
 //! frames (the worst simulation frame is printed and written too):
-//! - `sim_fps`: one frame of simulation (all substeps for 1/60 s);
+//! - `sim_fps`: one frame of simulation (all substeps for 1/60 s), up to
+//!   its particles back on the CPU (the show lets a GPU's land a frame
+//!   late, at the next frame's start; the bench waits for them);
 //! - `frame_fps`: simulation, instance build, render and readback.
 //!
 //! `gpu-flip` rows appear where wgpu opens an adapter: at 100,000 to
@@ -116,6 +118,12 @@ fn measure(solver: (&'static str, Params), n: usize, gpu: Option<&Gpu>, quick: b
     for f in 0.. {
         let t0 = Instant::now();
         let stats = show.frame(f as f64 / 60.0).clone();
+        // The GPU's particles come back a frame late in the show, and the
+        // device's work would be timed in the drawing after it: the bench
+        // waits for them, so that the simulation's time is the device's
+        // too (the show's own frame overlaps it with the CPU's work).
+        let settling = Instant::now();
+        show.settle();
         let t1 = Instant::now();
         if let Some((g, pipeline, target)) = &mut render {
             show.set_pictures(g, pipeline);
@@ -128,7 +136,7 @@ fn measure(solver: (&'static str, Params), n: usize, gpu: Option<&Gpu>, quick: b
         if f < warmup {
             continue;
         }
-        sim.push(stats.sim_ms as f64);
+        sim.push(stats.sim_ms as f64 + (t1 - settling).as_secs_f64() * 1e3);
         build.push(stats.build_ms as f64);
         draw.push((t2 - t1).as_secs_f64() * 1e3);
         full.push((t2 - t0).as_secs_f64() * 1e3);

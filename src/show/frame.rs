@@ -164,9 +164,17 @@ impl Show {
         &self.tank
     }
 
-    /// The tank's particles.
+    /// The tank's particles: under the GPU's solver, those of the frame
+    /// before the last until [`Self::settle`] or the next frame.
     pub fn particles(&self) -> &Particles {
         self.tank.particles()
+    }
+
+    /// Brings the particles up to the last frame, waiting for the device
+    /// where they are still on their way back (a bench; the show's frames
+    /// need not).
+    pub fn settle(&mut self) {
+        self.tank.settle();
     }
 
     /// Instances for the renderer, rebuilt each frame: the shadow, then the

@@ -4,14 +4,19 @@
 //! device holds: [`crate::mirror`]), runs its substeps on the device (the
 //! transfer to the grid, gravity and walls, the moving solid's pockets, the
 //! pressure solve, the drift solve and separation in the last substep, the
-//! transfer back with depth damping), and reads back the particles' state,
-//! the frame's counters and the solves' iterations. It waits on the device
-//! once a frame, for that readback: the solves run blocks of iterations
-//! that stop themselves on the device once converged (see `Device::solve`).
-//! The jelly's lattice runs on the device; a coupling that does not
-//! describe itself ([`sph_core::Coupling::lattice`]) moves its particles on
-//! the CPU, a wait more a substep. Anything that goes wrong on the device
-//! hands the frame, and every later one, to the CPU FLIP.
+//! transfer back with depth damping), and asks for the particles' state,
+//! the frame's counters and the solves' iterations back. When they land is
+//! the caller's choice ([`Readback`]): at the frame's end, waiting for the
+//! device; at the next frame's start, so that a frame never waits for the
+//! work it has just given (the show); or, the particles staying on the
+//! device, only when settled (`simulate`'s dumps), the frame bringing back
+//! its counters and the particles' largest speed. The solves run blocks of
+//! iterations that stop themselves on the device once converged (see
+//! `Device::solve`), so nothing else waits. The jelly's lattice runs on the
+//! device; a coupling that does not describe itself
+//! ([`sph_core::Coupling::lattice`]) moves its particles on the CPU, a wait
+//! more a substep. Anything that goes wrong on the device hands the frame,
+//! and every later one, to the CPU FLIP.
 
 use glam::Vec2;
 use sph_core::passes::{self, CoupledState};

@@ -18,7 +18,8 @@
 //!
 //! Guarantees: the same inputs give the same bits on the same adapter and
 //! driver, run after run (the transfer to the grid sums in fixed-point
-//! integer atomics, every other sum is a tree in a fixed order); a lost or
+//! integer atomics, every other sum is a tree in a fixed order), whenever
+//! the particles are brought back ([`sph_core::Readback`]); a lost or
 //! failing device, or one that does not answer within [`WATCHDOG`], hands
 //! the frame to the CPU FLIP, with every particle kept.
 
