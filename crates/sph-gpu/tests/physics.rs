@@ -5,8 +5,9 @@
 //! common dam break back together, a damped dam break the same on both,
 //! jelly keeping its shape and floating or sinking by density, a moving
 //! solid pushing water with none left inside at any substep's end, water
-//! beside a still block at rest, the same bits run after run, and a lost
-//! device handing the show to the CPU with every particle kept. (WCSPH, at
+//! beside a still block at rest, the same bits run after run and whenever
+//! the particles come back, and a lost or hung device handing the show to
+//! the CPU with every particle kept. (WCSPH, at
 //! real gravity a dozen substeps a frame, has its own in sph-core.)
 
 // Tests start from the defaults and change one thing, which reads best as
@@ -830,6 +831,36 @@ fn the_particles_land_the_same_whenever_they_come_back() {
     assert!(late.counters.device_waits <= c.device_waits);
     assert!(asked.counters.device_waits <= c.device_waits);
     assert!(2 * asked.counters.bus_bytes < c.bus_bytes);
+}
+
+#[test]
+#[cfg_attr(
+    rutsubo_no_gpu,
+    ignore = "needs a graphics driver (Debian: mesa-vulkan-drivers, libvulkan1)"
+)]
+fn a_method_replaced_with_a_frame_on_its_way_lands_it_first() {
+    // gpu-flip's frames landing a frame late, then the config asks for the
+    // CPU's FLIP: the frame still on its way lands before the CPU's first
+    // frame, as when the particles were settled first.
+    let runs: Vec<u64> = [false, true]
+        .into_iter()
+        .map(|settled| {
+            let mut params = Params::default();
+            let mut p = scenario::dam_break_with(&mut params, 2000);
+            let mut solver = gpu_solver();
+            solver.set_readback(Readback::FrameLate);
+            run(&mut solver, &mut p, &params, 5);
+            ran_as("gpu-flip", &solver);
+            if settled {
+                solver.settle(&mut p);
+            }
+            params.solver = SolverKind::Flip;
+            run(&mut solver, &mut p, &params, 1);
+            assert_eq!(solver.kind(), SolverKind::Flip);
+            fingerprint(&p)
+        })
+        .collect();
+    assert_eq!(runs[0], runs[1], "the frame on its way was lost");
 }
 
 /// A GPU FLIP running a dam break of 1,500 particles, for the tests of
