@@ -468,20 +468,21 @@ fn render(
     let written = rutsubo::run::headless::run(&mut show, &mut driver, u64::from(frames), &output)?;
     println!(
         "wrote {} frames to {} ({} particles at the end)",
-        written.len(),
+        written.paths.len(),
         output.dir.display(),
         show.particles().len()
     );
     let c = show.tank().counters();
     let per_frame = |v: u64| v as f64 / c.frames.max(1) as f64;
     println!(
-        "summary: frames={} spawns={} particles={} substeps={} bus_bytes_per_frame={:.0} waits_per_frame={:.2}",
+        "summary: frames={} spawns={} particles={} substeps={} bus_bytes_per_frame={:.0} waits_per_frame={:.2} drawing_bytes_per_frame={:.0}",
         c.frames,
         show.spawns(),
         show.particles().len(),
         c.substeps,
         per_frame(c.bus_bytes),
-        per_frame(c.device_waits)
+        per_frame(c.device_waits),
+        written.drawing_bytes as f64 / written.paths.len().max(1) as f64,
     );
     Ok(())
 }
@@ -549,7 +550,7 @@ fn replay(
     println!(
         "replayed {} frames, wrote {} to {} ({} particles at the end)",
         driver.frames(),
-        written.len(),
+        written.paths.len(),
         output.dir.display(),
         show.particles().len()
     );

@@ -17,15 +17,25 @@ pub struct Output {
     pub size: (u32, u32),
 }
 
+/// What a headless run wrote.
+#[derive(Clone, Debug, Default)]
+pub struct Written {
+    /// The frames' files, in order.
+    pub paths: Vec<PathBuf>,
+    /// Bytes the drawing of those frames wrote to the device (instances,
+    /// the view's constants, pictures and their triangles; not the frames'
+    /// readback).
+    pub drawing_bytes: u64,
+}
+
 /// Runs up to `frames` frames as `driver` says and writes every
 /// `out.every`-th frame (and the last) to `out.dir` as `frame_NNNNN.png`.
-/// Returns the paths written.
 pub fn run(
     show: &mut Show,
     driver: &mut Driver,
     frames: u64,
     out: &Output,
-) -> Result<Vec<PathBuf>, Error> {
+) -> Result<Written, Error> {
     let dir = &out.dir;
     std::fs::create_dir_all(dir).map_err(|source| Error::File {
         path: dir.clone(),
@@ -63,7 +73,10 @@ pub fn run(
             break;
         }
     }
-    Ok(written)
+    Ok(Written {
+        paths: written,
+        drawing_bytes: pipeline.bytes_written(),
+    })
 }
 
 fn save(img: &image::RgbaImage, dir: &Path, frame: u64) -> Result<PathBuf, Error> {

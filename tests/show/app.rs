@@ -71,9 +71,11 @@ fn headless_demo_draws_coloured_particles_at_the_bottom() {
     };
     let written = rutsubo::run::headless::run(&mut show, &mut driver, 420, &output)
         .unwrap_or_else(|e| panic!("{e}"));
-    assert_eq!(written.len(), 3);
+    assert_eq!(written.paths.len(), 3);
     check_pile(&show);
-    let img = image::open(written.last().unwrap()).unwrap().to_rgb8();
+    let img = image::open(written.paths.last().unwrap())
+        .unwrap()
+        .to_rgb8();
     let bg = show
         .config()
         .view

@@ -66,6 +66,8 @@ pub(crate) struct InstanceBuffer<T> {
     pub buffer: wgpu::Buffer,
     capacity: usize,
     label: &'static str,
+    /// Bytes written into it so far.
+    pub written: u64,
     _item: PhantomData<T>,
 }
 
@@ -75,6 +77,7 @@ impl<T: bytemuck::Pod> InstanceBuffer<T> {
             buffer: Self::allocate(device, label, capacity),
             capacity,
             label,
+            written: 0,
             _item: PhantomData,
         }
     }
@@ -100,7 +103,9 @@ impl<T: bytemuck::Pod> InstanceBuffer<T> {
             self.buffer = Self::allocate(device, self.label, self.capacity);
         }
         if !items.is_empty() {
-            queue.write_buffer(&self.buffer, 0, bytemuck::cast_slice(items));
+            let bytes = bytemuck::cast_slice(items);
+            self.written += bytes.len() as u64;
+            queue.write_buffer(&self.buffer, 0, bytes);
         }
     }
 }

@@ -39,6 +39,8 @@ pub(crate) struct Pictures {
     atlas: Option<Atlas>,
     vertices: InstanceBuffer<PictureVertex>,
     count: u32,
+    /// Picture bytes written into the atlas so far.
+    written: u64,
 }
 
 #[derive(Debug)]
@@ -124,6 +126,7 @@ impl Pictures {
             atlas: None,
             vertices: InstanceBuffer::new(device, "picture triangles", 3 * 1024),
             count: 0,
+            written: 0,
         }
     }
 
@@ -156,6 +159,7 @@ impl Pictures {
                 continue;
             }
             atlas.uploaded[slot.index] = slot.generation;
+            self.written += slot.rgba.len() as u64;
             queue.write_texture(
                 wgpu::TexelCopyTextureInfo {
                     texture: &atlas.texture,
@@ -178,6 +182,11 @@ impl Pictures {
         }
         self.vertices.write(device, queue, vertices);
         self.count = vertices.len() as u32;
+    }
+
+    /// Bytes written to the device so far: pictures and triangles.
+    pub fn written(&self) -> u64 {
+        self.written + self.vertices.written
     }
 
     fn make_atlas(&self, device: &wgpu::Device, size: (u32, u32)) -> Atlas {

@@ -103,6 +103,8 @@ pub struct ParticlePipeline {
     uniform: Uniform,
     liquid: Liquid,
     pictures: Pictures,
+    /// Bytes of the view's constants written so far.
+    written: u64,
     /// Format of the targets this pipeline draws into.
     pub format: wgpu::TextureFormat,
 }
@@ -178,6 +180,7 @@ impl ParticlePipeline {
             uniform,
             liquid,
             pictures,
+            written: 0,
             format,
         }
     }
@@ -201,6 +204,13 @@ impl ParticlePipeline {
         self.instances.capacity()
     }
 
+    /// Bytes the drawing wrote to the device so far: the instances, the
+    /// view's constants, the pictures and their triangles (the frame's own
+    /// readback, where it is read back, is not in it).
+    pub fn bytes_written(&self) -> u64 {
+        self.instances.written + self.written + self.pictures.written()
+    }
+
     /// Records the tank and `particles` into `target` (of `size` pixels),
     /// letterboxed to keep the tank's aspect.
     #[allow(clippy::too_many_arguments)]
@@ -216,11 +226,9 @@ impl ParticlePipeline {
         particles: &[ParticleInstance],
     ) {
         self.instances.write(device, queue, particles);
-        queue.write_buffer(
-            &self.uniform.buffer,
-            0,
-            bytemuck::bytes_of(&view_uniform(size, tank, style)),
-        );
+        let view = view_uniform(size, tank, style);
+        self.written += std::mem::size_of_val(&view) as u64;
+        queue.write_buffer(&self.uniform.buffer, 0, bytemuck::bytes_of(&view));
         let layers = style.style.layers();
         if layers.liquid {
             self.liquid.splat(
