@@ -1158,7 +1158,7 @@ impl Device {
             Some(behind) => {
                 // Only those added since are the CPU's to guard, and their
                 // speed joins that of the device's.
-                let added = behind.n;
+                let added = behind.n.min(n);
                 passes::walls_and_guard_from(particles, added, params, counters);
                 let speed = particles.vel()[added..]
                     .iter()
@@ -1531,7 +1531,7 @@ impl Device {
         if let Some(behind) = &self.behind {
             // The device's own particles are newer than the CPU's: only
             // those added since go up.
-            let added = behind.n;
+            let added = behind.n.min(particles.len());
             let at = 8 * added as u64;
             let pos = bytemuck::cast_slice(&particles.pos()[added..]);
             bus.write_at(queue, (&buffers.pos, at), pos);
