@@ -391,31 +391,37 @@ fn style_cost(gpu: &Gpu, style: DrawStyle, size: (u32, u32), n: usize, quick: bo
         generation: 1,
         rgba: &picture,
     }];
-    let s = params.particle_spacing;
     let (uw, uh) = (
         slot.0 as f32 / atlas.0 as f32,
         slot.1 as f32 / atlas.1 as f32,
     );
-    let triangles: Vec<render::PictureVertex> = particles
-        .pos()
-        .iter()
-        .enumerate()
-        .flat_map(|(i, p)| {
-            let uv = [
+    // A triangle a particle, over it, the next and the one a row above
+    // (the pool's particles are laid in rows: their neighbours), each at
+    // its place in a picture.
+    let uv: Vec<[f32; 2]> = (0..particles.len())
+        .map(|i| {
+            [
                 (i % 64) as f32 / 64.0 * uw,
                 (i / 64 % 96) as f32 / 96.0 * uh,
-            ];
-            [(0.0, 0.0), (s, 0.0), (0.0, s)].map(|(dx, dy)| render::PictureVertex {
-                pos: [p.x + dx, p.y + dy],
-                uv,
-            })
+            ]
         })
         .collect();
+    let pos = particles.pos();
+    let row = pos.iter().take_while(|p| p.y == pos[0].y).count().max(1) as u32;
+    let corners: Vec<u32> = (0..particles.len().saturating_sub(row as usize + 1) as u32)
+        .flat_map(|i| [i, i + 1, i + row])
+        .collect();
+    let mesh = render::PictureMesh {
+        generation: 1,
+        first: 0,
+        uv: &uv,
+        corners: &corners,
+    };
     let mut ms = Vec::new();
     for f in 0..warmup + frames {
         let t = Instant::now();
         if style == DrawStyle::Picture {
-            pipeline.set_pictures(&gpu.device, &gpu.queue, atlas, &pictured, &triangles);
+            pipeline.set_pictures(&gpu.device, &gpu.queue, atlas, &pictured, mesh);
         }
         if let Err(e) = target.render(gpu, &mut pipeline, tank, &view, &instances) {
             panic!("drawing {n} particles as {}: {e}", style.name());

@@ -47,6 +47,8 @@ pub struct Show {
     instances: Vec<ParticleInstance>,
     /// The jelly bodies' pictures and their triangles (the `picture` style).
     pictures: Pictures,
+    /// Where particle 0 is among the instances (after the shadow's).
+    first_particle: u32,
     time: f64,
     spawns: u64,
     clears: u64,
@@ -104,6 +106,7 @@ impl Show {
             silhouette: Silhouette::default(),
             instances: Vec::with_capacity(cap + HEADROOM),
             pictures: Pictures::default(),
+            first_particle: 0,
             config,
             time: 0.0,
             spawns: 0,
@@ -198,7 +201,7 @@ impl Show {
             &gpu.queue,
             p.atlas_size(),
             &p.slots(),
-            p.vertices(),
+            p.mesh(self.first_particle),
         );
     }
 
@@ -530,6 +533,7 @@ impl Show {
                 &mut self.instances,
             );
         }
+        self.first_particle = self.instances.len() as u32;
         view::push_particles(self.tank.particles(), radius, &mut self.instances);
         if self.config.view.style.layers().pictures {
             self.pictures.build(&self.tank);

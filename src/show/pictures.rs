@@ -10,7 +10,7 @@
 use std::collections::{HashMap, HashSet};
 
 use capture::{Picture, PictureAtlas, Silhouette, picture};
-use render::{PictureSlot, PictureVertex};
+use render::{PictureMesh, PictureSlot};
 
 use crate::show::tank::Tank;
 
@@ -38,7 +38,12 @@ pub struct Pictures {
     changes: u64,
     /// The tank generation [`Self::follow`] last looked at.
     followed: Option<u64>,
-    vertices: Vec<PictureVertex>,
+    /// Each particle's place in the atlas, by particle index, and the
+    /// corners' particles, three a triangle: the renderer's mesh.
+    uv: Vec<[f32; 2]>,
+    triangles: Vec<u32>,
+    /// Counts the meshes built.
+    meshes: u64,
 }
 
 impl Default for Pictures {
@@ -51,7 +56,9 @@ impl Default for Pictures {
             built: None,
             changes: 0,
             followed: None,
-            vertices: Vec::new(),
+            uv: Vec::new(),
+            triangles: Vec::new(),
+            meshes: 0,
         }
     }
 }
@@ -112,29 +119,42 @@ impl Pictures {
         }
     }
 
-    /// The triangles' vertices for `tank` as its particles lie now; the
-    /// triangles themselves are found again only when the tank or the atlas
-    /// changed.
-    pub fn build(&mut self, tank: &Tank) -> &[PictureVertex] {
+    /// The triangles over `tank`'s particles, found again only when the
+    /// tank or the atlas changed; returns how many there are. They move
+    /// with the particles where the renderer draws them, so a frame that
+    /// changes neither builds nothing.
+    pub fn build(&mut self, tank: &Tank) -> usize {
         let key = (tank.generation(), self.changes);
         if self.built != Some(key) {
             self.follow(tank);
             self.corners = corners(tank, &self.atlas, &self.grids);
             self.built = Some((tank.generation(), self.changes));
+            self.uv.clear();
+            self.uv.resize(tank.len(), [0.0; 2]);
+            for &(i, uv) in &self.corners {
+                self.uv[i as usize] = uv;
+            }
+            self.triangles.clear();
+            self.triangles.extend(self.corners.iter().map(|&(i, _)| i));
+            self.meshes += 1;
         }
-        let pos = tank.particles().pos();
-        self.vertices.clear();
-        self.vertices
-            .extend(self.corners.iter().map(|&(i, uv)| PictureVertex {
-                pos: pos[i as usize].to_array(),
-                uv,
-            }));
-        &self.vertices
+        self.triangles.len() / 3
     }
 
-    /// The vertices [`Self::build`] made last.
-    pub fn vertices(&self) -> &[PictureVertex] {
-        &self.vertices
+    /// How many triangles [`Self::build`] found last.
+    pub fn triangles(&self) -> usize {
+        self.triangles.len() / 3
+    }
+
+    /// The triangles [`Self::build`] found last, for a renderer whose
+    /// instances hold particle 0 at `first`.
+    pub fn mesh(&self, first: u32) -> PictureMesh<'_> {
+        PictureMesh {
+            generation: self.meshes,
+            first,
+            uv: &self.uv,
+            corners: &self.triangles,
+        }
     }
 
     /// The atlas's size [px].
@@ -289,17 +309,19 @@ mod tests {
         let id = spawn(&mut tank, &sil, &sph);
         let mut pictures = Pictures::default();
         keep(&mut pictures, id, &sil);
-        let v = pictures.build(&tank).to_vec();
         assert_eq!(
-            v.len(),
-            3 * 2 * 9 * 7,
+            pictures.build(&tank),
+            2 * 9 * 7,
             "two triangles on each of the 9 x 7 cells"
         );
         // Each corner samples the picture at its particle's cell centre: a
         // picture made of the cells (no frame came), one pixel a cell.
         let (w, h) = pictures.atlas_size();
-        for (corner, &(i, uv)) in v.iter().zip(&pictures.corners) {
-            assert_eq!(corner.pos, tank.particles().pos()[i as usize].to_array());
+        let mesh = pictures.mesh(0);
+        assert_eq!(mesh.uv.len(), tank.len(), "a place a particle");
+        for (&corner, &(i, uv)) in mesh.corners.iter().zip(&pictures.corners) {
+            assert_eq!(corner, i, "the corner is its particle");
+            assert_eq!(mesh.uv[i as usize], uv, "particle {i}'s place");
             let [c, r] = tank.lattice()[i as usize];
             let want = [
                 (f32::from(c) + 0.5) / w as f32,
@@ -314,7 +336,7 @@ mod tests {
         // Cleared, the body's picture goes with it.
         tank.clear();
         tank.remove_marked();
-        assert!(pictures.build(&tank).is_empty());
+        assert_eq!(pictures.build(&tank), 0);
         assert!(pictures.is_empty(), "the slot is freed");
     }
 
@@ -332,7 +354,7 @@ mod tests {
         let id = spawn(&mut tank, &sil, &sph);
         let mut pictures = Pictures::default();
         keep(&mut pictures, id, &sil);
-        let full = pictures.build(&tank).len() / 3;
+        let full = pictures.build(&tank);
         for _ in 0..120 {
             tank.step(&sph, 1.0 / 60.0, None);
         }
@@ -371,10 +393,9 @@ mod tests {
             "the first body lost its picture"
         );
         assert!(pictures.atlas.find(ids[ids.len() - 1]).is_some());
-        let v = pictures.build(&tank).len();
         assert_eq!(
-            v,
-            3 * 2 * 4 * pictures.atlas.capacity(),
+            pictures.build(&tank),
+            2 * 4 * pictures.atlas.capacity(),
             "the first body has no triangles"
         );
     }

@@ -291,7 +291,7 @@ pub fn run(
     let mut run = VisitorRun {
         particles: tank.particles().body().iter().filter(|b| **b == id).count(),
         links: tank.springs().links().len(),
-        triangles: pictures.build(&tank).len() / 3,
+        triangles: pictures.build(&tank),
         rest,
         ..Default::default()
     };
@@ -314,6 +314,6 @@ pub fn run(
     run.ran = tank.solver_kind();
     pictures.follow(&tank);
     run.links_kept = tank.springs().links().len();
-    run.triangles_kept = pictures.build(&tank).len() / 3;
+    run.triangles_kept = pictures.build(&tank);
     run
 }

@@ -111,7 +111,7 @@ fn a_jelly_body_is_drawn_as_its_picture_and_carries_it_as_it_falls() {
         show.frame(f as f64 / 60.0);
         f += 1;
     }
-    let at_spawn = show.pictures().vertices().len() / 3;
+    let at_spawn = show.pictures().triangles();
     assert!(at_spawn > 1000, "{at_spawn} triangles on a visitor's body");
     assert_eq!(show.pictures().len(), 1, "the body's picture is kept");
 
@@ -212,6 +212,6 @@ fn a_jelly_body_is_drawn_as_its_picture_and_carries_it_as_it_falls() {
         show.frame(f as f64 / 60.0);
         f += 1;
     }
-    let falling = show.pictures().vertices().len() / 3;
+    let falling = show.pictures().triangles();
     assert_eq!(falling, at_spawn, "triangles lost in free fall");
 }

@@ -86,7 +86,10 @@ impl<T: bytemuck::Pod> InstanceBuffer<T> {
         device.create_buffer(&wgpu::BufferDescriptor {
             label: Some(label),
             size: (capacity * std::mem::size_of::<T>()) as u64,
-            usage: wgpu::BufferUsages::VERTEX | wgpu::BufferUsages::COPY_DST,
+            // Vertices, or the indices of a mesh over them.
+            usage: wgpu::BufferUsages::VERTEX
+                | wgpu::BufferUsages::INDEX
+                | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
         })
     }

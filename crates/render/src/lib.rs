@@ -20,7 +20,7 @@ mod window;
 
 pub use gpu::{ErrorListener, Gpu, RenderError, Wanted};
 pub use offscreen::{Offscreen, READBACK_PATIENCE};
-pub use pictures::{PictureSlot, PictureVertex};
+pub use pictures::{PictureMesh, PictureSlot};
 pub use pipeline::{ParticleInstance, ParticlePipeline, ViewStyle};
 pub use style::{DrawStyle, Layers};
 pub use text::{TextOverlay, TextRect, layout as layout_text};

@@ -1,19 +1,27 @@
-//! The `picture` style's bodies: triangles in tank coordinates, each corner
-//! at a place of a picture atlas (one texture of equal slots, a visitor's
-//! picture each), drawn over the liquid. The atlas is uploaded a slot at a
-//! time, only when a slot's picture changed.
+//! The `picture` style's bodies: triangles over the particles, each corner
+//! a particle (where the frame's instances put it) at its place in a
+//! picture atlas (one texture of equal slots, a visitor's picture each),
+//! drawn over the liquid. The atlas is uploaded a slot at a time, only when
+//! a slot's picture changed, and the triangles only when they change: a
+//! frame moves them by moving the particles.
 
 use crate::buffers::{InstanceBuffer, Uniform, linear_sampler};
-use bytemuck::{Pod, Zeroable};
+use crate::pipeline::ParticleInstance;
 
-/// One corner of a picture triangle.
-#[repr(C)]
-#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
-pub struct PictureVertex {
-    /// Where it is, in tank coordinates [m], y up.
-    pub pos: [f32; 2],
-    /// Where it is in the atlas, 0..1 across and down.
-    pub uv: [f32; 2],
+/// The picture triangles over the particles of the frame's instances.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct PictureMesh<'a> {
+    /// Changes whenever `uv` or `corners` change: they are uploaded only
+    /// then.
+    pub generation: u64,
+    /// Where particle 0 is among the instances drawn (those before it are
+    /// the shadow's).
+    pub first: u32,
+    /// Each particle's place in the atlas, 0..1 across and down, by
+    /// particle index.
+    pub uv: &'a [[f32; 2]],
+    /// Three particle indices a triangle.
+    pub corners: &'a [u32],
 }
 
 /// A picture in one slot of the atlas.
@@ -37,8 +45,13 @@ pub(crate) struct Pictures {
     layout: wgpu::BindGroupLayout,
     sampler: wgpu::Sampler,
     atlas: Option<Atlas>,
-    vertices: InstanceBuffer<PictureVertex>,
+    uv: InstanceBuffer<[f32; 2]>,
+    corners: InstanceBuffer<u32>,
+    /// The corners drawn, the mesh generation uploaded and particle 0's
+    /// instance.
     count: u32,
+    generation: Option<u64>,
+    first: u32,
     /// Picture bytes written into the atlas so far.
     written: u64,
 }
@@ -94,11 +107,19 @@ impl Pictures {
                 module: shader,
                 entry_point: Some("vs_picture"),
                 compilation_options: Default::default(),
-                buffers: &[Some(wgpu::VertexBufferLayout {
-                    array_stride: std::mem::size_of::<PictureVertex>() as u64,
-                    step_mode: wgpu::VertexStepMode::Vertex,
-                    attributes: &wgpu::vertex_attr_array![0 => Float32x2, 1 => Float32x2],
-                })],
+                // A corner's particle: its instance's centre, and its place.
+                buffers: &[
+                    Some(wgpu::VertexBufferLayout {
+                        array_stride: std::mem::size_of::<ParticleInstance>() as u64,
+                        step_mode: wgpu::VertexStepMode::Vertex,
+                        attributes: &wgpu::vertex_attr_array![0 => Float32x2],
+                    }),
+                    Some(wgpu::VertexBufferLayout {
+                        array_stride: std::mem::size_of::<[f32; 2]>() as u64,
+                        step_mode: wgpu::VertexStepMode::Vertex,
+                        attributes: &wgpu::vertex_attr_array![1 => Float32x2],
+                    }),
+                ],
             },
             primitive: wgpu::PrimitiveState::default(),
             depth_stencil: None,
@@ -124,21 +145,25 @@ impl Pictures {
             layout,
             sampler,
             atlas: None,
-            vertices: InstanceBuffer::new(device, "picture triangles", 3 * 1024),
+            uv: InstanceBuffer::new(device, "picture places", 1024),
+            corners: InstanceBuffer::new(device, "picture triangles", 3 * 1024),
             count: 0,
+            generation: None,
+            first: 0,
             written: 0,
         }
     }
 
     /// Takes the atlas (of `size` pixels; made anew when that changes) with
-    /// the slots whose picture changed uploaded, and the triangles to draw.
+    /// the slots whose picture changed uploaded, and the triangles to draw
+    /// (uploaded when their generation changed).
     pub fn set(
         &mut self,
         device: &wgpu::Device,
         queue: &wgpu::Queue,
         size: (u32, u32),
         slots: &[PictureSlot<'_>],
-        vertices: &[PictureVertex],
+        mesh: PictureMesh<'_>,
     ) {
         let size = (size.0.max(1), size.1.max(1));
         if self.atlas.as_ref().is_none_or(|a| a.size != size) {
@@ -180,13 +205,18 @@ impl Pictures {
                 },
             );
         }
-        self.vertices.write(device, queue, vertices);
-        self.count = vertices.len() as u32;
+        if self.generation != Some(mesh.generation) {
+            self.generation = Some(mesh.generation);
+            self.uv.write(device, queue, mesh.uv);
+            self.corners.write(device, queue, mesh.corners);
+            self.count = mesh.corners.len() as u32;
+        }
+        self.first = mesh.first;
     }
 
     /// Bytes written to the device so far: pictures and triangles.
     pub fn written(&self) -> u64 {
-        self.written + self.vertices.written
+        self.written + self.uv.written + self.corners.written
     }
 
     fn make_atlas(&self, device: &wgpu::Device, size: (u32, u32)) -> Atlas {
@@ -229,18 +259,28 @@ impl Pictures {
         }
     }
 
-    /// Draws the triangles [`Self::set`] took into `pass`.
-    pub fn draw(&self, pass: &mut wgpu::RenderPass<'_>, uniform: &Uniform) {
+    /// Draws the triangles [`Self::set`] took into `pass`, over the
+    /// particles of `instances` (`drawn` of them in it).
+    pub fn draw(
+        &self,
+        pass: &mut wgpu::RenderPass<'_>,
+        uniform: &Uniform,
+        (instances, drawn): (&wgpu::Buffer, usize),
+    ) {
         let Some(atlas) = &self.atlas else {
             return;
         };
-        if self.count == 0 {
+        // No particle to hang them on: the instances are of another tank.
+        if self.count == 0 || self.first as usize >= drawn {
             return;
         }
+        let first = u64::from(self.first) * std::mem::size_of::<ParticleInstance>() as u64;
         pass.set_pipeline(&self.pipeline);
         pass.set_bind_group(0, &uniform.bind_group, &[]);
         pass.set_bind_group(1, &atlas.bind_group, &[]);
-        pass.set_vertex_buffer(0, self.vertices.buffer.slice(..));
-        pass.draw(0..self.count, 0..1);
+        pass.set_vertex_buffer(0, instances.slice(first..));
+        pass.set_vertex_buffer(1, self.uv.buffer.slice(..));
+        pass.set_index_buffer(self.corners.buffer.slice(..), wgpu::IndexFormat::Uint32);
+        pass.draw_indexed(0..self.count, 0, 0..1);
     }
 }

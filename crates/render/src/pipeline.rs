@@ -6,7 +6,7 @@
 
 use crate::buffers::{InstanceBuffer, Uniform};
 use crate::liquid::{Liquid, field_size};
-use crate::pictures::{PictureSlot, PictureVertex, Pictures};
+use crate::pictures::{PictureMesh, PictureSlot, Pictures};
 use crate::style::DrawStyle;
 use bytemuck::{Pod, Zeroable};
 use wgpu::util::DeviceExt;
@@ -187,16 +187,17 @@ impl ParticlePipeline {
 
     /// The pictures the `picture` style draws from the next frame on: the
     /// atlas (`size` pixels) with its slots (uploaded only when a slot's
-    /// generation changed) and the bodies' triangles, three vertices each.
+    /// generation changed) and the bodies' triangles over the particles
+    /// (uploaded only when the mesh's generation changed).
     pub fn set_pictures(
         &mut self,
         device: &wgpu::Device,
         queue: &wgpu::Queue,
         size: (u32, u32),
         slots: &[PictureSlot<'_>],
-        triangles: &[PictureVertex],
+        mesh: PictureMesh<'_>,
     ) {
-        self.pictures.set(device, queue, size, slots, triangles);
+        self.pictures.set(device, queue, size, slots, mesh);
     }
 
     /// Instances the buffer holds before it must grow.
@@ -268,7 +269,8 @@ impl ParticlePipeline {
             self.liquid.composite(&mut pass, &self.uniform);
         }
         if layers.pictures {
-            self.pictures.draw(&mut pass, &self.uniform);
+            let instances = (&self.instances.buffer, particles.len());
+            self.pictures.draw(&mut pass, &self.uniform, instances);
         }
     }
 }

@@ -4,7 +4,7 @@
 //! resized targets.
 
 use render::{
-    DrawStyle, Gpu, Offscreen, ParticleInstance, ParticlePipeline, PictureSlot, PictureVertex,
+    DrawStyle, Gpu, Offscreen, ParticleInstance, ParticlePipeline, PictureMesh, PictureSlot,
     ViewStyle, layout_text,
 };
 use std::path::Path;
@@ -260,7 +260,7 @@ fn golden_images_of_each_style() {
     let picture = face(32, 48);
     let slot = slot_of(&picture, 1);
     let (w, h) = (picture.width(), picture.height());
-    let mesh = lattice(
+    let body = lattice(
         8,
         12,
         |u, v| {
@@ -271,10 +271,14 @@ fn golden_images_of_each_style() {
         },
         [w as f32 / 64.0, h as f32 / 64.0],
     );
-    pipe.set_pictures(&gpu.device, &gpu.queue, (64, 64), &[slot], &mesh);
+    // The body's particles after the pool's, drawn by the picture alone.
+    let mut instances = pool();
+    let mesh = body.mesh(instances.len() as u32);
+    instances.extend(&body.particles);
+    pipe.set_pictures(&gpu.device, &gpu.queue, (64, 64), &[slot], mesh);
     for &style in DrawStyle::ALL {
         let img = target
-            .render(&gpu, &mut pipe, [4.0, 3.0], &styled(style), &pool())
+            .render(&gpu, &mut pipe, [4.0, 3.0], &styled(style), &instances)
             .unwrap();
         compare_with_golden(&format!("pool-{}", style.name()), &img);
     }
@@ -316,43 +320,76 @@ fn slot_of(picture: &image::RgbaImage, generation: u64) -> PictureSlot<'_> {
     }
 }
 
+/// A pictured body's particles, their places in the atlas and the
+/// triangles over them.
+struct Body {
+    /// Drawn by nothing but the picture: no size, no weight in the water.
+    particles: Vec<ParticleInstance>,
+    uv: Vec<[f32; 2]>,
+    corners: Vec<u32>,
+}
+
+impl Body {
+    /// A body of `particles` at their places `uv`, its triangles `corners`.
+    fn new(points: &[([f32; 2], [f32; 2])], corners: Vec<u32>) -> Self {
+        let particle = |&(pos, _): &([f32; 2], [f32; 2])| ParticleInstance {
+            pos,
+            radius: 0.0,
+            color: [0; 4],
+        };
+        Self {
+            particles: points.iter().map(particle).collect(),
+            uv: points.iter().map(|&(_, uv)| uv).collect(),
+            corners,
+        }
+    }
+
+    /// Its mesh, particle 0 being instance `first`; a new generation each
+    /// time, so that it is uploaded.
+    fn mesh(&self, first: u32) -> PictureMesh<'_> {
+        static MESHES: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+        PictureMesh {
+            generation: MESHES.fetch_add(1, std::sync::atomic::Ordering::Relaxed),
+            first,
+            uv: &self.uv,
+            corners: &self.corners,
+        }
+    }
+}
+
 /// Two triangles a cell of a `cols` x `rows` lattice, corner (u, v) (0..1,
 /// v down the picture) at `place(u, v)` in the tank, sampling the atlas
 /// from (0, 0) to `uv_max`.
-fn lattice(
-    cols: u32,
-    rows: u32,
-    place: impl Fn(f32, f32) -> [f32; 2],
-    uv_max: [f32; 2],
-) -> Vec<PictureVertex> {
-    let corner = |c: u32, r: u32| {
-        let (u, v) = (c as f32 / cols as f32, r as f32 / rows as f32);
-        PictureVertex {
-            pos: place(u, v),
-            uv: [u * uv_max[0], v * uv_max[1]],
-        }
-    };
-    let mut out = Vec::new();
-    for r in 0..rows {
-        for c in 0..cols {
-            out.extend([corner(c, r), corner(c + 1, r), corner(c + 1, r + 1)]);
-            out.extend([corner(c, r), corner(c + 1, r + 1), corner(c, r + 1)]);
+fn lattice(cols: u32, rows: u32, place: impl Fn(f32, f32) -> [f32; 2], uv_max: [f32; 2]) -> Body {
+    let mut points = Vec::new();
+    for r in 0..=rows {
+        for c in 0..=cols {
+            let (u, v) = (c as f32 / cols as f32, r as f32 / rows as f32);
+            points.push((place(u, v), [u * uv_max[0], v * uv_max[1]]));
         }
     }
-    out
+    let at = |c: u32, r: u32| r * (cols + 1) + c;
+    let mut corners = Vec::new();
+    for r in 0..rows {
+        for c in 0..cols {
+            corners.extend([at(c, r), at(c + 1, r), at(c + 1, r + 1)]);
+            corners.extend([at(c, r), at(c + 1, r + 1), at(c, r + 1)]);
+        }
+    }
+    Body::new(&points, corners)
 }
 
 /// Hands `pipe` an 8 x 8 atlas holding `picture` at `generation` in slot
-/// 0, and `triangles`.
+/// 0, and `body`'s triangles (its particles the first instances).
 fn set_picture(
     gpu: &Gpu,
     pipe: &mut ParticlePipeline,
     picture: &image::RgbaImage,
     generation: u64,
-    triangles: &[PictureVertex],
+    body: &Body,
 ) {
     let slot = [slot_of(picture, generation)];
-    pipe.set_pictures(&gpu.device, &gpu.queue, (8, 8), &slot, triangles);
+    pipe.set_pictures(&gpu.device, &gpu.queue, (8, 8), &slot, body.mesh(0));
 }
 
 /// The atlas is uploaded by generation, a picture lands on its triangles
@@ -386,13 +423,21 @@ fn a_picture_follows_its_triangles_is_cut_out_and_tears_with_them() {
     // pushed 0.5 m right: a sheared body. uv spans the picture's texels'
     // centres, as a lattice of particles at cell centres does.
     let (a, b) = (0.5 / 8.0, 3.5 / 8.0);
-    let v = |pos: [f32; 2], uv: [f32; 2]| PictureVertex { pos, uv };
-    let (bl, br) = (v([1.0, 1.0], [a, b]), v([3.0, 1.0], [b, b]));
-    let (tl, tr) = (v([1.5, 3.0], [a, a]), v([3.5, 3.0], [b, a]));
-    let quad = [tl, tr, br, tl, br, bl];
+    let (tl, tr, br, bl) = (0, 1, 2, 3);
+    let points = [
+        ([1.5, 3.0], [a, a]),
+        ([3.5, 3.0], [b, a]),
+        ([3.0, 1.0], [b, b]),
+        ([1.0, 1.0], [a, b]),
+    ];
+    let quad = Body::new(&points, vec![tl, tr, br, tl, br, bl]);
     set_picture(&gpu, &mut pipe, &picture, 1, &quad);
-    let draw =
-        |pipe: &mut ParticlePipeline| target.render(&gpu, pipe, [4.0, 4.0], &style, &[]).unwrap();
+    let particles = &quad.particles;
+    let draw = |pipe: &mut ParticlePipeline| {
+        target
+            .render(&gpu, pipe, [4.0, 4.0], &style, particles)
+            .unwrap()
+    };
     let img = draw(&mut pipe);
     // 100 px a metre, y up: the tank point (x, y) is pixel (100x, 400 - 100y).
     let at = |img: &image::RgbaImage, x: f32, y: f32| {
@@ -432,7 +477,8 @@ fn a_picture_follows_its_triangles_is_cut_out_and_tears_with_them() {
         "generation 2 uploaded"
     );
     // One triangle left out: its half of the quad is a hole.
-    set_picture(&gpu, &mut pipe, &picture, 2, &quad[..3]);
+    let half = Body::new(&points, vec![tl, tr, br]);
+    set_picture(&gpu, &mut pipe, &picture, 2, &half);
     let torn = draw(&mut pipe);
     assert_eq!(at(&torn, 3.0, 2.5), [0, 0, 255, 255], "the kept triangle");
     assert_eq!(at(&torn, 1.4, 1.5), [0, 0, 0, 255], "the torn one");
@@ -446,7 +492,7 @@ fn a_picture_follows_its_triangles_is_cut_out_and_tears_with_them() {
                 style: DrawStyle::Liquid,
                 ..STYLE
             },
-            &[],
+            particles,
         )
         .unwrap();
     assert_eq!(at(&liquid, 3.0, 2.5), [0, 0, 0, 255]);
