@@ -169,10 +169,16 @@ impl Solver {
     /// Brings `particles` up to the last frame, where part of it is still
     /// on its way back ([`Method::settle`]).
     pub fn settle(&mut self, particles: &mut Particles) {
+        self.land_retired(particles);
+        self.method.settle(particles, &mut self.counters);
+    }
+
+    /// Lands what the method a new one replaced left on its way back, and
+    /// lets it go.
+    fn land_retired(&mut self, particles: &mut Particles) {
         if let Some(mut retired) = self.retired.take() {
             retired.settle(particles, &mut self.counters);
         }
-        self.method.settle(particles, &mut self.counters);
     }
 
     /// Removes the particles queued for removal
@@ -274,11 +280,8 @@ impl Solver {
         {
             self.install(kind, method);
         }
-        // What the method a new one replaced left on its way back lands
-        // before the new one steps.
-        if let Some(mut retired) = self.retired.take() {
-            retired.settle(frame.particles, &mut self.counters);
-        }
+        // Before the new method steps.
+        self.land_retired(frame.particles);
         let solid = frame.solid.filter(|s| !s.is_empty());
         let frame = Frame { solid, ..frame };
         let (method, counters) = (&mut self.method, &mut self.counters);

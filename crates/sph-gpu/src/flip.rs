@@ -198,7 +198,30 @@ impl Gate {
     }
 }
 
+/// Bytes the readback of `n` particles holds: positions and velocities,
+/// and with `fields` their density and pressure, 8 bytes a particle each.
+fn particles_back(n: usize, fields: bool) -> u64 {
+    (2 + u64::from(fields)) * 8 * n as u64
+}
+
 impl Buffers {
+    /// Records the copy of the first `n` particles' state (with `fields`,
+    /// density and pressure too) to the start of the readback; returns its
+    /// size (where what follows it goes).
+    fn copy_particles_back(
+        &self,
+        encoder: &mut wgpu::CommandEncoder,
+        n: usize,
+        fields: bool,
+    ) -> u64 {
+        let bytes = 8 * n as u64;
+        let sources = [&self.pos, &self.vel, &self.dens];
+        for (k, from) in sources.into_iter().take(2 + fields as usize).enumerate() {
+            encoder.copy_buffer_to_buffer(from, 0, &self.readback, k as u64 * bytes, bytes);
+        }
+        particles_back(n, fields)
+    }
+
     fn new(device: &wgpu::Device, capacity: usize, nx: usize, ny: usize) -> Self {
         use wgpu::util::DeviceExt;
         let storage = wgpu::BufferUsages::STORAGE
@@ -1207,30 +1230,21 @@ impl Device {
                 self.encode_push_out(&mut encoder, n);
             }
         }
-        let (buffers, _) = self.buffers.as_ref().expect("fitted");
+        let (buffers, binds) = self.buffers.as_ref().expect("fitted");
         // The readback: positions, velocities, (density and pressure,)
         // then the counters and the solves' states; or, where the
         // particles stay on the device, what the CPU must know of them.
-        let bytes = 8 * n as u64;
         let carried = self.readback != Readback::WhenAsked;
         let fields = carried && self.keep_density_and_pressure;
         let tail = if carried {
-            (2 + fields as u64) * bytes
+            buffers.copy_particles_back(&mut encoder, n, fields)
         } else {
-            0
-        };
-        if carried {
-            let sources = [&buffers.pos, &buffers.vel, &buffers.dens];
-            for (k, from) in sources.into_iter().take(2 + fields as usize).enumerate() {
-                encoder.copy_buffer_to_buffer(from, 0, &buffers.readback, k as u64 * bytes, bytes);
-            }
-        } else {
-            let (_, binds) = self.buffers.as_ref().expect("fitted");
             let mut pass = encoder.begin_compute_pass(&Default::default());
             pass.set_pipeline(self.programs.status.pipeline("status"));
             pass.set_bind_group(0, &binds.status, &[]);
             pass.dispatch_workgroups(groups(n), 1, 1);
-        }
+            0
+        };
         encoder.copy_buffer_to_buffer(&buffers.stats, 0, &buffers.readback, tail, STATS);
         let state = std::mem::size_of::<SolveState>() as u64;
         for (k, (_, solve)) in buffers.solves.iter().enumerate() {
@@ -1281,17 +1295,12 @@ impl Device {
         }
         let (buffers, _) = self.buffers.as_ref().expect("fitted while behind");
         let fields = self.keep_density_and_pressure;
-        let bytes = 8 * n as u64;
         let mut encoder = self
             .compute
             .device
             .create_command_encoder(&Default::default());
-        let sources = [&buffers.pos, &buffers.vel, &buffers.dens];
-        for (k, from) in sources.into_iter().take(2 + fields as usize).enumerate() {
-            encoder.copy_buffer_to_buffer(from, 0, &buffers.readback, k as u64 * bytes, bytes);
-        }
+        let size = buffers.copy_particles_back(&mut encoder, n, fields);
         let after = self.compute.queue.submit([encoder.finish()]);
-        let size = (2 + fields as u64) * bytes;
         self.in_flight = Some(InFlight {
             n,
             particles: true,
@@ -1332,7 +1341,7 @@ impl Device {
         } = flight;
         let bytes = 8 * n;
         let tail = if carried {
-            (2 + fields as usize) * bytes
+            particles_back(n, fields) as usize
         } else {
             0
         };
