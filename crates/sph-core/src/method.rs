@@ -1,7 +1,8 @@
 //! The seam every method plugs into, a leaf of the crate: [`Method`] (one
 //! way of advancing particles by a frame), [`Coupling`] (other physics
-//! acting on the particles), [`FrameReport`], and [`Control`] (a tunable a
-//! method offers the tuning panel). The registry that picks a method is
+//! acting on the particles), [`FrameReport`], [`Readback`] (when a method
+//! that computes on a device brings the particles back), and [`Control`]
+//! (a tunable a method offers the tuning panel). The registry that picks a method is
 //! `solver.rs`; the methods live in `solvers/`.
 
 use glam::Vec2;
