@@ -60,13 +60,8 @@ pub fn run(
         if f % every == 0 || f == frames || !more {
             let tank = [show.config().sph.tank.width, show.config().sph.tank.height];
             show.set_pictures(&gpu, &mut pipeline);
-            let img = target.render(
-                &gpu,
-                &mut pipeline,
-                tank,
-                &show.config().view,
-                show.instances(),
-            )?;
+            let img =
+                target.render(&gpu, &mut pipeline, tank, &show.config().view, show.drawn())?;
             written.push(save(&img, dir, f)?);
         }
         if !more {

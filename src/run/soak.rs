@@ -231,7 +231,7 @@ impl Drawing {
             Some(&mut self.overlay),
             [tank.width, tank.height],
             &show.config().view,
-            show.instances(),
+            show.drawn(),
         );
         img.map_err(|e| log::error!("soak: frame {f}: {e}")).is_ok()
     }

@@ -186,6 +186,26 @@ impl Show {
         &self.instances
     }
 
+    /// What the renderer draws: [`Self::instances`], where the particles'
+    /// positions are taken from the buffer the GPU's solver left them in,
+    /// not sent again, when it runs on the renderer's device (the one
+    /// [`Self::share_device`] was given: draw on that one).
+    pub fn drawn(&self) -> render::Instances<'_> {
+        let positions = self
+            .tank
+            .device_positions()
+            .filter(|&(_, n)| n <= self.tank.len())
+            .map(|(buffer, count)| render::DevicePositions {
+                buffer,
+                first: self.first_particle as usize,
+                count,
+            });
+        render::Instances {
+            all: &self.instances,
+            positions,
+        }
+    }
+
     /// The jelly bodies' pictures and, in the `picture` style, their
     /// triangles as the last frame left them.
     pub fn pictures(&self) -> &Pictures {

@@ -85,6 +85,16 @@ impl Tank {
         self.gpu.device()
     }
 
+    /// The buffer and count of the positions the GPU's solver left on the
+    /// renderer's device for the first particles, while it runs there on a
+    /// device shared ([`Self::share_device`], [`sph_gpu::GpuFlip::positions`]).
+    pub fn device_positions(&self) -> Option<(&wgpu::Buffer, usize)> {
+        if !self.gpu.shared() {
+            return None;
+        }
+        self.solver.method::<sph_gpu::GpuFlip>()?.positions()
+    }
+
     /// The method the solver runs (for `auto`, the one it chose).
     pub fn solver_kind(&self) -> sph_core::SolverKind {
         self.solver.kind()

@@ -383,14 +383,46 @@ fn the_gpu_solver_simulates_on_the_device_that_draws() {
     let mut bytes = Vec::new();
     for f in 0..240 {
         show.frame(f as f64 / 60.0);
-        if f % 60 == 59 {
-            // Drawn on the same device between the solver's frames.
+        // Not a frame that put the particles in cell order (every 60th):
+        // the device's are in the CPU's order.
+        if f % 60 == 30 {
+            // Drawn on the same device between the solver's frames, the
+            // particles' positions from the solver's buffer.
             show.set_pictures(&gpu, &mut pipeline);
             let view = show.config().view;
-            target
-                .render(&gpu, &mut pipeline, tank, &view, show.instances())
+            let drawn = show.drawn();
+            let on_device = drawn.positions.expect("drawn from the solver's buffer");
+            let from_device = target
+                .render(&gpu, &mut pipeline, tank, &view, drawn)
                 .expect("a frame drawn");
             bytes.push(show.tank().counters().bus_bytes);
+            // The same picture as the instances with those positions in
+            // them: the particles' own, in their order.
+            let positions = read_back(&gpu, on_device.buffer, on_device.count);
+            let mut own = show.instances().to_vec();
+            for (i, p) in own[on_device.first..].iter_mut().zip(&positions) {
+                i.pos = *p;
+            }
+            let from_cpu = target
+                .render(&gpu, &mut pipeline, tank, &view, &own)
+                .expect("a frame drawn");
+            assert!(
+                from_device == from_cpu,
+                "frame {f}: the two drawings differ"
+            );
+            // They are the frame's particles, as the CPU has them once
+            // they are back (the device kept the walls as its guard does).
+            show.settle();
+            let cpu: Vec<[f32; 2]> = show
+                .particles()
+                .pos()
+                .iter()
+                .map(|p| p.to_array())
+                .collect();
+            assert!(
+                positions == cpu,
+                "frame {f}: drawn elsewhere than the particles are"
+            );
         }
     }
     assert!(
@@ -403,4 +435,32 @@ fn the_gpu_solver_simulates_on_the_device_that_draws() {
     // the CPU, which sends nothing across the bus).
     assert!(bytes.windows(2).all(|w| w[1] > w[0]), "bytes {bytes:?}");
     assert_eq!(gpu.errors(), 0, "graphics errors");
+}
+
+/// `n` positions (two f32 each) copied out of `buffer` on `gpu`'s device.
+fn read_back(gpu: &render::Gpu, buffer: &wgpu::Buffer, n: usize) -> Vec<[f32; 2]> {
+    let size = 8 * n as u64;
+    let staging = gpu.device.create_buffer(&wgpu::BufferDescriptor {
+        label: Some("positions back"),
+        size,
+        usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+        mapped_at_creation: false,
+    });
+    let mut encoder = gpu.device.create_command_encoder(&Default::default());
+    encoder.copy_buffer_to_buffer(buffer, 0, &staging, 0, size);
+    gpu.queue.submit([encoder.finish()]);
+    staging
+        .slice(..)
+        .map_async(wgpu::MapMode::Read, |r| r.expect("mapped"));
+    let wait = wgpu::PollType::Wait {
+        submission_index: None,
+        timeout: None,
+    };
+    gpu.device.poll(wait).expect("the device answers");
+    let data = staging.slice(..).get_mapped_range().expect("mapped");
+    let floats: Vec<f32> = data
+        .chunks_exact(4)
+        .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+        .collect();
+    floats.chunks_exact(2).map(|p| [p[0], p[1]]).collect()
 }

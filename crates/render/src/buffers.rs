@@ -1,6 +1,6 @@
 //! The two kinds of GPU buffer every pipeline here uses: one uniform block
-//! for the vertex and fragment stages (group 0, binding 0) and a growable instance buffer
-//! rewritten in place each frame.
+//! for the vertex and fragment stages (group 0, binding 0) and a growable
+//! instance buffer written in place.
 
 use std::marker::PhantomData;
 
@@ -60,7 +60,8 @@ impl Uniform {
 }
 
 /// A vertex buffer of `T` that grows geometrically, so a growing tank
-/// reallocates rarely, and is otherwise written in place.
+/// reallocates rarely, and is otherwise written in place: whole, in spans,
+/// or only where its items changed.
 #[derive(Debug)]
 pub(crate) struct InstanceBuffer<T> {
     pub buffer: wgpu::Buffer,
@@ -68,16 +69,20 @@ pub(crate) struct InstanceBuffer<T> {
     label: &'static str,
     /// Bytes written into it so far.
     pub written: u64,
+    /// What it holds, where it is written only by [`Self::write_changed`]
+    /// (empty after it grew: nothing is known to be there).
+    held: Vec<T>,
     _item: PhantomData<T>,
 }
 
-impl<T: bytemuck::Pod> InstanceBuffer<T> {
+impl<T: bytemuck::Pod + PartialEq> InstanceBuffer<T> {
     pub fn new(device: &wgpu::Device, label: &'static str, capacity: usize) -> Self {
         Self {
             buffer: Self::allocate(device, label, capacity),
             capacity,
             label,
             written: 0,
+            held: Vec::new(),
             _item: PhantomData,
         }
     }
@@ -99,17 +104,46 @@ impl<T: bytemuck::Pod> InstanceBuffer<T> {
         self.capacity
     }
 
-    /// Uploads `items`, growing the buffer first when they do not fit.
-    pub fn write(&mut self, device: &wgpu::Device, queue: &wgpu::Queue, items: &[T]) {
-        if items.len() > self.capacity {
-            self.capacity = items.len().next_power_of_two();
+    /// Grows the buffer (its items lost) where `len` items do not fit.
+    pub fn reserve(&mut self, device: &wgpu::Device, len: usize) {
+        if len > self.capacity {
+            self.capacity = len.next_power_of_two();
             self.buffer = Self::allocate(device, self.label, self.capacity);
+            self.held.clear();
         }
+    }
+
+    /// Writes `items` from item `start` on (the buffer holds them: see
+    /// [`Self::reserve`]).
+    pub fn write_at(&mut self, queue: &wgpu::Queue, start: usize, items: &[T]) {
         if !items.is_empty() {
             let bytes = bytemuck::cast_slice(items);
             self.written += bytes.len() as u64;
-            queue.write_buffer(&self.buffer, 0, bytes);
+            let offset = (start * std::mem::size_of::<T>()) as u64;
+            queue.write_buffer(&self.buffer, offset, bytes);
         }
+    }
+
+    /// Uploads `items`, growing the buffer first when they do not fit.
+    pub fn write(&mut self, device: &wgpu::Device, queue: &wgpu::Queue, items: &[T]) {
+        self.reserve(device, items.len());
+        self.write_at(queue, 0, items);
+    }
+
+    /// Uploads `items` as [`Self::write`] does, but only the span from the
+    /// first to the last that differs from what the buffer holds: items the
+    /// same frame after frame cross once.
+    pub fn write_changed(&mut self, device: &wgpu::Device, queue: &wgpu::Queue, items: &[T]) {
+        self.reserve(device, items.len());
+        let same = |(i, item): &(usize, &T)| self.held.get(*i) == Some(*item);
+        let mut changed = items.iter().enumerate().filter(|x| !same(x));
+        let Some((first, _)) = changed.next() else {
+            return;
+        };
+        let last = changed.last().map_or(first, |(i, _)| i);
+        self.write_at(queue, first, &items[first..=last]);
+        self.held.clear();
+        self.held.extend_from_slice(items);
     }
 }
 

@@ -6,6 +6,7 @@
 //! two bodies mixes like paint instead of fading to grey.
 
 use crate::buffers::{Uniform, linear_sampler};
+use crate::instances::{LOOK_LAYOUT, POSITION_LAYOUT, Span};
 
 /// Format of both field targets: blendable, and enough range and precision
 /// for sums of a few dozen bumps.
@@ -44,11 +45,10 @@ impl Liquid {
         device: &wgpu::Device,
         shader: &wgpu::ShaderModule,
         uniform: &Uniform,
-        instance_layout: wgpu::VertexBufferLayout<'_>,
         format: wgpu::TextureFormat,
     ) -> Self {
         let layout = field_layout(device);
-        let splat = splat_pipeline(device, shader, uniform, instance_layout);
+        let splat = splat_pipeline(device, shader, uniform);
         let composite = composite_pipeline(device, shader, uniform, &layout, format);
         let sampler = linear_sampler(device, "liquid field");
         Self {
@@ -112,16 +112,15 @@ impl Liquid {
         self.field.as_ref().expect("made above")
     }
 
-    /// Splats `count` instances of `instances` (those of weight 0 are left
-    /// out) into the field for a target of `size`.
+    /// Splats the instances of `spans` (those of weight 0 are left out)
+    /// into the field for a target of `size`.
     pub fn splat(
         &mut self,
         device: &wgpu::Device,
         encoder: &mut wgpu::CommandEncoder,
         size: (u32, u32),
         uniform: &Uniform,
-        instances: &wgpu::Buffer,
-        count: u32,
+        spans: &[Span<'_>],
     ) {
         let field = self.field(device, size);
         let clear = |view| {
@@ -140,11 +139,12 @@ impl Liquid {
             color_attachments: &[clear(&field.color), clear(&field.saturation)],
             ..Default::default()
         });
-        if count > 0 {
-            pass.set_pipeline(&self.splat);
-            pass.set_bind_group(0, &uniform.bind_group, &[]);
-            pass.set_vertex_buffer(0, instances.slice(..));
-            pass.draw(0..6, 0..count);
+        pass.set_pipeline(&self.splat);
+        pass.set_bind_group(0, &uniform.bind_group, &[]);
+        for span in spans {
+            pass.set_vertex_buffer(0, span.positions);
+            pass.set_vertex_buffer(1, span.looks);
+            pass.draw(0..6, 0..span.count);
         }
     }
 
@@ -193,7 +193,6 @@ fn splat_pipeline(
     device: &wgpu::Device,
     shader: &wgpu::ShaderModule,
     uniform: &Uniform,
-    instance_layout: wgpu::VertexBufferLayout<'_>,
 ) -> wgpu::RenderPipeline {
     let layout = uniform.pipeline_layout(device, "liquid splat");
     let add = wgpu::BlendComponent {
@@ -216,7 +215,7 @@ fn splat_pipeline(
             module: shader,
             entry_point: Some("vs_splat"),
             compilation_options: Default::default(),
-            buffers: &[Some(instance_layout)],
+            buffers: &[Some(POSITION_LAYOUT), Some(LOOK_LAYOUT)],
         },
         primitive: wgpu::PrimitiveState::default(),
         depth_stencil: None,

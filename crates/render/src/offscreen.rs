@@ -1,7 +1,7 @@
 //! An offscreen target with readback to an RGBA image (row padding handled).
 
 use crate::pipeline::record_frame;
-use crate::{Gpu, ParticleInstance, ParticlePipeline, RenderError, TextOverlay, ViewStyle};
+use crate::{Gpu, Instances, ParticlePipeline, RenderError, TextOverlay, ViewStyle};
 use std::time::Duration;
 
 /// How long a readback waits for the device before it gives up: far
@@ -118,26 +118,26 @@ impl Offscreen {
     }
 
     /// Draws and reads the image back.
-    pub fn render(
+    pub fn render<'p>(
         &self,
         gpu: &Gpu,
         pipeline: &mut ParticlePipeline,
         tank: [f32; 2],
         style: &ViewStyle,
-        particles: &[ParticleInstance],
+        particles: impl Into<Instances<'p>>,
     ) -> Result<image::RgbaImage, RenderError> {
         self.render_with_overlay(gpu, pipeline, None, tank, style, particles)
     }
 
     /// Draws, adds the overlay on top, and reads the image back.
-    pub fn render_with_overlay(
+    pub fn render_with_overlay<'p>(
         &self,
         gpu: &Gpu,
         pipeline: &mut ParticlePipeline,
         overlay: Option<&mut TextOverlay>,
         tank: [f32; 2],
         style: &ViewStyle,
-        particles: &[ParticleInstance],
+        particles: impl Into<Instances<'p>>,
     ) -> Result<image::RgbaImage, RenderError> {
         let mut encoder = gpu.device.create_command_encoder(&Default::default());
         record_frame(
@@ -149,7 +149,7 @@ impl Offscreen {
             overlay,
             tank,
             style,
-            particles,
+            particles.into(),
         );
         let (w, h) = self.size;
         encoder.copy_texture_to_buffer(

@@ -6,7 +6,7 @@
 //! frame moves them by moving the particles.
 
 use crate::buffers::{InstanceBuffer, Uniform, linear_sampler};
-use crate::pipeline::ParticleInstance;
+use crate::instances::Span;
 
 /// The picture triangles over the particles of the frame's instances.
 #[derive(Clone, Copy, Debug, Default)]
@@ -110,7 +110,7 @@ impl Pictures {
                 // A corner's particle: its instance's centre, and its place.
                 buffers: &[
                     Some(wgpu::VertexBufferLayout {
-                        array_stride: std::mem::size_of::<ParticleInstance>() as u64,
+                        array_stride: std::mem::size_of::<[f32; 2]>() as u64,
                         step_mode: wgpu::VertexStepMode::Vertex,
                         attributes: &wgpu::vertex_attr_array![0 => Float32x2],
                     }),
@@ -260,25 +260,28 @@ impl Pictures {
     }
 
     /// Draws the triangles [`Self::set`] took into `pass`, over the
-    /// particles of `instances` (`drawn` of them in it).
-    pub fn draw(
-        &self,
-        pass: &mut wgpu::RenderPass<'_>,
-        uniform: &Uniform,
-        (instances, drawn): (&wgpu::Buffer, usize),
-    ) {
+    /// particles of the frame's instances, whose positions `spans` hold.
+    pub fn draw(&self, pass: &mut wgpu::RenderPass<'_>, uniform: &Uniform, spans: &[Span<'_>]) {
         let Some(atlas) = &self.atlas else {
             return;
         };
-        // No particle to hang them on: the instances are of another tank.
-        if self.count == 0 || self.first as usize >= drawn {
+        // The particles' positions from particle 0 on; none to hang the
+        // triangles on where the instances are of another tank.
+        let first = self.first;
+        let Some(span) = spans
+            .iter()
+            .find(|s| (s.first..s.first + s.count).contains(&first))
+        else {
+            return;
+        };
+        if self.count == 0 {
             return;
         }
-        let first = u64::from(self.first) * std::mem::size_of::<ParticleInstance>() as u64;
+        let skip = u64::from(first - span.first) * std::mem::size_of::<[f32; 2]>() as u64;
         pass.set_pipeline(&self.pipeline);
         pass.set_bind_group(0, &uniform.bind_group, &[]);
         pass.set_bind_group(1, &atlas.bind_group, &[]);
-        pass.set_vertex_buffer(0, instances.slice(first..));
+        pass.set_vertex_buffer(0, span.positions.slice(skip..));
         pass.set_vertex_buffer(1, self.uv.buffer.slice(..));
         pass.set_index_buffer(self.corners.buffer.slice(..), wgpu::IndexFormat::Uint32);
         pass.draw_indexed(0..self.count, 0, 0..1);

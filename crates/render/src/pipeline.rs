@@ -1,10 +1,12 @@
-//! The particle pipeline: one growable instance buffer rewritten in place
-//! each frame, drawn in the style the view names: hexagons (one mesh, one
-//! draw call), liquid (a field splatted at half resolution, then one
-//! full-screen pass; see `liquid.rs`) or picture (the liquid, and the
-//! visitors' pictures on their bodies' triangles over it; `pictures.rs`).
+//! The particle pipeline: the frame's instances (two streams, positions and
+//! looks: `instances.rs`), drawn in the style the view names: hexagons (one
+//! mesh, a draw call a span of instances), liquid (a field splatted at half
+//! resolution, then one full-screen pass; see `liquid.rs`) or picture (the
+//! liquid, and the visitors' pictures on their bodies' triangles over it;
+//! `pictures.rs`).
 
-use crate::buffers::{InstanceBuffer, Uniform};
+use crate::buffers::Uniform;
+use crate::instances::{Instances, LOOK_LAYOUT, POSITION_LAYOUT, Streams};
 use crate::liquid::{Liquid, field_size};
 use crate::pictures::{PictureMesh, PictureSlot, Pictures};
 use crate::style::DrawStyle;
@@ -99,7 +101,7 @@ pub struct ParticlePipeline {
     hex: wgpu::RenderPipeline,
     rect: wgpu::RenderPipeline,
     mesh: wgpu::Buffer,
-    instances: InstanceBuffer<ParticleInstance>,
+    streams: Streams,
     uniform: Uniform,
     liquid: Liquid,
     pictures: Pictures,
@@ -150,21 +152,17 @@ impl ParticlePipeline {
                 cache: None,
             })
         };
-        let instance_layout = wgpu::VertexBufferLayout {
-            array_stride: std::mem::size_of::<ParticleInstance>() as u64,
-            step_mode: wgpu::VertexStepMode::Instance,
-            attributes: &wgpu::vertex_attr_array![1 => Float32x2, 2 => Float32, 3 => Unorm8x4],
-        };
         let hex_layouts = [
             Some(wgpu::VertexBufferLayout {
                 array_stride: 8,
                 step_mode: wgpu::VertexStepMode::Vertex,
                 attributes: &wgpu::vertex_attr_array![0 => Float32x2],
             }),
-            Some(instance_layout.clone()),
+            Some(POSITION_LAYOUT),
+            Some(LOOK_LAYOUT),
         ];
         let hex = make("hexagons", "vs_hex", &hex_layouts);
-        let liquid = Liquid::new(device, &shader, &uniform, instance_layout, format);
+        let liquid = Liquid::new(device, &shader, &uniform, format);
         let pictures = Pictures::new(device, &shader, &uniform, format);
         let rect = make("tank", "vs_rect", &[]);
         let mesh = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
@@ -176,7 +174,7 @@ impl ParticlePipeline {
             hex,
             rect,
             mesh,
-            instances: InstanceBuffer::new(device, "particle instances", INITIAL_CAPACITY),
+            streams: Streams::new(device, INITIAL_CAPACITY),
             uniform,
             liquid,
             pictures,
@@ -202,14 +200,15 @@ impl ParticlePipeline {
 
     /// Instances the buffer holds before it must grow.
     pub fn capacity(&self) -> usize {
-        self.instances.capacity()
+        self.streams.capacity()
     }
 
-    /// Bytes the drawing wrote to the device so far: the instances, the
-    /// view's constants, the pictures and their triangles (the frame's own
-    /// readback, where it is read back, is not in it).
+    /// Bytes the drawing wrote to the device so far: the instances (their
+    /// positions but those on the device, their looks where they changed),
+    /// the view's constants, the pictures and their triangles (the frame's
+    /// own readback, where it is read back, is not in it).
     pub fn bytes_written(&self) -> u64 {
-        self.instances.written + self.written + self.pictures.written()
+        self.streams.written() + self.written + self.pictures.written()
     }
 
     /// Records the tank and `particles` into `target` (of `size` pixels),
@@ -224,22 +223,17 @@ impl ParticlePipeline {
         size: (u32, u32),
         tank: [f32; 2],
         style: &ViewStyle,
-        particles: &[ParticleInstance],
+        particles: Instances<'_>,
     ) {
-        self.instances.write(device, queue, particles);
+        let on_device = self.streams.upload(device, queue, particles);
+        let spans = self.streams.spans(on_device);
         let view = view_uniform(size, tank, style);
         self.written += std::mem::size_of_val(&view) as u64;
         queue.write_buffer(&self.uniform.buffer, 0, bytemuck::bytes_of(&view));
         let layers = style.style.layers();
         if layers.liquid {
-            self.liquid.splat(
-                device,
-                encoder,
-                size,
-                &self.uniform,
-                &self.instances.buffer,
-                particles.len() as u32,
-            );
+            self.liquid
+                .splat(device, encoder, size, &self.uniform, &spans);
         }
         let [r, g, b, a] = style.margin.map(f64::from);
         let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
@@ -259,18 +253,18 @@ impl ParticlePipeline {
         pass.set_pipeline(&self.rect);
         let first = if style.outline_width > 0.0 { 0 } else { 1 };
         pass.draw(0..6, first..2);
-        if !particles.is_empty() {
+        for span in &spans {
             pass.set_pipeline(&self.hex);
             pass.set_vertex_buffer(0, self.mesh.slice(..));
-            pass.set_vertex_buffer(1, self.instances.buffer.slice(..));
-            pass.draw(0..18, 0..particles.len() as u32);
+            pass.set_vertex_buffer(1, span.positions);
+            pass.set_vertex_buffer(2, span.looks);
+            pass.draw(0..18, 0..span.count);
         }
         if layers.liquid {
             self.liquid.composite(&mut pass, &self.uniform);
         }
         if layers.pictures {
-            let instances = (&self.instances.buffer, particles.len());
-            self.pictures.draw(&mut pass, &self.uniform, instances);
+            self.pictures.draw(&mut pass, &self.uniform, &spans);
         }
     }
 }
@@ -287,7 +281,7 @@ pub(crate) fn record_frame(
     overlay: Option<&mut crate::TextOverlay>,
     tank: [f32; 2],
     style: &ViewStyle,
-    particles: &[ParticleInstance],
+    particles: Instances<'_>,
 ) {
     let (device, queue) = (&gpu.device, &gpu.queue);
     pipeline.draw(device, queue, encoder, target, size, tank, style, particles);

@@ -3,7 +3,7 @@
 
 use crate::pipeline::record_frame;
 use crate::{
-    Gpu, ParticleInstance, ParticlePipeline, RenderError, TextOverlay, UiFrame, UiLayer, ViewStyle,
+    Gpu, Instances, ParticlePipeline, RenderError, TextOverlay, UiFrame, UiLayer, ViewStyle,
 };
 use std::sync::Arc;
 use winit::window::Window;
@@ -87,14 +87,14 @@ impl WindowTarget {
     /// skipped (minimised, occluded, timed out, surface lost and
     /// reconfigured).
     #[allow(clippy::too_many_arguments)]
-    pub fn present(
+    pub fn present<'p>(
         &mut self,
         gpu: &Gpu,
         pipeline: &mut ParticlePipeline,
         overlay: Option<&mut TextOverlay>,
         tank: [f32; 2],
         style: &ViewStyle,
-        particles: &[ParticleInstance],
+        particles: impl Into<Instances<'p>>,
         ui: Option<(&mut UiLayer, &UiFrame<'_>)>,
     ) -> bool {
         let size = self.window.inner_size();
@@ -135,7 +135,7 @@ impl WindowTarget {
             overlay,
             tank,
             style,
-            particles,
+            particles.into(),
         );
         let extra = match ui {
             Some((layer, frame)) => layer.record(

@@ -1,7 +1,7 @@
 //! Offscreen rendering on whatever adapter wgpu offers (lavapipe in CI):
 //! pixels at centres, background far away, hexagon area, golden images of
-//! each style, the liquid's gaps and colours, a growing instance buffer and
-//! resized targets.
+//! each style, the liquid's gaps and colours, positions drawn from a buffer
+//! on the device, a growing instance buffer and resized targets.
 
 use render::{
     DrawStyle, Gpu, Offscreen, ParticleInstance, ParticlePipeline, PictureMesh, PictureSlot,
@@ -284,6 +284,103 @@ fn golden_images_of_each_style() {
     }
     assert_eq!(gpu.errors(), 0, "wgpu reported errors");
     fail_if_updated();
+}
+
+#[test]
+#[cfg_attr(
+    rutsubo_no_gpu,
+    ignore = "needs a graphics driver (Debian: mesa-vulkan-drivers, libvulkan1)"
+)]
+fn positions_on_the_device_draw_as_the_instances_own_and_do_not_cross() {
+    use wgpu::util::DeviceExt;
+    let gpu = gpu();
+    let mut pipe = Offscreen::pipeline(&gpu);
+    let target = Offscreen::new(&gpu, 320, 240);
+    let picture = face(32, 48);
+    let slot = slot_of(&picture, 1);
+    let body = lattice(
+        8,
+        12,
+        |u, v| [1.6 + 0.9 * u, 0.3 + 1.2 * (1.0 - v)],
+        [0.5, 0.75],
+    );
+    // The shadow first (its own positions), then the particles, whose
+    // positions a buffer on the device holds as a solver leaves them.
+    let mut instances = pool();
+    let first = instances.iter().position(|i| i.color[3] == 255).unwrap();
+    let mesh = body.mesh(instances.len() as u32);
+    instances.extend(&body.particles);
+    pipe.set_pictures(&gpu.device, &gpu.queue, (64, 64), &[slot], mesh);
+    let positions: Vec<[f32; 2]> = instances[first..].iter().map(|i| i.pos).collect();
+    let vertex = |device: &wgpu::Device, usage| {
+        device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some("solver positions"),
+            contents: bytemuck::cast_slice(&positions),
+            usage,
+        })
+    };
+    let buffer = vertex(&gpu.device, wgpu::BufferUsages::VERTEX);
+    // The CPU's copy of the particles elsewhere: only the device's are drawn.
+    let mut stale = instances.clone();
+    for i in &mut stale[first..] {
+        i.pos = [0.1, 2.9];
+    }
+    let on = |buffer, all| render::Instances {
+        all,
+        positions: Some(render::DevicePositions {
+            buffer,
+            first,
+            count: instances.len() - first,
+        }),
+    };
+    for &style in DrawStyle::ALL {
+        let view = styled(style);
+        let own = target
+            .render(&gpu, &mut pipe, [4.0, 3.0], &view, &instances)
+            .unwrap();
+        let before = pipe.bytes_written();
+        let again = target
+            .render(&gpu, &mut pipe, [4.0, 3.0], &view, &instances)
+            .unwrap();
+        let own_bytes = pipe.bytes_written() - before;
+        let first_time = target
+            .render(&gpu, &mut pipe, [4.0, 3.0], &view, on(&buffer, &stale))
+            .unwrap();
+        let before = pipe.bytes_written();
+        let device = target
+            .render(&gpu, &mut pipe, [4.0, 3.0], &view, on(&buffer, &stale))
+            .unwrap();
+        let device_bytes = pipe.bytes_written() - before;
+        assert!(
+            own == again && own == first_time && own == device,
+            "{}: the drawings differ",
+            style.name()
+        );
+        // The looks did not change since the frame before: only the
+        // positions crossed, and of those on the device none.
+        assert_eq!(
+            own_bytes - device_bytes,
+            8 * (instances.len() - first) as u64,
+            "{}",
+            style.name()
+        );
+    }
+    // Positions in a buffer that is no vertex buffer, or too short, are
+    // not drawn from: the instances' own are.
+    let storage_only = vertex(&gpu.device, wgpu::BufferUsages::STORAGE);
+    let view = styled(DrawStyle::Hexagons);
+    let own = target
+        .render(&gpu, &mut pipe, [4.0, 3.0], &view, &instances)
+        .unwrap();
+    let mut short = on(&buffer, &instances);
+    short.positions.as_mut().unwrap().count += 1;
+    for drawn in [on(&storage_only, &instances), short] {
+        let img = target
+            .render(&gpu, &mut pipe, [4.0, 3.0], &view, drawn)
+            .unwrap();
+        assert!(img == own, "drawn from a buffer it cannot draw from");
+    }
+    assert_eq!(gpu.errors(), 0, "wgpu reported errors");
 }
 
 /// A picture of `w` x `h` pixels: a warm disc (a face) with two dark eyes

@@ -296,6 +296,14 @@ pub trait Method: Debug + Send {
     fn moved(&mut self, remap: Option<&[u32]>) {
         let _ = remap;
     }
+
+    /// The method as `Any`, for a caller that knows its type and reaches
+    /// what only that type offers (the app: gpu-flip's positions on the
+    /// device, drawn from there; see [`Solver::method`]); `None` for a
+    /// method that offers nothing of the kind.
+    fn as_any(&self) -> Option<&dyn std::any::Any> {
+        None
+    }
 }
 
 /// One tunable a method offers the tuning panel, which draws it as a slider

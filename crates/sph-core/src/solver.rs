@@ -235,6 +235,12 @@ impl Solver {
         self.kind
     }
 
+    /// The method in use as a `T`, where it is one and offers itself
+    /// ([`Method::as_any`]).
+    pub fn method<T: 'static>(&self) -> Option<&T> {
+        self.method.as_any()?.downcast_ref()
+    }
+
     /// Runs the frames on a pool of the solver's own with `threads` workers
     /// (0: `RAYON_NUM_THREADS` where set, else one a core), so that other
     /// rayon work of the program (capture's) and the solver's never wait

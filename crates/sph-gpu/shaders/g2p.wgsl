@@ -120,7 +120,9 @@ fn g2p(@builtin(global_invocation_id) id: vec3<u32>) {
 }
 
 // The walls and the speed limit again, after separation's push (the last
-// substep's), as the CPU FLIP's walls pass ends every substep.
+// substep's), as the CPU FLIP's walls pass ends every substep; and at the
+// frame's end after the jelly's and the solid's moves, as the CPU's guard
+// does to the particles that come back.
 @compute @workgroup_size(256)
 fn walls(@builtin(global_invocation_id) id: vec3<u32>) {
     let k = id.x;

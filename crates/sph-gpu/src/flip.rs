@@ -266,7 +266,8 @@ impl Buffers {
                 std::mem::size_of::<Sim>(),
                 wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
             ),
-            pos: s("pos", 8 * capacity),
+            // Also drawn from, on a device the renderer shares.
+            pos: make("pos", 8 * capacity, storage | wgpu::BufferUsages::VERTEX),
             vel: s("vel", 8 * capacity),
             ratio: s("ratio", 4 * capacity),
             dens: s("dens", 8 * capacity),
@@ -853,6 +854,10 @@ struct Device {
     /// The largest speed of those particles after the last frame, and how
     /// many of them are not finite.
     status: (f32, u32),
+    /// How many particles' positions the last frame left in the buffers,
+    /// in the CPU's order of them; none where that frame did not run here
+    /// or the particles moved on the CPU since.
+    positioned: Option<usize>,
 }
 
 /// The particles of a frame that the CPU has not seen: `n` of them, and
@@ -1048,6 +1053,7 @@ impl GpuFlip {
                 in_flight: None,
                 behind: None,
                 status: (0.0, 0),
+                positioned: None,
             }),
             cpu: Flip::default(),
             lost,
@@ -1070,6 +1076,19 @@ impl GpuFlip {
     /// The device it runs on, while it does.
     pub fn compute(&self) -> Option<&Compute> {
         self.device.as_ref().map(|d| &d.compute)
+    }
+
+    /// The buffer that holds the last frame's positions, two f32 a particle
+    /// (a vertex buffer too), and how many particles it holds, in the
+    /// CPU's order of them: what a renderer on the same device draws
+    /// without the positions crossing the bus. `None` where the last frame
+    /// did not run on the device, or particles were removed or reordered
+    /// since (until the next frame); particles added since come after
+    /// those it holds.
+    pub fn positions(&self) -> Option<(&wgpu::Buffer, usize)> {
+        let device = self.device.as_ref().filter(|_| self.lost.is_none())?;
+        let (buffers, _) = device.buffers.as_ref()?;
+        Some((&buffers.pos, device.positioned?))
     }
 
     /// Gives the device up for `e`: this frame and every later one run on
@@ -1122,6 +1141,7 @@ impl Method for GpuFlip {
 
     fn moved(&mut self, remap: Option<&[u32]>) {
         if let Some(device) = &mut self.device {
+            device.positioned = None;
             let flight = device.in_flight.as_mut().map(|f| &mut f.moved);
             for moved in flight
                 .into_iter()
@@ -1134,6 +1154,10 @@ impl Method for GpuFlip {
 
     fn reordered(&mut self, remap: &[u32]) {
         self.moved(Some(remap));
+    }
+
+    fn as_any(&self) -> Option<&dyn std::any::Any> {
+        Some(self)
     }
 }
 
@@ -1157,6 +1181,7 @@ impl Device {
             solid,
         } = frame;
         self.compute.check()?;
+        self.positioned = None;
         // The last frame's particles, where they are still on their way
         // (the guard then runs on them with those added since).
         let mut landed = self.land(particles, counters)?;
@@ -1230,6 +1255,14 @@ impl Device {
                 self.encode_push_out(&mut encoder, n);
             }
         }
+        if coupled > 0 || solid.is_some() {
+            // The walls once more after the jelly's or the solid's move,
+            // which came after the separation's walls: the device holds
+            // what the CPU's guard makes of the frame, inside the tank
+            // (what is drawn from it, and what the next frame starts from
+            // however the particles come back).
+            self.encode_walls(&mut encoder, n);
+        }
         let (buffers, binds) = self.buffers.as_ref().expect("fitted");
         // The readback: positions, velocities, (density and pressure,)
         // then the counters and the solves' states; or, where the
@@ -1262,6 +1295,7 @@ impl Device {
             mapping,
             moved: Moved::Not,
         });
+        self.positioned = Some(n);
         counters.lap("gpu", t);
         if self.readback == Readback::EachFrame {
             self.land(particles, counters)?;
@@ -1940,6 +1974,14 @@ impl Device {
             pass.set_pipeline(program.pipeline(entry));
             pass.dispatch_workgroups(size, 1, 1);
         }
+        drop(pass);
+        self.encode_walls(encoder, n);
+    }
+
+    /// The walls and the speed limit on every particle.
+    fn encode_walls(&self, encoder: &mut wgpu::CommandEncoder, n: usize) {
+        let (_, binds) = self.buffers.as_ref().expect("fitted");
+        let mut pass = encoder.begin_compute_pass(&Default::default());
         pass.set_pipeline(self.programs.g2p.pipeline("walls"));
         pass.set_bind_group(0, &binds.g2p, &[]);
         pass.dispatch_workgroups(groups(n), 1, 1);

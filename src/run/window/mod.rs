@@ -291,7 +291,7 @@ impl App {
             Some(&mut t.overlay),
             tank,
             &self.show.config().view,
-            self.show.instances(),
+            self.show.drawn(),
             ui.as_ref().map(|f| (&mut t.ui, f)),
         );
         let drew_ui = ui.is_some() && shown;

@@ -20,6 +20,8 @@ pub struct GpuSolvers {
     refused: bool,
     /// The last choice's line.
     choice: Option<String>,
+    /// Whether `compute` is the renderer's device ([`Self::adopt`]).
+    shared: bool,
 }
 
 /// The limits the GPU's solver needs of `adapter`, for a device the
@@ -154,6 +156,13 @@ impl GpuSolvers {
             solver.install(SolverKind::GpuFlip, Box::new(GpuFlip::new(compute.clone())));
         }
         self.compute = Some(Ok(compute));
+        self.shared = true;
+    }
+
+    /// Whether the GPU's solver runs on the renderer's device, shared
+    /// ([`Self::adopt`]): the renderer may then draw from its buffers.
+    pub fn shared(&self) -> bool {
+        self.shared
     }
 
     /// The device the GPU's solver runs on, once opened.
