@@ -191,15 +191,14 @@ impl Show {
     /// not sent again, when it runs on the renderer's device (the one
     /// [`Self::share_device`] was given: draw on that one).
     pub fn drawn(&self) -> render::Instances<'_> {
-        let positions = self
-            .tank
-            .device_positions()
-            .filter(|&(_, n)| n <= self.tank.len())
-            .map(|(buffer, count)| render::DevicePositions {
-                buffer,
-                first: self.first_particle as usize,
-                count,
-            });
+        let positions =
+            self.tank
+                .device_positions()
+                .map(|(buffer, count)| render::DevicePositions {
+                    buffer,
+                    first: self.first_particle as usize,
+                    count,
+                });
         render::Instances {
             all: &self.instances,
             positions,

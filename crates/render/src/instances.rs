@@ -87,6 +87,19 @@ pub(crate) struct Span<'a> {
     pub count: u32,
 }
 
+/// A frame's instances as at most three spans: those before the ones whose
+/// positions are on the device, those, and the ones after (or, where none
+/// are on the device, all of them).
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Spans<'a>([Option<Span<'a>>; 3]);
+
+impl<'a> Spans<'a> {
+    /// The spans that hold instances, in drawing order.
+    pub fn iter(&self) -> impl Iterator<Item = &Span<'a>> {
+        self.0.iter().flatten()
+    }
+}
+
 /// The streams' buffers. The looks are kept in two buffers, those of the
 /// instances whose positions are on the device (or, where none are, of
 /// all) and those of the rest (the shadow's), so that a shadow that grows
@@ -96,13 +109,9 @@ pub(crate) struct Span<'a> {
 pub(crate) struct Streams {
     positions: InstanceBuffer<[f32; 2]>,
     looks: [InstanceBuffer<Look>; 2],
-    /// The frame's positions and the two buffers' looks, split out of its
-    /// instances.
+    /// The frame's own positions and the two buffers' looks, split out of
+    /// its instances (kept to reuse their room).
     scratch: (Vec<[f32; 2]>, [Vec<Look>; 2]),
-    /// The instances the last upload holds, and those of them that are the
-    /// first looks buffer's.
-    len: usize,
-    inside: std::ops::Range<usize>,
 }
 
 impl Streams {
@@ -114,8 +123,6 @@ impl Streams {
                 InstanceBuffer::new(device, "other looks", 1024),
             ],
             scratch: Default::default(),
-            len: 0,
-            inside: 0..0,
         }
     }
 
@@ -131,13 +138,13 @@ impl Streams {
 
     /// Uploads `instances`: the looks where they changed, the positions
     /// but where the device holds them (see [`DevicePositions`]). Returns
-    /// where the positions on the device stand, when they are used.
+    /// the spans to draw them by.
     pub fn upload<'a>(
-        &mut self,
+        &'a mut self,
         device: &wgpu::Device,
         queue: &wgpu::Queue,
         instances: Instances<'a>,
-    ) -> Option<DevicePositions<'a>> {
+    ) -> Spans<'a> {
         let all = instances.all;
         let on_device = instances.positions.filter(|p| {
             p.first + p.count <= all.len()
@@ -150,8 +157,6 @@ impl Streams {
             radius: p.radius,
             color: p.color,
         };
-        positions.clear();
-        positions.extend(all.iter().map(|p| p.pos));
         looks_in.clear();
         looks_in.extend(all[inside.clone()].iter().map(look));
         looks_out.clear();
@@ -163,55 +168,52 @@ impl Streams {
         );
         self.looks[0].write_changed(device, queue, looks_in);
         self.looks[1].write_changed(device, queue, looks_out);
+        // The positions the device does not hold, at their instances.
         self.positions.reserve(device, all.len());
-        if on_device.is_some() {
-            self.positions
-                .write_at(queue, 0, &positions[..inside.start]);
-            self.positions
-                .write_at(queue, inside.end, &positions[inside.end..]);
-        } else {
-            self.positions.write_at(queue, 0, positions);
+        let own = match on_device {
+            Some(_) => [0..inside.start, inside.end..all.len()],
+            None => [0..all.len(), all.len()..all.len()],
+        };
+        for range in own {
+            positions.clear();
+            positions.extend(all[range.clone()].iter().map(|p| p.pos));
+            self.positions.write_at(queue, range.start, positions);
         }
-        self.len = all.len();
-        self.inside = inside;
-        on_device
-    }
-
-    /// The last upload as at most three spans: the instances before those
-    /// whose positions are on the device, those, and the ones after (or,
-    /// where none are on the device, all of them).
-    pub fn spans<'a>(&'a self, on_device: Option<DevicePositions<'a>>) -> Vec<Span<'a>> {
+        // Where each span's positions and looks lie.
         const POSITION: u64 = 8;
         const LOOK: u64 = std::mem::size_of::<Look>() as u64;
-        let (len, inside) = (self.len as u64, &self.inside);
-        let (start, end) = (inside.start as u64, inside.end as u64);
-        // Where the first looks buffer's instances lie, and the rest
-        // (first, count, from the rest's own buffer at).
-        let own = |first: u64, count: u64, at: u64| Span {
-            positions: self
-                .positions
-                .buffer
-                .slice(first * POSITION..(first + count) * POSITION),
-            looks: self.looks[1].buffer.slice(at * LOOK..(at + count) * LOOK),
-            first: first as u32,
-            count: count as u32,
+        let (len, start, end) = (all.len() as u64, inside.start as u64, inside.end as u64);
+        let (own_positions, looks) = (&self.positions.buffer, &self.looks);
+        let span =
+            |positions: wgpu::BufferSlice<'a>, looks: wgpu::BufferSlice<'a>, first, count| {
+                (count > 0).then_some(Span {
+                    positions,
+                    looks,
+                    first: first as u32,
+                    count: count as u32,
+                })
+            };
+        let rest = |first: u64, count: u64, at: u64| {
+            span(
+                own_positions.slice(first * POSITION..(first + count) * POSITION),
+                looks[1].buffer.slice(at * LOOK..(at + count) * LOOK),
+                first,
+                count,
+            )
         };
-        let positions = match on_device {
+        let middle = match on_device {
             Some(p) => p.buffer.slice(..(end - start) * POSITION),
-            None => self
-                .positions
-                .buffer
-                .slice(start * POSITION..end * POSITION),
+            None => own_positions.slice(start * POSITION..end * POSITION),
         };
-        let middle = Span {
-            positions,
-            looks: self.looks[0].buffer.slice(..(end - start) * LOOK),
-            first: start as u32,
-            count: (end - start) as u32,
-        };
-        [own(0, start, 0), middle, own(end, len - end, start)]
-            .into_iter()
-            .filter(|s| s.count > 0)
-            .collect()
+        Spans([
+            rest(0, start, 0),
+            span(
+                middle,
+                looks[0].buffer.slice(..(end - start) * LOOK),
+                start,
+                end - start,
+            ),
+            rest(end, len - end, start),
+        ])
     }
 }

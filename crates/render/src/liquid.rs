@@ -6,7 +6,7 @@
 //! two bodies mixes like paint instead of fading to grey.
 
 use crate::buffers::{Uniform, linear_sampler};
-use crate::instances::{LOOK_LAYOUT, POSITION_LAYOUT, Span};
+use crate::instances::{LOOK_LAYOUT, POSITION_LAYOUT, Spans};
 
 /// Format of both field targets: blendable, and enough range and precision
 /// for sums of a few dozen bumps.
@@ -120,7 +120,7 @@ impl Liquid {
         encoder: &mut wgpu::CommandEncoder,
         size: (u32, u32),
         uniform: &Uniform,
-        spans: &[Span<'_>],
+        spans: &Spans<'_>,
     ) {
         let field = self.field(device, size);
         let clear = |view| {
@@ -141,7 +141,7 @@ impl Liquid {
         });
         pass.set_pipeline(&self.splat);
         pass.set_bind_group(0, &uniform.bind_group, &[]);
-        for span in spans {
+        for span in spans.iter() {
             pass.set_vertex_buffer(0, span.positions);
             pass.set_vertex_buffer(1, span.looks);
             pass.draw(0..6, 0..span.count);

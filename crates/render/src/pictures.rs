@@ -6,7 +6,7 @@
 //! frame moves them by moving the particles.
 
 use crate::buffers::{InstanceBuffer, Uniform, linear_sampler};
-use crate::instances::Span;
+use crate::instances::Spans;
 
 /// The picture triangles over the particles of the frame's instances.
 #[derive(Clone, Copy, Debug, Default)]
@@ -261,7 +261,7 @@ impl Pictures {
 
     /// Draws the triangles [`Self::set`] took into `pass`, over the
     /// particles of the frame's instances, whose positions `spans` hold.
-    pub fn draw(&self, pass: &mut wgpu::RenderPass<'_>, uniform: &Uniform, spans: &[Span<'_>]) {
+    pub fn draw(&self, pass: &mut wgpu::RenderPass<'_>, uniform: &Uniform, spans: &Spans<'_>) {
         let Some(atlas) = &self.atlas else {
             return;
         };

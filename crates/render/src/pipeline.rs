@@ -225,8 +225,7 @@ impl ParticlePipeline {
         style: &ViewStyle,
         particles: Instances<'_>,
     ) {
-        let on_device = self.streams.upload(device, queue, particles);
-        let spans = self.streams.spans(on_device);
+        let spans = self.streams.upload(device, queue, particles);
         let view = view_uniform(size, tank, style);
         self.written += std::mem::size_of_val(&view) as u64;
         queue.write_buffer(&self.uniform.buffer, 0, bytemuck::bytes_of(&view));
@@ -253,7 +252,7 @@ impl ParticlePipeline {
         pass.set_pipeline(&self.rect);
         let first = if style.outline_width > 0.0 { 0 } else { 1 };
         pass.draw(0..6, first..2);
-        for span in &spans {
+        for span in spans.iter() {
             pass.set_pipeline(&self.hex);
             pass.set_vertex_buffer(0, self.mesh.slice(..));
             pass.set_vertex_buffer(1, span.positions);

@@ -246,17 +246,10 @@ fn styled(style: DrawStyle) -> ViewStyle {
     }
 }
 
-#[test]
-#[cfg_attr(
-    rutsubo_no_gpu,
-    ignore = "needs a graphics driver (Debian: mesa-vulkan-drivers, libvulkan1)"
-)]
-fn golden_images_of_each_style() {
-    let gpu = gpu();
-    let mut pipe = Offscreen::pipeline(&gpu);
-    let target = Offscreen::new(&gpu, 320, 240);
-    // A pictured body lying squashed in the pool (only the picture style
-    // draws it).
+/// The [`pool`] with a pictured body lying squashed in it, its particles
+/// after the pool's (drawn by the picture style alone), its picture handed
+/// to `pipe`.
+fn pictured_pool(gpu: &Gpu, pipe: &mut ParticlePipeline) -> Vec<ParticleInstance> {
     let picture = face(32, 48);
     let slot = slot_of(&picture, 1);
     let (w, h) = (picture.width(), picture.height());
@@ -271,11 +264,23 @@ fn golden_images_of_each_style() {
         },
         [w as f32 / 64.0, h as f32 / 64.0],
     );
-    // The body's particles after the pool's, drawn by the picture alone.
     let mut instances = pool();
     let mesh = body.mesh(instances.len() as u32);
     instances.extend(&body.particles);
     pipe.set_pictures(&gpu.device, &gpu.queue, (64, 64), &[slot], mesh);
+    instances
+}
+
+#[test]
+#[cfg_attr(
+    rutsubo_no_gpu,
+    ignore = "needs a graphics driver (Debian: mesa-vulkan-drivers, libvulkan1)"
+)]
+fn golden_images_of_each_style() {
+    let gpu = gpu();
+    let mut pipe = Offscreen::pipeline(&gpu);
+    let target = Offscreen::new(&gpu, 320, 240);
+    let instances = pictured_pool(&gpu, &mut pipe);
     for &style in DrawStyle::ALL {
         let img = target
             .render(&gpu, &mut pipe, [4.0, 3.0], &styled(style), &instances)
@@ -296,21 +301,10 @@ fn positions_on_the_device_draw_as_the_instances_own_and_do_not_cross() {
     let gpu = gpu();
     let mut pipe = Offscreen::pipeline(&gpu);
     let target = Offscreen::new(&gpu, 320, 240);
-    let picture = face(32, 48);
-    let slot = slot_of(&picture, 1);
-    let body = lattice(
-        8,
-        12,
-        |u, v| [1.6 + 0.9 * u, 0.3 + 1.2 * (1.0 - v)],
-        [0.5, 0.75],
-    );
     // The shadow first (its own positions), then the particles, whose
     // positions a buffer on the device holds as a solver leaves them.
-    let mut instances = pool();
+    let instances = pictured_pool(&gpu, &mut pipe);
     let first = instances.iter().position(|i| i.color[3] == 255).unwrap();
-    let mesh = body.mesh(instances.len() as u32);
-    instances.extend(&body.particles);
-    pipe.set_pictures(&gpu.device, &gpu.queue, (64, 64), &[slot], mesh);
     let positions: Vec<[f32; 2]> = instances[first..].iter().map(|i| i.pos).collect();
     let vertex = |device: &wgpu::Device, usage| {
         device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
